@@ -1,0 +1,129 @@
+"""Bind a head's blendshape names to the 15 visemes using the templates in ``templates/visemes/``.
+
+A binding gives each viseme a recipe (blendshape name -> weight). Names match loosely, so one template
+serves many exporters: ``jawOpen``, ``JawOpen``, ``blendShape1.jawOpen``, ``ns:jaw_open`` and
+``mouthStretchLeft`` / ``mouthStretch_L`` / ``mouth_stretch_l`` are the same name.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import BindingError
+from .model import HeadRig
+from .resources import data_dir, load_json
+from .visemes import VISEMES
+
+_SIDE = re.compile(r"(left|right)$")
+
+
+def normalize_name(name: str) -> str:
+    """The matching key of a blendshape name: no namespace, lower case, letters and digits, l/r side."""
+    name = re.split(r"[.:|/]", name)[-1].lower()
+    name = _SIDE.sub(lambda m: m.group(1)[0], name)
+    return re.sub(r"[^a-z0-9]", "", name)
+
+
+@dataclass(frozen=True)
+class VisemeBinding:
+    """A binding template: for each of the 15 visemes, blendshape name -> weight ({} = base mesh)."""
+
+    name: str
+    source: Path
+    recipes: dict[str, dict[str, float]]
+
+    @classmethod
+    def load(cls, path: Path | str) -> "VisemeBinding":
+        path = Path(path)
+        document = load_json(path, "viseme_binding")
+        return cls(document["name"], path, {v: dict(document["visemes"][v]) for v in VISEMES})
+
+    def terms(self) -> int:
+        return sum(len(r) for r in self.recipes.values())
+
+
+@dataclass(frozen=True)
+class BoundVisemes:
+    """A binding applied to one head: recipes in the head's own shape names, and what is missing."""
+
+    binding: VisemeBinding
+    recipes: dict[str, tuple[tuple[str, float], ...]]
+    missing: dict[str, tuple[str, ...]]
+
+    @property
+    def bound(self) -> list[str]:
+        return [v for v in VISEMES if v not in self.missing]
+
+    @property
+    def complete(self) -> bool:
+        return not self.missing
+
+    def describe_missing(self) -> str:
+        return "; ".join(f"{v} (needs {', '.join(names)})" for v, names in self.missing.items())
+
+    def viseme_deltas(self, head: HeadRig, viseme: str) -> np.ndarray:
+        """(N, 3) deltas of one viseme's mesh from the head's base mesh."""
+        out = np.zeros_like(head.points)
+        for shape_name, weight in self.recipes[viseme]:
+            shape = head.shape(shape_name)
+            out[shape.indices] += weight * shape.offsets
+        return out
+
+
+def bind(head: HeadRig, binding: VisemeBinding) -> BoundVisemes:
+    """Resolve a binding's names against a head's shapes (exact name first, then the loose key)."""
+    exact = set(head.shape_names)
+    loose: dict[str, list[str]] = {}
+    for name in head.shape_names:
+        loose.setdefault(normalize_name(name), []).append(name)
+    recipes: dict[str, tuple[tuple[str, float], ...]] = {}
+    missing: dict[str, tuple[str, ...]] = {}
+    for viseme in VISEMES:
+        resolved, absent = [], []
+        for wanted, weight in binding.recipes[viseme].items():
+            matches = [wanted] if wanted in exact else loose.get(normalize_name(wanted), [])
+            if len(matches) == 1:
+                resolved.append((matches[0], float(weight)))
+            else:
+                absent.append(wanted if not matches else f"{wanted} (ambiguous: {', '.join(matches)})")
+        if absent:
+            missing[viseme] = tuple(absent)
+        else:
+            recipes[viseme] = tuple(resolved)
+    return BoundVisemes(binding, recipes, missing)
+
+
+def shipped_bindings() -> list[VisemeBinding]:
+    """Every binding in ``templates/visemes/``, in file-name order."""
+    return [VisemeBinding.load(p) for p in sorted((data_dir("templates") / "visemes").glob("*.json"))]
+
+
+def resolve_binding(head: HeadRig, binding: Path | str | None = None) -> BoundVisemes:
+    """The binding for a head: the given file, or the best shipped one.
+
+    Auto-detection prefers a complete binding, then the fewest recipe terms (a head with both viseme
+    shapes and ARKit shapes is driven by its visemes). The result may be incomplete: call
+    ``require_complete`` before using it to build a basis.
+    """
+    if binding is not None:
+        return bind(head, VisemeBinding.load(binding))
+    candidates = [bind(head, b) for b in shipped_bindings()]
+    return min(candidates, key=lambda c: (len(c.missing), c.binding.terms(), c.binding.name))
+
+
+def require_complete(bound: BoundVisemes, head: HeadRig, tried_auto: bool) -> BoundVisemes:
+    """Raise ``BindingError`` listing the missing visemes and the binding(s) tried."""
+    if bound.complete:
+        return bound
+    if tried_auto:
+        tried = ", ".join(f"{c.binding.name} ({len(c.missing)} missing)" for c in (bind(head, b) for b in shipped_bindings()))
+        hint = f"Tried the shipped bindings: {tried}. Write a binding for this head's shape names (see templates/visemes/) and pass --binding FILE."
+    else:
+        hint = "Add the missing shapes to the head or fix the binding's names."
+    raise BindingError(
+        f"{head.label}: binding '{bound.binding.name}' ({bound.binding.source}) cannot bind "
+        f"{len(bound.missing)} of 15 visemes: {bound.describe_missing()}. {hint}"
+    )

@@ -1,0 +1,110 @@
+"""The ``assetgen`` command: each subcommand parses flags, calls one library function and prints."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from . import __version__
+from .basis import BasisOptions, compute_basis
+from .binding import require_complete, resolve_binding
+from .errors import AssetgenError
+from .formats import read_head
+from .report import basis_report, head_report
+
+
+def _print_json(document: dict) -> None:
+    print(json.dumps(document, indent=2, ensure_ascii=False))
+
+
+def _load(args: argparse.Namespace):
+    head = read_head(args.head, mesh=args.mesh)
+    return head, resolve_binding(head, args.binding)
+
+
+def cmd_inspect(args: argparse.Namespace) -> int:
+    head, bound = _load(args)
+    report = head_report(head, bound)
+    if args.json:
+        _print_json(report)
+        return 0
+    print(f"{report['source']}: mesh '{report['mesh']}', {report['vertices']} vertices, {report['faces']} triangles, "
+          f"{len(report['shapes'])} shapes, {report['units']['meters_per_unit']:g} m/unit, {report['units']['up_axis']} up")
+    for s in report["shapes"]:
+        extra = f"  in-betweens {', '.join(str(ib['weight']) for ib in s['inbetweens'])}" if s["inbetweens"] else ""
+        print(f"  {s['name']:<28} {s['moved_vertices']:>7} moved  max {s['max_displacement_m'] * 1000:8.3f} mm{extra}")
+    visemes = report["visemes"]
+    status = "all 15 visemes bound" if not visemes["missing"] else f"missing {', '.join(visemes['missing'])}"
+    print(f"binding '{visemes['binding']}': {status}")
+    for note in report["notes"]:
+        print(f"note: {note}")
+    return 0
+
+
+def cmd_basis(args: argparse.Namespace) -> int:
+    head, bound = _load(args)
+    require_complete(bound, head, tried_auto=args.binding is None)
+    basis = compute_basis(head, bound, BasisOptions(components=args.components))
+    if args.out:
+        basis.save(args.out)
+    report = basis_report(basis)
+    if args.json:
+        _print_json(report)
+        return 0
+    ratios = report["explained_variance_ratio"]
+    print(f"{basis.components} components (binding '{basis.binding}'), explained variance "
+          f"{' '.join(f'{r:.3f}' for r in ratios)} (total {sum(ratios):.4f})")
+    for name, v in report["visemes"].items():
+        print(f"  {name:<8} max error {v['max_error'] * 1000:8.4f} mm ({v['max_error_relative']:.2e} of head size)")
+    if args.out:
+        print(f"wrote {args.out}")
+    return 0
+
+
+def cmd_sample_head(args: argparse.Namespace) -> int:
+    from .sample_head_files import write_sample_head
+
+    for path in write_sample_head(Path(args.out), name=args.name, sheet=not args.no_sheet):
+        print(f"wrote {path}")
+    return 0
+
+
+def _head_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
+    parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
+    parser.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect from templates/visemes/)")
+    parser.add_argument("--json", action="store_true", help="print JSON")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="assetgen", description="Dialogue to talking-head animation assets.")
+    parser.add_argument("--version", action="version", version=f"assetgen {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("inspect", help="summarise a head: mesh, shapes, units, viseme binding")
+    _head_arguments(p)
+    p.set_defaults(run=cmd_inspect)
+    p = sub.add_parser("basis", help="PCA of the head's 15 viseme shapes")
+    _head_arguments(p)
+    p.add_argument("--components", type=int, default=BasisOptions.components, help="principal components to keep (default 8)")
+    p.add_argument("--out", type=Path, help="save the basis as .npz for later bakes")
+    p.set_defaults(run=cmd_basis)
+    p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--name", default="mara", help="file stem (default mara)")
+    p.add_argument("--no-sheet", action="store_true", help="skip rendering the viseme contact sheet")
+    p.set_defaults(run=cmd_sample_head)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except AssetgenError as error:
+        print(f"assetgen: error: {error}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,25 @@
+"""One exception tree. The CLI prints any ``AssetgenError`` as a message; anything else is a bug."""
+
+
+class AssetgenError(Exception):
+    """Base of every user-facing failure: the message names the input and says what to do."""
+
+
+class SchemaError(AssetgenError):
+    """A user file (binding, manifest, preset, script) does not match its JSON schema."""
+
+
+class UnsupportedFormatError(AssetgenError):
+    """No reader or writer is registered for a file's suffix, or a file uses an unsupported feature."""
+
+
+class HeadImportError(AssetgenError):
+    """A head file cannot be read into a HeadRig: missing data, bad topology, NaN, duplicate names."""
+
+
+class BindingError(AssetgenError):
+    """Blendshape names cannot be bound to the 15 visemes."""
+
+
+class BasisError(AssetgenError):
+    """A PCA basis cannot be computed, loaded or applied."""

@@ -1,0 +1,306 @@
+"""glTF 2.0 / GLB heads via pygltflib: morph targets in, morph targets out.
+
+Reads dense and sparse accessors, ``KHR_mesh_quantization`` (normalized integer attributes and
+targets), ``EXT_meshopt_compression`` (decoded with the ``meshopt`` package) and meshes of several
+primitives (concatenated into one vertex array). Node transforms and skinning are not applied: a head
+is kept in its mesh's own space, which is what morph-target deltas are authored in.
+"""
+from __future__ import annotations
+
+import base64
+import struct
+from pathlib import Path
+
+import meshopt
+import numpy as np
+import pygltflib
+
+from .. import __version__
+from ..atomic import atomic_path, write_bytes
+from ..errors import HeadImportError, UnsupportedFormatError
+from ..model import BlendShape, HeadRig
+
+_DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+_WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+# KHR_mesh_quantization / glTF 2.0 §3.11: normalized integer -> float.
+_NORMALIZE = {np.int8: lambda c: np.maximum(c / 127.0, -1.0), np.uint8: lambda c: c / 255.0,
+              np.int16: lambda c: np.maximum(c / 32767.0, -1.0), np.uint16: lambda c: c / 65535.0}
+SUPPORTED_EXTENSIONS = {"KHR_mesh_quantization", "EXT_meshopt_compression", "KHR_materials_unlit",
+                        "KHR_texture_transform", "KHR_materials_emissive_strength", "KHR_materials_specular",
+                        "KHR_materials_ior", "KHR_materials_transmission", "KHR_materials_clearcoat",
+                        "KHR_materials_sheen", "KHR_materials_volume", "KHR_texture_basisu", "EXT_texture_webp",
+                        "MSFT_audio_emitter", "KHR_audio_emitter", "KHR_audio"}
+TRIANGLES = 4
+
+
+class _Document:
+    """A loaded glTF with its buffers, able to decode any accessor to float64 or int64."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        try:
+            data = path.read_bytes()
+        except OSError as error:
+            raise HeadImportError(f"{path}: cannot read ({error.strerror})") from None
+        if not data.strip():
+            raise HeadImportError(f"{path}: the file is empty; re-export the head")
+        try:
+            if data[:4] == b"glTF":
+                self.gltf = pygltflib.GLTF2.load_from_bytes(data)
+            else:
+                self.gltf = pygltflib.GLTF2.from_json(data.decode("utf-8"))
+        except Exception as error:  # pygltflib raises many types for malformed input
+            raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
+        required = set(self.gltf.extensionsRequired or [])
+        unsupported = sorted(required - SUPPORTED_EXTENSIONS)
+        if unsupported:
+            raise UnsupportedFormatError(
+                f"{path}: requires glTF extension(s) {', '.join(unsupported)}, which assetgen cannot decode; "
+                "re-export without them (e.g. gltf-transform copy, or disable Draco compression)"
+            )
+        self._buffers: dict[int, bytes] = {}
+
+    def buffer(self, index: int) -> bytes:
+        if index not in self._buffers:
+            buf = self.gltf.buffers[index]
+            if buf.uri is None:
+                blob = self.gltf.binary_blob()
+                if blob is None:
+                    raise HeadImportError(f"{self.path}: buffer {index} has no data (no uri, no GLB chunk)")
+                self._buffers[index] = bytes(blob)
+            elif buf.uri.startswith("data:"):
+                self._buffers[index] = base64.b64decode(buf.uri.split(",", 1)[1])
+            else:
+                sidecar = self.path.parent / buf.uri
+                try:
+                    self._buffers[index] = sidecar.read_bytes()
+                except OSError:
+                    raise HeadImportError(f"{self.path}: buffer {index} points at '{buf.uri}', which cannot be read; keep it beside the .gltf") from None
+        return self._buffers[index]
+
+    def view_bytes(self, index: int) -> tuple[bytes, int | None]:
+        """A bufferView's bytes (decompressed when meshopt-compressed) and its byteStride."""
+        view = self.gltf.bufferViews[index]
+        meshopt_ext = (view.extensions or {}).get("EXT_meshopt_compression")
+        if meshopt_ext is not None:
+            source = self.buffer(meshopt_ext["buffer"])
+            start = meshopt_ext.get("byteOffset", 0)
+            compressed = source[start : start + meshopt_ext["byteLength"]]
+            try:
+                decoded = meshopt.decode_gltf_buffer(compressed, meshopt_ext["count"], meshopt_ext["byteStride"],
+                                                     meshopt_ext.get("mode", "ATTRIBUTES"), meshopt_ext.get("filter", "NONE"))
+            except Exception as error:
+                raise UnsupportedFormatError(f"{self.path}: bufferView {index}: EXT_meshopt_compression data cannot be decoded ({error})") from None
+            return np.asarray(decoded).tobytes(), meshopt_ext["byteStride"]
+        start = view.byteOffset or 0
+        return self.buffer(view.buffer)[start : start + view.byteLength], view.byteStride
+
+    def _read_view(self, view_index: int, offset: int, count: int, dtype, width: int) -> np.ndarray:
+        data, stride = self.view_bytes(view_index)
+        item = np.dtype(dtype).itemsize * width
+        stride = stride or item
+        if offset + stride * (count - 1) + item > len(data):
+            raise HeadImportError(f"{self.path}: bufferView {view_index} is too short for its accessor")
+        if count == 0:
+            return np.zeros((0, width), dtype)
+        raw = np.frombuffer(data, np.uint8)[offset:]
+        rows = np.lib.stride_tricks.as_strided(raw, shape=(count, item), strides=(stride, 1))
+        return np.ascontiguousarray(rows).view(dtype).reshape(count, width)
+
+    def accessor(self, index: int) -> np.ndarray:
+        """Accessor values as float64 (normalized integers converted), shape (count, width)."""
+        acc = self.gltf.accessors[index]
+        dtype = _DTYPES[acc.componentType]
+        width = _WIDTHS[acc.type]
+        if acc.bufferView is not None:
+            values = self._read_view(acc.bufferView, acc.byteOffset or 0, acc.count, dtype, width)
+        else:
+            values = np.zeros((acc.count, width), dtype)
+        values = self._to_float(values, dtype, acc.normalized)
+        if acc.sparse is not None and acc.sparse.count:
+            s = acc.sparse
+            idx = self._read_view(s.indices.bufferView, s.indices.byteOffset or 0, s.count, _DTYPES[s.indices.componentType], 1)[:, 0]
+            sparse_values = self._read_view(s.values.bufferView, s.values.byteOffset or 0, s.count, dtype, width)
+            values = values.copy()
+            values[idx.astype(np.int64)] = self._to_float(sparse_values, dtype, acc.normalized)
+        return values
+
+    @staticmethod
+    def _to_float(values: np.ndarray, dtype, normalized: bool) -> np.ndarray:
+        if normalized and dtype in _NORMALIZE:
+            return _NORMALIZE[dtype](values.astype(np.float64))
+        return values.astype(np.float64)
+
+
+def _target_names(mesh: pygltflib.Mesh, count: int) -> list[str]:
+    names = (mesh.extras or {}).get("targetNames") or (mesh.primitives[0].extras or {}).get("targetNames")
+    if names is None:
+        return [f"target_{i}" for i in range(count)]
+    return [str(n) for n in names]
+
+
+def _choose_mesh(doc: _Document, name: str | None) -> int:
+    meshes = doc.gltf.meshes
+    if not meshes:
+        raise HeadImportError(f"{doc.path}: the file holds no mesh")
+    if name is not None:
+        for i, mesh in enumerate(meshes):
+            if mesh.name == name:
+                return i
+        raise HeadImportError(f"{doc.path}: no mesh named '{name}'; meshes: {', '.join(repr(m.name) for m in meshes)}")
+    with_targets = [i for i, m in enumerate(meshes) if m.primitives and m.primitives[0].targets]
+    if not with_targets:
+        return 0
+    from ..binding import bind, shipped_bindings  # reading a head file needs bindings only to pick its face mesh
+
+    bindings = shipped_bindings()
+
+    def score(i: int) -> tuple[int, int, int]:
+        mesh = meshes[i]
+        names = _target_names(mesh, len(mesh.primitives[0].targets))
+        probe = HeadRig(points=np.zeros((1, 3)), faces=np.zeros((0, 3), np.int64),
+                        shapes=tuple(BlendShape(n, np.zeros(0, np.int64), np.zeros((0, 3))) for n in dict.fromkeys(names)))
+        bound = max(15 - len(bind(probe, b).missing) for b in bindings)
+        return (bound, len(names), -i)
+
+    return max(with_targets, key=score)
+
+
+def read(path: Path, mesh: str | None = None) -> HeadRig:
+    """Read the head mesh of a .glb/.gltf: the mesh binding the most visemes, or the one named ``mesh``."""
+    path = Path(path)
+    doc = _Document(path)
+    mesh_index = _choose_mesh(doc, mesh)
+    gmesh = doc.gltf.meshes[mesh_index]
+    n_targets = len(gmesh.primitives[0].targets or [])
+    names = _target_names(gmesh, n_targets)
+    if len(names) != n_targets:
+        raise HeadImportError(f"{path}: mesh '{gmesh.name}' has {n_targets} morph targets but {len(names)} targetNames; fix extras.targetNames")
+    points, faces, normals, uvs, deltas = [], [], [], [], [[] for _ in range(n_targets)]
+    offset = 0
+    for p_index, prim in enumerate(gmesh.primitives):
+        where = f"{path}: mesh '{gmesh.name}' primitive {p_index}"
+        if (prim.mode if prim.mode is not None else TRIANGLES) != TRIANGLES:
+            raise HeadImportError(f"{where}: mode {prim.mode} is not TRIANGLES; triangulate the mesh before export")
+        if prim.attributes.POSITION is None:
+            raise HeadImportError(f"{where}: has no POSITION attribute")
+        if len(prim.targets or []) != n_targets:
+            raise HeadImportError(f"{where}: has {len(prim.targets or [])} morph targets, the first primitive {n_targets}; every primitive needs the same targets")
+        p = doc.accessor(prim.attributes.POSITION)
+        points.append(p)
+        faces.append((doc.accessor(prim.indices)[:, 0].astype(np.int64) if prim.indices is not None else np.arange(len(p))).reshape(-1, 3) + offset)
+        normals.append(doc.accessor(prim.attributes.NORMAL) if prim.attributes.NORMAL is not None else None)
+        uvs.append(doc.accessor(prim.attributes.TEXCOORD_0) if prim.attributes.TEXCOORD_0 is not None else None)
+        for t, target in enumerate(prim.targets or []):
+            position = target.POSITION if isinstance(target, pygltflib.Attributes) else target.get("POSITION")
+            deltas[t].append(doc.accessor(position) if position is not None else np.zeros_like(p))
+        offset += len(p)
+    shapes = []
+    for name, parts in zip(names, deltas):
+        dense = np.concatenate(parts)
+        if not np.all(np.isfinite(dense)):
+            raise HeadImportError(f"{path}: shape '{name}' has NaN/inf deltas; fix or re-export the shape")
+        shapes.append(BlendShape.from_dense(name, dense))
+    notes = []
+    nodes = [n for n in doc.gltf.nodes if n.mesh == mesh_index]
+    if any(n.skin is not None for n in nodes):
+        notes.append("skinned mesh: node transforms and skinning are not applied; sizes are the mesh's bind-space units")
+    elif any(n.scale not in (None, [1, 1, 1]) or n.matrix not in (None, []) for n in nodes):
+        notes.append("node transform (scale/matrix) is not applied; positions are in the mesh's own space")
+    if len(doc.gltf.meshes) > 1:
+        notes.append(f"mesh '{gmesh.name}' chosen of {len(doc.gltf.meshes)}; pass --mesh NAME for another")
+    return HeadRig(
+        points=np.concatenate(points),
+        faces=np.concatenate(faces),
+        shapes=tuple(shapes),
+        normals=np.concatenate(normals) if all(n is not None for n in normals) else None,
+        uvs=np.concatenate(uvs) if all(u is not None for u in uvs) else None,
+        meters_per_unit=1.0,
+        up_axis="Y",
+        source=path,
+        mesh_name=gmesh.name or f"mesh_{mesh_index}",
+        notes=tuple(notes),
+    )
+
+
+class _Builder:
+    """Accumulates one binary buffer with 4-byte aligned views and the accessors over them."""
+
+    def __init__(self, gltf: pygltflib.GLTF2):
+        self.gltf = gltf
+        self.blob = bytearray()
+
+    def view(self, data: bytes, target: int | None = None) -> int:
+        self.blob.extend(b"\0" * (-len(self.blob) % 4))
+        self.gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target))
+        self.blob.extend(data)
+        return len(self.gltf.bufferViews) - 1
+
+    def accessor(self, values: np.ndarray, kind: str, target: int | None = pygltflib.ARRAY_BUFFER, bounds: bool = False) -> int:
+        values = np.ascontiguousarray(values)
+        component = {np.dtype(np.float32): pygltflib.FLOAT, np.dtype(np.uint32): pygltflib.UNSIGNED_INT}[values.dtype]
+        acc = pygltflib.Accessor(bufferView=self.view(values.tobytes(), target), componentType=component,
+                                 count=len(values), type=kind)
+        if bounds:
+            acc.min, acc.max = values.min(axis=0).tolist(), values.max(axis=0).tolist()
+        self.gltf.accessors.append(acc)
+        return len(self.gltf.accessors) - 1
+
+    def morph_accessor(self, deltas: np.ndarray) -> int:
+        """POSITION deltas, sparse when fewer than a third of the vertices move (min/max include zeros)."""
+        deltas = deltas.astype(np.float32)
+        moved = np.flatnonzero(np.any(deltas != 0, axis=1)).astype(np.uint32)
+        bounds = np.vstack([deltas, np.zeros((1, 3), np.float32)]) if len(moved) < len(deltas) else deltas
+        acc = pygltflib.Accessor(componentType=pygltflib.FLOAT, count=len(deltas), type=pygltflib.VEC3,
+                                 min=bounds.min(axis=0).tolist(), max=bounds.max(axis=0).tolist())
+        if 3 * len(moved) < len(deltas):
+            acc.byteOffset = None  # pygltflib's default 0 on a view-less accessor is a validator error
+            acc.sparse = pygltflib.Sparse(
+                count=len(moved),
+                indices=pygltflib.AccessorSparseIndices(bufferView=self.view(moved.tobytes()), byteOffset=None, componentType=pygltflib.UNSIGNED_INT),
+                values=pygltflib.AccessorSparseValues(bufferView=self.view(np.ascontiguousarray(deltas[moved]).tobytes()), byteOffset=None),
+            ) if len(moved) else None
+        else:
+            acc.bufferView = self.view(deltas.tobytes(), pygltflib.ARRAY_BUFFER)
+        self.gltf.accessors.append(acc)
+        return len(self.gltf.accessors) - 1
+
+
+def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, bytes]:
+    """A glTF document (and its binary buffer) holding the head mesh with one morph target per shape."""
+    gltf = pygltflib.GLTF2(asset=pygltflib.Asset(generator=f"assetgen {__version__}"))
+    builder = _Builder(gltf)
+    attributes = pygltflib.Attributes(POSITION=builder.accessor(head.points.astype(np.float32), pygltflib.VEC3, bounds=True))
+    if head.normals is not None:
+        attributes.NORMAL = builder.accessor(head.normals.astype(np.float32), pygltflib.VEC3)
+    if head.uvs is not None:
+        attributes.TEXCOORD_0 = builder.accessor(head.uvs.astype(np.float32), pygltflib.VEC2)
+    indices = builder.accessor(head.faces.reshape(-1, 1).astype(np.uint32), pygltflib.SCALAR, pygltflib.ELEMENT_ARRAY_BUFFER)
+    gltf.accessors[indices].min, gltf.accessors[indices].max = None, None
+    n = len(head.points)
+    targets = [pygltflib.Attributes(POSITION=builder.morph_accessor(s.dense(n))) for s in head.shapes]
+    gltf.meshes.append(pygltflib.Mesh(name=head.mesh_name, primitives=[pygltflib.Primitive(attributes=attributes, indices=indices, targets=targets)],
+                                      weights=[0.0] * len(targets), extras={"targetNames": head.shape_names}))
+    gltf.nodes.append(pygltflib.Node(name=head.mesh_name, mesh=0))
+    gltf.scenes.append(pygltflib.Scene(nodes=[0]))
+    gltf.scene = 0
+    blob = bytes(builder.blob)
+    gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
+    return gltf, blob
+
+
+def write(head: HeadRig, path: Path) -> Path:
+    """Write a .glb (one file) or a .gltf with a ``.bin`` sidecar, atomically."""
+    path = Path(path)
+    gltf, blob = head_document(head)
+    if path.suffix.lower() == ".glb":
+        gltf.set_binary_blob(blob)
+        with atomic_path(path) as temp:
+            gltf.save_binary(str(temp))
+        return path
+    bin_path = path.with_suffix(".bin")
+    gltf.buffers[0].uri = bin_path.name
+    write_bytes(bin_path, blob)
+    with atomic_path(path) as temp:
+        gltf.save_json(str(temp))
+    return path

@@ -1,0 +1,171 @@
+"""OBJ heads: a folder (or JSON manifest) of same-topology OBJ files, one per shape plus a neutral.
+
+Only ``v``/``vt``/``f`` lines are read, in file order: trimesh's default loader splits vertices at UV
+seams and reorders them, which destroys the vertex correspondence between shapes.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_text
+from ..errors import HeadImportError
+from ..model import BlendShape, HeadRig
+from ..resources import load_json
+
+MANIFEST = "head.json"
+NEUTRAL_NAMES = ("neutral.obj", "base.obj")
+
+
+@dataclass(frozen=True)
+class ObjMesh:
+    points: np.ndarray  # (N, 3)
+    faces: np.ndarray  # (F, 3)
+    uvs: np.ndarray | None  # (N, 2) when every corner's vt index equals its v index
+    face_key: bytes  # digest of the face lines: equal text means equal topology, without parsing
+
+
+def _floats(lines: list[bytes], width: int, path: Path, tag: str) -> np.ndarray:
+    if not lines:
+        return np.zeros((0, width))
+    try:
+        rows = [line.split()[1 : width + 1] for line in lines]
+        return np.array(rows, dtype=np.float64).reshape(len(lines), width)
+    except ValueError:
+        raise HeadImportError(f"{path}: a '{tag}' line does not hold {width} numbers; re-export the OBJ") from None
+
+
+def parse_obj(path: Path, like: ObjMesh | None = None) -> ObjMesh:
+    """Read one OBJ's positions and triangulated faces, preserving vertex order.
+
+    With ``like`` (the neutral), faces whose text matches it are not parsed again.
+    """
+    try:
+        data = path.read_bytes()
+    except OSError as error:
+        raise HeadImportError(f"{path}: cannot read ({error.strerror})") from None
+    v_lines, vt_lines, f_lines = [], [], []
+    for line in data.splitlines():
+        if line.startswith(b"v "):
+            v_lines.append(line)
+        elif line.startswith(b"vt "):
+            vt_lines.append(line)
+        elif line.startswith(b"f "):
+            f_lines.append(line)
+    if not v_lines:
+        raise HeadImportError(f"{path}: no vertices ('v' lines) found; the file is empty or not an OBJ")
+    points = _floats(v_lines, 3, path, "v")
+    face_key = hashlib.sha256(b"\n".join(f_lines)).digest()
+    if like is not None and face_key == like.face_key and len(points) == len(like.points):
+        return ObjMesh(points, like.faces, like.uvs, face_key)
+    n = len(points)
+    triangles, uv_match = [], True
+    for number, line in enumerate(f_lines):
+        corners = line.split()[1:]
+        v_idx, t_idx = [], []
+        for corner in corners:
+            parts = corner.split(b"/")
+            v_idx.append(int(parts[0]))
+            if len(parts) > 1 and parts[1]:
+                t_idx.append(int(parts[1]))
+        if len(v_idx) < 3:
+            raise HeadImportError(f"{path}: face {number + 1} has fewer than 3 corners")
+        v_idx = [i - 1 if i > 0 else n + i for i in v_idx]  # OBJ is 1-based; negatives count back
+        if len(t_idx) != len(v_idx) or [i - 1 for i in t_idx] != v_idx:
+            uv_match = False
+        triangles.extend((v_idx[0], v_idx[k], v_idx[k + 1]) for k in range(1, len(v_idx) - 1))
+    faces = np.array(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(faces) and (faces.min() < 0 or faces.max() >= n):
+        raise HeadImportError(f"{path}: a face references a vertex outside 1..{n}")
+    uvs = None
+    if uv_match and len(vt_lines) == n and len(f_lines):
+        uvs = _floats(vt_lines, 2, path, "vt")
+    return ObjMesh(points, faces, uvs, face_key)
+
+
+def _manifest_entries(path: Path) -> tuple[Path, dict[str, Path], float, str]:
+    document = load_json(path, "head_manifest")
+    base = path.parent
+    shapes = {name: base / file for name, file in document["shapes"].items()}
+    return base / document["neutral"], shapes, float(document.get("meters_per_unit", 1.0)), document.get("up_axis", "Y")
+
+
+def _folder_entries(folder: Path) -> tuple[Path, dict[str, Path], float, str]:
+    if (folder / MANIFEST).is_file():
+        return _manifest_entries(folder / MANIFEST)
+    files = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".obj")
+    neutral = next((p for p in files if p.name.lower() in NEUTRAL_NAMES), None)
+    if neutral is None:
+        found = ", ".join(p.name for p in files[:8]) or "no .obj files"
+        raise HeadImportError(f"{folder}: no neutral mesh; name it neutral.obj (or base.obj), or add a {MANIFEST} manifest (found: {found})")
+    return neutral, {p.stem: p for p in files if p != neutral}, 1.0, "Y"
+
+
+def read(path: Path, mesh: str | None = None) -> HeadRig:
+    """Read an OBJ head: a folder, a ``.json`` manifest, or a single ``.obj`` (a neutral without shapes)."""
+    path = Path(path)
+    if path.is_dir():
+        neutral_path, shape_paths, meters_per_unit, up_axis = _folder_entries(path)
+    elif path.suffix.lower() == ".json":
+        neutral_path, shape_paths, meters_per_unit, up_axis = _manifest_entries(path)
+    else:
+        neutral_path, shape_paths, meters_per_unit, up_axis = path, {}, 1.0, "Y"
+    neutral = parse_obj(neutral_path)
+    shapes = []
+    for name, shape_path in shape_paths.items():
+        target = parse_obj(shape_path, like=neutral)
+        if len(target.points) != len(neutral.points) or not np.array_equal(target.faces, neutral.faces):
+            raise HeadImportError(
+                f"{shape_path}: shape '{name}' does not match the topology of {neutral_path.name} "
+                f"({len(target.points)} vs {len(neutral.points)} vertices, {len(target.faces)} vs {len(neutral.faces)} "
+                "triangles); export every shape from the same mesh without reordering"
+            )
+        if not np.all(np.isfinite(target.points)):
+            raise HeadImportError(f"{shape_path}: shape '{name}' has NaN/inf positions; re-export it")
+        shapes.append(BlendShape.from_dense(name, target.points - neutral.points))
+    notes = () if path.suffix.lower() == ".json" or (path.is_dir() and (path / MANIFEST).is_file()) else (
+        "OBJ files carry no units: metres assumed (set meters_per_unit in a head.json manifest)",)
+    return HeadRig(points=neutral.points, faces=neutral.faces, shapes=tuple(shapes), uvs=neutral.uvs,
+                   meters_per_unit=meters_per_unit, up_axis=up_axis, source=path, mesh_name=neutral_path.stem, notes=notes)
+
+
+def _file_name(name: str, taken: set[str]) -> str:
+    stem = re.sub(r"[^A-Za-z0-9_.-]", "_", name) or "shape"
+    candidate, k = stem, 1
+    while candidate.lower() in taken:
+        k += 1
+        candidate = f"{stem}_{k}"
+    taken.add(candidate.lower())
+    return candidate + ".obj"
+
+
+def _obj_text(points: np.ndarray, face_lines: str, uv_lines: str) -> str:
+    vertex_lines = "".join(f"v {x:.10g} {y:.10g} {z:.10g}\n" for x, y, z in points.tolist())
+    return vertex_lines + uv_lines + face_lines
+
+
+def write(head: HeadRig, folder: Path) -> Path:
+    """Write ``folder/neutral.obj``, one OBJ per shape and a ``head.json`` manifest (names and units)."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if head.uvs is not None:
+        uv_lines = "".join(f"vt {u:.10g} {v:.10g}\n" for u, v in head.uvs.tolist())
+        face_lines = "".join(f"f {a}/{a} {b}/{b} {c}/{c}\n" for a, b, c in (head.faces + 1).tolist())
+    else:
+        uv_lines = ""
+        face_lines = "".join(f"f {a} {b} {c}\n" for a, b, c in (head.faces + 1).tolist())
+    taken = {"neutral", MANIFEST.removesuffix(".json")}
+    files = {}
+    write_text(folder / "neutral.obj", _obj_text(head.points, face_lines, uv_lines))
+    for shape in head.shapes:
+        files[shape.name] = _file_name(shape.name, taken)
+        write_text(folder / files[shape.name], _obj_text(head.points + shape.dense(len(head.points)), face_lines, uv_lines))
+    manifest = {"schema_version": 1, "neutral": "neutral.obj", "shapes": files,
+                "meters_per_unit": head.meters_per_unit, "up_axis": head.up_axis}
+    write_text(folder / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+    return folder

@@ -1,0 +1,61 @@
+"""Find the bundled ``schemas/`` and ``templates/`` from a checkout or from an installed wheel.
+
+In a checkout they sit beside the package; a wheel carries them inside it as ``assetgen/_data/``.
+"""
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from pathlib import Path
+
+import jsonschema
+
+from .errors import SchemaError
+
+_PACKAGE = Path(__file__).resolve().parent
+
+
+def data_dir(name: str) -> Path:
+    """The folder ``schemas`` or ``templates``, wherever this install keeps it."""
+    for candidate in (_PACKAGE / "_data" / name, _PACKAGE.parent / name):
+        if candidate.is_dir():
+            return candidate
+    raise FileNotFoundError(f"assetgen is installed without its '{name}' folder; reinstall the package")
+
+
+def template_path(*parts: str) -> Path:
+    return data_dir("templates").joinpath(*parts)
+
+
+@lru_cache(maxsize=None)
+def schema(name: str) -> dict:
+    """The JSON schema ``schemas/NAME.schema.json``."""
+    return json.loads((data_dir("schemas") / f"{name}.schema.json").read_text(encoding="utf-8"))
+
+
+def validate(document: object, schema_name: str, source: Path | str) -> None:
+    """Check a user file's content against its schema; the error names the file and field.
+
+    Raises
+    ------
+    SchemaError
+        ``FILE: /json/pointer: what is wrong``, for the first error found.
+    """
+    validator = jsonschema.Draft202012Validator(schema(schema_name))
+    errors = sorted(validator.iter_errors(document), key=lambda e: (list(e.absolute_path), e.message))
+    if errors:
+        error = errors[0]
+        pointer = "/" + "/".join(str(p) for p in error.absolute_path)
+        raise SchemaError(f"{source}: {pointer}: {error.message}")
+
+
+def load_json(path: Path, schema_name: str) -> dict:
+    """Read and validate a JSON user file."""
+    try:
+        document = json.loads(Path(path).read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise SchemaError(f"{path}: file not found") from None
+    except json.JSONDecodeError as error:
+        raise SchemaError(f"{path}: line {error.lineno} column {error.colno}: invalid JSON ({error.msg})") from None
+    validate(document, schema_name, path)
+    return document
