@@ -2,8 +2,9 @@
 
 Reads dense and sparse accessors, ``KHR_mesh_quantization`` (normalized integer attributes and
 targets), ``EXT_meshopt_compression`` (decoded with the ``meshopt`` package) and meshes of several
-primitives (concatenated into one vertex array). Node transforms and skinning are not applied: a head
-is kept in its mesh's own space, which is what morph-target deltas are authored in.
+primitives (concatenated into one vertex array). The mesh's node transform is applied (quantized
+files dequantize through it); for a skinned mesh glTF ignores node transforms and the real size only
+appears after bind-pose skinning, which is not applied — the reader says so in the head's notes.
 """
 from __future__ import annotations
 
@@ -166,6 +167,32 @@ def _choose_mesh(doc: _Document, name: str | None) -> int:
     return max(with_targets, key=score)
 
 
+def _local_matrix(node: pygltflib.Node) -> np.ndarray:
+    if node.matrix:
+        return np.array(node.matrix, dtype=np.float64).reshape(4, 4).T  # glTF stores column-major
+    x, y, z, w = node.rotation or (0.0, 0.0, 0.0, 1.0)
+    rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                         [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                         [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    matrix = np.eye(4)
+    matrix[:3, :3] = rotation * np.array(node.scale or (1.0, 1.0, 1.0))
+    matrix[:3, 3] = node.translation or (0.0, 0.0, 0.0)
+    return matrix
+
+
+def _world_matrix(gltf: pygltflib.GLTF2, mesh_index: int) -> tuple[np.ndarray, bool]:
+    """World matrix of the first node that instances the mesh, and whether that node is skinned."""
+    parent = {child: i for i, node in enumerate(gltf.nodes) for child in (node.children or [])}
+    for i, node in enumerate(gltf.nodes):
+        if node.mesh == mesh_index:
+            matrix, j = np.eye(4), i
+            while j is not None:
+                matrix = _local_matrix(gltf.nodes[j]) @ matrix
+                j = parent.get(j)
+            return matrix, node.skin is not None
+    return np.eye(4), False
+
+
 def read(path: Path, mesh: str | None = None) -> HeadRig:
     """Read the head mesh of a .glb/.gltf: the mesh binding the most visemes, or the one named ``mesh``."""
     path = Path(path)
@@ -195,25 +222,30 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
             position = target.POSITION if isinstance(target, pygltflib.Attributes) else target.get("POSITION")
             deltas[t].append(doc.accessor(position) if position is not None else np.zeros_like(p))
         offset += len(p)
+    world, skinned = _world_matrix(doc.gltf, mesh_index)
+    if skinned:
+        world = np.eye(4)
+    linear = world[:3, :3]
     shapes = []
     for name, parts in zip(names, deltas):
-        dense = np.concatenate(parts)
+        dense = np.concatenate(parts) @ linear.T
         if not np.all(np.isfinite(dense)):
             raise HeadImportError(f"{path}: shape '{name}' has NaN/inf deltas; fix or re-export the shape")
         shapes.append(BlendShape.from_dense(name, dense))
     notes = []
-    nodes = [n for n in doc.gltf.nodes if n.mesh == mesh_index]
-    if any(n.skin is not None for n in nodes):
-        notes.append("skinned mesh: node transforms and skinning are not applied; sizes are the mesh's bind-space units")
-    elif any(n.scale not in (None, [1, 1, 1]) or n.matrix not in (None, []) for n in nodes):
-        notes.append("node transform (scale/matrix) is not applied; positions are in the mesh's own space")
+    if skinned:
+        notes.append("skinned mesh: node scale and skinning are not applied; sizes are the mesh's bind-space units")
+    normals = [n @ linear.T for n in normals] if all(n is not None for n in normals) else None
+    if normals is not None:
+        normals = np.concatenate(normals)
+        normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
     if len(doc.gltf.meshes) > 1:
         notes.append(f"mesh '{gmesh.name}' chosen of {len(doc.gltf.meshes)}; pass --mesh NAME for another")
     return HeadRig(
-        points=np.concatenate(points),
+        points=np.concatenate(points) @ linear.T + world[:3, 3],
         faces=np.concatenate(faces),
         shapes=tuple(shapes),
-        normals=np.concatenate(normals) if all(n is not None for n in normals) else None,
+        normals=normals,
         uvs=np.concatenate(uvs) if all(u is not None for u in uvs) else None,
         meters_per_unit=1.0,
         up_axis="Y",
