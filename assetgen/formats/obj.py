@@ -27,64 +27,86 @@ class ObjMesh:
     points: np.ndarray  # (N, 3)
     faces: np.ndarray  # (F, 3)
     uvs: np.ndarray | None  # (N, 2) when every corner's vt index equals its v index
-    face_key: bytes  # digest of the face lines: equal text means equal topology, without parsing
+    face_key: bytes  # digest of the text from the first face line on: equal text means equal topology
 
 
-def _floats(lines: list[bytes], width: int, path: Path, tag: str) -> np.ndarray:
-    if not lines:
-        return np.zeros((0, width))
+_V = re.compile(rb"^v[ \t]+([^\r\n]*)", re.M)
+_VT = re.compile(rb"^vt[ \t]+([^\r\n]*)", re.M)
+_F = re.compile(rb"^f[ \t]+([^\r\n]*)", re.M)
+
+
+def _line_start(data: bytes, tag: bytes) -> int:
+    """Offset of the first line starting with ``tag`` (bytes.find: much faster than a multiline regex)."""
+    if data.startswith(tag):
+        return 0
+    found = data.find(b"\n" + tag)
+    return found + 1 if found >= 0 else -1
+
+
+def _vertex_block(data: bytes) -> np.ndarray | None:
+    """Positions parsed in one call when the 'v' lines are one block of 'x y z' rows (the usual export)."""
+    start = _line_start(data, b"v ")
+    if start < 0:
+        return None
+    last = data.rfind(b"\nv ")
+    end = data.find(b"\n", max(last + 1, start))
+    block = data[start : end if end >= 0 else len(data)].rstrip(b"\r")
+    rows = block.count(b"\n") + 1
+    if block.count(b"\nv ") != rows - 1:
+        return None  # other lines are mixed in
+    values = np.fromstring(block.replace(b"v ", b" ").decode("ascii", "replace"), sep=" ")
+    return values.reshape(rows, 3) if len(values) == 3 * rows else None
+
+
+def _rows(matches: list[bytes], width: int, path: Path, tag: str) -> np.ndarray:
     try:
-        rows = [line.split()[1 : width + 1] for line in lines]
-        return np.array(rows, dtype=np.float64).reshape(len(lines), width)
+        return np.array([m.split()[:width] for m in matches], dtype=np.float64).reshape(len(matches), width)
     except ValueError:
         raise HeadImportError(f"{path}: a '{tag}' line does not hold {width} numbers; re-export the OBJ") from None
+
+
+def _faces(rows: list[bytes], n: int, path: Path) -> tuple[np.ndarray, bool]:
+    """Fan-triangulated faces and whether every corner's vt index equals its v index."""
+    triangles, uv_match = [], True
+    for number, row in enumerate(rows):
+        corners = [c.split(b"/") for c in row.split()]
+        if len(corners) < 3:
+            raise HeadImportError(f"{path}: face {number + 1} has fewer than 3 corners")
+        v_idx = [int(c[0]) for c in corners]
+        v_idx = [i - 1 if i > 0 else n + i for i in v_idx]  # OBJ is 1-based; negatives count back
+        t_idx = [int(c[1]) - 1 for c in corners if len(c) > 1 and c[1]]
+        uv_match = uv_match and t_idx == v_idx
+        triangles.extend((v_idx[0], v_idx[k], v_idx[k + 1]) for k in range(1, len(v_idx) - 1))
+    faces = np.array(triangles, dtype=np.int64).reshape(-1, 3)
+    if len(faces) and (faces.min() < 0 or faces.max() >= n):
+        raise HeadImportError(f"{path}: a face references a vertex outside 1..{n}")
+    return faces, uv_match
 
 
 def parse_obj(path: Path, like: ObjMesh | None = None) -> ObjMesh:
     """Read one OBJ's positions and triangulated faces, preserving vertex order.
 
-    With ``like`` (the neutral), faces whose text matches it are not parsed again.
+    With ``like`` (the neutral), a file whose face text matches it reuses its faces unparsed.
     """
     try:
         data = path.read_bytes()
     except OSError as error:
         raise HeadImportError(f"{path}: cannot read ({error.strerror})") from None
-    v_lines, vt_lines, f_lines = [], [], []
-    for line in data.splitlines():
-        if line.startswith(b"v "):
-            v_lines.append(line)
-        elif line.startswith(b"vt "):
-            vt_lines.append(line)
-        elif line.startswith(b"f "):
-            f_lines.append(line)
-    if not v_lines:
-        raise HeadImportError(f"{path}: no vertices ('v' lines) found; the file is empty or not an OBJ")
-    points = _floats(v_lines, 3, path, "v")
-    face_key = hashlib.sha256(b"\n".join(f_lines)).digest()
+    points = _vertex_block(data)
+    if points is None:
+        matches = _V.findall(data)
+        if not matches:
+            raise HeadImportError(f"{path}: no vertices ('v' lines) found; the file is empty or not an OBJ")
+        points = _rows(matches, 3, path, "v")
+    first_face = _line_start(data, b"f ")
+    face_key = hashlib.sha256(data[first_face:] if first_face >= 0 else b"").digest()
     if like is not None and face_key == like.face_key and len(points) == len(like.points):
         return ObjMesh(points, like.faces, like.uvs, face_key)
-    n = len(points)
-    triangles, uv_match = [], True
-    for number, line in enumerate(f_lines):
-        corners = line.split()[1:]
-        v_idx, t_idx = [], []
-        for corner in corners:
-            parts = corner.split(b"/")
-            v_idx.append(int(parts[0]))
-            if len(parts) > 1 and parts[1]:
-                t_idx.append(int(parts[1]))
-        if len(v_idx) < 3:
-            raise HeadImportError(f"{path}: face {number + 1} has fewer than 3 corners")
-        v_idx = [i - 1 if i > 0 else n + i for i in v_idx]  # OBJ is 1-based; negatives count back
-        if len(t_idx) != len(v_idx) or [i - 1 for i in t_idx] != v_idx:
-            uv_match = False
-        triangles.extend((v_idx[0], v_idx[k], v_idx[k + 1]) for k in range(1, len(v_idx) - 1))
-    faces = np.array(triangles, dtype=np.int64).reshape(-1, 3)
-    if len(faces) and (faces.min() < 0 or faces.max() >= n):
-        raise HeadImportError(f"{path}: a face references a vertex outside 1..{n}")
+    faces, uv_match = _faces(_F.findall(data), len(points), path)
     uvs = None
-    if uv_match and len(vt_lines) == n and len(f_lines):
-        uvs = _floats(vt_lines, 2, path, "vt")
+    if uv_match and len(faces):
+        vt = _VT.findall(data)
+        uvs = _rows(vt, 2, path, "vt") if len(vt) == len(points) else None
     return ObjMesh(points, faces, uvs, face_key)
 
 
