@@ -5,7 +5,9 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-$(shell cksum pyproject.toml | cut -d' ' -f1)
 OUT ?= out/demo
 
-.PHONY: demo test sample-head benchmark clean
+JS_STAMP := tests/js/node_modules/.package-lock.json
+
+.PHONY: demo test sample-head benchmark clean js-tools
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -17,7 +19,14 @@ demo: $(STAMP)
 	$(BIN)/assetgen inspect sample_heads/mara.glb
 	$(BIN)/assetgen basis sample_heads/mara.glb --out $(OUT)/mara.basis.npz
 
-test: $(STAMP)
+# The Khronos glTF validator (npm) for the exporter tests; without npm those tests skip (never in CI).
+$(JS_STAMP): tests/js/package-lock.json
+	@if command -v npm >/dev/null; then npm ci --prefix tests/js --no-audit --no-fund --loglevel=error; \
+	else echo "npm not found: glTF validator tests will be skipped"; fi
+
+js-tools: $(JS_STAMP)
+
+test: $(STAMP) js-tools
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 sample-head: $(STAMP)

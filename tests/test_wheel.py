@@ -1,0 +1,25 @@
+"""A real wheel carries schemas/ and templates/, and the installed package finds them."""
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def test_wheel_install_finds_schemas_and_templates(tmp_path):
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path)],
+                   check=True, capture_output=True)
+    wheel = next(tmp_path.glob("assetgen-*.whl"))
+    names = zipfile.ZipFile(wheel).namelist()
+    assert "assetgen/_data/schemas/viseme_binding.schema.json" in names
+    assert "assetgen/_data/templates/visemes/oculus.json" in names
+    target = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
+                   check=True, capture_output=True)
+    probe = ("import assetgen, assetgen.resources as r, assetgen.binding as b; "
+             "print(assetgen.__file__); print(r.data_dir('templates')); print(sorted(x.name for x in b.shipped_bindings()))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=tmp_path,
+                         env={"PYTHONPATH": str(target), "PATH": ""}).stdout.splitlines()
+    assert out[0].startswith(str(target)) and out[1].startswith(str(target / "assetgen" / "_data"))
+    assert out[2] == "['arkit', 'oculus', 'sample_head']"
