@@ -32,11 +32,16 @@ def cmd_inspect(args: argparse.Namespace) -> int:
     print(f"{report['source']}: mesh '{report['mesh']}', {report['vertices']} vertices, {report['faces']} triangles, "
           f"{len(report['shapes'])} shapes, {report['units']['meters_per_unit']:g} m/unit, {report['units']['up_axis']} up")
     for s in report["shapes"]:
-        extra = f"  in-betweens {', '.join(str(ib['weight']) for ib in s['inbetweens'])}" if s["inbetweens"] else ""
+        weights = ", ".join(f"{ib['weight']:.4g}" for ib in s["inbetweens"])
+        extra = f"  in-betweens at {weights}" if weights else ""
         print(f"  {s['name']:<28} {s['moved_vertices']:>7} moved  max {s['max_displacement_m'] * 1000:8.3f} mm{extra}")
     visemes = report["visemes"]
-    status = "all 15 visemes bound" if not visemes["missing"] else f"missing {', '.join(visemes['missing'])}"
-    print(f"binding '{visemes['binding']}': {status}")
+    if not visemes["missing"]:
+        print(f"binding '{visemes['binding']}': all 15 visemes bound")
+    elif len(visemes["bound"]) <= 1:
+        print("binding: no shipped binding matches these shape names; write one and pass --binding FILE")
+    else:
+        print(f"binding '{visemes['binding']}': missing {', '.join(visemes['missing'])}")
     for note in report["notes"]:
         print(f"note: {note}")
     return 0

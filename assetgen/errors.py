@@ -23,3 +23,11 @@ class BindingError(AssetgenError):
 
 class BasisError(AssetgenError):
     """A PCA basis cannot be computed, loaded or applied."""
+
+
+class InfeasibleTrajectoryError(AssetgenError):
+    """The acceleration bound and the range constraints cannot both hold (paper §5, "fighting")."""
+
+
+class ProblemError(AssetgenError):
+    """A trajectory problem (targets, ranges, γ) is malformed."""

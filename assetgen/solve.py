@@ -1,0 +1,264 @@
+"""Solve one line's per-component trajectories, apply the infeasibility policy, report what happened.
+
+Policies when γ and the ranges cannot both hold (paper §5, "constraints fighting"):
+- ``relax-acceleration`` (default): the smallest feasible γ* by LP, then the QP at γ*·(1 + margin).
+  Keeps the speaker's ranges (speaker-dependent articulation).
+- ``relax-ranges``: the smallest uniform widening δ of every range, in units of its own half-width, by
+  LP at the requested γ, then the QP (the paper's Fig. 6(c) mumbling).
+- ``soft``: ranges become L1-elastic with penalty ρ_i ∝ w_i / half-width_i, so narrow, heavy targets
+  such as the B.M.P closure give way last. Always feasible.
+- ``error``: raise ``InfeasibleTrajectoryError`` with γ and the smallest feasible γ*.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+from scipy.optimize import linprog
+
+from .errors import InfeasibleTrajectoryError, ProblemError
+from .qp import Component, LineMatrices
+from .solvers import FEASIBILITY_TOL, Status, choose, solve_qp
+
+POLICIES = ("relax-acceleration", "relax-ranges", "soft", "error")
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """solver: auto | daqp | clarabel | sqp. knots_per_gap: extra knots between consecutive targets.
+    margin: relaxed bounds are the LP's minimum × (1 + margin), so the re-solve is strictly feasible."""
+
+    solver: str = "auto"
+    knots_per_gap: int = 1
+    on_infeasible: str = "relax-acceleration"
+    margin: float = 0.01
+
+
+@dataclass(frozen=True)
+class SolveReport:
+    """What one component's solve did. Errors and violations are in the component's value units."""
+
+    status: str
+    solver: str
+    native_status: str
+    policy_applied: str  # "none" or the policy that fired
+    relaxation: float  # relax-acceleration: γ_used/γ; relax-ranges: widening in half-widths; soft: total slack
+    gamma_requested: float
+    gamma_used: float
+    max_abs_accel: float
+    max_range_violation: float
+    target_errors: tuple[float, ...]
+    objective: float
+    solve_ms: float
+
+    def to_json(self) -> dict:
+        return {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One component's clamped cubic B-spline: ``scipy.interpolate.BSpline(knots, coefficients, 3)``."""
+
+    knots: np.ndarray
+    coefficients: np.ndarray
+    report: SolveReport
+
+
+@dataclass
+class _Work:
+    """One component's QP data at a given γ and ranges."""
+
+    component: Component
+    matrices: LineMatrices
+    x0: np.ndarray = field(init=False)
+    f: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.x0 = self.matrices.fixed_points(self.component)
+        self.f = self.matrices.linear_term(self.component, self.x0)
+
+
+def check_component(problem_id: str, index: int, c: Component, start: float, end: float) -> None:
+    """Raise ``ProblemError`` naming the problem, component and field for malformed input."""
+    where = f"problem '{problem_id}' component {index}"
+    arrays = {"time": c.times, "value": c.values, "weight": c.weights, "lo": c.lo, "hi": c.hi}
+    if len(c.times) == 0:
+        raise ProblemError(f"{where}: no targets; give each component at least one target")
+    for name, array in arrays.items():
+        if len(array) != len(c.times):
+            raise ProblemError(f"{where}: {len(array)} '{name}' values for {len(c.times)} targets")
+        if not np.all(np.isfinite(array)):
+            raise ProblemError(f"{where}: target {int(np.flatnonzero(~np.isfinite(array))[0])} has a non-finite '{name}'")
+    for name, value in (("rest_start", c.rest_start), ("rest_end", c.rest_end), ("gamma", c.gamma), ("start", start), ("end", end)):
+        if not np.isfinite(value):
+            raise ProblemError(f"{where}: '{name}' is not a finite number")
+    if not end > start:
+        raise ProblemError(f"problem '{problem_id}': end {end} must be after start {start}")
+    if c.gamma <= 0:
+        raise ProblemError(f"{where}: gamma must be > 0, not {c.gamma}")
+    if np.any(np.diff(c.times) <= 0):
+        i = int(np.flatnonzero(np.diff(c.times) <= 0)[0]) + 1
+        raise ProblemError(f"{where}: target {i} time {c.times[i]} is not after target {i - 1} ({c.times[i - 1]}); times must increase strictly")
+    outside = np.flatnonzero((c.times <= start) | (c.times >= end))
+    if len(outside):
+        i = int(outside[0])
+        raise ProblemError(f"{where}: target {i} time {c.times[i]} is outside ({start}, {end}); targets lie strictly inside the line")
+    if np.any(c.lo > c.hi):
+        i = int(np.flatnonzero(c.lo > c.hi)[0])
+        raise ProblemError(f"{where}: target {i} has lo {c.lo[i]} > hi {c.hi[i]}")
+    if np.any(c.weights < 0):
+        raise ProblemError(f"{where}: weights must be ≥ 0")
+
+
+def _accel_rows(w: _Work) -> tuple[np.ndarray, np.ndarray]:
+    """Unscaled S″ rows in the free variables and their offset: S″(knots) = D y + c."""
+    m = w.matrices
+    return m.a_accel * m.accel_scale[:, None], (m.maps.accel @ w.x0)[m.accel_rows]
+
+
+def smallest_gamma(w: _Work, lo=None, hi=None) -> float | None:
+    """LP: the smallest γ for which the ranges can hold (None if they cannot hold for any γ)."""
+    d, c = _accel_rows(w)
+    a_r = w.matrices.a_range
+    b_off = w.matrices.maps.evaluate @ w.x0
+    lo = w.component.lo if lo is None else lo
+    hi = w.component.hi if hi is None else hi
+    k = w.matrices.n_free
+    ones = np.ones((len(d), 1))
+    a_ub = np.vstack([np.hstack([d, -ones]), np.hstack([-d, -ones]), np.hstack([a_r, np.zeros((len(a_r), 1))]),
+                      np.hstack([-a_r, np.zeros((len(a_r), 1))])])
+    b_ub = np.concatenate([-c, c, hi - b_off, b_off - lo])
+    cost = np.zeros(k + 1)
+    cost[-1] = 1.0
+    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * k + [(0, None)], method="highs")
+    return float(result.x[-1]) if result.status == 0 else None
+
+
+def smallest_widening(w: _Work, gamma: float) -> float:
+    """LP: the smallest δ ≥ 0 such that ranges widened by δ half-widths (at least 1e-3 units) can hold."""
+    d, c = _accel_rows(w)
+    a_r = w.matrices.a_range
+    b_off = w.matrices.maps.evaluate @ w.x0
+    half = _half_widths(w.component)[:, None]
+    k = w.matrices.n_free
+    a_ub = np.vstack([np.hstack([d, np.zeros((len(d), 1))]), np.hstack([-d, np.zeros((len(d), 1))]),
+                      np.hstack([a_r, -half]), np.hstack([-a_r, -half])])
+    b_ub = np.concatenate([gamma - c, gamma + c, w.component.hi - b_off, b_off - w.component.lo])
+    cost = np.zeros(k + 1)
+    cost[-1] = 1.0
+    result = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=[(None, None)] * k + [(0, None)], method="highs")
+    if result.status != 0:
+        raise InfeasibleTrajectoryError(f"acceleration bound {gamma:g} cannot even bring the trajectory from rest to rest; raise gamma")
+    return float(result.x[-1])
+
+
+def _half_widths(c: Component) -> np.ndarray:
+    return np.maximum(0.5 * (c.hi - c.lo), 1e-3)
+
+
+def _qp(w: _Work, gamma: float, backend: str, lo=None, hi=None, chol=None):
+    a, lower, upper = w.matrices.constraints(w.component, w.x0, gamma, lo, hi)
+    if chol is not None:  # the unconstrained optimum, if feasible, is the optimum: one shared factorisation
+        y = cho_solve(chol, -w.f)
+        values = a @ y
+        if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
+            return y, Status.OPTIMAL, "unconstrained optimum is feasible"
+    result = solve_qp(w.matrices.hessian, w.f, a, lower, upper, backend)
+    return result.y, result.status, result.native
+
+
+def _soft(w: _Work, gamma: float, backend: str):
+    """Ranges as L1-elastic constraints: variables (y, s ≥ 0), penalty ρ_i s_i with ρ_i ∝ w_i / half-width_i."""
+    m, k = len(w.component.times), w.matrices.n_free
+    h = w.matrices.hessian
+    scale = np.trace(h) / k
+    rho = scale * (w.component.weights + 1e-3) / _half_widths(w.component)
+    h_soft = np.block([[h, np.zeros((k, m))], [np.zeros((m, k)), 1e-9 * scale * np.eye(m)]])
+    f_soft = np.concatenate([w.f, rho])
+    a, lower, upper = w.matrices.constraints(w.component, w.x0, gamma)
+    a_r, a_acc = a[:m], a[m:]
+    eye = np.eye(m)
+    a_soft = np.vstack([np.hstack([a_r, eye]), np.hstack([a_r, -eye]), np.hstack([a_acc, np.zeros((len(a_acc), m))]),
+                        np.hstack([np.zeros((m, k)), eye])])
+    lower_soft = np.concatenate([lower[:m], np.full(m, -np.inf), lower[m:], np.zeros(m)])
+    upper_soft = np.concatenate([np.full(m, np.inf), upper[:m], upper[m:], np.full(m, np.inf)])
+    result = solve_qp(h_soft, f_soft, a_soft, lower_soft, upper_soft, backend)
+    if result.y is None:
+        return None, result.status, result.native, 0.0
+    return result.y[:k], result.status, result.native, float(result.y[k:].sum())
+
+
+def _report(w: _Work, y: np.ndarray, status: Status, backend: str, native: str, policy: str, relaxation: float,
+            gamma: float, gamma_used: float, elapsed_ms: float) -> tuple[np.ndarray, SolveReport]:
+    x = w.matrices.control_points(w.x0, y)
+    values = w.matrices.maps.evaluate @ x
+    c = w.component
+    errors = values - c.values
+    violation = np.maximum(c.lo - values, values - c.hi).max(initial=0.0)
+    report = SolveReport(
+        status=status.value, solver=backend, native_status=native, policy_applied=policy, relaxation=float(relaxation),
+        gamma_requested=float(gamma), gamma_used=float(gamma_used),
+        max_abs_accel=float(np.abs(w.matrices.maps.accel @ x).max()),
+        max_range_violation=float(max(violation, 0.0)),
+        target_errors=tuple(float(e) for e in errors),
+        objective=float(np.sum(c.weights * errors**2)),
+        solve_ms=elapsed_ms,
+    )
+    return x, report
+
+
+def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, chol=None) -> Trajectory:
+    """Solve one component, applying the policy if γ and the ranges fight."""
+    started = time.perf_counter()
+    c = w.component
+    backend = choose(options.solver, w.matrices.n_free)
+    y, status, native = _qp(w, c.gamma, backend, chol=chol)
+    policy, relaxation, gamma_used = "none", 0.0, c.gamma
+    if status is not Status.OPTIMAL:
+        if status is not Status.INFEASIBLE and backend != "sqp":
+            raise InfeasibleTrajectoryError(f"line '{line_id}' component {index}: solver {backend} failed ({native}); try --solver clarabel or daqp")
+        gamma_min = smallest_gamma(w)
+        if gamma_min is None:
+            raise InfeasibleTrajectoryError(f"line '{line_id}' component {index}: the ranges cannot be met by any trajectory from rest to rest; widen them")
+        if options.on_infeasible == "error":
+            raise InfeasibleTrajectoryError(
+                f"line '{line_id}' component {index}: acceleration bound {c.gamma:.6g} cannot be met with the range "
+                f"constraints; minimal feasible bound is {gamma_min:.6g} — raise it, or use on_infeasible='relax-acceleration' or 'relax-ranges'")
+        policy = options.on_infeasible
+        if policy == "relax-acceleration":
+            gamma_used = gamma_min * (1 + options.margin)
+            relaxation = gamma_used / c.gamma
+            y, status, native = _qp(w, gamma_used, backend)
+        elif policy == "relax-ranges":
+            delta = smallest_widening(w, c.gamma) * (1 + options.margin) + 1e-9
+            half = _half_widths(c)
+            relaxation = delta
+            y, status, native = _qp(w, c.gamma, backend, c.lo - delta * half, c.hi + delta * half)
+        elif policy == "soft":
+            y, status, native, relaxation = _soft(w, c.gamma, backend)
+        if status is not Status.OPTIMAL or y is None:
+            raise InfeasibleTrajectoryError(f"line '{line_id}' component {index}: policy {policy} did not give a solution ({native})")
+    elapsed = (time.perf_counter() - started) * 1000
+    x, report = _report(w, y, status, backend, native, policy, relaxation, c.gamma, gamma_used, elapsed)
+    return Trajectory(w.matrices.maps.knots, x, report)
+
+
+def solve_line(line_id: str, start: float, end: float, components: list[Component],
+               options: SolveOptions = SolveOptions()) -> list[Trajectory]:
+    """Solve every component of a line; matrices are built once per distinct (times, weights)."""
+    if options.on_infeasible not in POLICIES:
+        raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {options.on_infeasible!r}")
+    for i, c in enumerate(components):
+        check_component(line_id, i, c, start, end)
+    shared: dict[bytes, tuple[LineMatrices, tuple]] = {}
+    out = []
+    for i, c in enumerate(components):
+        key = c.times.tobytes() + c.weights.tobytes()
+        if key not in shared:
+            matrices = LineMatrices.build(start, end, c.times, c.weights, options.knots_per_gap)
+            shared[key] = (matrices, cho_factor(matrices.hessian))
+        matrices, chol = shared[key]
+        out.append(solve_component(_Work(c, matrices), options, line_id, i, chol=None if options.solver == "sqp" else chol))
+    return out
