@@ -72,20 +72,15 @@ def _violation(a, lower, upper, y) -> np.ndarray:
 
 
 def _polish(h, f, a, lower, upper, y, duals) -> np.ndarray | None:
-    """Exact KKT solve on the active set an interior-point solution points at; None if it is not optimal."""
+    """Exact optimum from an interior-point answer: the active-set iteration started on the set it points at."""
     values = a @ y
-    gap = 1e-6 * (1.0 + np.abs(values))
-    at_lower = (values - lower <= gap) & (duals[0] > 1e-9)
-    at_upper = (upper - values <= gap) & (duals[1] > 1e-9)
-    active = np.flatnonzero(at_lower | at_upper)
-    solved = _kkt(h, f, a[active], np.where(at_lower[active], lower[active], upper[active]))
-    if solved is None:
-        return None
-    y_exact, mu = solved
-    signs_ok = np.all(np.where(at_lower[active], mu <= 1e-9, mu >= -1e-9))
-    if not signs_ok or _violation(a, lower, upper, y_exact).max(initial=-1.0) > FEASIBILITY_TOL:
-        return None
-    return y_exact
+    gap = 1e-7 * (1.0 + np.abs(values))
+    threshold = 1e-7 * max(duals[0].max(initial=0.0), duals[1].max(initial=0.0), 1e-300)
+    at_lower = (values - lower <= gap) | (duals[0] > threshold)
+    at_upper = ((upper - values <= gap) | (duals[1] > threshold)) & ~at_lower
+    start = {int(r): False for r in np.flatnonzero(at_lower)} | {int(r): True for r in np.flatnonzero(at_upper)}
+    result = _sqp(h, f, a, lower, upper, active=start, max_iterations=50)
+    return result.y if result.status is Status.OPTIMAL else None
 
 
 def _clarabel(h, f, a, lower, upper) -> QPResult:
@@ -115,10 +110,13 @@ def _clarabel(h, f, a, lower, upper) -> QPResult:
                     f"clarabel {native}" + ("" if polished is not None else " (unpolished)"), solution.iterations)
 
 
-def _sqp(h, f, a, lower, upper, max_iterations: int = 500) -> QPResult:
-    """Eq. (5) with active-set updates: add the most violated constraint, drop a wrong-signed one."""
-    active: dict[int, bool] = {}  # row -> True if held at its upper bound
-    y = np.linalg.solve(h, -f)  # ΔX_obj from X = 0: the unconstrained Newton step
+def _sqp(h, f, a, lower, upper, active: dict[int, bool] | None = None, max_iterations: int = 300) -> QPResult:
+    """Eq. (5) with active-set updates: add the most violated constraint, drop a wrong-signed one.
+
+    The first pass with no active constraint is the plain Newton step ΔX_obj; each later pass is the
+    Newton step corrected onto the working set's bounds (ΔX_cstr).
+    """
+    active = dict(active or {})  # row -> True if held at its upper bound
     for iteration in range(1, max_iterations + 1):
         rows = np.array(sorted(active), dtype=np.int64)
         bounds = np.array([upper[r] if active[r] else lower[r] for r in rows])
@@ -153,4 +151,9 @@ def choose(solver: str, n_free: int) -> str:
 
 
 def solve_qp(h, f, a, lower, upper, solver: str = "daqp") -> QPResult:
-    return BACKENDS[solver](h, f, a, lower, upper)
+    """Solve with one backend; DAQP's rare cycling or numerical failures fall back to Clarabel."""
+    result = BACKENDS[solver](h, f, a, lower, upper)
+    if solver == "daqp" and result.status in (Status.NUMERICAL_ERROR, Status.MAX_ITERATIONS):
+        fallback = _clarabel(h, f, a, lower, upper)
+        return QPResult(fallback.y, fallback.status, f"{result.native}, then {fallback.native}", result.iterations + fallback.iterations)
+    return result

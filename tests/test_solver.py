@@ -1,0 +1,128 @@
+"""The trajectory solver: constraints hold exactly, policies relax correctly, backends agree."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from scipy.interpolate import BSpline
+
+from assetgen.errors import InfeasibleTrajectoryError, ProblemError
+from assetgen.qp import Component
+from assetgen.solve import SolveOptions, _Work, smallest_gamma, solve_line
+from assetgen.qp import LineMatrices
+
+TOL = 1e-9
+
+
+def problem(seed: int, m: int, half_width: float = 0.15, duration: float = 2.0, weights=None):
+    rng = np.random.default_rng(seed)
+    gaps = rng.uniform(0.5, 1.5, m + 1)
+    times = np.cumsum(gaps)[:-1] / gaps.sum() * duration
+    values = rng.uniform(-1, 1, m)
+    w = np.ones(m) if weights is None else weights
+    return times, values, w, values - half_width, values + half_width
+
+
+def component(times, values, w, lo, hi, gamma, rest=(0.0, 0.0)):
+    return Component(times, values, w, lo, hi, rest[0], rest[1], gamma)
+
+
+def gamma_star(c, duration=2.0):
+    return smallest_gamma(_Work(c, LineMatrices.build(0.0, duration, c.times, c.weights)))
+
+
+def assert_feasible(traj, c, gamma, lo=None, hi=None, duration=2.0):
+    lo = c.lo if lo is None else lo
+    hi = c.hi if hi is None else hi
+    s = BSpline(traj.knots, traj.coefficients, 3)
+    values = s(c.times)
+    scale = 1 + np.abs(values)
+    assert np.all(values >= lo - TOL * scale) and np.all(values <= hi + TOL * scale)
+    grid = np.linspace(0, duration, 4001)
+    knots = np.unique(traj.knots)
+    accel = np.abs(np.concatenate([s.derivative(2)(grid), s.derivative(2)(knots)]))
+    assert accel.max() <= gamma * (1 + TOL) + TOL
+    for end, rest in ((0.0, c.rest_start), (duration, c.rest_end)):
+        assert abs(s(end) - rest) <= TOL and abs(s.derivative(1)(end)) <= TOL * (1 + gamma) and abs(s.derivative(2)(end)) <= TOL * (1 + gamma)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 100_000), m=st.integers(1, 25), factor=st.floats(1.05, 3.0),
+       rest=st.tuples(st.floats(-0.5, 0.5), st.floats(-0.5, 0.5)))
+def test_feasible_problems_satisfy_every_constraint(seed, m, factor, rest):
+    times, values, w, lo, hi = problem(seed, m)
+    probe = component(times, values, w, lo, hi, 1.0, rest)
+    gamma = gamma_star(probe) * factor + 1e-6
+    c = component(times, values, w, lo, hi, gamma, rest)
+    (traj,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="error"))
+    assert traj.report.policy_applied == "none" and traj.report.status == "optimal"
+    assert_feasible(traj, c, gamma)
+    assert traj.report.max_abs_accel <= gamma * (1 + TOL)
+
+
+@settings(max_examples=25, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 100_000), m=st.integers(2, 20), factor=st.floats(0.1, 0.9))
+def test_relaxed_solutions_are_feasible(seed, m, factor):
+    times, values, w, lo, hi = problem(seed, m)
+    gamma = gamma_star(component(times, values, w, lo, hi, 1.0)) * factor
+    c = component(times, values, w, lo, hi, gamma)
+    (acc,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="relax-acceleration"))
+    assert acc.report.policy_applied == "relax-acceleration" and acc.report.gamma_used > gamma
+    assert_feasible(acc, c, acc.report.gamma_used)
+    (ranges,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="relax-ranges"))
+    assert ranges.report.policy_applied == "relax-ranges" and ranges.report.gamma_used == gamma
+    half = np.maximum((hi - lo) / 2, 1e-3) * ranges.report.relaxation
+    assert_feasible(ranges, c, gamma, lo - half, hi + half)
+    assert ranges.report.max_range_violation > 0
+    (soft,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="soft"))
+    assert soft.report.max_abs_accel <= gamma * (1 + TOL)
+    with pytest.raises(InfeasibleTrajectoryError, match=r"line 'p' component 0: acceleration bound .* minimal feasible bound is"):
+        solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="error"))
+
+
+@settings(max_examples=20, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 100_000), m=st.integers(2, 15))
+def test_backends_agree_on_feasible_problems(seed, m):
+    times, values, w, lo, hi = problem(seed, m)
+    gamma = gamma_star(component(times, values, w, lo, hi, 1.0)) * 1.3
+    c = component(times, values, w, lo, hi, gamma)
+    results = {s: solve_line("p", 0.0, 2.0, [c], SolveOptions(solver=s, on_infeasible="error"))[0] for s in ("daqp", "clarabel", "sqp")}
+    reference = results["daqp"].coefficients
+    for name, traj in results.items():
+        assert np.abs(traj.coefficients - reference).max() <= 1e-6 * (1 + np.abs(reference).max()), name
+
+
+def test_weights_matter_only_when_constraints_are_active():
+    times, values, _, lo, hi = problem(7, 8, half_width=5.0)
+    heavy = np.array([1, 1, 1, 10, 1, 1, 1, 1.0])
+    loose = [solve_line("p", 0, 2, [component(times, values, w, lo, hi, 1e7)])[0] for w in (np.ones(8), heavy)]
+    # only the energy regulariser (relative weight 1e-4) sees the weights: its effect stays below 1e-4
+    assert np.abs(loose[0].coefficients - loose[1].coefficients).max() < 1e-4
+    assert np.abs(loose[0].report.target_errors).max() < 1e-4  # targets are interpolated
+    tight = [solve_line("p", 0, 2, [component(times, values, w, lo, hi, 40.0)])[0] for w in (np.ones(8), heavy)]
+    assert np.abs(tight[0].coefficients - tight[1].coefficients).max() > 1e-2
+    assert abs(tight[1].report.target_errors[3]) < abs(tight[0].report.target_errors[3])  # the heavy target is closer
+
+
+def test_half_speed_meets_targets_the_same_gamma_misses():
+    times, values, w, lo, hi = problem(3, 12, half_width=0.3)
+    gamma = gamma_star(component(times, values, w, lo, hi, 1.0)) * 1.1
+    (fast,) = solve_line("p", 0, 2, [component(times, values, w, lo, hi, gamma)])
+    (slow,) = solve_line("p", 0, 4, [component(times * 2, values, w, lo, hi, gamma)])
+    assert np.abs(slow.report.target_errors).max() < np.abs(fast.report.target_errors).max()
+
+
+@pytest.mark.parametrize("change, words", [
+    (dict(times=np.array([0.5, 0.5])), "target 1 time 0.5 is not after target 0"),
+    (dict(times=np.array([0.9, 0.5])), "times must increase strictly"),
+    (dict(lo=np.array([0.5, 0.0]), hi=np.array([0.0, 0.1])), "target 0 has lo 0.5 > hi 0.0"),
+    (dict(times=np.array([0.5, 2.5])), "target 1 time 2.5 is outside"),
+    (dict(gamma=0.0), "gamma must be > 0"),
+    (dict(values=np.array([np.nan, 0.0])), "target 0 has a non-finite 'value'"),
+    (dict(times=np.array([]), values=np.array([]), weights=np.array([]), lo=np.array([]), hi=np.array([])), "no targets"),
+])
+def test_bad_problems_name_the_problem_and_field(change, words):
+    base = dict(times=np.array([0.5, 1.0]), values=np.array([0.0, 0.05]), weights=np.ones(2), lo=np.array([-0.1, 0.0]),
+                hi=np.array([0.1, 0.1]), rest_start=0.0, rest_end=0.0, gamma=100.0)
+    base.update(change)
+    with pytest.raises(ProblemError, match=words) as info:
+        solve_line("line-7", 0.0, 2.0, [Component(**base)])
+    assert "line-7" in str(info.value)
