@@ -75,6 +75,22 @@ def cmd_sample_head(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_solve(args: argparse.Namespace) -> int:
+    from .problems import load_problems, solve_problems
+
+    result = solve_problems(load_problems(args.problems), solver=args.solver)
+    if args.json:
+        _print_json(result)
+        return 0
+    for problem in result["problems"]:
+        for i, c in enumerate(problem["components"]):
+            policy = "" if c["policy_applied"] == "none" else f"  {c['policy_applied']} ({c['relaxation']:.4g})"
+            print(f"{problem['id']}[{i}]: {c['status']} via {c['solver']}, γ {c['gamma_used']:.6g}, max|S″| {c['max_abs_accel']:.6g}, "
+                  f"max range violation {c['max_range_violation']:.3g}, objective {c['objective']:.6g}{policy}")
+    print(f"solved in {result['solve_ms']:.2f} ms")
+    return 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -94,6 +110,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--components", type=int, default=BasisOptions.components, help="principal components to keep (default 8)")
     p.add_argument("--out", type=Path, help="save the basis as .npz for later bakes")
     p.set_defaults(run=cmd_basis)
+    p = sub.add_parser("solve", help="solve trajectory problems from a JSON file (schemas/problem.schema.json)")
+    p.add_argument("problems", type=Path, help="problems JSON")
+    p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "sqp"], default="auto")
+    p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
+    p.set_defaults(run=cmd_solve)
     p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--name", default="mara", help="file stem (default mara)")
@@ -109,6 +130,9 @@ def main(argv: list[str] | None = None) -> int:
     except AssetgenError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # output piped into head & co.
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":

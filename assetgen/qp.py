@@ -7,8 +7,8 @@ Per component, with X = x0 + Z y (the six boundary control points fixed, Table 1
                -γ ≤ S″(knot_j) ≤ γ   (⇔ |S″(t)| ≤ γ for all t)      eq. (4)
 
 Without the energy term, a spline with more control points than targets has a flat family of optima and
-solvers return arbitrary members; ε∫S″² picks the smoothest. ε = 1e-4·‖BᵀWB‖/‖R‖ (Frobenius norms)
-changes the data term by far less than the solvers' tolerances (bounded in tests).
+solvers return arbitrary members; ε∫S″² picks the smoothest. ε = 1e-6·‖BᵀWB‖/‖R‖ (Frobenius norms)
+moves interpolated targets by ~1e-6 of their spread (1e-4 moved them by ~5e-5; tests bound the effect).
 """
 from __future__ import annotations
 
@@ -19,7 +19,7 @@ import numpy as np
 from .spline import SplineMaps
 
 FIXED = 3  # control points fixed at each end: X0 = X1 = X2 = rest gives S = rest, S′ = S″ = 0
-ENERGY_RATIO = 1e-4
+ENERGY_RATIO = 1e-6
 
 
 @dataclass(frozen=True)

@@ -72,15 +72,20 @@ def _violation(a, lower, upper, y) -> np.ndarray:
 
 
 def _polish(h, f, a, lower, upper, y, duals) -> np.ndarray | None:
-    """Exact optimum from an interior-point answer: the active-set iteration started on the set it points at."""
-    values = a @ y
-    gap = 1e-7 * (1.0 + np.abs(values))
-    threshold = 1e-7 * max(duals[0].max(initial=0.0), duals[1].max(initial=0.0), 1e-300)
-    at_lower = (values - lower <= gap) | (duals[0] > threshold)
-    at_upper = ((upper - values <= gap) | (duals[1] > threshold)) & ~at_lower
-    start = {int(r): False for r in np.flatnonzero(at_lower)} | {int(r): True for r in np.flatnonzero(at_upper)}
-    result = _sqp(h, f, a, lower, upper, active=start, max_iterations=50)
-    return result.y if result.status is Status.OPTIMAL else None
+    """Exact optimum from an interior-point answer: the active-set iteration started on the set it points at.
+
+    Rows are taken as active by their multipliers (largest first, at most one per variable); if that
+    start does not converge, the iteration starts cold.
+    """
+    dual = np.maximum(duals[0], duals[1])
+    candidates = np.flatnonzero(dual > 1e-4 * max(dual.max(initial=0.0), 1e-300))
+    candidates = candidates[np.argsort(-dual[candidates], kind="stable")][: len(f)]
+    start = {int(r): bool(duals[1][r] > duals[0][r]) for r in candidates}
+    for active in (start, {}):
+        result = _sqp(h, f, a, lower, upper, active=active, max_iterations=4 * len(f) + 20)
+        if result.status is Status.OPTIMAL:
+            return result.y
+    return None
 
 
 def _clarabel(h, f, a, lower, upper) -> QPResult:

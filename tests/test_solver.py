@@ -97,7 +97,8 @@ def test_weights_matter_only_when_constraints_are_active():
     # only the energy regulariser (relative weight 1e-4) sees the weights: its effect stays below 1e-4
     assert np.abs(loose[0].coefficients - loose[1].coefficients).max() < 1e-4
     assert np.abs(loose[0].report.target_errors).max() < 1e-4  # targets are interpolated
-    tight = [solve_line("p", 0, 2, [component(times, values, w, lo, hi, 40.0)])[0] for w in (np.ones(8), heavy)]
+    gamma = 0.7 * loose[0].report.max_abs_accel  # active, but far from the minimal feasible bound
+    tight = [solve_line("p", 0, 2, [component(times, values, w, lo, hi, gamma)])[0] for w in (np.ones(8), heavy)]
     assert np.abs(tight[0].coefficients - tight[1].coefficients).max() > 1e-2
     assert abs(tight[1].report.target_errors[3]) < abs(tight[0].report.target_errors[3])  # the heavy target is closer
 
