@@ -29,6 +29,9 @@ def atomic_path(target: Path | str, suffix: str | None = None) -> Iterator[Path]
         raise OutputError(f"{target}: cannot write here ({error.strerror}); choose another output folder") from None
     os.close(fd)
     temp = Path(name)
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(temp, 0o666 & ~umask)  # mkstemp makes 0600; outputs get the usual permissions
     try:
         yield temp
         os.replace(temp, target)

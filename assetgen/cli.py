@@ -68,7 +68,7 @@ def cmd_basis(args: argparse.Namespace) -> int:
 
 
 def cmd_sample_head(args: argparse.Namespace) -> int:
-    from .sample_head_files import write_sample_head
+    from .samples import write_sample_head
 
     for path in write_sample_head(Path(args.out), name=args.name, sheet=not args.no_sheet):
         print(f"wrote {path}")

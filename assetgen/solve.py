@@ -222,6 +222,9 @@ def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, c
         gamma_min = smallest_gamma(w)
         if gamma_min is None:
             raise InfeasibleTrajectoryError(f"line '{line_id}' component {index}: the ranges cannot be met by any trajectory from rest to rest; widen them")
+        if gamma_min <= c.gamma * (1 - 1e-6):
+            raise InfeasibleTrajectoryError(f"line '{line_id}' component {index}: the problem is feasible (γ* = {gamma_min:.6g} ≤ γ = {c.gamma:.6g}) "
+                                            f"but solver {backend} reported {native}; try another --solver")
         if options.on_infeasible == "error":
             raise InfeasibleTrajectoryError(
                 f"line '{line_id}' component {index}: acceleration bound {c.gamma:.6g} cannot be met with the range "

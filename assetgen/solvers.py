@@ -3,10 +3,8 @@
 - ``daqp``: DAQP, a dual active-set solver; exact to machine precision, best for short lines.
 - ``clarabel``: Clarabel, an interior-point solver that scales to long lines; its answer is polished by
   one exact KKT solve on the active set it identifies, so it is as exact as DAQP when polishing succeeds.
-- ``sqp``: the paper's iteration, eq. (5): a Newton step on the objective, then a correction that puts
-  the violated constraints back on their bounds, repeated with active-set updates. ``J⁺`` is taken in the
-  metric of H (the step is then the exact KKT step; with the Euclidean pseudo-inverse it stalls at
-  feasible, non-optimal points). A slow reference for tests, not for production.
+- ``sqp``: the paper's iteration, eq. (5), made convergent as a primal active-set method (see ``_sqp``).
+  A reference for tests, not for production.
 """
 from __future__ import annotations
 
@@ -71,21 +69,24 @@ def _violation(a, lower, upper, y) -> np.ndarray:
     return np.maximum(below, above)
 
 
-def _polish(h, f, a, lower, upper, y, duals) -> np.ndarray | None:
-    """Exact optimum from an interior-point answer: the active-set iteration started on the set it points at.
+def _polish(h, f, a, lower, upper, y) -> np.ndarray | None:
+    """Exact optimum from an interior-point answer: the active-set iteration started next to it.
 
-    Rows are taken as active by their multipliers (largest first, at most one per variable); if that
-    start does not converge, the iteration starts cold.
+    Interior-point answers may sit a hair outside the constraints; the start is the feasible point on the
+    segment from the deepest interior point towards the answer, so the iteration only has to pick up the
+    handful of active constraints.
     """
-    dual = np.maximum(duals[0], duals[1])
-    candidates = np.flatnonzero(dual > 1e-4 * max(dual.max(initial=0.0), 1e-300))
-    candidates = candidates[np.argsort(-dual[candidates], kind="stable")][: len(f)]
-    start = {int(r): bool(duals[1][r] > duals[0][r]) for r in candidates}
-    for active in (start, {}):
-        result = _sqp(h, f, a, lower, upper, active=active, max_iterations=4 * len(f) + 20)
-        if result.status is Status.OPTIMAL:
-            return result.y
-    return None
+    if _violation(a, lower, upper, y).max(initial=-1.0) > 0:
+        inner = _feasible_point(a, lower, upper)
+        if inner is None:
+            return None
+        step = a @ (y - inner)
+        slack_up, slack_down = upper - a @ inner, a @ inner - lower
+        with np.errstate(divide="ignore", invalid="ignore"):
+            limits = np.concatenate([np.where(step > 0, slack_up / step, np.inf), np.where(step < 0, slack_down / -step, np.inf)])
+        y = inner + min(1.0, float(limits.min(initial=1.0))) * (y - inner)
+    result = _sqp(h, f, a, lower, upper, start=y, max_iterations=4 * len(f) + 50)
+    return result.y if result.status is Status.OPTIMAL else None
 
 
 def _clarabel(h, f, a, lower, upper) -> QPResult:
@@ -108,39 +109,85 @@ def _clarabel(h, f, a, lower, upper) -> QPResult:
         status = Status.MAX_ITERATIONS if "MaxIterations" in native or "MaxTime" in native else Status.NUMERICAL_ERROR
         return QPResult(None, status, f"clarabel {native}", solution.iterations)
     y = np.asarray(solution.x)
-    z = np.zeros(2 * m)
-    z[finite] = np.asarray(solution.z)
-    polished = _polish(h, f, a, lower, upper, y, (z[m:], z[:m]))
+    polished = _polish(h, f, a, lower, upper, y)
     return QPResult(polished if polished is not None else y, Status.OPTIMAL,
                     f"clarabel {native}" + ("" if polished is not None else " (unpolished)"), solution.iterations)
 
 
-def _sqp(h, f, a, lower, upper, active: dict[int, bool] | None = None, max_iterations: int = 300) -> QPResult:
-    """Eq. (5) with active-set updates: add the most violated constraint, drop a wrong-signed one.
+def _feasible_point(a, lower, upper) -> np.ndarray | None:
+    """Phase 1 (HiGHS LP): the point deepest inside the constraints, so the iteration starts with no
+    constraint active (an LP vertex would start degenerate and can cycle). None when there is none."""
+    from scipy.optimize import linprog
 
-    The first pass with no active constraint is the plain Newton step ΔX_obj; each later pass is the
-    Newton step corrected onto the working set's bounds (ΔX_cstr).
+    finite_up, finite_lo = np.isfinite(upper), np.isfinite(lower)
+    rows = np.vstack([a[finite_up], -a[finite_lo]])
+    bounds = np.concatenate([upper[finite_up], -lower[finite_lo]])
+    norms = np.linalg.norm(rows, axis=1)[:, None]
+    cost = np.zeros(a.shape[1] + 1)
+    cost[-1] = -1.0  # maximise the margin t
+    result = linprog(cost, A_ub=np.hstack([rows, norms]), b_ub=bounds, bounds=[(None, None)] * a.shape[1] + [(None, 1.0)], method="highs")
+    if result.status != 0 or result.x[-1] < -1e-12:
+        return None
+    return result.x[:-1]
+
+
+def _sqp(h, f, a, lower, upper, start: np.ndarray | None = None, max_iterations: int | None = None) -> QPResult:
+    """Eq. (5) as a primal active-set iteration.
+
+    Each step is the paper's ΔX_obj + ΔX_cstr: the Newton step on the objective, projected (in the
+    metric of H) onto the working set J of constraints held at their bounds. Unlike eq. (5) alone, the
+    step stops at the first constraint it would cross (which joins J), and a constraint whose multiplier
+    says it pulls the wrong way leaves J; that is what makes the iteration converge instead of jumping
+    between solutions when constraints fight. It starts from a feasible point (phase-1 LP).
     """
-    active = dict(active or {})  # row -> True if held at its upper bound
-    for iteration in range(1, max_iterations + 1):
-        rows = np.array(sorted(active), dtype=np.int64)
-        bounds = np.array([upper[r] if active[r] else lower[r] for r in rows])
-        solved = _kkt(h, f, a[rows], bounds)
+    y = _feasible_point(a, lower, upper) if start is None else start.copy()
+    if y is None:
+        return QPResult(None, Status.INFEASIBLE, "sqp: no feasible point (phase-1 LP)", 0)
+    values = a @ y
+    tol = 1e-10 * (1.0 + np.abs(values))
+    working = {int(r): False for r in np.flatnonzero(np.abs(values - lower) <= tol)}
+    working |= {int(r): True for r in np.flatnonzero(np.abs(values - upper) <= tol) if r not in working}
+    # keep a linearly independent working set
+    rows = sorted(working)
+    if rows:
+        _, r_factor = np.linalg.qr(a[rows].T)
+        independent = np.abs(np.diag(r_factor)) > 1e-10 * np.abs(r_factor).max()
+        working = {r: working[r] for r, keep in zip(rows, independent) if keep}
+    limit = max_iterations or 10 * (len(f) + len(lower)) + 50
+    for iteration in range(1, limit + 1):
+        rows = np.array(sorted(working), dtype=np.int64)
+        gradient = h @ y + f
+        solved = _kkt(h, gradient, a[rows], np.zeros(len(rows)))  # step p with J p = 0
         if solved is None:
-            return QPResult(None, Status.INFEASIBLE, "sqp: singular working set", iteration)
-        y, mu = solved
-        wrong = [(abs(m), r) for r, m in zip(rows, mu) if (m < -1e-12 if active[r] else m > 1e-12)]
-        if wrong:
-            del active[max(wrong)[1]]
+            return QPResult(None, Status.NUMERICAL_ERROR, "sqp: singular working set", iteration)
+        p, mu = solved
+        decrease = -(gradient @ p + 0.5 * p @ h @ p)  # what the full step would gain
+        objective = 0.5 * y @ h @ y + f @ y
+        small_step = np.abs(p).max(initial=0.0) <= 1e-9 * (1.0 + np.abs(y).max(initial=0.0))
+        if decrease <= 1e-13 * (1.0 + abs(objective)) and small_step:
+            # multipliers: at a lower bound μ ≤ 0, at an upper bound μ ≥ 0 (H y + f + Jᵀμ = 0)
+            wrong = [(-m if not working[r] else m, r) for r, m in zip(rows, mu)]
+            worst = min(wrong, default=(0.0, -1))
+            if worst[0] >= -1e-12:
+                return QPResult(y, Status.OPTIMAL, f"sqp converged in {iteration} iterations", iteration)
+            del working[worst[1]]
             continue
-        violation = _violation(a, lower, upper, y)
-        worst = int(np.argmax(violation)) if len(violation) else -1
-        if worst < 0 or violation[worst] <= FEASIBILITY_TOL:
-            return QPResult(y, Status.OPTIMAL, f"sqp converged in {iteration} iterations", iteration)
-        if worst in active:
-            return QPResult(None, Status.INFEASIBLE, "sqp: constraints fighting (no convergence)", iteration)
-        active[worst] = bool((a[worst] @ y) > upper[worst])
-    return QPResult(None, Status.MAX_ITERATIONS, f"sqp: no convergence in {max_iterations} iterations", max_iterations)
+        ap = a @ p
+        values = a @ y
+        step, blocking, at_upper = 1.0, -1, False
+        with np.errstate(divide="ignore", invalid="ignore"):
+            up = np.where(ap > 1e-14, (upper - values) / ap, np.inf)
+            down = np.where(ap < -1e-14, (lower - values) / ap, np.inf)
+        up[rows], down[rows] = np.inf, np.inf
+        if len(up) and min(up.min(), down.min()) < 1.0:
+            if up.min() <= down.min():
+                blocking, at_upper, step = int(np.argmin(up)), True, float(max(up.min(), 0.0))
+            else:
+                blocking, at_upper, step = int(np.argmin(down)), False, float(max(down.min(), 0.0))
+        y = y + step * p
+        if blocking >= 0:
+            working[blocking] = at_upper
+    return QPResult(None, Status.MAX_ITERATIONS, f"sqp: no convergence in {limit} iterations", limit)
 
 
 BACKENDS = {"daqp": _daqp, "clarabel": _clarabel, "sqp": _sqp}
