@@ -51,8 +51,16 @@ def validate(document: object, schema_name: str, source: Path | str) -> None:
 
 def load_json(path: Path, schema_name: str) -> dict:
     """Read and validate a JSON user file."""
+    def unique_keys(pairs: list[tuple[str, object]]) -> dict:
+        document = dict(pairs)
+        if len(document) < len(pairs):  # json would silently keep the last one
+            seen: set[str] = set()
+            duplicate = next(k for k, _ in pairs if k in seen or seen.add(k))
+            raise SchemaError(f"{path}: key '{duplicate}' appears twice in one object; keep one")
+        return document
+
     try:
-        document = json.loads(Path(path).read_text(encoding="utf-8"))
+        document = json.loads(Path(path).read_text(encoding="utf-8"), object_pairs_hook=unique_keys)
     except FileNotFoundError:
         raise SchemaError(f"{path}: file not found") from None
     except json.JSONDecodeError as error:

@@ -31,3 +31,46 @@ def test_failed_write_leaves_no_file(tmp_path, head, monkeypatch):
     with pytest.raises(RuntimeError):
         write_head(head, tmp_path / "h.glb")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_gltf_target_with_wrong_vertex_count_is_a_topology_error(tmp_path):
+    import numpy as np
+
+    from gltf_builder import Doc
+
+    doc = Doc()
+    points = np.eye(3)
+    doc.mesh("face", points, np.array([[0, 1, 2]]), {"jawOpen": np.zeros((4, 3))})
+    with pytest.raises(HeadImportError, match=r"short.glb: mesh 'face' primitive 0: shape 'jawOpen' has 4 deltas for 3 vertices"):
+        read_head(doc.save(tmp_path / "short.glb"))
+
+
+def test_usd_nan_and_duplicate_names_name_file_and_shape(tmp_path, head):
+    from pxr import Usd, UsdSkel
+
+    path = write_head(head, tmp_path / "h.usda")
+    stage = Usd.Stage.Open(str(path))
+    mesh = next(p for p in stage.Traverse() if p.HasAPI(UsdSkel.BindingAPI))
+    names = list(UsdSkel.BindingAPI(mesh).GetBlendShapesAttr().Get())
+    UsdSkel.BindingAPI(mesh).GetBlendShapesAttr().Set(names[:-1] + [names[0]])
+    stage.Save()
+    with pytest.raises(HeadImportError, match=rf"h.usda: shape '{names[0]}' appears twice"):
+        read_head(path)
+    UsdSkel.BindingAPI(mesh).GetBlendShapesAttr().Set(names)
+    shape = next(p for p in stage.Traverse() if p.IsA(UsdSkel.BlendShape))
+    offsets = shape.GetAttribute("offsets").Get()
+    offsets[0] = (float("nan"), 0, 0)
+    shape.GetAttribute("offsets").Set(offsets)
+    stage.Save()
+    with pytest.raises(HeadImportError, match=rf"h.usda: shape '{names[0]}' has NaN/inf deltas"):
+        read_head(path)
+
+
+def test_manifest_with_duplicate_shape_names(tmp_path, head):
+    from assetgen.errors import SchemaError
+
+    folder = write_head(head, tmp_path / "obj")
+    text = (folder / "head.json").read_text().replace('"mouth_A": "mouth_A.obj"', '"mouth_A": "mouth_A.obj", "mouth_A": "mouth_E.obj"')
+    (folder / "head.json").write_text(text)
+    with pytest.raises(SchemaError, match=r"head.json: key 'mouth_A' appears twice"):
+        read_head(folder)

@@ -220,7 +220,10 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
         uvs.append(doc.accessor(prim.attributes.TEXCOORD_0) if prim.attributes.TEXCOORD_0 is not None else None)
         for t, target in enumerate(prim.targets or []):
             position = target.POSITION if isinstance(target, pygltflib.Attributes) else target.get("POSITION")
-            deltas[t].append(doc.accessor(position) if position is not None else np.zeros_like(p))
+            delta = doc.accessor(position) if position is not None else np.zeros_like(p)
+            if delta.shape != p.shape:
+                raise HeadImportError(f"{where}: shape '{names[t]}' has {len(delta)} deltas for {len(p)} vertices (mismatched topology); re-export the morph target")
+            deltas[t].append(delta)
         offset += len(p)
     world, skinned = _world_matrix(doc.gltf, mesh_index)
     if skinned:
