@@ -53,6 +53,7 @@ class LineMatrices:
     accel_scale: np.ndarray  # (r,)
     accel_rows: np.ndarray  # indices into maps.accel of the rows kept
     epsilon: float
+    a_all: np.ndarray  # (m + r, k): range rows then scaled acceleration rows
 
     @classmethod
     def build(cls, start: float, end: float, times: np.ndarray, weights: np.ndarray, per_gap: int = 1) -> "LineMatrices":
@@ -77,6 +78,7 @@ class LineMatrices:
             accel_scale=scale[rows],
             accel_rows=rows,
             epsilon=float(epsilon),
+            a_all=np.vstack([b_free, accel_free[rows] / scale[rows, None]]),
         )
 
     @property
@@ -99,7 +101,7 @@ class LineMatrices:
         offset_accel = (self.maps.accel @ x0)[self.accel_rows]
         lo = component.lo if lo is None else lo
         hi = component.hi if hi is None else hi
-        a = np.vstack([self.a_range, self.a_accel])
+        a = self.a_all
         lower = np.concatenate([lo - offset_range, (-gamma - offset_accel) / self.accel_scale])
         upper = np.concatenate([hi - offset_range, (gamma - offset_accel) / self.accel_scale])
         return a, lower, upper

@@ -20,7 +20,7 @@ from scipy.optimize import linprog
 
 from .errors import InfeasibleTrajectoryError, ProblemError
 from .qp import Component, LineMatrices
-from .solvers import FEASIBILITY_TOL, Status, choose, solve_qp
+from .solvers import FEASIBILITY_TOL, QPSession, Status, choose, solve_qp
 
 POLICIES = ("relax-acceleration", "relax-ranges", "soft", "error")
 
@@ -81,16 +81,22 @@ class _Work:
 
 
 def check_component(problem_id: str, index: int, c: Component, start: float, end: float) -> None:
-    """Raise ``ProblemError`` naming the problem, component and field for malformed input."""
+    """Raise ``ProblemError`` naming the problem, component and field for malformed input.
+
+    The common, valid case costs a handful of vectorised checks; details are worked out only on failure.
+    """
     where = f"problem '{problem_id}' component {index}"
-    arrays = {"time": c.times, "value": c.values, "weight": c.weights, "lo": c.lo, "hi": c.hi}
-    if len(c.times) == 0:
+    m = len(c.times)
+    if m == 0:
         raise ProblemError(f"{where}: no targets; give each component at least one target")
+    arrays = {"time": c.times, "value": c.values, "weight": c.weights, "lo": c.lo, "hi": c.hi}
     for name, array in arrays.items():
-        if len(array) != len(c.times):
-            raise ProblemError(f"{where}: {len(array)} '{name}' values for {len(c.times)} targets")
-        if not np.all(np.isfinite(array)):
-            raise ProblemError(f"{where}: target {int(np.flatnonzero(~np.isfinite(array))[0])} has a non-finite '{name}'")
+        if len(array) != m:
+            raise ProblemError(f"{where}: {len(array)} '{name}' values for {m} targets")
+    table = np.stack(list(arrays.values()))
+    if not np.isfinite(table).all():
+        row, col = np.argwhere(~np.isfinite(table))[0]
+        raise ProblemError(f"{where}: target {int(col)} has a non-finite '{list(arrays)[row]}'")
     for name, value in (("rest_start", c.rest_start), ("rest_end", c.rest_end), ("gamma", c.gamma), ("start", start), ("end", end)):
         if not np.isfinite(value):
             raise ProblemError(f"{where}: '{name}' is not a finite number")
@@ -98,17 +104,17 @@ def check_component(problem_id: str, index: int, c: Component, start: float, end
         raise ProblemError(f"problem '{problem_id}': end {end} must be after start {start}")
     if c.gamma <= 0:
         raise ProblemError(f"{where}: gamma must be > 0, not {c.gamma}")
-    if np.any(np.diff(c.times) <= 0):
-        i = int(np.flatnonzero(np.diff(c.times) <= 0)[0]) + 1
+    steps = np.diff(c.times)
+    if (steps <= 0).any():
+        i = int(np.flatnonzero(steps <= 0)[0]) + 1
         raise ProblemError(f"{where}: target {i} time {c.times[i]} is not after target {i - 1} ({c.times[i - 1]}); times must increase strictly")
-    outside = np.flatnonzero((c.times <= start) | (c.times >= end))
-    if len(outside):
-        i = int(outside[0])
+    if c.times[0] <= start or c.times[-1] >= end:
+        i = int(np.flatnonzero((c.times <= start) | (c.times >= end))[0])
         raise ProblemError(f"{where}: target {i} time {c.times[i]} is outside ({start}, {end}); targets lie strictly inside the line")
-    if np.any(c.lo > c.hi):
+    if (c.lo > c.hi).any():
         i = int(np.flatnonzero(c.lo > c.hi)[0])
         raise ProblemError(f"{where}: target {i} has lo {c.lo[i]} > hi {c.hi[i]}")
-    if np.any(c.weights < 0):
+    if (c.weights < 0).any():
         raise ProblemError(f"{where}: weights must be ≥ 0")
 
 
@@ -158,14 +164,14 @@ def _half_widths(c: Component) -> np.ndarray:
     return np.maximum(0.5 * (c.hi - c.lo), 1e-3)
 
 
-def _qp(w: _Work, gamma: float, backend: str, lo=None, hi=None, chol=None):
+def _qp(w: _Work, gamma: float, session: QPSession, lo=None, hi=None, chol=None):
     a, lower, upper = w.matrices.constraints(w.component, w.x0, gamma, lo, hi)
     if chol is not None:  # the unconstrained optimum, if feasible, is the optimum: one shared factorisation
         y = cho_solve(chol, -w.f)
         values = a @ y
         if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
             return y, Status.OPTIMAL, "unconstrained optimum is feasible"
-    result = solve_qp(w.matrices.hessian, w.f, a, lower, upper, backend)
+    result = session.solve(w.f, lower, upper)
     return result.y, result.status, result.native
 
 
@@ -202,19 +208,21 @@ def _report(w: _Work, y: np.ndarray, status: Status, backend: str, native: str, 
         gamma_requested=float(gamma), gamma_used=float(gamma_used),
         max_abs_accel=float(np.abs(w.matrices.maps.accel @ x).max()),
         max_range_violation=float(max(violation, 0.0)),
-        target_errors=tuple(float(e) for e in errors),
+        target_errors=tuple(errors.tolist()),
         objective=float(np.sum(c.weights * errors**2)),
         solve_ms=elapsed_ms,
     )
     return x, report
 
 
-def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, chol=None) -> Trajectory:
+def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, session: QPSession | None = None,
+                    chol=None) -> Trajectory:
     """Solve one component, applying the policy if γ and the ranges fight."""
     started = time.perf_counter()
     c = w.component
     backend = choose(options.solver, w.matrices.n_free)
-    y, status, native = _qp(w, c.gamma, backend, chol=chol)
+    session = session or QPSession(w.matrices.hessian, w.matrices.a_all, backend)
+    y, status, native = _qp(w, c.gamma, session, chol=chol)
     policy, relaxation, gamma_used = "none", 0.0, c.gamma
     if status is not Status.OPTIMAL:
         if status is not Status.INFEASIBLE and backend != "sqp":
@@ -233,12 +241,12 @@ def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, c
         if policy == "relax-acceleration":
             gamma_used = gamma_min * (1 + options.margin)
             relaxation = gamma_used / c.gamma
-            y, status, native = _qp(w, gamma_used, backend)
+            y, status, native = _qp(w, gamma_used, session)
         elif policy == "relax-ranges":
             delta = smallest_widening(w, c.gamma) * (1 + options.margin) + 1e-9
             half = _half_widths(c)
             relaxation = delta
-            y, status, native = _qp(w, c.gamma, backend, c.lo - delta * half, c.hi + delta * half)
+            y, status, native = _qp(w, c.gamma, session, c.lo - delta * half, c.hi + delta * half)
         elif policy == "soft":
             y, status, native, relaxation = _soft(w, c.gamma, backend)
         if status is not Status.OPTIMAL or y is None:
@@ -255,13 +263,15 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
         raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {options.on_infeasible!r}")
     for i, c in enumerate(components):
         check_component(line_id, i, c, start, end)
-    shared: dict[bytes, tuple[LineMatrices, tuple]] = {}
+    shared: dict[bytes, tuple[LineMatrices, tuple, QPSession]] = {}
     out = []
     for i, c in enumerate(components):
         key = c.times.tobytes() + c.weights.tobytes()
         if key not in shared:
             matrices = LineMatrices.build(start, end, c.times, c.weights, options.knots_per_gap)
-            shared[key] = (matrices, cho_factor(matrices.hessian))
-        matrices, chol = shared[key]
-        out.append(solve_component(_Work(c, matrices), options, line_id, i, chol=None if options.solver == "sqp" else chol))
+            session = QPSession(matrices.hessian, matrices.a_all, choose(options.solver, matrices.n_free))
+            shared[key] = (matrices, cho_factor(matrices.hessian), session)
+        matrices, chol, session = shared[key]
+        out.append(solve_component(_Work(c, matrices), options, line_id, i, session,
+                                   chol=None if options.solver == "sqp" else chol))
     return out

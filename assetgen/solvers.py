@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg  # noqa: F401  (sp.linalg.splu)
 
 FEASIBILITY_TOL = 1e-9
 
@@ -48,17 +49,36 @@ def _daqp(h, f, a, lower, upper) -> QPResult:
     return QPResult(np.asarray(y) if status is Status.OPTIMAL else None, status, f"daqp exitflag {flag}", int(info["iterations"]))
 
 
+SPARSE_ABOVE = 150  # free variables; above this the KKT systems are solved sparse (H is banded)
+
+
 def _kkt(h, f, rows, bounds) -> tuple[np.ndarray, np.ndarray] | None:
-    """Solve min ½yᵀHy + fᵀy s.t. rows y = bounds exactly; returns (y, μ) with Hy + f + rowsᵀμ = 0."""
-    k = len(bounds)
-    if k == 0:
-        return np.linalg.solve(h, -f), np.zeros(0)
-    system = np.block([[h, rows.T], [rows, np.zeros((k, k))]])
+    """Solve min ½yᵀHy + fᵀy s.t. rows y = bounds exactly; returns (y, μ) with Hy + f + rowsᵀμ = 0.
+
+    ``h`` and ``rows`` may be dense or scipy.sparse (then the KKT matrix is factorised sparse).
+    """
+    k, n = len(bounds), len(f)
+    rhs = np.concatenate([-f, bounds])
     try:
-        solution = np.linalg.solve(system, np.concatenate([-f, bounds]))
-    except np.linalg.LinAlgError:
+        if sp.issparse(h):
+            system = sp.bmat([[h, sp.csr_matrix(rows).T], [sp.csr_matrix(rows), None]], format="csc") if k else sp.csc_matrix(h)
+            solution = sp.linalg.splu(system).solve(rhs)
+        else:
+            rows = np.asarray(rows)
+            system = np.block([[h, rows.T], [rows, np.zeros((k, k))]]) if k else h
+            solution = np.linalg.solve(system, rhs)
+    except (np.linalg.LinAlgError, RuntimeError):  # singular working set
         return None
-    return solution[: len(f)], solution[len(f):]
+    if not np.all(np.isfinite(solution)):
+        return None
+    return solution[:n], solution[n:]
+
+
+def _operators(h, a):
+    """Sparse copies of H and A for large problems (banded H, local constraint rows)."""
+    if sp.issparse(h) or h.shape[0] <= SPARSE_ABOVE:
+        return h, a
+    return sp.csr_matrix(h), sp.csr_matrix(a)
 
 
 def _violation(a, lower, upper, y) -> np.ndarray:
@@ -69,7 +89,15 @@ def _violation(a, lower, upper, y) -> np.ndarray:
     return np.maximum(below, above)
 
 
-def _polish(h, f, a, lower, upper, y) -> np.ndarray | None:
+def _active_guess(a, lower, upper, y, z_upper, z_lower) -> dict[int, bool]:
+    """Rows an interior-point answer says are active: where the multiplier dwarfs the slack."""
+    values = a @ y
+    at_upper = z_upper > np.maximum(upper - values, 0.0)
+    at_lower = (z_lower > np.maximum(values - lower, 0.0)) & ~at_upper
+    return {int(r): True for r in np.flatnonzero(at_upper)} | {int(r): False for r in np.flatnonzero(at_lower)}
+
+
+def _polish(h, f, a, lower, upper, y, working: dict[int, bool] | None = None) -> np.ndarray | None:
     """Exact optimum from an interior-point answer: the active-set iteration started next to it.
 
     Interior-point answers may sit a hair outside the constraints; the start is the feasible point on the
@@ -85,21 +113,30 @@ def _polish(h, f, a, lower, upper, y) -> np.ndarray | None:
         with np.errstate(divide="ignore", invalid="ignore"):
             limits = np.concatenate([np.where(step > 0, slack_up / step, np.inf), np.where(step < 0, slack_down / -step, np.inf)])
         y = inner + min(1.0, float(limits.min(initial=1.0))) * (y - inner)
+    if working is not None and len(working) <= len(f):
+        result = _sqp(h, f, a, lower, upper, start=y, max_iterations=4 * len(f) + 50, working=working)
+        if result.status is Status.OPTIMAL:
+            return result.y
     result = _sqp(h, f, a, lower, upper, start=y, max_iterations=4 * len(f) + 50)
     return result.y if result.status is Status.OPTIMAL else None
 
 
-def _clarabel(h, f, a, lower, upper) -> QPResult:
+def _clarabel_matrices(h, a) -> tuple:
+    """Clarabel's P (upper triangle) and the stacked [A; -A] for  A y ≤ upper, -A y ≤ -lower."""
+    return sp.triu(sp.csc_matrix(h), format="csc"), sp.vstack([sp.csr_matrix(a), -sp.csr_matrix(a)], format="csr")
+
+
+def _clarabel(h, f, a, lower, upper, prepared: tuple | None = None) -> QPResult:
     import clarabel
 
-    m = len(lower)
-    p = sp.triu(sp.csc_matrix(h), format="csc")
+    h, a = _operators(h, a)
+    p, a_stack = prepared or _clarabel_matrices(h, a)
     finite = np.concatenate([np.isfinite(upper), np.isfinite(lower)])  # Clarabel takes finite bounds only
-    a_stack = sp.vstack([sp.csc_matrix(a), -sp.csc_matrix(a)], format="csr")[finite].tocsc()
+    a_stack = (a_stack if finite.all() else a_stack[finite]).tocsc()
     b = np.concatenate([upper, -lower])[finite]
     settings = clarabel.DefaultSettings()
     settings.verbose = False
-    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-10
+    settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-8  # the polish makes it exact
     solver = clarabel.DefaultSolver(p, np.asarray(f, dtype=np.float64), a_stack, b, [clarabel.NonnegativeConeT(len(b))], settings)
     solution = solver.solve()
     native = str(solution.status)
@@ -109,7 +146,9 @@ def _clarabel(h, f, a, lower, upper) -> QPResult:
         status = Status.MAX_ITERATIONS if "MaxIterations" in native or "MaxTime" in native else Status.NUMERICAL_ERROR
         return QPResult(None, status, f"clarabel {native}", solution.iterations)
     y = np.asarray(solution.x)
-    polished = _polish(h, f, a, lower, upper, y)
+    z = np.zeros(2 * len(lower))
+    z[finite] = np.asarray(solution.z)
+    polished = _polish(h, f, a, lower, upper, y, _active_guess(a, lower, upper, y, z[: len(lower)], z[len(lower):]))
     return QPResult(polished if polished is not None else y, Status.OPTIMAL,
                     f"clarabel {native}" + ("" if polished is not None else " (unpolished)"), solution.iterations)
 
@@ -120,18 +159,25 @@ def _feasible_point(a, lower, upper) -> np.ndarray | None:
     from scipy.optimize import linprog
 
     finite_up, finite_lo = np.isfinite(upper), np.isfinite(lower)
-    rows = np.vstack([a[finite_up], -a[finite_lo]])
+    stack = sp.vstack if sp.issparse(a) else np.vstack
+    rows = stack([a[finite_up], -a[finite_lo]])
     bounds = np.concatenate([upper[finite_up], -lower[finite_lo]])
-    norms = np.linalg.norm(rows, axis=1)[:, None]
+    if sp.issparse(rows):
+        rows = sp.csr_matrix(rows)
+        norms = np.sqrt(np.asarray(rows.multiply(rows).sum(axis=1)))
+        system = sp.hstack([rows, sp.csr_matrix(norms)], format="csr")
+    else:
+        system = np.hstack([rows, np.linalg.norm(rows, axis=1)[:, None]])
     cost = np.zeros(a.shape[1] + 1)
     cost[-1] = -1.0  # maximise the margin t
-    result = linprog(cost, A_ub=np.hstack([rows, norms]), b_ub=bounds, bounds=[(None, None)] * a.shape[1] + [(None, 1.0)], method="highs")
+    result = linprog(cost, A_ub=system, b_ub=bounds, bounds=[(None, None)] * a.shape[1] + [(None, 1.0)], method="highs")
     if result.status != 0 or result.x[-1] < -1e-12:
         return None
     return result.x[:-1]
 
 
-def _sqp(h, f, a, lower, upper, start: np.ndarray | None = None, max_iterations: int | None = None) -> QPResult:
+def _sqp(h, f, a, lower, upper, start: np.ndarray | None = None, max_iterations: int | None = None,
+         working: dict[int, bool] | None = None) -> QPResult:
     """Eq. (5) as a primal active-set iteration.
 
     Each step is the paper's ΔX_obj + ΔX_cstr: the Newton step on the objective, projected (in the
@@ -140,30 +186,37 @@ def _sqp(h, f, a, lower, upper, start: np.ndarray | None = None, max_iterations:
     says it pulls the wrong way leaves J; that is what makes the iteration converge instead of jumping
     between solutions when constraints fight. It starts from a feasible point (phase-1 LP).
     """
+    h, a = _operators(h, a)
     y = _feasible_point(a, lower, upper) if start is None else start.copy()
     if y is None:
         return QPResult(None, Status.INFEASIBLE, "sqp: no feasible point (phase-1 LP)", 0)
     values = a @ y
-    tol = 1e-10 * (1.0 + np.abs(values))
-    working = {int(r): False for r in np.flatnonzero(np.abs(values - lower) <= tol)}
-    working |= {int(r): True for r in np.flatnonzero(np.abs(values - upper) <= tol) if r not in working}
+    if working is None:  # else a guess (e.g. from interior-point multipliers); steps move onto its bounds
+        tol = 1e-10 * (1.0 + np.abs(values))
+        working = {int(r): False for r in np.flatnonzero(np.abs(values - lower) <= tol)}
+        working |= {int(r): True for r in np.flatnonzero(np.abs(values - upper) <= tol) if r not in working}
     # keep a linearly independent working set
     rows = sorted(working)
     if rows:
-        _, r_factor = np.linalg.qr(a[rows].T)
+        block = a[rows]
+        _, r_factor = np.linalg.qr((block.toarray() if sp.issparse(block) else block).T)
         independent = np.abs(np.diag(r_factor)) > 1e-10 * np.abs(r_factor).max()
         working = {r: working[r] for r, keep in zip(rows, independent) if keep}
     limit = max_iterations or 10 * (len(f) + len(lower)) + 50
     for iteration in range(1, limit + 1):
         rows = np.array(sorted(working), dtype=np.int64)
         gradient = h @ y + f
-        solved = _kkt(h, gradient, a[rows], np.zeros(len(rows)))  # step p with J p = 0
+        held = np.array([upper[r] if working[r] else lower[r] for r in rows])
+        offset = held - a[rows] @ y if len(rows) else np.zeros(0)  # 0 once the working set sits on its bounds
+        solved = _kkt(h, gradient, a[rows], offset)  # step p with J (y + p) = bounds
         if solved is None:
             return QPResult(None, Status.NUMERICAL_ERROR, "sqp: singular working set", iteration)
         p, mu = solved
         decrease = -(gradient @ p + 0.5 * p @ h @ p)  # what the full step would gain
         objective = 0.5 * y @ h @ y + f @ y
-        small_step = np.abs(p).max(initial=0.0) <= 1e-9 * (1.0 + np.abs(y).max(initial=0.0))
+        small_step = np.abs(p).max(initial=0.0) <= 1e-9 * (1.0 + np.abs(y).max(initial=0.0)) or (
+            decrease <= 1e-13 * (1.0 + abs(objective)) and np.abs(offset).max(initial=0.0) <= 1e-12 * (1.0 + np.abs(held).max(initial=0.0))
+            and np.abs(p).max(initial=0.0) <= 1e-6 * (1.0 + np.abs(y).max(initial=0.0)))
         if decrease <= 1e-13 * (1.0 + abs(objective)) and small_step:
             # multipliers: at a lower bound μ ≤ 0, at an upper bound μ ≥ 0 (H y + f + Jᵀμ = 0)
             wrong = [(-m if not working[r] else m, r) for r, m in zip(rows, mu)]
@@ -191,7 +244,7 @@ def _sqp(h, f, a, lower, upper, start: np.ndarray | None = None, max_iterations:
 
 
 BACKENDS = {"daqp": _daqp, "clarabel": _clarabel, "sqp": _sqp}
-AUTO_CLARABEL_ABOVE = 120  # free variables; above this Clarabel's sparse factorisation beats DAQP's dense setup
+AUTO_CLARABEL_ABOVE = 400  # free variables (~20 s of speech); measured crossover of DAQP and Clarabel here
 
 
 def choose(solver: str, n_free: int) -> str:
@@ -200,6 +253,40 @@ def choose(solver: str, n_free: int) -> str:
     if solver not in BACKENDS:
         raise ValueError(f"unknown solver {solver!r}; use auto, {', '.join(BACKENDS)}")
     return solver
+
+
+class QPSession:
+    """One H and A solved for many (f, lower, upper), as a line's principal components are: DAQP's
+    workspace (the factorisation of H and A's image in it) is set up once and updated per solve."""
+
+    def __init__(self, h: np.ndarray, a: np.ndarray, solver: str):
+        self.solver = solver
+        if solver == "daqp":
+            self.h, self.a = np.ascontiguousarray(h), np.ascontiguousarray(a)
+        else:
+            self.h, self.a = _operators(h, a)
+        self._prepared = _clarabel_matrices(self.h, self.a) if solver == "clarabel" else None
+        self._model = None
+
+    def solve(self, f, lower, upper) -> QPResult:
+        if self.solver == "clarabel":
+            return _clarabel(self.h, f, self.a, lower, upper, self._prepared)
+        if self.solver != "daqp":
+            return solve_qp(self.h, f, self.a, lower, upper, self.solver)
+        import daqp
+
+        f, lower, upper = (np.ascontiguousarray(v, dtype=np.float64) for v in (f, lower, upper))
+        if self._model is None:
+            self._model = daqp.Model()
+            self._model.setup(self.h, f, self.a, upper, lower, np.zeros(len(lower), dtype=np.int32))
+        else:
+            self._model.update(f=f, bupper=upper, blower=lower, sense=np.zeros(len(lower), dtype=np.int32))
+        y, _, flag, info = self._model.solve()
+        status = _DAQP_STATUS.get(int(flag), Status.NUMERICAL_ERROR)
+        if status in (Status.NUMERICAL_ERROR, Status.MAX_ITERATIONS):
+            fallback = _clarabel(self.h, f, self.a, lower, upper)
+            return QPResult(fallback.y, fallback.status, f"daqp exitflag {flag}, then {fallback.native}", int(info["iterations"]))
+        return QPResult(np.array(y) if status is Status.OPTIMAL else None, status, f"daqp exitflag {flag}", int(info["iterations"]))
 
 
 def solve_qp(h, f, a, lower, upper, solver: str = "daqp") -> QPResult:

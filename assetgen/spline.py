@@ -20,10 +20,9 @@ def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -
     continuous-limit acceleration; none needs 1.8×, four 1.04× (measured on speech-like lines).
     """
     breaks = np.unique(np.concatenate([[start], np.asarray(times, dtype=np.float64), [end]]))
-    interior = [breaks[1:-1]]
-    for a, b in zip(breaks[:-1], breaks[1:]):
-        interior.append(a + (b - a) * np.arange(1, per_gap + 1) / (per_gap + 1))
-    inner = np.sort(np.concatenate(interior))
+    fractions = np.arange(1, per_gap + 1) / (per_gap + 1)
+    extra = breaks[:-1, None] + np.diff(breaks)[:, None] * fractions[None, :]
+    inner = np.sort(np.concatenate([breaks[1:-1], extra.ravel()]))
     return np.concatenate([[start] * (DEGREE + 1), inner, [end] * (DEGREE + 1)])
 
 

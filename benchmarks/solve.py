@@ -1,5 +1,5 @@
 """Trajectory solve speed: a 3-s line (~30 targets) and a 30-s monologue (~300 targets), 8 PCs each,
-γ at 1.3× each PC's smallest feasible value. Median ms per line for the default solver, the SQP
+on the sample head's basis, γ at 1.3× the line's smallest feasible value. Median ms per line for the default solver, the SQP
 reference (eq. (5)), scipy's SLSQP and the Cohen–Massaro dominance baseline.
 
 Run on demand:  python benchmarks/solve.py [--repeats N]
@@ -11,11 +11,19 @@ import argparse
 import json
 import statistics
 import time
+from dataclasses import replace
+from functools import lru_cache
+from pathlib import Path
 
 import numpy as np
 from scipy.optimize import minimize
 
+from assetgen.basis import BasisOptions, compute_basis
+from assetgen.binding import resolve_binding
 from assetgen.dominance import dominance_curve
+from assetgen.formats import read_head
+from assetgen.targets import ConstraintPreset, build_targets
+from assetgen.visemes import VISEMES
 from assetgen.qp import Component, LineMatrices
 from assetgen.solve import SolveOptions, _Work, smallest_gamma, solve_line
 
@@ -23,18 +31,23 @@ COMPONENTS = 8
 
 
 def speech_like_line(duration_s: float, seed: int) -> tuple[float, list[Component]]:
-    """~10 targets/s with jittered spacing; PC j's values shrink like a real PCA spectrum."""
+    """~10 visemes/s in a random (seeded) order, as targets on the sample head's basis with the
+    'normal' style; one γ for the whole line at 1.3× the line's smallest feasible value (the largest of
+    the PCs' own minima), as a bake uses one γ per line."""
     rng = np.random.default_rng(seed)
     m = int(round(duration_s * 10))
     times = np.sort((np.arange(m) + 0.5 + rng.uniform(-0.3, 0.3, m)) * duration_s / m)
-    half = rng.choice([0.04, 0.1, 0.2, 0.3], m)
-    components = []
-    for j in range(COMPONENTS):
-        values = rng.uniform(-0.5, 0.5, m) / (1 + j)
-        probe = Component(times, values, np.ones(m), values - half, values + half, 0.0, 0.0, 1.0)
-        gamma = 1.3 * smallest_gamma(_Work(probe, LineMatrices.build(0.0, duration_s, times, probe.weights)))
-        components.append(Component(times, values, np.ones(m), values - half, values + half, 0.0, 0.0, gamma))
-    return duration_s, components
+    visemes = [v for v in VISEMES if v != "Neutral"]
+    keys = [(visemes[k], t) for k, t in zip(rng.integers(0, len(visemes), m), times)]
+    targets = build_targets(keys, duration_s, _basis(), ConstraintPreset.load("normal"), gamma=1.0)
+    gamma = 1.3 * max(smallest_gamma(_Work(c, LineMatrices.build(0.0, duration_s, c.times, c.weights))) for c in targets.components)
+    return duration_s, [replace(c, gamma=gamma) for c in targets.components]
+
+
+@lru_cache(maxsize=1)
+def _basis():
+    head = read_head(Path(__file__).resolve().parent.parent / "sample_heads" / "mara.glb")
+    return compute_basis(head, resolve_binding(head), BasisOptions(components=COMPONENTS))
 
 
 def slsqp_line(duration_s: float, components: list[Component]) -> None:
