@@ -130,10 +130,11 @@ def head_digest(head: HeadRig, samples: np.ndarray) -> str:
     return digest.hexdigest()[:32]
 
 
-def _fix_signs(vt: np.ndarray) -> np.ndarray:
-    """Make each direction's largest-magnitude entry positive, so the basis is reproducible."""
-    pivots = np.argmax(np.abs(vt), axis=1)
-    signs = np.sign(vt[np.arange(len(vt)), pivots])
+def _fix_signs(coords: np.ndarray) -> np.ndarray:
+    """±1 per component so the viseme furthest along it gets a positive coordinate (PC 1, the mouth
+    opening, then grows toward A). Deterministic, and it gives the components a readable direction."""
+    pivots = np.argmax(np.abs(coords), axis=0)
+    signs = np.sign(coords[pivots, np.arange(coords.shape[1])])
     signs[signs == 0] = 1.0
     return signs
 
@@ -161,7 +162,7 @@ def compute_basis(head: HeadRig, bound: BoundVisemes, options: BasisOptions = Ba
             f"{head.label}: {k} components requested but the 15 viseme meshes span only {rank} "
             f"dimensions (binding '{bound.binding.name}'); use --components between 1 and {rank}"
         )
-    signs = _fix_signs(vt[:k])
+    signs = _fix_signs(u[:, :k] * s[:k])
     eigenvectors = vt[:k] * signs[:, None]
     coords = u[:, :k] * s[:k] * signs
     residual = (flat - mean - coords @ eigenvectors).reshape(samples.shape)

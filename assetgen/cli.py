@@ -91,6 +91,21 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_paper_figures(args: argparse.Namespace) -> int:
+    import json as _json
+
+    from .paper import paper_figures
+
+    written = paper_figures(args.out)
+    for path in written:
+        print(f"wrote {path}")
+    for regime in _json.loads(written[-1].read_text())["regimes"]:
+        print(f"  {regime['name']:<15} γ {regime['gamma']:6g}/s² (paper {regime['gamma_paper']:g}), rate {regime['rate']:g}: "
+              f"{'feasible' if regime['feasible'] else 'infeasible → ' + regime['policy_applied']}, "
+              f"max target error {regime['max_target_error']:.3f}, max range violation {regime['max_range_violation']:.3f}")
+    return 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -115,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "sqp"], default="auto")
     p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
     p.set_defaults(run=cmd_solve)
+    p = sub.add_parser("paper-figures", help="the paper's 'hola, cómo estás?' experiment: Figs. 7-10 analogues + summary.json")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.set_defaults(run=cmd_paper_figures)
     p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--name", default="mara", help="file stem (default mara)")

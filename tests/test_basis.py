@@ -59,8 +59,8 @@ def test_signs_are_deterministic():
     head = tiny_head(seed=3)
     a, b = _basis(head), _basis(head)
     assert np.array_equal(a.eigenvectors, b.eigenvectors)
-    flat = a.eigenvectors.reshape(8, -1)
-    assert np.all(flat[np.arange(8), np.argmax(np.abs(flat), axis=1)] > 0)
+    # each component points toward the viseme furthest along it
+    assert np.all(a.coords[np.argmax(np.abs(a.coords), axis=0), np.arange(8)] > 0)
 
 
 def test_components_above_rank_is_a_clear_error():
