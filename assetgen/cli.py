@@ -127,7 +127,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_basis)
     p = sub.add_parser("solve", help="solve trajectory problems from a JSON file (schemas/problem.schema.json)")
     p.add_argument("problems", type=Path, help="problems JSON")
-    p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "sqp"], default="auto")
+    p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "banded", "sqp"], default="auto")
     p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
     p.set_defaults(run=cmd_solve)
     p = sub.add_parser("paper-figures", help="the paper's 'hola, cómo estás?' experiment: Figs. 7-10 analogues + summary.json")

@@ -15,6 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 
 from .spline import SplineMaps
 
@@ -61,7 +62,8 @@ class LineMatrices:
         n = maps.size
         free = slice(FIXED, n - FIXED)
         b_free = maps.evaluate[:, free]
-        data = b_free.T @ (weights[:, None] * b_free)
+        b_sparse = sp.csr_matrix(b_free)  # 4 entries a row: the products below stay O(n)
+        data = (b_sparse.T @ sp.diags(weights) @ b_sparse).toarray()
         energy = maps.energy[free, free]
         epsilon = ENERGY_RATIO * np.linalg.norm(data) / max(np.linalg.norm(energy), 1e-300)
         hessian = 2.0 * (data + epsilon * energy)

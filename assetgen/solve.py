@@ -216,13 +216,21 @@ def _report(w: _Work, y: np.ndarray, status: Status, backend: str, native: str, 
 
 
 def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, session: QPSession | None = None,
-                    chol=None) -> Trajectory:
-    """Solve one component, applying the policy if γ and the ranges fight."""
+                    chol=None, first: tuple | None = None) -> Trajectory:
+    """Solve one component, applying the policy if γ and the ranges fight.
+
+    ``first`` is an already computed optimal (y, status, native) at the requested γ (batched solves).
+    """
     started = time.perf_counter()
     c = w.component
-    backend = choose(options.solver, w.matrices.n_free)
-    session = session or QPSession(w.matrices.hessian, w.matrices.a_all, backend)
-    y, status, native = _qp(w, c.gamma, session, chol=chol)
+    if first is not None and first[1] is Status.OPTIMAL:
+        backend, y, status, native = "banded", *first
+        session = None
+    else:
+        backend = choose(options.solver, w.matrices.n_free)
+        backend = "clarabel" if backend == "banded" else backend  # single problems: the general sparse solver
+        session = session or QPSession(w.matrices.hessian, w.matrices.a_all, backend)
+        y, status, native = _qp(w, c.gamma, session, chol=chol)
     policy, relaxation, gamma_used = "none", 0.0, c.gamma
     if status is not Status.OPTIMAL:
         if status is not Status.INFEASIBLE and backend != "sqp":
@@ -263,15 +271,33 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
         raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {options.on_infeasible!r}")
     for i, c in enumerate(components):
         check_component(line_id, i, c, start, end)
-    shared: dict[bytes, tuple[LineMatrices, tuple, QPSession]] = {}
-    out = []
+    groups: dict[bytes, list[int]] = {}
     for i, c in enumerate(components):
-        key = c.times.tobytes() + c.weights.tobytes()
-        if key not in shared:
-            matrices = LineMatrices.build(start, end, c.times, c.weights, options.knots_per_gap)
-            session = QPSession(matrices.hessian, matrices.a_all, choose(options.solver, matrices.n_free))
-            shared[key] = (matrices, cho_factor(matrices.hessian), session)
-        matrices, chol, session = shared[key]
-        out.append(solve_component(_Work(c, matrices), options, line_id, i, session,
-                                   chol=None if options.solver == "sqp" else chol))
+        groups.setdefault(c.times.tobytes() + c.weights.tobytes(), []).append(i)
+    out: list[Trajectory | None] = [None] * len(components)
+    for members in groups.values():
+        first = components[members[0]]
+        matrices = LineMatrices.build(start, end, first.times, first.weights, options.knots_per_gap)
+        session = QPSession(matrices.hessian, matrices.a_all, choose(options.solver, matrices.n_free))
+        chol = None if options.solver == "sqp" else cho_factor(matrices.hessian)
+        works = [_Work(components[i], matrices) for i in members]
+        firsts: list[tuple | None] = [None] * len(members)
+        if session.solver == "banded":  # iterate all components together; failures take the per-component path
+            pending = []
+            for k, w in enumerate(works):
+                a, lower, upper = matrices.constraints(w.component, w.x0, w.component.gamma)
+                y = cho_solve(chol, -w.f)
+                values = a @ y
+                if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
+                    firsts[k] = (y, Status.OPTIMAL, "unconstrained optimum is feasible")
+                else:
+                    pending.append((k, w.f, lower, upper))
+            if pending:
+                results = session.solve_many(*(np.stack([p[j] for p in pending]) for j in (1, 2, 3)))
+                for (k, *_), result in zip(pending, results):
+                    if result.status is Status.OPTIMAL:
+                        firsts[k] = (result.y, result.status, result.native)
+            session = None  # policies and failures: solve_component makes a session if one is needed
+        for k, (i, w) in enumerate(zip(members, works)):
+            out[i] = solve_component(w, options, line_id, i, session, chol=chol, first=firsts[k])
     return out

@@ -92,8 +92,10 @@ def _violation(a, lower, upper, y) -> np.ndarray:
 def _active_guess(a, lower, upper, y, z_upper, z_lower) -> dict[int, bool]:
     """Rows an interior-point answer says are active: where the multiplier dwarfs the slack."""
     values = a @ y
-    at_upper = z_upper > np.maximum(upper - values, 0.0)
-    at_lower = (z_lower > np.maximum(values - lower, 0.0)) & ~at_upper
+    # near the optimum z/s is huge on active rows and tiny elsewhere (≥ 1e2 vs ≤ 1e-9 measured); weakly
+    # active rows sit in between, so the cut is low
+    at_upper = z_upper > 1e-4 * np.maximum(upper - values, 0.0)
+    at_lower = (z_lower > 1e-4 * np.maximum(values - lower, 0.0)) & ~at_upper
     return {int(r): True for r in np.flatnonzero(at_upper)} | {int(r): False for r in np.flatnonzero(at_lower)}
 
 
@@ -114,6 +116,14 @@ def _polish(h, f, a, lower, upper, y, working: dict[int, bool] | None = None) ->
             limits = np.concatenate([np.where(step > 0, slack_up / step, np.inf), np.where(step < 0, slack_down / -step, np.inf)])
         y = inner + min(1.0, float(limits.min(initial=1.0))) * (y - inner)
     if working is not None and len(working) <= len(f):
+        rows = np.array(sorted(working), dtype=np.int64)
+        at_upper = np.array([working[r] for r in rows], dtype=bool)
+        solved = _kkt(h, f, a[rows], np.where(at_upper, upper[rows], lower[rows]))
+        if solved is not None:  # the guess is usually exactly right: one KKT solve, then verify
+            y_exact, mu = solved
+            slack = 1e-9 * np.abs(mu).max(initial=0.0)  # degenerate rows carry multipliers at round-off level
+            if np.all(np.where(at_upper, mu >= -slack, mu <= slack)) and _violation(a, lower, upper, y_exact).max(initial=-1.0) <= FEASIBILITY_TOL:
+                return y_exact
         result = _sqp(h, f, a, lower, upper, start=y, max_iterations=4 * len(f) + 50, working=working)
         if result.status is Status.OPTIMAL:
             return result.y
@@ -243,13 +253,13 @@ def _sqp(h, f, a, lower, upper, start: np.ndarray | None = None, max_iterations:
     return QPResult(None, Status.MAX_ITERATIONS, f"sqp: no convergence in {limit} iterations", limit)
 
 
-BACKENDS = {"daqp": _daqp, "clarabel": _clarabel, "sqp": _sqp}
-AUTO_CLARABEL_ABOVE = 400  # free variables (~20 s of speech); measured crossover of DAQP and Clarabel here
+BACKENDS = {"daqp": _daqp, "clarabel": _clarabel, "sqp": _sqp, "banded": None}  # banded: via QPSession
+AUTO_BANDED_ABOVE = 150  # free variables (~7 s of speech): measured crossover of DAQP and the banded solver here
 
 
 def choose(solver: str, n_free: int) -> str:
     if solver == "auto":
-        return "clarabel" if n_free > AUTO_CLARABEL_ABOVE else "daqp"
+        return "banded" if n_free > AUTO_BANDED_ABOVE else "daqp"
     if solver not in BACKENDS:
         raise ValueError(f"unknown solver {solver!r}; use auto, {', '.join(BACKENDS)}")
     return solver
@@ -267,8 +277,24 @@ class QPSession:
             self.h, self.a = _operators(h, a)
         self._prepared = _clarabel_matrices(self.h, self.a) if solver == "clarabel" else None
         self._model = None
+        self._banded = None
+        if solver == "banded":
+            from .banded import BandedQP
+
+            self._banded = BandedQP(np.asarray(h), np.asarray(a))
+            if not self._banded.usable:  # not spline-shaped: use the general sparse solver
+                self.solver, self._banded = "clarabel", None
+                self._prepared = _clarabel_matrices(self.h, self.a)
+
+    def solve_many(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[QPResult]:
+        """Several problems at once (rows of f, lower, upper); batched for the banded solver."""
+        if self._banded is not None:
+            return self._banded.solve(f, lower, upper)
+        return [self.solve(fk, lk, uk) for fk, lk, uk in zip(f, lower, upper)]
 
     def solve(self, f, lower, upper) -> QPResult:
+        if self._banded is not None:
+            return self._banded.solve(f[None], lower[None], upper[None])[0]
         if self.solver == "clarabel":
             return _clarabel(self.h, f, self.a, lower, upper, self._prepared)
         if self.solver != "daqp":
@@ -291,6 +317,8 @@ class QPSession:
 
 def solve_qp(h, f, a, lower, upper, solver: str = "daqp") -> QPResult:
     """Solve with one backend; DAQP's rare cycling or numerical failures fall back to Clarabel."""
+    if solver == "banded":
+        return QPSession(h, a, "banded").solve(f, lower, upper)
     result = BACKENDS[solver](h, f, a, lower, upper)
     if solver == "daqp" and result.status in (Status.NUMERICAL_ERROR, Status.MAX_ITERATIONS):
         fallback = _clarabel(h, f, a, lower, upper)

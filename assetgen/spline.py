@@ -8,6 +8,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.interpolate import BSpline
 
 DEGREE = 3
@@ -26,37 +27,27 @@ def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -
     return np.concatenate([[start] * (DEGREE + 1), inner, [end] * (DEGREE + 1)])
 
 
-def second_derivative_map(knots: np.ndarray) -> np.ndarray:
-    """D2 with S″'s coefficients = D2 @ X, shape (n-2, n).
+def second_derivative_map(knots: np.ndarray) -> sp.csr_matrix:
+    """D2 with S″'s coefficients = D2 @ X, shape (n-2, n), sparse (3 entries a row).
 
     S″ is a degree-1 spline on ``knots[2:-2]``; its coefficient j is its value at ``knots[3 + j]`` and it
     is linear in between, so |S″(t)| ≤ γ for every t ⇔ ‖D2 X‖∞ ≤ γ (eq. (4), exactly).
     """
     n = len(knots) - DEGREE - 1
 
-    def derivative(t: np.ndarray, k: int, count: int) -> np.ndarray:
+    def derivative(t: np.ndarray, k: int, count: int) -> sp.csr_matrix:
         # c'_j = k (c_{j+1} - c_j) / (t_{j+k+1} - t_{j+1})
         scale = k / (t[k + 1 : k + count] - t[1:count])
-        d = np.zeros((count - 1, count))
-        rows = np.arange(count - 1)
-        d[rows, rows], d[rows, rows + 1] = -scale, scale
-        return d
+        return sp.diags([-scale, scale], [0, 1], shape=(count - 1, count), format="csr")
 
-    first = derivative(knots, DEGREE, n)
-    second = derivative(knots[1:-1], DEGREE - 1, n - 1)
-    return second @ first
+    return (derivative(knots[1:-1], DEGREE - 1, n - 1) @ derivative(knots, DEGREE, n)).tocsr()
 
 
-def energy_gram(knots: np.ndarray) -> np.ndarray:
+def energy_gram(knots: np.ndarray) -> sp.csr_matrix:
     """G with ∫ S″(t)² dt = c″ᵀ G c″ for the hat functions on ``knots[2:-2]`` (tridiagonal)."""
-    nodes = np.unique(knots[2:-2])
-    h = np.diff(nodes)
-    g = np.zeros((len(nodes), len(nodes)))
-    idx = np.arange(len(h))
-    g[idx, idx] += h / 3
-    g[idx + 1, idx + 1] += h / 3
-    g[idx, idx + 1] = g[idx + 1, idx] = h / 6
-    return g
+    h = np.diff(np.unique(knots[2:-2]))
+    diagonal = np.concatenate([h, [0.0]]) / 3 + np.concatenate([[0.0], h]) / 3
+    return sp.diags([h / 6, diagonal, h / 6], [-1, 0, 1], format="csr")
 
 
 @dataclass(frozen=True)
@@ -76,10 +67,10 @@ class SplineMaps:
     @classmethod
     def build(cls, start: float, end: float, times: np.ndarray, per_gap: int = 1) -> "SplineMaps":
         knots = knot_vector(start, end, times, per_gap)
-        evaluate = BSpline.design_matrix(np.asarray(times, dtype=np.float64), knots, DEGREE).toarray()
+        evaluate = BSpline.design_matrix(np.asarray(times, dtype=np.float64), knots, DEGREE)
         accel = second_derivative_map(knots)  # row j is S″ at knots[3 + j]: start, interior knots, end
-        energy = accel.T @ energy_gram(knots) @ accel
-        return cls(knots, evaluate, accel, energy)
+        energy = accel.T @ energy_gram(knots) @ accel  # sparse products: a long line stays O(n)
+        return cls(knots, evaluate.toarray(), accel.toarray(), energy.toarray())
 
     @property
     def size(self) -> int:

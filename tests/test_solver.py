@@ -84,7 +84,7 @@ def test_backends_agree_on_feasible_problems(seed, m):
     times, values, w, lo, hi = problem(seed, m)
     gamma = gamma_star(component(times, values, w, lo, hi, 1.0)) * 1.3
     c = component(times, values, w, lo, hi, gamma)
-    results = {s: solve_line("p", 0.0, 2.0, [c], SolveOptions(solver=s, on_infeasible="error"))[0] for s in ("daqp", "clarabel", "sqp")}
+    results = {s: solve_line("p", 0.0, 2.0, [c], SolveOptions(solver=s, on_infeasible="error"))[0] for s in ("daqp", "clarabel", "banded", "sqp")}
     reference = results["daqp"].coefficients
     for name, traj in results.items():
         assert np.abs(traj.coefficients - reference).max() <= 1e-6 * (1 + np.abs(reference).max()), name
@@ -127,3 +127,15 @@ def test_bad_problems_name_the_problem_and_field(change, words):
     with pytest.raises(ProblemError, match=words) as info:
         solve_line("line-7", 0.0, 2.0, [Component(**base)])
     assert "line-7" in str(info.value)
+
+
+def test_long_line_uses_the_banded_solver_and_matches_daqp():
+    times, values, w, lo, hi = problem(11, 120, duration=12.0)
+    gamma = gamma_star(component(times, values, w, lo, hi, 1.0), duration=12.0) * 1.3
+    comps = [component(times, values * s, w, np.minimum(lo * s, hi * s), np.maximum(lo * s, hi * s), gamma) for s in (1.0, 0.5, -0.8)]
+    auto = solve_line("long", 0.0, 12.0, comps, SolveOptions(on_infeasible="error"))
+    exact = solve_line("long", 0.0, 12.0, comps, SolveOptions(solver="daqp", on_infeasible="error"))
+    assert {t.report.solver for t in auto} == {"banded"}
+    for a, b, c in zip(auto, exact, comps):
+        assert np.abs(a.coefficients - b.coefficients).max() <= 1e-7
+        assert_feasible(a, c, gamma, duration=12.0)
