@@ -164,13 +164,20 @@ def _half_widths(c: Component) -> np.ndarray:
     return np.maximum(0.5 * (c.hi - c.lo), 1e-3)
 
 
+def _unconstrained(w: _Work, chol, a, lower, upper):
+    """The unconstrained optimum (one shared factorisation) when it is feasible, hence optimal; else None."""
+    y = cho_solve(chol, -w.f)
+    values = a @ y
+    if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
+        return y, Status.OPTIMAL, "unconstrained optimum is feasible"
+    return None
+
+
 def _qp(w: _Work, gamma: float, session: QPSession, lo=None, hi=None, chol=None):
     a, lower, upper = w.matrices.constraints(w.component, w.x0, gamma, lo, hi)
-    if chol is not None:  # the unconstrained optimum, if feasible, is the optimum: one shared factorisation
-        y = cho_solve(chol, -w.f)
-        values = a @ y
-        if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
-            return y, Status.OPTIMAL, "unconstrained optimum is feasible"
+    shortcut = _unconstrained(w, chol, a, lower, upper) if chol is not None else None
+    if shortcut is not None:
+        return shortcut
     result = session.solve(w.f, lower, upper)
     return result.y, result.status, result.native
 
@@ -286,11 +293,8 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
             pending = []
             for k, w in enumerate(works):
                 a, lower, upper = matrices.constraints(w.component, w.x0, w.component.gamma)
-                y = cho_solve(chol, -w.f)
-                values = a @ y
-                if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
-                    firsts[k] = (y, Status.OPTIMAL, "unconstrained optimum is feasible")
-                else:
+                firsts[k] = _unconstrained(w, chol, a, lower, upper)
+                if firsts[k] is None:
                     pending.append((k, w.f, lower, upper))
             if pending:
                 results = session.solve_many(*(np.stack([p[j] for p in pending]) for j in (1, 2, 3)))
