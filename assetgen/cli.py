@@ -106,6 +106,46 @@ def cmd_paper_figures(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_phonemes(args: argparse.Namespace) -> int:
+    from .atomic import write_bytes
+    from .errors import SpeechError
+    from .speech import synthesize
+    from .speech.visemes_map import PhonemeMap, utterance_json
+
+    phoneme_map = PhonemeMap.load(args.lang)
+    if args.timing:
+        from .speech.timing_files import read_timing
+
+        utterances = [read_timing(args.timing, format=args.format)]
+    elif args.lines:
+        try:
+            texts = [t for t in args.lines.read_text(encoding="utf-8").splitlines() if t.strip()]
+        except (OSError, UnicodeDecodeError) as error:
+            raise SpeechError(f"{args.lines}: cannot read as UTF-8 text ({error})") from None
+        utterances = [synthesize(t, args.backend, args.lang, args.rate) for t in texts]
+    elif args.text:
+        utterances = [synthesize(args.text, args.backend, args.lang, args.rate)]
+    else:
+        raise SpeechError("give a TEXT, --lines FILE or --timing FILE")
+    audio = None
+    if args.wav:
+        if utterances[0].audio is None:
+            raise SpeechError(f"backend '{utterances[0].backend}' makes no audio; use --backend espeak or festival for --wav")
+        audio = str(write_bytes(args.wav, utterances[0].audio))
+    documents = [utterance_json(u, phoneme_map, audio if k == 0 else None) for k, u in enumerate(utterances)]
+    for u in utterances:
+        for warning in u.warnings:
+            print(f"assetgen: warning: {warning}", file=sys.stderr)
+    if args.json or args.lines:
+        _print_json(documents if args.lines else documents[0])
+        return 0
+    for document in documents:
+        print(f"{document['text']!r}: {document['duration']:.3f} s, {len(document['phones'])} phones ({document['backend']})")
+        print("  " + " ".join(f"{p['ipa'] or '|'}" for p in document["phones"]))
+        print("  " + " ".join(p["viseme"] for p in document["phones"]))
+    return 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -130,6 +170,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "banded", "sqp"], default="auto")
     p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
     p.set_defaults(run=cmd_solve)
+    p = sub.add_parser("phonemes", help="text or a timing file → timed phones and visemes")
+    p.add_argument("text", nargs="?", help="a line of dialogue")
+    p.add_argument("--lang", default="es-MX", help="language / phoneme map (es-MX, en-US)")
+    p.add_argument("--backend", choices=["rules", "espeak", "festival"], default="rules")
+    p.add_argument("--rate", type=float, default=1.0, help="speaking-rate factor (0.5 = half speed)")
+    p.add_argument("--lines", type=Path, help="a text file, one line of dialogue per line (JSON list out)")
+    p.add_argument("--timing", type=Path, help="a timing file of recorded dialogue")
+    p.add_argument("--format", default="auto", help="timing file format (auto, textgrid, audacity, htk, esps, rhubarb, papagayo, moho)")
+    p.add_argument("--wav", type=Path, help="write the synthesized audio here")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=cmd_phonemes)
     p = sub.add_parser("paper-figures", help="the paper's 'hola, cómo estás?' experiment: Figs. 7-10 analogues + summary.json")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(run=cmd_paper_figures)

@@ -31,3 +31,11 @@ class InfeasibleTrajectoryError(AssetgenError):
 
 class ProblemError(AssetgenError):
     """A trajectory problem (targets, ranges, γ) is malformed."""
+
+
+class SpeechError(AssetgenError):
+    """Text cannot be turned into phones, or a speech engine failed."""
+
+
+class TimingFileError(AssetgenError):
+    """A timing file (TextGrid, labels, Rhubarb, ...) is malformed; the message names file and line."""

@@ -61,3 +61,13 @@ def assert_same_head(a: HeadRig, b: HeadRig, rtol: float = 1e-6) -> None:
     n = len(a.points)
     for sa, sb in zip(a.shapes, b.shapes):
         assert np.abs(sa.dense(n) - sb.dense(n)).max() <= rtol * scale, sa.name
+
+
+def require_module(name: str, hint: str):
+    """Import an optional dependency; skipped when missing locally, a failure in CI (which installs it)."""
+    try:
+        return __import__(name)
+    except ImportError:
+        if os.environ.get("CI"):
+            pytest.fail(f"{name} is missing in CI: {hint}")
+        pytest.skip(f"{name} not installed: {hint}")

@@ -1,0 +1,176 @@
+"""eSpeak NG backend: real audio and phone timings from the engine's phoneme events (ctypes).
+
+The library and its voice data come from the PyPI package ``espeakng-loader`` (GPL-3), an optional
+extra: ``pip install 'assetgen[speech]'``. Voice ``es-419`` is Latin-American (Mexican) Spanish.
+Engine mnemonics are mapped to IPA; diphthong events (aI, aU, oI, …) are split into vowel + glide, and
+stop events, which mark the release burst, are moved 40 ms earlier so the closure is where the lips
+close.
+"""
+from __future__ import annotations
+
+import ctypes
+import io
+import threading
+import wave
+from dataclasses import dataclass
+
+from ..errors import SpeechError
+from .model import Phone, Utterance
+
+AUDIO_OUTPUT_SYNCHRONOUS = 2
+INITIALIZE_PHONEME_EVENTS = 0x0001
+INITIALIZE_DONT_EXIT = 0x8000
+EVENT_LIST_TERMINATED, EVENT_PHONEME = 0, 7
+POS_CHARACTER, CHARS_UTF8, ENDPAUSE = 1, 1, 0x1000
+RATE = 1
+DEFAULT_WPM = 175
+STOP_LEAD_S = 0.040
+STOPS = frozenset("p b t d k g m".split())  # p b m: the lips close before the event
+MNEMONICS = {"B": "b", "D": "d", "Q": "g", "G": "g", "n^": "ɲ", "J^": "ʝ", "jj": "ʝ", "l^": "ʝ", "dZ": "ʝ", "tS": "tʃ",
+             "R": "r", "R2": "r", "**": "ɾ", "r": "ɾ", "T": "s", "z": "s", "N": "n", "v": "b", "h": "x", "E": "e",
+             "O": "o", "a#": "a", "I": "i", "U": "u"}
+VOWELS = frozenset("aeiou")
+
+
+class _ID(ctypes.Union):
+    _fields_ = [("number", ctypes.c_int), ("name", ctypes.c_char_p), ("string", ctypes.c_char * 8)]
+
+
+class _Event(ctypes.Structure):
+    _fields_ = [("type", ctypes.c_int), ("unique_identifier", ctypes.c_uint), ("text_position", ctypes.c_int),
+                ("length", ctypes.c_int), ("audio_position", ctypes.c_int), ("sample", ctypes.c_int),
+                ("user_data", ctypes.c_void_p), ("id", _ID)]
+
+
+_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.POINTER(ctypes.c_short), ctypes.c_int, ctypes.POINTER(_Event))
+
+
+@dataclass(frozen=True)
+class EspeakOptions:
+    """voice: eSpeak NG voice name (es-419 = Latin-American Spanish). rate: speaking-rate factor."""
+
+    voice: str = "es-419"
+    rate: float = 1.0
+
+
+class _Engine:
+    """The process-wide eSpeak NG instance (the library keeps global state): one synthesis at a time."""
+
+    _lock = threading.Lock()
+    _instance: "_Engine | None" = None
+
+    def __init__(self) -> None:
+        try:
+            import espeakng_loader
+        except ImportError:
+            raise SpeechError("the espeak backend needs the optional extra: pip install 'assetgen[speech]'") from None
+        self.lib = ctypes.cdll.LoadLibrary(espeakng_loader.get_library_path())
+        self.sample_rate = self.lib.espeak_Initialize(AUDIO_OUTPUT_SYNCHRONOUS, 0, espeakng_loader.get_data_path().encode(),
+                                                      INITIALIZE_PHONEME_EVENTS | INITIALIZE_DONT_EXIT)
+        if self.sample_rate <= 0:
+            raise SpeechError("eSpeak NG failed to initialise (espeakng-loader data path unreadable?)")
+        self.lib.espeak_Info.restype = ctypes.c_char_p
+        self.version = (self.lib.espeak_Info(None) or b"").decode()
+        self._audio: list[bytes] = []
+        self._events: list[tuple[str, int]] = []
+        self._callback = _CALLBACK(self._collect)  # kept referenced: the library calls it later
+        self.lib.espeak_SetSynthCallback(self._callback)
+
+    @classmethod
+    def get(cls) -> "_Engine":
+        if cls._instance is None:
+            cls._instance = cls()
+        return cls._instance
+
+    def _collect(self, wav, count, events) -> int:
+        if count > 0:
+            self._audio.append(ctypes.string_at(wav, count * 2))
+        i = 0
+        while events[i].type != EVENT_LIST_TERMINATED:
+            if events[i].type == EVENT_PHONEME:
+                self._events.append((events[i].id.string.decode("utf-8", "replace"), events[i].audio_position))
+            i += 1
+        return 0
+
+    def synthesize(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
+        with self._lock:
+            if self.lib.espeak_SetVoiceByName(voice.encode()) != 0:
+                raise SpeechError(f"eSpeak NG has no voice '{voice}'; try es-419 (Latin-American Spanish) or es")
+            self.lib.espeak_SetParameter(RATE, int(round(DEFAULT_WPM * rate)), 0)
+            self._audio, self._events = [], []
+            data = text.encode("utf-8")
+            status = self.lib.espeak_Synth(data, len(data) + 1, 0, POS_CHARACTER, 0, CHARS_UTF8 | ENDPAUSE, None, None)
+            self.lib.espeak_Synchronize()
+            if status != 0:
+                raise SpeechError(f"eSpeak NG could not synthesize {text[:60]!r} (status {status})")
+            return b"".join(self._audio), list(self._events)
+
+
+def _ipa(mnemonic: str) -> list[str]:
+    """One engine mnemonic → IPA phones ('' for pauses, [] for unknown)."""
+    core = mnemonic.lstrip("',")
+    if core.startswith("_") or core == "":
+        return [""]
+    if core in MNEMONICS:
+        return [MNEMONICS[core]]
+    if len(core) == 2 and core[0].lower() in VOWELS and core[1] in "IU":  # diphthong: vowel + glide
+        return [MNEMONICS.get(core[0], core[0].lower()), "j" if core[1] == "I" else "w"]
+    if len(core) == 1 and core in "pbtdkgfsxmnljwaeiou":
+        return [core]
+    return []
+
+
+def _wav(pcm: bytes, sample_rate: int) -> bytes:
+    buffer = io.BytesIO()
+    with wave.open(buffer, "wb") as out:
+        out.setnchannels(1)
+        out.setsampwidth(2)
+        out.setframerate(sample_rate)
+        out.writeframes(pcm)
+    return buffer.getvalue()
+
+
+def synthesize(text: str, options: EspeakOptions = EspeakOptions()) -> Utterance:
+    """Audio (16-bit mono WAV) and timed phones for ``text``."""
+    if options.rate <= 0:
+        raise SpeechError(f"speaking rate must be > 0, not {options.rate}")
+    if not text.strip():
+        raise SpeechError("no speakable text; give the line some words")
+    engine = _Engine.get()
+    pcm, events = engine.synthesize(text, options.voice, options.rate)
+    total_s = len(pcm) / 2 / engine.sample_rate
+    raw: list[list] = []  # [ipa, start, end, stressed]
+    warnings: list[str] = []
+    for k, (mnemonic, position_ms) in enumerate(events):
+        start = position_ms / 1000
+        end = events[k + 1][1] / 1000 if k + 1 < len(events) else total_s
+        phones = _ipa(mnemonic)
+        if not phones:
+            warnings.append(f"eSpeak phoneme '{mnemonic}' has no IPA mapping; kept as a pause")
+            phones = [""]
+        if end <= start:
+            continue
+        if raw and phones == [raw[-1][0]] and phones[0] not in VOWELS:  # 'j j' for ll: one long consonant
+            raw[-1][2] = end
+            if phones[0] == "j":
+                raw[-1][0] = "ʝ"
+            continue
+        step = (end - start) * (0.6 if len(phones) == 2 else 1.0)
+        stressed = mnemonic.startswith("'")
+        raw.append([phones[0], start, start + step if len(phones) == 2 else end, stressed and phones[0] in VOWELS])
+        if len(phones) == 2:
+            raw.append([phones[1], start + step, end, False])
+    for k in range(1, len(raw)):
+        if raw[k][0] in STOPS:  # the event is the burst; the closure starts earlier
+            earliest = raw[k - 1][1] + 0.015
+            new_start = max(raw[k][1] - STOP_LEAD_S, earliest)
+            raw[k][1] = raw[k - 1][2] = new_start
+    phones = tuple(Phone(ipa, start, end, stressed) for ipa, start, end, stressed in raw if end > start)
+    merged: list[Phone] = []
+    for p in phones:  # runs of pauses become one silence
+        if merged and p.ipa == "" and merged[-1].ipa == "":
+            merged[-1] = Phone("", merged[-1].start, p.end)
+        else:
+            merged.append(p)
+    return Utterance(text=text, phones=tuple(merged), audio=_wav(pcm, engine.sample_rate), sample_rate=engine.sample_rate,
+                     backend="espeak", backend_version=engine.version, warnings=tuple(warnings))

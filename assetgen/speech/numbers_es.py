@@ -1,0 +1,79 @@
+"""Spanish number words (Mexican usage): 1987 → "mil novecientos ochenta y siete"."""
+from __future__ import annotations
+
+_UNITS = ("cero uno dos tres cuatro cinco seis siete ocho nueve diez once doce trece catorce quince dieciséis "
+          "diecisiete dieciocho diecinueve veinte veintiuno veintidós veintitrés veinticuatro veinticinco "
+          "veintiséis veintisiete veintiocho veintinueve").split()
+_TENS = {30: "treinta", 40: "cuarenta", 50: "cincuenta", 60: "sesenta", 70: "setenta", 80: "ochenta", 90: "noventa"}
+_HUNDREDS = {1: "ciento", 2: "doscientos", 3: "trescientos", 4: "cuatrocientos", 5: "quinientos", 6: "seiscientos",
+             7: "setecientos", 8: "ochocientos", 9: "novecientos"}
+
+
+def _below_thousand(n: int) -> str:
+    if n < 30:
+        return _UNITS[n]
+    if n < 100:
+        tens, unit = divmod(n, 10)
+        return _TENS[tens * 10] + (f" y {_UNITS[unit]}" if unit else "")
+    if n == 100:
+        return "cien"
+    hundreds, rest = divmod(n, 100)
+    return _HUNDREDS[hundreds] + (f" {_below_thousand(rest)}" if rest else "")
+
+
+def number_words(n: int) -> str:
+    """Cardinal in words for 0 ≤ n < 10¹⁵ ("uno" stays "uno"; "un" before mil/millones is applied)."""
+    if n < 0:
+        return "menos " + number_words(-n)
+    if n < 1000:
+        return _below_thousand(n)
+    for value, singular, plural in ((10**12, "un billón", "billones"), (10**6, "un millón", "millones")):
+        if n >= value:
+            big, rest = divmod(n, value)
+            head = singular if big == 1 else f"{_apocope(number_words(big))} {plural}"
+            return head + (f" {number_words(rest)}" if rest else "")
+    thousands, rest = divmod(n, 1000)
+    head = "mil" if thousands == 1 else f"{_apocope(_below_thousand(thousands))} mil"
+    return head + (f" {_below_thousand(rest)}" if rest else "")
+
+
+def _apocope(words: str) -> str:
+    """'veintiuno mil' → 'veintiún mil', 'uno millones' → 'un millones' (before a noun-like multiplier)."""
+    if words.endswith("veintiuno"):
+        return words[: -len("veintiuno")] + "veintiún"
+    if words.endswith("uno"):
+        return words[:-1]
+    return words
+
+
+def spell_number(token: str) -> str:
+    """Words for a numeric token: integers, decimals (3.5 / 3,5), percentages, times (10:30), ordinals (1º)."""
+    token = token.strip()
+    if token.endswith("%"):
+        return spell_number(token[:-1]) + " por ciento"
+    if token[-1:] in "ºª°" and token[:-1].isdigit():
+        return number_words(int(token[:-1]))  # ordinal read as the number: rare in dialogue, never silent
+    if ":" in token:
+        hours, _, minutes = token.partition(":")
+        if hours.isdigit() and minutes.isdigit():
+            return number_words(int(hours)) + ("" if int(minutes) == 0 else " " + number_words(int(minutes)))
+    if _is_grouped(token):
+        return number_words(int(token.replace(",", "").replace(".", "")))
+    for mark, word in ((".", "punto"), (",", "coma")):
+        whole, sep, fraction = token.partition(mark)
+        if sep and whole.isdigit() and fraction.isdigit():
+            if len(fraction) > 2 or fraction.startswith("0"):  # 3.14159, 0.05: digit by digit
+                return f"{number_words(int(whole))} {word} " + " ".join(_UNITS[int(d)] for d in fraction)
+            return f"{number_words(int(whole))} {word} {number_words(int(fraction))}"
+    if token.isdigit():
+        return number_words(int(token))
+    return token
+
+
+def _is_grouped(token: str) -> bool:
+    """1,000,000 or 1.000.000: digit groups of three."""
+    for mark in (",", "."):
+        parts = token.split(mark)
+        if len(parts) > 1 and parts[0].isdigit() and 1 <= len(parts[0]) <= 3 and all(len(p) == 3 and p.isdigit() for p in parts[1:]):
+            return True
+    return False

@@ -1,0 +1,150 @@
+"""The default speech backend: Mexican-Spanish text → timed phones, in pure Python (no audio).
+
+Text is normalised (numbers and common abbreviations spelled out, punctuation → pauses, symbols no rule
+covers skipped with a warning), each word goes through ``g2p_es``, n assimilates to m before p/b/m across
+words ("un beso" → um ˈbe.so), and a duration model gives each phone a length:
+
+    duration = TEMPO × base(phone) × (1.5 for stressed vowels) × (1.4 in a phrase's last syllable) / rate
+
+with base durations from DESIGN §4 (vowels 60 ms, stops 70, s 85, f x 80, nasals 65, l 60, tap 25,
+trill 80, tʃ 95) and pauses of 260 ms at commas and 350 ms at sentence ends. Those bases alone give
+5.7 syllables/s on a conversational paragraph; TEMPO = 0.8 brings it to about 7 (the tests measure it).
+"""
+from __future__ import annotations
+
+import re
+import unicodedata
+from dataclasses import dataclass
+
+from ..errors import SpeechError
+from .g2p_es import VOWELS, WordPhones, syllables, transcribe
+from .model import Phone, Utterance
+from .numbers_es import spell_number
+
+VERSION = "1"
+BASE_MS = {"a": 60, "e": 60, "i": 60, "o": 60, "u": 60, "j": 45, "w": 45, "p": 70, "b": 70, "t": 70, "d": 70,
+           "k": 70, "g": 70, "s": 85, "f": 80, "x": 80, "m": 65, "n": 65, "ɲ": 65, "l": 60, "ɾ": 25, "r": 80,
+           "tʃ": 95, "ʝ": 70}
+TEMPO = 0.8
+STRESS_FACTOR = 95 / 60
+FINAL_FACTOR = 1.4
+PAUSE_MS = {",": 260, ";": 300, ":": 300, ".": 350, "?": 350, "!": 350, "…": 350, "—": 260, "(": 200, ")": 200}
+ABBREVIATIONS = {"sr.": "señor", "sra.": "señora", "srta.": "señorita", "dr.": "doctor", "dra.": "doctora",
+                 "lic.": "licenciado", "ing.": "ingeniero", "ud.": "usted", "uds.": "ustedes", "etc.": "etcétera",
+                 "núm.": "número", "no.": "número", "pág.": "página", "aprox.": "aproximadamente", "km": "kilómetros",
+                 "kg": "kilos", "cm": "centímetros", "hr.": "hora", "hrs.": "horas", "min.": "minutos",
+                 "ee.uu.": "estados unidos", "p.ej.": "por ejemplo", "&": "y", "+": "más", "=": "igual a", "$": "pesos"}
+MOJIBAKE = re.compile("Ã[\u0080-\u00bf]|Â[\u0080-\u00bf]")
+TOKEN = re.compile(r"\d+(?:[.,:]\d+)*%?[ºª]?|[^\W\d_]+\.?(?:[^\W\d_]+\.)*|[,;:.?!¿¡…—()\"«»]|\S", re.UNICODE)
+
+
+@dataclass(frozen=True)
+class RulesOptions:
+    """rate: speaking-rate factor (2.0 = twice as fast)."""
+
+    rate: float = 1.0
+
+
+def _fix_mojibake(text: str) -> tuple[str, list[str]]:
+    """UTF-8 read as Latin-1 ('MÃ©xico') is repaired; anything else is left alone."""
+    if not MOJIBAKE.search(text):
+        return text, []
+    try:
+        fixed = text.encode("cp1252").decode("utf-8")
+    except (UnicodeEncodeError, UnicodeDecodeError):
+        return text, ["text looks mis-encoded (UTF-8 read as Latin-1) and could not be repaired"]
+    return fixed, ["repaired mis-encoded text (UTF-8 read as Latin-1)"]
+
+
+def _is_spanish_letters(token: str) -> bool:
+    return all(unicodedata.normalize("NFD", ch)[0].isascii() or ch in "ñÑ" for ch in token if ch.isalpha())
+
+
+def normalise(text: str) -> tuple[list[str], list[str]]:
+    """Text → words and pause marks (',', '.'), with warnings for what was skipped."""
+    text, warnings = _fix_mojibake(unicodedata.normalize("NFC", text))
+    tokens: list[str] = []
+    for raw in TOKEN.findall(text):
+        low = raw.lower()
+        compact = low.replace(" ", "")
+        if compact in ABBREVIATIONS:
+            tokens.extend(ABBREVIATIONS[compact].split())
+        elif raw[0].isdigit():
+            tokens.extend(spell_number(raw).split())
+        elif raw in PAUSE_MS:
+            tokens.append(raw)
+        elif raw in "¿¡\"«»":
+            continue
+        elif raw[0].isalpha() and _is_spanish_letters(raw):
+            tokens.extend(part for part in low.split(".") if part)
+            if raw.endswith(".") and low not in ABBREVIATIONS:
+                tokens.append(".")
+        else:
+            name = unicodedata.name(raw[0], "unknown character")
+            warnings.append(f"skipped {raw!r} ({name.lower()}): no Spanish pronunciation")
+    return tokens, warnings
+
+
+def phrase_words(text: str) -> tuple[list[WordPhones | str], list[str]]:
+    """Words as phonemes and pause marks, with n → m before p/b/m across words."""
+    tokens, warnings = normalise(text)
+    items: list[WordPhones | str] = [t if t in PAUSE_MS else transcribe(t) for t in tokens]
+    items = [w for w in items if isinstance(w, str) or w.phones]
+    for k in range(len(items) - 1):
+        this, nxt = items[k], items[k + 1]
+        if isinstance(this, WordPhones) and isinstance(nxt, WordPhones) and this.phones[-1] == "n" and nxt.phones[0] in ("p", "b", "m"):
+            items[k] = WordPhones(this.word, this.phones[:-1] + ("m",), this.stressed)
+    return items, warnings
+
+
+def transcribe_text(text: str) -> str:
+    """Readable IPA of a text: syllabified words separated by spaces, '|' for pauses (tests, debugging)."""
+    items, _ = phrase_words(text)
+    out = []
+    for item in items:
+        if isinstance(item, str):
+            out.append("|")
+            continue
+        parts = []
+        for start, stop in syllables(item.phones):
+            parts.append(("ˈ" if any(item.stressed[start:stop]) else "") + "".join(item.phones[start:stop]))
+        out.append(".".join(parts))
+    return " ".join(out).replace(" | |", " |").strip(" |")
+
+
+def synthesize(text: str, options: RulesOptions = RulesOptions()) -> Utterance:
+    """Timed phones for ``text`` (no audio).
+
+    Raises
+    ------
+    SpeechError
+        If the text holds nothing speakable (empty, only punctuation or symbols).
+    """
+    if options.rate <= 0:
+        raise SpeechError(f"speaking rate must be > 0, not {options.rate}")
+    items, warnings = phrase_words(text)
+    if not any(isinstance(i, WordPhones) for i in items):
+        detail = f" ({'; '.join(warnings)})" if warnings else ""
+        raise SpeechError(f"no speakable text in {text[:60]!r}{detail}; give the line some words")
+    phones: list[Phone] = []
+    clock = 0.0
+    for k, item in enumerate(items):
+        if isinstance(item, str):
+            if phones and phones[-1].ipa == "":
+                continue  # one pause for runs of punctuation
+            length = TEMPO * PAUSE_MS[item] / 1000 / options.rate
+            if k == len(items) - 1:
+                continue  # the line's end is the rest, not a pause
+            phones.append(Phone("", clock, clock + length))
+            clock += length
+            continue
+        phrase_final = k + 1 == len(items) or isinstance(items[k + 1], str)
+        final_start = syllables(item.phones)[-1][0] if phrase_final else len(item.phones)
+        for i, (p, stressed) in enumerate(zip(item.phones, item.stressed)):
+            ms = BASE_MS.get(p, 60) * (STRESS_FACTOR if stressed and p in VOWELS else 1.0)
+            ms *= FINAL_FACTOR if i >= final_start else 1.0
+            length = TEMPO * ms / 1000 / options.rate
+            phones.append(Phone(p, clock, clock + length, stressed=stressed, word=item.word))
+            clock += length
+    return Utterance(text=text, phones=tuple(phones), words=tuple(i.word for i in items if isinstance(i, WordPhones)),
+                     backend="rules", backend_version=VERSION, warnings=tuple(warnings))

@@ -1,0 +1,88 @@
+"""Phones → timed visemes: the viseme keys the trajectory targets are built from."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import SpeechError
+from ..resources import load_json, template_path
+from .model import Utterance
+
+STOPS = frozenset("p b t d k g m".split())  # lips or tongue close first: the target is the closure
+CLOSURE_FRACTION = 0.3
+
+
+@dataclass(frozen=True)
+class PhonemeMap:
+    language: str
+    visemes: dict[str, str]
+    source: Path
+
+    @classmethod
+    def load(cls, language_or_path: str | Path) -> "PhonemeMap":
+        """A shipped map by language tag (es-MX, en-US) or a map file."""
+        path = Path(language_or_path)
+        if path.suffix != ".json":
+            path = template_path("phonemes", f"{language_or_path}.json")
+            if not path.is_file():
+                shipped = sorted(p.stem for p in path.parent.glob("*.json"))
+                raise SpeechError(f"no phoneme map for language '{language_or_path}'; shipped: {', '.join(shipped)}")
+        document = load_json(path, "phoneme_map")
+        return cls(document["language"], dict(document["visemes"]), path)
+
+    def viseme(self, ipa: str) -> str:
+        try:
+            return self.visemes[ipa]
+        except KeyError:
+            raise SpeechError(f"phone '{ipa}' has no viseme in {self.source}; add it to the map") from None
+
+
+@dataclass(frozen=True)
+class KeyOptions:
+    """lead_s: rest before the first phone and after the last. min_gap_s: targets closer than this merge
+    (the heavier viseme, by the style's weights, wins)."""
+
+    lead_s: float = 0.15
+    min_gap_s: float = 0.035
+
+
+def viseme_keys(utterance: Utterance, phoneme_map: PhonemeMap, weights: dict[str, float] | None = None,
+                options: KeyOptions = KeyOptions()) -> tuple[list[tuple[str, float]], float]:
+    """[(viseme, time_s)] and the line's duration including the rest before and after.
+
+    One key per phone at its centre, or at its closure for stops (p b t d k g m); neighbouring phones of
+    the same viseme merge into one key; keys closer than ``min_gap_s`` keep the heavier viseme.
+    """
+    keys: list[tuple[str, float, float]] = []  # viseme, time, phone length
+    for phone in utterance.phones:
+        viseme = phone.viseme or phoneme_map.viseme(phone.ipa)
+        length = phone.end - phone.start
+        at = phone.start + (CLOSURE_FRACTION if phone.ipa in STOPS else 0.5) * length
+        at += options.lead_s
+        if keys and keys[-1][0] == viseme:
+            v, t, l = keys[-1]
+            keys[-1] = (v, (t * l + at * length) / max(l + length, 1e-9), l + length)
+            continue
+        keys.append((viseme, at, length))
+    weight = (weights or {}).get
+    merged: list[tuple[str, float, float]] = []
+    for key in keys:
+        if merged and key[1] - merged[-1][1] < options.min_gap_s:
+            if (weight(key[0], 1.0), key[2]) > (weight(merged[-1][0], 1.0), merged[-1][2]):
+                merged[-1] = key
+            continue
+        merged.append(key)
+    return [(v, t) for v, t, _ in merged], utterance.duration + 2 * options.lead_s
+
+
+def utterance_json(utterance: Utterance, phoneme_map: PhonemeMap, audio: str | None = None) -> dict:
+    """What ``assetgen phonemes --json`` prints for one utterance."""
+    return {
+        "text": utterance.text,
+        "phones": [{"ipa": p.ipa, "start": round(p.start, 6), "end": round(p.end, 6), "stressed": p.stressed,
+                    "viseme": p.viseme or phoneme_map.viseme(p.ipa)} for p in utterance.phones],
+        "duration": round(utterance.duration, 6),
+        "audio": audio,
+        "backend": utterance.backend,
+        "warnings": list(utterance.warnings),
+    }
