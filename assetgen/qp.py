@@ -15,9 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
-from .spline import SplineMaps
+from .spline import SplineMaps, banded_product
 
 FIXED = 3  # control points fixed at each end: X0 = X1 = X2 = rest gives S = rest, S′ = S″ = 0
 ENERGY_RATIO = 1e-6
@@ -62,8 +61,7 @@ class LineMatrices:
         n = maps.size
         free = slice(FIXED, n - FIXED)
         b_free = maps.evaluate[:, free]
-        b_sparse = sp.csr_matrix(b_free)  # 4 entries a row: the products below stay O(n)
-        data = (b_sparse.T @ sp.diags(weights) @ b_sparse).toarray()
+        data = banded_product(b_free, np.diag(weights), b_free)
         energy = maps.energy[free, free]
         epsilon = ENERGY_RATIO * np.linalg.norm(data) / max(np.linalg.norm(energy), 1e-300)
         hessian = 2.0 * (data + epsilon * energy)

@@ -12,6 +12,7 @@ import scipy.sparse as sp
 from scipy.interpolate import BSpline
 
 DEGREE = 3
+SPARSE_ABOVE = 150  # control points; above this band products go through scipy.sparse
 
 
 def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -> np.ndarray:
@@ -27,27 +28,38 @@ def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -
     return np.concatenate([[start] * (DEGREE + 1), inner, [end] * (DEGREE + 1)])
 
 
-def second_derivative_map(knots: np.ndarray) -> sp.csr_matrix:
-    """D2 with S″'s coefficients = D2 @ X, shape (n-2, n), sparse (3 entries a row).
+def second_derivative_map(knots: np.ndarray) -> np.ndarray:
+    """D2 with S″'s coefficients = D2 @ X, shape (n-2, n), three entries a row.
 
     S″ is a degree-1 spline on ``knots[2:-2]``; its coefficient j is its value at ``knots[3 + j]`` and it
     is linear in between, so |S″(t)| ≤ γ for every t ⇔ ‖D2 X‖∞ ≤ γ (eq. (4), exactly).
+    From c'_j = 3 (c_{j+1} - c_j) / (t_{j+4} - t_{j+1}) applied twice (degree 3, then 2).
     """
     n = len(knots) - DEGREE - 1
+    s1 = DEGREE / (knots[DEGREE + 1 : DEGREE + n] - knots[1:n])  # (n-1,)
+    s2 = (DEGREE - 1) / (knots[DEGREE + 1 : DEGREE + n - 1] - knots[2:n])  # (n-2,)
+    rows = np.arange(n - 2)
+    d2 = np.zeros((n - 2, n))
+    d2[rows, rows] = s2 * s1[:-1]
+    d2[rows, rows + 1] = -s2 * (s1[:-1] + s1[1:])
+    d2[rows, rows + 2] = s2 * s1[1:]
+    return d2
 
-    def derivative(t: np.ndarray, k: int, count: int) -> sp.csr_matrix:
-        # c'_j = k (c_{j+1} - c_j) / (t_{j+k+1} - t_{j+1})
-        scale = k / (t[k + 1 : k + count] - t[1:count])
-        return sp.diags([-scale, scale], [0, 1], shape=(count - 1, count), format="csr")
 
-    return (derivative(knots[1:-1], DEGREE - 1, n - 1) @ derivative(knots, DEGREE, n)).tocsr()
-
-
-def energy_gram(knots: np.ndarray) -> sp.csr_matrix:
+def energy_gram(knots: np.ndarray) -> np.ndarray:
     """G with ∫ S″(t)² dt = c″ᵀ G c″ for the hat functions on ``knots[2:-2]`` (tridiagonal)."""
     h = np.diff(np.unique(knots[2:-2]))
-    diagonal = np.concatenate([h, [0.0]]) / 3 + np.concatenate([[0.0], h]) / 3
-    return sp.diags([h / 6, diagonal, h / 6], [-1, 0, 1], format="csr")
+    g = np.diag(np.concatenate([h, [0.0]]) / 3 + np.concatenate([[0.0], h]) / 3)
+    idx = np.arange(len(h))
+    g[idx, idx + 1] = g[idx + 1, idx] = h / 6
+    return g
+
+
+def banded_product(left_t: np.ndarray, middle: np.ndarray, right: np.ndarray) -> np.ndarray:
+    """left_tᵀ @ middle @ right for band matrices: dense for small lines, sparse (O(n)) for long ones."""
+    if left_t.shape[1] <= SPARSE_ABOVE:
+        return left_t.T @ middle @ right
+    return (sp.csr_matrix(left_t).T @ sp.csr_matrix(middle) @ sp.csr_matrix(right)).toarray()
 
 
 @dataclass(frozen=True)
@@ -67,10 +79,9 @@ class SplineMaps:
     @classmethod
     def build(cls, start: float, end: float, times: np.ndarray, per_gap: int = 1) -> "SplineMaps":
         knots = knot_vector(start, end, times, per_gap)
-        evaluate = BSpline.design_matrix(np.asarray(times, dtype=np.float64), knots, DEGREE)
+        evaluate = BSpline.design_matrix(np.asarray(times, dtype=np.float64), knots, DEGREE).toarray()
         accel = second_derivative_map(knots)  # row j is S″ at knots[3 + j]: start, interior knots, end
-        energy = accel.T @ energy_gram(knots) @ accel  # sparse products: a long line stays O(n)
-        return cls(knots, evaluate.toarray(), accel.toarray(), energy.toarray())
+        return cls(knots, evaluate, accel, banded_product(accel, energy_gram(knots), accel))
 
     @property
     def size(self) -> int:
