@@ -196,3 +196,12 @@ class HeadRig:
     def noise_tolerance(self) -> float:
         """Deltas shorter than this are float noise from dense exports, not motion."""
         return 1e-6 * self.size()
+
+
+def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Area-weighted unit vertex normals (N, 3); vertices on no face get (0, 0, 0)."""
+    p = points[faces]
+    normals = np.zeros_like(points, dtype=np.float64)
+    np.add.at(normals, faces.ravel(), np.repeat(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), 3, axis=0))
+    length = np.linalg.norm(normals, axis=-1, keepdims=True)
+    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)

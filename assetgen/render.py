@@ -12,7 +12,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from .atomic import atomic_path
-from .model import HeadRig
+from .model import HeadRig, vertex_normals
 
 VIEW_YAW_DEG = {"front": 0.0, "three_quarter": 35.0, "side": 90.0}
 Frame = tuple[tuple[float, float, float], tuple[float, float, float]]
@@ -63,15 +63,6 @@ def zoom_to_mouth(centre, half_size_m: float = 0.032) -> Frame:
     """A framing box of ``2 * half_size_m`` around the mouth centre, for close-ups of visemes."""
     c = np.asarray(centre, dtype=float)
     return tuple(map(tuple, (c - half_size_m, c + half_size_m)))
-
-
-def _vertex_normals(points, faces):
-    p = points[faces]
-    face_n = np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0])
-    normals = np.zeros_like(points)
-    for k in range(3):
-        np.add.at(normals, faces[:, k], face_n)
-    return normals / np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-300)
 
 
 def render_mesh(points, faces, options: RenderOptions = RenderOptions(), face_colors=None) -> np.ndarray:
@@ -142,7 +133,7 @@ def render_mesh(points, faces, options: RenderOptions = RenderOptions(), face_co
     bary_img = np.zeros((s * s, 3))
     bary_img[pixel[win]] = bary[win]
     hit = fid >= 0
-    normals = _vertex_normals(view, faces)
+    normals = vertex_normals(view, faces)
     normal = (bary_img[hit, :, None] * normals[tri[fid[hit]]]).sum(1)
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
     light = np.asarray(options.light, dtype=float) / np.linalg.norm(options.light)

@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .model import BlendShape, HeadRig
+from .model import BlendShape, HeadRig, vertex_normals
 
 _Y_MOUTH = -0.052                          # stomion: where the lips meet
 _HALF_MOUTH = 0.025                        # the mouth is 5 cm wide at rest
@@ -448,14 +448,6 @@ def _build(o: SampleHeadOptions) -> _Geometry:
                      teeth_front_z=teeth_front, **fields)
 
 
-def _vertex_normals(points, faces):
-    """Area-weighted unit vertex normals."""
-    p = points[faces]
-    normals = np.zeros_like(points)
-    np.add.at(normals, faces.ravel(), np.repeat(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), 3, axis=0))
-    return _unit(normals)
-
-
 def _rotate_jaw(p, angle):
     """Rotate each point about the hinge's x axis by its own angle (positive opens: chin down)."""
     q = p - _HINGE
@@ -539,6 +531,6 @@ def build_sample_head(options: SampleHeadOptions = SampleHeadOptions()) -> HeadR
     shapes = tuple(BlendShape.from_dense(name, _articulate(g, a) - g.points) for name, a in VISEMES.items())
     p = g.points
     uvs = np.stack([0.5 + np.arctan2(p[:, 0], p[:, 2]) / (2 * np.pi), (p[:, 1] - p[:, 1].min()) / np.ptp(p[:, 1])], -1)
-    return HeadRig(points=p, faces=g.faces, shapes=shapes, normals=_vertex_normals(p, g.faces),
+    return HeadRig(points=p, faces=g.faces, shapes=shapes, normals=vertex_normals(p, g.faces),
                    uvs=np.clip(uvs, 0.0, 1.0), meters_per_unit=1.0, up_axis="Y", mesh_name="sample_head",
                    notes=("procedural sample head (assetgen.sample_head)",))

@@ -1,0 +1,161 @@
+"""A line's trajectory (one B-spline per PC) → channel weights in [0, 1] that engines and DCCs accept.
+
+Blender's glTF and USD importers clamp shape-key values to [0, 1], so signed PC weights cannot be
+exported as they are. Two bases:
+
+- ``visemes`` (default): one channel per head blendshape the binding uses, as animators expect. At
+  each sample, bounded least squares in the 8-D PC space finds weights c ∈ [0, 1] whose PC coordinates
+  P c come closest to the trajectory, regularised toward the nearest key's viseme recipe (15 shapes
+  for 8 dimensions is underdetermined). At a met target the residual and the regulariser both vanish
+  at the viseme's own recipe, so the weights are one-hot and the mesh is the artist's viseme.
+- ``pcs`` (exact): PC j becomes two targets ±κ s_j e_j with weights max(0, ±u_j(t))/κ, where u_j is
+  the normalised trajectory (``targets``), so base + Σ = mean + E b(t) exactly. Each weight is a piece
+  of the cubic u_j or zero, so glTF CUBICSPLINE keys at every knot and every zero crossing (in- and
+  out-tangents differ there) reproduce it exactly.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import BSpline, PPoly
+from scipy.optimize import lsq_linear
+
+from .basis import Basis
+from .binding import BoundVisemes
+from .model import BlendShape, HeadRig
+from .solve import Trajectory
+from .targets import LineTargets
+
+PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
+REGULARISATION = 1e-3  # λ relative to the PC-space fit, toward the current viseme's recipe
+
+
+@dataclass(frozen=True)
+class CurveOptions:
+    """basis: 'visemes' or 'pcs'. fps: sample rate of sampled curves (visemes) and of USD time samples."""
+
+    basis: str = "visemes"
+    fps: float = 60.0
+
+
+@dataclass(frozen=True)
+class Curves:
+    """Channel weights over time.
+
+    channels : names of the morph targets / blendshapes driven, in order
+    times : (T,) seconds of the samples (visemes) or of the Hermite keys (pcs)
+    weights : (T, C) in [0, 1]
+    in_tangents, out_tangents : (T, C) d/dt per second for exact CUBICSPLINE keys (pcs), else None
+    rig : the HeadRig whose shapes are ``channels`` (the head itself, or its ±PC rig)
+    max_deviation_m : largest vertex distance between the weighted mesh and mean + E·b(t), metres
+    clipped : largest amount a weight was clipped to [0, 1] (0 when none was)
+    """
+
+    channels: tuple[str, ...]
+    times: np.ndarray
+    weights: np.ndarray
+    in_tangents: np.ndarray | None
+    out_tangents: np.ndarray | None
+    rig: HeadRig
+    max_deviation_m: float
+    clipped: float
+
+    def sample(self, t: np.ndarray) -> np.ndarray:
+        """(len(t), C) weights at arbitrary times: Hermite for exact keys, linear for samples."""
+        t = np.asarray(t, dtype=np.float64)
+        if self.in_tangents is None:
+            return np.stack([np.interp(t, self.times, self.weights[:, c]) for c in range(len(self.channels))], axis=1)
+        k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
+        t0, t1 = self.times[k], self.times[k + 1]
+        h = t1 - t0
+        s = ((t - t0) / h)[:, None]
+        p0, p1 = self.weights[k], self.weights[k + 1]
+        m0, m1 = self.out_tangents[k] * h[:, None], self.in_tangents[k + 1] * h[:, None]
+        return ((2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1
+                + (s**3 - s**2) * m1)
+
+
+def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:
+    """(len(t), K) basis coordinates b(t) = rest + scale · u(t)."""
+    u = np.stack([BSpline(tr.knots, tr.coefficients, 3)(t) for tr in trajectories], axis=1)
+    return targets.to_pc(u)
+
+
+def pcs_rig(head: HeadRig, basis: Basis, targets: LineTargets) -> HeadRig:
+    """The head as mean + E·b_rest with two shapes per PC (±κ s_j e_j): the exact, clamp-safe basis."""
+    base = basis.reconstruct(targets.rest)
+    shapes = []
+    for j in range(basis.components):
+        delta = PCS_HEADROOM * targets.scale[j] * basis.eigenvectors[j]
+        shapes += [BlendShape.from_dense(f"pc{j + 1}_pos", delta), BlendShape.from_dense(f"pc{j + 1}_neg", -delta)]
+    return HeadRig(points=base, faces=head.faces, shapes=tuple(shapes), normals=head.normals, uvs=head.uvs,
+                   meters_per_unit=head.meters_per_unit, up_axis=head.up_axis, source=head.source, mesh_name=head.mesh_name)
+
+
+def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: LineTargets) -> Curves:
+    pieces = [PPoly.from_spline(BSpline(tr.knots, tr.coefficients, 3)) for tr in trajectories]
+    times = set(np.unique(trajectories[0].knots).tolist())
+    for piece in pieces:
+        times |= {float(r) for r in piece.roots(extrapolate=False) if targets.start < r < targets.end}
+    times = np.array(sorted(times))
+    values = np.stack([p(times) for p in pieces], axis=1) / PCS_HEADROOM
+    slopes = np.stack([p.derivative()(times) for p in pieces], axis=1) / PCS_HEADROOM
+    eps = 1e-9 * (targets.end - targets.start)
+    before = np.stack([p(np.maximum(times - eps, targets.start)) for p in pieces], axis=1)
+    after = np.stack([p(np.minimum(times + eps, targets.end)) for p in pieces], axis=1)
+    weights, tin, tout = [], [], []
+    for sign in (1.0, -1.0):  # pc_pos carries the positive part, pc_neg the negative part
+        weights.append(np.maximum(sign * values, 0.0))
+        tin.append(np.where(sign * before > 0, sign * slopes, 0.0))
+        tout.append(np.where(sign * after > 0, sign * slopes, 0.0))
+    order = np.arange(2 * basis.components).reshape(2, -1).T.ravel()  # pc1_pos, pc1_neg, pc2_pos, ...
+    weights, tin, tout = (np.concatenate(a, axis=1)[:, order] for a in (weights, tin, tout))
+    clipped = float(max(weights.max(initial=0.0) - 1.0, 0.0))
+    rig = pcs_rig(head, basis, targets)
+    return Curves(tuple(rig.shape_names), times, np.clip(weights, 0.0, 1.0), tin, tout, rig, 0.0, clipped)
+
+
+def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:
+    """(K, S) PC coordinates of each shape's deltas: P c is the PC displacement of Σ c_s Δ_s."""
+    flat = basis.eigenvectors.reshape(basis.components, -1)
+    return np.stack([flat @ head.shape(n).dense(len(head.points)).ravel() for n in names], axis=1)
+
+
+def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
+             fps: float) -> Curves:
+    names = sorted({s for recipe in bound.recipes.values() for s, _ in recipe}, key=head.shape_names.index)
+    p = _shape_coords(head, basis, names)
+    b_base = basis.eigenvectors.reshape(basis.components, -1) @ (head.points - basis.mean).ravel()  # the base mesh
+    frames = int(np.floor((targets.end - targets.start) * fps + 1e-9))
+    times = targets.start + np.arange(frames + 1) / fps
+    if times[-1] < targets.end - 1e-9:
+        times = np.append(times, targets.end)
+    b = pc_trajectory(trajectories, targets, times)
+    key_times = targets.components[0].times
+    recipes = {v: np.array([dict(bound.recipes[v]).get(n, 0.0) for n in names]) for v in bound.recipes}
+    scale = np.linalg.norm(p, 2)
+    lam = np.sqrt(REGULARISATION) * scale
+    weights = np.zeros((len(times), len(names)))
+    for k, (t, bt) in enumerate(zip(times, b)):
+        nearest = targets.visemes[int(np.argmin(np.abs(key_times - t)))] if len(key_times) else "Neutral"
+        prior = recipes.get(nearest, recipes["Neutral"])
+        system = np.vstack([p, lam * np.eye(len(names))])
+        rhs = np.concatenate([bt - b_base, lam * prior])
+        weights[k] = lsq_linear(system, rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-12).x
+    n = len(head.points)
+    deltas = np.stack([head.shape(nm).dense(n) for nm in names])
+    meshes = head.points[None] + np.tensordot(weights, deltas, axes=(1, 0))
+    exact = basis.reconstruct(b)
+    deviation = float(np.linalg.norm(meshes - exact, axis=2).max()) * head.meters_per_unit
+    return Curves(tuple(names), times, weights, None, None, head, deviation, 0.0)
+
+
+def line_curves(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
+                options: CurveOptions = CurveOptions()) -> Curves:
+    """Channel weights for a solved line in the chosen basis."""
+    if options.basis == "pcs":
+        return _pcs(trajectories, head, basis, targets)
+    if options.basis == "visemes":
+        return _visemes(trajectories, head, basis, bound, targets, options.fps)
+    raise ValueError(f"unknown curve basis {options.basis!r}; use visemes or pcs")
