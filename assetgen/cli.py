@@ -146,6 +146,20 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_export(args: argparse.Namespace) -> int:
+    from .export import ExportOptions, export_line
+
+    options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
+                            interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
+                            style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None)
+    report = export_line(args.text, args.head, args.out, args.id, options)
+    for output in report["outputs"].values():
+        print(f"wrote {Path(args.out) / output['path']}")
+    print(f"wrote {Path(args.out) / (args.id + '.report.json')}: {report['duration']:.3f} s, {len(report['channels'])} channels "
+          f"({report['basis']}), max deviation {report['max_deviation_m'] * 1000:.2f} mm")
+    return 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -170,6 +184,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "banded", "sqp"], default="auto")
     p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
     p.set_defaults(run=cmd_solve)
+    p = sub.add_parser("export", help="bake one line of dialogue to glTF/GLB and USD with audio and a report")
+    p.add_argument("text", help="the line of dialogue")
+    p.add_argument("--head", type=Path, required=True, help="head file (see inspect)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--id", default="line", help="file stem (default: line)")
+    p.add_argument("--formats", default="glb,usdc", help="comma list of glb, gltf, usda, usdc, usdz (default glb,usdc)")
+    p.add_argument("--basis", choices=["visemes", "pcs"], default="visemes")
+    p.add_argument("--interpolation", choices=["cubic", "linear"], default="cubic")
+    p.add_argument("--fps", type=float, default=60.0)
+    p.add_argument("--backend", choices=["rules", "espeak", "festival"], default="rules")
+    p.add_argument("--lang", default="es-MX")
+    p.add_argument("--style", default="normal", help="constraint style: normal, emphasis, mumble or a preset file")
+    p.add_argument("--rate", type=float, default=1.0)
+    p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
+    p.set_defaults(run=cmd_export)
     p = sub.add_parser("phonemes", help="text or a timing file → timed phones and visemes")
     p.add_argument("text", nargs="?", help="a line of dialogue")
     p.add_argument("--lang", default="es-MX", help="language / phoneme map (es-MX, en-US)")

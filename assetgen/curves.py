@@ -95,15 +95,19 @@ def pcs_rig(head: HeadRig, basis: Basis, targets: LineTargets) -> HeadRig:
 
 def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: LineTargets) -> Curves:
     pieces = [PPoly.from_spline(BSpline(tr.knots, tr.coefficients, 3)) for tr in trajectories]
-    times = set(np.unique(trajectories[0].knots).tolist())
-    for piece in pieces:
-        times |= {float(r) for r in piece.roots(extrapolate=False) if targets.start < r < targets.end}
-    times = np.array(sorted(times))
+    roots = np.unique(np.concatenate([[r for r in piece.roots(extrapolate=False) if targets.start < r < targets.end]
+                                      for piece in pieces]))
+    knots = np.unique(trajectories[0].knots)
+    # keys must stay strictly increasing in float32: a knot within 1e-5 s of a zero crossing yields to it
+    near = np.abs(knots[:, None] - roots[None, :]).min(axis=1, initial=np.inf) < 1e-5 if len(roots) else np.zeros(len(knots), bool)
+    times = np.unique(np.concatenate([knots[~near | (knots == knots[0]) | (knots == knots[-1])], roots]))
+    times = times[np.concatenate([[True], np.diff(times.astype(np.float32)) > 0])]
     values = np.stack([p(times) for p in pieces], axis=1) / PCS_HEADROOM
     slopes = np.stack([p.derivative()(times) for p in pieces], axis=1) / PCS_HEADROOM
-    eps = 1e-9 * (targets.end - targets.start)
-    before = np.stack([p(np.maximum(times - eps, targets.start)) for p in pieces], axis=1)
-    after = np.stack([p(np.minimum(times + eps, targets.end)) for p in pieces], axis=1)
+    # which side of zero u lies just before and after each key: its sign, or at a zero crossing its slope's
+    at_root = np.abs(values) <= 1e-6  # weights are O(1); a key this close to zero is a crossing
+    after = np.where(at_root, np.sign(slopes), np.sign(values))
+    before = np.where(at_root, -np.sign(slopes), np.sign(values))
     weights, tin, tout = [], [], []
     for sign in (1.0, -1.0):  # pc_pos carries the positive part, pc_neg the negative part
         weights.append(np.maximum(sign * values, 0.0))
@@ -142,7 +146,7 @@ def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound:
         prior = recipes.get(nearest, recipes["Neutral"])
         system = np.vstack([p, lam * np.eye(len(names))])
         rhs = np.concatenate([bt - b_base, lam * prior])
-        weights[k] = lsq_linear(system, rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-12).x
+        weights[k] = np.clip(lsq_linear(system, rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-12).x, 0.0, 1.0)
     n = len(head.points)
     deltas = np.stack([head.shape(nm).dense(n) for nm in names])
     meshes = head.points[None] + np.tensordot(weights, deltas, axes=(1, 0))

@@ -19,7 +19,7 @@ import pygltflib
 from .. import __version__
 from ..atomic import atomic_path, write_bytes
 from ..errors import HeadImportError, UnsupportedFormatError
-from ..model import BlendShape, HeadRig
+from ..model import BlendShape, HeadRig, vertex_normals
 
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
@@ -301,8 +301,12 @@ class _Builder:
         return len(self.gltf.accessors) - 1
 
 
-def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, bytes]:
-    """A glTF document (and its binary buffer) holding the head mesh with one morph target per shape."""
+def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, "_Builder"]:
+    """A glTF document (and its binary buffer) holding the head mesh with one morph target per shape.
+
+    With normals, every target carries POSITION and NORMAL deltas (three.js takes the base attribute
+    as the delta of a missing one, so all targets need the same set).
+    """
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(generator=f"assetgen {__version__}"))
     builder = _Builder(gltf)
     attributes = pygltflib.Attributes(POSITION=builder.accessor(head.points.astype(np.float32), pygltflib.VEC3, bounds=True))
@@ -313,21 +317,60 @@ def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, bytes]:
     indices = builder.accessor(head.faces.reshape(-1, 1).astype(np.uint32), pygltflib.SCALAR, pygltflib.ELEMENT_ARRAY_BUFFER)
     gltf.accessors[indices].min, gltf.accessors[indices].max = None, None
     n = len(head.points)
-    targets = [pygltflib.Attributes(POSITION=builder.morph_accessor(s.dense(n))) for s in head.shapes]
+    targets = []
+    for shape in head.shapes:
+        deltas = shape.dense(n)
+        target = pygltflib.Attributes(POSITION=builder.morph_accessor(deltas))
+        if head.normals is not None:
+            target.NORMAL = builder.morph_accessor(vertex_normals(head.points + deltas, head.faces) - head.normals)
+        targets.append(target)
     gltf.meshes.append(pygltflib.Mesh(name=head.mesh_name, primitives=[pygltflib.Primitive(attributes=attributes, indices=indices, targets=targets)],
                                       weights=[0.0] * len(targets), extras={"targetNames": head.shape_names}))
     gltf.nodes.append(pygltflib.Node(name=head.mesh_name, mesh=0))
     gltf.scenes.append(pygltflib.Scene(nodes=[0]))
     gltf.scene = 0
+    return gltf, builder  # animations append to the builder's buffer before ``save``
+
+
+def _finish(gltf: pygltflib.GLTF2, builder: "_Builder") -> bytes:
     blob = bytes(builder.blob)
     gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
-    return gltf, blob
+    return blob
 
 
-def write(head: HeadRig, path: Path) -> Path:
+def add_animation(gltf: pygltflib.GLTF2, builder: "_Builder", curves, name: str, interpolation: str = "cubic",
+                  audio: dict | None = None) -> None:
+    """One animation on node 0's morph weights: CUBICSPLINE from exact keys, or LINEAR samples.
+
+    glTF CUBICSPLINE stores per key all in-tangents, then all values, then all out-tangents, in units
+    per second. ``audio`` = {"uri", "mimeType"} adds the sidecar to MSFT_audio_emitter (extensionsUsed
+    only: Babylon refuses files that require an unratified extension) and to the animation's extras.
+    """
+    exact = interpolation == "cubic" and curves.in_tangents is not None
+    times = curves.times.astype(np.float32)
+    if exact:
+        output = np.stack([curves.in_tangents, curves.weights, curves.out_tangents], axis=1).astype(np.float32)
+    else:
+        output = curves.weights.astype(np.float32)
+    inputs = builder.accessor(times.reshape(-1, 1), pygltflib.SCALAR, target=None, bounds=True)
+    outputs = builder.accessor(output.reshape(-1, 1), pygltflib.SCALAR, target=None)
+    gltf.animations.append(pygltflib.Animation(
+        name=name,
+        samplers=[pygltflib.AnimationSampler(input=inputs, output=outputs, interpolation="CUBICSPLINE" if exact else "LINEAR")],
+        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(node=0, path="weights"))]))
+    if audio is not None:
+        gltf.animations[-1].extras = {"audio": {"uri": audio["uri"], "mimeType": audio["mimeType"], "startTime": 0.0}}
+        gltf.extensions["MSFT_audio_emitter"] = {"clips": [{"uri": audio["uri"]}],
+                                                 "emitters": [{"name": name, "type": "global", "clips": [{"clip": 0}]}]}
+        gltf.animations[-1].extensions = {"MSFT_audio_emitter": {"events": [{"action": "play", "emitter": 0, "time": 0.0}]}}
+        if "MSFT_audio_emitter" not in gltf.extensionsUsed:
+            gltf.extensionsUsed.append("MSFT_audio_emitter")
+
+
+def save(gltf: pygltflib.GLTF2, builder: "_Builder", path: Path) -> Path:
     """Write a .glb (one file) or a .gltf with a ``.bin`` sidecar, atomically."""
     path = Path(path)
-    gltf, blob = head_document(head)
+    blob = _finish(gltf, builder)
     if path.suffix.lower() == ".glb":
         gltf.set_binary_blob(blob)
         with atomic_path(path) as temp:
@@ -339,3 +382,8 @@ def write(head: HeadRig, path: Path) -> Path:
     with atomic_path(path) as temp:
         gltf.save_json(str(temp))
     return path
+
+
+def write(head: HeadRig, path: Path) -> Path:
+    """Write the head (mesh and morph targets, no animation) as .glb or .gltf + .bin."""
+    return save(*head_document(head), path)

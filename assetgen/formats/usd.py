@@ -207,3 +207,61 @@ def write(head: HeadRig, path: Path) -> Path:
         stage.GetRootLayer().Save()
         del stage
     return path
+
+
+def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, audio: Path | None = None) -> Path:
+    """A line's layer: references the head layer and adds a SkelAnimation (blendShapeWeights time
+    samples at ``fps``) bound as skel:animationSource, plus a UsdMedia.SpatialAudio for ``audio``.
+
+    ``.usdz`` packs the line layer, the head layer and the audio into one package.
+    """
+    from pxr import UsdMedia, UsdUtils
+
+    path = Path(path)
+    packaged = path.suffix.lower() == ".usdz"
+    layer_path = path.with_name(f".{path.stem}.line.usdc") if packaged else path
+    frames = int(round((curves.times[-1] - curves.times[0]) * fps))
+    times = curves.times[0] + np.arange(frames + 1) / fps
+    weights = np.clip(curves.sample(times), 0.0, 1.0).astype(np.float32)
+    with atomic_path(layer_path) as temp:
+        stage = Usd.Stage.CreateNew(str(temp))
+        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if rig.up_axis == "Y" else UsdGeom.Tokens.z)
+        UsdGeom.SetStageMetersPerUnit(stage, rig.meters_per_unit)
+        stage.SetTimeCodesPerSecond(fps)
+        stage.SetFramesPerSecond(fps)
+        stage.SetStartTimeCode(0)
+        stage.SetEndTimeCode(frames)
+        root = stage.OverridePrim("/Head")
+        root.GetReferences().AddReference(_relative(head_layer, path))
+        stage.SetDefaultPrim(root)
+        animation = UsdSkel.Animation.Define(stage, "/Head/Skel/Anim")
+        animation.CreateBlendShapesAttr(list(curves.channels))
+        attr = animation.CreateBlendShapeWeightsAttr()
+        for frame, row in enumerate(weights):
+            attr.Set(Vt.FloatArray.FromNumpy(row), Usd.TimeCode(frame))
+        UsdSkel.BindingAPI.Apply(stage.OverridePrim("/Head/Skel")).CreateAnimationSourceRel().SetTargets([animation.GetPath()])
+        if audio is not None:
+            sound = UsdMedia.SpatialAudio.Define(stage, "/Head/Audio")
+            sound.CreateFilePathAttr(Sdf.AssetPath(_relative(audio, path)))
+            sound.CreateAuralModeAttr(UsdMedia.Tokens.nonSpatial)
+            sound.CreatePlaybackModeAttr(UsdMedia.Tokens.onceFromStartToEnd)
+            sound.CreateStartTimeAttr(Sdf.TimeCode(0))
+            sound.CreateEndTimeAttr(Sdf.TimeCode(frames))
+            sound.CreateMediaOffsetAttr(0.0)
+        stage.GetRootLayer().Save()
+        del stage
+    if packaged:
+        try:
+            with atomic_path(path) as temp:
+                if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(temp)):
+                    raise RuntimeError(f"usd-core could not package {path}")
+        finally:
+            layer_path.unlink(missing_ok=True)
+    return path
+
+
+def _relative(target: Path, layer: Path) -> str:
+    """An asset path for ``target`` relative to the folder of ``layer`` ("./NAME" when beside it)."""
+    import os
+
+    return "./" + os.path.relpath(Path(target).resolve(), Path(layer).resolve().parent).replace(os.sep, "/")

@@ -1,0 +1,116 @@
+"""One line of dialogue → animation assets: head → basis → phones → targets → solve → curves → files.
+
+Writes ``OUT/ID.glb`` / ``.gltf`` / ``.usda`` / ``.usdc`` / ``.usdz`` as asked, ``OUT/ID.wav`` when the
+speech backend made audio, ``OUT/ID.head.usdc`` (the head layer the USD line layers reference) and
+``OUT/ID.report.json`` — enough to re-evaluate every curve with scipy. Every file is written atomically
+and the same inputs give byte-identical files (the report holds no timings).
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+from .atomic import write_bytes, write_text
+from .basis import compute_basis
+from .binding import require_complete, resolve_binding
+from .curves import CurveOptions, line_curves
+from .errors import AssetgenError
+from .formats import gltf as gltf_format
+from .formats import read_head
+from .formats import usd as usd_format
+from .solve import SolveOptions, solve_line
+from .speech import synthesize
+from .speech.visemes_map import PhonemeMap, utterance_json, viseme_keys
+from .targets import ConstraintPreset, build_targets
+
+FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
+
+
+class ExportError(AssetgenError):
+    """An export request is malformed (unknown format, basis, interpolation)."""
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """What to write and how. ``style`` is a shipped constraint style or a preset file."""
+
+    formats: tuple[str, ...] = ("glb", "usdc")
+    basis: str = "visemes"
+    interpolation: str = "cubic"
+    fps: float = 60.0
+    backend: str = "rules"
+    language: str = "es-MX"
+    style: str = "normal"
+    rate: float = 1.0
+    binding: str | None = None
+
+
+def _check(options: ExportOptions) -> None:
+    unknown = [f for f in options.formats if f not in FORMATS]
+    if unknown or not options.formats:
+        raise ExportError(f"unknown format(s) {', '.join(unknown) or '(none)'}; choose from {', '.join(FORMATS)}")
+    if options.basis not in ("visemes", "pcs"):
+        raise ExportError(f"basis must be visemes or pcs, not {options.basis!r}")
+    if options.interpolation not in ("cubic", "linear"):
+        raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
+    if not options.fps > 0:
+        raise ExportError(f"fps must be > 0, not {options.fps}")
+
+
+def export_line(text: str, head_path: Path | str, out_dir: Path | str, line_id: str,
+                options: ExportOptions = ExportOptions()) -> dict:
+    """Bake one line; returns the report written to ``OUT/ID.report.json``."""
+    _check(options)
+    out_dir = Path(out_dir)
+    head = read_head(head_path)
+    bound = require_complete(resolve_binding(head, options.binding), head, tried_auto=options.binding is None)
+    basis = compute_basis(head, bound)
+    preset = ConstraintPreset.load(options.style)
+    utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
+    phoneme_map = PhonemeMap.load(options.language)
+    keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
+    rate = options.rate if options.backend == "rules" else 1.0  # engines already spoke at the rate
+    targets = build_targets(keys, duration, basis, preset, rate=rate)
+    solve_options = SolveOptions(on_infeasible=preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
+    trajectories = solve_line(line_id, targets.start, targets.end, list(targets.components), solve_options)
+    curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps))
+
+    outputs: dict[str, Path] = {}
+    audio = write_bytes(out_dir / f"{line_id}.wav", utterance.audio) if utterance.audio is not None else None
+    audio_ref = {"uri": audio.name, "mimeType": "audio/wav"} if audio else None
+    for fmt in ("glb", "gltf"):
+        if fmt in options.formats:
+            document, builder = gltf_format.head_document(curves.rig)
+            gltf_format.add_animation(document, builder, curves, line_id, options.interpolation, audio_ref)
+            outputs[fmt] = gltf_format.save(document, builder, out_dir / f"{line_id}.{fmt}")
+    usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
+    if usd_formats:
+        head_layer = usd_format.write(curves.rig, out_dir / f"{line_id}.head.usdc")
+        outputs["head"] = head_layer
+        for fmt in usd_formats:
+            outputs[fmt] = usd_format.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio)
+    if audio:
+        outputs["wav"] = audio
+
+    report = {
+        "id": line_id,
+        "text": text,
+        "duration": targets.end - targets.start,
+        "phones": utterance_json(utterance, phoneme_map)["phones"],
+        "solve": [{k: v for k, v in t.report.to_json().items() if k != "solve_ms"} for t in trajectories],
+        "components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist(), "gamma_used": t.report.gamma_used,
+                        "targets": [{"time": float(tm), "value": float(v), "weight": float(w), "lo": float(lo), "hi": float(hi)}
+                                    for tm, v, w, lo, hi in zip(c.times, c.values, c.weights, c.lo, c.hi)]}
+                       for t, c in zip(trajectories, targets.components)],
+        "normalisation": {"rest": targets.rest.tolist(), "scale": targets.scale.tolist(),
+                          "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
+        "basis": options.basis,
+        "channels": list(curves.channels),
+        "max_deviation_m": curves.max_deviation_m,
+        "weights_clipped": curves.clipped,
+        "outputs": {fmt: {"path": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()} for fmt, path in outputs.items()},
+    }
+    write_text(out_dir / f"{line_id}.report.json", json.dumps(report, indent=1, ensure_ascii=False) + "\n")
+    return report

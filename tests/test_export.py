@@ -1,0 +1,149 @@
+"""One line baked end to end: valid files, exact round trips through the real readers, determinism."""
+import hashlib
+import json
+
+import numpy as np
+import pygltflib
+import pytest
+from pxr import Usd, UsdGeom, UsdSkel
+
+from assetgen.basis import compute_basis
+from assetgen.binding import resolve_binding
+from assetgen.export import ExportError, ExportOptions, export_line
+from assetgen.formats import read_head
+from assetgen.formats.gltf import _Document
+from scipy.interpolate import BSpline
+
+from conftest import REPO, require_module
+from validators import assert_valid_gltf, usd_errors
+
+HEAD = REPO / "sample_heads" / "mara.glb"
+TEXT = "Hola, ¿cómo estás?"
+
+
+@pytest.fixture(scope="module")
+def sample():
+    head = read_head(HEAD)
+    return head, compute_basis(head, resolve_binding(head))
+
+
+def exact_mesh(report, basis, t):
+    """mean + E·b(t) from the report alone (what anyone can recompute with scipy)."""
+    rest, scale = np.array(report["normalisation"]["rest"]), np.array(report["normalisation"]["scale"])
+    u = np.stack([BSpline(np.array(c["knots"]), np.array(c["coefficients"]), 3)(t) for c in report["components"]], axis=-1)
+    return basis.reconstruct(rest + scale * u)
+
+
+@pytest.fixture(scope="module")
+def pcs_line(tmp_path_factory):
+    require_module("espeakng_loader", "pip install 'assetgen[speech]'")
+    out = tmp_path_factory.mktemp("pcs")
+    report = export_line(TEXT, HEAD, out, "hola", ExportOptions(formats=("glb", "gltf", "usda", "usdc", "usdz"), basis="pcs", backend="espeak"))
+    return out, report
+
+
+def test_every_output_passes_the_validators(pcs_line):
+    out, report = pcs_line
+    assert set(report["outputs"]) == {"glb", "gltf", "head", "usda", "usdc", "usdz", "wav"}
+    for name in ("hola.glb", "hola.gltf"):
+        gltf_report = assert_valid_gltf(out / name)
+        assert gltf_report["info"]["animationCount"] == 1
+    for name in ("hola.head.usdc", "hola.usda", "hola.usdc", "hola.usdz"):
+        assert usd_errors(out / name) == [], name
+
+
+def test_gltf_cubicspline_keys_are_exact(pcs_line, sample):
+    out, report = pcs_line
+    head, basis = sample
+    doc = _Document(out / "hola.glb")
+    sampler = doc.gltf.animations[0].samplers[0]
+    assert sampler.interpolation == "CUBICSPLINE"
+    times = doc.accessor(sampler.input)[:, 0]
+    channels = len(report["channels"])
+    keys = doc.accessor(sampler.output)[:, 0].reshape(len(times), 3, channels)
+    assert doc.gltf.animations[0].extras["audio"]["uri"] == "hola.wav"
+    assert "MSFT_audio_emitter" in doc.gltf.extensionsUsed and not doc.gltf.extensionsRequired
+    rig = read_head(out / "hola.glb")
+    rng = np.random.default_rng(0)
+    t = rng.uniform(times[0], times[-1], 50)
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    h = (times[k + 1] - times[k])[:, None]
+    s = (t - times[k])[:, None] / h
+    # glTF 2.0 spec, Appendix C: cubic Hermite with tangents scaled by the key interval
+    w = ((2 * s**3 - 3 * s**2 + 1) * keys[k, 1] + (s**3 - 2 * s**2 + s) * h * keys[k, 2]
+         + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * h * keys[k + 1, 0])
+    n = len(rig.points)
+    mesh = rig.points + np.tensordot(w, np.stack([sh.dense(n) for sh in rig.shapes]), axes=(1, 0))
+    assert np.abs(mesh - exact_mesh(report, basis, t)).max() <= 1e-5 * head.size()
+    assert w.min() >= -1e-6 and w.max() <= 1 + 1e-6, (w.min(), w.max())
+
+
+def test_usd_skel_evaluation_matches(pcs_line, sample):
+    out, report = pcs_line
+    head, basis = sample
+    stage = Usd.Stage.Open(str(out / "hola.usdc"))
+    fps = stage.GetTimeCodesPerSecond()
+    mesh = UsdGeom.Mesh(next(p for p in stage.Traverse() if p.IsA(UsdGeom.Mesh)))
+    binding = UsdSkel.BindingAPI(mesh.GetPrim())
+    query = UsdSkel.BlendShapeQuery(binding)
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Head/Skel/Anim"))
+    order = [list(anim.GetBlendShapesAttr().Get()).index(name) for name in binding.GetBlendShapesAttr().Get()]
+    points = mesh.GetPointsAttr().Get()
+    for frame in (0, 17, 40, 63, int(stage.GetEndTimeCode())):
+        weights = np.array(anim.GetBlendShapeWeightsAttr().Get(frame))[order]
+        sub, shapes, subs = query.ComputeSubShapeWeights(weights.tolist())
+        deformed = type(points)(points)
+        query.ComputeDeformedPoints(sub, shapes, subs, query.ComputeBlendShapePointIndices(), query.ComputeSubShapePointOffsets(), deformed)
+        expected = exact_mesh(report, basis, np.array([frame / fps]))[0]
+        assert np.abs(np.array(deformed) - expected).max() <= 1e-5 * head.size(), frame
+    audio = stage.GetPrimAtPath("/Head/Audio")
+    assert audio and audio.GetAttribute("filePath").Get().path == "./hola.wav"
+
+
+def test_visemes_basis_weights(tmp_path, sample):
+    head, basis = sample
+    report = export_line("mamá", HEAD, tmp_path, "mama", ExportOptions(formats=("glb",), style="emphasis", rate=0.5))
+    doc = _Document(tmp_path / "mama.glb")
+    sampler = doc.gltf.animations[0].samplers[0]
+    assert sampler.interpolation == "LINEAR"
+    times = doc.accessor(sampler.input)[:, 0]
+    w = doc.accessor(sampler.output)[:, 0].reshape(len(times), -1)
+    assert report["channels"] == doc.gltf.meshes[0].extras["targetNames"]
+    assert w.min() >= 0 and w.max() <= 1
+    rig = read_head(tmp_path / "mama.glb")
+    n = len(rig.points)
+    meshes = rig.points + np.tensordot(w, np.stack([sh.dense(n) for sh in rig.shapes]), axes=(1, 0))
+    deviation = np.linalg.norm(meshes - exact_mesh(report, basis, times), axis=2).max()
+    assert deviation <= report["max_deviation_m"] + 1e-6
+    # at the slow, emphatic A targets are met: the weights there are the artist's A, one-hot
+    a_times = [c["time"] for c in report["components"][0]["targets"]]
+    visemes = [p["viseme"] for p in report["phones"]]
+    assert "A" in visemes
+    channel_a = report["channels"].index("mouth_A")
+    at = [int(np.argmin(np.abs(times - t))) for t in a_times]
+    assert max(w[i, channel_a] for i in at) > 0.95
+
+
+def test_same_input_gives_identical_files(tmp_path):
+    options = ExportOptions(formats=("glb", "usda", "usdc"), basis="pcs")
+    first = export_line(TEXT, HEAD, tmp_path / "a", "hola", options)
+    second = export_line(TEXT, HEAD, tmp_path / "b", "hola", options)
+    assert first["outputs"] == second["outputs"]
+    assert (tmp_path / "a" / "hola.report.json").read_bytes() == (tmp_path / "b" / "hola.report.json").read_bytes()
+
+
+def test_failure_mid_write_leaves_nothing(tmp_path, monkeypatch):
+    def fail(*args, **kwargs):
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(pygltflib.GLTF2, "save_binary", fail)
+    with pytest.raises(RuntimeError):
+        export_line(TEXT, HEAD, tmp_path, "hola", ExportOptions(formats=("glb",)))
+    assert not (tmp_path / "hola.glb").exists() and not list(tmp_path.glob(".*"))
+
+
+def test_bad_options_are_clear(tmp_path):
+    with pytest.raises(ExportError, match="unknown format"):
+        export_line(TEXT, HEAD, tmp_path, "x", ExportOptions(formats=("fbx",)))
+    with pytest.raises(ExportError, match="basis must be"):
+        export_line(TEXT, HEAD, tmp_path, "x", ExportOptions(basis="blend"))
