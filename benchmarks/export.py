@@ -1,0 +1,111 @@
+"""Writer speed: a 3-s line on the sample head to GLB + USDC, and a 25,000-vertex, 15-shape head
+(head layer once, then per line). Also the share of writer time spent inside pygltflib / pxr calls.
+
+Run on demand:  python benchmarks/export.py
+The last line printed is a JSON object of the figures. Targets: 3-s line ≤ 20 ms; big head layer ≤ 300 ms,
+≤ 20 ms per further line.
+"""
+from __future__ import annotations
+
+import cProfile
+import json
+import pstats
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from assetgen.basis import compute_basis
+from assetgen.binding import resolve_binding
+from assetgen.curves import CurveOptions, line_curves
+from assetgen.formats import gltf as gltf_format
+from assetgen.formats import read_head
+from assetgen.formats import usd as usd_format
+from assetgen.model import BlendShape, HeadRig
+from assetgen.solve import solve_line
+from assetgen.speech import synthesize
+from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
+from assetgen.targets import ConstraintPreset, build_targets
+
+REPO = Path(__file__).resolve().parent.parent
+TEXT = "Buenos días, señora López; ¿ya desayunó? Hoy hace calor en Oaxaca."  # ~3 s
+
+
+def solved(head: HeadRig):
+    bound = resolve_binding(head)
+    basis = compute_basis(head, bound)
+    preset = ConstraintPreset.load("normal")
+    keys, duration = viseme_keys(synthesize(TEXT), PhonemeMap.load("es-MX"), preset.weights)
+    targets = build_targets(keys, duration, basis, preset)
+    trajectories = solve_line("bench", targets.start, targets.end, list(targets.components))
+    return bound, basis, targets, trajectories
+
+
+def big_head(sample: HeadRig, n_vertices: int = 25_000) -> HeadRig:
+    """The sample head's shapes carried onto a denser mesh (nearest vertex), so the binding still works."""
+    rng = np.random.default_rng(0)
+    picks = rng.integers(0, len(sample.points), n_vertices)
+    points = sample.points[picks] + rng.normal(scale=1e-4, size=(n_vertices, 3))
+    faces = np.array([(k, (k + 1) % n_vertices, (k + 2) % n_vertices) for k in range(0, n_vertices - 2, 1)])[: 2 * n_vertices]
+    shapes = tuple(BlendShape.from_dense(s.name, s.dense(len(sample.points))[picks]) for s in sample.shapes)
+    return HeadRig(points=points, faces=faces, shapes=shapes, mesh_name="big")
+
+
+def timed(fn, repeats=7) -> float:
+    samples = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        fn()
+        samples.append((time.perf_counter() - started) * 1000)
+    return statistics.median(samples)
+
+
+def library_share(fn) -> float:
+    profile = cProfile.Profile()
+    profile.enable()
+    fn()
+    profile.disable()
+    stats = pstats.Stats(profile).stats
+    total = sum(v[2] for v in stats.values())  # tottime of every function
+    inside = sum(v[2] for (file, _, name), v in stats.items() if "pygltflib" in file or "pxr" in file or name.startswith("<built-in method pxr"))
+    return inside / total if total else 0.0
+
+
+def main() -> None:
+    figures = {}
+    sample = read_head(REPO / "sample_heads" / "mara.glb")
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp)
+        for label, head in (("sample_head", sample), ("head_25k", big_head(sample))):
+            bound, basis, targets, trajectories = solved(head)
+            curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis="visemes"))
+            head_layer = out / f"{label}.head.usdc"
+
+            def write_head_layer():
+                usd_format.write(curves.rig, head_layer)
+
+            def write_line():
+                document, builder = gltf_format.head_document(curves.rig)
+                gltf_format.add_animation(document, builder, curves, "bench")
+                gltf_format.save(document, builder, out / f"{label}.glb")
+                usd_format.write_line(head_layer, curves.rig, curves, out / f"{label}.usdc", 60.0)
+
+            def write_usd_line():
+                usd_format.write_line(head_layer, curves.rig, curves, out / f"{label}.line.usdc", 60.0)
+
+            write_head_layer()
+            figures[label] = {"vertices": len(head.points), "shapes": len(head.shapes), "seconds": targets.end,
+                              "head_layer_ms": timed(write_head_layer, 3), "line_glb_usdc_ms": timed(write_line),
+                              "usd_line_layer_ms": timed(write_usd_line), "share_in_pygltflib_pxr": library_share(write_line)}
+            f = figures[label]
+            print(f"{label}: head layer {f['head_layer_ms']:.1f} ms; line GLB+USDC {f['line_glb_usdc_ms']:.1f} ms "
+                  f"(USD line layer alone {f['usd_line_layer_ms']:.1f} ms); {100 * f['share_in_pygltflib_pxr']:.0f}% inside pygltflib/pxr",
+                  flush=True)
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
