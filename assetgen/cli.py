@@ -160,6 +160,20 @@ def cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_validate(args: argparse.Namespace) -> int:
+    from .validate import validate_files
+
+    reports = validate_files(args.files)
+    if args.json:
+        _print_json({"files": [r.to_json() for r in reports]})
+    else:
+        for report in reports:
+            print(f"{report.path}: {len(report.errors)} errors, {len(report.warnings)} warnings ({report.format})")
+            for issue in report.issues:
+                print(f"  {issue.severity:<7} {issue.code}: {issue.message}" + (f" [{issue.where}]" if issue.where else ""))
+    return 1 if any(r.errors for r in reports) else 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -199,6 +213,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0)
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
     p.set_defaults(run=cmd_export)
+    p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
+    p.add_argument("files", type=Path, nargs="+")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=cmd_validate)
     p = sub.add_parser("phonemes", help="text or a timing file → timed phones and visemes")
     p.add_argument("text", nargs="?", help="a line of dialogue")
     p.add_argument("--lang", default="es-MX", help="language / phoneme map (es-MX, en-US)")

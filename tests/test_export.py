@@ -147,3 +147,38 @@ def test_bad_options_are_clear(tmp_path):
         export_line(TEXT, HEAD, tmp_path, "x", ExportOptions(formats=("fbx",)))
     with pytest.raises(ExportError, match="basis must be"):
         export_line(TEXT, HEAD, tmp_path, "x", ExportOptions(basis="blend"))
+
+
+@pytest.mark.parametrize("basis", ["visemes", "pcs"])
+def test_threejs_plays_the_exported_line(tmp_path, basis):
+    from test_validate import probe
+
+    report = export_line(TEXT, HEAD, tmp_path, "hola", ExportOptions(formats=("glb",), basis=basis))
+    doc = _Document(tmp_path / "hola.glb")
+    sampler = doc.gltf.animations[0].samplers[0]
+    times = doc.accessor(sampler.input)[:, 0]
+    probe_times = np.linspace(0.1, report["duration"] - 0.1, 5)
+    played = probe(tmp_path / "hola.glb", *probe_times)
+    assert list(played["morphTargetDictionary"]) == report["channels"]
+    assert played["clips"][0]["duration"] == pytest.approx(report["duration"], abs=1e-4)
+    values = doc.accessor(sampler.output)[:, 0]
+    if basis == "visemes":
+        w = values.reshape(len(times), -1)
+        ours = np.stack([np.interp(probe_times, times, w[:, c]) for c in range(w.shape[1])], axis=1)
+    else:
+        keys = values.reshape(len(times), 3, -1)
+        k = np.clip(np.searchsorted(times, probe_times, side="right") - 1, 0, len(times) - 2)
+        h = (times[k + 1] - times[k])[:, None]
+        s = (probe_times - times[k])[:, None] / h
+        ours = ((2 * s**3 - 3 * s**2 + 1) * keys[k, 1] + (s**3 - 2 * s**2 + s) * h * keys[k, 2]
+                + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * h * keys[k + 1, 0])
+    assert np.abs(np.array(played["influences"]) - ours).max() < 1e-5
+
+
+def test_exported_files_pass_assetgen_validate(pcs_line):
+    from assetgen.validate import validate_files
+
+    out, _ = pcs_line
+    for report in validate_files(sorted(p for p in out.iterdir() if p.suffix in (".glb", ".gltf", ".usda", ".usdc", ".usdz"))):
+        assert not report.errors and not report.warnings, (report.path, [i.code for i in report.issues])
+        assert {i.code for i in report.issues} <= {"UNSUPPORTED_EXTENSION", "UNUSED_OBJECT"}
