@@ -76,6 +76,16 @@ class Curves:
                 + (s**3 - s**2) * m1)
 
 
+def resampled(curves: Curves, fps: float) -> Curves:
+    """The same curves as samples at ``fps`` (LINEAR keys), e.g. exact pcs keys for a linear-only consumer."""
+    frames = int(np.floor((curves.times[-1] - curves.times[0]) * fps + 1e-9))
+    times = curves.times[0] + np.arange(frames + 1) / fps
+    if times[-1] < curves.times[-1] - 1e-9:
+        times = np.append(times, curves.times[-1])
+    return Curves(curves.channels, times, np.clip(curves.sample(times), 0.0, 1.0), None, None, curves.rig,
+                  curves.max_deviation_m, curves.clipped)
+
+
 def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:
     """(len(t), K) basis coordinates b(t) = rest + scale · u(t)."""
     u = np.stack([BSpline(tr.knots, tr.coefficients, 3)(t) for tr in trajectories], axis=1)

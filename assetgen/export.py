@@ -15,7 +15,7 @@ from pathlib import Path
 from .atomic import write_bytes, write_text
 from .basis import compute_basis
 from .binding import require_complete, resolve_binding
-from .curves import CurveOptions, line_curves
+from .curves import CurveOptions, line_curves, resampled
 from .errors import AssetgenError
 from .formats import gltf as gltf_format
 from .formats import read_head
@@ -76,6 +76,8 @@ def export_line(text: str, head_path: Path | str, out_dir: Path | str, line_id: 
     solve_options = SolveOptions(on_infeasible=preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
     trajectories = solve_line(line_id, targets.start, targets.end, list(targets.components), solve_options)
     curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps))
+    if options.interpolation == "linear" and curves.in_tangents is not None:
+        curves = resampled(curves, options.fps)
 
     outputs: dict[str, Path] = {}
     audio = write_bytes(out_dir / f"{line_id}.wav", utterance.audio) if utterance.audio is not None else None
