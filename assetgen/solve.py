@@ -19,7 +19,7 @@ from scipy.linalg import cho_factor, cho_solve
 from scipy.optimize import linprog
 
 from .errors import InfeasibleTrajectoryError, ProblemError
-from .qp import Component, LineMatrices
+from .qp import FIXED, Component, LineMatrices
 from .solvers import FEASIBILITY_TOL, QPSession, Status, choose, solve_qp
 
 POLICIES = ("relax-acceleration", "relax-ranges", "soft", "error")
@@ -226,18 +226,20 @@ def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, s
                     chol=None, first: tuple | None = None) -> Trajectory:
     """Solve one component, applying the policy if γ and the ranges fight.
 
-    ``first`` is an already computed optimal (y, status, native) at the requested γ (batched solves).
+    ``first`` is an already computed (y, status, native, solver) at the requested γ (batched solves).
     """
     started = time.perf_counter()
     c = w.component
-    if first is not None and first[1] is Status.OPTIMAL:
-        backend, y, status, native = "banded", *first
-        session = None
+    if first is not None:
+        y, status, native, backend = first
     else:
         backend = choose(options.solver, w.matrices.n_free)
-        backend = "clarabel" if backend == "banded" else backend  # single problems: the general sparse solver
         session = session or QPSession(w.matrices.hessian, w.matrices.a_all, backend)
+        backend = session.solver
         y, status, native = _qp(w, c.gamma, session, chol=chol)
+    if status is not Status.OPTIMAL and session is None:
+        backend = "clarabel" if backend == "banded" else backend  # single re-solves: the general sparse solver
+        session = QPSession(w.matrices.hessian, w.matrices.a_all, backend)
     policy, relaxation, gamma_used = "none", 0.0, c.gamma
     if status is not Status.OPTIMAL:
         if status is not Status.INFEASIBLE and backend != "sqp":
@@ -271,13 +273,58 @@ def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, s
     return Trajectory(w.matrices.maps.knots, x, report)
 
 
+def _all_valid(components: list[Component], start: float, end: float) -> bool:
+    """One vectorised pass over every component: True when none has a problem (the usual case)."""
+    m = len(components[0].times)
+    if m == 0 or any(len(c.times) != m or len(c.values) != m or len(c.weights) != m or len(c.lo) != m or len(c.hi) != m
+                     for c in components):
+        return False
+    table = np.array([[c.times, c.values, c.weights, c.lo, c.hi] for c in components])  # (P, 5, m)
+    scalars = np.array([[c.rest_start, c.rest_end, c.gamma] for c in components])
+    times = table[:, 0]
+    return bool(np.isfinite(table).all() and np.isfinite(scalars).all() and np.isfinite([start, end]).all() and end > start
+                and (scalars[:, 2] > 0).all() and (np.diff(times, axis=1) > 0).all() and (times[:, 0] > start).all()
+                and (times[:, -1] < end).all() and (table[:, 3] <= table[:, 4]).all() and (table[:, 2] >= 0).all())
+
+
+def _first_solves(matrices: LineMatrices, works: list[_Work], chol, session: QPSession) -> list[tuple]:
+    """(y, status, native, solver) for every component at its requested γ: the shared unconstrained
+    optimum where it is feasible (one Cholesky solve for all), the line's QP session elsewhere."""
+    x0 = np.stack([w.x0 for w in works])
+    f = np.stack([w.f for w in works])
+    gamma = np.array([w.component.gamma for w in works])[:, None]
+    lo = np.stack([w.component.lo for w in works])
+    hi = np.stack([w.component.hi for w in works])
+    offset_range = x0 @ matrices.maps.evaluate.T
+    offset_accel = (x0 @ matrices.maps.accel.T)[:, matrices.accel_rows]
+    lower = np.hstack([lo - offset_range, (-gamma - offset_accel) / matrices.accel_scale])
+    upper = np.hstack([hi - offset_range, (gamma - offset_accel) / matrices.accel_scale])
+    firsts: list[tuple | None] = [None] * len(works)
+    pending = []
+    if chol is not None:
+        y = cho_solve(chol, -f.T).T
+        values = y @ matrices.a_all.T
+        feasible = ((values >= lower - FEASIBILITY_TOL) & (values <= upper + FEASIBILITY_TOL)).all(axis=1)
+        for k in np.flatnonzero(feasible):
+            firsts[k] = (y[k], Status.OPTIMAL, "unconstrained optimum is feasible", session.solver)
+        pending = [int(k) for k in np.flatnonzero(~feasible)]
+    else:
+        pending = list(range(len(works)))
+    if pending:
+        results = session.solve_many(f[pending], lower[pending], upper[pending])
+        for k, result in zip(pending, results):
+            firsts[k] = (result.y, result.status, result.native, session.solver)
+    return firsts
+
+
 def solve_line(line_id: str, start: float, end: float, components: list[Component],
                options: SolveOptions = SolveOptions()) -> list[Trajectory]:
     """Solve every component of a line; matrices are built once per distinct (times, weights)."""
     if options.on_infeasible not in POLICIES:
         raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {options.on_infeasible!r}")
-    for i, c in enumerate(components):
-        check_component(line_id, i, c, start, end)
+    if not components or not _all_valid(components, start, end):
+        for i, c in enumerate(components):
+            check_component(line_id, i, c, start, end)
     groups: dict[bytes, list[int]] = {}
     for i, c in enumerate(components):
         groups.setdefault(c.times.tobytes() + c.weights.tobytes(), []).append(i)
@@ -288,20 +335,40 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
         session = QPSession(matrices.hessian, matrices.a_all, choose(options.solver, matrices.n_free))
         chol = None if options.solver == "sqp" else cho_factor(matrices.hessian)
         works = [_Work(components[i], matrices) for i in members]
-        firsts: list[tuple | None] = [None] * len(members)
-        if session.solver == "banded":  # iterate all components together; failures take the per-component path
-            pending = []
-            for k, w in enumerate(works):
-                a, lower, upper = matrices.constraints(w.component, w.x0, w.component.gamma)
-                firsts[k] = _unconstrained(w, chol, a, lower, upper)
-                if firsts[k] is None:
-                    pending.append((k, w.f, lower, upper))
-            if pending:
-                results = session.solve_many(*(np.stack([p[j] for p in pending]) for j in (1, 2, 3)))
-                for (k, *_), result in zip(pending, results):
-                    if result.status is Status.OPTIMAL:
-                        firsts[k] = (result.y, result.status, result.native)
-            session = None  # policies and failures: solve_component makes a session if one is needed
+        started = time.perf_counter()
+        firsts = _first_solves(matrices, works, chol, session)
+        solved = [k for k, f in enumerate(firsts) if f[1] is Status.OPTIMAL]
+        if solved:  # the usual case: report every optimal component at once
+            elapsed = (time.perf_counter() - started) * 1000 / len(members)
+            for k, trajectory in zip(solved, _batch_reports(matrices, [works[k] for k in solved], [firsts[k] for k in solved], elapsed)):
+                out[members[k]] = trajectory
+        if session.solver == "banded":
+            session = None  # policies re-solve one problem at a time: solve_component picks the sparse solver
         for k, (i, w) in enumerate(zip(members, works)):
-            out[i] = solve_component(w, options, line_id, i, session, chol=chol, first=firsts[k])
+            if out[i] is None:  # γ and the ranges fight (or the solver failed): the policy path
+                out[i] = solve_component(w, options, line_id, i, session, chol=chol, first=firsts[k])
+    return out
+
+
+def _batch_reports(matrices: LineMatrices, works: list[_Work], firsts: list[tuple], elapsed_ms: float) -> list[Trajectory]:
+    """Trajectories and reports for components solved at their requested γ, in a few matrix products."""
+    x = np.stack([w.x0 for w in works])
+    x[:, FIXED:-FIXED] = np.stack([f[0] for f in firsts])
+    values = x @ matrices.maps.evaluate.T
+    accel = np.abs(x @ matrices.maps.accel.T).max(axis=1)
+    targets = np.stack([w.component.values for w in works])
+    lo = np.stack([w.component.lo for w in works])
+    hi = np.stack([w.component.hi for w in works])
+    weights = np.stack([w.component.weights for w in works])
+    errors = values - targets
+    violation = np.maximum(np.maximum(lo - values, values - hi).max(axis=1), 0.0)
+    objective = (weights * errors**2).sum(axis=1)
+    out = []
+    for k, (w, (_, status, native, solver)) in enumerate(zip(works, firsts)):
+        gamma = float(w.component.gamma)
+        report = SolveReport(status=status.value, solver=solver, native_status=native, policy_applied="none", relaxation=0.0,
+                             gamma_requested=gamma, gamma_used=gamma, max_abs_accel=float(accel[k]),
+                             max_range_violation=float(violation[k]), target_errors=tuple(errors[k].tolist()),
+                             objective=float(objective[k]), solve_ms=elapsed_ms)
+        out.append(Trajectory(matrices.maps.knots, x[k], report))
     return out

@@ -271,7 +271,7 @@ class QPSession:
 
     def __init__(self, h: np.ndarray, a: np.ndarray, solver: str):
         self.solver = solver
-        if solver == "daqp":
+        if solver in ("daqp", "banded"):  # the banded solver keeps its own sparse copies
             self.h, self.a = np.ascontiguousarray(h), np.ascontiguousarray(a)
         else:
             self.h, self.a = _operators(h, a)
@@ -284,6 +284,7 @@ class QPSession:
             self._banded = BandedQP(np.asarray(h), np.asarray(a))
             if not self._banded.usable:  # not spline-shaped: use the general sparse solver
                 self.solver, self._banded = "clarabel", None
+                self.h, self.a = _operators(h, a)
                 self._prepared = _clarabel_matrices(self.h, self.a)
 
     def solve_many(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray) -> list[QPResult]:
