@@ -201,7 +201,9 @@ class HeadRig:
 def vertex_normals(points: np.ndarray, faces: np.ndarray) -> np.ndarray:
     """Area-weighted unit vertex normals (N, 3); vertices on no face get (0, 0, 0)."""
     p = points[faces]
-    normals = np.zeros_like(points, dtype=np.float64)
-    np.add.at(normals, faces.ravel(), np.repeat(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), 3, axis=0))
+    face_normals = np.repeat(np.cross(p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]), 3, axis=0)
+    index = faces.ravel()
+    # bincount sums per vertex ~10x faster than np.add.at
+    normals = np.stack([np.bincount(index, weights=face_normals[:, k], minlength=len(points)) for k in range(3)], axis=1)
     length = np.linalg.norm(normals, axis=-1, keepdims=True)
     return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)

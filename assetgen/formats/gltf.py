@@ -301,6 +301,27 @@ class _Builder:
         return len(self.gltf.accessors) - 1
 
 
+_TARGET_CACHE: dict[int, tuple[HeadRig, list]] = {}
+
+
+def _target_deltas(head: HeadRig) -> list[tuple[np.ndarray, np.ndarray | None]]:
+    """Each shape's POSITION and NORMAL deltas; remembered for the last few heads, since every line of a
+    dialogue writes the same head again (the normals of 15 deformed meshes are most of a line's cost)."""
+    cached = _TARGET_CACHE.get(id(head))
+    if cached is not None and cached[0] is head:
+        return cached[1]
+    n = len(head.points)
+    deltas = []
+    for shape in head.shapes:
+        dense = shape.dense(n)
+        normals = vertex_normals(head.points + dense, head.faces) - head.normals if head.normals is not None else None
+        deltas.append((dense, normals))
+    if len(_TARGET_CACHE) >= 4:
+        _TARGET_CACHE.pop(next(iter(_TARGET_CACHE)))
+    _TARGET_CACHE[id(head)] = (head, deltas)
+    return deltas
+
+
 def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, "_Builder"]:
     """A glTF document (and its binary buffer) holding the head mesh with one morph target per shape.
 
@@ -316,13 +337,11 @@ def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, "_Builder"]:
         attributes.TEXCOORD_0 = builder.accessor(head.uvs.astype(np.float32), pygltflib.VEC2)
     indices = builder.accessor(head.faces.reshape(-1, 1).astype(np.uint32), pygltflib.SCALAR, pygltflib.ELEMENT_ARRAY_BUFFER)
     gltf.accessors[indices].min, gltf.accessors[indices].max = None, None
-    n = len(head.points)
     targets = []
-    for shape in head.shapes:
-        deltas = shape.dense(n)
+    for deltas, normal_deltas in _target_deltas(head):
         target = pygltflib.Attributes(POSITION=builder.morph_accessor(deltas))
-        if head.normals is not None:
-            target.NORMAL = builder.morph_accessor(vertex_normals(head.points + deltas, head.faces) - head.normals)
+        if normal_deltas is not None:
+            target.NORMAL = builder.morph_accessor(normal_deltas)
         targets.append(target)
     gltf.meshes.append(pygltflib.Mesh(name=head.mesh_name, primitives=[pygltflib.Primitive(attributes=attributes, indices=indices, targets=targets)],
                                       weights=[0.0] * len(targets), extras={"targetNames": head.shape_names}))
