@@ -13,9 +13,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse as sp
 from scipy.linalg import solveh_banded
 
-from .solvers import QPResult, Status, _active_guess, _operators, _polish
+from .solvers import QPResult, Status, _active_guess, _polish
 
 
 @dataclass(frozen=True)
@@ -87,7 +88,18 @@ class BandedQP:
         self._pair_col = cols[:, [j for _, j in pairs]]  # (m, pairs): column of the band entry
         self._pair_val = np.stack([self.rows.values[:, i] * self.rows.values[:, j] for i, j in pairs], axis=1)
         self._pair_valid = (cols[:, [i for i, _ in pairs]] - cols[:, [j for _, j in pairs]]) == self._pair_d
-        self._sparse = _operators(h, a) if h.shape[0] > 150 else (h, a)
+        self._sparse = self._sparse_copies() if h.shape[0] > 150 else (h, a)
+
+    def _sparse_copies(self):
+        """H and A as CSR, built from the bands (cheaper than scanning the dense arrays)."""
+        n, rows = self.rows.n, self.rows
+        diagonals = [self.h_band[0]] + [self.h_band[d, :-d] for d in range(1, self.bandwidth + 1)]
+        h = sp.diags(diagonals + diagonals[1:], list(range(self.bandwidth + 1)) + [-d for d in range(1, self.bandwidth + 1)],
+                     shape=(n, n), format="csr")
+        cols = rows.columns()
+        keep = (rows.start[:, None] + np.arange(rows.width) < n) & (rows.values != 0)
+        a = sp.csr_matrix((rows.values[keep], (np.nonzero(keep)[0], cols[keep])), shape=(len(rows.start), n))
+        return h, a
 
     def _h_times(self, y: np.ndarray) -> np.ndarray:
         """H y for y of shape (P, n), from the band: O(n) instead of a dense product."""
@@ -126,8 +138,8 @@ class BandedQP:
             r_l = -ay + s_l + lower
             mu = ((s_u * z_u).sum(axis=1) + (s_l * z_l).sum(axis=1)) / m2
             worst_gap = np.maximum((s_u * z_u).max(axis=1), (s_l * z_l).max(axis=1))  # every row, not the mean
-            converged = (np.abs(r_d).max(axis=1) <= 1e-10 * scale[:, 0]) & (np.maximum(np.abs(r_u).max(axis=1), np.abs(r_l).max(axis=1)) <= 1e-10) \
-                & (worst_gap <= 1e-12 * scale[:, 0])
+            converged = (np.abs(r_d).max(axis=1) <= 1e-8 * scale[:, 0]) & (np.maximum(np.abs(r_u).max(axis=1), np.abs(r_l).max(axis=1)) <= 1e-8) \
+                & (worst_gap <= 1e-9 * scale[:, 0])
             done |= converged
             if done.all():
                 break

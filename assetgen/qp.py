@@ -61,7 +61,7 @@ class LineMatrices:
         n = maps.size
         free = slice(FIXED, n - FIXED)
         b_free = maps.evaluate[:, free]
-        data = banded_product(b_free, np.diag(weights), b_free)
+        data = banded_product(b_free, weights, b_free)
         energy = maps.energy[free, free]
         epsilon = ENERGY_RATIO * np.linalg.norm(data) / max(np.linalg.norm(energy), 1e-300)
         hessian = 2.0 * (data + epsilon * energy)

@@ -56,10 +56,16 @@ def energy_gram(knots: np.ndarray) -> np.ndarray:
 
 
 def banded_product(left_t: np.ndarray, middle: np.ndarray, right: np.ndarray) -> np.ndarray:
-    """left_tᵀ @ middle @ right for band matrices: dense for small lines, sparse (O(n)) for long ones."""
+    """left_tᵀ @ middle @ right for band matrices: dense for small lines, sparse (O(n)) for long ones.
+
+    ``middle`` may be a 1-D array (a diagonal). ``left_t is right`` converts once.
+    """
     if left_t.shape[1] <= SPARSE_ABOVE:
-        return left_t.T @ middle @ right
-    return (sp.csr_matrix(left_t).T @ sp.csr_matrix(middle) @ sp.csr_matrix(right)).toarray()
+        return left_t.T @ (middle[:, None] * right if middle.ndim == 1 else middle @ right)
+    left = sp.csr_matrix(left_t)
+    right_s = left if right is left_t else sp.csr_matrix(right)
+    middle_s = sp.diags(middle) if middle.ndim == 1 else sp.csr_matrix(middle)
+    return (left.T @ middle_s @ right_s).toarray()
 
 
 @dataclass(frozen=True)
