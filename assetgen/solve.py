@@ -15,11 +15,12 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import cho_factor, cho_solve, cho_solve_banded, cholesky_banded
 from scipy.optimize import linprog
 
 from .errors import InfeasibleTrajectoryError, ProblemError
 from .qp import FIXED, Component, LineMatrices
+from .banded import _band_of
 from .solvers import FEASIBILITY_TOL, QPSession, Status, choose, solve_qp
 
 POLICIES = ("relax-acceleration", "relax-ranges", "soft", "error")
@@ -164,9 +165,24 @@ def _half_widths(c: Component) -> np.ndarray:
     return np.maximum(0.5 * (c.hi - c.lo), 1e-3)
 
 
-def _unconstrained(w: _Work, chol, a, lower, upper):
+class _Factor:
+    """The Cholesky factor of a line's H: banded for long lines (H has half-bandwidth 3), dense otherwise."""
+
+    def __init__(self, h: np.ndarray):
+        self.banded = h.shape[0] > 150
+        self.factor = cholesky_banded(_band_of(h, 3), lower=True) if self.banded else cho_factor(h)
+
+    def solve(self, rhs: np.ndarray) -> np.ndarray:
+        """H⁻¹ rhs for rhs of shape (k,) or (P, k)."""
+        rhs = np.asarray(rhs)
+        if self.banded:
+            return cho_solve_banded((self.factor, True), rhs.T).T
+        return cho_solve(self.factor, rhs.T).T
+
+
+def _unconstrained(w: _Work, chol: _Factor, a, lower, upper):
     """The unconstrained optimum (one shared factorisation) when it is feasible, hence optimal; else None."""
-    y = cho_solve(chol, -w.f)
+    y = chol.solve(-w.f)
     values = a @ y
     if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
         return y, Status.OPTIMAL, "unconstrained optimum is feasible"
@@ -302,7 +318,7 @@ def _first_solves(matrices: LineMatrices, works: list[_Work], chol, session: QPS
     firsts: list[tuple | None] = [None] * len(works)
     pending = []
     if chol is not None:
-        y = cho_solve(chol, -f.T).T
+        y = chol.solve(-f)
         values = y @ matrices.a_all.T
         feasible = ((values >= lower - FEASIBILITY_TOL) & (values <= upper + FEASIBILITY_TOL)).all(axis=1)
         for k in np.flatnonzero(feasible):
@@ -333,7 +349,7 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
         first = components[members[0]]
         matrices = LineMatrices.build(start, end, first.times, first.weights, options.knots_per_gap)
         session = QPSession(matrices.hessian, matrices.a_all, choose(options.solver, matrices.n_free))
-        chol = None if options.solver == "sqp" else cho_factor(matrices.hessian)
+        chol = None if options.solver == "sqp" else _Factor(matrices.hessian)
         works = [_Work(components[i], matrices) for i in members]
         started = time.perf_counter()
         firsts = _first_solves(matrices, works, chol, session)
