@@ -15,9 +15,12 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	rm -f $(VENV)/.installed-* && touch $@
 
-demo: $(STAMP)
+demo: $(STAMP) js-tools
 	$(BIN)/assetgen inspect sample_heads/mara.glb
 	$(BIN)/assetgen basis sample_heads/mara.glb --out $(OUT)/mara.basis.npz
+	$(BIN)/assetgen export "Hola, ¿cómo estás?" --head sample_heads/mara.glb --out $(OUT) --id hola --formats glb,usdz --backend espeak
+	$(BIN)/assetgen validate $(OUT)/hola.glb $(OUT)/hola.usdz
+	@echo "open $(OUT)/hola.glb (three.js / Babylon / Blender) or $(OUT)/hola.usdz (usdview / Quick Look); the curves are in $(OUT)/hola.report.json"
 
 # The Khronos glTF validator (npm) for the exporter tests; without npm those tests skip (never in CI).
 $(JS_STAMP): tests/js/package-lock.json
