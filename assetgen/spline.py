@@ -36,14 +36,19 @@ def second_derivative_map(knots: np.ndarray) -> np.ndarray:
     From c'_j = 3 (c_{j+1} - c_j) / (t_{j+4} - t_{j+1}) applied twice (degree 3, then 2).
     """
     n = len(knots) - DEGREE - 1
-    s1 = DEGREE / (knots[DEGREE + 1 : DEGREE + n] - knots[1:n])  # (n-1,)
-    s2 = (DEGREE - 1) / (knots[DEGREE + 1 : DEGREE + n - 1] - knots[2:n])  # (n-2,)
     rows = np.arange(n - 2)
     d2 = np.zeros((n - 2, n))
-    d2[rows, rows] = s2 * s1[:-1]
-    d2[rows, rows + 1] = -s2 * (s1[:-1] + s1[1:])
-    d2[rows, rows + 2] = s2 * s1[1:]
+    for offset, diagonal in enumerate(_second_derivative_diagonals(knots)):
+        d2[rows, rows + offset] = diagonal
     return d2
+
+
+def _second_derivative_diagonals(knots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """D2's three non-zero diagonals (offsets 0, 1, 2)."""
+    n = len(knots) - DEGREE - 1
+    s1 = DEGREE / (knots[DEGREE + 1 : DEGREE + n] - knots[1:n])  # (n-1,)
+    s2 = (DEGREE - 1) / (knots[DEGREE + 1 : DEGREE + n - 1] - knots[2:n])  # (n-2,)
+    return s2 * s1[:-1], -s2 * (s1[:-1] + s1[1:]), s2 * s1[1:]
 
 
 def energy_gram(knots: np.ndarray) -> np.ndarray:
@@ -85,9 +90,17 @@ class SplineMaps:
     @classmethod
     def build(cls, start: float, end: float, times: np.ndarray, per_gap: int = 1) -> "SplineMaps":
         knots = knot_vector(start, end, times, per_gap)
-        evaluate = BSpline.design_matrix(np.asarray(times, dtype=np.float64), knots, DEGREE).toarray()
+        evaluate = BSpline.design_matrix(np.asarray(times, dtype=np.float64), knots, DEGREE)
         accel = second_derivative_map(knots)  # row j is S″ at knots[3 + j]: start, interior knots, end
-        return cls(knots, evaluate, accel, banded_product(accel, energy_gram(knots), accel))
+        n = accel.shape[1]
+        if n <= SPARSE_ABOVE:
+            energy = banded_product(accel, energy_gram(knots), accel)
+        else:  # built from the diagonals: no scan of the dense arrays
+            d2 = sp.diags(_second_derivative_diagonals(knots), [0, 1, 2], shape=(n - 2, n), format="csr")
+            h = np.diff(np.unique(knots[2:-2]))
+            gram = sp.diags([h / 6, np.concatenate([h, [0.0]]) / 3 + np.concatenate([[0.0], h]) / 3, h / 6], [-1, 0, 1], format="csr")
+            energy = (d2.T @ gram @ d2).toarray()
+        return cls(knots, evaluate.toarray(), accel, energy)
 
     @property
     def size(self) -> int:
