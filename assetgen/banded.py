@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.linalg import solveh_banded
+from scipy.linalg import cho_solve_banded, cholesky_banded, solveh_banded
 
 from .solvers import QPResult, Status, _active_guess, _polish
 
@@ -82,6 +82,7 @@ class BandedQP:
         self.h_band = _band_of(h, self.bandwidth)
         # iterate on the objective divided by this, so multipliers are O(1) and tolerances mean something
         self.objective_scale = float(np.abs(self.h_band).max())
+        self._h_factor = None
         cols, k = self.rows.columns(), self.rows.width
         pairs = [(i, j) for i in range(k) for j in range(i + 1)]
         self._pair_d = np.array([i - j for i, j in pairs])
@@ -89,6 +90,42 @@ class BandedQP:
         self._pair_val = np.stack([self.rows.values[:, i] * self.rows.values[:, j] for i, j in pairs], axis=1)
         self._pair_valid = (cols[:, [i for i, _ in pairs]] - cols[:, [j for _, j in pairs]]) == self._pair_d
         self._sparse = self._sparse_copies() if h.shape[0] > 150 else (h, a)
+
+    def _range_space_polish(self, f: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+                            working: dict[int, bool], rounds: int = 12) -> np.ndarray | None:
+        """The exact optimum from a near-right active set, by range-space KKT solves with H's banded
+        Cholesky factor: y = -H⁻¹(f + Jᵀμ) with (J H⁻¹ Jᵀ) μ = -J H⁻¹ f - b. Each round drops the most
+        wrong-signed multiplier or adds the most violated row; None if that does not settle quickly."""
+        if self._h_factor is None:
+            self._h_factor = cholesky_banded(self.h_band, lower=True)
+        h_inv_f = cho_solve_banded((self._h_factor, True), f)
+        tolerance = 1e-9 * (1.0 + np.maximum(np.abs(lower), np.abs(upper)).max())
+        working = dict(working)
+        for _ in range(rounds):
+            rows = np.array(sorted(working), dtype=np.int64)
+            at_upper = np.array([working[r] for r in rows], dtype=bool)
+            if len(rows):
+                j = self.a[rows]
+                h_inv_jt = cho_solve_banded((self._h_factor, True), j.T)
+                try:
+                    mu = np.linalg.solve(j @ h_inv_jt, -(j @ h_inv_f) - np.where(at_upper, upper[rows], lower[rows]))
+                except np.linalg.LinAlgError:
+                    return None
+                y = -(h_inv_f + h_inv_jt @ mu)
+                wrong = np.where(at_upper, -mu, mu)  # > 0: the row pulls the wrong way
+                if wrong.max() > 1e-9 * np.abs(mu).max():
+                    del working[int(rows[int(np.argmax(wrong))])]
+                    continue
+            else:
+                y = -h_inv_f
+            values = self.rows.times(y[None])[0]
+            excess = np.maximum(lower - values, values - upper)
+            excess[rows] = -np.inf
+            worst = int(np.argmax(excess))
+            if excess[worst] <= tolerance:
+                return y
+            working[worst] = bool(values[worst] > upper[worst])
+        return None
 
     def _sparse_copies(self):
         """H and A as CSR, built from the bands (cheaper than scanning the dense arrays)."""
@@ -177,7 +214,9 @@ class BandedQP:
                 results.append(QPResult(None, Status.MAX_ITERATIONS, "banded interior point did not converge"))
                 continue
             guess = _active_guess(a_op, lower[k], upper[k], y[k], z_u[k], z_l[k])
-            exact = _polish(h_op, f_original[k], a_op, lower[k], upper[k], y[k], guess)
+            exact = self._range_space_polish(f_original[k], lower[k], upper[k], guess)
+            if exact is None:  # the guess was not exactly the active set: let the active-set pass finish it
+                exact = _polish(h_op, f_original[k], a_op, lower[k], upper[k], y[k], guess)
             results.append(QPResult(exact if exact is not None else y[k], Status.OPTIMAL,
                                     "banded interior point" + ("" if exact is not None else " (unpolished)")))
         return results
