@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spline import SplineMaps, banded_product
+from .spline import SPARSE_ABOVE, SplineMaps, banded_product
 
 FIXED = 3  # control points fixed at each end: X0 = X1 = X2 = rest gives S = rest, S′ = S″ = 0
 ENERGY_RATIO = 1e-6
@@ -68,17 +68,18 @@ class LineMatrices:
         accel_free = maps.accel[:, free]
         scale = np.abs(accel_free).max(axis=1)
         rows = np.flatnonzero(scale > 0)  # S″ at the two ends is fixed to 0 by construction
+        a_accel = accel_free[rows] / scale[rows, None]
         return cls(
             maps=maps,
-            hessian=0.5 * (hessian + hessian.T),
+            hessian=hessian if n > SPARSE_ABOVE else 0.5 * (hessian + hessian.T),  # sparse products are symmetric
             data_grad=2.0 * b_free.T * weights[None, :],
             energy_grad=2.0 * epsilon * maps.energy[free, :],
             a_range=b_free,
-            a_accel=accel_free[rows] / scale[rows, None],
+            a_accel=a_accel,
             accel_scale=scale[rows],
             accel_rows=rows,
             epsilon=float(epsilon),
-            a_all=np.vstack([b_free, accel_free[rows] / scale[rows, None]]),
+            a_all=np.vstack([b_free, a_accel]),
         )
 
     @property
