@@ -81,7 +81,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=21)
     args = parser.parse_args()
     figures = {}
-    for label, duration, repeats in (("line_3s", 3.0, args.repeats), ("monologue_30s", 30.0, max(3, args.repeats // 5))):
+    for label, duration, repeats in (("line_3s", 3.0, args.repeats), ("monologue_30s", 30.0, max(9, args.repeats // 2))):
         duration, components = speech_like_line(duration, seed=1)
         default = SolveOptions(on_infeasible="error")
         runs = {
