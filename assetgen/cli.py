@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -174,6 +175,30 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 1 if any(r.errors for r in reports) else 0
 
 
+def cmd_bake(args: argparse.Namespace) -> int:
+    from .batch import BakeOptions, bake
+    from .errors import SchemaError
+
+    say = (lambda message: None) if args.quiet or args.json else (lambda message: print(message, file=sys.stderr, flush=True))
+    formats = tuple(f.strip() for f in args.formats.split(",")) if args.formats else None
+    try:
+        manifest = bake(args.script, args.out, BakeOptions(jobs=args.jobs, force=args.force, formats=formats,
+                                                           allow_outside=args.allow_outside), say)
+    except SchemaError as error:
+        print(f"assetgen: error: {error}", file=sys.stderr)
+        return 2
+    summary = {**manifest["run"], "duration": manifest["summary"]["duration"]}
+    if args.json:
+        _print_json(summary)
+    elif not args.quiet:
+        print(f"{summary['baked']} baked, {summary['skipped']} unchanged, {summary['failed']} failed of {summary['total']} "
+              f"lines ({summary['duration']:.1f} s of dialogue); manifest: {Path(args.out) / 'manifest.json'}")
+        for entry in manifest["lines"]:
+            if entry["status"] == "failed":
+                print(f"  failed {entry['id']}: {entry['error']}")
+    return 3 if summary["failed"] else 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -198,6 +223,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "banded", "sqp"], default="auto")
     p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
     p.set_defaults(run=cmd_solve)
+    p = sub.add_parser("bake", help="bake every line of a dialogue script (re-bakes only what changed)")
+    p.add_argument("script", type=Path, help="dialogue script .yaml/.json (schemas/dialogue.schema.json)")
+    p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
+    p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: the cores)")
+    p.add_argument("--formats", help="override every line's formats, e.g. glb,usdc")
+    p.add_argument("--force", action="store_true", help="re-bake unchanged lines too")
+    p.add_argument("--allow-outside", action="store_true", help="allow heads, audio and timing outside the script's folder")
+    p.add_argument("--quiet", action="store_true")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(run=cmd_bake)
     p = sub.add_parser("export", help="bake one line of dialogue to glTF/GLB and USD with audio and a report")
     p.add_argument("text", help="the line of dialogue")
     p.add_argument("--head", type=Path, required=True, help="head file (see inspect)")

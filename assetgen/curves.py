@@ -25,7 +25,7 @@ from .basis import Basis
 from .binding import BoundVisemes
 from .model import BlendShape, HeadRig
 from .solve import Trajectory
-from .targets import LineTargets
+from .targets import LineTargets, normalisation
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
 REGULARISATION = 1e-3  # λ relative to the PC-space fit, toward the current viseme's recipe
@@ -92,12 +92,16 @@ def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.nd
     return targets.to_pc(u)
 
 
-def pcs_rig(head: HeadRig, basis: Basis, targets: LineTargets) -> HeadRig:
-    """The head as mean + E·b_rest with two shapes per PC (±κ s_j e_j): the exact, clamp-safe basis."""
-    base = basis.reconstruct(targets.rest)
+def pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
+    """The head as mean + E·b_rest with two shapes per PC (±κ s_j e_j): the exact, clamp-safe basis.
+
+    It depends on the head and its basis only, so every line of a head shares it (one USD head layer).
+    """
+    rest, scale = normalisation(basis)
+    base = basis.reconstruct(rest)
     shapes = []
     for j in range(basis.components):
-        delta = PCS_HEADROOM * targets.scale[j] * basis.eigenvectors[j]
+        delta = PCS_HEADROOM * scale[j] * basis.eigenvectors[j]
         shapes += [BlendShape.from_dense(f"pc{j + 1}_pos", delta), BlendShape.from_dense(f"pc{j + 1}_neg", -delta)]
     return HeadRig(points=base, faces=head.faces, shapes=tuple(shapes), normals=head.normals, uvs=head.uvs,
                    meters_per_unit=head.meters_per_unit, up_axis=head.up_axis, source=head.source, mesh_name=head.mesh_name)
@@ -126,7 +130,7 @@ def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: L
     order = np.arange(2 * basis.components).reshape(2, -1).T.ravel()  # pc1_pos, pc1_neg, pc2_pos, ...
     weights, tin, tout = (np.concatenate(a, axis=1)[:, order] for a in (weights, tin, tout))
     clipped = float(max(weights.max(initial=0.0) - 1.0, 0.0))
-    rig = pcs_rig(head, basis, targets)
+    rig = pcs_rig(head, basis)
     return Curves(tuple(rig.shape_names), times, np.clip(weights, 0.0, 1.0), tin, tout, rig, 0.0, clipped)
 
 

@@ -15,13 +15,13 @@ from pathlib import Path
 from .atomic import write_bytes, write_text
 from .basis import compute_basis
 from .binding import require_complete, resolve_binding
-from .curves import CurveOptions, line_curves, resampled
+from .curves import CurveOptions, line_curves, pcs_rig, resampled
 from .errors import AssetgenError
 from .formats import gltf as gltf_format
 from .formats import read_head
 from .formats import usd as usd_format
 from .solve import SolveOptions, solve_line
-from .speech import synthesize
+from .speech import Utterance, synthesize
 from .speech.visemes_map import PhonemeMap, utterance_json, viseme_keys
 from .targets import ConstraintPreset, build_targets
 
@@ -45,6 +45,7 @@ class ExportOptions:
     style: str = "normal"
     rate: float = 1.0
     binding: str | None = None
+    on_infeasible: str | None = None  # overrides the style's policy
 
 
 def _check(options: ExportOptions) -> None:
@@ -59,21 +60,46 @@ def _check(options: ExportOptions) -> None:
         raise ExportError(f"fps must be > 0, not {options.fps}")
 
 
-def export_line(text: str, head_path: Path | str, out_dir: Path | str, line_id: str,
-                options: ExportOptions = ExportOptions()) -> dict:
-    """Bake one line; returns the report written to ``OUT/ID.report.json``."""
+@dataclass(frozen=True)
+class HeadContext:
+    """A head read once, bound and reduced: what every line of that head needs."""
+
+    head: object
+    bound: object
+    basis: object
+
+    def rig(self, basis_kind: str):
+        """The rig the channels drive: the head itself, or its ±PC rig."""
+        return pcs_rig(self.head, self.basis) if basis_kind == "pcs" else self.head
+
+
+def prepare_head(head_path: Path | str, binding: str | None = None) -> HeadContext:
+    head = read_head(head_path)
+    bound = require_complete(resolve_binding(head, binding), head, tried_auto=binding is None)
+    return HeadContext(head, bound, compute_basis(head, bound))
+
+
+def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, line_id: str,
+                options: ExportOptions = ExportOptions(), head_layer: Path | None = None,
+                utterance: Utterance | None = None, gamma: float | None = None) -> dict:
+    """Bake one line; returns the report written to ``OUT/ID.report.json``.
+
+    ``head_layer``: an existing USD head layer to reference (a batch writes one per head); else the line
+    writes ``OUT/ID.head.usdc``. ``utterance``: phones (and audio) from elsewhere, e.g. a recording's
+    timing file; else the text is synthesized. ``gamma`` overrides the style's acceleration bound.
+    """
     _check(options)
     out_dir = Path(out_dir)
-    head = read_head(head_path)
-    bound = require_complete(resolve_binding(head, options.binding), head, tried_auto=options.binding is None)
-    basis = compute_basis(head, bound)
+    context = head if isinstance(head, HeadContext) else prepare_head(head, options.binding)
+    head, bound, basis = context.head, context.bound, context.basis
     preset = ConstraintPreset.load(options.style)
-    utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
+    if utterance is None:
+        utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
     phoneme_map = PhonemeMap.load(options.language)
     keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
-    rate = options.rate if options.backend == "rules" else 1.0  # engines already spoke at the rate
-    targets = build_targets(keys, duration, basis, preset, rate=rate)
-    solve_options = SolveOptions(on_infeasible=preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
+    rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
+    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
+    solve_options = SolveOptions(on_infeasible=options.on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
     trajectories = solve_line(line_id, targets.start, targets.end, list(targets.components), solve_options)
     curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps))
     if options.interpolation == "linear" and curves.in_tangents is not None:
@@ -89,8 +115,9 @@ def export_line(text: str, head_path: Path | str, out_dir: Path | str, line_id: 
             outputs[fmt] = gltf_format.save(document, builder, out_dir / f"{line_id}.{fmt}")
     usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
     if usd_formats:
-        head_layer = usd_format.write(curves.rig, out_dir / f"{line_id}.head.usdc")
-        outputs["head"] = head_layer
+        if head_layer is None:
+            head_layer = usd_format.write(curves.rig, out_dir / f"{line_id}.head.usdc")
+            outputs["head"] = head_layer
         for fmt in usd_formats:
             outputs[fmt] = usd_format.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio)
     if audio:

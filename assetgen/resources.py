@@ -42,7 +42,8 @@ def validate(document: object, schema_name: str, source: Path | str) -> None:
         ``FILE: /json/pointer: what is wrong``, for the first error found.
     """
     validator = jsonschema.Draft202012Validator(schema(schema_name))
-    errors = sorted(validator.iter_errors(document), key=lambda e: (list(e.absolute_path), e.message))
+    # the most specific error first: the deepest JSON pointer (a bad field beats "unevaluated properties")
+    errors = sorted(validator.iter_errors(document), key=lambda e: (-len(e.absolute_path), [str(p) for p in e.absolute_path], e.message))
     if errors:
         error = errors[0]
         pointer = "/" + "/".join(str(p) for p in error.absolute_path)

@@ -1,0 +1,260 @@
+"""Bake a whole dialogue script: every line to its folder, heads once, re-baking only what changed.
+
+Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``lines/ID/ID.glb``
+(and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
+line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
+the style preset, the phoneme map, any audio and timing files, the assetgen version): an unchanged line
+is skipped. Every file is written atomically and the manifest after every line, so an interrupted bake
+loses nothing finished; a failing line is recorded and the others still bake.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+from . import __version__
+from .atomic import write_text
+from .errors import AssetgenError, SchemaError
+from .export import ExportOptions, HeadContext, export_line, prepare_head
+from .formats import usd as usd_format
+from .resources import template_path, validate
+
+SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma")
+DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"], "fps": 60.0, "basis": "visemes",
+            "interpolation": "cubic", "style": "normal", "rate": 1.0, "on_infeasible": None, "gamma": None}
+
+
+class BatchError(AssetgenError):
+    """A bake cannot start: the output folder is locked or a path leaves the script's folder."""
+
+
+@dataclass(frozen=True)
+class BakeOptions:
+    """jobs: worker processes (1 = in this process). force: re-bake unchanged lines too."""
+
+    jobs: int = 1
+    force: bool = False
+    formats: tuple[str, ...] | None = None  # overrides every line's formats
+    allow_outside: bool = False
+
+
+@dataclass
+class LineJob:
+    id: str
+    text: str
+    head: str
+    settings: dict
+    audio: Path | None
+    timing: Path | None
+    hash: str = ""
+    result: dict = field(default_factory=dict)
+
+
+def load_script(path: Path) -> dict:
+    """A dialogue script (.yaml/.yml or .json), validated against ``schemas/dialogue.schema.json``."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise SchemaError(f"{path}: cannot read the script ({error})") from None
+    try:
+        if path.suffix.lower() in (".yaml", ".yml"):
+            import yaml
+
+            document = yaml.safe_load(text)
+        else:
+            document = json.loads(text)
+    except Exception as error:  # yaml and json both name the line in their message
+        raise SchemaError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'JSON'}: {error}") from None
+    validate(document, "dialogue", path)
+    return document
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _inside(path: Path, root: Path, what: str, pointer: str, script: Path, allow: bool) -> Path:
+    resolved = (root / path).resolve()
+    if not allow and root.resolve() not in resolved.parents and resolved != root.resolve():
+        raise BatchError(f"{script}: {pointer}: {what} {path} is outside the script's folder; move it there or pass --allow-outside")
+    return resolved
+
+
+def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJob], dict[str, Path]]:
+    """Lines with their settings resolved, and the heads they use (paths checked)."""
+    root = script.parent
+    heads = {name: _inside(Path(p), root, "head", f"/heads/{name}", script, options.allow_outside)
+             for name, p in document["heads"].items()}
+    defaults = {**DEFAULTS, **document.get("defaults", {})}
+    seen: dict[str, int] = {}
+    jobs = []
+    for index, line in enumerate(document["lines"]):
+        pointer = f"/lines/{index}"
+        if line["id"] in seen:
+            raise SchemaError(f"{script}: {pointer}/id: '{line['id']}' is already used by /lines/{seen[line['id']]}; ids must be unique")
+        seen[line["id"]] = index
+        settings = {k: line.get(k, defaults.get(k)) for k in SETTINGS}
+        head = line.get("speaker") or settings["head"] or (next(iter(heads)) if len(heads) == 1 else None)
+        if head not in heads:
+            raise SchemaError(f"{script}: {pointer}: head/speaker '{head}' is not one of the script's heads ({', '.join(heads)})")
+        if options.formats:
+            settings["formats"] = list(options.formats)
+        audio = _inside(Path(line["audio"]), root, "audio", f"{pointer}/audio", script, options.allow_outside) if "audio" in line else None
+        timing = _inside(Path(line["timing"]), root, "timing", f"{pointer}/timing", script, options.allow_outside) if "timing" in line else None
+        jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing))
+    return jobs, heads
+
+
+def _line_hash(job: LineJob, head_hash: str) -> str:
+    digest = hashlib.sha256()
+    style = Path(job.settings["style"])
+    style_file = style if style.suffix else template_path("constraints", f"{job.settings['style']}.json")
+    parts = {"version": __version__, "id": job.id, "text": job.text, "head": head_hash, "settings": job.settings,
+             "style": _file_hash(style_file) if style_file.is_file() else str(style),
+             "phonemes": _file_hash(p) if (p := template_path("phonemes", f"{job.settings['language']}.json")).is_file() else "",
+             "audio": _file_hash(job.audio) if job.audio and job.audio.is_file() else str(job.audio),
+             "timing": _file_hash(job.timing) if job.timing and job.timing.is_file() else str(job.timing)}
+    digest.update(json.dumps(parts, sort_keys=True, default=str).encode())
+    return digest.hexdigest()[:32]
+
+
+_WORKER_HEADS: dict[str, HeadContext] = {}
+
+
+def _init_worker(heads: dict[str, HeadContext]) -> None:
+    _WORKER_HEADS.update(heads)
+
+
+def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
+    """Bake one line in this process (a worker has the heads already); never raises for user errors."""
+    started = time.perf_counter()
+    s = job.settings
+    options = ExportOptions(formats=tuple(s["formats"]), basis=s["basis"], interpolation=s["interpolation"], fps=float(s["fps"]),
+                            backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
+                            on_infeasible=s["on_infeasible"])
+    try:
+        utterance = None
+        if job.timing is not None:
+            from .speech.timing_files import attach_audio, read_timing
+
+            utterance = read_timing(job.timing)
+            if job.audio is not None:
+                utterance = attach_audio(utterance, job.audio)
+        elif job.audio is not None:
+            raise AssetgenError(f"line '{job.id}': /audio is given without /timing; add the recording's timing file (TextGrid, labels, ...)")
+        report = export_line(job.text, _WORKER_HEADS[job.head], out / "lines" / job.id, job.id, options,
+                             head_layer=head_layers.get(f"{job.head}:{s['basis']}"), utterance=utterance, gamma=s["gamma"])
+        relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()}
+        solve = {"max_abs_accel": max(r["max_abs_accel"] for r in report["solve"]),
+                 "policies": sorted({r["policy_applied"] for r in report["solve"]})}
+        return {"id": job.id, "status": "baked", "hash": job.hash, "outputs": relative, "duration": report["duration"],
+                "solve": solve, "error": None, "seconds": time.perf_counter() - started}
+    except AssetgenError as error:
+        return {"id": job.id, "status": "failed", "hash": job.hash, "outputs": {}, "duration": None, "solve": None,
+                "error": str(error), "seconds": time.perf_counter() - started}
+
+
+def _outputs_intact(entry: dict, out: Path) -> bool:
+    return bool(entry.get("outputs")) and all((out / o["path"]).is_file() and _file_hash(out / o["path"]) == o["sha256"]
+                                              for o in entry["outputs"].values())
+
+
+def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions(),
+         progress: Callable[[str], None] | None = None) -> dict:
+    """Bake every line of ``script`` into ``out``; returns the manifest (also ``out/manifest.json``)."""
+    script, out = Path(script), Path(out)
+    document = load_script(script)
+    jobs, head_paths = plan(script, document, options)
+    out.mkdir(parents=True, exist_ok=True)
+    lock = out / ".assetgen-bake.lock"
+    _take_lock(lock, out)
+    try:
+        return _bake(script, out, options, jobs, head_paths, progress or (lambda message: None))
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+def _take_lock(lock: Path, out: Path) -> None:
+    """One bake per output folder; a lock left by a killed bake (its process is gone) is taken over."""
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                owner = int(lock.read_text().strip() or 0)
+                os.kill(owner, 0)
+            except (ValueError, ProcessLookupError, FileNotFoundError):
+                lock.unlink(missing_ok=True)  # stale: its bake was killed
+                continue
+            except PermissionError:
+                pass
+            raise BatchError(f"{out}: another bake (process {owner}) is writing here; wait for it to finish") from None
+        os.write(fd, str(os.getpid()).encode())
+        os.close(fd)
+        return
+    raise BatchError(f"{out}: cannot take the bake lock {lock}")
+
+
+def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, Path],
+          say: Callable[[str], None]) -> dict:
+    manifest_path = out / "manifest.json"
+    previous = {}
+    if manifest_path.is_file():
+        try:
+            previous = {e["id"]: e for e in json.loads(manifest_path.read_text())["lines"]}
+        except (ValueError, KeyError):
+            previous = {}
+    used = sorted({j.head for j in jobs})
+    head_hashes = {name: _file_hash(head_paths[name]) for name in used}
+    for job in jobs:
+        job.hash = _line_hash(job, head_hashes[job.head])
+    pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
+               or previous[j.id].get("status") != "baked" or not _outputs_intact(previous[j.id], out)]
+    results = {j.id: previous[j.id] for j in jobs if j not in pending}  # still "baked": its outputs are current
+    heads: dict[str, HeadContext] = {}
+    head_layers: dict[str, Path] = {}
+    for name in sorted({j.head for j in pending}):
+        heads[name] = prepare_head(head_paths[name])
+        for basis in sorted({j.settings["basis"] for j in pending if j.head == name}):
+            if any(f in ("usda", "usdc", "usdz") for j in pending if j.head == name for f in j.settings["formats"]):
+                layer = out / "heads" / (f"{name}.usdc" if basis == "visemes" else f"{name}.{basis}.usdc")
+                usd_format.write(heads[name].rig(basis), layer)
+                head_layers[f"{name}:{basis}"] = layer
+    say(f"{len(jobs)} lines: {len(pending)} to bake, {len(jobs) - len(pending)} unchanged")
+
+    def record(entry: dict, done: int) -> None:
+        results[entry["id"]] = entry
+        state = "baked" if entry["status"] == "baked" else f"FAILED: {entry['error']}"
+        say(f"[{done}/{len(pending)}] {entry['id']} {state}")
+        _write_manifest(manifest_path, jobs, results)
+
+    skipped = len(jobs) - len(pending)
+    if options.jobs <= 1 or len(pending) <= 1:
+        _init_worker(heads)
+        for done, job in enumerate(pending, 1):
+            record(bake_line(job, out, head_layers), done)
+    else:
+        with ProcessPoolExecutor(max_workers=options.jobs, initializer=_init_worker, initargs=(heads,)) as pool:
+            futures = [pool.submit(bake_line, job, out, head_layers) for job in pending]
+            for done, future in enumerate(as_completed(futures), 1):
+                record(future.result(), done)
+    manifest = _write_manifest(manifest_path, jobs, results)
+    failed = manifest["summary"]["failed"]
+    return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
+                                "skipped": skipped, "failed": failed, "total": len(jobs)}}
+
+
+def _write_manifest(path: Path, jobs: list[LineJob], results: dict[str, dict]) -> dict:
+    lines = [{k: v for k, v in results[j.id].items() if k != "seconds"} for j in jobs if j.id in results]
+    # each line's state, not what this run did: a resumed bake writes the same manifest as a clean one
+    counts = {s: sum(e["status"] == s for e in lines) for s in ("baked", "failed")}
+    manifest = {"lines": lines, "summary": {**counts, "total": len(jobs),
+                                            "duration": sum(e["duration"] or 0.0 for e in lines)}}
+    write_text(path, json.dumps(manifest, indent=1, ensure_ascii=False) + "\n")
+    return manifest
