@@ -110,3 +110,11 @@ def test_killed_bake_resumes_to_the_same_result(scene, tmp_path):
     resumed = bake(scene, out)
     assert resumed["run"]["failed"] == 0 and resumed["run"]["baked"] < 20 and resumed["run"]["skipped"] >= 5
     assert hashes(out) == hashes(reference)
+
+
+@pytest.mark.parametrize("name", ["cafe.yaml", "paper.yaml"])
+def test_shipped_scenes_validate(name):
+    from assetgen.batch import load_script
+
+    document = load_script(REPO / "templates" / "scenes" / name)
+    assert document["lines"] and "mara" in document["heads"]
