@@ -4,8 +4,9 @@ Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis
 (and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
 line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
 the style preset, the phoneme map, any audio and timing files, the assetgen version): an unchanged line
-is skipped. Every file is written atomically and the manifest after every line, so an interrupted bake
-loses nothing finished; a failing line is recorded and the others still bake.
+is skipped. Every file is written atomically and the manifest at least once a second, so an interrupted bake
+loses nothing finished (a line finished after the last manifest write is simply baked again, to the same
+bytes); a failing line is recorded and the others still bake.
 """
 from __future__ import annotations
 
@@ -228,11 +229,15 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                 head_layers[f"{name}:{basis}"] = layer
     say(f"{len(jobs)} lines: {len(pending)} to bake, {len(jobs) - len(pending)} unchanged")
 
+    last_write = [time.perf_counter()]
+
     def record(entry: dict, done: int) -> None:
         results[entry["id"]] = entry
         state = "baked" if entry["status"] == "baked" else f"FAILED: {entry['error']}"
         say(f"[{done}/{len(pending)}] {entry['id']} {state}")
-        _write_manifest(manifest_path, jobs, results)
+        if time.perf_counter() - last_write[0] > 1.0:  # at most once a second: rewriting it per line is O(N²)
+            _write_manifest(manifest_path, jobs, results)
+            last_write[0] = time.perf_counter()
 
     skipped = len(jobs) - len(pending)
     if options.jobs <= 1 or len(pending) <= 1:

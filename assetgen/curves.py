@@ -134,6 +134,27 @@ def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: L
     return Curves(tuple(rig.shape_names), times, np.clip(weights, 0.0, 1.0), tin, tout, rig, 0.0, clipped)
 
 
+def _box_qp(h: np.ndarray, linear: np.ndarray) -> np.ndarray:
+    """Rows of argmin ½cᵀHc + fᵀc over 0 ≤ c ≤ 1 for each row f of ``linear`` (exact, DAQP)."""
+    import daqp
+
+    s = h.shape[0]
+    model = daqp.Model()
+    out = np.zeros_like(linear)
+    lower, upper, sense = np.zeros(s), np.ones(s), np.zeros(s, dtype=np.int32)
+    for k, f in enumerate(linear):
+        f = np.ascontiguousarray(f)
+        if k == 0:
+            model.setup(np.ascontiguousarray(h), f, np.zeros((0, s)), upper, lower, sense)
+        else:
+            model.update(f=f)
+        x, _, flag, _ = model.solve()
+        if flag < 1:  # never expected for a convex box QP; keep the exact answer anyway
+            x = lsq_linear(np.linalg.cholesky(h).T, np.linalg.solve(np.linalg.cholesky(h), -f), bounds=(0.0, 1.0), method="bvls").x
+        out[k] = x
+    return out
+
+
 def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:
     """(K, S) PC coordinates of each shape's deltas: P c is the PC displacement of Σ c_s Δ_s."""
     flat = basis.eigenvectors.reshape(basis.components, -1)
@@ -152,20 +173,24 @@ def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound:
     b = pc_trajectory(trajectories, targets, times)
     key_times = targets.components[0].times
     recipes = {v: np.array([dict(bound.recipes[v]).get(n, 0.0) for n in names]) for v in bound.recipes}
-    scale = np.linalg.norm(p, 2)
-    lam = np.sqrt(REGULARISATION) * scale
-    weights = np.zeros((len(times), len(names)))
-    for k, (t, bt) in enumerate(zip(times, b)):
-        nearest = targets.visemes[int(np.argmin(np.abs(key_times - t)))] if len(key_times) else "Neutral"
-        prior = recipes.get(nearest, recipes["Neutral"])
-        system = np.vstack([p, lam * np.eye(len(names))])
-        rhs = np.concatenate([bt - b_base, lam * prior])
-        weights[k] = np.clip(lsq_linear(system, rhs, bounds=(0.0, 1.0), method="bvls", tol=1e-12).x, 0.0, 1.0)
+    lam2 = REGULARISATION * np.linalg.norm(p, 2) ** 2
+    # min ‖P c − Δb‖² + λ² ‖c − prior‖² over 0 ≤ c ≤ 1: one small box QP per frame, sharing H = PᵀP + λ²I,
+    # so one DAQP workspace serves every frame (only the linear term changes)
+    h = p.T @ p + lam2 * np.eye(len(names))
+    nearest = np.argmin(np.abs(key_times[None, :] - times[:, None]), axis=1) if len(key_times) else np.zeros(len(times), int)
+    priors = np.stack([recipes.get(targets.visemes[i], recipes["Neutral"]) if len(key_times) else recipes["Neutral"] for i in nearest])
+    linear = -((b - b_base) @ p + lam2 * priors)
+    weights = np.clip(_box_qp(h, linear), 0.0, 1.0)
+    # the deviation only needs the vertices that move at all (a channel's shape or a principal component)
     n = len(head.points)
-    deltas = np.stack([head.shape(nm).dense(n) for nm in names])
-    meshes = head.points[None] + np.tensordot(weights, deltas, axes=(1, 0))
-    exact = basis.reconstruct(b)
-    deviation = float(np.linalg.norm(meshes - exact, axis=2).max()) * head.meters_per_unit
+    moving = np.flatnonzero(np.any(basis.eigenvectors != 0, axis=(0, 2)) | np.isin(np.arange(n), np.concatenate(
+        [head.shape(nm).indices for nm in names])))
+    deltas = np.stack([head.shape(nm).dense(n)[moving] for nm in names])
+    meshes = head.points[moving][None] + np.tensordot(weights, deltas, axes=(1, 0))
+    exact = basis.mean[moving] + np.tensordot(b, basis.eigenvectors[:, moving], axes=(1, 0))
+    rest = head.points[np.setdiff1d(np.arange(n), moving)]
+    still = np.linalg.norm(rest - basis.mean[np.setdiff1d(np.arange(n), moving)], axis=1).max(initial=0.0)
+    deviation = float(max(np.sqrt(((meshes - exact) ** 2).sum(axis=2)).max(), still)) * head.meters_per_unit
     return Curves(tuple(names), times, weights, None, None, head, deviation, 0.0)
 
 

@@ -141,5 +141,5 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         "weights_clipped": curves.clipped,
         "outputs": {fmt: {"path": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()} for fmt, path in outputs.items()},
     }
-    write_text(out_dir / f"{line_id}.report.json", json.dumps(report, indent=1, ensure_ascii=False) + "\n")
+    write_text(out_dir / f"{line_id}.report.json", json.dumps(report, ensure_ascii=False, separators=(",", ":")) + "\n")
     return report

@@ -1,0 +1,65 @@
+"""Batch baking speed: N generated lines (~3 s each) on the sample head, GLB + USDC, rules backend.
+
+Run on demand:  python benchmarks/batch.py [--lines N]
+Prints lines/s, real-time factor and peak RSS at --jobs 1 and 2, and the time to re-bake one changed line.
+The last line printed is a JSON object of the figures. Targets: ≥ 100 lines/s on 2 cores, ≤ 500 MB, ≤ 1 s.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+SENTENCES = ["Buenos días, señora López; ¿ya desayunó?", "No sé si mañana llueva, pero llevaré el paraguas.",
+             "El tren de Chihuahua sale a las diez y media.", "Dile a Enrique que el perro se comió la tortilla."]
+
+
+def script(folder: Path, n: int, changed: bool = False) -> Path:
+    lines = [f'  - {{id: l{k:05d}, text: "{SENTENCES[k % len(SENTENCES)]}{" ¡Ya!" if changed and k == 0 else ""}"}}' for k in range(n)]
+    path = folder / "script.yaml"
+    path.write_text("schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\nlines:\n"
+                    + "\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def run(path: Path, out: Path, jobs: int) -> dict:
+    started = time.perf_counter()
+    result = subprocess.run([sys.executable, "-m", "assetgen", "bake", str(path), "--out", str(out), "--jobs", str(jobs), "--json"],
+                            capture_output=True, text=True, check=True)
+    elapsed = time.perf_counter() - started
+    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
+    return {"seconds": elapsed, "peak_rss_mb": peak_mb, **json.loads(result.stdout)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--lines", type=int, default=1000)
+    args = parser.parse_args()
+    figures = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp)
+        shutil.copy(REPO / "sample_heads" / "mara.glb", folder / "mara.glb")
+        path = script(folder, args.lines)
+        for jobs in (1, 2):
+            r = run(path, folder / f"out{jobs}", jobs)
+            figures[f"jobs_{jobs}"] = {"lines_per_s": args.lines / r["seconds"], "real_time_factor": r["duration"] / r["seconds"],
+                                       "peak_rss_mb": r["peak_rss_mb"], "seconds": r["seconds"]}
+            f = figures[f"jobs_{jobs}"]
+            print(f"--jobs {jobs}: {f['lines_per_s']:.1f} lines/s, {f['real_time_factor']:.0f}x real time, peak RSS {f['peak_rss_mb']:.0f} MB "
+                  f"(largest process), {f['seconds']:.1f} s", flush=True)
+        script(folder, args.lines, changed=True)
+        r = run(path, folder / "out2", 2)
+        figures["one_changed_line_s"] = r["seconds"]
+        print(f"re-bake with one changed line: {r['seconds']:.2f} s ({r['baked']} baked, {r['skipped']} unchanged)")
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()
