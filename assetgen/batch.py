@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -29,6 +30,9 @@ from .resources import template_path, validate
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma")
 DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"], "fps": 60.0, "basis": "visemes",
             "interpolation": "cubic", "style": "normal", "rate": 1.0, "on_infeasible": None, "gamma": None}
+
+
+BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 class BatchError(AssetgenError):
@@ -245,10 +249,22 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         for done, job in enumerate(pending, 1):
             record(bake_line(job, out, head_layers), done)
     else:
-        with ProcessPoolExecutor(max_workers=options.jobs, initializer=_init_worker, initargs=(heads,)) as pool:
-            futures = [pool.submit(bake_line, job, out, head_layers) for job in pending]
-            for done, future in enumerate(as_completed(futures), 1):
-                record(future.result(), done)
+        # fresh workers with one BLAS thread each: N processes × N BLAS threads oversubscribe the cores
+        # (measured: 2 workers were slower than 1), and a forked OpenBLAS pool is not safe to reuse
+        saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+        os.environ.update({k: "1" for k in BLAS_THREADS})
+        try:
+            with ProcessPoolExecutor(max_workers=options.jobs, mp_context=multiprocessing.get_context("spawn"),
+                                     initializer=_init_worker, initargs=(heads,)) as pool:
+                futures = [pool.submit(bake_line, job, out, head_layers) for job in pending]
+                for done, future in enumerate(as_completed(futures), 1):
+                    record(future.result(), done)
+        finally:
+            for key, value in saved.items():
+                if value is None:
+                    os.environ.pop(key, None)
+                else:
+                    os.environ[key] = value
     manifest = _write_manifest(manifest_path, jobs, results)
     failed = manifest["summary"]["failed"]
     return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
