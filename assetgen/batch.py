@@ -209,6 +209,10 @@ def _take_lock(lock: Path, out: Path) -> None:
 def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, Path],
           say: Callable[[str], None]) -> dict:
     manifest_path = out / "manifest.json"
+    # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
+    for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*")]:
+        if leftover.is_file() and leftover.name != ".assetgen-bake.lock":
+            leftover.unlink(missing_ok=True)
     previous = {}
     if manifest_path.is_file():
         try:

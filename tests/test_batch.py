@@ -106,8 +106,9 @@ def test_killed_bake_resumes_to_the_same_result(scene, tmp_path):
         time.sleep(0.05)
     process.send_signal(signal.SIGKILL)
     process.wait()
-    assert not [p for p in out.rglob(".*") if p.is_file() and p.name != ".assetgen-bake.lock"]  # no partial files
+    # nothing half-written sits under a real name (atomic writes), and the resume clears the temporaries
     resumed = bake(scene, out)
+    assert not [p for p in out.rglob(".*") if p.is_file()]
     assert resumed["run"]["failed"] == 0 and resumed["run"]["baked"] < 20 and resumed["run"]["skipped"] >= 5
     assert hashes(out) == hashes(reference)
 
