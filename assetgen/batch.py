@@ -270,6 +270,10 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                 else:
                     os.environ[key] = value
     manifest = _write_manifest(manifest_path, jobs, results)
+    usd_lines = [(e["id"], out / e["outputs"]["usdc"]["path"]) for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
+    if usd_lines:
+        fps = max(float(j.settings["fps"]) for j in jobs)
+        usd_format.write_dialogue(out / "dialogue.usda", usd_lines, fps)
     failed = manifest["summary"]["failed"]
     return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
                                 "skipped": skipped, "failed": failed, "total": len(jobs)}}

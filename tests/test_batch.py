@@ -119,3 +119,26 @@ def test_shipped_scenes_validate(name):
 
     document = load_script(REPO / "templates" / "scenes" / name)
     assert document["lines"] and "mara" in document["heads"]
+
+
+def test_dialogue_usda_switches_lines(scene, tmp_path):
+    from pxr import Usd, UsdSkel
+
+    from validators import usd_errors
+
+    out = tmp_path / "out"
+    bake(scene, out)
+    path = out / "dialogue.usda"
+    stage = Usd.Stage.Open(str(path))
+    root = stage.GetDefaultPrim()
+    variants = root.GetVariantSets().GetVariantSet("line")
+    assert variants.GetVariantNames()[:3] == ["c001", "c002", "c003"] and len(variants.GetVariantNames()) == 20
+    for line_id in ("c001", "c010"):
+        variants.SetVariantSelection(line_id)
+        anim = UsdSkel.Animation(stage.GetPrimAtPath("/Dialogue/Skel/Anim"))
+        samples = anim.GetBlendShapeWeightsAttr().GetTimeSamples()
+        line = Usd.Stage.Open(str(out / "lines" / line_id / f"{line_id}.usdc"))
+        assert len(samples) == len(UsdSkel.Animation(line.GetPrimAtPath("/Head/Skel/Anim")).GetBlendShapeWeightsAttr().GetTimeSamples())
+        assert list(anim.GetBlendShapeWeightsAttr().Get(10)) == list(
+            UsdSkel.Animation(line.GetPrimAtPath("/Head/Skel/Anim")).GetBlendShapeWeightsAttr().Get(10))
+    assert usd_errors(path) == []

@@ -265,3 +265,34 @@ def _relative(target: Path, layer: Path) -> str:
     import os
 
     return "./" + os.path.relpath(Path(target).resolve(), Path(layer).resolve().parent).replace(os.sep, "/")
+
+
+def write_dialogue(path: Path, lines: list[tuple[str, Path]], fps: float) -> Path:
+    """An aggregate stage: ``/Dialogue`` with a ``line`` variant set whose variants reference each line's
+    layer (``(id, path)`` in script order), so a DCC switches lines from one file."""
+    path = Path(path)
+    with atomic_path(path) as temp:
+        stage = Usd.Stage.CreateNew(str(temp))
+        root = stage.DefinePrim("/Dialogue", "SkelRoot")
+        stage.SetDefaultPrim(root)
+        stage.SetTimeCodesPerSecond(fps)
+        stage.SetFramesPerSecond(fps)
+        if lines:  # the lines' own units and up axis (one head per script in practice)
+            first = Usd.Stage.Open(str(lines[0][1]))
+            UsdGeom.SetStageUpAxis(stage, UsdGeom.GetStageUpAxis(first))
+            UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.GetStageMetersPerUnit(first))
+        variants = root.GetVariantSets().AddVariantSet("line")
+        end = 0.0
+        for line_id, layer in lines:
+            variants.AddVariant(line_id)
+            variants.SetVariantSelection(line_id)
+            with variants.GetVariantEditContext():
+                root.GetReferences().AddReference(_relative(layer, path), "/Head")
+            end = max(end, Usd.Stage.Open(str(layer)).GetEndTimeCode())
+        if lines:
+            variants.SetVariantSelection(lines[0][0])
+        stage.SetStartTimeCode(0)
+        stage.SetEndTimeCode(end)
+        stage.GetRootLayer().Save()
+        del stage
+    return path
