@@ -10,13 +10,14 @@ from __future__ import annotations
 import cProfile
 import json
 import pstats
-import statistics
 import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+
+from solve import median_ms  # benchmarks/solve.py: the same median timer
 
 from assetgen.basis import compute_basis
 from assetgen.binding import resolve_binding
@@ -55,12 +56,7 @@ def big_head(sample: HeadRig, n_vertices: int = 25_000) -> HeadRig:
 
 
 def timed(fn, repeats=7) -> float:
-    samples = []
-    for _ in range(repeats):
-        started = time.perf_counter()
-        fn()
-        samples.append((time.perf_counter() - started) * 1000)
-    return statistics.median(samples)
+    return median_ms(fn, repeats)
 
 
 def library_share(fn) -> float:
