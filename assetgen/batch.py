@@ -160,9 +160,10 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
                  "policies": sorted({r["policy_applied"] for r in report["solve"]})}
         return {"id": job.id, "status": "baked", "hash": job.hash, "outputs": relative, "duration": report["duration"],
                 "solve": solve, "error": None, "seconds": time.perf_counter() - started}
-    except AssetgenError as error:
+    except Exception as error:  # a bug must not sink the other lines either; it is named as one
+        message = str(error) if isinstance(error, AssetgenError) else f"internal error ({type(error).__name__}: {error}); please report it"
         return {"id": job.id, "status": "failed", "hash": job.hash, "outputs": {}, "duration": None, "solve": None,
-                "error": str(error), "seconds": time.perf_counter() - started}
+                "error": message, "seconds": time.perf_counter() - started}
 
 
 def _outputs_intact(entry: dict, out: Path) -> bool:
@@ -176,7 +177,10 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
     script, out = Path(script), Path(out)
     document = load_script(script)
     jobs, head_paths = plan(script, document, options)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BatchError(f"{out}: cannot create the output folder ({error.strerror}); choose another --out") from None
     lock = out / ".assetgen-bake.lock"
     _take_lock(lock, out)
     try:

@@ -180,20 +180,9 @@ class _Factor:
         return cho_solve(self.factor, rhs.T).T
 
 
-def _unconstrained(w: _Work, chol: _Factor, a, lower, upper):
-    """The unconstrained optimum (one shared factorisation) when it is feasible, hence optimal; else None."""
-    y = chol.solve(-w.f)
-    values = a @ y
-    if np.all(values >= lower - FEASIBILITY_TOL) and np.all(values <= upper + FEASIBILITY_TOL):
-        return y, Status.OPTIMAL, "unconstrained optimum is feasible"
-    return None
-
-
-def _qp(w: _Work, gamma: float, session: QPSession, lo=None, hi=None, chol=None):
-    a, lower, upper = w.matrices.constraints(w.component, w.x0, gamma, lo, hi)
-    shortcut = _unconstrained(w, chol, a, lower, upper) if chol is not None else None
-    if shortcut is not None:
-        return shortcut
+def _qp(w: _Work, gamma: float, session: QPSession, lo=None, hi=None):
+    """Re-solve one component at a relaxed γ or relaxed ranges."""
+    _, lower, upper = w.matrices.constraints(w.component, w.x0, gamma, lo, hi)
     result = session.solve(w.f, lower, upper)
     return result.y, result.status, result.native
 
@@ -238,21 +227,13 @@ def _report(w: _Work, y: np.ndarray, status: Status, backend: str, native: str, 
     return x, report
 
 
-def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, session: QPSession | None = None,
-                    chol=None, first: tuple | None = None) -> Trajectory:
-    """Solve one component, applying the policy if γ and the ranges fight.
-
-    ``first`` is an already computed (y, status, native, solver) at the requested γ (batched solves).
-    """
+def solve_component(w: _Work, options: SolveOptions, line_id: str, index: int, first: tuple,
+                    session: QPSession | None = None) -> Trajectory:
+    """Finish one component from its solve at the requested γ, ``first`` = (y, status, native, solver)
+    from ``_first_solves``: report it, or apply the policy if γ and the ranges fight."""
     started = time.perf_counter()
     c = w.component
-    if first is not None:
-        y, status, native, backend = first
-    else:
-        backend = choose(options.solver, w.matrices.n_free)
-        session = session or QPSession(w.matrices.hessian, w.matrices.a_all, backend)
-        backend = session.solver
-        y, status, native = _qp(w, c.gamma, session, chol=chol)
+    y, status, native, backend = first
     if status is not Status.OPTIMAL and session is None:
         backend = "clarabel" if backend == "banded" else backend  # single re-solves: the general sparse solver
         session = QPSession(w.matrices.hessian, w.matrices.a_all, backend)
@@ -362,7 +343,7 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
             session = None  # policies re-solve one problem at a time: solve_component picks the sparse solver
         for k, (i, w) in enumerate(zip(members, works)):
             if out[i] is None:  # γ and the ranges fight (or the solver failed): the policy path
-                out[i] = solve_component(w, options, line_id, i, session, chol=chol, first=firsts[k])
+                out[i] = solve_component(w, options, line_id, i, firsts[k], session)
     return out
 
 

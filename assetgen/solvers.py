@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg  # noqa: F401  (sp.linalg.splu)
+import scipy.sparse.linalg  # noqa: F401  (makes sp.linalg.splu available)
 
 FEASIBILITY_TOL = 1e-9
 

@@ -142,3 +142,8 @@ def test_dialogue_usda_switches_lines(scene, tmp_path):
         assert list(anim.GetBlendShapeWeightsAttr().Get(10)) == list(
             UsdSkel.Animation(line.GetPrimAtPath("/Head/Skel/Anim")).GetBlendShapeWeightsAttr().Get(10))
     assert usd_errors(path) == []
+
+
+def test_unwritable_output_folder_is_a_clear_error(scene):
+    with pytest.raises(BatchError, match="cannot create the output folder"):
+        bake(scene, "/proc/assetgen-out")

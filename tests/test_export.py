@@ -1,6 +1,4 @@
 """One line baked end to end: valid files, exact round trips through the real readers, determinism."""
-import hashlib
-import json
 
 import numpy as np
 import pygltflib

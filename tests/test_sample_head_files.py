@@ -1,7 +1,6 @@
 """The committed sample head: reproducible, round-trips through every format, valid for real consumers."""
 import hashlib
 import json
-from pathlib import Path
 
 import pytest
 

@@ -9,7 +9,6 @@ appears after bind-pose skinning, which is not applied — the reader says so in
 from __future__ import annotations
 
 import base64
-import struct
 from pathlib import Path
 
 import meshopt
