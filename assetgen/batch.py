@@ -27,9 +27,11 @@ from .export import ExportOptions, HeadContext, export_line, prepare_head
 from .formats import usd as usd_format
 from .resources import template_path, validate
 
-SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma")
+SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
+            "mp3")
 DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"], "fps": 60.0, "basis": "visemes",
-            "interpolation": "cubic", "style": "normal", "rate": 1.0, "on_infeasible": None, "gamma": None}
+            "interpolation": "cubic", "style": "normal", "rate": 1.0, "on_infeasible": None, "gamma": None,
+            "mp3": False}
 
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -142,7 +144,7 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
     s = job.settings
     options = ExportOptions(formats=tuple(s["formats"]), basis=s["basis"], interpolation=s["interpolation"], fps=float(s["fps"]),
                             backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
-                            on_infeasible=s["on_infeasible"])
+                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]))
     try:
         utterance = None
         if job.timing is not None:

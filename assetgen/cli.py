@@ -152,12 +152,14 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
-                            style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None)
+                            style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
+                            mp3=args.mp3)
     report = export_line(args.text, args.head, args.out, args.id, options)
     for output in report["outputs"].values():
         print(f"wrote {Path(args.out) / output['path']}")
     print(f"wrote {Path(args.out) / (args.id + '.report.json')}: {report['duration']:.3f} s, {len(report['channels'])} channels "
-          f"({report['basis']}), max deviation {report['max_deviation_m'] * 1000:.2f} mm")
+          f"({report['basis']}), max deviation {report['max_deviation_m'] * 1000:.2f} mm "
+          f"({report['fit_deviation_m'] * 1000:.2f} mm of it inside the basis)")
     return 0
 
 
@@ -247,6 +249,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--style", default="normal", help="constraint style: normal, emphasis, mumble or a preset file")
     p.add_argument("--rate", type=float, default=1.0)
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
+    p.add_argument("--mp3", action="store_true", help="also write ID.mp3 for glTF's KHR_audio_emitter (when there is audio)")
     p.set_defaults(run=cmd_export)
     p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
     p.add_argument("files", type=Path, nargs="+")

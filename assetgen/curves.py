@@ -15,10 +15,10 @@ exported as they are. Two bases:
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.interpolate import BSpline, PPoly
+from scipy.interpolate import BSpline, PchipInterpolator, PPoly
 from scipy.optimize import lsq_linear
 
 from .basis import Basis
@@ -50,6 +50,9 @@ class Curves:
     rig : the HeadRig whose shapes are ``channels`` (the head itself, or its ±PC rig)
     max_deviation_m : largest vertex distance between the weighted mesh and mean + E·b(t), metres
     clipped : largest amount a weight was clipped to [0, 1] (0 when none was)
+    fit_deviation_m : the part of the deviation inside the basis: the weighted mesh's PC coordinates
+        against b(t), as a vertex distance. The rest is the artist's shapes' own distance from their
+        K-component reconstruction, which no choice of weights removes.
     """
 
     channels: tuple[str, ...]
@@ -60,6 +63,7 @@ class Curves:
     rig: HeadRig
     max_deviation_m: float
     clipped: float
+    fit_deviation_m: float = 0.0
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """(len(t), C) weights at arbitrary times: Hermite for exact keys, linear for samples."""
@@ -82,8 +86,17 @@ def resampled(curves: Curves, fps: float) -> Curves:
     times = curves.times[0] + np.arange(frames + 1) / fps
     if times[-1] < curves.times[-1] - 1e-9:
         times = np.append(times, curves.times[-1])
-    return Curves(curves.channels, times, np.clip(curves.sample(times), 0.0, 1.0), None, None, curves.rig,
-                  curves.max_deviation_m, curves.clipped)
+    return replace(curves, times=times, weights=np.clip(curves.sample(times), 0.0, 1.0), in_tangents=None, out_tangents=None)
+
+
+def fitted_cubic(curves: Curves) -> Curves:
+    """Sampled curves as CUBICSPLINE keys with monotone (PCHIP) tangents at every sample.
+
+    PCHIP never overshoots: on each segment the weight stays between its two key values, so the curve
+    remains in [0, 1] between keys, passes through every sample, and is C¹ where LINEAR has kinks.
+    """
+    slopes = PchipInterpolator(curves.times, curves.weights, axis=0).derivative()(curves.times)
+    return replace(curves, in_tangents=slopes, out_tangents=slopes.copy())
 
 
 def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:
@@ -191,7 +204,9 @@ def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound:
     rest = head.points[np.setdiff1d(np.arange(n), moving)]
     still = np.linalg.norm(rest - basis.mean[np.setdiff1d(np.arange(n), moving)], axis=1).max(initial=0.0)
     deviation = float(max(np.sqrt(((meshes - exact) ** 2).sum(axis=2)).max(), still)) * head.meters_per_unit
-    return Curves(tuple(names), times, weights, None, None, head, deviation, 0.0)
+    inside = np.tensordot(b_base + weights @ p.T - b, basis.eigenvectors[:, moving], axes=(1, 0))
+    fit = float(np.sqrt((inside ** 2).sum(axis=2)).max()) * head.meters_per_unit
+    return Curves(tuple(names), times, weights, None, None, head, deviation, 0.0, fit)
 
 
 def line_curves(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,

@@ -13,9 +13,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .atomic import write_bytes, write_text
+from .audio import encode_mp3
 from .basis import compute_basis
 from .binding import require_complete, resolve_binding
-from .curves import CurveOptions, line_curves, pcs_rig, resampled
+from .curves import CurveOptions, fitted_cubic, line_curves, pcs_rig, resampled
 from .errors import AssetgenError
 from .formats import gltf as gltf_format
 from .formats import read_head
@@ -46,6 +47,7 @@ class ExportOptions:
     rate: float = 1.0
     binding: str | None = None
     on_infeasible: str | None = None  # overrides the style's policy
+    mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
 
 
 def _check(options: ExportOptions) -> None:
@@ -104,10 +106,16 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps))
     if options.interpolation == "linear" and curves.in_tangents is not None:
         curves = resampled(curves, options.fps)
+    elif options.interpolation == "cubic" and curves.in_tangents is None:
+        curves = fitted_cubic(curves)
 
     outputs: dict[str, Path] = {}
     audio = write_bytes(out_dir / f"{line_id}.wav", utterance.audio) if utterance.audio is not None else None
     audio_ref = {"uri": audio.name, "mimeType": "audio/wav"} if audio else None
+    mp3 = None
+    if audio and options.mp3 and {"glb", "gltf"} & set(options.formats):
+        mp3 = write_bytes(out_dir / f"{line_id}.mp3", encode_mp3(utterance.audio, f"{line_id} audio"))
+        audio_ref["mp3"] = mp3.name
     for fmt in ("glb", "gltf"):
         if fmt in options.formats:
             document, builder = gltf_format.head_document(curves.rig)
@@ -122,6 +130,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
             outputs[fmt] = usd_format.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio)
     if audio:
         outputs["wav"] = audio
+    if mp3:
+        outputs["mp3"] = mp3
 
     report = {
         "id": line_id,
@@ -138,6 +148,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         "basis": options.basis,
         "channels": list(curves.channels),
         "max_deviation_m": curves.max_deviation_m,
+        "fit_deviation_m": curves.fit_deviation_m,
         "weights_clipped": curves.clipped,
         "outputs": {fmt: {"path": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()} for fmt, path in outputs.items()},
     }

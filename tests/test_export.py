@@ -1,5 +1,8 @@
 """One line baked end to end: valid files, exact round trips through the real readers, determinism."""
 
+import re
+import wave
+
 import numpy as np
 import pygltflib
 import pytest
@@ -36,18 +39,44 @@ def exact_mesh(report, basis, t):
 def pcs_line(tmp_path_factory):
     require_module("espeakng_loader", "pip install 'assetgen[speech]'")
     out = tmp_path_factory.mktemp("pcs")
-    report = export_line(TEXT, HEAD, out, "hola", ExportOptions(formats=("glb", "gltf", "usda", "usdc", "usdz"), basis="pcs", backend="espeak"))
+    report = export_line(TEXT, HEAD, out, "hola", ExportOptions(formats=("glb", "gltf", "usda", "usdc", "usdz"), basis="pcs", backend="espeak",
+                                                                  mp3=True))
     return out, report
 
 
 def test_every_output_passes_the_validators(pcs_line):
     out, report = pcs_line
-    assert set(report["outputs"]) == {"glb", "gltf", "head", "usda", "usdc", "usdz", "wav"}
+    assert set(report["outputs"]) == {"glb", "gltf", "head", "usda", "usdc", "usdz", "wav", "mp3"}
     for name in ("hola.glb", "hola.gltf"):
         gltf_report = assert_valid_gltf(out / name)
         assert gltf_report["info"]["animationCount"] == 1
     for name in ("hola.head.usdc", "hola.usda", "hola.usdc", "hola.usdz"):
         assert usd_errors(out / name) == [], name
+
+
+def test_audio_sidecars_and_emitters(pcs_line):
+    import subprocess
+
+    import imageio_ffmpeg
+
+    from assetgen.audio import encode_mp3
+
+    out, report = pcs_line
+    gltf = _Document(out / "hola.glb").gltf
+    assert {"MSFT_audio_emitter", "KHR_audio_emitter"} <= set(gltf.extensionsUsed) and not gltf.extensionsRequired
+    khr = gltf.extensions["KHR_audio_emitter"]
+    assert khr["audio"] == [{"uri": "hola.mp3", "mimeType": "audio/mpeg"}]
+    assert khr["emitters"][0]["type"] == "global" and khr["sources"][0]["audio"] == 0
+    assert gltf.scenes[0].extensions["KHR_audio_emitter"]["emitters"] == [0]
+    assert report["outputs"]["mp3"]["path"] == "hola.mp3"
+    # the MP3 decodes to the recording's length (plus the encoder's padding) and encodes byte-identically
+    probe = subprocess.run([imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-i", str(out / "hola.mp3"), "-f", "null", "-"],
+                           capture_output=True, text=True, check=True).stderr
+    seconds = [float(h) * 3600 + float(m) * 60 + float(x) for h, m, x in re.findall(r"time=(\d+):(\d+):([\d.]+)", probe)]
+    wav = (out / "hola.wav").read_bytes()
+    with wave.open(str(out / "hola.wav")) as w:
+        assert seconds and abs(seconds[-1] - w.getnframes() / w.getframerate()) < 0.1
+    assert encode_mp3(wav, "hola") == (out / "hola.mp3").read_bytes()
 
 
 def test_gltf_cubicspline_keys_are_exact(pcs_line, sample):
@@ -98,16 +127,25 @@ def test_usd_skel_evaluation_matches(pcs_line, sample):
     assert audio and audio.GetAttribute("filePath").Get().path == "./hola.wav"
 
 
-def test_visemes_basis_weights(tmp_path, sample):
+@pytest.mark.parametrize("interpolation", ["linear", "cubic"])
+def test_visemes_basis_weights(tmp_path, sample, interpolation):
     head, basis = sample
-    report = export_line("mamá", HEAD, tmp_path, "mama", ExportOptions(formats=("glb",), style="emphasis", rate=0.5))
+    report = export_line("mamá", HEAD, tmp_path, "mama", ExportOptions(formats=("glb",), style="emphasis", rate=0.5,
+                                                                        interpolation=interpolation))
     doc = _Document(tmp_path / "mama.glb")
     sampler = doc.gltf.animations[0].samplers[0]
-    assert sampler.interpolation == "LINEAR"
+    assert sampler.interpolation == {"linear": "LINEAR", "cubic": "CUBICSPLINE"}[interpolation]
     times = doc.accessor(sampler.input)[:, 0]
-    w = doc.accessor(sampler.output)[:, 0].reshape(len(times), -1)
+    keys = doc.accessor(sampler.output)[:, 0].reshape(len(times), -1, len(report["channels"]))  # (T, 1 or 3, C)
+    w = keys[:, 0] if interpolation == "linear" else keys[:, 1]
     assert report["channels"] == doc.gltf.meshes[0].extras["targetNames"]
     assert w.min() >= 0 and w.max() <= 1
+    if interpolation == "cubic":  # the fitted Hermite pieces stay in [0, 1] between keys too (spec formula)
+        s = np.linspace(0, 1, 9)[:, None, None]
+        h = np.diff(times)[None, :, None]
+        p0, p1, m0, m1 = keys[:-1, 1][None], keys[1:, 1][None], keys[:-1, 2][None] * h, keys[1:, 0][None] * h
+        between = (2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1 + (s**3 - s**2) * m1
+        assert between.min() >= -1e-6 and between.max() <= 1 + 1e-6
     rig = read_head(tmp_path / "mama.glb")
     n = len(rig.points)
     meshes = rig.points + np.tensordot(w, np.stack([sh.dense(n) for sh in rig.shapes]), axes=(1, 0))
@@ -119,7 +157,8 @@ def test_visemes_basis_weights(tmp_path, sample):
     assert "A" in visemes
     channel_a = report["channels"].index("mouth_A")
     at = [int(np.argmin(np.abs(times - t))) for t in a_times]
-    assert max(w[i, channel_a] for i in at) > 0.95
+    best = max(at, key=lambda i: w[i, channel_a])
+    assert w[best, channel_a] > 0.95 and np.delete(w[best], channel_a).max() < 0.05
 
 
 def test_same_input_gives_identical_files(tmp_path):
@@ -159,17 +198,14 @@ def test_threejs_plays_the_exported_line(tmp_path, basis):
     played = probe(tmp_path / "hola.glb", *probe_times)
     assert list(played["morphTargetDictionary"]) == report["channels"]
     assert played["clips"][0]["duration"] == pytest.approx(report["duration"], abs=1e-4)
-    values = doc.accessor(sampler.output)[:, 0]
-    if basis == "visemes":
-        w = values.reshape(len(times), -1)
-        ours = np.stack([np.interp(probe_times, times, w[:, c]) for c in range(w.shape[1])], axis=1)
-    else:
-        keys = values.reshape(len(times), 3, -1)
-        k = np.clip(np.searchsorted(times, probe_times, side="right") - 1, 0, len(times) - 2)
-        h = (times[k + 1] - times[k])[:, None]
-        s = (probe_times - times[k])[:, None] / h
-        ours = ((2 * s**3 - 3 * s**2 + 1) * keys[k, 1] + (s**3 - 2 * s**2 + s) * h * keys[k, 2]
-                + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * h * keys[k + 1, 0])
+    # both bases are CUBICSPLINE by default (visemes: fitted PCHIP keys; pcs: exact keys); the spec's Hermite
+    keys = doc.accessor(sampler.output)[:, 0].reshape(len(times), 3, -1)
+    assert sampler.interpolation == "CUBICSPLINE"
+    k = np.clip(np.searchsorted(times, probe_times, side="right") - 1, 0, len(times) - 2)
+    h = (times[k + 1] - times[k])[:, None]
+    s = (probe_times - times[k])[:, None] / h
+    ours = ((2 * s**3 - 3 * s**2 + 1) * keys[k, 1] + (s**3 - 2 * s**2 + s) * h * keys[k, 2]
+            + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * h * keys[k + 1, 0])
     assert np.abs(np.array(played["influences"]) - ours).max() < 1e-5
 
 

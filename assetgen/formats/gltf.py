@@ -361,8 +361,9 @@ def add_animation(gltf: pygltflib.GLTF2, builder: "_Builder", curves, name: str,
     """One animation on node 0's morph weights: CUBICSPLINE from exact keys, or LINEAR samples.
 
     glTF CUBICSPLINE stores per key all in-tangents, then all values, then all out-tangents, in units
-    per second. ``audio`` = {"uri", "mimeType"} adds the sidecar to MSFT_audio_emitter (extensionsUsed
-    only: Babylon refuses files that require an unratified extension) and to the animation's extras.
+    per second. ``audio`` = {"uri", "mimeType"[, "mp3"]} adds the sidecar to MSFT_audio_emitter (extensionsUsed
+    only: Babylon refuses files that require an unratified extension) and to the animation's extras, and
+    an MP3 sidecar to KHR_audio_emitter.
     """
     exact = interpolation == "cubic" and curves.in_tangents is not None
     times = curves.times.astype(np.float32)
@@ -381,8 +382,21 @@ def add_animation(gltf: pygltflib.GLTF2, builder: "_Builder", curves, name: str,
         gltf.extensions["MSFT_audio_emitter"] = {"clips": [{"uri": audio["uri"]}],
                                                  "emitters": [{"name": name, "type": "global", "clips": [{"clip": 0}]}]}
         gltf.animations[-1].extensions = {"MSFT_audio_emitter": {"events": [{"action": "play", "emitter": 0, "time": 0.0}]}}
-        if "MSFT_audio_emitter" not in gltf.extensionsUsed:
-            gltf.extensionsUsed.append("MSFT_audio_emitter")
+        _use(gltf, "MSFT_audio_emitter")
+    if audio is not None and audio.get("mp3"):
+        # the KHR_audio_emitter draft takes audio/mpeg only: one global, non-looping emitter on the scene
+        gltf.extensions["KHR_audio_emitter"] = {
+            "audio": [{"uri": audio["mp3"], "mimeType": "audio/mpeg"}],
+            "sources": [{"name": name, "audio": 0, "autoPlay": True, "loop": False, "gain": 1.0}],
+            "emitters": [{"name": name, "type": "global", "gain": 1.0, "sources": [0]}]}
+        gltf.scenes[gltf.scene or 0].extensions = {"KHR_audio_emitter": {"emitters": [0]}}
+        _use(gltf, "KHR_audio_emitter")
+
+
+def _use(gltf: pygltflib.GLTF2, extension: str) -> None:
+    """List an extension as used, never as required: viewers without it still load the file."""
+    if extension not in gltf.extensionsUsed:
+        gltf.extensionsUsed.append(extension)
 
 
 def save(gltf: pygltflib.GLTF2, builder: "_Builder", path: Path) -> Path:
