@@ -238,7 +238,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         heads[name] = prepare_head(head_paths[name])
         for basis in sorted({j.settings["basis"] for j in pending if j.head == name}):
             if any(f in ("usda", "usdc", "usdz") for j in pending if j.head == name for f in j.settings["formats"]):
-                layer = out / "heads" / (f"{name}.usdc" if basis == "visemes" else f"{name}.{basis}.usdc")
+                layer = _head_layer_path(out, next(j for j in pending if j.head == name and j.settings["basis"] == basis))
                 usd_format.write(heads[name].rig(basis), layer)
                 head_layers[f"{name}:{basis}"] = layer
     say(f"{len(jobs)} lines: {len(pending)} to bake, {len(jobs) - len(pending)} unchanged")
@@ -276,13 +276,23 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                 else:
                     os.environ[key] = value
     manifest = _write_manifest(manifest_path, jobs, results)
-    usd_lines = [(e["id"], out / e["outputs"]["usdc"]["path"]) for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
+    by_id = {j.id: j for j in jobs}
+    usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
+                                         _head_layer_path(out, by_id[e["id"]]),
+                                         out / e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
+                 for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
     if usd_lines:
         fps = max(float(j.settings["fps"]) for j in jobs)
         usd_format.write_dialogue(out / "dialogue.usda", usd_lines, fps)
     failed = manifest["summary"]["failed"]
     return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
                                 "skipped": skipped, "failed": failed, "total": len(jobs)}}
+
+
+def _head_layer_path(out: Path, job: LineJob) -> Path:
+    """The USD head layer a line references: one per head and basis."""
+    basis = job.settings["basis"]
+    return out / "heads" / (f"{job.head}.usdc" if basis == "visemes" else f"{job.head}.{basis}.usdc")
 
 
 def _write_manifest(path: Path, jobs: list[LineJob], results: dict[str, dict]) -> dict:

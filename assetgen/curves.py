@@ -191,7 +191,10 @@ def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound:
     # so one DAQP workspace serves every frame (only the linear term changes)
     h = p.T @ p + lam2 * np.eye(len(names))
     nearest = np.argmin(np.abs(key_times[None, :] - times[:, None]), axis=1) if len(key_times) else np.zeros(len(times), int)
-    priors = np.stack([recipes.get(targets.visemes[i], recipes["Neutral"]) if len(key_times) else recipes["Neutral"] for i in nearest])
+    # before the first key and after the last the mouth is at rest: Neutral, so lines start and end alike
+    outside = (times < key_times[0]) | (times > key_times[-1]) if len(key_times) else np.ones(len(times), bool)
+    priors = np.stack([recipes["Neutral"] if out or not len(key_times) else recipes.get(targets.visemes[i], recipes["Neutral"])
+                       for i, out in zip(nearest, outside)])
     linear = -((b - b_base) @ p + lam2 * priors)
     weights = np.clip(_box_qp(h, linear), 0.0, 1.0)
     # the deviation only needs the vertices that move at all (a channel's shape or a principal component)

@@ -12,7 +12,7 @@ import pytest
 from assetgen.batch import BakeOptions, BatchError, bake
 from assetgen.errors import SchemaError
 
-from conftest import REPO
+from conftest import REPO, require_module
 
 SCENE = REPO / "templates" / "scenes" / "cafe.yaml"
 
@@ -147,3 +147,42 @@ def test_dialogue_usda_switches_lines(scene, tmp_path):
 def test_unwritable_output_folder_is_a_clear_error(scene):
     with pytest.raises(BatchError, match="cannot create the output folder"):
         bake(scene, "/proc/assetgen-out")
+
+
+def test_dialogue_timeline_plays_lines_back_to_back(tmp_path):
+    """Two speakers: each head plays its own lines at their place in the script, and rests in between."""
+    from pxr import Usd, UsdMedia, UsdSkel
+
+    from validators import usd_errors
+
+    require_module("espeakng_loader", "pip install 'assetgen[speech]'")
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    shutil.copy(REPO / "sample_heads" / "mara.glb", folder / "mara.glb")
+    (folder / "duo.yaml").write_text(
+        "schema_version: 1\nheads: {ana: mara.glb, ben: mara.glb}\ndefaults: {head: ana, formats: [usdc]}\nlines:\n"
+        "  - {id: a1, text: 'Hola, Ben.', backend: espeak}\n  - {id: b1, speaker: ben, text: 'Buenos días.'}\n"
+        "  - {id: a2, text: '¿Cómo estás?'}\n", encoding="utf-8")
+    out = tmp_path / "out"
+    bake(folder / "duo.yaml", out)
+    stage = Usd.Stage.Open(str(out / "dialogue.usda"))
+    lines = {i: Usd.Stage.Open(str(out / "lines" / i / f"{i}.usdc")) for i in ("a1", "b1", "a2")}
+    frames = {i: int(s.GetEndTimeCode()) for i, s in lines.items()}
+    starts = {"a1": 0, "b1": frames["a1"], "a2": frames["a1"] + frames["b1"]}
+    assert stage.GetEndTimeCode() == sum(frames.values())
+
+    def weights(st, path, t):
+        return list(UsdSkel.Animation(st.GetPrimAtPath(path)).GetBlendShapeWeightsAttr().Get(t))
+
+    for line_id, speaker in (("a1", "ana"), ("b1", "ben"), ("a2", "ana")):
+        for f in (0, frames[line_id] // 3, frames[line_id] // 2, frames[line_id]):
+            assert weights(stage, f"/Timeline/{speaker}/Skel/Anim", starts[line_id] + f) == weights(lines[line_id], "/Head/Skel/Anim", f)
+    middle = starts["b1"] + frames["b1"] // 2
+    # ana listens while ben talks: she holds a1's last frame (at rest); ben waits at b1's first (at rest)
+    assert weights(stage, "/Timeline/ana/Skel/Anim", middle) == weights(lines["a1"], "/Head/Skel/Anim", frames["a1"])
+    assert weights(stage, "/Timeline/ben/Skel/Anim", frames["a1"] // 2) == weights(lines["b1"], "/Head/Skel/Anim", 0)
+    audio = UsdMedia.SpatialAudio(stage.GetPrimAtPath("/Timeline/ana/Audio_a1"))
+    assert audio.GetStartTimeAttr().Get() == 0 and audio.GetEndTimeAttr().Get() == frames["a1"]
+    assert audio.GetFilePathAttr().Get().path == "./lines/a1/a1.wav"
+    assert not stage.GetPrimAtPath("/Timeline/ben/Audio_b1")  # the rules backend makes no audio
+    assert usd_errors(out / "dialogue.usda") == []

@@ -6,10 +6,11 @@ Pixar's CamelCase API stays in this module.
 from __future__ import annotations
 
 import re
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 
 from ..atomic import atomic_path
 from ..errors import HeadImportError
@@ -267,10 +268,32 @@ def _relative(target: Path, layer: Path) -> str:
     return "./" + os.path.relpath(Path(target).resolve(), Path(layer).resolve().parent).replace(os.sep, "/")
 
 
-def write_dialogue(path: Path, lines: list[tuple[str, Path]], fps: float) -> Path:
-    """An aggregate stage: ``/Dialogue`` with a ``line`` variant set whose variants reference each line's
-    layer (``(id, path)`` in script order), so a DCC switches lines from one file."""
+HEAD_SPACING_M = 0.4  # the timeline's heads stand this far apart, beside /Dialogue
+
+
+@dataclass(frozen=True)
+class DialogueLine:
+    """One baked line as the aggregate stage sees it: its USD layer, its head's layer and its audio."""
+
+    id: str
+    layer: Path
+    head: str
+    head_layer: Path
+    audio: Path | None = None
+
+
+def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
+    """An aggregate stage over every baked line, in script order.
+
+    - ``/Dialogue``: a ``line`` variant set whose variants reference each line's layer, so a DCC switches
+      lines from one file (it plays from time 0).
+    - ``/Timeline/<head>``: each speaker's head, beside ``/Dialogue``, playing all its lines back to back
+      through value clips on its SkelAnimation (the line layers are the clips), with one SpatialAudio per
+      line offset to where that line starts. A speaker rests between its lines: a clip holds its last
+      sample, which is the rest pose.
+    """
     path = Path(path)
+    layers = {line.id: Sdf.Layer.FindOrOpen(str(line.layer)) for line in lines}  # no composition: just metadata
     with atomic_path(path) as temp:
         stage = Usd.Stage.CreateNew(str(temp))
         root = stage.DefinePrim("/Dialogue", "SkelRoot")
@@ -278,21 +301,69 @@ def write_dialogue(path: Path, lines: list[tuple[str, Path]], fps: float) -> Pat
         stage.SetTimeCodesPerSecond(fps)
         stage.SetFramesPerSecond(fps)
         if lines:  # the lines' own units and up axis (one head per script in practice)
-            first = Usd.Stage.Open(str(lines[0][1]))
-            UsdGeom.SetStageUpAxis(stage, UsdGeom.GetStageUpAxis(first))
-            UsdGeom.SetStageMetersPerUnit(stage, UsdGeom.GetStageMetersPerUnit(first))
+            first = layers[lines[0].id]
+            UsdGeom.SetStageUpAxis(stage, first.pseudoRoot.GetInfo("upAxis") or UsdGeom.Tokens.y)
+            UsdGeom.SetStageMetersPerUnit(stage, first.pseudoRoot.GetInfo("metersPerUnit") or 1.0)
         variants = root.GetVariantSets().AddVariantSet("line")
-        end = 0.0
-        for line_id, layer in lines:
-            variants.AddVariant(line_id)
-            variants.SetVariantSelection(line_id)
+        for line in lines:
+            variants.AddVariant(line.id)
+            variants.SetVariantSelection(line.id)
             with variants.GetVariantEditContext():
-                root.GetReferences().AddReference(_relative(layer, path), "/Head")
-            end = max(end, Usd.Stage.Open(str(layer)).GetEndTimeCode())
+                root.GetReferences().AddReference(_relative(line.layer, path), "/Head")
         if lines:
-            variants.SetVariantSelection(lines[0][0])
+            variants.SetVariantSelection(lines[0].id)
+        end = _timeline(stage, path, lines, layers, fps)
         stage.SetStartTimeCode(0)
         stage.SetEndTimeCode(end)
         stage.GetRootLayer().Save()
         del stage
     return path
+
+
+def _timeline(stage, path: Path, lines: list[DialogueLine], layers: dict, fps: float) -> float:
+    """Author ``/Timeline``; returns its last time code. Line k starts where line k−1 ends."""
+    from pxr import UsdMedia
+
+    starts, start = {}, 0.0
+    for line in lines:
+        layer = layers[line.id]
+        seconds = (layer.endTimeCode - layer.startTimeCode) / (layer.timeCodesPerSecond or fps)
+        starts[line.id] = (start, layer.endTimeCode, seconds)
+        start += seconds * fps
+    speakers = sorted({line.head for line in lines}, key=[line.head for line in lines].index)
+    UsdGeom.Xform.Define(stage, "/Timeline")
+    for index, speaker in enumerate(speakers):
+        own = [line for line in lines if line.head == speaker]
+        head = stage.DefinePrim(f"/Timeline/{speaker}")
+        head.GetReferences().AddReference(_relative(own[0].head_layer, path))
+        # beside /Dialogue, a head's width apart per speaker
+        meters = stage.GetMetadata("metersPerUnit") or 1.0
+        UsdGeom.XformCommonAPI(head).SetTranslate(Gf.Vec3d(HEAD_SPACING_M / meters * (index + 1), 0, 0))
+        anim = UsdSkel.Animation.Define(stage, f"/Timeline/{speaker}/Skel/Anim")
+        channels = layers[own[0].id].GetAttributeAtPath("/Head/Skel/Anim.blendShapes").default
+        anim.CreateBlendShapesAttr(list(channels))
+        UsdSkel.BindingAPI.Apply(stage.OverridePrim(f"/Timeline/{speaker}/Skel")).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
+        clips = Usd.ClipsAPI(anim.GetPrim())
+        clips.SetClipAssetPaths([Sdf.AssetPath(_relative(line.layer, path)) for line in own])
+        clips.SetClipPrimPath("/Head/Skel/Anim")
+        clips.SetClipActive([Gf.Vec2d(starts[line.id][0], k) for k, line in enumerate(own)])
+        times = []
+        for line in own:
+            begin, clip_end, seconds = starts[line.id]
+            if times and times[-1][0] < begin:  # other speakers talk: hold this one's last sample (rest)
+                times.append(Gf.Vec2d(begin, times[-1][1]))
+            # a repeated stage time is a jump discontinuity: the new clip starts from its time 0
+            times += [Gf.Vec2d(begin, 0.0), Gf.Vec2d(begin + seconds * fps, clip_end)]
+        clips.SetClipTimes(times)
+        for line in own:
+            if line.audio is None:
+                continue
+            begin, _, seconds = starts[line.id]
+            sound = UsdMedia.SpatialAudio.Define(stage, f"/Timeline/{speaker}/Audio_{Tf.MakeValidIdentifier(line.id)}")
+            sound.CreateFilePathAttr(Sdf.AssetPath(_relative(line.audio, path)))
+            sound.CreateAuralModeAttr(UsdMedia.Tokens.nonSpatial)
+            sound.CreatePlaybackModeAttr(UsdMedia.Tokens.onceFromStartToEnd)
+            sound.CreateStartTimeAttr(Sdf.TimeCode(begin))
+            sound.CreateEndTimeAttr(Sdf.TimeCode(begin + seconds * fps))
+            sound.CreateMediaOffsetAttr(0.0)
+    return start
