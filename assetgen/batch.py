@@ -25,6 +25,7 @@ from .atomic import write_text
 from .errors import AssetgenError, SchemaError
 from .export import ExportOptions, HeadContext, export_line, prepare_head
 from .formats import usd as usd_format
+from .progress import Progress
 from .resources import template_path, validate
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
@@ -49,6 +50,8 @@ class BakeOptions:
     force: bool = False
     formats: tuple[str, ...] | None = None  # overrides every line's formats
     allow_outside: bool = False
+    scheduler: str | None = None  # a Dask scheduler address (tcp://host:8786): bake on that cluster
+    connect_timeout: float = 20.0  # seconds to wait for that scheduler
 
 
 @dataclass
@@ -174,7 +177,7 @@ def _outputs_intact(entry: dict, out: Path) -> bool:
 
 
 def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions(),
-         progress: Callable[[str], None] | None = None) -> dict:
+         progress: Progress | None = None) -> dict:
     """Bake every line of ``script`` into ``out``; returns the manifest (also ``out/manifest.json``)."""
     script, out = Path(script), Path(out)
     document = load_script(script)
@@ -186,7 +189,7 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
     lock = out / ".assetgen-bake.lock"
     _take_lock(lock, out)
     try:
-        return _bake(script, out, options, jobs, head_paths, progress or (lambda message: None))
+        return _bake(script, out, options, jobs, head_paths, progress or Progress())
     finally:
         lock.unlink(missing_ok=True)
 
@@ -213,7 +216,7 @@ def _take_lock(lock: Path, out: Path) -> None:
 
 
 def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, Path],
-          say: Callable[[str], None]) -> dict:
+          progress: Progress) -> dict:
     manifest_path = out / "manifest.json"
     # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
     for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*")]:
@@ -241,40 +244,29 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                 layer = _head_layer_path(out, next(j for j in pending if j.head == name and j.settings["basis"] == basis))
                 usd_format.write(heads[name].rig(basis), layer)
                 head_layers[f"{name}:{basis}"] = layer
-    say(f"{len(jobs)} lines: {len(pending)} to bake, {len(jobs) - len(pending)} unchanged")
+    progress.start(len(pending), len(jobs))
 
     last_write = [time.perf_counter()]
 
     def record(entry: dict, done: int) -> None:
         results[entry["id"]] = entry
-        state = "baked" if entry["status"] == "baked" else f"FAILED: {entry['error']}"
-        say(f"[{done}/{len(pending)}] {entry['id']} {state}")
+        progress.line(done, entry)
         if time.perf_counter() - last_write[0] > 1.0:  # at most once a second: rewriting it per line is O(N²)
             _write_manifest(manifest_path, jobs, results)
             last_write[0] = time.perf_counter()
 
     skipped = len(jobs) - len(pending)
-    if options.jobs <= 1 or len(pending) <= 1:
-        _init_worker(heads)
-        for done, job in enumerate(pending, 1):
-            record(bake_line(job, out, head_layers), done)
-    else:
-        # fresh workers with one BLAS thread each: N processes × N BLAS threads oversubscribe the cores
-        # (measured: 2 workers were slower than 1), and a forked OpenBLAS pool is not safe to reuse
-        saved = {k: os.environ.get(k) for k in BLAS_THREADS}
-        os.environ.update({k: "1" for k in BLAS_THREADS})
-        try:
-            with ProcessPoolExecutor(max_workers=options.jobs, mp_context=multiprocessing.get_context("spawn"),
-                                     initializer=_init_worker, initargs=(heads,)) as pool:
-                futures = [pool.submit(bake_line, job, out, head_layers) for job in pending]
-                for done, future in enumerate(as_completed(futures), 1):
-                    record(future.result(), done)
-        finally:
-            for key, value in saved.items():
-                if value is None:
-                    os.environ.pop(key, None)
-                else:
-                    os.environ[key] = value
+    try:
+        if options.scheduler:
+            _run_on_dask(options.scheduler, options.connect_timeout, pending, out, head_layers, heads, record)
+        elif options.jobs <= 1 or len(pending) <= 1:
+            _init_worker(heads)
+            for done, job in enumerate(pending, 1):
+                record(bake_line(job, out, head_layers), done)
+        else:
+            _run_on_pool(options.jobs, pending, out, head_layers, heads, record)
+    finally:
+        progress.finish()
     manifest = _write_manifest(manifest_path, jobs, results)
     by_id = {j.id: j for j in jobs}
     usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
@@ -287,6 +279,53 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     failed = manifest["summary"]["failed"]
     return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
                                 "skipped": skipped, "failed": failed, "total": len(jobs)}}
+
+
+def _run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
+                 heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
+    # fresh workers with one BLAS thread each: N processes × N BLAS threads oversubscribe the cores
+    # (measured: 2 workers were slower than 1), and a forked OpenBLAS pool is not safe to reuse
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: "1" for k in BLAS_THREADS})
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_init_worker, initargs=(heads,)) as pool:
+            futures = [pool.submit(bake_line, job, out, head_layers) for job in pending]
+            for done, future in enumerate(as_completed(futures), 1):
+                record(future.result(), done)
+    finally:
+        for key, value in saved.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
+
+
+def _bake_with_heads(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict[str, HeadContext]) -> dict:
+    """A Dask task: the heads arrive once per worker (scattered), not once per line."""
+    _init_worker(heads)
+    return bake_line(job, out, head_layers)
+
+
+def _run_on_dask(address: str, timeout: float, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
+                 heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
+    """Bake on a Dask cluster. Workers write into ``out`` themselves, so they must see it at the same path
+    (one machine, or shared storage); every write is still atomic."""
+    try:
+        from distributed import Client, as_completed as dask_completed
+    except ImportError:
+        raise BatchError("--scheduler needs Dask's distributed package; pip install 'assetgen[dask]'") from None
+    try:
+        client = Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as error:
+        raise BatchError(f"cannot reach the Dask scheduler at {address} ({error}); start one with "
+                         "`dask scheduler` (and `dask worker ADDRESS`), or bake without --scheduler") from None
+    with client:
+        shipped = client.scatter(heads, broadcast=True)  # each head's basis once per worker
+        futures = [client.submit(_bake_with_heads, job, out, head_layers, shipped, key=f"assetgen-line-{job.id}-{job.hash}",
+                                 pure=False) for job in pending]
+        for done, future in enumerate(dask_completed(futures), 1):
+            record(future.result(), done)
 
 
 def _head_layer_path(out: Path, job: LineJob) -> Path:

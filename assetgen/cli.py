@@ -181,11 +181,13 @@ def cmd_bake(args: argparse.Namespace) -> int:
     from .batch import BakeOptions, bake
     from .errors import SchemaError
 
-    say = (lambda message: None) if args.quiet or args.json else (lambda message: print(message, file=sys.stderr, flush=True))
+    from .progress import for_terminal
+
     formats = tuple(f.strip() for f in args.formats.split(",")) if args.formats else None
     try:
         manifest = bake(args.script, args.out, BakeOptions(jobs=args.jobs, force=args.force, formats=formats,
-                                                           allow_outside=args.allow_outside), say)
+                                                           allow_outside=args.allow_outside, scheduler=args.scheduler),
+                        for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
         return 2
@@ -229,6 +231,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("script", type=Path, help="dialogue script .yaml/.json (schemas/dialogue.schema.json)")
     p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: the cores)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="bake on a Dask cluster, e.g. tcp://host:8786 (pip install 'assetgen[dask]')")
     p.add_argument("--formats", help="override every line's formats, e.g. glb,usdc")
     p.add_argument("--force", action="store_true", help="re-bake unchanged lines too")
     p.add_argument("--allow-outside", action="store_true", help="allow heads, audio and timing outside the script's folder")

@@ -186,3 +186,42 @@ def test_dialogue_timeline_plays_lines_back_to_back(tmp_path):
     assert audio.GetFilePathAttr().Get().path == "./lines/a1/a1.wav"
     assert not stage.GetPrimAtPath("/Timeline/ben/Audio_b1")  # the rules backend makes no audio
     assert usd_errors(out / "dialogue.usda") == []
+
+
+def test_dask_local_cluster_gives_identical_outputs(scene, tmp_path):
+    require_module("distributed", "pip install 'assetgen[dask]'")
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1", dashboard_address=None) as cluster:
+        manifest = bake(scene, tmp_path / "dask", BakeOptions(scheduler=cluster.scheduler_address))
+    assert manifest["run"]["baked"] == 20
+    bake(scene, tmp_path / "local")
+    assert hashes(tmp_path / "dask") == hashes(tmp_path / "local")
+
+
+def test_unreachable_scheduler_is_a_clear_error(scene, tmp_path):
+    require_module("distributed", "pip install 'assetgen[dask]'")
+    with pytest.raises(BatchError, match="cannot reach the Dask scheduler at tcp://127.0.0.1:9"):
+        bake(scene, tmp_path / "out", BakeOptions(scheduler="tcp://127.0.0.1:9", connect_timeout=1.0))
+    assert not (tmp_path / "out" / ".assetgen-bake.lock").exists()
+
+
+class _Terminal(__import__("io").StringIO):
+    def isatty(self):
+        return True
+
+
+def test_progress_bar_on_a_terminal_and_log_lines_otherwise(scene, tmp_path):
+    import io
+
+    from assetgen.progress import BarProgress, LogProgress, Progress, for_terminal
+
+    terminal, log = _Terminal(), io.StringIO()
+    assert isinstance(for_terminal(False, terminal), BarProgress) and isinstance(for_terminal(False, log), LogProgress)
+    assert type(for_terminal(True, terminal)) is Progress
+    bake(scene, tmp_path / "bar", progress=for_terminal(False, terminal))
+    bar = terminal.getvalue()
+    assert "20 lines: 20 to bake, 0 unchanged" in bar and "20/20" in bar and "lines/s" in bar
+    bake(scene, tmp_path / "log", progress=for_terminal(False, log))
+    lines = log.getvalue().splitlines()
+    assert lines[0] == "20 lines: 20 to bake, 0 unchanged" and len(lines) == 21 and lines[-1].startswith("[20/20] ")
