@@ -35,6 +35,9 @@ def atomic_path(target: Path | str, suffix: str | None = None) -> Iterator[Path]
     try:
         yield temp
         os.replace(temp, target)
+    except OSError as error:  # disk full, quota, folder removed: name the file, keep the old one
+        raise OutputError(f"{target}: writing failed ({error.strerror or error}); free space or choose another output "
+                          "folder, then run again") from None
     finally:
         if temp.exists():
             temp.unlink()

@@ -76,7 +76,7 @@ def load_script(path: Path) -> dict:
         if path.suffix.lower() in (".yaml", ".yml"):
             import yaml
 
-            document = yaml.safe_load(text)
+            document = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml: 10× faster
         else:
             document = json.loads(text)
     except Exception as error:  # yaml and json both name the line in their message
@@ -171,9 +171,34 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
                 "error": message, "seconds": time.perf_counter() - started}
 
 
-def _outputs_intact(entry: dict, out: Path) -> bool:
-    return bool(entry.get("outputs")) and all((out / o["path"]).is_file() and _file_hash(out / o["path"]) == o["sha256"]
-                                              for o in entry["outputs"].values())
+class _Digests:
+    """sha256 of output files, remembered by (size, mtime) in ``OUT/.assetgen-digests.json`` so that an
+    unchanged bake does not re-read every asset; a file whose size or mtime changed is hashed again."""
+
+    def __init__(self, out: Path):
+        self.path = out / ".assetgen-digests.json"
+        try:
+            self.known = json.loads(self.path.read_text())
+        except (OSError, ValueError):
+            self.known = {}
+
+    def sha256(self, path: Path, known: str | None = None) -> str | None:
+        """The file's digest (``known``: just computed by its writer, so only its stamp is taken)."""
+        try:
+            stat = path.stat()
+        except OSError:
+            return None
+        key, stamp = str(path.relative_to(self.path.parent)), [stat.st_size, stat.st_mtime_ns]
+        if known is not None or self.known.get(key, [None])[:2] != stamp:
+            self.known[key] = [*stamp, known or _file_hash(path)]
+        return self.known[key][2]
+
+    def save(self) -> None:
+        write_text(self.path, json.dumps(self.known, sort_keys=True))
+
+
+def _outputs_intact(entry: dict, out: Path, digests: _Digests) -> bool:
+    return bool(entry.get("outputs")) and all(digests.sha256(out / o["path"]) == o["sha256"] for o in entry["outputs"].values())
 
 
 def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions(),
@@ -220,8 +245,9 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     manifest_path = out / "manifest.json"
     # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
     for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*")]:
-        if leftover.is_file() and leftover.name != ".assetgen-bake.lock":
+        if leftover.is_file() and leftover.name not in (".assetgen-bake.lock", ".assetgen-digests.json"):
             leftover.unlink(missing_ok=True)
+    digests = _Digests(out)
     previous = {}
     if manifest_path.is_file():
         try:
@@ -233,7 +259,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     for job in jobs:
         job.hash = _line_hash(job, head_hashes[job.head])
     pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
-               or previous[j.id].get("status") != "baked" or not _outputs_intact(previous[j.id], out)]
+               or previous[j.id].get("status") != "baked" or not _outputs_intact(previous[j.id], out, digests)]
     results = {j.id: previous[j.id] for j in jobs if j not in pending}  # still "baked": its outputs are current
     heads: dict[str, HeadContext] = {}
     head_layers: dict[str, Path] = {}
@@ -268,9 +294,13 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     finally:
         progress.finish()
     manifest = _write_manifest(manifest_path, jobs, results)
+    for job in pending:  # the writers' digests are current: the next bake need not read these files again
+        for output in results[job.id]["outputs"].values():
+            digests.sha256(out / output["path"], known=output["sha256"])
+    digests.save()
     by_id = {j.id: j for j in jobs}
     usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
-                                         _head_layer_path(out, by_id[e["id"]]),
+                                         _head_layer_path(out, by_id[e["id"]]), e["duration"], float(by_id[e["id"]].settings["fps"]),
                                          out / e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
                  for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
     if usd_lines:

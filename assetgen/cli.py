@@ -203,6 +203,20 @@ def cmd_bake(args: argparse.Namespace) -> int:
     return 3 if summary["failed"] else 0
 
 
+def cmd_preview(args: argparse.Namespace) -> int:
+    from .preview import PreviewOptions, Setting, preview
+
+    options = PreviewOptions(fps=args.fps, size=args.size, cell=args.cell, head=args.head, baked=args.baked,
+                             settings=tuple(Setting.parse(s) for s in args.settings.split(",") if s.strip()),
+                             outputs=tuple(o.strip() for o in args.only.split(",") if o.strip()))
+    for result in preview(args.source, args.out, options):
+        for warning in result.warnings:
+            print(f"assetgen: warning: {warning}", file=sys.stderr)
+        for path in result.paths:
+            print(f"wrote {path}")
+    return 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -272,6 +286,18 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("paper-figures", help="the paper's 'hola, cómo estás?' experiment: Figs. 7-10 analogues + summary.json")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(run=cmd_paper_figures)
+    p = sub.add_parser("preview", help="curves plot, contact sheet and MP4 (with audio) of baked lines")
+    p.add_argument("source", type=Path, help="an ID.report.json, a line folder holding one, or a baked dialogue script")
+    p.add_argument("--out", type=Path, required=True, help="output folder (ID.curves.png, ID.sheet.png, ID.mp4 per line)")
+    p.add_argument("--fps", type=float, default=30.0, help="MP4 frame rate (default 30)")
+    p.add_argument("--size", type=int, default=512, help="MP4 width and height in pixels, even (default 512)")
+    p.add_argument("--cell", type=int, default=160, help="contact-sheet picture size in pixels (default 160)")
+    p.add_argument("--head", type=Path, help="the head to pose (default: the line's own .glb/.gltf/USD head, or the script's)")
+    p.add_argument("--settings", default="own,@2,mumble,@0.5",
+                   help="contact-sheet rows: own (as exported), STYLE, STYLE@RATE or @RATE (default own,@2,mumble,@0.5)")
+    p.add_argument("--baked", type=Path, help="for a dialogue script: its bake folder (default out)")
+    p.add_argument("--only", default="curves,sheet,mp4", help="which outputs: curves, sheet, mp4 (default all)")
+    p.set_defaults(run=cmd_preview)
     p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--name", default="mara", help="file stem (default mara)")

@@ -174,42 +174,80 @@ def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:
     return np.stack([flat @ head.shape(n).dense(len(head.points)).ravel() for n in names], axis=1)
 
 
+@dataclass(frozen=True)
+class _VisemeFit:
+    """What fitting a head's viseme channels needs, computed once per head, binding and basis."""
+
+    names: list[str]
+    p: np.ndarray  # (K, S) PC coordinates of each channel's deltas
+    b_base: np.ndarray  # (K,) PC coordinates of the base mesh
+    h: np.ndarray  # PᵀP + λ²I
+    lam2: float
+    recipes: dict[str, np.ndarray]
+    # mesh − (mean + E b) = [1, c, b] @ offsets on the vertices that move at all (flattened xyz), and
+    # the distance of the still ones, which no weight changes
+    offsets: np.ndarray
+    eigenvectors: np.ndarray  # (K, moving·3)
+    still: float
+
+    @staticmethod
+    def build(head: HeadRig, basis: Basis, bound: BoundVisemes) -> "_VisemeFit":
+        names = sorted({s for recipe in bound.recipes.values() for s, _ in recipe}, key=head.shape_names.index)
+        p = _shape_coords(head, basis, names)
+        b_base = basis.eigenvectors.reshape(basis.components, -1) @ (head.points - basis.mean).ravel()
+        lam2 = REGULARISATION * np.linalg.norm(p, 2) ** 2
+        recipes = {v: np.array([dict(bound.recipes[v]).get(n, 0.0) for n in names]) for v in bound.recipes}
+        n = len(head.points)
+        moving = np.any(basis.eigenvectors != 0, axis=(0, 2))
+        moving[np.concatenate([head.shape(nm).indices for nm in names])] = True
+        eigen = basis.eigenvectors[:, moving].reshape(basis.components, -1)
+        deltas = np.stack([head.shape(nm).dense(n)[moving].ravel() for nm in names])
+        offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen])
+        still = float(np.linalg.norm(head.points[~moving] - basis.mean[~moving], axis=1).max(initial=0.0))
+        return _VisemeFit(names, p, b_base, p.T @ p + lam2 * np.eye(len(names)), lam2, recipes, offsets, eigen, still)
+
+
+_FITS: dict[tuple[int, int, int], tuple[object, object, object, _VisemeFit]] = {}
+
+
+def _viseme_fit(head: HeadRig, basis: Basis, bound: BoundVisemes) -> _VisemeFit:
+    key = (id(head), id(basis), id(bound))
+    cached = _FITS.get(key)
+    if cached is None or cached[0] is not head or cached[1] is not basis or cached[2] is not bound:
+        if len(_FITS) > 8:
+            _FITS.clear()
+        cached = _FITS[key] = (head, basis, bound, _VisemeFit.build(head, basis, bound))
+    return cached[3]
+
+
+def _largest_distance(flat: np.ndarray) -> float:
+    """Largest vertex distance in (T, moving·3) xyz offsets."""
+    xyz = flat.reshape(len(flat), -1, 3)
+    return float(np.sqrt(np.einsum("tmk,tmk->tm", xyz, xyz).max(initial=0.0)))
+
+
 def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
              fps: float) -> Curves:
-    names = sorted({s for recipe in bound.recipes.values() for s, _ in recipe}, key=head.shape_names.index)
-    p = _shape_coords(head, basis, names)
-    b_base = basis.eigenvectors.reshape(basis.components, -1) @ (head.points - basis.mean).ravel()  # the base mesh
+    fit = _viseme_fit(head, basis, bound)
     frames = int(np.floor((targets.end - targets.start) * fps + 1e-9))
     times = targets.start + np.arange(frames + 1) / fps
     if times[-1] < targets.end - 1e-9:
         times = np.append(times, targets.end)
     b = pc_trajectory(trajectories, targets, times)
     key_times = targets.components[0].times
-    recipes = {v: np.array([dict(bound.recipes[v]).get(n, 0.0) for n in names]) for v in bound.recipes}
-    lam2 = REGULARISATION * np.linalg.norm(p, 2) ** 2
-    # min ‖P c − Δb‖² + λ² ‖c − prior‖² over 0 ≤ c ≤ 1: one small box QP per frame, sharing H = PᵀP + λ²I,
-    # so one DAQP workspace serves every frame (only the linear term changes)
-    h = p.T @ p + lam2 * np.eye(len(names))
+    neutral = fit.recipes["Neutral"]
     nearest = np.argmin(np.abs(key_times[None, :] - times[:, None]), axis=1) if len(key_times) else np.zeros(len(times), int)
     # before the first key and after the last the mouth is at rest: Neutral, so lines start and end alike
     outside = (times < key_times[0]) | (times > key_times[-1]) if len(key_times) else np.ones(len(times), bool)
-    priors = np.stack([recipes["Neutral"] if out or not len(key_times) else recipes.get(targets.visemes[i], recipes["Neutral"])
-                       for i, out in zip(nearest, outside)])
-    linear = -((b - b_base) @ p + lam2 * priors)
-    weights = np.clip(_box_qp(h, linear), 0.0, 1.0)
-    # the deviation only needs the vertices that move at all (a channel's shape or a principal component)
-    n = len(head.points)
-    moving = np.flatnonzero(np.any(basis.eigenvectors != 0, axis=(0, 2)) | np.isin(np.arange(n), np.concatenate(
-        [head.shape(nm).indices for nm in names])))
-    deltas = np.stack([head.shape(nm).dense(n)[moving] for nm in names])
-    meshes = head.points[moving][None] + np.tensordot(weights, deltas, axes=(1, 0))
-    exact = basis.mean[moving] + np.tensordot(b, basis.eigenvectors[:, moving], axes=(1, 0))
-    rest = head.points[np.setdiff1d(np.arange(n), moving)]
-    still = np.linalg.norm(rest - basis.mean[np.setdiff1d(np.arange(n), moving)], axis=1).max(initial=0.0)
-    deviation = float(max(np.sqrt(((meshes - exact) ** 2).sum(axis=2)).max(), still)) * head.meters_per_unit
-    inside = np.tensordot(b_base + weights @ p.T - b, basis.eigenvectors[:, moving], axes=(1, 0))
-    fit = float(np.sqrt((inside ** 2).sum(axis=2)).max()) * head.meters_per_unit
-    return Curves(tuple(names), times, weights, None, None, head, deviation, 0.0, fit)
+    priors = np.stack([neutral if out else fit.recipes.get(targets.visemes[i], neutral) for i, out in zip(nearest, outside)])
+    # min ‖P c − Δb‖² + λ² ‖c − prior‖² over 0 ≤ c ≤ 1: one small box QP per frame, sharing H = PᵀP + λ²I,
+    # so one DAQP workspace serves every frame (only the linear term changes)
+    linear = -((b - fit.b_base) @ fit.p + fit.lam2 * priors)
+    weights = np.clip(_box_qp(fit.h, linear), 0.0, 1.0)
+    y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
+    deviation = max(_largest_distance(y @ fit.offsets), fit.still) * head.meters_per_unit
+    inside = _largest_distance((fit.b_base + weights @ fit.p.T - b) @ fit.eigenvectors) * head.meters_per_unit
+    return Curves(tuple(fit.names), times, weights, None, None, head, deviation, 0.0, inside)
 
 
 def line_curves(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,

@@ -118,9 +118,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         audio_ref["mp3"] = mp3.name
     for fmt in ("glb", "gltf"):
         if fmt in options.formats:
-            document, builder = gltf_format.head_document(curves.rig)
-            gltf_format.add_animation(document, builder, curves, line_id, options.interpolation, audio_ref)
-            outputs[fmt] = gltf_format.save(document, builder, out_dir / f"{line_id}.{fmt}")
+            outputs[fmt] = gltf_format.write_line(curves.rig, curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation, audio_ref)
     usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
     if usd_formats:
         if head_layer is None:

@@ -209,3 +209,232 @@ def contact_sheet(head: HeadRig, poses, path, options: RenderOptions = RenderOpt
     with atomic_path(path) as temp:
         sheet.save(temp, format="PNG")
     return path
+
+
+# --- Shaded previews: several lights, specular, gamma-correct, fast enough for video -----------------
+
+@dataclass(frozen=True)
+class Light:
+    """A directional light: ``direction`` toward the light in camera space (+Z toward the viewer),
+    ``intensity`` in linear units, ``specular`` whether it makes highlights."""
+
+    direction: tuple[float, float, float]
+    intensity: float
+    specular: bool = True
+
+
+# A portrait three-point rig: key from the upper left, a weak fill from the right, a rim from above behind.
+PORTRAIT_LIGHTS = (Light((-0.65, 0.5, 0.55), 1.1), Light((0.75, 0.0, 0.6), 0.3, specular=False),
+                   Light((0.2, 0.9, -0.4), 0.4, specular=False))
+
+
+@dataclass(frozen=True)
+class ShadedOptions:
+    """How :func:`render_shaded` lights and frames a picture.
+
+    Parameters
+    ----------
+    width, height : int
+        Picture size in pixels. Default 512 × 512.
+    view : str
+        A key of ``VIEW_YAW_DEG``: "front", "three_quarter" or "side". Default "front".
+    frame : ((3,), (3,)) or None
+        World box to fit, as for :class:`RenderOptions`; None fits the points.
+    fov_deg, margin : float
+        Field of view (default 20) and empty border as a fraction of the size (default 0.04).
+    supersample : int
+        Rendered at this multiple and averaged down. Default 1 (video); 2 for stills.
+    lights : tuple of Light
+        Default :data:`PORTRAIT_LIGHTS`.
+    ambient : float
+        Linear light reaching every surface. Default 0.08.
+    specular, shininess : float
+        Blinn-Phong highlight strength (default 0.10) and exponent (default 28): a soft skin sheen.
+    background : ((3,), (3,)) int
+        RGB 0-255 at the top and the bottom of a vertical gradient.
+    color : (3,) float
+        Surface colour (sRGB 0-1) where no per-face colours are given.
+    """
+
+    width: int = 512
+    height: int = 512
+    view: str = "front"
+    frame: Frame | None = None
+    fov_deg: float = 20.0
+    margin: float = 0.04
+    supersample: int = 1
+    lights: tuple[Light, ...] = PORTRAIT_LIGHTS
+    ambient: float = 0.08
+    specular: float = 0.10
+    shininess: float = 28.0
+    background: tuple[tuple[int, int, int], tuple[int, int, int]] = ((62, 66, 74), (24, 26, 30))
+    color: tuple[float, float, float] = (0.86, 0.66, 0.54)
+
+
+def _camera(points: np.ndarray, options: ShadedOptions, width: int, height: int):
+    """Screen x, y (pixels), 1/depth and camera-space rotation for ``points`` (fits ``frame`` as render_mesh)."""
+    lo, hi = (np.asarray(b, dtype=float) for b in (options.frame or (points.min(0), points.max(0))))
+    yaw = np.radians(VIEW_YAW_DEG[options.view])
+    rot = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
+    centre = (lo + hi) / 2
+    corners = (np.array([[(i >> k & 1) for k in range(3)] for i in range(8)]) * (hi - lo) + lo - centre) @ rot.T
+    distance = np.linalg.norm(hi - lo) / 2 / np.tan(np.radians(options.fov_deg) / 2)
+    extent = corners[:, :2] / (distance - corners[:, 2:])
+    mid = (extent.max(0) + extent.min(0)) / 2
+    span = np.ptp(extent, axis=0)
+    focal = min(width * (1 - 2 * options.margin) / span[0], height * (1 - 2 * options.margin) / span[1])
+    view = (points - centre) @ rot.T
+    depth = distance - view[:, 2]
+    inv_w = 1.0 / np.maximum(depth, 1e-9)
+    sx = width / 2 + focal * (view[:, 0] * inv_w - mid[0])
+    sy = height / 2 - focal * (view[:, 1] * inv_w - mid[1])
+    return sx, sy, inv_w, rot, depth > 1e-6 * distance
+
+
+def rasterise(sx, sy, inv_w, faces, width: int, height: int):
+    """Z-buffered coverage of counter-clockwise triangles (back faces culled), vectorised by scanline.
+
+    For every row a triangle spans, its three edge functions give the exact run of covered pixel
+    centres (``i + 0.5``), so only covered pixels are expanded; the depth test keeps the largest
+    1/depth per pixel. No Python loop over triangles, rows or pixels.
+
+    Parameters
+    ----------
+    sx, sy, inv_w : (N,) float
+        Screen position in pixels (y down) and 1/depth of each vertex.
+    faces : (F, 3) int
+    width, height : int
+
+    Returns
+    -------
+    pixel : (P,) int64
+        Flat indices (row * width + column) of the covered pixels, increasing.
+    face : (P,) int64
+        Row of ``faces`` seen at each of them.
+    bary : (P, 3) float32
+        Perspective-correct barycentric weights of that triangle's corners.
+    """
+    # per-corner columns (k = 0, 1, 2) as 1-D arrays: numpy reduces along a length-3 axis slowly
+    x, y, w = ([np.take(v, faces[:, k]) for k in range(3)] for v in (sx, sy, inv_w))
+    # edge k is opposite corner k: lambda_k(p) = a_k px + b_k py + c_k (screen-space barycentric weight)
+    i1, i2 = (1, 2, 0), (2, 0, 1)
+    a = [y[i1[k]] - y[i2[k]] for k in range(3)]
+    b = [x[i2[k]] - x[i1[k]] for k in range(3)]
+    c = [x[i1[k]] * y[i2[k]] - x[i2[k]] * y[i1[k]] for k in range(3)]
+    area = c[0] + c[1] + c[2]              # twice the signed area
+    index = np.flatnonzero(area < -1e-12)  # counter-clockwise on a y-down screen is negative
+    inverse = 1.0 / area[index]
+    a, b, c = ([m[index] * inverse for m in v] for v in (a, b, c))
+    x, y, w = ([m[index] for m in v] for v in (x, y, w))
+    x0 = np.clip(np.ceil(np.minimum(np.minimum(*x[:2]), x[2]) - 0.5), 0, width).astype(np.int64)
+    x1 = np.clip(np.floor(np.maximum(np.maximum(*x[:2]), x[2]) - 0.5), -1, width - 1).astype(np.int64)
+    y0 = np.clip(np.ceil(np.minimum(np.minimum(*y[:2]), y[2]) - 0.5), 0, height).astype(np.int64)
+    y1 = np.clip(np.floor(np.maximum(np.maximum(*y[:2]), y[2]) - 0.5) + 1, 0, height).astype(np.int64)
+    za, zb, zc = (v[0] * w[0] + v[1] * w[1] + v[2] * w[2] for v in (a, b, c))   # 1/w is affine in screen space
+    rows = np.maximum(y1 - y0, 0)
+    row_tri = np.repeat(np.arange(len(index)), rows)
+    row_y = np.take(y0 - np.cumsum(rows) + rows, row_tri) + np.arange(rows.sum())
+    centre_y = row_y + 0.5
+    # per row and edge: a_k px + d_k >= 0 bounds px from below (a_k > 0) or above (a_k < 0)
+    lower = np.take(x0, row_tri).astype(np.float64) + 0.5
+    upper = np.take(x1, row_tri).astype(np.float64) + 0.5
+    ra, d = [], []
+    for k in range(3):
+        ak = np.take(a[k], row_tri)
+        dk = np.take(b[k], row_tri) * centre_y + np.take(c[k], row_tri) + 1e-9
+        with np.errstate(divide="ignore", invalid="ignore"):
+            bound = -dk / ak
+        lower = np.where(ak > 0, np.maximum(lower, bound), lower)
+        upper = np.where(ak < 0, np.minimum(upper, bound), upper)
+        upper = np.where((ak == 0) & (dk < 0), -np.inf, upper)   # parallel to the row and outside: empty
+        ra.append(ak)
+        d.append(dk)
+    q0 = np.ceil(np.clip(lower, -1, width + 1) - 0.5).astype(np.int64)
+    q1 = np.floor(np.clip(upper, -2, width + 1) - 0.5).astype(np.int64)
+    count = np.maximum(q1 - q0 + 1, 0)
+    # np.take: the same gather as fancy indexing, several times faster on these sizes
+    pixel_row = np.repeat(np.arange(len(row_tri)), count)
+    px = np.take(q0 - np.cumsum(count) + count, pixel_row) + np.arange(count.sum())
+    row_depth = np.take(zb, row_tri) * centre_y + np.take(zc, row_tri)
+    depth = np.take(np.take(za, row_tri), pixel_row) * (px + 0.5) + np.take(row_depth, pixel_row)
+    pixel = np.take(row_y * width, pixel_row) + px
+    zbuf = np.full(width * height, -np.inf)
+    np.maximum.at(zbuf, pixel, depth)
+    win = np.flatnonzero(depth >= np.take(zbuf, pixel))
+    winner = np.full(width * height, -1, dtype=np.int64)
+    winner[pixel[win]] = win                      # ties (a shared edge): either triangle will do
+    hit = np.flatnonzero(winner >= 0)
+    chosen = np.take(winner, hit)
+    row = np.take(pixel_row, chosen)
+    tri = np.take(row_tri, row)
+    centre_x = (np.take(px, chosen) + 0.5).astype(np.float32)
+    lam = np.empty((len(hit), 3), dtype=np.float32)
+    for k in range(3):   # screen-space weights x 1/w ...
+        lam[:, k] = np.maximum(np.take(ra[k].astype(np.float32), row) * centre_x + np.take(d[k].astype(np.float32), row), 0)
+        lam[:, k] *= np.take(w[k].astype(np.float32), tri)
+    lam /= np.maximum(lam[:, 0] + lam[:, 1] + lam[:, 2], 1e-30)[:, None]   # ... normalised: perspective-correct
+    return hit, np.take(index, tri), lam
+
+
+_SRGB = (np.arange(4096, dtype=np.float32) / 4095) ** (1 / 2.2)   # linear -> sRGB encoding table
+
+
+def _background(options: ShadedOptions, width: int, height: int) -> np.ndarray:
+    top, bottom = (np.asarray(c, dtype=np.float32) / 255 for c in options.background)
+    ramp = np.linspace(0.0, 1.0, height, dtype=np.float32)[:, None, None]
+    return np.broadcast_to(top * (1 - ramp) + bottom * ramp, (height, width, 3)).reshape(-1, 3)
+
+
+def render_shaded(points, faces, options: ShadedOptions = ShadedOptions(), face_colors=None) -> np.ndarray:
+    """Render a triangle mesh lit by several lights, with per-pixel interpolated vertex normals.
+
+    Diffuse and Blinn-Phong specular light are summed in linear light and encoded to sRGB, so shadows
+    fall off as on camera. Framing is the same as :func:`render_mesh` (a fixed ``frame`` keeps every
+    frame of a video or sheet framed alike).
+
+    Parameters
+    ----------
+    points : (N, 3) float
+        Vertex positions (Y up, +Z toward the viewer), any unit.
+    faces : (F, 3) int
+        Triangles, counter-clockwise seen from outside (back faces are culled).
+    options : ShadedOptions
+    face_colors : (F, 3) float in [0, 1], optional
+        sRGB colour per face; default ``options.color``.
+
+    Returns
+    -------
+    (height, width, 3) uint8
+    """
+    if options.view not in VIEW_YAW_DEG:
+        raise ValueError(f"view must be one of {sorted(VIEW_YAW_DEG)}, not {options.view!r}")
+    points, faces = np.asarray(points, dtype=float), np.asarray(faces, dtype=np.int64)
+    k = options.supersample
+    width, height = options.width * k, options.height * k
+    sx, sy, inv_w, rot, visible = _camera(points, options, width, height)
+    index = np.flatnonzero(visible[faces].all(1))
+    hit, face, bary = rasterise(sx, sy, inv_w, faces[index], width, height)
+    face = index[face]
+    image = _background(options, width, height).copy()
+    if len(hit):
+        normals = vertex_normals(points @ rot.T, faces).astype(np.float32)
+        corners = np.take(faces, face, axis=0)
+        normal = sum(bary[:, k, None] * np.take(normals, corners[:, k], axis=0) for k in range(3))
+        normal /= np.maximum(np.sqrt(normal[:, 0] ** 2 + normal[:, 1] ** 2 + normal[:, 2] ** 2), 1e-12)[:, None]
+        colors = np.asarray(options.color if face_colors is None else face_colors, dtype=np.float32)
+        albedo = np.take(np.broadcast_to(colors ** 2.2, (len(faces), 3)), face, axis=0)   # sRGB -> linear
+        diffuse = np.full(len(hit), options.ambient, dtype=np.float32)
+        highlight = np.zeros(len(hit), dtype=np.float32)
+        for light in options.lights:
+            direction = np.asarray(light.direction, dtype=np.float32)
+            direction /= np.linalg.norm(direction)
+            lambert = normal @ direction
+            diffuse += light.intensity * np.clip(lambert, 0, None)
+            if light.specular and options.specular > 0:
+                half = direction + np.float32([0, 0, 1])
+                half /= np.linalg.norm(half)
+                highlight += light.intensity * np.where(lambert > 0, np.clip(normal @ half, 0, None) ** options.shininess, 0)
+        linear = albedo * diffuse[:, None] + options.specular * highlight[:, None]
+        image[hit] = np.take(_SRGB, np.minimum(linear * (len(_SRGB) - 1), len(_SRGB) - 1).astype(np.int32))
+    image = image.reshape(options.height, k, options.width, k, 3).mean((1, 3)) if k > 1 else image.reshape(height, width, 3)
+    return np.clip(np.round(image * 255), 0, 255).astype(np.uint8)

@@ -61,10 +61,16 @@ def load_json(path: Path, schema_name: str) -> dict:
         return document
 
     try:
-        document = json.loads(Path(path).read_text(encoding="utf-8"), object_pairs_hook=unique_keys)
+        text = Path(path).read_text(encoding="utf-8")
+        document = json.loads(text, object_pairs_hook=unique_keys)
     except FileNotFoundError:
         raise SchemaError(f"{path}: file not found") from None
     except json.JSONDecodeError as error:
         raise SchemaError(f"{path}: line {error.lineno} column {error.colno}: invalid JSON ({error.msg})") from None
-    validate(document, schema_name, path)
+    if (schema_name, text) not in _VALID:  # a batch loads the same presets for every line: validate each text once
+        validate(document, schema_name, path)
+        _VALID.add((schema_name, text))
     return document
+
+
+_VALID: set[tuple[str, str]] = set()

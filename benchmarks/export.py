@@ -20,7 +20,7 @@ from solve import median_ms  # benchmarks/solve.py: the same median timer
 
 from assetgen.basis import compute_basis
 from assetgen.binding import resolve_binding
-from assetgen.curves import CurveOptions, line_curves
+from assetgen.curves import CurveOptions, fitted_cubic, line_curves
 from assetgen.formats import gltf as gltf_format
 from assetgen.formats import read_head
 from assetgen.formats import usd as usd_format
@@ -65,7 +65,9 @@ def library_share(fn) -> float:
     profile.disable()
     stats = pstats.Stats(profile).stats
     total = sum(v[2] for v in stats.values())  # tottime of every function
-    inside = sum(v[2] for (file, _, name), v in stats.items() if "pygltflib" in file or "pxr" in file or name.startswith("<built-in method pxr"))
+    # the libraries that serialise: pygltflib, usd-core, and the json encoder our GLB writer calls
+    inside = sum(v[2] for (file, _, name), v in stats.items() if "pygltflib" in file or "pxr" in file or "json" in file
+                 or name.startswith("<built-in method pxr") or "_json" in name)
     return inside / total if total else 0.0
 
 
@@ -76,16 +78,14 @@ def main() -> None:
         out = Path(tmp)
         for label, head in (("sample_head", sample), ("head_25k", big_head(sample))):
             bound, basis, targets, trajectories = solved(head)
-            curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis="visemes"))
+            curves = fitted_cubic(line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis="visemes")))
             head_layer = out / f"{label}.head.usdc"
 
             def write_head_layer():
                 usd_format.write(curves.rig, head_layer)
 
             def write_line():
-                document, builder = gltf_format.head_document(curves.rig)
-                gltf_format.add_animation(document, builder, curves, "bench")
-                gltf_format.save(document, builder, out / f"{label}.glb")
+                gltf_format.write_line(curves.rig, curves, "bench", out / f"{label}.glb")
                 usd_format.write_line(head_layer, curves.rig, curves, out / f"{label}.usdc", 60.0)
 
             def write_usd_line():
@@ -97,7 +97,7 @@ def main() -> None:
                               "usd_line_layer_ms": timed(write_usd_line), "share_in_pygltflib_pxr": library_share(write_line)}
             f = figures[label]
             print(f"{label}: head layer {f['head_layer_ms']:.1f} ms; line GLB+USDC {f['line_glb_usdc_ms']:.1f} ms "
-                  f"(USD line layer alone {f['usd_line_layer_ms']:.1f} ms); {100 * f['share_in_pygltflib_pxr']:.0f}% inside pygltflib/pxr",
+                  f"(USD line layer alone {f['usd_line_layer_ms']:.1f} ms); {100 * f['share_in_pygltflib_pxr']:.0f}% inside pygltflib/pxr/json",
                   flush=True)
     print(json.dumps(figures))
 

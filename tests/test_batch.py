@@ -29,7 +29,8 @@ def scene(tmp_path):
 
 
 def hashes(out):
-    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file()}
+    """Every output file's bytes (the digest cache holds file times, so it is left out)."""
+    return {str(p.relative_to(out)): p.read_bytes() for p in sorted(out.rglob("*")) if p.is_file() and p.name != ".assetgen-digests.json"}
 
 
 def test_scene_bakes_and_rebakes_only_what_changed(scene, tmp_path):
@@ -108,7 +109,7 @@ def test_killed_bake_resumes_to_the_same_result(scene, tmp_path):
     process.wait()
     # nothing half-written sits under a real name (atomic writes), and the resume clears the temporaries
     resumed = bake(scene, out)
-    assert not [p for p in out.rglob(".*") if p.is_file()]
+    assert not [p for p in out.rglob(".*") if p.is_file() and p.name != ".assetgen-digests.json"]
     assert resumed["run"]["failed"] == 0 and resumed["run"]["baked"] < 20 and resumed["run"]["skipped"] >= 5
     assert hashes(out) == hashes(reference)
 
@@ -225,3 +226,13 @@ def test_progress_bar_on_a_terminal_and_log_lines_otherwise(scene, tmp_path):
     bake(scene, tmp_path / "log", progress=for_terminal(False, log))
     lines = log.getvalue().splitlines()
     assert lines[0] == "20 lines: 20 to bake, 0 unchanged" and len(lines) == 21 and lines[-1].startswith("[20/20] ")
+
+
+def test_unchanged_bake_trusts_remembered_digests_but_not_edited_files(scene, tmp_path):
+    out = tmp_path / "out"
+    bake(scene, out)
+    assert bake(scene, out)["run"]["baked"] == 0
+    glb = out / "lines" / "c007" / "c007.glb"
+    glb.write_bytes(glb.read_bytes()[:-4] + b"\0\0\0\1")  # same size, new content and mtime
+    rerun = bake(scene, out)
+    assert rerun["run"]["baked"] == 1 and [e["id"] for e in rerun["lines"] if e["id"] == "c007"]

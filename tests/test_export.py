@@ -169,14 +169,28 @@ def test_same_input_gives_identical_files(tmp_path):
     assert (tmp_path / "a" / "hola.report.json").read_bytes() == (tmp_path / "b" / "hola.report.json").read_bytes()
 
 
-def test_failure_mid_write_leaves_nothing(tmp_path, monkeypatch):
-    def fail(*args, **kwargs):
-        raise RuntimeError("disk full")
+@pytest.mark.parametrize("fmt", ["glb", "usdc"])
+def test_failure_mid_write_leaves_nothing(tmp_path, monkeypatch, fmt):
+    import errno
+    from pathlib import Path
 
-    monkeypatch.setattr(pygltflib.GLTF2, "save_binary", fail)
-    with pytest.raises(RuntimeError):
-        export_line(TEXT, HEAD, tmp_path, "hola", ExportOptions(formats=("glb",)))
-    assert not (tmp_path / "hola.glb").exists() and not list(tmp_path.glob(".*"))
+    from assetgen.atomic import OutputError
+
+    real = Path.write_bytes
+
+    def disk_full(self, data):  # half the bytes land, then the disk is full
+        real(self, data[: len(data) // 2])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(Path, "write_bytes", disk_full)
+    if fmt == "usdc":  # usd-core writes its own files: fail its save instead
+        from pxr import Sdf
+
+        monkeypatch.setattr(Path, "write_bytes", real)
+        monkeypatch.setattr(Sdf.Layer, "Save", lambda self, *a: (_ for _ in ()).throw(OSError(errno.ENOSPC, "No space left on device")))
+    with pytest.raises(OutputError, match=rf"hola(\.head)?\.{fmt}: writing failed \(No space left on device\)"):
+        export_line(TEXT, HEAD, tmp_path, "hola", ExportOptions(formats=(fmt,)))
+    assert not (tmp_path / f"hola.{fmt}").exists() and not list(tmp_path.glob(".*"))
 
 
 def test_bad_options_are_clear(tmp_path):

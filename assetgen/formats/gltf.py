@@ -9,6 +9,8 @@ appears after bind-pose skinning, which is not applied — the reader says so in
 from __future__ import annotations
 
 import base64
+import json
+import struct
 from pathlib import Path
 
 import meshopt
@@ -356,47 +358,87 @@ def _finish(gltf: pygltflib.GLTF2, builder: "_Builder") -> bytes:
     return blob
 
 
-def add_animation(gltf: pygltflib.GLTF2, builder: "_Builder", curves, name: str, interpolation: str = "cubic",
-                  audio: dict | None = None) -> None:
-    """One animation on node 0's morph weights: CUBICSPLINE from exact keys, or LINEAR samples.
+_HEAD_PARTS: dict[int, tuple[HeadRig, dict, bytes]] = {}
 
-    glTF CUBICSPLINE stores per key all in-tangents, then all values, then all out-tangents, in units
-    per second. ``audio`` = {"uri", "mimeType"[, "mp3"]} adds the sidecar to MSFT_audio_emitter (extensionsUsed
-    only: Babylon refuses files that require an unratified extension) and to the animation's extras, and
-    an MP3 sidecar to KHR_audio_emitter.
+
+def _head_part(head: HeadRig) -> tuple[dict, bytes]:
+    """The head's glTF JSON (as pygltflib serialises it) and binary buffer, built once per head: every
+    line of a dialogue carries the same mesh and targets, and only its animation differs."""
+    cached = _HEAD_PARTS.get(id(head))
+    if cached is None or cached[0] is not head:
+        gltf, builder = head_document(head)
+        if len(_HEAD_PARTS) >= 4:
+            _HEAD_PARTS.pop(next(iter(_HEAD_PARTS)))
+        cached = _HEAD_PARTS[id(head)] = (head, pygltflib.delete_empty_keys(pygltflib.gltf_asdict(gltf)), bytes(builder.blob))
+    return cached[1], cached[2]
+
+
+def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None) -> Path:
+    """The head with one animation on node 0's morph weights, as .glb or .gltf + .bin, atomically.
+
+    CUBICSPLINE from exact (or fitted) keys, else LINEAR samples. glTF CUBICSPLINE stores per key all
+    in-tangents, then all values, then all out-tangents, in units per second. ``audio`` = {"uri",
+    "mimeType"[, "mp3"]} adds the sidecar to MSFT_audio_emitter and the animation's extras, and an MP3
+    sidecar to KHR_audio_emitter (both in extensionsUsed only: Babylon refuses files that require an
+    unratified extension).
     """
+    head_json, head_blob = _head_part(head)
+    doc = {**head_json, "accessors": list(head_json["accessors"]), "bufferViews": list(head_json["bufferViews"]),
+           "scenes": [dict(scene) for scene in head_json["scenes"]]}
+    blob = bytearray(head_blob)
+
+    def accessor(values: np.ndarray, bounds: bool = False) -> int:
+        blob.extend(b"\0" * (-len(blob) % 4))
+        doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
+        blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
+        entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": len(values), "type": "SCALAR"}
+        if bounds:
+            entry.update(min=[float(values.min())], max=[float(values.max())])
+        doc["accessors"].append(entry)
+        return len(doc["accessors"]) - 1
+
     exact = interpolation == "cubic" and curves.in_tangents is not None
-    times = curves.times.astype(np.float32)
-    if exact:
-        output = np.stack([curves.in_tangents, curves.weights, curves.out_tangents], axis=1).astype(np.float32)
-    else:
-        output = curves.weights.astype(np.float32)
-    inputs = builder.accessor(times.reshape(-1, 1), pygltflib.SCALAR, target=None, bounds=True)
-    outputs = builder.accessor(output.reshape(-1, 1), pygltflib.SCALAR, target=None)
-    gltf.animations.append(pygltflib.Animation(
-        name=name,
-        samplers=[pygltflib.AnimationSampler(input=inputs, output=outputs, interpolation="CUBICSPLINE" if exact else "LINEAR")],
-        channels=[pygltflib.AnimationChannel(sampler=0, target=pygltflib.AnimationChannelTarget(node=0, path="weights"))]))
+    output = (np.stack([curves.in_tangents, curves.weights, curves.out_tangents], axis=1) if exact else curves.weights).astype(np.float32)
+    sampler = {"input": accessor(curves.times.astype(np.float32), bounds=True), "output": accessor(output.ravel()),
+               "interpolation": "CUBICSPLINE" if exact else "LINEAR"}
+    animation = {"name": name, "samplers": [sampler], "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}
+    used = list(head_json.get("extensionsUsed", []))
+    extensions = dict(head_json.get("extensions", {}))
     if audio is not None:
-        gltf.animations[-1].extras = {"audio": {"uri": audio["uri"], "mimeType": audio["mimeType"], "startTime": 0.0}}
-        gltf.extensions["MSFT_audio_emitter"] = {"clips": [{"uri": audio["uri"]}],
-                                                 "emitters": [{"name": name, "type": "global", "clips": [{"clip": 0}]}]}
-        gltf.animations[-1].extensions = {"MSFT_audio_emitter": {"events": [{"action": "play", "emitter": 0, "time": 0.0}]}}
-        _use(gltf, "MSFT_audio_emitter")
-    if audio is not None and audio.get("mp3"):
-        # the KHR_audio_emitter draft takes audio/mpeg only: one global, non-looping emitter on the scene
-        gltf.extensions["KHR_audio_emitter"] = {
-            "audio": [{"uri": audio["mp3"], "mimeType": "audio/mpeg"}],
-            "sources": [{"name": name, "audio": 0, "autoPlay": True, "loop": False, "gain": 1.0}],
-            "emitters": [{"name": name, "type": "global", "gain": 1.0, "sources": [0]}]}
-        gltf.scenes[gltf.scene or 0].extensions = {"KHR_audio_emitter": {"emitters": [0]}}
-        _use(gltf, "KHR_audio_emitter")
+        animation["extras"] = {"audio": {"uri": audio["uri"], "mimeType": audio["mimeType"], "startTime": 0.0}}
+        extensions["MSFT_audio_emitter"] = {"clips": [{"uri": audio["uri"]}],
+                                            "emitters": [{"name": name, "type": "global", "clips": [{"clip": 0}]}]}
+        animation["extensions"] = {"MSFT_audio_emitter": {"events": [{"action": "play", "emitter": 0, "time": 0.0}]}}
+        used.append("MSFT_audio_emitter")
+        if audio.get("mp3"):  # the KHR_audio_emitter draft takes audio/mpeg only: one global emitter on the scene
+            extensions["KHR_audio_emitter"] = {
+                "audio": [{"uri": audio["mp3"], "mimeType": "audio/mpeg"}],
+                "sources": [{"name": name, "audio": 0, "autoPlay": True, "loop": False, "gain": 1.0}],
+                "emitters": [{"name": name, "type": "global", "gain": 1.0, "sources": [0]}]}
+            doc["scenes"][doc.get("scene", 0)]["extensions"] = {"KHR_audio_emitter": {"emitters": [0]}}
+            used.append("KHR_audio_emitter")
+    doc["animations"] = [animation]
+    if used:
+        doc["extensionsUsed"] = used
+    if extensions:
+        doc["extensions"] = extensions
+    blob.extend(b"\0" * (-len(blob) % 4))
+    return _save_json(doc, bytes(blob), Path(path))
 
 
-def _use(gltf: pygltflib.GLTF2, extension: str) -> None:
-    """List an extension as used, never as required: viewers without it still load the file."""
-    if extension not in gltf.extensionsUsed:
-        gltf.extensionsUsed.append(extension)
+def _save_json(doc: dict, blob: bytes, path: Path) -> Path:
+    """A glTF document as .glb (JSON and BIN chunks, each 4-byte aligned) or .gltf + .bin, atomically."""
+    if path.suffix.lower() == ".glb":
+        doc = {**doc, "buffers": [{"byteLength": len(blob)}]}
+        text = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
+        text += b" " * (-len(text) % 4)
+        data = b"".join([struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(blob)),
+                         struct.pack("<II", len(text), 0x4E4F534A), text, struct.pack("<II", len(blob), 0x004E4942), blob])
+        return write_bytes(path, data)
+    bin_path = path.with_suffix(".bin")
+    write_bytes(bin_path, blob)
+    doc = {**doc, "buffers": [{"byteLength": len(blob), "uri": bin_path.name}]}
+    return write_bytes(path, json.dumps(doc, indent=1, allow_nan=False).encode())
 
 
 def save(gltf: pygltflib.GLTF2, builder: "_Builder", path: Path) -> Path:

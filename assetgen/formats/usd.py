@@ -279,7 +279,13 @@ class DialogueLine:
     layer: Path
     head: str
     head_layer: Path
+    seconds: float  # the line's duration
+    fps: float  # its layer's time codes per second
     audio: Path | None = None
+
+    @property
+    def frames(self) -> int:
+        return int(round(self.seconds * self.fps))  # the line layer's end time code, as ``write_line`` sets it
 
 
 def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
@@ -293,7 +299,10 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
       sample, which is the rest pose.
     """
     path = Path(path)
-    layers = {line.id: Sdf.Layer.FindOrOpen(str(line.layer)) for line in lines}  # no composition: just metadata
+    # one line layer per speaker tells its channels, units and up axis: the others are not opened
+    firsts = {}
+    for line in lines:
+        firsts.setdefault(line.head, Sdf.Layer.FindOrOpen(str(line.layer)))
     with atomic_path(path) as temp:
         stage = Usd.Stage.CreateNew(str(temp))
         root = stage.DefinePrim("/Dialogue", "SkelRoot")
@@ -301,7 +310,7 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
         stage.SetTimeCodesPerSecond(fps)
         stage.SetFramesPerSecond(fps)
         if lines:  # the lines' own units and up axis (one head per script in practice)
-            first = layers[lines[0].id]
+            first = firsts[lines[0].head]
             UsdGeom.SetStageUpAxis(stage, first.pseudoRoot.GetInfo("upAxis") or UsdGeom.Tokens.y)
             UsdGeom.SetStageMetersPerUnit(stage, first.pseudoRoot.GetInfo("metersPerUnit") or 1.0)
         variants = root.GetVariantSets().AddVariantSet("line")
@@ -312,7 +321,7 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
                 root.GetReferences().AddReference(_relative(line.layer, path), "/Head")
         if lines:
             variants.SetVariantSelection(lines[0].id)
-        end = _timeline(stage, path, lines, layers, fps)
+        end = _timeline(stage, path, lines, firsts, fps)
         stage.SetStartTimeCode(0)
         stage.SetEndTimeCode(end)
         stage.GetRootLayer().Save()
@@ -320,15 +329,14 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
     return path
 
 
-def _timeline(stage, path: Path, lines: list[DialogueLine], layers: dict, fps: float) -> float:
+def _timeline(stage, path: Path, lines: list[DialogueLine], firsts: dict, fps: float) -> float:
     """Author ``/Timeline``; returns its last time code. Line k starts where line k−1 ends."""
     from pxr import UsdMedia
 
     starts, start = {}, 0.0
     for line in lines:
-        layer = layers[line.id]
-        seconds = (layer.endTimeCode - layer.startTimeCode) / (layer.timeCodesPerSecond or fps)
-        starts[line.id] = (start, layer.endTimeCode, seconds)
+        seconds = line.frames / line.fps
+        starts[line.id] = (start, line.frames, seconds)
         start += seconds * fps
     speakers = sorted({line.head for line in lines}, key=[line.head for line in lines].index)
     UsdGeom.Xform.Define(stage, "/Timeline")
@@ -340,7 +348,7 @@ def _timeline(stage, path: Path, lines: list[DialogueLine], layers: dict, fps: f
         meters = stage.GetMetadata("metersPerUnit") or 1.0
         UsdGeom.XformCommonAPI(head).SetTranslate(Gf.Vec3d(HEAD_SPACING_M / meters * (index + 1), 0, 0))
         anim = UsdSkel.Animation.Define(stage, f"/Timeline/{speaker}/Skel/Anim")
-        channels = layers[own[0].id].GetAttributeAtPath("/Head/Skel/Anim.blendShapes").default
+        channels = firsts[speaker].GetAttributeAtPath("/Head/Skel/Anim.blendShapes").default
         anim.CreateBlendShapesAttr(list(channels))
         UsdSkel.BindingAPI.Apply(stage.OverridePrim(f"/Timeline/{speaker}/Skel")).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
         clips = Usd.ClipsAPI(anim.GetPrim())

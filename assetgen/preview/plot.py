@@ -1,0 +1,119 @@
+"""A line's curves as the paper draws them (Figs. 7–8): every PC's B-spline through its targets and
+range bars, and its acceleration S″(t) against the bound ±γ, phones along the time axis.
+
+Drawn from the report alone (``line.ReportLine``): no head is needed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import BSpline
+
+from ..atomic import atomic_path
+from .line import LEAD_S, ReportLine
+
+TARGET = "#c0392b"  # the paper's red targets and range bars
+PHONE_BANDS = ("#f3f3f0", "#ffffff")
+PAGE_WIDTH_IN = 14.0
+
+
+@dataclass(frozen=True)
+class PlotOptions:
+    """width, height: pixels (default 1400 × 1200). samples: points per curve."""
+
+    width: int = 1400
+    height: int = 1200
+    samples: int = 1500
+
+
+def _phone_spans(line: ReportLine) -> np.ndarray:
+    """(P, 2) start and end of each phone in the line's time."""
+    return (np.array([[p.start, p.end] for p in line.phones]).reshape(-1, 2) + LEAD_S) / line.rate
+
+
+def _bands(ax, spans: np.ndarray) -> None:
+    for k, (a, b) in enumerate(spans):
+        ax.axvspan(a, b, color=PHONE_BANDS[k % 2], zorder=0, lw=0)
+
+
+def write_curves_plot(line: ReportLine, path: Path | str, options: PlotOptions = PlotOptions()) -> Path:
+    """Write the curves plot PNG (atomically) and return its path.
+
+    Parameters
+    ----------
+    line : ReportLine
+        Knots, coefficients, targets and solve reports of every PC, and the phones.
+    path : path-like
+        The PNG; ``options.width`` × ``options.height`` pixels.
+    """
+    from matplotlib.figure import Figure  # no pyplot: no global state, no GUI backend
+
+    path = Path(path)
+    spans = _phone_spans(line)
+    t = np.linspace(0.0, line.duration_s, options.samples)
+    k = len(line.components)
+    # a fixed page width in inches, the pixels from the dpi: the layout and its fonts scale with the size
+    dpi = options.width / PAGE_WIDTH_IN
+    fig = Figure(figsize=(PAGE_WIDTH_IN, options.height / dpi), dpi=dpi)
+    # one column: every panel shares the time axis at the same place on the page, under the phones
+    grid = fig.add_gridspec(k + 2, 1, height_ratios=[0.5] + [1.0] * k + [2.2], hspace=0.1, left=0.06, right=0.9,
+                            top=0.95, bottom=0.05)
+    phones_ax = fig.add_subplot(grid[0])
+    accel_ax = fig.add_subplot(grid[k + 1], sharex=phones_ax)
+    colours = [f"C{j}" for j in range(k)]
+    for j, (trajectory, component) in enumerate(zip(line.trajectories, line.components)):
+        ax = fig.add_subplot(grid[1 + j], sharex=phones_ax)
+        _bands(ax, spans)
+        spline = BSpline(trajectory.knots, trajectory.coefficients, 3)
+        ax.plot(t, spline(t), color=colours[j], lw=1.5, zorder=3)
+        c = component
+        ax.errorbar(c.times, c.values, yerr=[c.values - c.lo, c.hi - c.values], fmt="o", mfc="white", color=TARGET, ms=4,
+                    capsize=2.5, lw=1.0, zorder=4)
+        report = trajectory.report
+        if report.policy_applied == "relax-ranges":  # the paper's dotted relaxed ranges (Fig. 7, green)
+            half = np.maximum((c.hi - c.lo) / 2, 1e-3) * (1 + report.relaxation)
+            ax.errorbar(c.times + 0.006, c.values, yerr=half, fmt="none", color=TARGET, ls=":", capsize=1.5, lw=0.8, zorder=4)
+        policy = "" if report.policy_applied == "none" else f"\n{report.policy_applied} ({report.relaxation:.3g})"
+        ax.set_ylabel(f"PC {j + 1}", fontsize=8, rotation=0, ha="right", va="center")
+        ax.text(1.005, 0.5, f"γ {report.gamma_used:.4g}/s²{policy}", transform=ax.transAxes, va="center", fontsize=7)
+        ax.tick_params(labelsize=6.5, labelbottom=False)
+        ax.locator_params(axis="y", nbins=3)
+        ax.grid(alpha=0.25)
+        for x in c.times:
+            accel_ax.axvline(x, color="#bbbbbb", lw=0.5, ls=":", zorder=1)
+    # acceleration: the bound is per PC (gamma_per_component, relax-acceleration), so each PC's ±γ in its colour
+    _bands(accel_ax, spans)
+    gammas = np.array([tr.report.gamma_used for tr in line.trajectories])
+    for j, trajectory in enumerate(line.trajectories):
+        accel = BSpline(trajectory.knots, trajectory.coefficients, 3).derivative(2)(t)
+        accel_ax.plot(t, accel, color=colours[j], lw=1.0, label=f"PC {j + 1}", zorder=3)
+    same = np.allclose(gammas, gammas[0])
+    for j, gamma in enumerate(gammas[:1] if same else gammas):
+        for sign in (1, -1):
+            accel_ax.axhline(sign * gamma, color="black" if same else colours[j], lw=0.9, ls="--", zorder=2,
+                             label=(f"±γ = {gamma:.4g}/s²" if same else None) if sign > 0 else None)
+    accel_ax.set_ylabel("S″(t)  (units/s²)", fontsize=8)
+    accel_ax.set_xlabel("time (s)", fontsize=8)
+    accel_ax.tick_params(labelsize=7)
+    accel_ax.grid(alpha=0.25)
+    accel_ax.legend(loc="upper left", bbox_to_anchor=(1.005, 1.0), fontsize=7, frameon=False, borderaxespad=0.0, handlelength=1.5)
+    accel_ax.set_xlim(0.0, line.duration_s)
+    # phones on the time axis: IPA above, viseme below; narrow neighbours alternate height so they never collide
+    _bands(phones_ax, spans)
+    phones_ax.set_ylim(0, 1)
+    phones_ax.set_yticks([])
+    phones_ax.tick_params(labelbottom=False, length=0)
+    for side in ("left", "right", "bottom"):
+        phones_ax.spines[side].set_visible(False)
+    min_width = 0.05 * line.duration_s  # about 5 characters at 6.5 pt on the page
+    for n, (phone, (a, b)) in enumerate(zip(line.phones, spans)):
+        lift = 0.12 if (b - a) < min_width and n % 2 else 0.0
+        phones_ax.text((a + b) / 2, 0.70 + lift * 0.4, phone.ipa or "|", ha="center", va="center", fontsize=10)
+        phones_ax.text((a + b) / 2, 0.22 + lift, phone.viseme, ha="center", va="center", fontsize=6.5, color="#555555")
+    phones_ax.set_title(f"{line.id}: “{line.text}” — {line.duration_s:.2f} s, {len(line.phones)} phones; {k} PC trajectories "
+                        f"(normalised: the visemes span 1 on each) with targets and ranges; channels: {line.basis}", fontsize=10)
+    with atomic_path(path) as temp:
+        fig.savefig(temp, format="png", dpi=dpi, metadata={"Software": None})
+    return path
