@@ -89,6 +89,13 @@ def _file_hash(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
+def _input_hash(path: Path, memo: dict[Path, str]) -> str:
+    """An input's digest, read once per bake: a thousand lines share a few presets and maps."""
+    if path not in memo:
+        memo[path] = _file_hash(path)
+    return memo[path]
+
+
 def _inside(path: Path, root: Path, what: str, pointer: str, script: Path, allow: bool) -> Path:
     resolved = (root / path).resolve()
     if not allow and root.resolve() not in resolved.parents and resolved != root.resolve():
@@ -121,15 +128,15 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
     return jobs, heads
 
 
-def _line_hash(job: LineJob, head_hash: str) -> str:
+def _line_hash(job: LineJob, head_hash: str, memo: dict[Path, str]) -> str:
     digest = hashlib.sha256()
     style = Path(job.settings["style"])
     style_file = style if style.suffix else template_path("constraints", f"{job.settings['style']}.json")
     parts = {"version": __version__, "id": job.id, "text": job.text, "head": head_hash, "settings": job.settings,
-             "style": _file_hash(style_file) if style_file.is_file() else str(style),
-             "phonemes": _file_hash(p) if (p := template_path("phonemes", f"{job.settings['language']}.json")).is_file() else "",
-             "audio": _file_hash(job.audio) if job.audio and job.audio.is_file() else str(job.audio),
-             "timing": _file_hash(job.timing) if job.timing and job.timing.is_file() else str(job.timing)}
+             "style": _input_hash(style_file, memo) if style_file.is_file() else str(style),
+             "phonemes": _input_hash(p, memo) if (p := template_path("phonemes", f"{job.settings['language']}.json")).is_file() else "",
+             "audio": _input_hash(job.audio, memo) if job.audio and job.audio.is_file() else str(job.audio),
+             "timing": _input_hash(job.timing, memo) if job.timing and job.timing.is_file() else str(job.timing)}
     digest.update(json.dumps(parts, sort_keys=True, default=str).encode())
     return digest.hexdigest()[:32]
 
@@ -256,8 +263,9 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             previous = {}
     used = sorted({j.head for j in jobs})
     head_hashes = {name: _file_hash(head_paths[name]) for name in used}
+    memo: dict[Path, str] = {}
     for job in jobs:
-        job.hash = _line_hash(job, head_hashes[job.head])
+        job.hash = _line_hash(job, head_hashes[job.head], memo)
     pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
                or previous[j.id].get("status") != "baked" or not _outputs_intact(previous[j.id], out, digests)]
     results = {j.id: previous[j.id] for j in jobs if j not in pending}  # still "baked": its outputs are current

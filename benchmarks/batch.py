@@ -1,7 +1,9 @@
 """Batch baking speed: N generated lines (~3 s each) on the sample head, GLB + USDC, rules backend.
 
 Run on demand:  python benchmarks/batch.py [--lines N]
-Prints lines/s, real-time factor and peak RSS at --jobs 1 and 2, and the time to re-bake one changed line.
+Prints lines/s, real-time factor and peak RSS at --jobs 1 and 2, the time to re-bake one changed line, and
+the I/O floor: per line, the time the writers' library calls alone take (the GLB bytes, the USD line layer
+authored and saved by usd-core, the report JSON) on curves solved beforehand, and total / floor.
 The last line printed is a JSON object of the figures. Targets: ≥ 100 lines/s on 2 cores, ≤ 500 MB, ≤ 1 s.
 """
 from __future__ import annotations
@@ -38,6 +40,39 @@ def run(path: Path, out: Path, jobs: int) -> dict:
     return {"seconds": elapsed, "peak_rss_mb": peak_mb, **json.loads(result.stdout)}
 
 
+def io_floor_ms(folder: Path, count: int = 20) -> float:
+    """Median ms per line of the writers' library calls alone, for the benchmark's sentences."""
+    import json as json_module
+    import statistics
+
+    from assetgen.atomic import write_text
+    from assetgen.curves import CurveOptions, fitted_cubic, line_curves
+    from assetgen.export import prepare_head
+    from assetgen.formats import gltf as gltf_format
+    from assetgen.formats import usd as usd_format
+    from assetgen.solve import SolveOptions, solve_line
+    from assetgen.speech import synthesize
+    from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
+    from assetgen.targets import ConstraintPreset, build_targets
+
+    context = prepare_head(folder / "mara.glb")
+    preset = ConstraintPreset.load("normal")
+    head_layer = usd_format.write(context.head, folder / "floor.head.usdc")
+    times = []
+    for k in range(count):
+        keys, duration = viseme_keys(synthesize(SENTENCES[k % len(SENTENCES)], "rules", "es-MX", 1.0), PhonemeMap.load("es-MX"), preset.weights)
+        targets = build_targets(keys, duration, context.basis, preset)
+        trajectories = solve_line("f", targets.start, targets.end, list(targets.components), SolveOptions(knots_per_gap=preset.knots_per_gap))
+        curves = fitted_cubic(line_curves(trajectories, context.head, context.basis, context.bound, targets, CurveOptions()))
+        report = {"components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist()} for t in trajectories]}
+        started = time.perf_counter()
+        gltf_format.write_line(curves.rig, curves, "f", folder / "floor.glb")
+        usd_format.write_line(head_layer, curves.rig, curves, folder / "floor.usdc", 60.0)
+        write_text(folder / "floor.report.json", json_module.dumps(report, separators=(",", ":")))
+        times.append(time.perf_counter() - started)
+    return 1000 * statistics.median(times[2:])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lines", type=int, default=1000)
@@ -58,6 +93,11 @@ def main() -> None:
         r = run(path, folder / "out2", 2)
         figures["one_changed_line_s"] = r["seconds"]
         print(f"re-bake with one changed line: {r['seconds']:.2f} s ({r['baked']} baked, {r['skipped']} unchanged)")
+        floor = io_floor_ms(folder)
+        per_line = 1000 * figures["jobs_1"]["seconds"] / args.lines
+        figures["io_floor_ms_per_line"], figures["total_over_floor"] = floor, per_line / floor
+        print(f"I/O floor {floor:.1f} ms per line (GLB + USD line layer + report); --jobs 1 takes {per_line:.1f} ms per line: "
+              f"total / floor {per_line / floor:.1f}")
     print(json.dumps(figures))
 
 

@@ -265,7 +265,8 @@ def _relative(target: Path, layer: Path) -> str:
     """An asset path for ``target`` relative to the folder of ``layer`` ("./NAME" when beside it)."""
     import os
 
-    return "./" + os.path.relpath(Path(target).resolve(), Path(layer).resolve().parent).replace(os.sep, "/")
+    # abspath, not resolve: no symlink lookups per call (a dialogue relates thousands of files)
+    return "./" + os.path.relpath(os.path.abspath(target), os.path.dirname(os.path.abspath(layer))).replace(os.sep, "/")
 
 
 HEAD_SPACING_M = 0.4  # the timeline's heads stand this far apart, beside /Dialogue
@@ -313,14 +314,16 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
             first = firsts[lines[0].head]
             UsdGeom.SetStageUpAxis(stage, first.pseudoRoot.GetInfo("upAxis") or UsdGeom.Tokens.y)
             UsdGeom.SetStageMetersPerUnit(stage, first.pseudoRoot.GetInfo("metersPerUnit") or 1.0)
-        variants = root.GetVariantSets().AddVariantSet("line")
-        for line in lines:
-            variants.AddVariant(line.id)
-            variants.SetVariantSelection(line.id)
-            with variants.GetVariantEditContext():
-                root.GetReferences().AddReference(_relative(line.layer, path), "/Head")
-        if lines:
-            variants.SetVariantSelection(lines[0].id)
+        # the variants go straight into the layer, in one change block: through the stage, every edit
+        # recomposes /Dialogue and a thousand lines took seconds
+        spec = stage.GetRootLayer().GetPrimAtPath("/Dialogue")
+        with Sdf.ChangeBlock():
+            variants = Sdf.VariantSetSpec(spec, "line")
+            for line in lines:
+                Sdf.VariantSpec(variants, line.id).primSpec.referenceList.Prepend(Sdf.Reference(_relative(line.layer, path), "/Head"))
+            spec.variantSetNameList.Prepend("line")
+            if lines:
+                spec.variantSelections["line"] = lines[0].id
         end = _timeline(stage, path, lines, firsts, fps)
         stage.SetStartTimeCode(0)
         stage.SetEndTimeCode(end)
