@@ -1,25 +1,32 @@
 """Levels of detail: lighter copies of a head that keep every blendshape, with their errors measured.
 
-Decimation is quadric edge collapse (fast-simplification), made region-aware without per-vertex weights:
+Decimation is quadric edge collapse (fast-simplification), made region-aware without per-vertex weights.
 
-1. **Regions.** A head carries no labels, so they are derived: vertices a shape moves, everything within a
-   small distance of them (teeth and mouth cavity behind the lips), open borders (eye sockets, lid rims)
-   with the same halo, and small closed parts (eyeballs) form the *detail* region; the rest (skull, neck,
-   ears) is *static*.
-2. **Budgets.** The detail region keeps ``detail_weight`` times the fraction of vertices the static
-   region keeps, so the total meets the requested ratio.
-3. **Two locked passes.** fast-simplification never collapses an edge that touches an open-border vertex
-   when ``preserve_border`` is set. A dangling triangle hung on a vertex makes it a border vertex, so the
-   whole mesh is decimated twice, first with the detail region locked (only static collapses), then with
-   the static survivors locked. Both passes see the whole, connected mesh, so the regions stay stitched:
-   the locked vertices are where the other pass left them, and no crack can open at the boundary.
-   Each pass climbs a ladder of aggressiveness (fine thresholds first, the greedy sweep's closest thing
-   to a priority queue) until its vertex budget is met.
+1. **Regions.** A head carries no labels, so they are derived: vertices a shape moves, open borders (eye
+   sockets, lid rims), everything within a small distance of either (teeth and mouth cavity behind the
+   lips) and small closed parts (eyeballs) form the *detail* region; the rest (skull, neck, ears) is
+   *static*. The detail region keeps ``detail_weight`` times the vertex fraction of the static one.
+2. **Locking.** fast-simplification never collapses an edge touching an open-border vertex when
+   ``preserve_border`` is set, and a dangling triangle hung on a vertex makes it a border vertex. So a
+   region is decimated as the sub-mesh of the triangles it touches, with every vertex outside it
+   locked: the regions stay stitched (the shared border does not move) and no crack can open.
+   Small parts first (each to the detail fraction, so the quadrics cannot feed a finely ringed
+   eyeball to the lips), then the rest of the detail region, then the static region. Each pass
+   climbs a ladder of aggressiveness (fine thresholds first: the greedy sweep's closest thing to a
+   priority queue) until its budget is met.
+3. **Pins.** Some vertices are never collapsed: the lips' meeting line (found from the shapes: close at
+   rest, far apart on the mesh, pulled apart by a shape), so the mouth keeps its outline and closes
+   exactly; the two ends of any edge a shape stretches to several times its length (the mouth
+   corners: collapsing them webs the opening); and parts too small to lose a vertex (a tooth
+   modelled as a box).
+4. **Refinement.** Each level is measured (:func:`measure_lod`); full-head vertices deformed worse than
+   ``max_error`` of the mouth width are pinned and the level is decimated again, within a budget.
 
 Each LOD vertex knows the full-head vertex it descends from and the cluster of vertices collapsed into
 it. Shapes, in-betweens and UVs are transferred by projecting the LOD vertex onto the closest point of
-the full-head triangles around its own cluster (never a neighbour across the lips, which shares no
-edge with it) and interpolating there: a vertex that decimation left in place gets its deltas exactly.
+the full-head triangles around its own cluster and interpolating there, so a lower-lip vertex never
+lands on the upper lip (they share no edge), and a vertex decimation left in place gets its deltas
+exactly. Searching wider (three rings) already lets vertices jump across the lips on the sample head.
 """
 from __future__ import annotations
 
@@ -36,13 +43,12 @@ from .model import BlendShape, HeadRig, Inbetween, vertex_normals
 # Aggressiveness of fast-simplification's sweeps, tried in turn until a pass meets its budget: the
 # collapse threshold grows as (iteration + 3) ** agg, so low values take cheap collapses first.
 _AGGRESSIVENESS = (2.0, 3.0, 4.0, 5.0, 7.0)
-_DUMMY_OFFSET = 10.0
-_MIN_CELL = 50   # vertices: smaller pieces of a region are decimated together
-_MIN_PART = 16   # vertices: smaller connected components are kept whole   # dangling-triangle corners, in units of the (normalised) head size
+_DUMMY_OFFSET = 10.0   # dangling-triangle corners, in units of the (normalised) head size
+_MIN_PART = 16         # vertices: smaller connected components are kept whole
 
 
 class LodError(AssetgenError):
-    """Level-of-detail options are invalid (ratios, weights)."""
+    """Level-of-detail options are invalid (ratios, weights, vertex indices) or the head has no triangles."""
 
 
 @dataclass(frozen=True)
@@ -72,12 +78,16 @@ class LodOptions:
         Vertices on an edge whose ends some shape moves apart by more than this many times the edge's
         rest length are never collapsed: the mouth corners, where the lips part (collapsing them
         webs the opening). Default 2.0.
+    lock_lip_line : bool
+        Never collapse the lips' meeting line (see :func:`lip_line`), so the mouth keeps its full
+        outline and closes exactly at every level, as open borders (eye rims) do. Default True.
     max_error : float
         Deformation error to refine towards, as a fraction of the mouth width: full-head vertices
         deformed worse than this are pinned and the level is decimated again. Default 0.02.
     refine_rounds : int
-        At most this many refinements; they also stop when the pinned vertices would take half of the
-        detail region's vertex budget. 0 disables refinement. Default 6.
+        At most this many refinements; they also stop when the pinned vertices (these and the lip
+        line, mouth corners and tiny parts) would take half of the detail region's vertex budget. 0
+        disables refinement. Default 6.
     mouth_width_m : float or None
         Mouth width in metres, the scale of the relative errors; None estimates it from the shapes
         (see :func:`estimate_mouth_width`). Default None.
@@ -90,6 +100,7 @@ class LodOptions:
     small_part: float = 0.15
     detail_vertices: tuple[int, ...] = ()
     lock_stretch: float = 2.0
+    lock_lip_line: bool = True
     max_error: float = 0.02
     refine_rounds: int = 6
     mouth_width_m: float | None = None
@@ -179,11 +190,14 @@ class LodReport:
 
     @property
     def worst_shape(self) -> str | None:
-        """The shape with the largest deformation error (None for a head without shapes)."""
-        return max(self.shape_errors_m, key=self.shape_errors_m.get, default=None)
+        """The shape with the largest deformation error (None when no shape has any)."""
+        if self.max_error_m == 0.0:
+            return None
+        return max(self.shape_errors_m, key=self.shape_errors_m.get)
 
     @property
     def max_posed_error_m(self) -> float:
+        """Largest posed error over all shapes (the neutral error for a head without shapes)."""
         return max(self.posed_errors_m.values(), default=self.neutral_error_m)
 
     def to_dict(self) -> dict:
@@ -252,11 +266,15 @@ def build_lods(head: HeadRig, ratios=None, options: LodOptions = LodOptions()) -
         out of range.
     """
     ratios = _check_ratios(options.ratios if ratios is None else ratios)
+    if len(head.faces) == 0:
+        raise LodError(f"{head.label}: mesh '{head.mesh_name}' has no triangles; levels of detail need a triangle mesh")
     if not (np.isfinite(options.detail_weight) and options.detail_weight > 0):
         raise LodError(f"{head.label}: LodOptions.detail_weight must be positive, not {options.detail_weight}; use 1 for uniform decimation")
     detail = detail_mask(head, options)
     tearing = tearing_vertices(head, options.lock_stretch)
-    parts = _small_parts(head, options.small_part * head.size()) if options.small_part > 0 else []
+    if options.lock_lip_line:
+        tearing |= lip_line(head)
+    parts = _detail_parts(head, detail)
     mouth_m = options.mouth_width_m if options.mouth_width_m is not None else estimate_mouth_width(head)
     tolerance = options.max_error * mouth_m / head.meters_per_unit   # NaN (no refinement) without a mouth
     deltas = _all_deltas(head)
@@ -272,9 +290,10 @@ def build_lods(head: HeadRig, ratios=None, options: LodOptions = LodOptions()) -
 
 def _refined_level(head, level, ratio, detail, pinned, parts, options, tolerance, mouth_m, deltas) -> Lod:
     """Decimate, measure, pin the full-head vertices deformed worse than ``tolerance``, repeat; the
-    best round wins. Pins are capped at half the detail region's budget so the rest can still go."""
+    best round wins. All pins together are capped at half the detail region's budget so the rest can
+    still go."""
     n = len(head.points)
-    room_total = int(0.5 * _detail_budget(ratio, n, int(detail.sum()), options.detail_weight))
+    room = int(0.5 * _detail_budget(ratio, n, int(detail.sum()), options.detail_weight)) - int((pinned & detail).sum())
     best = None
     for round_ in range(options.refine_rounds + 1):
         points, faces, source_vertex, provenance = decimate(head, ratio, detail, options.detail_weight, pinned, parts)
@@ -285,12 +304,12 @@ def _refined_level(head, level, ratio, detail, pinned, parts, options, tolerance
         if best is None or report.max_error_m < best.report.max_error_m:
             best = Lod(ratio, lod_head, report, source_vertex, location, provenance)
         worse = np.flatnonzero((vertex_error > tolerance) & ~pinned)
-        room = room_total - int((pinned & detail).sum())
         if not len(worse) or room <= 0:
             break
-        worst = np.zeros(n, bool)
-        worst[worse[np.argsort(-vertex_error[worse], kind="stable")][:room]] = True
-        pinned = pinned | worst
+        worse = worse[np.argsort(-vertex_error[worse], kind="stable")][:room]
+        room -= len(worse)
+        pinned = pinned.copy()
+        pinned[worse] = True
     return best
 
 
@@ -323,9 +342,8 @@ def detail_mask(head: HeadRig, options: LodOptions = LodOptions()) -> np.ndarray
     ``detail_vertices``.
     """
     n, size = len(head.points), head.size()
-    seeds = _all_deltas(head)
     moved = np.zeros(n, bool)
-    for _, dense in seeds:
+    for _, dense in _all_deltas(head):
         moved |= np.linalg.norm(dense, axis=1) > options.motion_threshold * size
     moved[_border_vertices(head.faces, n)] = True
     detail = moved.copy()
@@ -374,28 +392,49 @@ def _small_parts(head: HeadRig, max_size: float) -> list[np.ndarray]:
 def estimate_mouth_width(head: HeadRig) -> float:
     """Mouth width in metres, estimated from the shapes: the scale of relative LOD errors.
 
-    The lips are where the surface is closest to itself while far apart on the mesh: pairs of vertices
-    within 0.5 % of the head size of each other and more than three edges apart, which some shape pulls
-    apart by at least half the largest such separation (itself at least 1 % of the head size). The estimate is their extent across the face
-    (x). On the sample head it is within 5 % of the lip-corner distance. Returns NaN when no shape
-    opens anything; pass ``LodOptions.mouth_width_m`` then.
+    The extent across the face (x) of the lips' meeting line (see :func:`lip_line`), taking the pairs
+    some shape pulls at least half as far apart as the widest opening. On the sample head it is within
+    4 % of the lip-corner distance. Returns NaN when no shape opens anything; pass
+    ``LodOptions.mouth_width_m`` then.
     """
-    n = len(head.points)
-    deltas = [dense for _, dense in _all_deltas(head)]
-    if not deltas:
+    pairs, separation = _parting_pairs(head)
+    if not len(pairs):
         return float("nan")
-    pairs = cKDTree(head.points).query_pairs(0.005 * head.size(), output_type="ndarray")
+    lips = np.unique(pairs[separation >= 0.5 * separation.max()])
+    return float(np.ptp(head.points[lips, 0]) * head.meters_per_unit)
+
+
+def lip_line(head: HeadRig) -> np.ndarray:
+    """(N,) bool: where the surface parts, the lips' meeting line.
+
+    Vertices in pairs within 0.5 % of the head size of each other but more than three edges apart on
+    the mesh (upper and lower lip), which some shape pulls apart by at least a quarter of the widest
+    such opening, itself at least 1 % of the head size (seams and float noise are not a mouth).
+    """
+    out = np.zeros(len(head.points), bool)
+    pairs, separation = _parting_pairs(head)
+    if len(pairs):
+        out[pairs[separation >= 0.25 * separation.max()].ravel()] = True
+    return out
+
+
+def _parting_pairs(head: HeadRig):
+    """Close-but-topologically-far vertex pairs and the largest separation a shape gives each; empty
+    when nothing opens by 1 % of the head size."""
+    n = len(head.points)
+    none = np.zeros((0, 2), np.int64), np.zeros(0)
+    deltas = [dense for _, dense in _all_deltas(head)]
+    pairs = cKDTree(head.points).query_pairs(0.005 * head.size(), output_type="ndarray") if deltas else none[0]
     if len(pairs):
         near = _adjacency(head.faces, n) + sparse.eye(n, format="csr")
         reach = (near @ near @ near).tocsr()
         pairs = pairs[np.asarray(reach[pairs[:, 0], pairs[:, 1]]).ravel() == 0]
     if not len(pairs):
-        return float("nan")
+        return none
     separation = np.max([np.linalg.norm(d[pairs[:, 0]] - d[pairs[:, 1]], axis=1) for d in deltas], axis=0)
-    if separation.max() < 0.01 * head.size():   # nothing opens: seams and noise are not a mouth
-        return float("nan")
-    lips = np.unique(pairs[separation >= 0.5 * separation.max()])
-    return float(np.ptp(head.points[lips, 0]) * head.meters_per_unit)
+    if separation.max() < 0.01 * head.size():
+        return none
+    return pairs, separation
 
 
 def tearing_vertices(head: HeadRig, lock_stretch: float) -> np.ndarray:
@@ -458,31 +497,29 @@ def decimate(head: HeadRig, ratio: float, detail: np.ndarray, detail_weight: flo
     n_detail = int(detail.sum())
     state = _Decimation(head.points, head.faces, pinned)
     keep_detail = _detail_budget(ratio, n, n_detail, detail_weight)
-    fraction = keep_detail / max(n_detail, 1)
+    pinned_detail = int((pinned & detail).sum())
+    # what the detail budget leaves after the pins, shared out over the free detail vertices
+    free_fraction = max(keep_detail - pinned_detail, 0) / max(n_detail - pinned_detail, 1)
     own = np.zeros(n, bool)
     for part in parts:
         part = np.asarray(part, dtype=np.int64)
-        state.reduce(part, int(round(fraction * len(part))))
+        stuck = int(pinned[part].sum())
+        state.reduce(part, stuck + int(round(free_fraction * (len(part) - stuck))))
         own[part] = True
-    rest = detail & ~own
-    state.reduce(np.flatnonzero(rest), keep_detail - int((state.alive & own).sum()))
-    state.reduce(np.flatnonzero(~detail & ~own), target - int((state.alive & detail).sum()))
+    state.reduce(np.flatnonzero(detail & ~own), keep_detail - int((state.alive & own).sum()))
+    state.reduce(np.flatnonzero(~detail & ~own), target - keep_detail)
     return state.result()
 
 
-def _cells(faces: np.ndarray, region: np.ndarray) -> list[np.ndarray]:
-    """Connected pieces of a vertex region (edges between two region vertices), largest first; pieces
-    under ``_MIN_CELL`` vertices go together in one last cell, where the quadrics share them out."""
-    n = len(region)
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    edges = edges[region[edges].all(axis=1)]
-    graph = sparse.csr_matrix((np.ones(len(edges)), (edges[:, 0], edges[:, 1])), shape=(n, n))
-    label = sparse.csgraph.connected_components(graph, directed=False)[1]
-    label = np.where(region, label, -1)
-    sizes = np.bincount(label[label >= 0], minlength=n)
-    big = [np.flatnonzero(label == k) for k in np.flatnonzero(sizes >= _MIN_CELL)]
-    rest = np.flatnonzero(region & (sizes[np.maximum(label, 0)] < _MIN_CELL))
-    return sorted(big, key=lambda c: (-len(c), c[0])) + ([rest] if len(rest) else [])
+def _detail_parts(head: HeadRig, detail: np.ndarray) -> list[np.ndarray]:
+    """The detail vertices of each connected component but the largest (tongue, eyeballs, lids),
+    largest first: each is decimated on its own so that none is eaten to feed another."""
+    n = len(head.points)
+    label = _components(head.faces, n)
+    sizes = np.bincount(label, minlength=n)
+    main = int(np.argmax(sizes))
+    parts = [np.flatnonzero((label == k) & detail) for k in np.flatnonzero(sizes >= _MIN_PART) if k != main]
+    return sorted((p for p in parts if len(p)), key=lambda p: (-len(p), p[0]))
 
 
 def _tiny_parts(faces: np.ndarray, n: int) -> np.ndarray:
@@ -596,7 +633,8 @@ def _collapse(points, faces, locked, remove, aggressiveness):
     positions = out_points[:len(survivors)] * scale + centre
     # A vertex no collapse moved keeps its input position bit for bit (the unit-size round trip does not).
     moved = np.zeros(len(stack), bool)
-    moved[collapses[:, 0]] = True
+    if len(collapses):
+        moved[collapses[:, 0]] = True
     still = ~moved[survivors]
     positions[still] = points[survivors[still]]
     return survivors, new_faces.astype(np.int64), positions, local[into[:n]]
@@ -650,16 +688,13 @@ def locate(points: np.ndarray, faces: np.ndarray, query: np.ndarray, seed_query:
         near = np.asarray(near).reshape(len(lonely), -1)
         extra = (sparse.csr_matrix((np.ones(near.size), (np.repeat(lonely, near.shape[1]), near.ravel())), shape=(m, n)) @ incidence).tocoo()
         owner, face = np.concatenate([owner, extra.row]), np.concatenate([face, extra.col])
-    # Prune with bounding spheres: a triangle whose sphere lies beyond some other candidate's far
-    # side cannot hold the closest point.
-    order = np.lexsort((face, owner))
-    owner, face = owner[order], face[order]
+    # Prune with bounding spheres: a triangle whose sphere is farther away than a seed vertex (a point
+    # on the surface) cannot hold the closest point.
+    reach = np.full(m, np.inf)
+    np.minimum.at(reach, seed_query[ok], np.linalg.norm(query[seed_query[ok]] - points[seed_vertex[ok]], axis=1))
     centre = points[faces].mean(axis=1)
     radius = np.linalg.norm(points[faces] - centre[:, None], axis=2).max(axis=1)
-    gap = np.linalg.norm(query[owner] - centre[face], axis=1)
-    starts = np.flatnonzero(np.r_[True, owner[1:] != owner[:-1]])
-    reach = np.minimum.reduceat(gap + radius[face], starts)
-    near = gap - radius[face] <= np.repeat(reach, np.diff(np.r_[starts, len(owner)])) * (1 + 1e-9)
+    near = np.linalg.norm(query[owner] - centre[face], axis=1) - radius[face] <= reach[owner] * (1 + 1e-9)
     owner, face = owner[near], face[near]
     touching = touching.tocoo()
     on_seed = np.isin(owner * len(faces) + face, touching.row.astype(np.int64) * len(faces) + touching.col)
@@ -765,7 +800,7 @@ def measure_lod(head: HeadRig, lod: HeadRig, location: SurfaceMap, provenance: n
 
     Correspondence, not closest points: each LOD vertex is paired with the full-head point it was
     projected to (``location``), and each full-head vertex with the closest point on the LOD triangles
-    within two rings of the LOD vertex it was collapsed into (``provenance``). A pair is one material
+    within one ring of the LOD vertex it was collapsed into (``provenance``). A pair is one material
     point, so a shape's deformation error at a pair is the distance between that point's two
     displacements, and its posed error the distance between the point's two posed positions. Closest
     points on the posed meshes (Hausdorff) would be blind to sliding and would match a lower-lip point
@@ -779,7 +814,7 @@ def _compare(head, lod, location, provenance, ratio, mouth_width_m, deltas, deta
     """The report and, per full-head vertex, the largest deformation error over shapes (head units)."""
     lod_deltas = _all_deltas(lod)
     n, m = len(head.points), len(lod.points)
-    back = locate(lod.points, lod.faces, head.points, np.arange(n), provenance, rings=2)
+    back = locate(lod.points, lod.faces, head.points, np.arange(n), provenance, rings=1)
     keep = provenance >= 0
     to_lod = back.matrix(m)[keep]
     unit = head.meters_per_unit
@@ -805,9 +840,9 @@ def _identity(head: HeadRig, detail: np.ndarray, mouth_width_m: float, deltas) -
     index = np.arange(n)
     first_face = np.full(n, -1)
     first_face[head.faces[::-1].ravel()] = np.repeat(np.arange(len(head.faces))[::-1], 3)   # lowest face per vertex
-    slot = np.argmax(head.faces[np.maximum(first_face, 0)] == index[:, None], axis=1)
-    location = SurfaceMap(face=first_face, corners=head.faces[np.maximum(first_face, 0)], weights=np.eye(3)[slot],
-                          distance=np.zeros(n))
+    corners = np.where(first_face[:, None] >= 0, head.faces[np.maximum(first_face, 0)], index[:, None])
+    slot = np.argmax(corners == index[:, None], axis=1)   # a vertex on no triangle: (v, v, v), face -1
+    location = SurfaceMap(face=first_face, corners=corners, weights=np.eye(3)[slot], distance=np.zeros(n))
     report = LodReport(ratio=1.0, vertices=n, triangles=len(head.faces), source_vertices=n, source_triangles=len(head.faces),
                        detail_vertices=int(detail.sum()), detail_kept=int(detail.sum()), neutral_error_m=0.0,
                        shape_errors_m={name: 0.0 for name, _ in deltas}, posed_errors_m={name: 0.0 for name, _ in deltas},
