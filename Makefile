@@ -20,6 +20,7 @@ demo: $(STAMP) js-tools
 	$(BIN)/assetgen basis sample_heads/mara.glb --out $(OUT)/mara.basis.npz
 	$(BIN)/assetgen export "Hola, ¿cómo estás?" --head sample_heads/mara.glb --out $(OUT) --id hola --formats glb,usdz --backend espeak
 	$(BIN)/assetgen validate $(OUT)/hola.glb $(OUT)/hola.usdz
+	$(BIN)/assetgen preview $(OUT)/hola.report.json --out $(OUT)/preview
 	$(BIN)/assetgen bake templates/scenes/cafe.yaml --out $(OUT)/cafe --allow-outside
 	@echo "open $(OUT)/hola.glb (three.js / Babylon / Blender) or $(OUT)/hola.usdz (usdview / Quick Look); the curves are in $(OUT)/hola.report.json"
 	@echo "the café scene: $(OUT)/cafe/lines/*/ and $(OUT)/cafe/manifest.json"

@@ -206,7 +206,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
 def cmd_preview(args: argparse.Namespace) -> int:
     from .preview import PreviewOptions, Setting, preview
 
-    options = PreviewOptions(fps=args.fps, size=args.size, cell=args.cell, head=args.head, baked=args.baked,
+    options = PreviewOptions(fps=args.fps, size=args.size, cell=args.cell, head=args.head, baked=args.baked, palette=args.palette,
                              settings=tuple(Setting.parse(s) for s in args.settings.split(",") if s.strip()),
                              outputs=tuple(o.strip() for o in args.only.split(",") if o.strip()))
     for result in preview(args.source, args.out, options):
@@ -297,6 +297,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="contact-sheet rows: own (as exported), STYLE, STYLE@RATE or @RATE (default own,@2,mumble,@0.5)")
     p.add_argument("--baked", type=Path, help="for a dialogue script: its bake folder (default out)")
     p.add_argument("--only", default="curves,sheet,mp4", help="which outputs: curves, sheet, mp4 (default all)")
+    p.add_argument("--palette", action="store_true", help="PNGs with a 256-colour palette (smaller, e.g. for docs)")
     p.set_defaults(run=cmd_preview)
     p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes")
     p.add_argument("--out", type=Path, required=True, help="output folder")

@@ -2,6 +2,8 @@
 
 Perspective camera on +Z looking at the framed box, z-buffered triangles rasterised in one
 vectorised pass, Lambert plus ambient shading with interpolated normals, optional colour per face.
+``render_shaded`` is the faster, lit variant the previews use (a scanline rasteriser, three lights,
+specular, gamma-correct); ``render_mesh`` and ``contact_sheet`` keep their pictures.
 """
 from __future__ import annotations
 

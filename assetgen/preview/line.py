@@ -121,6 +121,10 @@ class ReportLine:
     def audio(self) -> Path | None:
         return self.outputs.get("wav")
 
+    def phone_spans(self, rate: float = 1.0) -> np.ndarray:
+        """(P, 2) start and end of each phone in the line's time at ``rate`` × the line's own."""
+        return (np.array([[p.start, p.end] for p in self.phones]).reshape(-1, 2) + LEAD_S) / (self.rate * rate)
+
     def key_times(self, rate: float = 1.0) -> np.ndarray:
         """(P,) line time of each phone's target at ``rate`` × the line's own: its centre, its closure for stops."""
         at = np.array([p.start + (CLOSURE_FRACTION if p.ipa in STOPS else 0.5) * (p.end - p.start) for p in self.phones])

@@ -12,7 +12,7 @@ import numpy as np
 from scipy.interpolate import BSpline
 
 from ..atomic import atomic_path
-from .line import LEAD_S, ReportLine
+from .line import ReportLine
 
 TARGET = "#c0392b"  # the paper's red targets and range bars
 PHONE_BANDS = ("#f3f3f0", "#ffffff")
@@ -21,16 +21,13 @@ PAGE_WIDTH_IN = 14.0
 
 @dataclass(frozen=True)
 class PlotOptions:
-    """width, height: pixels (default 1400 × 1200). samples: points per curve."""
+    """width, height: pixels (default 1400 × 1200). samples: points per curve. palette: save with a
+    256-colour palette (a third of the bytes, for docs)."""
 
     width: int = 1400
     height: int = 1200
     samples: int = 1500
-
-
-def _phone_spans(line: ReportLine) -> np.ndarray:
-    """(P, 2) start and end of each phone in the line's time."""
-    return (np.array([[p.start, p.end] for p in line.phones]).reshape(-1, 2) + LEAD_S) / line.rate
+    palette: bool = False
 
 
 def _bands(ax, spans: np.ndarray) -> None:
@@ -51,7 +48,7 @@ def write_curves_plot(line: ReportLine, path: Path | str, options: PlotOptions =
     from matplotlib.figure import Figure  # no pyplot: no global state, no GUI backend
 
     path = Path(path)
-    spans = _phone_spans(line)
+    spans = line.phone_spans()
     t = np.linspace(0.0, line.duration_s, options.samples)
     k = len(line.components)
     # a fixed page width in inches, the pixels from the dpi: the layout and its fonts scale with the size
@@ -116,4 +113,10 @@ def write_curves_plot(line: ReportLine, path: Path | str, options: PlotOptions =
                         f"(normalised: the visemes span 1 on each) with targets and ranges; channels: {line.basis}", fontsize=10)
     with atomic_path(path) as temp:
         fig.savefig(temp, format="png", dpi=dpi, metadata={"Software": None})
+        if options.palette:
+            from PIL import Image
+
+            with Image.open(temp) as image:
+                quantized = image.convert("RGB").quantize(256)
+            quantized.save(temp, format="PNG")
     return path

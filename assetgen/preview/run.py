@@ -40,6 +40,8 @@ class PreviewOptions:
         Contact-sheet rows; default: as exported, rate 2, mumble, rate 0.5.
     outputs : tuple of str
         Any of "curves", "sheet", "mp4" (default all).
+    palette : bool
+        Save the PNGs with a 256-colour palette (smaller, for docs). Default False.
     head : Path or None
         The head to pose; default the line's own GLB/glTF/USD head (``visemes`` basis) or the script's.
     baked : Path or None
@@ -53,6 +55,7 @@ class PreviewOptions:
     plot_height: int = 1200
     settings: tuple[Setting, ...] = DEFAULT_SETTINGS
     outputs: tuple[str, ...] = OUTPUTS
+    palette: bool = False
     head: Path | None = None
     baked: Path | None = None
 
@@ -103,7 +106,8 @@ def preview_line(line: ReportLine, head: Path, out_dir: Path, options: PreviewOp
         started = now
 
     if "curves" in options.outputs:
-        paths.append(write_curves_plot(line, out_dir / f"{line.id}.curves.png", PlotOptions(options.plot_width, options.plot_height)))
+        plot = PlotOptions(options.plot_width, options.plot_height, palette=options.palette)
+        paths.append(write_curves_plot(line, out_dir / f"{line.id}.curves.png", plot))
         lap("curves")
     if not {"sheet", "mp4"} & set(options.outputs):
         return PreviewResult(line.id, tuple(paths), (), tuple(seconds))
@@ -113,7 +117,9 @@ def preview_line(line: ReportLine, head: Path, out_dir: Path, options: PreviewOp
     if "sheet" in options.outputs:
         animations = [animate(line, context, setting) for setting in options.settings]
         lap("solve")
-        paths.append(write_contact_sheet(line, animations, context.head.faces, look, out_dir / f"{line.id}.sheet.png", options.cell)[0])
+        sheet, _ = write_contact_sheet(line, animations, context.head.faces, look, out_dir / f"{line.id}.sheet.png", options.cell,
+                                       palette=options.palette)
+        paths.append(sheet)
         lap("sheet")
     if "mp4" in options.outputs:
         animation = animate(line, context, DEFAULT_SETTINGS[0], fps=options.fps)

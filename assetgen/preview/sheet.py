@@ -76,7 +76,7 @@ def _row_title(animation: Animation) -> str:
 
 
 def write_contact_sheet(line: ReportLine, animations: list[Animation], faces: np.ndarray, look: FaceLook, path: Path | str,
-                        cell: int = 160, supersample: int = 2) -> tuple[Path, SheetLayout]:
+                        cell: int = 160, supersample: int = 2, palette: bool = False) -> tuple[Path, SheetLayout]:
     """Render every phone of ``line`` for every animation into one PNG (atomically).
 
     Parameters
@@ -94,6 +94,8 @@ def write_contact_sheet(line: ReportLine, animations: list[Animation], faces: np
         Width and height of one picture, pixels.
     supersample : int
         Anti-aliasing factor of the renders.
+    palette : bool
+        Save with a 256-colour palette: about half the bytes (for docs), slightly banded shading.
 
     Returns
     -------
@@ -120,6 +122,6 @@ def write_contact_sheet(line: ReportLine, animations: list[Animation], faces: np
             draw.line([(left, top + layout.header), (left, top + layout.row_height)], fill=(150, 150, 150))
     path = Path(path)
     with atomic_path(path) as temp:
-        sheet.save(temp, format="PNG")
+        (sheet.quantize(256) if palette else sheet).save(temp, format="PNG")
     return path, layout
 

@@ -35,7 +35,7 @@ class VideoOptions:
     fps: float = 30.0
     size: int = 512
     crf: int = 18
-    preset: str = "medium"
+    preset: str = "fast"
 
 
 @dataclass(frozen=True)
@@ -58,8 +58,8 @@ def frame_count(duration_s: float, fps: float) -> int:
     return max(1, int(round(duration_s * fps)))
 
 
-def _caption(panel: tuple[int, int, int, int], line: ReportLine, animation: Animation, spans: np.ndarray, t: float, fonts) -> Image.Image:
-    _, _, width, height = panel
+def _caption(width: int, height: int, line: ReportLine, animation: Animation, spans: np.ndarray, t: float, fonts) -> Image.Image:
+    """Line id, the phone and viseme at ``t``, the time, the setting and a progress bar."""
     image = Image.new("RGB", (width, height), CAPTION_BACKGROUND)
     draw = ImageDraw.Draw(image)
     big, small = fonts
@@ -84,19 +84,19 @@ def render_frames(line: ReportLine, animation: Animation, faces: np.ndarray, loo
     views = {"front": look.frame("front", close=False), "three_quarter": look.frame("three_quarter")}
     shaded = {view: ShadedOptions(width=panels[view][2], height=panels[view][3], view=view, frame=frame)
               for view, frame in views.items()}
-    spans = (np.array([[p.start, p.end] for p in line.phones]).reshape(-1, 2) + LEAD_S) / line.rate
+    spans = line.phone_spans()
     fonts = (label_font(max(12, options.size // 9)), label_font(max(9, options.size // 30)))
     n = frame_count(animation.duration_s, options.fps)
-    frame = np.zeros((options.size, options.size, 3), dtype=np.uint8)
-    chunk = 16
+    chunk = 16  # posed meshes for this many frames at a time
     for first in range(0, n, chunk):
         times = np.arange(first, min(first + chunk, n)) / options.fps
         for t, points in zip(times, animation.points(times)):
+            frame = np.empty((options.size, options.size, 3), dtype=np.uint8)
             for view in views:
                 left, top, width, height = panels[view]
                 frame[top:top + height, left:left + width] = render_shaded(points, faces, shaded[view], look.face_colors)
             left, top, width, height = panels["caption"]
-            frame[top:top + height, left:left + width] = np.asarray(_caption(panels["caption"], line, animation, spans, float(t), fonts))
+            frame[top:top + height, left:left + width] = np.asarray(_caption(width, height, line, animation, spans, float(t), fonts))
             yield frame
 
 
