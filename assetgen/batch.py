@@ -23,16 +23,16 @@ from typing import Callable
 from . import __version__
 from .atomic import write_text
 from .errors import AssetgenError, SchemaError
-from .export import ExportOptions, HeadContext, export_line, prepare_head
+from .export import ExportOptions, HeadContext, export_line, lods_problem, prepare_head
 from .formats import usd as usd_format
 from .progress import Progress
 from .resources import template_path, validate
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
-            "mp3")
+            "mp3", "lods")
 DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"], "fps": 60.0, "basis": "visemes",
             "interpolation": "cubic", "style": "normal", "rate": 1.0, "on_infeasible": None, "gamma": None,
-            "mp3": False}
+            "mp3": False, "lods": None}
 
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -50,6 +50,7 @@ class BakeOptions:
     force: bool = False
     formats: tuple[str, ...] | None = None  # overrides every line's formats
     allow_outside: bool = False
+    lods: tuple[float, ...] | None = None  # overrides every line's levels of detail
     scheduler: str | None = None  # a Dask scheduler address (tcp://host:8786): bake on that cluster
     connect_timeout: float = 20.0  # seconds to wait for that scheduler
 
@@ -122,6 +123,11 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
             raise SchemaError(f"{script}: {pointer}: head/speaker '{head}' is not one of the script's heads ({', '.join(heads)})")
         if options.formats:
             settings["formats"] = list(options.formats)
+        if options.lods:
+            settings["lods"] = list(options.lods)
+        if settings["lods"] and (problem := lods_problem(settings["lods"])):
+            where = f"{pointer}/lods" if "lods" in line else "/defaults/lods" if not options.lods else "--lods"
+            raise SchemaError(f"{script}: {where}: {problem}")
         audio = _inside(Path(line["audio"]), root, "audio", f"{pointer}/audio", script, options.allow_outside) if "audio" in line else None
         timing = _inside(Path(line["timing"]), root, "timing", f"{pointer}/timing", script, options.allow_outside) if "timing" in line else None
         jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing))
@@ -154,7 +160,7 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
     s = job.settings
     options = ExportOptions(formats=tuple(s["formats"]), basis=s["basis"], interpolation=s["interpolation"], fps=float(s["fps"]),
                             backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
-                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]))
+                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=_ratios(job))
     try:
         utterance = None
         if job.timing is not None:
@@ -166,7 +172,7 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
         elif job.audio is not None:
             raise AssetgenError(f"line '{job.id}': /audio is given without /timing; add the recording's timing file (TextGrid, labels, ...)")
         report = export_line(job.text, _WORKER_HEADS[job.head], out / "lines" / job.id, job.id, options,
-                             head_layer=head_layers.get(f"{job.head}:{s['basis']}"), utterance=utterance, gamma=s["gamma"])
+                             head_layer=head_layers.get(_rig_key(job)), utterance=utterance, gamma=s["gamma"])
         relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()}
         solve = {"max_abs_accel": max(r["max_abs_accel"] for r in report["solve"]),
                  "policies": sorted({r["policy_applied"] for r in report["solve"]})}
@@ -273,11 +279,12 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     head_layers: dict[str, Path] = {}
     for name in sorted({j.head for j in pending}):
         heads[name] = prepare_head(head_paths[name])
-        for basis in sorted({j.settings["basis"] for j in pending if j.head == name}):
-            if any(f in ("usda", "usdc", "usdz") for j in pending if j.head == name for f in j.settings["formats"]):
-                layer = _head_layer_path(out, next(j for j in pending if j.head == name and j.settings["basis"] == basis))
-                usd_format.write(heads[name].rig(basis), layer)
-                head_layers[f"{name}:{basis}"] = layer
+    # one head layer (and one LOD chain, built here so the workers receive it) per head, basis and LODs
+    for key, job in sorted({_rig_key(j): j for j in pending}.items()):
+        levels = heads[job.head].lods(job.settings["basis"], _ratios(job))
+        if any(f in ("usda", "usdc", "usdz") for j in pending if _rig_key(j) == key for f in j.settings["formats"]):
+            rigs = tuple(level.head for level in levels) or (heads[job.head].rig(job.settings["basis"]),)
+            head_layers[key] = usd_format.write(rigs[0], _head_layer_path(out, job), lods=rigs[1:])
     progress.start(len(pending), len(jobs))
 
     last_write = [time.perf_counter()]
@@ -366,10 +373,19 @@ def _run_on_dask(address: str, timeout: float, pending: list[LineJob], out: Path
             record(future.result(), done)
 
 
+def _ratios(job: LineJob) -> tuple[float, ...]:
+    return tuple(float(r) for r in job.settings["lods"] or ())
+
+
+def _rig_key(job: LineJob) -> str:
+    return f"{job.head}:{job.settings['basis']}:{','.join(f'{r:g}' for r in _ratios(job))}"
+
+
 def _head_layer_path(out: Path, job: LineJob) -> Path:
-    """The USD head layer a line references: one per head and basis."""
-    basis = job.settings["basis"]
-    return out / "heads" / (f"{job.head}.usdc" if basis == "visemes" else f"{job.head}.{basis}.usdc")
+    """The USD head layer a line references: one per head, basis and LOD chain (``NAME[.pcs][.lod1-0.5].usdc``)."""
+    basis, ratios = job.settings["basis"], _ratios(job)
+    parts = [job.head] + ([basis] if basis != "visemes" else []) + (["lod" + "-".join(f"{r:g}" for r in ratios)] if ratios else [])
+    return out / "heads" / (".".join(parts) + ".usdc")
 
 
 def _write_manifest(path: Path, jobs: list[LineJob], results: dict[str, dict]) -> dict:

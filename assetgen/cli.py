@@ -147,13 +147,24 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _lod_ratios(text: str | None) -> tuple[float, ...]:
+    from .lod import LodError
+
+    if not text:
+        return ()
+    try:
+        return tuple(float(r) for r in text.split(",") if r.strip())
+    except ValueError:
+        raise LodError(f"--lods {text}: give vertex fractions separated by commas, e.g. --lods 1.0,0.5,0.25") from None
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from .export import ExportOptions, export_line
 
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
-                            mp3=args.mp3)
+                            mp3=args.mp3, lods=_lod_ratios(args.lods))
     report = export_line(args.text, args.head, args.out, args.id, options)
     for output in report["outputs"].values():
         print(f"wrote {Path(args.out) / output['path']}")
@@ -186,7 +197,8 @@ def cmd_bake(args: argparse.Namespace) -> int:
     formats = tuple(f.strip() for f in args.formats.split(",")) if args.formats else None
     try:
         manifest = bake(args.script, args.out, BakeOptions(jobs=args.jobs, force=args.force, formats=formats,
-                                                           allow_outside=args.allow_outside, scheduler=args.scheduler),
+                                                           allow_outside=args.allow_outside, scheduler=args.scheduler,
+                                                           lods=_lod_ratios(args.lods) or None),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
@@ -245,6 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("script", type=Path, help="dialogue script .yaml/.json (schemas/dialogue.schema.json)")
     p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: the cores)")
+    p.add_argument("--lods", metavar="R,R,...", help="levels of detail for every line, e.g. 1.0,0.5,0.25")
     p.add_argument("--scheduler", metavar="ADDRESS", help="bake on a Dask cluster, e.g. tcp://host:8786 (pip install 'assetgen[dask]')")
     p.add_argument("--formats", help="override every line's formats, e.g. glb,usdc")
     p.add_argument("--force", action="store_true", help="re-bake unchanged lines too")
@@ -267,6 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=1.0)
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
     p.add_argument("--mp3", action="store_true", help="also write ID.mp3 for glTF's KHR_audio_emitter (when there is audio)")
+    p.add_argument("--lods", metavar="R,R,...", help="levels of detail as vertex fractions, e.g. 1.0,0.5,0.25")
     p.set_defaults(run=cmd_export)
     p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
     p.add_argument("files", type=Path, nargs="+")

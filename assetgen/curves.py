@@ -105,11 +105,24 @@ def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.nd
     return targets.to_pc(u)
 
 
+_PCS_RIGS: dict[tuple[int, int], tuple[HeadRig, Basis, HeadRig]] = {}
+
+
 def pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
     """The head as mean + E·b_rest with two shapes per PC (±κ s_j e_j): the exact, clamp-safe basis.
 
-    It depends on the head and its basis only, so every line of a head shares it (one USD head layer).
+    It depends on the head and its basis only, so every line of a head shares it (one USD head layer,
+    and the same object, so the writers' per-head caches hold).
     """
+    cached = _PCS_RIGS.get((id(head), id(basis)))
+    if cached is None or cached[0] is not head or cached[1] is not basis:
+        if len(_PCS_RIGS) >= 8:
+            _PCS_RIGS.clear()
+        cached = _PCS_RIGS[(id(head), id(basis))] = (head, basis, _build_pcs_rig(head, basis))
+    return cached[2]
+
+
+def _build_pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
     rest, scale = normalisation(basis)
     base = basis.reconstruct(rest)
     shapes = []

@@ -9,11 +9,11 @@ from __future__ import annotations
 
 import hashlib
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from .atomic import write_bytes, write_text
-from .audio import encode_mp3
+from .audio import encode_mp3, padded
 from .basis import compute_basis
 from .binding import require_complete, resolve_binding
 from .curves import CurveOptions, fitted_cubic, line_curves, pcs_rig, resampled
@@ -23,7 +23,7 @@ from .formats import read_head
 from .formats import usd as usd_format
 from .solve import SolveOptions, solve_line
 from .speech import Utterance, synthesize
-from .speech.visemes_map import PhonemeMap, utterance_json, viseme_keys
+from .speech.visemes_map import KeyOptions, PhonemeMap, utterance_json, viseme_keys
 from .targets import ConstraintPreset, build_targets
 
 FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
@@ -47,7 +47,17 @@ class ExportOptions:
     rate: float = 1.0
     binding: str | None = None
     on_infeasible: str | None = None  # overrides the style's policy
+    lods: tuple[float, ...] = ()  # vertex fractions of the levels of detail, e.g. (1.0, 0.5, 0.25); () = the head only
     mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
+
+
+def lods_problem(ratios) -> str | None:
+    """What is wrong with a LOD chain (vertex fractions in (0, 1], strictly decreasing), or None."""
+    if any(not 0 < r <= 1 for r in ratios):
+        return f"{list(ratios)}: each level is a vertex fraction in (0, 1], e.g. [1.0, 0.5, 0.25]"
+    if any(b >= a for a, b in zip(ratios, ratios[1:])):
+        return f"{list(ratios)}: levels must decrease from the finest, e.g. {sorted(set(ratios), reverse=True)}"
+    return None
 
 
 def _check(options: ExportOptions) -> None:
@@ -60,6 +70,8 @@ def _check(options: ExportOptions) -> None:
         raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
     if not options.fps > 0:
         raise ExportError(f"fps must be > 0, not {options.fps}")
+    if problem := lods_problem(options.lods):
+        raise ExportError(f"lods {problem}")
 
 
 @dataclass(frozen=True)
@@ -69,10 +81,22 @@ class HeadContext:
     head: object
     bound: object
     basis: object
+    lod_chains: dict = field(default_factory=dict, compare=False, repr=False)  # (basis kind, ratios) → levels
 
     def rig(self, basis_kind: str):
         """The rig the channels drive: the head itself, or its ±PC rig."""
         return pcs_rig(self.head, self.basis) if basis_kind == "pcs" else self.head
+
+    def lods(self, basis_kind: str, ratios: tuple[float, ...]) -> tuple:
+        """The levels of detail of that rig (``lod.Lod``), built once per head; () for no ratios."""
+        if not ratios:
+            return ()
+        key = (basis_kind, tuple(ratios))
+        if key not in self.lod_chains:
+            from .lod import build_lods
+
+            self.lod_chains[key] = tuple(build_lods(self.rig(basis_kind), ratios))
+        return self.lod_chains[key]
 
 
 def prepare_head(head_path: Path | str, binding: str | None = None) -> HeadContext:
@@ -110,19 +134,25 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         curves = fitted_cubic(curves)
 
     outputs: dict[str, Path] = {}
-    audio = write_bytes(out_dir / f"{line_id}.wav", utterance.audio) if utterance.audio is not None else None
+    audio = wav = None
+    if utterance.audio is not None:  # silence for the rests, so sound and curves both start at time 0
+        wav = padded(utterance.audio, KeyOptions().lead_s / rate, targets.end - targets.start, f"{line_id} audio")
+        audio = write_bytes(out_dir / f"{line_id}.wav", wav)
     audio_ref = {"uri": audio.name, "mimeType": "audio/wav"} if audio else None
     mp3 = None
     if audio and options.mp3 and {"glb", "gltf"} & set(options.formats):
-        mp3 = write_bytes(out_dir / f"{line_id}.mp3", encode_mp3(utterance.audio, f"{line_id} audio"))
+        mp3 = write_bytes(out_dir / f"{line_id}.mp3", encode_mp3(wav, f"{line_id} audio"))
         audio_ref["mp3"] = mp3.name
+    lods = context.lods(options.basis, options.lods)
+    levels = tuple(level.head for level in lods) or (curves.rig,)  # level 0 first: the full rig unless the ratios skip it
     for fmt in ("glb", "gltf"):
         if fmt in options.formats:
-            outputs[fmt] = gltf_format.write_line(curves.rig, curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation, audio_ref)
+            outputs[fmt] = gltf_format.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
+                                                  audio_ref, lods=levels[1:])
     usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
     if usd_formats:
         if head_layer is None:
-            head_layer = usd_format.write(curves.rig, out_dir / f"{line_id}.head.usdc")
+            head_layer = usd_format.write(levels[0], out_dir / f"{line_id}.head.usdc", lods=levels[1:])
             outputs["head"] = head_layer
         for fmt in usd_formats:
             outputs[fmt] = usd_format.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio)
@@ -145,6 +175,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
                           "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
         "basis": options.basis,
         "channels": list(curves.channels),
+        "lods": [level.report.to_dict() for level in lods],
         "max_deviation_m": curves.max_deviation_m,
         "fit_deviation_m": curves.fit_deviation_m,
         "weights_clipped": curves.clipped,

@@ -236,3 +236,19 @@ def test_unchanged_bake_trusts_remembered_digests_but_not_edited_files(scene, tm
     glb.write_bytes(glb.read_bytes()[:-4] + b"\0\0\0\1")  # same size, new content and mtime
     rerun = bake(scene, out)
     assert rerun["run"]["baked"] == 1 and [e["id"] for e in rerun["lines"] if e["id"] == "c007"]
+
+
+def test_script_levels_of_detail(scene, tmp_path):
+    text = scene.read_text(encoding="utf-8").replace("defaults: {", "defaults: {lods: [1.0, 0.5], ", 1)
+    assert "lods" in text
+    scene.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    manifest = bake(scene, out, BakeOptions(jobs=1))
+    assert manifest["summary"]["failed"] == 0
+    assert (out / "heads" / "mara.lod1-0.5.usdc").is_file() and not (out / "heads" / "mara.usdc").exists()
+    report = json.loads((out / "lines" / "c001" / "c001.report.json").read_text())
+    assert [lod["ratio"] for lod in report["lods"]] == [1.0, 0.5]
+    bad = text.replace("lods: [1.0, 0.5]", "lods: [0.5, 1.0]")
+    scene.write_text(bad, encoding="utf-8")
+    with pytest.raises(SchemaError, match=r"cafe.yaml: /defaults/lods: \[0.5, 1.0\]: levels must decrease from the finest"):
+        bake(scene, tmp_path / "bad")

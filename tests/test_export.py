@@ -76,6 +76,11 @@ def test_audio_sidecars_and_emitters(pcs_line):
     wav = (out / "hola.wav").read_bytes()
     with wave.open(str(out / "hola.wav")) as w:
         assert seconds and abs(seconds[-1] - w.getnframes() / w.getframerate()) < 0.1
+        # the WAV spans the animation: silent during the rest before the first phone, so both start at 0
+        assert abs(w.getnframes() / w.getframerate() - report["duration"]) < 1.5 / w.getframerate()
+        lead = np.frombuffer(w.readframes(int(0.15 * w.getframerate())), np.int16)
+        speech = np.frombuffer(w.readframes(int(0.3 * w.getframerate())), np.int16)
+    assert not lead.any() and np.abs(speech).max() > 1000
     assert encode_mp3(wav, "hola") == (out / "hola.mp3").read_bytes()
 
 

@@ -323,14 +323,31 @@ def _target_deltas(head: HeadRig) -> list[tuple[np.ndarray, np.ndarray | None]]:
     return deltas
 
 
-def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, "_Builder"]:
+LOD_COVERAGE = (0.5, 0.25, 0.12, 0.06, 0.03)  # MSFT_screencoverage: switch to level k+1 below this share
+
+
+def head_document(head: HeadRig, lods: tuple[HeadRig, ...] = ()) -> tuple[pygltflib.GLTF2, "_Builder"]:
     """A glTF document (and its binary buffer) holding the head mesh with one morph target per shape.
 
     With normals, every target carries POSITION and NORMAL deltas (three.js takes the base attribute
-    as the delta of a missing one, so all targets need the same set).
+    as the delta of a missing one, so all targets need the same set). ``lods``: lighter levels with the
+    same shapes, one mesh and node each, listed by node 0's ``MSFT_lod`` (in extensionsUsed only, so a
+    viewer without it shows the full head); only node 0 is in the scene.
     """
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(generator=f"assetgen {__version__}"))
     builder = _Builder(gltf)
+    for rig in (head, *lods):
+        _add_mesh(gltf, builder, rig, rig.mesh_name)
+    if lods:
+        gltf.nodes[0].extensions = {"MSFT_lod": {"ids": list(range(1, len(lods) + 1))}}
+        gltf.nodes[0].extras = {"MSFT_screencoverage": list(LOD_COVERAGE[:len(lods)]) + [0.0]}
+        gltf.extensionsUsed.append("MSFT_lod")
+    gltf.scenes.append(pygltflib.Scene(nodes=[0]))
+    gltf.scene = 0
+    return gltf, builder  # animations append to the builder's buffer before ``save``
+
+
+def _add_mesh(gltf: pygltflib.GLTF2, builder: "_Builder", head: HeadRig, name: str) -> None:
     attributes = pygltflib.Attributes(POSITION=builder.accessor(head.points.astype(np.float32), pygltflib.VEC3, bounds=True))
     if head.normals is not None:
         attributes.NORMAL = builder.accessor(head.normals.astype(np.float32), pygltflib.VEC3)
@@ -344,12 +361,9 @@ def head_document(head: HeadRig) -> tuple[pygltflib.GLTF2, "_Builder"]:
         if normal_deltas is not None:
             target.NORMAL = builder.morph_accessor(normal_deltas)
         targets.append(target)
-    gltf.meshes.append(pygltflib.Mesh(name=head.mesh_name, primitives=[pygltflib.Primitive(attributes=attributes, indices=indices, targets=targets)],
+    gltf.meshes.append(pygltflib.Mesh(name=name, primitives=[pygltflib.Primitive(attributes=attributes, indices=indices, targets=targets)],
                                       weights=[0.0] * len(targets), extras={"targetNames": head.shape_names}))
-    gltf.nodes.append(pygltflib.Node(name=head.mesh_name, mesh=0))
-    gltf.scenes.append(pygltflib.Scene(nodes=[0]))
-    gltf.scene = 0
-    return gltf, builder  # animations append to the builder's buffer before ``save``
+    gltf.nodes.append(pygltflib.Node(name=name, mesh=len(gltf.meshes) - 1))
 
 
 def _finish(gltf: pygltflib.GLTF2, builder: "_Builder") -> bytes:
@@ -358,31 +372,34 @@ def _finish(gltf: pygltflib.GLTF2, builder: "_Builder") -> bytes:
     return blob
 
 
-_HEAD_PARTS: dict[int, tuple[HeadRig, dict, bytes]] = {}
+_HEAD_PARTS: dict[tuple[int, ...], tuple[tuple[HeadRig, ...], dict, bytes]] = {}
 
 
-def _head_part(head: HeadRig) -> tuple[dict, bytes]:
+def _head_part(rigs: tuple[HeadRig, ...]) -> tuple[dict, bytes]:
     """The head's glTF JSON (as pygltflib serialises it) and binary buffer, built once per head: every
     line of a dialogue carries the same mesh and targets, and only its animation differs."""
-    cached = _HEAD_PARTS.get(id(head))
-    if cached is None or cached[0] is not head:
-        gltf, builder = head_document(head)
+    key = tuple(id(r) for r in rigs)
+    cached = _HEAD_PARTS.get(key)
+    if cached is None or any(a is not b for a, b in zip(cached[0], rigs)):
+        gltf, builder = head_document(rigs[0], rigs[1:])
         if len(_HEAD_PARTS) >= 4:
             _HEAD_PARTS.pop(next(iter(_HEAD_PARTS)))
-        cached = _HEAD_PARTS[id(head)] = (head, pygltflib.delete_empty_keys(pygltflib.gltf_asdict(gltf)), bytes(builder.blob))
+        cached = _HEAD_PARTS[key] = (rigs, pygltflib.delete_empty_keys(pygltflib.gltf_asdict(gltf)), bytes(builder.blob))
     return cached[1], cached[2]
 
 
-def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None) -> Path:
+def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None,
+               lods: tuple[HeadRig, ...] = ()) -> Path:
     """The head with one animation on node 0's morph weights, as .glb or .gltf + .bin, atomically.
 
     CUBICSPLINE from exact (or fitted) keys, else LINEAR samples. glTF CUBICSPLINE stores per key all
     in-tangents, then all values, then all out-tangents, in units per second. ``audio`` = {"uri",
     "mimeType"[, "mp3"]} adds the sidecar to MSFT_audio_emitter and the animation's extras, and an MP3
     sidecar to KHR_audio_emitter (both in extensionsUsed only: Babylon refuses files that require an
-    unratified extension).
+    unratified extension). ``lods``: lighter levels of ``head`` (see ``head_document``); the one
+    animation drives every level's weights.
     """
-    head_json, head_blob = _head_part(head)
+    head_json, head_blob = _head_part((head, *lods))
     doc = {**head_json, "accessors": list(head_json["accessors"]), "bufferViews": list(head_json["bufferViews"]),
            "scenes": [dict(scene) for scene in head_json["scenes"]]}
     blob = bytearray(head_blob)
@@ -401,7 +418,8 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     output = (np.stack([curves.in_tangents, curves.weights, curves.out_tangents], axis=1) if exact else curves.weights).astype(np.float32)
     sampler = {"input": accessor(curves.times.astype(np.float32), bounds=True), "output": accessor(output.ravel()),
                "interpolation": "CUBICSPLINE" if exact else "LINEAR"}
-    animation = {"name": name, "samplers": [sampler], "channels": [{"sampler": 0, "target": {"node": 0, "path": "weights"}}]}
+    animation = {"name": name, "samplers": [sampler],
+                 "channels": [{"sampler": 0, "target": {"node": node, "path": "weights"}} for node in range(1 + len(lods))]}
     used = list(head_json.get("extensionsUsed", []))
     extensions = dict(head_json.get("extensions", {}))
     if audio is not None:

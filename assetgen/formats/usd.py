@@ -155,13 +155,36 @@ def prim_name(name: str, taken: set[str]) -> str:
     return candidate
 
 
-def define_head(stage: Usd.Stage, head: HeadRig, root: str = "/Head") -> UsdGeom.Mesh:
-    """Author SkelRoot/Mesh/Skeleton/BlendShapes for ``head`` on ``stage`` and set its metadata."""
+def define_head(stage: Usd.Stage, head: HeadRig, root: str = "/Head", lods: tuple[HeadRig, ...] = ()) -> UsdGeom.Mesh:
+    """Author SkelRoot/Mesh/Skeleton/BlendShapes for ``head`` on ``stage`` and set its metadata.
+
+    ``lods``: lighter levels with the same shapes. The mesh then lives in a ``lod`` variant set on the
+    SkelRoot (``lod0`` the full head, the default; ``lod1``...), at the same path in every variant, so
+    the skeleton binding and every line's animation apply to whichever level is selected.
+    """
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if head.up_axis == "Y" else UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, head.meters_per_unit)
     skel_root = UsdSkel.Root.Define(stage, root)
     stage.SetDefaultPrim(skel_root.GetPrim())
-    mesh = UsdGeom.Mesh.Define(stage, f"{root}/{prim_name(head.mesh_name, set())}")
+    skeleton = UsdSkel.Skeleton.Define(stage, f"{root}/Skel")
+    skeleton.CreateJointsAttr(["root"])
+    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(1.0)]))
+    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(1.0)]))
+    mesh_path = f"{root}/{prim_name(head.mesh_name, set())}"
+    if not lods:
+        return _define_mesh(stage, head, mesh_path, skeleton)
+    variants = skel_root.GetPrim().GetVariantSets().AddVariantSet("lod")
+    for level, rig in enumerate((head, *lods)):
+        variants.AddVariant(f"lod{level}")
+        variants.SetVariantSelection(f"lod{level}")
+        with variants.GetVariantEditContext():
+            _define_mesh(stage, rig, mesh_path, skeleton)
+    variants.SetVariantSelection("lod0")
+    return UsdGeom.Mesh(stage.GetPrimAtPath(mesh_path))
+
+
+def _define_mesh(stage: Usd.Stage, head: HeadRig, path: str, skeleton: UsdSkel.Skeleton) -> UsdGeom.Mesh:
+    mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(head.points.astype(np.float32)))
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(head.faces), 3, np.int32)))
     mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(head.faces.reshape(-1).astype(np.int32)))
@@ -175,10 +198,6 @@ def define_head(stage: Usd.Stage, head: HeadRig, root: str = "/Head") -> UsdGeom
     if head.uvs is not None:
         primvars.CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, UsdGeom.Tokens.vertex).Set(
             Vt.Vec2fArray.FromNumpy(head.uvs.astype(np.float32)))
-    skeleton = UsdSkel.Skeleton.Define(stage, f"{root}/Skel")
-    skeleton.CreateJointsAttr(["root"])
-    skeleton.CreateBindTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(1.0)]))
-    skeleton.CreateRestTransformsAttr(Vt.Matrix4dArray([Gf.Matrix4d(1.0)]))
     binding = UsdSkel.BindingAPI.Apply(mesh.GetPrim())
     binding.CreateSkeletonRel().SetTargets([skeleton.GetPath()])
     binding.CreateJointIndicesPrimvar(constant=True, elementSize=1).Set(Vt.IntArray([0]))
@@ -199,12 +218,12 @@ def define_head(stage: Usd.Stage, head: HeadRig, root: str = "/Head") -> UsdGeom
     return mesh
 
 
-def write(head: HeadRig, path: Path) -> Path:
-    """Write the head as .usda/.usdc/.usd, atomically."""
+def write(head: HeadRig, path: Path, lods: tuple[HeadRig, ...] = ()) -> Path:
+    """Write the head (with a ``lod`` variant set when ``lods`` are given) as .usda/.usdc/.usd, atomically."""
     path = Path(path)
     with atomic_path(path) as temp:
         stage = Usd.Stage.CreateNew(str(temp))
-        define_head(stage, head)
+        define_head(stage, head, lods=lods)
         stage.GetRootLayer().Save()
         del stage
     return path

@@ -2,8 +2,8 @@
 
 Each frame shows the face from the front (left two thirds), the mouth in three-quarter view (top
 right) and the current phone, viseme and time (bottom right). Frames are raw RGB on ffmpeg's stdin
-(imageio-ffmpeg's bundled binary), encoded H.264 yuv420p; the WAV is muxed as AAC. The audio starts
-where the line's first phone starts (after the rest the curves begin with), so mouth and sound agree.
+(imageio-ffmpeg's bundled binary), encoded H.264 yuv420p; the WAV is muxed as AAC from time 0: the
+exported WAV already carries the rests the curves begin and end with, so mouth and sound agree.
 Encoder and muxer run single-threaded in bit-exact mode with no metadata: the same line gives the
 same bytes.
 """
@@ -20,7 +20,7 @@ from PIL import Image, ImageDraw
 
 from ..atomic import atomic_path
 from ..render import ShadedOptions, render_shaded
-from .line import LEAD_S, Animation, PreviewError, ReportLine
+from .line import Animation, PreviewError, ReportLine
 from .look import FaceLook
 from .sheet import label_font
 
@@ -153,8 +153,7 @@ def write_video(line: ReportLine, animation: Animation, faces: np.ndarray, look:
     duration = frame_count(animation.duration_s, options.fps) / options.fps
     path = Path(path)
     with atomic_path(path) as temp, tempfile.TemporaryFile() as log:
-        command = ffmpeg_command(imageio_ffmpeg.get_ffmpeg_exe(), temp, options.size, options.fps, duration, audio,
-                                 LEAD_S / line.rate, options)
+        command = ffmpeg_command(imageio_ffmpeg.get_ffmpeg_exe(), temp, options.size, options.fps, duration, audio, 0.0, options)
         try:
             process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log)
         except OSError as error:
