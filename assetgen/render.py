@@ -89,22 +89,8 @@ def render_mesh(points, faces, options: RenderOptions = RenderOptions(), face_co
         raise ValueError(f"view must be one of {sorted(VIEW_YAW_DEG)}, not {options.view!r}")
     points, faces = np.asarray(points, dtype=float), np.asarray(faces, dtype=np.int64)
     s = options.size * options.supersample
-    lo, hi = (np.asarray(b, dtype=float) for b in (options.frame or (points.min(0), points.max(0))))
-    yaw = np.radians(VIEW_YAW_DEG[options.view])
-    rot = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
-    centre = (lo + hi) / 2
-    corners = (np.array([[(i >> k & 1) for k in range(3)] for i in range(8)]) * (hi - lo) + lo - centre) @ rot.T
-    distance = np.linalg.norm(hi - lo) / 2 / np.tan(np.radians(options.fov_deg) / 2)
-    # Fit the framed box's projected corners, so framing does not depend on the pose.
-    extent = corners[:, :2] / (distance - corners[:, 2:])
-    mid = (extent.max(0) + extent.min(0)) / 2
-    focal = s * (1 - 2 * options.margin) / np.ptp(extent, axis=0).max()
-    view = (points - centre) @ rot.T
-    depth = distance - view[:, 2]
-    inv_w = 1.0 / np.maximum(depth, 1e-9)          # affine in screen space: interpolate this
-    sx = s / 2 + focal * (view[:, 0] * inv_w - mid[0])
-    sy = s / 2 - focal * (view[:, 1] * inv_w - mid[1])
-    tri = faces[(depth[faces] > 1e-6 * distance).all(1)]
+    sx, sy, inv_w, rot, visible = _camera(points, options, s, s)
+    tri = faces[visible[faces].all(1)]
     x, y = sx[tri], sy[tri]
     area = (x[:, 1] - x[:, 0]) * (y[:, 2] - y[:, 0]) - (x[:, 2] - x[:, 0]) * (y[:, 1] - y[:, 0])
     keep = area < -1e-12                           # counter-clockwise on a y-down screen is negative
@@ -135,13 +121,13 @@ def render_mesh(points, faces, options: RenderOptions = RenderOptions(), face_co
     bary_img = np.zeros((s * s, 3))
     bary_img[pixel[win]] = bary[win]
     hit = fid >= 0
-    normals = vertex_normals(view, faces)
+    normals = vertex_normals(points, faces) @ rot.T  # camera space
     normal = (bary_img[hit, :, None] * normals[tri[fid[hit]]]).sum(1)
     normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
     light = np.asarray(options.light, dtype=float) / np.linalg.norm(options.light)
     shade = options.ambient + (1 - options.ambient) * np.clip(normal @ light, 0, 1)
     colors = np.broadcast_to(options.color, (len(faces), 3)) if face_colors is None else np.asarray(face_colors)
-    face_index = np.flatnonzero((depth[faces] > 1e-6 * distance).all(1))[keep]
+    face_index = np.flatnonzero(visible[faces].all(1))[keep]
     image = np.tile(np.asarray(options.background, dtype=float) / 255, (s * s, 1))
     image[hit] = colors[face_index[fid[hit]]] * shade[:, None]
     image = image.reshape(s, s, 3)
@@ -273,8 +259,10 @@ class ShadedOptions:
     color: tuple[float, float, float] = (0.86, 0.66, 0.54)
 
 
-def _camera(points: np.ndarray, options: ShadedOptions, width: int, height: int):
-    """Screen x, y (pixels), 1/depth and camera-space rotation for ``points`` (fits ``frame`` as render_mesh)."""
+def _camera(points: np.ndarray, options: RenderOptions | ShadedOptions, width: int, height: int):
+    """Screen x, y (pixels), 1/depth (affine in screen space: interpolate it), the camera rotation and which
+    points lie in front of the camera. The framed box's projected corners fit the picture, so framing does
+    not depend on the pose."""
     lo, hi = (np.asarray(b, dtype=float) for b in (options.frame or (points.min(0), points.max(0))))
     yaw = np.radians(VIEW_YAW_DEG[options.view])
     rot = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
