@@ -139,3 +139,20 @@ def test_long_line_uses_the_banded_solver_and_matches_daqp():
     for a, b, c in zip(auto, exact, comps):
         assert np.abs(a.coefficients - b.coefficients).max() <= 1e-7
         assert_feasible(a, c, gamma, duration=12.0)
+
+
+@settings(max_examples=40, deadline=None, derandomize=True)
+@given(seed=st.integers(0, 10_000), m=st.integers(2, 25), half_width=st.floats(0.01, 0.4))
+def test_smallest_gamma_agrees_with_highs(seed, m, half_width):
+    """DAQP's LP answer is HiGHS's γ* (to 1e-7), and HiGHS alone decides when DAQP has no optimum."""
+    import daqp
+
+    c = component(*problem(seed, m, half_width), gamma=1.0)
+    fast = gamma_star(c)
+    real = daqp.solve
+    try:
+        daqp.solve = lambda *a, **k: (None, None, -1, None)  # as if DAQP gave up: the HiGHS path
+        reference = gamma_star(c)
+    finally:
+        daqp.solve = real
+    assert fast == pytest.approx(reference, rel=1e-7, abs=1e-9)
