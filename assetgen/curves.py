@@ -215,9 +215,11 @@ class _VisemeFit:
         moving[np.concatenate([head.shape(nm).indices for nm in names])] = True
         eigen = basis.eigenvectors[:, moving].reshape(basis.components, -1)
         deltas = np.stack([head.shape(nm).dense(n)[moving].ravel() for nm in names])
-        offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen])
+        # float32: a deviation is reported in mm, and halving the bytes halves the time of the two products
+        offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen]).astype(np.float32)
         still = float(np.linalg.norm(head.points[~moving] - basis.mean[~moving], axis=1).max(initial=0.0))
-        return _VisemeFit(names, p, b_base, p.T @ p + lam2 * np.eye(len(names)), lam2, recipes, offsets, eigen, still)
+        return _VisemeFit(names, p, b_base, p.T @ p + lam2 * np.eye(len(names)), lam2, recipes, offsets,
+                          eigen.astype(np.float32), still)
 
 
 _FITS: dict[tuple[int, int, int], tuple[object, object, object, _VisemeFit]] = {}
@@ -235,8 +237,8 @@ def _viseme_fit(head: HeadRig, basis: Basis, bound: BoundVisemes) -> _VisemeFit:
 
 def _largest_distance(flat: np.ndarray) -> float:
     """Largest vertex distance in (T, moving·3) xyz offsets."""
-    xyz = flat.reshape(len(flat), -1, 3)
-    return float(np.sqrt(np.einsum("tmk,tmk->tm", xyz, xyz).max(initial=0.0)))
+    square = flat * flat
+    return float(np.sqrt((square[:, 0::3] + square[:, 1::3] + square[:, 2::3]).max(initial=0.0)))
 
 
 def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
@@ -257,9 +259,9 @@ def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound:
     # so one DAQP workspace serves every frame (only the linear term changes)
     linear = -((b - fit.b_base) @ fit.p + fit.lam2 * priors)
     weights = np.clip(_box_qp(fit.h, linear), 0.0, 1.0)
-    y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
+    y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1).astype(np.float32)
     deviation = max(_largest_distance(y @ fit.offsets), fit.still) * head.meters_per_unit
-    inside = _largest_distance((fit.b_base + weights @ fit.p.T - b) @ fit.eigenvectors) * head.meters_per_unit
+    inside = _largest_distance((fit.b_base + weights @ fit.p.T - b).astype(np.float32) @ fit.eigenvectors) * head.meters_per_unit
     return Curves(tuple(fit.names), times, weights, None, None, head, deviation, 0.0, inside)
 
 
