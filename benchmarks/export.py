@@ -1,5 +1,7 @@
 """Writer speed: a 3-s line on the sample head to GLB + USDC, and a 25,000-vertex, 15-shape head
-(head layer once, then per line). Also the share of writer time spent inside pygltflib / pxr calls.
+(head layer once, then per line). Also the share of writer time spent inside the libraries' calls: the
+USD line layer authored and saved by usd-core alone (weights already converted), and the GLB's JSON
+encoding and file write (a line's GLB reuses the head part pygltflib serialised once per head).
 
 Run on demand:  python benchmarks/export.py
 The last line printed is a JSON object of the figures. Targets: 3-s line ≤ 20 ms; big head layer ≤ 300 ms,
@@ -7,9 +9,7 @@ The last line printed is a JSON object of the figures. Targets: 3-s line ≤ 20 
 """
 from __future__ import annotations
 
-import cProfile
 import json
-import pstats
 import sys
 import tempfile
 from pathlib import Path
@@ -58,17 +58,32 @@ def timed(fn, repeats=7) -> float:
     return median_ms(fn, repeats)
 
 
-def library_share(fn) -> float:
-    profile = cProfile.Profile()
-    profile.enable()
-    fn()
-    profile.disable()
-    stats = pstats.Stats(profile).stats
-    total = sum(v[2] for v in stats.values())  # tottime of every function
-    # the libraries that serialise: pygltflib, usd-core, and the json encoder our GLB writer calls
-    inside = sum(v[2] for (file, _, name), v in stats.items() if "pygltflib" in file or "pxr" in file or "json" in file
-                 or name.startswith("<built-in method pxr") or "_json" in name)
-    return inside / total if total else 0.0
+def library_ms(head_layer: Path, curves, out: Path, fps: float = 60.0) -> float:
+    """ms of the library calls alone for one line: usd-core authoring + saving the line layer, and the
+    GLB's JSON encoding + write, with every array converted beforehand."""
+    from pxr import Sdf, Usd, UsdSkel, Vt
+
+    frames = int(round((curves.times[-1] - curves.times[0]) * fps))
+    rows = [Vt.FloatArray.FromNumpy(r) for r in np.clip(curves.sample(curves.times[0] + np.arange(frames + 1) / fps), 0, 1).astype(np.float32)]
+    gltf_format.write_line(curves.rig, curves, "bench", out / "probe.glb")
+    head_json, blob = gltf_format._head_part((curves.rig,))
+
+    def usd():
+        stage = Usd.Stage.CreateNew(str(out / "floor.usdc"))
+        stage.SetTimeCodesPerSecond(fps)
+        root = stage.OverridePrim("/Head")
+        root.GetReferences().AddReference(str(head_layer))
+        anim = UsdSkel.Animation.Define(stage, "/Head/Skel/Anim")
+        anim.CreateBlendShapesAttr(list(curves.channels))
+        attr = anim.CreateBlendShapeWeightsAttr()
+        for frame, row in enumerate(rows):
+            attr.Set(row, Usd.TimeCode(frame))
+        stage.GetRootLayer().Save()
+
+    def glb():
+        (out / "floor.glb").write_bytes(json.dumps(head_json, separators=(",", ":")).encode() + blob)
+
+    return timed(usd) + timed(glb)
 
 
 def main() -> None:
@@ -94,10 +109,11 @@ def main() -> None:
             write_head_layer()
             figures[label] = {"vertices": len(head.points), "shapes": len(head.shapes), "seconds": targets.end,
                               "head_layer_ms": timed(write_head_layer, 3), "line_glb_usdc_ms": timed(write_line),
-                              "usd_line_layer_ms": timed(write_usd_line), "share_in_pygltflib_pxr": library_share(write_line)}
+                              "usd_line_layer_ms": timed(write_usd_line), "library_calls_ms": library_ms(head_layer, curves, out)}
             f = figures[label]
             print(f"{label}: head layer {f['head_layer_ms']:.1f} ms; line GLB+USDC {f['line_glb_usdc_ms']:.1f} ms "
-                  f"(USD line layer alone {f['usd_line_layer_ms']:.1f} ms); {100 * f['share_in_pygltflib_pxr']:.0f}% inside pygltflib/pxr/json",
+                  f"(USD line layer alone {f['usd_line_layer_ms']:.1f} ms); the library calls alone {f['library_calls_ms']:.1f} ms "
+                  f"({100 * f['library_calls_ms'] / f['line_glb_usdc_ms']:.0f}%)",
                   flush=True)
     print(json.dumps(figures))
 
