@@ -249,12 +249,12 @@ def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound:
     if times[-1] < targets.end - 1e-9:
         times = np.append(times, targets.end)
     b = pc_trajectory(trajectories, targets, times)
-    key_times = targets.components[0].times
+    # the prior glides from key to key (Neutral at the line's ends, where the mouth rests): a prior that
+    # switched at some frame would make the fit, and the channel curves, jump there
     neutral = fit.recipes["Neutral"]
-    nearest = np.argmin(np.abs(key_times[None, :] - times[:, None]), axis=1) if len(key_times) else np.zeros(len(times), int)
-    # before the first key and after the last the mouth is at rest: Neutral, so lines start and end alike
-    outside = (times < key_times[0]) | (times > key_times[-1]) if len(key_times) else np.ones(len(times), bool)
-    priors = np.stack([neutral if out else fit.recipes.get(targets.visemes[i], neutral) for i, out in zip(nearest, outside)])
+    key_times = np.concatenate([[targets.start], targets.components[0].times, [targets.end]])
+    key_recipes = np.stack([neutral] + [fit.recipes.get(v, neutral) for v in targets.visemes] + [neutral])
+    priors = np.stack([np.interp(times, key_times, key_recipes[:, s]) for s in range(key_recipes.shape[1])], axis=1)
     # min ‖P c − Δb‖² + λ² ‖c − prior‖² over 0 ≤ c ≤ 1: one small box QP per frame, sharing H = PᵀP + λ²I,
     # so one DAQP workspace serves every frame (only the linear term changes)
     linear = -((b - fit.b_base) @ fit.p + fit.lam2 * priors)

@@ -235,7 +235,7 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
 
     ``.usdz`` packs the line layer, the head layer and the audio into one package.
     """
-    from pxr import UsdMedia, UsdUtils
+    from pxr import UsdUtils
 
     path = Path(path)
     packaged = path.suffix.lower() == ".usdz"
@@ -243,33 +243,35 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
     frames = int(round((curves.times[-1] - curves.times[0]) * fps))
     times = curves.times[0] + np.arange(frames + 1) / fps
     weights = np.clip(curves.sample(times), 0.0, 1.0).astype(np.float32)
+    # authored on the layer itself: a stage would compose the referenced head for every line (2× slower)
     with atomic_path(layer_path) as temp:
-        stage = Usd.Stage.CreateNew(str(temp))
-        UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if rig.up_axis == "Y" else UsdGeom.Tokens.z)
-        UsdGeom.SetStageMetersPerUnit(stage, rig.meters_per_unit)
-        stage.SetTimeCodesPerSecond(fps)
-        stage.SetFramesPerSecond(fps)
-        stage.SetStartTimeCode(0)
-        stage.SetEndTimeCode(frames)
-        root = stage.OverridePrim("/Head")
-        root.GetReferences().AddReference(_relative(head_layer, path))
-        stage.SetDefaultPrim(root)
-        animation = UsdSkel.Animation.Define(stage, "/Head/Skel/Anim")
-        animation.CreateBlendShapesAttr(list(curves.channels))
-        attr = animation.CreateBlendShapeWeightsAttr()
-        for frame, row in enumerate(weights):
-            attr.Set(Vt.FloatArray.FromNumpy(row), Usd.TimeCode(frame))
-        UsdSkel.BindingAPI.Apply(stage.OverridePrim("/Head/Skel")).CreateAnimationSourceRel().SetTargets([animation.GetPath()])
-        if audio is not None:
-            sound = UsdMedia.SpatialAudio.Define(stage, "/Head/Audio")
-            sound.CreateFilePathAttr(Sdf.AssetPath(_relative(audio, path)))
-            sound.CreateAuralModeAttr(UsdMedia.Tokens.nonSpatial)
-            sound.CreatePlaybackModeAttr(UsdMedia.Tokens.onceFromStartToEnd)
-            sound.CreateStartTimeAttr(Sdf.TimeCode(0))
-            sound.CreateEndTimeAttr(Sdf.TimeCode(frames))
-            sound.CreateMediaOffsetAttr(0.0)
-        stage.GetRootLayer().Save()
-        del stage
+        layer = Sdf.Layer.CreateNew(str(temp))
+        with Sdf.ChangeBlock():
+            layer.pseudoRoot.SetInfo("upAxis", UsdGeom.Tokens.y if rig.up_axis == "Y" else UsdGeom.Tokens.z)
+            layer.pseudoRoot.SetInfo("metersPerUnit", rig.meters_per_unit)
+            layer.timeCodesPerSecond = layer.framesPerSecond = fps
+            layer.startTimeCode, layer.endTimeCode = 0, frames
+            root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
+            root.referenceList.Prepend(Sdf.Reference(_relative(head_layer, path)))
+            layer.defaultPrim = "Head"
+            skel = Sdf.PrimSpec(root, "Skel", Sdf.SpecifierOver)
+            animation = Sdf.PrimSpec(skel, "Anim", Sdf.SpecifierDef, "SkelAnimation")
+            _uniform(animation, "blendShapes", Sdf.ValueTypeNames.TokenArray, list(curves.channels))
+            attr = Sdf.AttributeSpec(animation, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
+            for frame, row in enumerate(weights):
+                layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
+            skel.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
+            Sdf.RelationshipSpec(skel, "skel:animationSource", custom=False).targetPathList.Prepend(animation.path)
+            if audio is not None:
+                sound = Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio")
+                _uniform(sound, "filePath", Sdf.ValueTypeNames.Asset, Sdf.AssetPath(_relative(audio, path)))
+                _uniform(sound, "auralMode", Sdf.ValueTypeNames.Token, "nonSpatial")
+                _uniform(sound, "playbackMode", Sdf.ValueTypeNames.Token, "onceFromStartToEnd")
+                _uniform(sound, "startTime", Sdf.ValueTypeNames.TimeCode, Sdf.TimeCode(0))
+                _uniform(sound, "endTime", Sdf.ValueTypeNames.TimeCode, Sdf.TimeCode(frames))
+                _uniform(sound, "mediaOffset", Sdf.ValueTypeNames.Double, 0.0)
+        layer.Save()
+        del layer
     if packaged:
         try:
             with atomic_path(path) as temp:
@@ -278,6 +280,10 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
         finally:
             layer_path.unlink(missing_ok=True)
     return path
+
+
+def _uniform(prim: Sdf.PrimSpec, name: str, kind, value) -> None:
+    Sdf.AttributeSpec(prim, name, kind, variability=Sdf.VariabilityUniform).default = value
 
 
 def _relative(target: Path, layer: Path) -> str:
