@@ -5,7 +5,8 @@ exported as they are. Two bases:
 
 - ``visemes`` (default): one channel per head blendshape the binding uses, as animators expect. At
   each sample, bounded least squares in the 8-D PC space finds weights c ∈ [0, 1] whose PC coordinates
-  P c come closest to the trajectory, regularised toward the nearest key's viseme recipe (15 shapes
+  P c come closest to the trajectory, regularised toward the keys' viseme recipes, interpolated in time
+  between keys (Neutral at the line's ends) so the channels never jump (15 shapes
   for 8 dimensions is underdetermined). At a met target the residual and the regulariser both vanish
   at the viseme's own recipe, so the weights are one-hot and the mesh is the artist's viseme.
 - ``pcs`` (exact): PC j becomes two targets ±κ s_j e_j with weights max(0, ±u_j(t))/κ, where u_j is
