@@ -61,24 +61,23 @@ def timed(fn, repeats=7) -> float:
 def library_ms(head_layer: Path, curves, out: Path, fps: float = 60.0) -> float:
     """ms of the library calls alone for one line: usd-core authoring + saving the line layer, and the
     GLB's JSON encoding + write, with every array converted beforehand."""
-    from pxr import Sdf, Usd, UsdSkel, Vt
+    from pxr import Sdf, Vt
 
     frames = int(round((curves.times[-1] - curves.times[0]) * fps))
     rows = [Vt.FloatArray.FromNumpy(r) for r in np.clip(curves.sample(curves.times[0] + np.arange(frames + 1) / fps), 0, 1).astype(np.float32)]
     gltf_format.write_line(curves.rig, curves, "bench", out / "probe.glb")
     head_json, blob = gltf_format._head_part((curves.rig,))
 
-    def usd():
-        stage = Usd.Stage.CreateNew(str(out / "floor.usdc"))
-        stage.SetTimeCodesPerSecond(fps)
-        root = stage.OverridePrim("/Head")
-        root.GetReferences().AddReference(str(head_layer))
-        anim = UsdSkel.Animation.Define(stage, "/Head/Skel/Anim")
-        anim.CreateBlendShapesAttr(list(curves.channels))
-        attr = anim.CreateBlendShapeWeightsAttr()
-        for frame, row in enumerate(rows):
-            attr.Set(row, Usd.TimeCode(frame))
-        stage.GetRootLayer().Save()
+    def usd():  # the calls write_line makes, on the layer, with the weights already Vt arrays
+        layer = Sdf.Layer.CreateNew(str(out / "floor.usdc"))
+        with Sdf.ChangeBlock():
+            root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
+            root.referenceList.Prepend(Sdf.Reference(str(head_layer)))
+            anim = Sdf.PrimSpec(Sdf.PrimSpec(root, "Skel", Sdf.SpecifierOver), "Anim", Sdf.SpecifierDef, "SkelAnimation")
+            attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
+            for frame, row in enumerate(rows):
+                layer.SetTimeSample(attr.path, float(frame), row)
+        layer.Save()
 
     def glb():
         (out / "floor.glb").write_bytes(json.dumps(head_json, separators=(",", ":")).encode() + blob)
