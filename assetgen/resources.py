@@ -15,6 +15,7 @@ from .errors import SchemaError
 _PACKAGE = Path(__file__).resolve().parent
 
 
+@lru_cache(maxsize=None)
 def data_dir(name: str) -> Path:
     """The folder ``schemas`` or ``templates``, wherever this install keeps it."""
     for candidate in (_PACKAGE / "_data" / name, _PACKAGE.parent / name):
