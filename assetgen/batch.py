@@ -36,6 +36,7 @@ DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"],
 
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+CHUNK_LINES = 8  # lines per pool task, at most
 
 
 class BatchError(AssetgenError):
@@ -335,15 +336,24 @@ def _run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: d
     try:
         with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
                                  initializer=_init_worker, initargs=(heads,)) as pool:
-            futures = [pool.submit(bake_line, job, out, head_layers) for job in pending]
-            for done, future in enumerate(as_completed(futures), 1):
-                record(future.result(), done)
+            # a few lines per task: one round trip per line cost the parent as much CPU as a worker
+            size = max(1, min(CHUNK_LINES, len(pending) // (4 * workers)))
+            futures = [pool.submit(_bake_lines, pending[k:k + size], out, head_layers) for k in range(0, len(pending), size)]
+            done = 0
+            for future in as_completed(futures):
+                for entry in future.result():
+                    done += 1
+                    record(entry, done)
     finally:
         for key, value in saved.items():
             if value is None:
                 os.environ.pop(key, None)
             else:
                 os.environ[key] = value
+
+
+def _bake_lines(jobs: list[LineJob], out: Path, head_layers: dict[str, Path]) -> list[dict]:
+    return [bake_line(job, out, head_layers) for job in jobs]
 
 
 def _bake_with_heads(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict[str, HeadContext]) -> dict:
