@@ -105,6 +105,19 @@ def prepare_head(head_path: Path | str, binding: str | None = None) -> HeadConte
     return HeadContext(head, bound, compute_basis(head, bound))
 
 
+def solve_utterance(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, line_id: str,
+                    rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None) -> tuple:
+    """Timed phones → viseme targets → one solved trajectory per PC: ``(LineTargets, [Trajectory])``.
+
+    ``rate`` scales the phones' times (0.5 = half speed); ``on_infeasible`` and ``gamma`` override the
+    style's policy and acceleration bound.
+    """
+    keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
+    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
+    options = SolveOptions(on_infeasible=on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
+    return targets, solve_line(line_id, targets.start, targets.end, list(targets.components), options)
+
+
 def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, line_id: str,
                 options: ExportOptions = ExportOptions(), head_layer: Path | None = None,
                 utterance: Utterance | None = None, gamma: float | None = None) -> dict:
@@ -122,11 +135,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     if utterance is None:
         utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
     phoneme_map = PhonemeMap.load(options.language)
-    keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
     rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
-    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
-    solve_options = SolveOptions(on_infeasible=options.on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
-    trajectories = solve_line(line_id, targets.start, targets.end, list(targets.components), solve_options)
+    targets, trajectories = solve_utterance(utterance, phoneme_map, basis, preset, line_id, rate, options.on_infeasible, gamma)
     curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps))
     if options.interpolation == "linear" and curves.in_tangents is not None:
         curves = resampled(curves, options.fps)

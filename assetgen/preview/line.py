@@ -15,12 +15,12 @@ import numpy as np
 
 from ..curves import CurveOptions, Curves, line_curves
 from ..errors import AssetgenError
-from ..export import HeadContext, prepare_head
+from ..export import HeadContext, prepare_head, solve_utterance
 from ..qp import Component
-from ..solve import SolveOptions, SolveReport, Trajectory, solve_line
+from ..solve import SolveReport, Trajectory
 from ..speech.model import Phone, Utterance
-from ..speech.visemes_map import CLOSURE_FRACTION, STOPS, KeyOptions, PhonemeMap, viseme_keys
-from ..targets import ConstraintPreset, LineTargets, build_targets, normalisation
+from ..speech.visemes_map import CLOSURE_FRACTION, STOPS, KeyOptions, PhonemeMap
+from ..targets import ConstraintPreset, LineTargets, normalisation
 from ..visemes import VISEMES
 
 LEAD_S = KeyOptions().lead_s  # export_line's rest before the first phone and after the last
@@ -295,8 +295,8 @@ def _identify(line: ReportLine, context: HeadContext) -> tuple[str, ...]:
 def animate(line: ReportLine, context: HeadContext, setting: Setting = Setting(), fps: float = 60.0) -> Animation:
     """The line on its head: the report's curves, or a re-solve from its phones for another setting.
 
-    A re-solve runs the steps ``export_line`` runs after speech (timed visemes, targets, solve,
-    channel curves) on the report's phones, so ``Setting(line style, 1)`` reproduces the report.
+    A re-solve runs ``export.solve_utterance`` (what ``export_line`` runs after speech) and the
+    channel curves on the report's phones, so ``Setting(line style, 1)`` reproduces the report.
     ``fps`` is the channel sample rate (exported ``visemes`` curves are samples, played linearly).
     """
     head, bound, basis = context.head, context.bound, context.basis
@@ -308,10 +308,8 @@ def animate(line: ReportLine, context: HeadContext, setting: Setting = Setting()
         preset = ConstraintPreset.load(setting.style or line.style or "normal")
         utterance = Utterance(line.text, line.phones, backend="report")
         phoneme_map = PhonemeMap("report", {p.ipa: p.viseme for p in line.phones}, line.path)
-        keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
-        targets = build_targets(keys, duration, basis, preset, rate=line.rate * setting.rate)
-        options = SolveOptions(on_infeasible=preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
-        trajectories = tuple(solve_line(line.id, targets.start, targets.end, list(targets.components), options))
+        targets, solved = solve_utterance(utterance, phoneme_map, basis, preset, line.id, rate=line.rate * setting.rate)
+        trajectories = tuple(solved)
         key_times = line.key_times(setting.rate)
     curves = line_curves(list(trajectories), head, basis, bound, targets, CurveOptions(basis=line.basis, fps=fps))
     n = len(curves.rig.points)
