@@ -206,8 +206,10 @@ def read_report(path: Path | str) -> ReportLine:
     if basis not in ("visemes", "pcs"):
         raise _broken(path, "/basis", f"'{basis}' is neither visemes nor pcs")
     spoken = phones[-1].end + 2 * LEAD_S if phones else duration
+    # the export's own rate and style when the report records them; older reports: inferred from the duration
+    rate = float(document["rate"]) if "rate" in document else round(spoken / duration, 5) if duration > 0 else 1.0
     return ReportLine(path=path, id=str(get(document, "id", "/id")), text=str(document.get("text", "")), duration_s=duration,
-                      phones=phones, rate=round(spoken / duration, 5) if duration > 0 else 1.0, trajectories=tuple(trajectories),
+                      phones=phones, rate=rate, style=document.get("style"), trajectories=tuple(trajectories),
                       components=tuple(components), rest=rest, scale=scale, basis=basis,
                       channels=tuple(get(document, "channels", "/channels")), outputs=outputs)
 
