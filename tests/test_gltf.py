@@ -1,9 +1,12 @@
+import dataclasses
+
 import numpy as np
 import pygltflib
 import pytest
 
 from assetgen.errors import HeadImportError, UnsupportedFormatError
 from assetgen.formats import read_head, write_head
+from assetgen.model import BlendShape
 
 from conftest import OCULUS_SHAPES, assert_same_head, tiny_head
 from gltf_builder import Doc
@@ -21,12 +24,15 @@ def test_round_trip_glb_and_gltf(tmp_path, head):
 
 
 def test_writer_uses_sparse_targets_for_sparse_shapes(tmp_path):
-    head = tiny_head(n_points=200)
+    base = tiny_head(n_points=200)
+    # every other shape moves every vertex: dense is smaller there (12 bytes a vertex against 16 a moved one)
+    shapes = tuple(s if k % 2 == 0 else BlendShape.from_dense(s.name, s.dense(200) + 1e-3) for k, s in enumerate(base.shapes))
+    head = dataclasses.replace(base, shapes=shapes)
     write_head(head, tmp_path / "h.glb")
     gltf = pygltflib.GLTF2.load(str(tmp_path / "h.glb"))
     targets = gltf.meshes[0].primitives[0].targets
     sparse = [gltf.accessors[t["POSITION"]].sparse is not None for t in targets]
-    assert sparse == [k % 2 == 0 for k in range(len(targets))]  # quarter-moved shapes are sparse
+    assert sparse == [k % 2 == 0 for k in range(len(targets))]  # quarter-moved shapes are sparse, fully moved dense
     assert gltf.meshes[0].extras["targetNames"] == head.shape_names
     assert len(gltf.meshes[0].weights) == len(targets)
     assert_same_head(head, read_head(tmp_path / "h.glb"))

@@ -283,13 +283,14 @@ class _Builder:
         return len(self.gltf.accessors) - 1
 
     def morph_accessor(self, deltas: np.ndarray) -> int:
-        """POSITION deltas, sparse when fewer than a third of the vertices move (min/max include zeros)."""
+        """Morph deltas, sparse whenever that is smaller: 16 bytes per moved vertex (index + xyz) against 12
+        per vertex dense, so below three quarters of the vertices (min/max include the implicit zeros)."""
         deltas = deltas.astype(np.float32)
         moved = np.flatnonzero(np.any(deltas != 0, axis=1)).astype(np.uint32)
         bounds = np.vstack([deltas, np.zeros((1, 3), np.float32)]) if len(moved) < len(deltas) else deltas
         acc = pygltflib.Accessor(componentType=pygltflib.FLOAT, count=len(deltas), type=pygltflib.VEC3,
                                  min=bounds.min(axis=0).tolist(), max=bounds.max(axis=0).tolist())
-        if 3 * len(moved) < len(deltas):
+        if 4 * len(moved) < 3 * len(deltas):
             acc.byteOffset = None  # pygltflib's default 0 on a view-less accessor is a validator error
             acc.sparse = pygltflib.Sparse(
                 count=len(moved),
@@ -313,9 +314,12 @@ def _target_deltas(head: HeadRig) -> list[tuple[np.ndarray, np.ndarray | None]]:
         return cached[1]
     n = len(head.points)
     deltas = []
+    # against the base normals computed the same way, not the stored ones: where a vertex's faces do not
+    # move its normal delta is then exactly zero (not float noise), so NORMAL targets stay sparse
+    base = vertex_normals(head.points, head.faces) if head.normals is not None else None
     for shape in head.shapes:
         dense = shape.dense(n)
-        normals = vertex_normals(head.points + dense, head.faces) - head.normals if head.normals is not None else None
+        normals = vertex_normals(head.points + dense, head.faces) - base if base is not None else None
         deltas.append((dense, normals))
     if len(_TARGET_CACHE) >= 4:
         _TARGET_CACHE.pop(next(iter(_TARGET_CACHE)))
