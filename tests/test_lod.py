@@ -7,8 +7,8 @@ from hypothesis import given, settings, strategies as st
 
 from assetgen.errors import AssetgenError
 from assetgen.formats import read_head
-from assetgen.lod import (Lod, LodError, LodOptions, SurfaceMap, _closest_barycentric, build_lods, estimate_mouth_width,
-                          locate, transfer_shapes)
+from assetgen.lod import Lod, LodError, LodOptions, SurfaceMap, build_lods, estimate_mouth_width, locate, transfer_shapes
+from assetgen.lod.surface import _closest_barycentric
 from assetgen.model import BlendShape, HeadRig, Inbetween
 from assetgen.sample_head import EYE, EYELID, SKIN, sample_head_parts
 

@@ -1,0 +1,65 @@
+"""How to build a LOD chain (:class:`LodOptions`) and the error raised for invalid options or heads."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import AssetgenError
+
+
+class LodError(AssetgenError):
+    """Level-of-detail options are invalid (ratios, weights, vertex indices) or the head has no triangles."""
+
+
+@dataclass(frozen=True)
+class LodOptions:
+    """How to build a LOD chain.
+
+    Parameters
+    ----------
+    ratios : tuple of float
+        Vertex count of each level as a fraction of the head's, strictly decreasing, in (0, 1].
+        Default (1.0, 0.5, 0.25); 1.0 is the head itself.
+    detail_weight : float
+        The detail region keeps this many times the vertex fraction the static region keeps (all of
+        its vertices at most). 1 decimates uniformly. Default 2.5.
+    motion_threshold : float
+        A vertex moved further than this fraction of the head size by any shape or in-between is
+        deforming. Default 1e-3 (0.4 mm on a 40 cm head diagonal).
+    halo : float
+        Vertices within this fraction of the head size of a deforming or open-border vertex join the
+        detail region (teeth, mouth cavity, lid margins). Default 0.02.
+    small_part : float
+        Closed parts (connected components without borders) smaller than this fraction of the head
+        size (bounding-box diagonals), such as eyeballs, are detail. Default 0.15.
+    detail_vertices : tuple of int
+        Vertex indices to treat as detail whatever the rules above say. Default none.
+    lock_stretch : float
+        Vertices on an edge whose ends some shape moves apart by more than this many times the edge's
+        rest length are never collapsed: the mouth corners, where the lips part (collapsing them
+        webs the opening). Default 2.0.
+    lock_lip_line : bool
+        Never collapse the lips' meeting line (see :func:`lip_line`), so the mouth keeps its full
+        outline and closes exactly at every level, as open borders (eye rims) do. Default True.
+    max_error : float
+        Deformation error to refine towards, as a fraction of the mouth width: full-head vertices
+        deformed worse than this are pinned and the level is decimated again. Default 0.02.
+    refine_rounds : int
+        At most this many refinements; they also stop when the pinned vertices (these and the lip
+        line, mouth corners and tiny parts) would take half of the detail region's vertex budget. 0
+        disables refinement. Default 6.
+    mouth_width_m : float or None
+        Mouth width in metres, the scale of the relative errors; None estimates it from the shapes
+        (see :func:`estimate_mouth_width`). Default None.
+    """
+
+    ratios: tuple[float, ...] = (1.0, 0.5, 0.25)
+    detail_weight: float = 2.5
+    motion_threshold: float = 1e-3
+    halo: float = 0.02
+    small_part: float = 0.15
+    detail_vertices: tuple[int, ...] = ()
+    lock_stretch: float = 2.0
+    lock_lip_line: bool = True
+    max_error: float = 0.02
+    refine_rounds: int = 6
+    mouth_width_m: float | None = None
