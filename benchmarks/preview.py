@@ -77,7 +77,7 @@ def main() -> int:
     print(f"  MP4 (library call, median of 3)  {mp4_s:6.2f} s   target ≤ {TARGET_S:g} s")
     print(f"  MP4 (assetgen preview, new process) {cli_s:6.2f} s")
     print(f"  rendering alone                  {render_s:6.2f} s = {render_s / frames * 1000:.1f} ms/frame")
-    print(f"  stages  " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items()))
+    print("  stages  " + ", ".join(f"{k} {v:.2f} s" for k, v in stages.items()))
     print(f"  contact sheet (4 settings)       {sheet_s:6.2f} s;  curves plot {curves_s:.2f} s;  MP4 {size_kb:.0f} kB")
     print(json.dumps(figures))
     return 0 if figures["within_target"] else 1

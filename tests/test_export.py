@@ -4,7 +4,6 @@ import re
 import wave
 
 import numpy as np
-import pygltflib
 import pytest
 from pxr import Usd, UsdGeom, UsdSkel
 
