@@ -127,7 +127,7 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
         if options.lods:
             settings["lods"] = list(options.lods)
         if settings["lods"] and (problem := lods_problem(settings["lods"])):
-            where = f"{pointer}/lods" if "lods" in line else "/defaults/lods" if not options.lods else "--lods"
+            where = "--lods" if options.lods else f"{pointer}/lods" if "lods" in line else "/defaults/lods"
             raise SchemaError(f"{script}: {where}: {problem}")
         audio = _inside(Path(line["audio"]), root, "audio", f"{pointer}/audio", script, options.allow_outside) if "audio" in line else None
         timing = _inside(Path(line["timing"]), root, "timing", f"{pointer}/timing", script, options.allow_outside) if "timing" in line else None
