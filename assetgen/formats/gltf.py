@@ -348,7 +348,7 @@ def head_document(head: HeadRig, lods: tuple[HeadRig, ...] = ()) -> tuple[pygltf
         gltf.extensionsUsed.append("MSFT_lod")
     gltf.scenes.append(pygltflib.Scene(nodes=[0]))
     gltf.scene = 0
-    return gltf, builder  # animations append to the builder's buffer before ``save``
+    return gltf, builder
 
 
 def _add_mesh(gltf: pygltflib.GLTF2, builder: "_Builder", head: HeadRig, name: str) -> None:
