@@ -219,6 +219,8 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
          progress: Progress | None = None) -> dict:
     """Bake every line of ``script`` into ``out``; returns the manifest (also ``out/manifest.json``)."""
     script, out = Path(script), Path(out)
+    if options.jobs > 1 and not options.scheduler:
+        _warm_workers()  # the workers' parent imports the pipeline while this one reads the script
     document = load_script(script)
     jobs, head_paths = plan(script, document, options)
     try:
@@ -327,15 +329,46 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                                 "skipped": skipped, "failed": failed, "total": len(jobs)}}
 
 
-def _run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
-                 heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
-    # fresh workers with one BLAS thread each: N processes × N BLAS threads oversubscribe the cores
-    # (measured: 2 workers were slower than 1), and a forked OpenBLAS pool is not safe to reuse
+def _pool_context():
+    """Workers fork from a server that imported the pipeline once ("forkserver"), or start afresh ("spawn"
+    where there is no forkserver). Never a plain fork of this process: its BLAS thread pool is not safe
+    to reuse in a child."""
+    return multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+
+
+def _warm_workers() -> None:
+    """Start the fork server now, with one BLAS thread and the pipeline imported (about a second), so
+    the pool's workers start at once when the lines are ready. Two workers that each kept 2 BLAS threads
+    oversubscribed the cores and were slower than one."""
+    if _pool_context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
     saved = {k: os.environ.get(k) for k in BLAS_THREADS}
     os.environ.update({k: "1" for k in BLAS_THREADS})
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_init_worker, initargs=(heads,)) as pool:
+        multiprocessing.set_forkserver_preload(["assetgen.export"])
+        forkserver.ensure_running()
+    finally:
+        _restore(saved)
+
+
+def _restore(saved: dict[str, str | None]) -> None:
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
+def _run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
+                 heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
+    _warm_workers()  # started already by ``bake``; a no-op then
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: "1" for k in BLAS_THREADS})  # for spawned workers
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_init_worker,
+                                 initargs=(heads,)) as pool:
             # a few lines per task: one round trip per line cost the parent as much CPU as a worker
             size = max(1, min(CHUNK_LINES, len(pending) // (4 * workers)))
             futures = [pool.submit(_bake_lines, pending[k:k + size], out, head_layers) for k in range(0, len(pending), size)]
@@ -345,11 +378,7 @@ def _run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: d
                     done += 1
                     record(entry, done)
     finally:
-        for key, value in saved.items():
-            if value is None:
-                os.environ.pop(key, None)
-            else:
-                os.environ[key] = value
+        _restore(saved)
 
 
 def _bake_lines(jobs: list[LineJob], out: Path, head_layers: dict[str, Path]) -> list[dict]:
