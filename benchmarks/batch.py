@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import shutil
 import subprocess
 import sys
@@ -31,13 +30,46 @@ def script(folder: Path, n: int, changed: bool = False) -> Path:
     return path
 
 
+def _tree(pid: int) -> list[int]:
+    """The process and all its descendants (workers fork from a server, so they are grandchildren)."""
+    found, todo = [], [pid]
+    while todo:
+        p = todo.pop()
+        found.append(p)
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            try:
+                todo += [int(c) for c in (task / "children").read_text().split()]
+            except OSError:
+                pass
+    return found
+
+
+def _memory_mb(pids: list[int]) -> tuple[float, float]:
+    """(summed PSS, largest RSS) in MB: PSS splits pages the processes share, so the sum is real memory."""
+    pss = rss = 0
+    for p in pids:
+        try:
+            fields = dict(line.split(":", 1) for line in Path(f"/proc/{p}/smaps_rollup").read_text().splitlines()[1:])
+        except (OSError, ValueError):
+            continue
+        pss += int(fields["Pss"].split()[0])
+        rss = max(rss, int(fields["Rss"].split()[0]))
+    return pss / 1024, rss / 1024
+
+
 def run(path: Path, out: Path, jobs: int) -> dict:
     started = time.perf_counter()
-    result = subprocess.run([sys.executable, "-m", "assetgen", "bake", str(path), "--out", str(out), "--jobs", str(jobs), "--json"],
-                            capture_output=True, text=True, check=True)
+    process = subprocess.Popen([sys.executable, "-m", "assetgen", "bake", str(path), "--out", str(out), "--jobs", str(jobs), "--json"],
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    peak_pss = peak_rss = 0.0
+    while process.poll() is None:  # sample the whole tree: rusage misses workers that are not our children
+        pss, rss = _memory_mb(_tree(process.pid))
+        peak_pss, peak_rss = max(peak_pss, pss), max(peak_rss, rss)
+        time.sleep(0.1)
     elapsed = time.perf_counter() - started
-    peak_mb = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024
-    return {"seconds": elapsed, "peak_rss_mb": peak_mb, **json.loads(result.stdout)}
+    if process.returncode != 0:
+        raise SystemExit(f"bake failed with status {process.returncode}")
+    return {"seconds": elapsed, "peak_pss_mb": peak_pss, "peak_rss_mb": peak_rss, **json.loads(process.stdout.read())}
 
 
 def io_floor_ms(folder: Path, count: int = 20) -> float:
@@ -85,10 +117,10 @@ def main() -> None:
         for jobs in (1, 2):
             r = run(path, folder / f"out{jobs}", jobs)
             figures[f"jobs_{jobs}"] = {"lines_per_s": args.lines / r["seconds"], "real_time_factor": r["duration"] / r["seconds"],
-                                       "peak_rss_mb": r["peak_rss_mb"], "seconds": r["seconds"]}
+                                       "peak_pss_mb": r["peak_pss_mb"], "peak_rss_mb": r["peak_rss_mb"], "seconds": r["seconds"]}
             f = figures[f"jobs_{jobs}"]
-            print(f"--jobs {jobs}: {f['lines_per_s']:.1f} lines/s, {f['real_time_factor']:.0f}x real time, peak RSS {f['peak_rss_mb']:.0f} MB "
-                  f"(largest process), {f['seconds']:.1f} s", flush=True)
+            print(f"--jobs {jobs}: {f['lines_per_s']:.1f} lines/s, {f['real_time_factor']:.0f}x real time, peak memory {f['peak_pss_mb']:.0f} MB "
+                  f"(PSS, all processes; largest process RSS {f['peak_rss_mb']:.0f} MB), {f['seconds']:.1f} s", flush=True)
         script(folder, args.lines, changed=True)
         r = run(path, folder / "out2", 2)
         figures["one_changed_line_s"] = r["seconds"]
