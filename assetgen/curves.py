@@ -19,7 +19,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.interpolate import BSpline, PchipInterpolator, PPoly
+from scipy.interpolate import BSpline, PPoly
 from scipy.optimize import lsq_linear
 
 from .basis import Basis
@@ -96,8 +96,32 @@ def fitted_cubic(curves: Curves) -> Curves:
     PCHIP never overshoots: on each segment the weight stays between its two key values, so the curve
     remains in [0, 1] between keys, passes through every sample, and is C¹ where LINEAR has kinks.
     """
-    slopes = PchipInterpolator(curves.times, curves.weights, axis=0).derivative()(curves.times)
+    slopes = pchip_slopes(curves.times, curves.weights)
     return replace(curves, in_tangents=slopes, out_tangents=slopes.copy())
+
+
+def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Fritsch–Carlson tangents at the samples, per column of ``y`` — what scipy's PchipInterpolator
+    uses (its tests pin the two together), without building the interpolant for every line."""
+    h = np.diff(x)[:, None]
+    m = np.diff(y, axis=0) / h
+    d = np.zeros_like(y)
+    if len(x) < 3:
+        d[:] = m[0] if len(m) else 0.0
+        return d
+    w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+    same = (np.sign(m[:-1]) * np.sign(m[1:]) > 0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        d[1:-1] = np.where(same, (w1 + w2) / (w1 / m[:-1] + w2 / m[1:]), 0.0)
+    d[0], d[-1] = _pchip_end(h[0], h[1], m[0], m[1]), _pchip_end(h[-1], h[-2], m[-1], m[-2])
+    return d
+
+
+def _pchip_end(h0, h1, m0, m1) -> np.ndarray:
+    """A one-sided three-point slope, kept shape-preserving (scipy's ``_edge_case``)."""
+    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
+    d = np.where(np.sign(d) != np.sign(m0), 0.0, d)
+    return np.where((np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3 * np.abs(m0)), 3 * m0, d)
 
 
 def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:

@@ -65,7 +65,7 @@ def run(path: Path, out: Path, jobs: int) -> dict:
     while process.poll() is None:  # sample the whole tree: rusage misses workers that are not our children
         pss, rss = _memory_mb(_tree(process.pid))
         peak_pss, peak_rss = max(peak_pss, pss), max(peak_rss, rss)
-        time.sleep(0.1)
+        time.sleep(0.5)  # smaps_rollup walks page tables: sampled often it slows the bake it measures
     elapsed = time.perf_counter() - started
     if process.returncode != 0:
         raise SystemExit(f"bake failed with status {process.returncode}")
