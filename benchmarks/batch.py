@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shutil
 import subprocess
 import sys
@@ -58,6 +59,7 @@ def _memory_mb(pids: list[int]) -> tuple[float, float]:
 
 
 def run(path: Path, out: Path, jobs: int) -> dict:
+    os.sync()  # the previous run's gigabyte of assets is flushed first, not while this one runs
     started = time.perf_counter()
     process = subprocess.Popen([sys.executable, "-m", "assetgen", "bake", str(path), "--out", str(out), "--jobs", str(jobs), "--json"],
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
