@@ -74,3 +74,16 @@ def test_report_names_each_levels_cost_and_error(lod_line):
     assert full["max_error_m"] == 0 and full["vertices"] == 3152
     assert half["max_error_relative"] <= 0.02 and half["vertices"] == pytest.approx(3152 / 2, rel=0.05)
     assert quarter["vertices"] < half["vertices"] and quarter["worst_shape"] in report["channels"]
+
+
+def test_threejs_plays_the_full_head_of_a_lod_file(lod_line, tmp_path):
+    """A viewer without MSFT_lod shows node 0, the full head, driven as in a file without levels."""
+    from test_validate import probe
+
+    out, report = lod_line
+    plain = export_line("Hola, ¿cómo estás?", HEAD, tmp_path, "hola", ExportOptions(formats=("glb",)))
+    times = np.linspace(0.1, report["duration"] - 0.1, 5)
+    with_lods, without = probe(out / "hola.glb", *times), probe(tmp_path / "hola.glb", *times)
+    assert with_lods["morphTargetDictionary"] == without["morphTargetDictionary"]
+    assert np.allclose(with_lods["influences"], without["influences"], atol=1e-6)
+    assert plain["channels"] == report["channels"]
