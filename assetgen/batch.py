@@ -26,7 +26,7 @@ from .errors import AssetgenError, SchemaError
 from .export import ExportOptions, HeadContext, export_line, lods_problem, prepare_head
 from .formats import usd as usd_format
 from .progress import Progress
-from .resources import template_path, validate
+from .resources import schema_text, template_path, validate
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
             "mp3", "lods")
@@ -68,12 +68,17 @@ class LineJob:
     result: dict = field(default_factory=dict)
 
 
-def load_script(path: Path) -> dict:
-    """A dialogue script (.yaml/.yml or .json), validated against ``schemas/dialogue.schema.json``."""
+def load_script(path: Path, digests: "_Digests | None" = None) -> dict:
+    """A dialogue script (.yaml/.yml or .json), validated against ``schemas/dialogue.schema.json``.
+
+    ``digests``: an output folder's remembered digests; a script text that already validated there (same
+    assetgen version, same schema) is not validated again, which is a third of a 1,000-line re-bake.
+    """
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise SchemaError(f"{path}: cannot read the script ({error})") from None
+    digest = hashlib.sha256(f"{__version__}\0{schema_text('dialogue')}\0{text}".encode()).hexdigest()
     try:
         if path.suffix.lower() in (".yaml", ".yml"):
             import yaml
@@ -83,7 +88,10 @@ def load_script(path: Path) -> dict:
             document = json.loads(text)
     except Exception as error:  # yaml and json both name the line in their message
         raise SchemaError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'JSON'}: {error}") from None
-    validate(document, "dialogue", path)
+    if digests is None or digests.known.get("script") != digest:
+        validate(document, "dialogue", path)
+        if digests is not None:
+            digests.known["script"] = digest  # saved with the bake's other digests
     return document
 
 
@@ -221,7 +229,8 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
     script, out = Path(script), Path(out)
     if options.jobs > 1 and not options.scheduler:
         _warm_workers()  # the workers' parent imports the pipeline while this one reads the script
-    document = load_script(script)
+    digests = _Digests(out)
+    document = load_script(script, digests)
     jobs, head_paths = plan(script, document, options)
     try:
         out.mkdir(parents=True, exist_ok=True)
@@ -230,7 +239,7 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
     lock = out / ".assetgen-bake.lock"
     _take_lock(lock, out)
     try:
-        return _bake(script, out, options, jobs, head_paths, progress or Progress())
+        return _bake(script, out, options, jobs, head_paths, progress or Progress(), digests)
     finally:
         lock.unlink(missing_ok=True)
 
@@ -257,13 +266,12 @@ def _take_lock(lock: Path, out: Path) -> None:
 
 
 def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, Path],
-          progress: Progress) -> dict:
+          progress: Progress, digests: "_Digests") -> dict:
     manifest_path = out / "manifest.json"
     # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
     for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*")]:
         if leftover.is_file() and leftover.name not in (".assetgen-bake.lock", ".assetgen-digests.json"):
             leftover.unlink(missing_ok=True)
-    digests = _Digests(out)
     previous = {}
     if manifest_path.is_file():
         try:
@@ -433,5 +441,7 @@ def _write_manifest(path: Path, jobs: list[LineJob], results: dict[str, dict]) -
     counts = {s: sum(e["status"] == s for e in lines) for s in ("baked", "failed")}
     manifest = {"lines": lines, "summary": {**counts, "total": len(jobs),
                                             "duration": sum(e["duration"] or 0.0 for e in lines)}}
-    write_text(path, json.dumps(manifest, indent=1, ensure_ascii=False) + "\n")
+    # one line per line of dialogue: readable and diffable, and the C encoder (indent= is pure Python)
+    entries = ",\n  ".join(json.dumps(e, ensure_ascii=False) for e in lines)
+    write_text(path, f'{{"lines": [\n  {entries}\n ],\n "summary": {json.dumps(manifest["summary"])}}}\n')
     return manifest

@@ -29,9 +29,15 @@ def template_path(*parts: str) -> Path:
 
 
 @lru_cache(maxsize=None)
+def schema_text(name: str) -> str:
+    """The text of ``schemas/NAME.schema.json``."""
+    return (data_dir("schemas") / f"{name}.schema.json").read_text(encoding="utf-8")
+
+
+@lru_cache(maxsize=None)
 def schema(name: str) -> dict:
     """The JSON schema ``schemas/NAME.schema.json``."""
-    return json.loads((data_dir("schemas") / f"{name}.schema.json").read_text(encoding="utf-8"))
+    return json.loads(schema_text(name))
 
 
 def validate(document: object, schema_name: str, source: Path | str) -> None:

@@ -252,3 +252,20 @@ def test_script_levels_of_detail(scene, tmp_path):
     scene.write_text(bad, encoding="utf-8")
     with pytest.raises(SchemaError, match=r"cafe.yaml: /defaults/lods: \[0.5, 1.0\]: levels must decrease from the finest"):
         bake(scene, tmp_path / "bad")
+
+
+def test_a_script_validated_in_this_folder_is_not_validated_again(scene, tmp_path, monkeypatch):
+    import assetgen.batch as batch
+
+    calls = []
+    real = batch.validate
+    monkeypatch.setattr(batch, "validate", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
+    out = tmp_path / "out"
+    bake(scene, out)
+    bake(scene, out)
+    assert calls == [scene]  # the second bake trusted the same text
+    scene.write_text(scene.read_text(encoding="utf-8").replace("{id: c001,", "{id: c001, bogus: 1,", 1), encoding="utf-8")
+    with pytest.raises(SchemaError, match="bogus"):
+        bake(scene, out)  # an edited script is validated again
+    manifest = (out / "manifest.json").read_text()
+    assert manifest.count("\n") == 20 + 3 and json.loads(manifest)["summary"]["baked"] == 20  # one line per line of dialogue
