@@ -227,8 +227,8 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
          progress: Progress | None = None) -> dict:
     """Bake every line of ``script`` into ``out``; returns the manifest (also ``out/manifest.json``)."""
     script, out = Path(script), Path(out)
-    if options.jobs > 1 and not options.scheduler:
-        _warm_workers()  # the workers' parent imports the pipeline while this one reads the script
+    if options.jobs > 1 and not options.scheduler and (options.force or not (out / "manifest.json").is_file()):
+        _warm_workers()  # a first bake: the workers' parent imports the pipeline while this one reads the script
     digests = _Digests(out)
     document = load_script(script, digests)
     jobs, head_paths = plan(script, document, options)
@@ -323,7 +323,6 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     for job in pending:  # the writers' digests are current: the next bake need not read these files again
         for output in results[job.id]["outputs"].values():
             digests.sha256(out / output["path"], known=output["sha256"])
-    digests.save()
     by_id = {j.id: j for j in jobs}
     usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
                                          _head_layer_path(out, by_id[e["id"]]), e["duration"], float(by_id[e["id"]].settings["fps"]),
@@ -331,7 +330,13 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                  for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
     if usd_lines:
         fps = max(float(j.settings["fps"]) for j in jobs)
-        usd_format.write_dialogue(out / "dialogue.usda", usd_lines, fps)
+        # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
+        key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
+        dialogue = out / "dialogue.usda"
+        if digests.known.get("dialogue", [None])[0] != key or digests.sha256(dialogue) != digests.known["dialogue"][1]:
+            usd_format.write_dialogue(dialogue, usd_lines, fps)
+            digests.known["dialogue"] = [key, _file_hash(dialogue)]
+    digests.save()
     failed = manifest["summary"]["failed"]
     return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
                                 "skipped": skipped, "failed": failed, "total": len(jobs)}}
@@ -371,7 +376,7 @@ def _restore(saved: dict[str, str | None]) -> None:
 
 def _run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
                  heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
-    _warm_workers()  # started already by ``bake``; a no-op then
+    _warm_workers()  # a no-op when ``bake`` started it already
     saved = {k: os.environ.get(k) for k in BLAS_THREADS}
     os.environ.update({k: "1" for k in BLAS_THREADS})  # for spawned workers
     try:

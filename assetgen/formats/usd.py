@@ -295,7 +295,9 @@ def _relative(target: Path, layer: Path) -> str:
     import os
 
     # abspath, not resolve: no symlink lookups per call (a dialogue relates thousands of files)
-    return "./" + os.path.relpath(os.path.abspath(target), os.path.dirname(os.path.abspath(layer))).replace(os.sep, "/")
+    folder, target = os.path.dirname(os.path.abspath(layer)), os.path.abspath(target)
+    inside = target[len(folder) + 1:] if target.startswith(folder + os.sep) else os.path.relpath(target, folder)
+    return "./" + inside.replace(os.sep, "/")
 
 
 HEAD_SPACING_M = 0.4  # the timeline's heads stand this far apart, beside /Dialogue
