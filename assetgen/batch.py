@@ -23,8 +23,9 @@ from typing import Callable
 from . import __version__
 from .atomic import write_text
 from .errors import AssetgenError, SchemaError
-from .export import ExportOptions, HeadContext, export_line, lods_problem, prepare_head
+from .export import ExportOptions, HeadContext, export_line, prepare_head
 from .formats import usd as usd_format
+from .lod.options import ratios_problem
 from .progress import Progress
 from .resources import schema_text, template_path, validate
 
@@ -134,9 +135,9 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
             settings["formats"] = list(options.formats)
         if options.lods:
             settings["lods"] = list(options.lods)
-        if settings["lods"] and (problem := lods_problem(settings["lods"])):
+        if settings["lods"] and (problem := ratios_problem(settings["lods"])):
             where = "--lods" if options.lods else f"{pointer}/lods" if "lods" in line else "/defaults/lods"
-            raise SchemaError(f"{script}: {where}: {problem}")
+            raise SchemaError(f"{script}: {where} {list(settings['lods'])}{problem}")
         audio = _inside(Path(line["audio"]), root, "audio", f"{pointer}/audio", script, options.allow_outside) if "audio" in line else None
         timing = _inside(Path(line["timing"]), root, "timing", f"{pointer}/timing", script, options.allow_outside) if "timing" in line else None
         jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing))

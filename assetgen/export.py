@@ -21,6 +21,7 @@ from .errors import AssetgenError
 from .formats import gltf as gltf_format
 from .formats import read_head
 from .formats import usd as usd_format
+from .lod.options import ratios_problem
 from .solve import SolveOptions, solve_line
 from .speech import Utterance, synthesize
 from .speech.visemes_map import KeyOptions, PhonemeMap, utterance_json, viseme_keys
@@ -51,15 +52,6 @@ class ExportOptions:
     mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
 
 
-def lods_problem(ratios) -> str | None:
-    """What is wrong with a LOD chain (vertex fractions in (0, 1], strictly decreasing), or None."""
-    if any(not 0 < r <= 1 for r in ratios):
-        return f"{list(ratios)}: each level is a vertex fraction in (0, 1], e.g. [1.0, 0.5, 0.25]"
-    if any(b >= a for a, b in zip(ratios, ratios[1:])):
-        return f"{list(ratios)}: levels must decrease from the finest, e.g. {sorted(set(ratios), reverse=True)}"
-    return None
-
-
 def _check(options: ExportOptions) -> None:
     unknown = [f for f in options.formats if f not in FORMATS]
     if unknown or not options.formats:
@@ -70,8 +62,8 @@ def _check(options: ExportOptions) -> None:
         raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
     if not options.fps > 0:
         raise ExportError(f"fps must be > 0, not {options.fps}")
-    if problem := lods_problem(options.lods):
-        raise ExportError(f"lods {problem}")
+    if options.lods and (problem := ratios_problem(options.lods)):
+        raise ExportError(f"lods {list(options.lods)}{problem}")
 
 
 @dataclass(frozen=True)

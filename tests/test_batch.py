@@ -250,7 +250,7 @@ def test_script_levels_of_detail(scene, tmp_path):
     assert [lod["ratio"] for lod in report["lods"]] == [1.0, 0.5]
     bad = text.replace("lods: [1.0, 0.5]", "lods: [0.5, 1.0]")
     scene.write_text(bad, encoding="utf-8")
-    with pytest.raises(SchemaError, match=r"cafe.yaml: /defaults/lods: \[0.5, 1.0\]: levels must decrease from the finest"):
+    with pytest.raises(SchemaError, match=r"cafe.yaml: /defaults/lods \[0.5, 1.0\] must decrease from the finest level"):
         bake(scene, tmp_path / "bad")
 
 

@@ -9,7 +9,7 @@ from ..model import HeadRig
 from .decimation import decimate, detail_budget
 from .measure import LodReport, compare
 from .mesh import all_deltas
-from .options import LodError, LodOptions
+from .options import LodError, LodOptions, ratios_problem
 from .regions import detail_mask, detail_parts, estimate_mouth_width, lip_line, tearing_vertices, tiny_parts
 from .surface import SurfaceMap, level_head, locate
 
@@ -114,22 +114,9 @@ def _refined_level(head, level, ratio, detail, pinned, parts, options, tolerance
 
 
 def _check_ratios(ratios) -> tuple[float, ...]:
-    try:
-        values = tuple(float(r) for r in ratios)
-    except (TypeError, ValueError):
-        raise LodError(f"LodOptions.ratios must be a sequence of numbers such as (1.0, 0.5, 0.25), not {ratios!r}") from None
-    if not values:
-        raise LodError("LodOptions.ratios is empty; give at least one vertex fraction, such as (1.0, 0.5, 0.25)")
-    for r in values:
-        if not (np.isfinite(r) and 0.0 < r <= 1.0):
-            raise LodError(f"LodOptions.ratios: {r:g} is not a vertex fraction in (0, 1]; use values such as 0.5 for half the vertices")
-    for a, b in zip(values, values[1:]):
-        if b == a:
-            raise LodError(f"LodOptions.ratios: {a:g} appears twice; every level needs its own ratio, e.g. (1.0, 0.5, 0.25)")
-        if b > a:
-            raise LodError(f"LodOptions.ratios must decrease from the finest level ({a:g} is followed by {b:g}); "
-                           f"sort them, e.g. {tuple(sorted(set(values), reverse=True))}")
-    return values
+    if problem := ratios_problem(ratios):
+        raise LodError(f"LodOptions.ratios{problem}")
+    return tuple(float(r) for r in ratios)
 
 
 def _identity(head: HeadRig, detail: np.ndarray, mouth_width_m: float, deltas) -> Lod:

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..errors import AssetgenError
 
 
@@ -63,3 +65,27 @@ class LodOptions:
     max_error: float = 0.02
     refine_rounds: int = 6
     mouth_width_m: float | None = None
+
+
+def ratios_problem(ratios) -> str | None:
+    """What is wrong with a chain of vertex fractions (each in (0, 1], strictly decreasing), or None.
+
+    The text follows the name of the option it came from (``LodOptions.ratios``, ``--lods``, a script's
+    ``lods``), so every caller reports the same rule in the same words.
+    """
+    try:
+        values = tuple(float(r) for r in ratios)
+    except (TypeError, ValueError):
+        return f" must be a sequence of numbers such as (1.0, 0.5, 0.25), not {ratios!r}"
+    if not values:
+        return " is empty; give at least one vertex fraction, such as (1.0, 0.5, 0.25)"
+    for r in values:
+        if not (np.isfinite(r) and 0.0 < r <= 1.0):
+            return f": {r:g} is not a vertex fraction in (0, 1]; use values such as 0.5 for half the vertices"
+    for a, b in zip(values, values[1:]):
+        if b == a:
+            return f": {a:g} appears twice; every level needs its own ratio, e.g. (1.0, 0.5, 0.25)"
+        if b > a:
+            return (f" must decrease from the finest level ({a:g} is followed by {b:g}); "
+                    f"sort them, e.g. {tuple(sorted(set(values), reverse=True))}")
+    return None
