@@ -106,8 +106,8 @@ def _rate(fps: float) -> str:
 
 
 def ffmpeg_command(ffmpeg: str, output: Path, size: int, fps: float, duration_s: float, audio: Path | None,
-                   audio_offset_s: float, options: VideoOptions) -> list[str]:
-    """The ffmpeg call: raw RGB on stdin (+ the WAV, delayed by ``audio_offset_s`` and cut to the video)."""
+                   options: VideoOptions) -> list[str]:
+    """The ffmpeg call: raw RGB on stdin (+ the WAV from time 0, padded or cut to the video)."""
     command = [ffmpeg, "-hide_banner", "-loglevel", "error", "-y", "-filter_threads", "1",
                "-f", "rawvideo", "-pix_fmt", "rgb24", "-s", f"{size}x{size}", "-r", _rate(fps), "-i", "pipe:0"]
     if audio is not None:
@@ -115,8 +115,7 @@ def ffmpeg_command(ffmpeg: str, output: Path, size: int, fps: float, duration_s:
     command += ["-map", "0:v", "-c:v", "libx264", "-preset", options.preset, "-crf", str(options.crf), "-pix_fmt", "yuv420p",
                 "-threads", "1", "-flags:v", "+bitexact"]
     if audio is not None:
-        delay_ms = f"{audio_offset_s * 1000:.3f}"
-        command += ["-map", "1:a", "-af", f"adelay=delays={delay_ms}:all=1,apad,atrim=end={duration_s:.6f}", 
+        command += ["-map", "1:a", "-af", f"apad,atrim=end={duration_s:.6f}",
                     "-ar", "48000", "-c:a", "aac", "-b:a", "128k", "-flags:a", "+bitexact"]
     command += ["-fflags", "+bitexact", "-map_metadata", "-1", "-map_chapters", "-1", "-movflags", "+faststart", str(output)]
     return command
@@ -153,7 +152,7 @@ def write_video(line: ReportLine, animation: Animation, faces: np.ndarray, look:
     duration = frame_count(animation.duration_s, options.fps) / options.fps
     path = Path(path)
     with atomic_path(path) as temp, tempfile.TemporaryFile() as log:
-        command = ffmpeg_command(imageio_ffmpeg.get_ffmpeg_exe(), temp, options.size, options.fps, duration, audio, 0.0, options)
+        command = ffmpeg_command(imageio_ffmpeg.get_ffmpeg_exe(), temp, options.size, options.fps, duration, audio, options)
         try:
             process = subprocess.Popen(command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=log)
         except OSError as error:
