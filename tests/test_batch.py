@@ -233,9 +233,10 @@ def test_unchanged_bake_trusts_remembered_digests_but_not_edited_files(scene, tm
     bake(scene, out)
     assert bake(scene, out)["run"]["baked"] == 0
     glb = out / "lines" / "c007" / "c007.glb"
-    glb.write_bytes(glb.read_bytes()[:-4] + b"\0\0\0\1")  # same size, new content and mtime
+    original = glb.read_bytes()
+    glb.write_bytes(original[:-4] + b"\0\0\0\1")  # same size, new content and mtime
     rerun = bake(scene, out)
-    assert rerun["run"]["baked"] == 1 and [e["id"] for e in rerun["lines"] if e["id"] == "c007"]
+    assert rerun["run"]["baked"] == 1 and glb.read_bytes() == original  # c007 alone was baked again
 
 
 def test_script_levels_of_detail(scene, tmp_path):
