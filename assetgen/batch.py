@@ -318,6 +318,12 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                 record(bake_line(job, out, head_layers), done)
         else:
             _run_on_pool(options.jobs, pending, out, head_layers, heads, record)
+    except AssetgenError:
+        raise
+    except Exception as error:  # a worker process died (out of memory, killed): keep what finished
+        _write_manifest(manifest_path, jobs, results)
+        raise BatchError(f"{out}: a bake worker stopped ({type(error).__name__}: {error}); the {len(results) - skipped} lines it "
+                         "finished are kept in the manifest; run the bake again to do the rest") from None
     finally:
         progress.finish()
     manifest = _write_manifest(manifest_path, jobs, results)

@@ -270,3 +270,22 @@ def test_a_script_validated_in_this_folder_is_not_validated_again(scene, tmp_pat
         bake(scene, out)  # an edited script is validated again
     manifest = (out / "manifest.json").read_text()
     assert manifest.count("\n") == 20 + 3 and json.loads(manifest)["summary"]["baked"] == 20  # one line per line of dialogue
+
+
+def test_a_worker_that_dies_keeps_the_finished_lines(scene, tmp_path, monkeypatch):
+    import assetgen.batch as batch
+
+    real = batch.bake_line
+
+    def dies_on_c005(job, out, head_layers):
+        if job.id == "c005":
+            raise MemoryError("worker killed")  # what a lost worker process looks like to the pool
+        return real(job, out, head_layers)
+
+    monkeypatch.setattr(batch, "bake_line", dies_on_c005)
+    out = tmp_path / "out"
+    with pytest.raises(BatchError, match=r"a bake worker stopped \(MemoryError: worker killed\); the 4 lines it finished are kept"):
+        bake(scene, out)
+    assert [e["id"] for e in json.loads((out / "manifest.json").read_text())["lines"]] == ["c001", "c002", "c003", "c004"]
+    monkeypatch.setattr(batch, "bake_line", real)
+    assert bake(scene, out)["run"]["baked"] == 16 and not (out / ".assetgen-bake.lock").exists()
