@@ -27,7 +27,7 @@ from .export import ExportOptions, HeadContext, export_line, prepare_head
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
 from .progress import Progress
-from .resources import schema_text, template_path, validate
+from .resources import first_error, pointer, schema_text, template_path, validate
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
             "mp3", "lods")
@@ -72,14 +72,14 @@ class LineJob:
 def load_script(path: Path, digests: "_Digests | None" = None) -> dict:
     """A dialogue script (.yaml/.yml or .json), validated against ``schemas/dialogue.schema.json``.
 
-    ``digests``: an output folder's remembered digests; a script text that already validated there (same
-    assetgen version, same schema) is not validated again, which is a third of a 1,000-line re-bake.
+    ``digests``: an output folder's remembered digests. Lines that already validated there (same
+    assetgen version, same schema) are not validated again: validating 1,000 lines was a third of a
+    one-line re-bake.
     """
     try:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise SchemaError(f"{path}: cannot read the script ({error})") from None
-    digest = hashlib.sha256(f"{__version__}\0{schema_text('dialogue')}\0{text}".encode()).hexdigest()
     try:
         if path.suffix.lower() in (".yaml", ".yml"):
             import yaml
@@ -89,18 +89,40 @@ def load_script(path: Path, digests: "_Digests | None" = None) -> dict:
             document = json.loads(text)
     except Exception as error:  # yaml and json both name the line in their message
         raise SchemaError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'JSON'}: {error}") from None
-    if digests is None or digests.known.get("script") != digest:
-        validate(document, "dialogue", path)
-        if digests is not None:
-            digests.known["script"] = digest  # saved with the bake's other digests
+    _validate_script(document, path, digests)
     return document
+
+
+def _validate_script(document: object, path: Path, digests: "_Digests | None") -> None:
+    lines = document.get("lines") if isinstance(document, dict) else None
+    if not isinstance(lines, list):
+        return validate(document, "dialogue", path)
+    salt = f"{__version__}\0{schema_text('dialogue')}\0".encode()
+    keys = [_line_key(salt, line) for line in lines]
+    known = set(digests.known.get("valid-lines", ())) if digests is not None else set()
+    todo = [k for k, key in enumerate(keys) if key not in known]
+    # the lines are independent items of one array: the rest of the script with the new lines only
+    if error := first_error({**document, "lines": [lines[k] for k in todo]}, "dialogue"):
+        where = error[0]
+        if len(where) > 1 and where[0] == "lines":
+            where = ["lines", todo[where[1]], *where[2:]]
+        raise SchemaError(f"{path}: {pointer(where)}: {error[1]}")
+    if digests is not None:
+        digests.known["valid-lines"] = sorted(set(keys) - {""})  # saved with the bake's other digests
+
+
+def _line_key(salt: bytes, line: object) -> str:
+    try:
+        return hashlib.sha256(salt + json.dumps(line, sort_keys=True, default=str).encode()).hexdigest()[:24]
+    except TypeError:  # keys of mixed types (YAML allows them): never taken as validated
+        return ""
 
 
 def _file_hash(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-def _input_hash(path: Path, memo: dict[Path, str]) -> str:
+def _input_hash(path: Path, memo: dict) -> str:
     """An input's digest, read once per bake: a thousand lines share a few presets and maps."""
     if path not in memo:
         memo[path] = _file_hash(path)
@@ -144,17 +166,20 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
     return jobs, heads
 
 
-def _line_hash(job: LineJob, head_hash: str, memo: dict[Path, str]) -> str:
-    digest = hashlib.sha256()
-    style = Path(job.settings["style"])
-    style_file = style if style.suffix else template_path("constraints", f"{job.settings['style']}.json")
-    parts = {"version": __version__, "id": job.id, "text": job.text, "head": head_hash, "settings": job.settings,
-             "style": _input_hash(style_file, memo) if style_file.is_file() else str(style),
-             "phonemes": _input_hash(p, memo) if (p := template_path("phonemes", f"{job.settings['language']}.json")).is_file() else "",
+def _line_hash(job: LineJob, head_hash: str, memo: dict) -> str:
+    s = job.settings
+    inputs = (s["style"], s["language"])
+    if inputs not in memo:  # a thousand lines share a few presets and maps
+        style = Path(s["style"])
+        style_file = style if style.suffix else template_path("constraints", f"{s['style']}.json")
+        phonemes = template_path("phonemes", f"{s['language']}.json")
+        memo[inputs] = (_input_hash(style_file, memo) if style_file.is_file() else str(style),
+                        _input_hash(phonemes, memo) if phonemes.is_file() else "")
+    parts = {"version": __version__, "id": job.id, "text": job.text, "head": head_hash, "settings": s,
+             "style": memo[inputs][0], "phonemes": memo[inputs][1],
              "audio": _input_hash(job.audio, memo) if job.audio and job.audio.is_file() else str(job.audio),
              "timing": _input_hash(job.timing, memo) if job.timing and job.timing.is_file() else str(job.timing)}
-    digest.update(json.dumps(parts, sort_keys=True, default=str).encode())
-    return digest.hexdigest()[:32]
+    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
 _WORKER_HEADS: dict[str, HeadContext] = {}
@@ -205,23 +230,36 @@ class _Digests:
         except (OSError, ValueError):
             self.known = {}
 
-    def sha256(self, path: Path, known: str | None = None) -> str | None:
-        """The file's digest (``known``: just computed by its writer, so only its stamp is taken)."""
+    def sha256(self, path: Path | str, known: str | None = None) -> str | None:
+        """The digest of a file (a path, or one relative to the output folder, as the manifest gives it);
+        ``known``: just computed by its writer, so only its stamp is taken."""
+        key = path if isinstance(path, str) else str(path.relative_to(self.path.parent))
+        full = os.path.join(self.path.parent, key)
         try:
-            stat = path.stat()
+            stat = os.stat(full)  # a thousand lines' outputs: no Path objects
         except OSError:
             return None
-        key, stamp = str(path.relative_to(self.path.parent)), [stat.st_size, stat.st_mtime_ns]
+        stamp = [stat.st_size, stat.st_mtime_ns]
         if known is not None or self.known.get(key, [None])[:2] != stamp:
-            self.known[key] = [*stamp, known or _file_hash(path)]
+            self.known[key] = [*stamp, known or _file_hash(Path(full))]
         return self.known[key][2]
+
+    def current(self, path: Path, key: str) -> bool:
+        """Whether ``path`` was written for ``key`` (what went into it) and is untouched since."""
+        name = str(path.relative_to(self.path.parent))
+        mark = self.known.get(f"made:{name}")
+        return mark is not None and mark[0] == key and self.sha256(path) == mark[1]
+
+    def made(self, path: Path, key: str) -> None:
+        """``path`` was just written for ``key``."""
+        self.known[f"made:{path.relative_to(self.path.parent)}"] = [key, _file_hash(path)]
 
     def save(self) -> None:
         write_text(self.path, json.dumps(self.known, sort_keys=True))
 
 
 def _outputs_intact(entry: dict, out: Path, digests: _Digests) -> bool:
-    return bool(entry.get("outputs")) and all(digests.sha256(out / o["path"]) == o["sha256"] for o in entry["outputs"].values())
+    return bool(entry.get("outputs")) and all(digests.sha256(o["path"]) == o["sha256"] for o in entry["outputs"].values())
 
 
 def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions(),
@@ -281,7 +319,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             previous = {}
     used = sorted({j.head for j in jobs})
     head_hashes = {name: _file_hash(head_paths[name]) for name in used}
-    memo: dict[Path, str] = {}
+    memo: dict = {}
     for job in jobs:
         job.hash = _line_hash(job, head_hashes[job.head], memo)
     pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
@@ -295,8 +333,12 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     for key, job in sorted({_rig_key(j): j for j in pending}.items()):
         levels = heads[job.head].lods(job.settings["basis"], _ratios(job))
         if any(f in ("usda", "usdc", "usdz") for j in pending if _rig_key(j) == key for f in j.settings["formats"]):
-            rigs = tuple(level.head for level in levels) or (heads[job.head].rig(job.settings["basis"]),)
-            head_layers[key] = usd_format.write(rigs[0], _head_layer_path(out, job), lods=rigs[1:])
+            layer, made_of = _head_layer_path(out, job), f"{__version__}:{head_hashes[job.head]}:{key}"
+            if not digests.current(layer, made_of):
+                rigs = tuple(level.head for level in levels) or (heads[job.head].rig(job.settings["basis"]),)
+                usd_format.write(rigs[0], layer, lods=rigs[1:])
+                digests.made(layer, made_of)
+            head_layers[key] = layer
     progress.start(len(pending), len(jobs))
 
     last_write = [time.perf_counter()]
@@ -329,7 +371,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     manifest = _write_manifest(manifest_path, jobs, results)
     for job in pending:  # the writers' digests are current: the next bake need not read these files again
         for output in results[job.id]["outputs"].values():
-            digests.sha256(out / output["path"], known=output["sha256"])
+            digests.sha256(output["path"], known=output["sha256"])
     by_id = {j.id: j for j in jobs}
     usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
                                          _head_layer_path(out, by_id[e["id"]]), e["duration"], float(by_id[e["id"]].settings["fps"]),
@@ -340,9 +382,9 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
         key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
         dialogue = out / "dialogue.usda"
-        if digests.known.get("dialogue", [None])[0] != key or digests.sha256(dialogue) != digests.known["dialogue"][1]:
+        if not digests.current(dialogue, key):
             usd_format.write_dialogue(dialogue, usd_lines, fps)
-            digests.known["dialogue"] = [key, _file_hash(dialogue)]
+            digests.made(dialogue, key)
     digests.save()
     failed = manifest["summary"]["failed"]
     return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),

@@ -19,13 +19,12 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 
 import numpy as np
-from scipy.interpolate import BSpline, PPoly
-from scipy.optimize import lsq_linear
 
 from .basis import Basis
 from .binding import BoundVisemes
 from .model import BlendShape, HeadRig
 from .solve import Trajectory
+from .spline import design_matrix
 from .targets import LineTargets, normalisation
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
@@ -126,7 +125,9 @@ def _pchip_end(h0, h1, m0, m1) -> np.ndarray:
 
 def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:
     """(len(t), K) basis coordinates b(t) = rest + scale · u(t)."""
-    u = np.stack([BSpline(tr.knots, tr.coefficients, 3)(t) for tr in trajectories], axis=1)
+    design = design_matrix(t, trajectories[0].knots)  # a line's components share one knot vector
+    u = np.stack([(design if np.array_equal(tr.knots, trajectories[0].knots) else design_matrix(t, tr.knots)) @ tr.coefficients
+                  for tr in trajectories], axis=1)
     return targets.to_pc(u)
 
 
@@ -159,6 +160,8 @@ def _build_pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
 
 
 def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: LineTargets) -> Curves:
+    from scipy.interpolate import BSpline, PPoly  # the pcs basis only: a slow import
+
     pieces = [PPoly.from_spline(BSpline(tr.knots, tr.coefficients, 3)) for tr in trajectories]
     roots = np.unique(np.concatenate([[r for r in piece.roots(extrapolate=False) if targets.start < r < targets.end]
                                       for piece in pieces]))
@@ -201,6 +204,8 @@ def _box_qp(h: np.ndarray, linear: np.ndarray) -> np.ndarray:
             model.update(f=f)
         x, _, flag, _ = model.solve()
         if flag < 1:  # never expected for a convex box QP; keep the exact answer anyway
+            from scipy.optimize import lsq_linear
+
             x = lsq_linear(np.linalg.cholesky(h).T, np.linalg.solve(np.linalg.cholesky(h), -f), bounds=(0.0, 1.0), method="bvls").x
         out[k] = x
     return out

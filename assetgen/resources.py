@@ -8,8 +8,6 @@ import json
 from functools import lru_cache
 from pathlib import Path
 
-import jsonschema
-
 from .errors import SchemaError
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -40,6 +38,16 @@ def schema(name: str) -> dict:
     return json.loads(schema_text(name))
 
 
+def first_error(document: object, schema_name: str) -> tuple[list, str] | None:
+    """The most specific schema error as (path, message), or None: the deepest JSON pointer first (a
+    bad field beats "unevaluated properties")."""
+    import jsonschema  # on first use: most runs validate nothing new
+
+    validator = jsonschema.Draft202012Validator(schema(schema_name))
+    errors = sorted(validator.iter_errors(document), key=lambda e: (-len(e.absolute_path), [str(p) for p in e.absolute_path], e.message))
+    return (list(errors[0].absolute_path), errors[0].message) if errors else None
+
+
 def validate(document: object, schema_name: str, source: Path | str) -> None:
     """Check a user file's content against its schema; the error names the file and field.
 
@@ -48,13 +56,13 @@ def validate(document: object, schema_name: str, source: Path | str) -> None:
     SchemaError
         ``FILE: /json/pointer: what is wrong``, for the first error found.
     """
-    validator = jsonschema.Draft202012Validator(schema(schema_name))
-    # the most specific error first: the deepest JSON pointer (a bad field beats "unevaluated properties")
-    errors = sorted(validator.iter_errors(document), key=lambda e: (-len(e.absolute_path), [str(p) for p in e.absolute_path], e.message))
-    if errors:
-        error = errors[0]
-        pointer = "/" + "/".join(str(p) for p in error.absolute_path)
-        raise SchemaError(f"{source}: {pointer}: {error.message}")
+    if error := first_error(document, schema_name):
+        raise SchemaError(f"{source}: {pointer(error[0])}: {error[1]}")
+
+
+def pointer(path: list) -> str:
+    """A JSON pointer, ``/lines/3/text``."""
+    return "/" + "/".join(str(p) for p in path)
 
 
 def load_json(path: Path, schema_name: str) -> dict:

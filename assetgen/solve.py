@@ -15,12 +15,9 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve, cho_solve_banded, cholesky_banded
-from scipy.optimize import linprog
 
 from .errors import InfeasibleTrajectoryError, ProblemError
 from .qp import FIXED, Component, LineMatrices
-from .banded import _band_of
 from .solvers import FEASIBILITY_TOL, QPSession, Status, choose, solve_qp
 
 POLICIES = ("relax-acceleration", "relax-ranges", "soft", "error")
@@ -158,6 +155,13 @@ def smallest_gamma(w: _Work, lo=None, hi=None) -> float | None:
     return float(result.x[-1]) if result.status == 0 else None
 
 
+def linprog(*args, **kwargs):
+    """scipy's HiGHS LP, imported on first use: a fallback and a relax policy's tool, and 0.2 s to import."""
+    from scipy.optimize import linprog as highs
+
+    return highs(*args, **kwargs)
+
+
 def smallest_widening(w: _Work, gamma: float) -> float:
     """LP: the smallest δ ≥ 0 such that ranges widened by δ half-widths (at least 1e-3 units) can hold."""
     d, c = _accel_rows(w)
@@ -181,18 +185,30 @@ def _half_widths(c: Component) -> np.ndarray:
 
 
 class _Factor:
-    """The Cholesky factor of a line's H: banded for long lines (H has half-bandwidth 3), dense otherwise."""
+    """The Cholesky factor of a line's H: banded for long lines (H has half-bandwidth 3), dense otherwise.
+
+    The dense one is numpy's, kept as L⁻¹ (n ≤ 150), so a short line never imports scipy.linalg.
+    """
 
     def __init__(self, h: np.ndarray):
         self.banded = h.shape[0] > 150
-        self.factor = cholesky_banded(_band_of(h, 3), lower=True) if self.banded else cho_factor(h)
+        if self.banded:
+            from scipy.linalg import cholesky_banded
+
+            from .banded import _band_of
+
+            self.factor = cholesky_banded(_band_of(h, 3), lower=True)
+        else:
+            self.factor = np.linalg.inv(np.linalg.cholesky(h))
 
     def solve(self, rhs: np.ndarray) -> np.ndarray:
         """H⁻¹ rhs for rhs of shape (k,) or (P, k)."""
         rhs = np.asarray(rhs)
         if self.banded:
+            from scipy.linalg import cho_solve_banded
+
             return cho_solve_banded((self.factor, True), rhs.T).T
-        return cho_solve(self.factor, rhs.T).T
+        return (self.factor.T @ (self.factor @ rhs.T)).T
 
 
 def _qp(w: _Work, gamma: float, session: QPSession, lo=None, hi=None):

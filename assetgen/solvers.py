@@ -12,10 +12,14 @@ import enum
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-import scipy.sparse.linalg  # noqa: F401  (makes sp.linalg.splu available)
 
 FEASIBILITY_TOL = 1e-9
+
+
+def _issparse(x) -> bool:
+    """scipy.sparse.issparse without importing scipy.sparse (a fifth of a one-line bake's start): a
+    sparse matrix exists only once scipy.sparse is imported, and short lines never make one."""
+    return type(x).__module__.startswith("scipy.sparse")
 
 
 class Status(str, enum.Enum):
@@ -60,9 +64,12 @@ def _kkt(h, f, rows, bounds) -> tuple[np.ndarray, np.ndarray] | None:
     k, n = len(bounds), len(f)
     rhs = np.concatenate([-f, bounds])
     try:
-        if sp.issparse(h):
+        if _issparse(h):
+            import scipy.sparse as sp
+            from scipy.sparse.linalg import splu
+
             system = sp.bmat([[h, sp.csr_matrix(rows).T], [sp.csr_matrix(rows), None]], format="csc") if k else sp.csc_matrix(h)
-            solution = sp.linalg.splu(system).solve(rhs)
+            solution = splu(system).solve(rhs)
         else:
             rows = np.asarray(rows)
             system = np.block([[h, rows.T], [rows, np.zeros((k, k))]]) if k else h
@@ -76,8 +83,10 @@ def _kkt(h, f, rows, bounds) -> tuple[np.ndarray, np.ndarray] | None:
 
 def _operators(h, a):
     """Sparse copies of H and A for large problems (banded H, local constraint rows)."""
-    if sp.issparse(h) or h.shape[0] <= SPARSE_ABOVE:
+    if _issparse(h) or h.shape[0] <= SPARSE_ABOVE:
         return h, a
+    import scipy.sparse as sp
+
     return sp.csr_matrix(h), sp.csr_matrix(a)
 
 
@@ -133,6 +142,8 @@ def _polish(h, f, a, lower, upper, y, working: dict[int, bool] | None = None) ->
 
 def _clarabel_matrices(h, a) -> tuple:
     """Clarabel's P (upper triangle) and the stacked [A; -A] for  A y ≤ upper, -A y ≤ -lower."""
+    import scipy.sparse as sp
+
     return sp.triu(sp.csc_matrix(h), format="csc"), sp.vstack([sp.csr_matrix(a), -sp.csr_matrix(a)], format="csr")
 
 
@@ -166,6 +177,7 @@ def _clarabel(h, f, a, lower, upper, prepared: tuple | None = None) -> QPResult:
 def _feasible_point(a, lower, upper) -> np.ndarray | None:
     """Phase 1 (HiGHS LP): the point deepest inside the constraints, so the iteration starts with no
     constraint active (an LP vertex would start degenerate and can cycle). None when there is none."""
+    import scipy.sparse as sp
     from scipy.optimize import linprog
 
     finite_up, finite_lo = np.isfinite(upper), np.isfinite(lower)
@@ -209,7 +221,7 @@ def _sqp(h, f, a, lower, upper, start: np.ndarray | None = None, max_iterations:
     rows = sorted(working)
     if rows:
         block = a[rows]
-        _, r_factor = np.linalg.qr((block.toarray() if sp.issparse(block) else block).T)
+        _, r_factor = np.linalg.qr((block.toarray() if _issparse(block) else block).T)
         independent = np.abs(np.diag(r_factor)) > 1e-10 * np.abs(r_factor).max()
         working = {r: working[r] for r, keep in zip(rows, independent) if keep}
     limit = max_iterations or 10 * (len(f) + len(lower)) + 50

@@ -1,15 +1,15 @@
 """Clamped cubic B-splines as linear maps of their control points (paper §2, eqs. (2)–(4)).
 
 Everything here is plain numpy: the matrices that evaluate S(t_i), the exact knot values of S″ and the
-energy ∫S″² dt, for one knot vector shared by all principal components of a line.
+energy ∫S″² dt, for one knot vector shared by all principal components of a line. The basis functions
+are evaluated here too (de Boor's recurrence, pinned to ``scipy.interpolate.BSpline`` by a property
+test): importing scipy.interpolate takes 0.4 s, which was most of a one-line re-bake.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
-from scipy.interpolate import BSpline
 
 DEGREE = 3
 SPARSE_ABOVE = 150  # control points; above this band products go through scipy.sparse
@@ -26,6 +26,34 @@ def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -
     extra = breaks[:-1, None] + np.diff(breaks)[:, None] * fractions[None, :]
     inner = np.sort(np.concatenate([breaks[1:-1], extra.ravel()]))
     return np.concatenate([[start] * (DEGREE + 1), inner, [end] * (DEGREE + 1)])
+
+
+def design_matrix(t: np.ndarray, knots: np.ndarray) -> np.ndarray:
+    """(len(t), n) dense: row i holds the cubic basis functions B_j(t_i) on clamped ``knots``, so
+    S(t) = design_matrix(t, knots) @ coefficients for t in [knots[0], knots[-1]] (the end included)."""
+    t = np.asarray(t, dtype=np.float64)
+    n = len(knots) - DEGREE - 1
+    # the knot interval of each t: knots[i] <= t < knots[i+1], the last one closed
+    i = np.clip(np.searchsorted(knots, t, side="right") - 1, DEGREE, n - 1)
+    values = np.zeros((len(t), DEGREE + 1))
+    values[:, 0] = 1.0
+    left = t[:, None] - knots[i[:, None] + 1 - np.arange(DEGREE + 1)]  # left[:, j] = t - knots[i+1-j]
+    right = knots[i[:, None] + np.arange(DEGREE + 1)] - t[:, None]  # right[:, j] = knots[i+j] - t
+    for j in range(1, DEGREE + 1):  # The NURBS Book, A2.2: never divides by zero on a non-empty interval
+        saved = np.zeros(len(t))
+        for r in range(j):
+            temp = values[:, r] / (right[:, r + 1] + left[:, j - r])
+            values[:, r] = saved + right[:, r + 1] * temp
+            saved = left[:, j - r] * temp
+        values[:, j] = saved
+    matrix = np.zeros((len(t), n))
+    np.put_along_axis(matrix, i[:, None] - DEGREE + np.arange(DEGREE + 1), values, axis=1)
+    return matrix
+
+
+def evaluate(knots: np.ndarray, coefficients: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """S(t) of the cubic B-spline (``coefficients`` (n,) or (n, k) for k splines on one knot vector)."""
+    return design_matrix(t, knots) @ coefficients
 
 
 def second_derivative_map(knots: np.ndarray) -> np.ndarray:
@@ -67,6 +95,8 @@ def banded_product(left_t: np.ndarray, middle: np.ndarray, right: np.ndarray) ->
     """
     if left_t.shape[1] <= SPARSE_ABOVE:
         return left_t.T @ (middle[:, None] * right if middle.ndim == 1 else middle @ right)
+    import scipy.sparse as sp  # long lines only: a slow import
+
     left = sp.csr_matrix(left_t)
     right_s = left if right is left_t else sp.csr_matrix(right)
     middle_s = sp.diags(middle) if middle.ndim == 1 else sp.csr_matrix(middle)
@@ -90,17 +120,19 @@ class SplineMaps:
     @classmethod
     def build(cls, start: float, end: float, times: np.ndarray, per_gap: int = 1) -> "SplineMaps":
         knots = knot_vector(start, end, times, per_gap)
-        evaluate = BSpline.design_matrix(np.asarray(times, dtype=np.float64), knots, DEGREE)
+        evaluate = design_matrix(times, knots)
         accel = second_derivative_map(knots)  # row j is S″ at knots[3 + j]: start, interior knots, end
         n = accel.shape[1]
         if n <= SPARSE_ABOVE:
             energy = banded_product(accel, energy_gram(knots), accel)
         else:  # built from the diagonals: no scan of the dense arrays
+            import scipy.sparse as sp  # long lines only: a slow import
+
             d2 = sp.diags(_second_derivative_diagonals(knots), [0, 1, 2], shape=(n - 2, n), format="csr")
             h = np.diff(np.unique(knots[2:-2]))
             gram = sp.diags([h / 6, np.concatenate([h, [0.0]]) / 3 + np.concatenate([[0.0], h]) / 3, h / 6], [-1, 0, 1], format="csr")
             energy = (d2.T @ gram @ d2).toarray()
-        return cls(knots, evaluate.toarray(), accel, energy)
+        return cls(knots, evaluate, accel, energy)
 
     @property
     def size(self) -> int:

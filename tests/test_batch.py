@@ -255,21 +255,25 @@ def test_script_levels_of_detail(scene, tmp_path):
         bake(scene, tmp_path / "bad")
 
 
-def test_a_script_validated_in_this_folder_is_not_validated_again(scene, tmp_path, monkeypatch):
+def test_only_lines_not_validated_in_this_folder_are_validated(scene, tmp_path, monkeypatch):
     import assetgen.batch as batch
 
-    calls = []
-    real = batch.validate
-    monkeypatch.setattr(batch, "validate", lambda *a, **k: calls.append(a[2]) or real(*a, **k))
+    validated = []  # the number of lines each validation saw
+    real = batch.first_error
+    monkeypatch.setattr(batch, "first_error", lambda document, name: validated.append(len(document["lines"])) or real(document, name))
     out = tmp_path / "out"
     bake(scene, out)
     bake(scene, out)
-    assert calls == [scene]  # the second bake trusted the same text
-    scene.write_text(scene.read_text(encoding="utf-8").replace("{id: c001,", "{id: c001, bogus: 1,", 1), encoding="utf-8")
-    with pytest.raises(SchemaError, match="bogus"):
-        bake(scene, out)  # an edited script is validated again
+    assert validated == [20, 0]  # the second bake trusted the same lines (the rest of the script is checked again)
+    text = scene.read_text(encoding="utf-8")
+    scene.write_text(text.replace("{id: c005,", "{id: c005, bogus: 1,", 1), encoding="utf-8")
+    with pytest.raises(SchemaError, match=r"cafe.yaml: /lines/4: .*bogus"):
+        bake(scene, out)  # the edited line alone is validated, and named by its own index
+    assert validated[2:] == [1]
     manifest = (out / "manifest.json").read_text()
     assert manifest.count("\n") == 20 + 3 and json.loads(manifest)["summary"]["baked"] == 20  # one line per line of dialogue
+    scene.write_text(text.replace("{id: c005,", "{id: c005, style: mumble,", 1), encoding="utf-8")
+    assert bake(scene, out)["run"]["baked"] == 1 and validated[3:] == [1]
 
 
 def test_a_worker_that_dies_keeps_the_finished_lines(scene, tmp_path, monkeypatch):

@@ -5,6 +5,7 @@ Pixar's CamelCase API stays in this module.
 """
 from __future__ import annotations
 
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -290,12 +291,13 @@ def _uniform(prim: Sdf.PrimSpec, name: str, kind, value) -> None:
     Sdf.AttributeSpec(prim, name, kind, variability=Sdf.VariabilityUniform).default = value
 
 
-def _relative(target: Path, layer: Path) -> str:
-    """An asset path for ``target`` relative to the folder of ``layer`` ("./NAME" when beside it)."""
-    import os
+def _relative(target: Path, layer: Path | str) -> str:
+    """An asset path for ``target`` relative to the folder of ``layer`` ("./NAME" when beside it).
 
-    # abspath, not resolve: no symlink lookups per call (a dialogue relates thousands of files)
-    folder, target = os.path.dirname(os.path.abspath(layer)), os.path.abspath(target)
+    ``layer`` may be that folder already, as an absolute string (a dialogue relates thousands of files)."""
+    # abspath, not resolve: no symlink lookups per call
+    folder = layer if isinstance(layer, str) else os.path.dirname(os.path.abspath(layer))
+    target = os.path.abspath(target)
     inside = target[len(folder) + 1:] if target.startswith(folder + os.sep) else os.path.relpath(target, folder)
     return "./" + inside.replace(os.sep, "/")
 
@@ -331,6 +333,7 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
       sample, which is the rest pose.
     """
     path = Path(path)
+    where = os.path.dirname(os.path.abspath(path))  # the folder every asset path is relative to
     # one line layer per speaker tells its channels, units and up axis: the others are not opened
     firsts = {}
     for line in lines:
@@ -350,18 +353,18 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
             layer.defaultPrim = "Dialogue"
             variants = Sdf.VariantSetSpec(root, "line")
             for line in lines:
-                Sdf.VariantSpec(variants, line.id).primSpec.referenceList.Prepend(Sdf.Reference(_relative(line.layer, path), "/Head"))
+                Sdf.VariantSpec(variants, line.id).primSpec.referenceList.Prepend(Sdf.Reference(_relative(line.layer, where), "/Head"))
             root.variantSetNameList.Prepend("line")
             if lines:
                 root.variantSelections["line"] = lines[0].id
-            end = _timeline(layer, path, lines, firsts, fps)
+            end = _timeline(layer, where, lines, firsts, fps)
             layer.startTimeCode, layer.endTimeCode = 0, end
         layer.Save()
         del layer
     return path
 
 
-def _timeline(layer: Sdf.Layer, path: Path, lines: list[DialogueLine], firsts: dict, fps: float) -> float:
+def _timeline(layer: Sdf.Layer, where: str, lines: list[DialogueLine], firsts: dict, fps: float) -> float:
     """Author ``/Timeline``; returns its last time code. Line k starts where line k−1 ends."""
     starts, start = {}, 0.0
     for line in lines:
@@ -374,7 +377,7 @@ def _timeline(layer: Sdf.Layer, path: Path, lines: list[DialogueLine], firsts: d
     for index, speaker in enumerate(speakers):
         own = [line for line in lines if line.head == speaker]
         head = Sdf.PrimSpec(timeline, speaker, Sdf.SpecifierDef)
-        head.referenceList.Prepend(Sdf.Reference(_relative(own[0].head_layer, path)))
+        head.referenceList.Prepend(Sdf.Reference(_relative(own[0].head_layer, where)))
         # beside /Dialogue, a head's width apart per speaker
         Sdf.AttributeSpec(head, "xformOp:translate", Sdf.ValueTypeNames.Double3).default = Gf.Vec3d(HEAD_SPACING_M / meters * (index + 1), 0, 0)
         _uniform(head, "xformOpOrder", Sdf.ValueTypeNames.TokenArray, ["xformOp:translate"])
@@ -391,7 +394,7 @@ def _timeline(layer: Sdf.Layer, path: Path, lines: list[DialogueLine], firsts: d
             # a repeated stage time is a jump discontinuity: the new clip starts from its time 0
             times += [Gf.Vec2d(begin, 0.0), Gf.Vec2d(begin + seconds * fps, clip_end)]
         anim.SetInfo("clips", {"default": {
-            "assetPaths": Sdf.AssetPathArray([Sdf.AssetPath(_relative(line.layer, path)) for line in own]),
+            "assetPaths": Sdf.AssetPathArray([Sdf.AssetPath(_relative(line.layer, where)) for line in own]),
             "primPath": "/Head/Skel/Anim",
             "active": Vt.Vec2dArray([Gf.Vec2d(starts[line.id][0], k) for k, line in enumerate(own)]),
             "times": Vt.Vec2dArray(times)}})
@@ -400,5 +403,5 @@ def _timeline(layer: Sdf.Layer, path: Path, lines: list[DialogueLine], firsts: d
                 continue
             begin, _, seconds = starts[line.id]
             sound = Sdf.PrimSpec(head, f"Audio_{Tf.MakeValidIdentifier(line.id)}", Sdf.SpecifierDef, "SpatialAudio")
-            _spatial_audio(sound, _relative(line.audio, path), begin, begin + seconds * fps)
+            _spatial_audio(sound, _relative(line.audio, where), begin, begin + seconds * fps)
     return start

@@ -28,12 +28,18 @@ lower-lip vertex never lands on the upper lip (they share no edge), and a vertex
 place gets its deltas exactly. Searching wider (three rings) already lets vertices jump across the
 lips on the sample head.
 """
-from .chain import Lod, build_lods
-from .decimation import decimate
-from .measure import LodReport, measure_lod
-from .options import LodError, LodOptions
-from .regions import detail_mask, estimate_mouth_width, lip_line, tearing_vertices
-from .surface import SurfaceMap, locate, transfer_shapes
+from importlib import import_module
 
-__all__ = ["Lod", "LodError", "LodOptions", "LodReport", "SurfaceMap", "build_lods", "decimate", "detail_mask",
-           "estimate_mouth_width", "lip_line", "locate", "measure_lod", "tearing_vertices", "transfer_shapes"]
+# where each public name lives; a module is imported on first use, so ``lod.options`` stays cheap for the
+# bake's chain check (the decimation stack imports scipy.spatial and fast-simplification)
+_HOMES = {"Lod": "chain", "build_lods": "chain", "decimate": "decimation", "LodReport": "measure", "measure_lod": "measure",
+          "LodError": "options", "LodOptions": "options", "detail_mask": "regions", "estimate_mouth_width": "regions",
+          "lip_line": "regions", "tearing_vertices": "regions", "SurfaceMap": "surface", "locate": "surface",
+          "transfer_shapes": "surface"}
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str):
+    if name not in _HOMES:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    return getattr(import_module(f".{_HOMES[name]}", __name__), name)
