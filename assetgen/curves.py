@@ -227,10 +227,10 @@ class _VisemeFit:
     h: np.ndarray  # PᵀP + λ²I
     lam2: float
     recipes: dict[str, np.ndarray]
-    # mesh − (mean + E b) = [1, c, b] @ offsets on the vertices that move at all (flattened xyz), and
+    # mesh − (mean + E b) = [1, c, b] @ offsets on the vertices that move at all (x, y, z apart), and
     # the distance of the still ones, which no weight changes
-    offsets: np.ndarray
-    eigenvectors: np.ndarray  # (K, moving·3)
+    offsets: tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y and z columns apart: (1+S+K, moving) each
+    eigenvectors: tuple[np.ndarray, np.ndarray, np.ndarray]  # (K, moving) each
     still: float
 
     @staticmethod
@@ -248,8 +248,17 @@ class _VisemeFit:
         # float32: a deviation is reported in mm, and halving the bytes halves the time of the two products
         offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen]).astype(np.float32)
         still = float(np.linalg.norm(head.points[~moving] - basis.mean[~moving], axis=1).max(initial=0.0))
-        return _VisemeFit(names, p, b_base, p.T @ p + lam2 * np.eye(len(names)), lam2, recipes, offsets,
-                          eigen.astype(np.float32), still)
+        return _VisemeFit(names, p, b_base, p.T @ p + lam2 * np.eye(len(names)), lam2, recipes, _by_axis(offsets),
+                          _by_axis(eigen.astype(np.float32)), still)
+
+
+def _by_axis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, moving·3) → its x, y and z columns, contiguous, with round-off entries (below 1e-9 of the
+    largest) set to 0: an SVD leaves ~1e-20 where a vertex does not move, and float32 squares of
+    those products are subnormals, which are slow."""
+    a = a.copy()
+    a[np.abs(a) < 1e-9 * np.abs(a).max(initial=0.0)] = 0.0
+    return tuple(np.ascontiguousarray(a[:, k::3]) for k in range(3))
 
 
 _FITS: dict[tuple[int, int, int], tuple[object, object, object, _VisemeFit]] = {}
@@ -265,10 +274,15 @@ def _viseme_fit(head: HeadRig, basis: Basis, bound: BoundVisemes) -> _VisemeFit:
     return cached[3]
 
 
-def _largest_distance(flat: np.ndarray) -> float:
-    """Largest vertex distance in (T, moving·3) xyz offsets."""
-    square = flat * flat
-    return float(np.sqrt((square[:, 0::3] + square[:, 1::3] + square[:, 2::3]).max(initial=0.0)))
+def _largest_distance(left: np.ndarray, by_axis: tuple[np.ndarray, np.ndarray, np.ndarray]) -> float:
+    """Largest vertex distance of the offsets ``left @ M`` (M given by axis, see ``_by_axis``): one
+    product per axis, squared in place, so no (T, moving·3) array is walked with a stride."""
+    left = np.ascontiguousarray(left, dtype=np.float32)
+    square = None
+    for part in by_axis:
+        axis = left @ part
+        square = np.square(axis, out=axis) if square is None else np.add(square, np.square(axis, out=axis), out=square)
+    return float(np.sqrt(square.max(initial=0.0)))
 
 
 def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
@@ -289,9 +303,9 @@ def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound:
     # so one DAQP workspace serves every frame (only the linear term changes)
     linear = -((b - fit.b_base) @ fit.p + fit.lam2 * priors)
     weights = np.clip(_box_qp(fit.h, linear), 0.0, 1.0)
-    y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1).astype(np.float32)
-    deviation = max(_largest_distance(y @ fit.offsets), fit.still) * head.meters_per_unit
-    inside = _largest_distance((fit.b_base + weights @ fit.p.T - b).astype(np.float32) @ fit.eigenvectors) * head.meters_per_unit
+    y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
+    deviation = max(_largest_distance(y, fit.offsets), fit.still) * head.meters_per_unit
+    inside = _largest_distance(fit.b_base + weights @ fit.p.T - b, fit.eigenvectors) * head.meters_per_unit
     return Curves(tuple(fit.names), times, weights, None, None, head, deviation, 0.0, inside)
 
 

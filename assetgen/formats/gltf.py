@@ -15,6 +15,7 @@ from pathlib import Path
 
 import meshopt
 import numpy as np
+import orjson
 import pygltflib
 
 from .. import __version__
@@ -420,6 +421,8 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
 
     exact = interpolation == "cubic" and curves.in_tangents is not None
     output = (np.stack([curves.in_tangents, curves.weights, curves.out_tangents], axis=1) if exact else curves.weights).astype(np.float32)
+    if not (np.isfinite(output).all() and np.isfinite(curves.times).all()):
+        raise ValueError(f"{path}: animation values are not finite")  # a solver bug: never write it
     sampler = {"input": accessor(curves.times.astype(np.float32), bounds=True), "output": accessor(output.ravel()),
                "interpolation": "CUBICSPLINE" if exact else "LINEAR"}
     animation = {"name": name, "samplers": [sampler],
@@ -452,7 +455,7 @@ def _save_json(doc: dict, blob: bytes, path: Path) -> Path:
     """A glTF document as .glb (JSON and BIN chunks, each 4-byte aligned) or .gltf + .bin, atomically."""
     if path.suffix.lower() == ".glb":
         doc = {**doc, "buffers": [{"byteLength": len(blob)}]}
-        text = json.dumps(doc, separators=(",", ":"), allow_nan=False).encode()
+        text = orjson.dumps(doc)  # a tenth of json's time; the head's part is most of it
         text += b" " * (-len(text) % 4)
         data = b"".join([struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(blob)),
                          struct.pack("<II", len(text), 0x4E4F534A), text, struct.pack("<II", len(blob), 0x004E4942), blob])
