@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -63,23 +64,33 @@ def run(path: Path, out: Path, jobs: int) -> dict:
     started = time.perf_counter()
     process = subprocess.Popen([sys.executable, "-m", "assetgen", "bake", str(path), "--out", str(out), "--jobs", str(jobs), "--json"],
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    peak_pss = peak_rss = 0.0
-    while process.poll() is None:  # sample the whole tree: rusage misses workers that are not our children
-        pss, rss = _memory_mb(_tree(process.pid))
-        peak_pss, peak_rss = max(peak_pss, pss), max(peak_rss, rss)
-        time.sleep(0.5)  # smaps_rollup walks page tables: sampled often it slows the bake it measures
-    elapsed = time.perf_counter() - started
+    peaks = [0.0, 0.0]
+    done = threading.Event()
+
+    def sample() -> None:  # the whole tree: rusage misses workers that are not our children
+        while not done.is_set():
+            pss, rss = _memory_mb(_tree(process.pid))
+            peaks[:] = max(peaks[0], pss), max(peaks[1], rss)
+            done.wait(0.5)  # smaps_rollup walks page tables: sampled often it slows the bake it measures
+
+    sampler = threading.Thread(target=sample, daemon=True)
+    sampler.start()
+    output = process.communicate()[0]
+    elapsed = time.perf_counter() - started  # at exit, not at the sampler's next tick
+    done.set()
+    sampler.join()
     if process.returncode != 0:
         raise SystemExit(f"bake failed with status {process.returncode}")
-    return {"seconds": elapsed, "peak_pss_mb": peak_pss, "peak_rss_mb": peak_rss, **json.loads(process.stdout.read())}
+    return {"seconds": elapsed, "peak_pss_mb": peaks[0], "peak_rss_mb": peaks[1], **json.loads(output)}
 
 
 def io_floor_ms(folder: Path, count: int = 20) -> float:
     """Median ms per line of the writers' library calls alone, for the benchmark's sentences."""
-    import json as json_module
     import statistics
 
-    from assetgen.atomic import write_text
+    import orjson
+
+    from assetgen.atomic import write_bytes
     from assetgen.curves import CurveOptions, fitted_cubic, line_curves
     from assetgen.export import prepare_head
     from assetgen.formats import gltf as gltf_format
@@ -102,7 +113,7 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
         started = time.perf_counter()
         gltf_format.write_line(curves.rig, curves, "f", folder / "floor.glb")
         usd_format.write_line(head_layer, curves.rig, curves, folder / "floor.usdc", 60.0)
-        write_text(folder / "floor.report.json", json_module.dumps(report, separators=(",", ":")))
+        write_bytes(folder / "floor.report.json", orjson.dumps(report))
         times.append(time.perf_counter() - started)
     return 1000 * statistics.median(times[2:])
 
