@@ -293,3 +293,15 @@ def test_a_worker_that_dies_keeps_the_finished_lines(scene, tmp_path, monkeypatc
     assert [e["id"] for e in json.loads((out / "manifest.json").read_text())["lines"]] == ["c001", "c002", "c003", "c004"]
     monkeypatch.setattr(batch, "bake_line", real)
     assert bake(scene, out)["run"]["baked"] == 16 and not (out / ".assetgen-bake.lock").exists()
+
+
+def test_re_baking_a_changed_line_loads_no_slow_library(scene, tmp_path):
+    """A one-line re-bake is mostly start-up: scipy (0.15 s, and 0.4 s more for scipy.interpolate), the
+    LOD stack and jsonschema's validation of unchanged lines stay out of it."""
+    out = tmp_path / "out"
+    bake(scene, out)
+    scene.write_text(scene.read_text(encoding="utf-8").replace("Un café de olla, por favor.", "Un café americano."), encoding="utf-8")
+    probe = ("import sys, json; from assetgen.batch import bake; r = bake(sys.argv[1], sys.argv[2]);"
+             "print(json.dumps([r['run']['baked'], sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'fast_simplification', 'trimesh'})]))")
+    result = subprocess.run([sys.executable, "-c", probe, str(scene), str(out)], capture_output=True, text=True, check=True)
+    assert json.loads(result.stdout.splitlines()[-1]) == [1, []]
