@@ -77,7 +77,7 @@ def cmd_sample_head(args: argparse.Namespace) -> int:
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
-    from .problems import load_problems, solve_problems
+    from .trajectory.problems_file import load_problems, solve_problems
 
     result = solve_problems(load_problems(args.problems), solver=args.solver)
     if args.json:

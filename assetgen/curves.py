@@ -23,8 +23,8 @@ import numpy as np
 from .basis import Basis
 from .binding import BoundVisemes
 from .model import BlendShape, HeadRig
-from .solve import Trajectory
-from .spline import design_matrix
+from .trajectory.solve import Trajectory
+from .trajectory.spline import design_matrix
 from .targets import LineTargets, normalisation
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]

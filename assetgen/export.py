@@ -23,7 +23,7 @@ from .formats import gltf as gltf_format
 from .formats import read_head
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
-from .solve import SolveOptions, solve_line
+from .trajectory.solve import SolveOptions, solve_line
 from .speech import Utterance, synthesize
 from .speech.visemes_map import KeyOptions, PhonemeMap, utterance_json, viseme_keys
 from .targets import ConstraintPreset, build_targets

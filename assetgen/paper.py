@@ -17,7 +17,7 @@ from .atomic import atomic_path, write_text
 from .basis import Basis, compute_basis
 from .binding import resolve_binding
 from .sample_head import build_sample_head
-from .solve import SolveOptions, Trajectory, solve_line
+from .trajectory.solve import SolveOptions, Trajectory, solve_line
 from .targets import ConstraintPreset, LineTargets, build_targets
 
 PAPER_UNIT = 4.0e4  # our γ (normalised units / s²) per unit of the paper's γ

@@ -16,7 +16,7 @@ import numpy as np
 
 from .basis import Basis
 from .errors import ProblemError
-from .qp import Component
+from .trajectory.problem import Component
 from .resources import load_json, template_path
 from .visemes import NEUTRAL, VISEMES
 
@@ -94,8 +94,10 @@ def build_targets(keys: list[tuple[str, float]], duration_s: float, basis: Basis
     weights = np.array([preset.weights[v] for v in names])
     half = np.array([preset.half_widths[v] for v in names])
     base_gamma = preset.gamma if gamma is None else gamma
+    span = (basis.coords - rest) / scale  # every viseme on every PC: the envelope the curves stay in
     components = tuple(
         Component(times=times, values=values[:, j].copy(), weights=weights, lo=values[:, j] - half, hi=values[:, j] + half,
-                  rest_start=0.0, rest_end=0.0, gamma=base_gamma * preset.gamma_for(j) / preset.gamma)
+                  rest_start=0.0, rest_end=0.0, gamma=base_gamma * preset.gamma_for(j) / preset.gamma,
+                  envelope=(float(span[:, j].min()), float(span[:, j].max())))
         for j in range(basis.components))
     return LineTargets(0.0, duration_s / rate, names, components, rest, scale)

@@ -16,8 +16,8 @@ import numpy as np
 from ..curves import CurveOptions, Curves, line_curves
 from ..errors import AssetgenError
 from ..export import HeadContext, prepare_head, solve_utterance
-from ..qp import Component
-from ..solve import SolveReport, Trajectory
+from ..trajectory.problem import Component
+from ..trajectory.solve import SolveReport, Trajectory
 from ..speech.model import Phone, Utterance
 from ..speech.visemes_map import CLOSURE_FRACTION, STOPS, KeyOptions, PhonemeMap
 from ..targets import ConstraintPreset, LineTargets, normalisation

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .qp import Component
-from .resources import load_json
+from .problem import Component
+from ..resources import load_json
 from .solve import SolveOptions, solve_line
 
 
