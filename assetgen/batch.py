@@ -30,10 +30,10 @@ from .progress import Progress
 from .resources import first_error, pointer, schema_text, template_path, validate
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
-            "mp3", "lods")
+            "mp3", "lods", "solver")
 DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"], "fps": 60.0, "basis": "visemes",
             "interpolation": "cubic", "style": "normal", "rate": 1.0, "on_infeasible": None, "gamma": None,
-            "mp3": False, "lods": None}
+            "mp3": False, "lods": None, "solver": "auto"}
 
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
@@ -51,6 +51,7 @@ class BakeOptions:
     jobs: int = 1
     force: bool = False
     formats: tuple[str, ...] | None = None  # overrides every line's formats
+    solver: str | None = None  # overrides every line's trajectory solver
     allow_outside: bool = False
     lods: tuple[float, ...] | None = None  # overrides every line's levels of detail
     scheduler: str | None = None  # a Dask scheduler address (tcp://host:8786): bake on that cluster
@@ -155,6 +156,8 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
             raise SchemaError(f"{script}: {pointer}: head/speaker '{head}' is not one of the script's heads ({', '.join(heads)})")
         if options.formats:
             settings["formats"] = list(options.formats)
+        if options.solver:
+            settings["solver"] = options.solver
         if options.lods:
             settings["lods"] = list(options.lods)
         if settings["lods"] and (problem := ratios_problem(settings["lods"])):
@@ -195,7 +198,7 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
     s = job.settings
     options = ExportOptions(formats=tuple(s["formats"]), basis=s["basis"], interpolation=s["interpolation"], fps=float(s["fps"]),
                             backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
-                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=_ratios(job))
+                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=_ratios(job), solver=s["solver"])
     try:
         utterance = None
         if job.timing is not None:

@@ -164,13 +164,16 @@ def cmd_export(args: argparse.Namespace) -> int:
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
-                            mp3=args.mp3, lods=_lod_ratios(args.lods))
+                            mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver)
     report = export_line(args.text, args.head, args.out, args.id, options)
     for output in report["outputs"].values():
         print(f"wrote {Path(args.out) / output['path']}")
     print(f"wrote {Path(args.out) / (args.id + '.report.json')}: {report['duration']:.3f} s, {len(report['channels'])} channels "
           f"({report['basis']}), max deviation {report['max_deviation_m'] * 1000:.2f} mm "
           f"({report['fit_deviation_m'] * 1000:.2f} mm of it inside the basis)")
+    relaxed = [f"PC {j} {s['policy_applied']} ×{s['relaxation']:.3g}" for j, s in enumerate(report["solve"]) if s["policy_applied"] != "none"]
+    solvers = sorted({s["solver"] for s in report["solve"]})
+    print(f"solved by {', '.join(solvers)}" + (f"; relaxed: {', '.join(relaxed)}" if relaxed else "; every constraint met as asked"))
     return 0
 
 
@@ -198,12 +201,16 @@ def cmd_bake(args: argparse.Namespace) -> int:
     try:
         manifest = bake(args.script, args.out, BakeOptions(jobs=args.jobs, force=args.force, formats=formats,
                                                            allow_outside=args.allow_outside, scheduler=args.scheduler,
-                                                           lods=_lod_ratios(args.lods) or None),
+                                                           lods=_lod_ratios(args.lods) or None, solver=args.solver),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
         return 2
     summary = {**manifest["run"], "duration": manifest["summary"]["duration"]}
+    if args.quiet or args.json:  # a failed line's reason always reaches the user
+        for entry in manifest["lines"]:
+            if entry["status"] == "failed":
+                print(f"assetgen: failed {entry['id']}: {entry['error']}", file=sys.stderr)
     if args.json:
         _print_json(summary)
     elif not args.quiet:
@@ -236,6 +243,9 @@ def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print JSON")
 
 
+SOLVER_CHOICES = ["auto", "banded", "clarabel", "daqp", "sqp"]  # trajectory.solve.SOLVERS (not imported: the CLI starts fast)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="assetgen", description="Dialogue to talking-head animation assets.")
     parser.add_argument("--version", action="version", version=f"assetgen {__version__}")
@@ -250,7 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_basis)
     p = sub.add_parser("solve", help="solve trajectory problems from a JSON file (schemas/problem.schema.json)")
     p.add_argument("problems", type=Path, help="problems JSON")
-    p.add_argument("--solver", choices=["auto", "daqp", "clarabel", "banded", "sqp"], default="auto")
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help="QP solver (default auto: banded interior point, fallbacks Clarabel, DAQP)")
     p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
     p.set_defaults(run=cmd_solve)
     p = sub.add_parser("bake", help="bake every line of a dialogue script (re-bakes only what changed)")
@@ -261,6 +271,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS", help="bake on a Dask cluster, e.g. tcp://host:8786 (pip install 'assetgen[dask]')")
     p.add_argument("--formats", help="override every line's formats, e.g. glb,usdc")
     p.add_argument("--force", action="store_true", help="re-bake unchanged lines too")
+    p.add_argument("--solver", choices=SOLVER_CHOICES, help="override every line's trajectory solver (default auto)")
     p.add_argument("--allow-outside", action="store_true", help="allow heads, audio and timing outside the script's folder")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
@@ -281,6 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
     p.add_argument("--mp3", action="store_true", help="also write ID.mp3 for glTF's KHR_audio_emitter (when there is audio)")
     p.add_argument("--lods", metavar="R,R,...", help="levels of detail as vertex fractions, e.g. 1.0,0.5,0.25")
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help="trajectory QP solver (default auto)")
     p.set_defaults(run=cmd_export)
     p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
     p.add_argument("files", type=Path, nargs="+")

@@ -23,7 +23,7 @@ from .formats import gltf as gltf_format
 from .formats import read_head
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
-from .trajectory.solve import SolveOptions, solve_line
+from .trajectory.solve import SOLVERS, SolveOptions, solve_line
 from .speech import Utterance, synthesize
 from .speech.visemes_map import KeyOptions, PhonemeMap, utterance_json, viseme_keys
 from .targets import ConstraintPreset, build_targets
@@ -49,6 +49,7 @@ class ExportOptions:
     rate: float = 1.0
     binding: str | None = None
     on_infeasible: str | None = None  # overrides the style's policy
+    solver: str = "auto"  # the trajectory QP solver (trajectory.solve.SOLVERS)
     lods: tuple[float, ...] = ()  # vertex fractions of the levels of detail, e.g. (1.0, 0.5, 0.25); () = the head only
     mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
 
@@ -61,6 +62,8 @@ def _check(options: ExportOptions) -> None:
         raise ExportError(f"basis must be visemes or pcs, not {options.basis!r}")
     if options.interpolation not in ("cubic", "linear"):
         raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
+    if options.solver not in SOLVERS:
+        raise ExportError(f"solver must be one of {', '.join(SOLVERS)}, not {options.solver!r}")
     if not options.fps > 0:
         raise ExportError(f"fps must be > 0, not {options.fps}")
     if options.lods and (problem := ratios_problem(options.lods)):
@@ -99,7 +102,7 @@ def prepare_head(head_path: Path | str, binding: str | None = None) -> HeadConte
 
 
 def solve_utterance(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, line_id: str,
-                    rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None) -> tuple:
+                    rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None, solver: str = "auto") -> tuple:
     """Timed phones → viseme targets → one solved trajectory per PC: ``(LineTargets, [Trajectory])``.
 
     ``rate`` scales the phones' times (0.5 = half speed); ``on_infeasible`` and ``gamma`` override the
@@ -107,8 +110,13 @@ def solve_utterance(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset
     """
     keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
     targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
-    options = SolveOptions(on_infeasible=on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
+    options = SolveOptions(solver=solver, on_infeasible=on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
     return targets, solve_line(line_id, targets.start, targets.end, list(targets.components), options)
+
+
+def _on_animation_clock(phones: list[dict], rate: float) -> list[dict]:
+    lead = KeyOptions().lead_s
+    return [p | {"start": round((p["start"] + lead) / rate, 6), "end": round((p["end"] + lead) / rate, 6)} for p in phones]
 
 
 def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, line_id: str,
@@ -129,7 +137,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
     phoneme_map = PhonemeMap.load(options.language)
     rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
-    targets, trajectories = solve_utterance(utterance, phoneme_map, basis, preset, line_id, rate, options.on_infeasible, gamma)
+    targets, trajectories = solve_utterance(utterance, phoneme_map, basis, preset, line_id, rate, options.on_infeasible, gamma, options.solver)
     curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps))
     if options.interpolation == "linear" and curves.in_tangents is not None:
         curves = resampled(curves, options.fps)
@@ -168,7 +176,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         "id": line_id,
         "text": text,
         "duration": targets.end - targets.start,
-        "phones": utterance_json(utterance, phoneme_map)["phones"],
+        "phones": _on_animation_clock(utterance_json(utterance, phoneme_map)["phones"], rate),
+        "phones_clock": "animation",  # seconds from the first frame: (utterance time + the lead rest) / rate
         "solve": [{k: v for k, v in t.report.to_json().items() if k != "solve_ms"} for t in trajectories],
         "components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist(), "gamma_used": t.report.gamma_used,
                         "targets": [{"time": float(tm), "value": float(v), "weight": float(w), "lo": float(lo), "hi": float(hi)}

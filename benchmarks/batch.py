@@ -95,7 +95,7 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
     from assetgen.export import prepare_head
     from assetgen.formats import gltf as gltf_format
     from assetgen.formats import usd as usd_format
-    from assetgen.solve import SolveOptions, solve_line
+    from assetgen.trajectory.solve import SolveOptions, solve_line
     from assetgen.speech import synthesize
     from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
     from assetgen.targets import ConstraintPreset, build_targets

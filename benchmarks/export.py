@@ -25,7 +25,7 @@ from assetgen.formats import gltf as gltf_format
 from assetgen.formats import read_head
 from assetgen.formats import usd as usd_format
 from assetgen.model import BlendShape, HeadRig
-from assetgen.solve import solve_line
+from assetgen.trajectory.solve import solve_line
 from assetgen.speech import synthesize
 from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
 from assetgen.targets import ConstraintPreset, build_targets

@@ -24,8 +24,8 @@ from assetgen.dominance import dominance_curve
 from assetgen.formats import read_head
 from assetgen.targets import ConstraintPreset, build_targets
 from assetgen.visemes import VISEMES
-from assetgen.qp import Component, LineMatrices
-from assetgen.solve import SolveOptions, _Work, smallest_gamma, solve_line
+from assetgen.trajectory.problem import Component, LineMatrices
+from assetgen.trajectory.solve import SolveOptions, _Work, smallest_gamma, solve_line
 
 COMPONENTS = 8
 

@@ -242,7 +242,7 @@ def test_visemes_channels_move_no_faster_than_the_curve(sample):
     require_module("espeakng_loader", "pip install 'assetgen[speech]'")
     from assetgen.curves import CurveOptions, line_curves, pc_trajectory
     from assetgen.export import prepare_head
-    from assetgen.solve import SolveOptions, solve_line
+    from assetgen.trajectory.solve import SolveOptions, solve_line
     from assetgen.speech import synthesize
     from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
     from assetgen.targets import ConstraintPreset, build_targets

@@ -8,7 +8,7 @@ import pytest
 from scipy.interpolate import BSpline
 
 from assetgen.errors import ProblemError, SchemaError
-from assetgen.problems import load_problems, solve_problems
+from assetgen.trajectory.problems_file import load_problems, solve_problems
 
 PROBLEMS = {"schema_version": 1, "problems": [{"id": "hola", "start": 0, "end": 1.0, "gamma": 300, "components": [
     {"targets": [{"time": 0.2, "value": 0.8, "lo": 0.6, "hi": 1.0}, {"time": 0.35, "value": 0.1, "weight": 2, "lo": 0.0, "hi": 0.2},

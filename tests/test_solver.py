@@ -5,9 +5,9 @@ from hypothesis import given, settings, strategies as st
 from scipy.interpolate import BSpline
 
 from assetgen.errors import InfeasibleTrajectoryError, ProblemError
-from assetgen.qp import Component
-from assetgen.solve import SolveOptions, _Work, smallest_gamma, solve_line
-from assetgen.qp import LineMatrices
+from assetgen.trajectory.problem import Component
+from assetgen.trajectory.solve import SolveOptions, _Work, smallest_gamma, solve_line
+from assetgen.trajectory.problem import LineMatrices
 
 TOL = 1e-9
 

@@ -3,7 +3,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 from scipy.interpolate import BSpline
 
-from assetgen.spline import design_matrix, evaluate, knot_vector
+from assetgen.trajectory.spline import design_matrix, evaluate, knot_vector
 
 
 @settings(max_examples=200, deadline=None, derandomize=True)

@@ -10,7 +10,7 @@ from assetgen.dominance import dominance_curve
 from assetgen.errors import ProblemError, SchemaError
 from assetgen.paper import paper_figures
 from assetgen.resources import data_dir, validate
-from assetgen.solve import solve_line
+from assetgen.trajectory.solve import solve_line
 from assetgen.targets import ConstraintPreset, build_targets, normalisation
 from assetgen.visemes import VISEMES
 

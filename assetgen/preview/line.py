@@ -8,7 +8,7 @@ line's own ``.glb`` / ``.gltf`` / USD head layer, which carry the head with all 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -177,6 +177,9 @@ def read_report(path: Path | str) -> ReportLine:
         raise _broken(path, "/phones", "needs start, end and viseme per phone") from None
     if unknown := sorted({p.viseme for p in phones} - set(VISEMES)):
         raise _broken(path, "/phones", f"unknown viseme(s) {', '.join(unknown)}")
+    if document.get("phones_clock") == "animation":  # back to the utterance's own clock
+        clock = float(document.get("rate", 1.0))
+        phones = tuple(replace(p, start=p.start * clock - LEAD_S, end=p.end * clock - LEAD_S) for p in phones)
     components, trajectories = [], []
     for j, c in enumerate(get(document, "components", "/components")):
         where = f"/components/{j}"
@@ -188,7 +191,9 @@ def read_report(path: Path | str) -> ReportLine:
                   for k in ("time", "value", "weight", "lo", "hi")}
         solve = get(get(document, "solve", "/solve"), j, f"/solve/{j}")
         try:
-            report = SolveReport(**{k: (tuple(v) if isinstance(v, list) else v) for k, v in solve.items()}, solve_ms=0.0)
+            fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in solve.items()}
+            fields["kkt"] = tuple(dict(fields.get("kkt", {})).items())
+            report = SolveReport(**fields, solve_ms=0.0)
         except TypeError as error:
             raise _broken(path, f"/solve/{j}", f"does not match a solve report ({error})") from None
         gamma = float(get(c, "gamma_used", f"{where}/gamma_used"))

@@ -85,5 +85,5 @@ class LineBatch:
         (``widen`` (len(index), R) ≥ 0); NaN where the banded solver did not converge."""
         h = LP_REGULARISATION * self.matrices.h_band / self.scale
         result = solve_banded(h, self.matrices.rows, np.zeros((len(index), self.matrices.rows.n)), lower, upper,
-                              self.box_lo[index], self.box_hi[index], (widen, widen), tolerance=1e-9)
+                              self.box_lo[index], self.box_hi[index], (widen, widen), tolerance=1e-8)
         return np.where(result.converged, result.t, np.nan)

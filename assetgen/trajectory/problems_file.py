@@ -25,9 +25,10 @@ class LineProblem:
 def _component(document: dict, gamma: float) -> Component:
     targets = document["targets"]
     column = lambda key, default=None: np.array([t.get(key, default) for t in targets], dtype=np.float64)  # noqa: E731
+    envelope = document.get("envelope")
     return Component(times=column("time"), values=column("value"), weights=column("weight", 1.0), lo=column("lo"),
                      hi=column("hi"), rest_start=float(document["rest_start"]), rest_end=float(document["rest_end"]),
-                     gamma=float(document.get("gamma", gamma)))
+                     gamma=float(document.get("gamma", gamma)), envelope=None if envelope is None else (float(envelope[0]), float(envelope[1])))
 
 
 def load_problems(path: Path | str) -> list[LineProblem]:
@@ -52,6 +53,7 @@ def solve_problems(problems: list[LineProblem], solver: str = "auto") -> dict:
              "gamma_requested": t.report.gamma_requested, "gamma_used": t.report.gamma_used, "objective": t.report.objective,
              "max_abs_accel": t.report.max_abs_accel, "max_range_violation": t.report.max_range_violation,
              "target_errors": list(t.report.target_errors), "solver": t.report.solver, "native_status": t.report.native_status,
+             "envelope": list(t.report.envelope), "kkt": dict(t.report.kkt), "notes": list(t.report.notes),
              "knots": t.knots.tolist(), "coefficients": t.coefficients.tolist()}
             for t in trajectories]})
     return {"problems": out, "solve_ms": solving_s * 1000}

@@ -1,0 +1,1 @@
+"""QP solvers: ``banded`` (the line's own, compiled) and ``backends`` (general ones, for fallbacks and comparisons)."""

@@ -1,0 +1,300 @@
+/* The banded interior point of banded.py, compiled: every loop is O(n) in the line's length.
+ *
+ * min ½ yᵀHy + fᵀy + t  s.t.  lower − e_l t ≤ G y ≤ upper + e_u t,  box_lo ≤ y ≤ box_hi
+ * (t only when has_t). H: lower band storage h[d*n + j] = H[j+d][j], d < 4. G: row r has the values
+ * vals[4r .. 4r+3] at columns start[r] .. start[r]+3. Mehrotra predictor-corrector, infeasible start.
+ */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#define W 4
+
+static int cholesky(int n, const double *a, double *l) {
+    for (int j = 0; j < n; j++) {
+        double s = a[j];
+        for (int d = 1; d < W; d++)
+            if (j - d >= 0) s -= l[d * n + j - d] * l[d * n + j - d];
+        if (!(s > 0.0)) return 0;
+        double root = sqrt(s);
+        l[j] = root;
+        for (int i = 1; i < W; i++) {
+            if (j + i >= n) { l[i * n + j] = 0.0; continue; }
+            double v = a[i * n + j];
+            for (int d = 1; d < W - i; d++)
+                if (j - d >= 0) v -= l[(i + d) * n + j - d] * l[d * n + j - d];
+            l[i * n + j] = v / root;
+        }
+    }
+    return 1;
+}
+
+static void cho_solve(int n, const double *l, double *b) {
+    for (int j = 0; j < n; j++) {
+        double v = b[j];
+        for (int d = 1; d < W; d++)
+            if (j - d >= 0) v -= l[d * n + j - d] * b[j - d];
+        b[j] = v / l[j];
+    }
+    for (int j = n - 1; j >= 0; j--) {
+        double v = b[j];
+        for (int d = 1; d < W; d++)
+            if (j + d < n) v -= l[d * n + j] * b[j + d];
+        b[j] = v / l[j];
+    }
+}
+
+static void g_times(int m, const long *start, const double *vals, const double *y, double *out) {
+    for (int r = 0; r < m; r++) {
+        const double *v = vals + W * r;
+        const double *x = y + start[r];
+        out[r] = v[0] * x[0] + v[1] * x[1] + v[2] * x[2] + v[3] * x[3];
+    }
+}
+
+static void gt_times(int n, int m, const long *start, const double *vals, const double *z, double *out) {
+    memset(out, 0, sizeof(double) * n);
+    for (int r = 0; r < m; r++) {
+        const double *v = vals + W * r;
+        double *o = out + start[r];
+        o[0] += v[0] * z[r]; o[1] += v[1] * z[r]; o[2] += v[2] * z[r]; o[3] += v[3] * z[r];
+    }
+}
+
+static void h_times(int n, const double *h, const double *y, double *out) {
+    for (int j = 0; j < n; j++) out[j] = h[j] * y[j];
+    for (int d = 1; d < W; d++)
+        for (int j = 0; j + d < n; j++) {
+            out[j + d] += h[d * n + j] * y[j];
+            out[j] += h[d * n + j] * y[j + d];
+        }
+}
+
+static double max_step(int len, const double *v, const double *dv, double alpha) {
+    for (int i = 0; i < len; i++)
+        if (dv[i] < 0.0) {
+            double ratio = -v[i] / dv[i];
+            if (ratio < alpha) alpha = ratio;
+        }
+    return alpha;
+}
+
+static inline double max2(double a, double b) { return a > b ? a : b; }
+static inline double max3(double a, double b, double c) { return max2(a, max2(b, c)); }
+
+/* One problem; returns iterations (negative when it did not converge). */
+static int ipm(int n, int m, const double *h, const long *start, const double *vals, const double *f,
+               const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+               const double *e_l, const double *e_u, int has_t, double tol, int max_it,
+               double *y, double *t_out, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
+    double *gy = work, *r_u = gy + m, *r_l = r_u + m, *s_u = r_l + m, *s_l = s_u + m, *w_u = s_l + m, *w_l = w_u + m,
+           *tmp_m = w_l + m, *dsu = tmp_m + m, *dsl = dsu + m, *dzu = dsl + m, *dzl = dzu + m, *asu = dzl + m,
+           *asl = asu + m, *azu = asl + m, *azl = azu + m, *gdy = azl + m;
+    double *rb_u = gdy + m, *rb_l = rb_u + n, *sb_u = rb_l + n, *sb_l = sb_u + n, *r_d = sb_l + n, *tmp_n = r_d + n,
+           *hy = tmp_n + n, *wb_u = hy + n, *wb_l = wb_u + n, *gcol = wb_l + n, *kg = gcol + n, *dy = kg + n,
+           *dsbu = dy + n, *dsbl = dsbu + n, *dzbu = dsbl + n, *dzbl = dzbu + n, *asbu = dzbl + n, *asbl = asbu + n,
+           *azbu = asbl + n, *azbl = azbu + n, *band = azbl + n, *lfac = band + W * n;
+    memset(asu, 0, sizeof(double) * m * 4);
+    memset(asbu, 0, sizeof(double) * n * 4);
+    for (int j = 0; j < n; j++) y[j] = fmin(max2(0.0, box_lo[j]), box_hi[j]);
+    g_times(m, start, vals, y, gy);
+    double t = 0.0;
+    if (has_t) { /* start where every widened row holds: only the box and the fixed rows start infeasible */
+        for (int i = 0; i < m; i++) {
+            if (e_u[i] > 0.0) t = max2(t, (gy[i] - upper[i]) / e_u[i]);
+            if (e_l[i] > 0.0) t = max2(t, (lower[i] - gy[i]) / e_l[i]);
+        }
+        t += 1.0;
+    }
+    double scale_p = 1.0, scale_d = has_t ? 2.0 : 1.0;
+    for (int i = 0; i < m; i++) {
+        double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
+        s_u[i] = max2(upper[i] + eu * t - gy[i], 1.0);
+        s_l[i] = max2(gy[i] - lower[i] + el * t, 1.0);
+        z_u[i] = z_l[i] = 1.0;
+        scale_p = max3(scale_p, 1.0 + fabs(lower[i]), 1.0 + fabs(upper[i]));
+    }
+    for (int j = 0; j < n; j++) {
+        sb_u[j] = max2(box_hi[j] - y[j], 1.0);
+        sb_l[j] = max2(y[j] - box_lo[j], 1.0);
+        zb_u[j] = zb_l[j] = 1.0;
+        scale_p = max3(scale_p, 1.0 + fabs(box_lo[j]), 1.0 + fabs(box_hi[j]));
+        scale_d = max2(scale_d, 1.0 + fabs(f[j]));
+    }
+    double count = 2.0 * (m + n);
+    for (int iteration = 1; iteration <= max_it; iteration++) {
+        g_times(m, start, vals, y, gy);
+        h_times(n, h, y, hy);
+        for (int i = 0; i < m; i++) tmp_m[i] = z_u[i] - z_l[i];
+        gt_times(n, m, start, vals, tmp_m, r_d);
+        double primal = 0.0, gap = 0.0, worst_pair = 0.0, r_t = has_t ? 1.0 : 0.0;
+        for (int i = 0; i < m; i++) {
+            double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
+            r_u[i] = gy[i] - eu * t + s_u[i] - upper[i];
+            r_l[i] = -gy[i] - el * t + s_l[i] + lower[i];
+            primal = max3(primal, fabs(r_u[i]), fabs(r_l[i]));
+            gap += s_u[i] * z_u[i] + s_l[i] * z_l[i];
+            worst_pair = max3(worst_pair, s_u[i] * z_u[i], s_l[i] * z_l[i]);
+            r_t -= eu * z_u[i] + el * z_l[i];
+        }
+        double dual = fabs(r_t);
+        for (int j = 0; j < n; j++) {
+            r_d[j] += hy[j] + f[j] + zb_u[j] - zb_l[j];
+            rb_u[j] = y[j] + sb_u[j] - box_hi[j];
+            rb_l[j] = -y[j] + sb_l[j] + box_lo[j];
+            primal = max3(primal, fabs(rb_u[j]), fabs(rb_l[j]));
+            dual = max2(dual, fabs(r_d[j]));
+            gap += sb_u[j] * zb_u[j] + sb_l[j] * zb_l[j];
+            worst_pair = max3(worst_pair, sb_u[j] * zb_u[j], sb_l[j] * zb_l[j]);
+        }
+        if (primal <= tol * scale_p && dual <= tol * scale_d && worst_pair <= tol * scale_d * scale_p) {
+            *t_out = t;
+            return iteration;
+        }
+        double mu = gap / count;
+        /* Newton matrix K = H + Gᵀ W G + W_box and its factor */
+        memcpy(band, h, sizeof(double) * W * n);
+        for (int i = 0; i < m; i++) {
+            w_u[i] = z_u[i] / s_u[i];
+            w_l[i] = z_l[i] / s_l[i];
+            double w = w_u[i] + w_l[i];
+            const double *v = vals + W * i;
+            long c0 = start[i];
+            for (int a = 0; a < W; a++) {
+                double va = v[a] * w;
+                if (va == 0.0) continue;
+                for (int b = 0; b <= a; b++) band[(a - b) * n + c0 + b] += va * v[b];
+            }
+        }
+        for (int j = 0; j < n; j++) {
+            wb_u[j] = zb_u[j] / sb_u[j];
+            wb_l[j] = zb_l[j] / sb_l[j];
+            band[j] += wb_u[j] + wb_l[j];
+        }
+        /* near the optimum W spans many decades and the factorisation can lose definiteness to rounding:
+           regularise the diagonal a little more each time (an inexact Newton step still converges) */
+        int factored = cholesky(n, band, lfac);
+        double largest = 0.0;
+        for (int j = 0; j < n && !factored; j++) largest = max2(largest, band[j]);
+        for (double delta = 1e-14 * largest; !factored && delta < 1e-4 * largest; delta *= 100.0) {
+            for (int j = 0; j < n; j++) band[j] += delta;
+            factored = cholesky(n, band, lfac);
+        }
+        if (!factored) { *t_out = t; return -iteration; }
+        double d_tt = 0.0;
+        if (has_t) {
+            for (int i = 0; i < m; i++) {
+                tmp_m[i] = -w_u[i] * e_u[i] + w_l[i] * e_l[i];
+                d_tt += w_u[i] * e_u[i] * e_u[i] + w_l[i] * e_l[i] * e_l[i];
+            }
+            gt_times(n, m, start, vals, tmp_m, gcol);
+            memcpy(kg, gcol, sizeof(double) * n);
+            cho_solve(n, lfac, kg);
+            for (int j = 0; j < n; j++) d_tt -= gcol[j] * kg[j];
+        }
+        double sigma_mu = 0.0, alpha = 1.0, dt = 0.0;
+        for (int corrector = 0; corrector < 2; corrector++) {
+            /* complementarity targets: s z (predictor), s z + Δs Δz − σμ (corrector) */
+            for (int i = 0; i < m; i++) {
+                double cu = s_u[i] * z_u[i] + (corrector ? asu[i] * azu[i] - sigma_mu : 0.0);
+                double cl = s_l[i] * z_l[i] + (corrector ? asl[i] * azl[i] - sigma_mu : 0.0);
+                dzu[i] = (-cu + z_u[i] * r_u[i]) / s_u[i];
+                dzl[i] = (-cl + z_l[i] * r_l[i]) / s_l[i];
+                tmp_m[i] = dzu[i] - dzl[i];
+            }
+            gt_times(n, m, start, vals, tmp_m, tmp_n);
+            double rhs_t = -r_t;
+            if (has_t)
+                for (int i = 0; i < m; i++) rhs_t += e_u[i] * dzu[i] + e_l[i] * dzl[i];
+            for (int j = 0; j < n; j++) {
+                double cbu = sb_u[j] * zb_u[j] + (corrector ? asbu[j] * azbu[j] - sigma_mu : 0.0);
+                double cbl = sb_l[j] * zb_l[j] + (corrector ? asbl[j] * azbl[j] - sigma_mu : 0.0);
+                dzbu[j] = (-cbu + zb_u[j] * rb_u[j]) / sb_u[j];
+                dzbl[j] = (-cbl + zb_l[j] * rb_l[j]) / sb_l[j];
+                dy[j] = -r_d[j] - tmp_n[j] - (dzbu[j] - dzbl[j]);
+            }
+            cho_solve(n, lfac, dy);
+            dt = 0.0;
+            if (has_t) {
+                double gdot = 0.0;
+                for (int j = 0; j < n; j++) gdot += gcol[j] * dy[j];
+                dt = (rhs_t - gdot) / d_tt;
+                for (int j = 0; j < n; j++) dy[j] -= kg[j] * dt;
+            }
+            g_times(m, start, vals, dy, gdy);
+            for (int i = 0; i < m; i++) {
+                double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
+                dsu[i] = -r_u[i] - gdy[i] + eu * dt;
+                dsl[i] = -r_l[i] + gdy[i] + el * dt;
+                dzu[i] += w_u[i] * (gdy[i] - eu * dt); /* dz = v + W (a·dy + b dt) */
+                dzl[i] += w_l[i] * (-gdy[i] - el * dt);
+            }
+            for (int j = 0; j < n; j++) {
+                dsbu[j] = -rb_u[j] - dy[j];
+                dsbl[j] = -rb_l[j] + dy[j];
+                dzbu[j] += wb_u[j] * dy[j];
+                dzbl[j] -= wb_l[j] * dy[j];
+            }
+            alpha = 1.0;
+            alpha = max_step(m, s_u, dsu, alpha);
+            alpha = max_step(m, s_l, dsl, alpha);
+            alpha = max_step(m, z_u, dzu, alpha);
+            alpha = max_step(m, z_l, dzl, alpha);
+            alpha = max_step(n, sb_u, dsbu, alpha);
+            alpha = max_step(n, sb_l, dsbl, alpha);
+            alpha = max_step(n, zb_u, dzbu, alpha);
+            alpha = max_step(n, zb_l, dzbl, alpha);
+            if (corrector == 0) {
+                double gap_aff = 0.0;
+                for (int i = 0; i < m; i++) {
+                    gap_aff += (s_u[i] + alpha * dsu[i]) * (z_u[i] + alpha * dzu[i]) + (s_l[i] + alpha * dsl[i]) * (z_l[i] + alpha * dzl[i]);
+                    asu[i] = dsu[i]; asl[i] = dsl[i]; azu[i] = dzu[i]; azl[i] = dzl[i];
+                }
+                for (int j = 0; j < n; j++) {
+                    gap_aff += (sb_u[j] + alpha * dsbu[j]) * (zb_u[j] + alpha * dzbu[j]) + (sb_l[j] + alpha * dsbl[j]) * (zb_l[j] + alpha * dzbl[j]);
+                    asbu[j] = dsbu[j]; asbl[j] = dsbl[j]; azbu[j] = dzbu[j]; azbl[j] = dzbl[j];
+                }
+                double ratio = fmin(max2(gap_aff / max2(gap, 1e-300), 0.0), 1.0);
+                sigma_mu = ratio * ratio * ratio * mu;
+            }
+        }
+        alpha = fmin(1.0, 0.995 * alpha);
+        for (int j = 0; j < n; j++) {
+            y[j] += alpha * dy[j];
+            sb_u[j] += alpha * dsbu[j]; sb_l[j] += alpha * dsbl[j];
+            zb_u[j] += alpha * dzbu[j]; zb_l[j] += alpha * dzbl[j];
+        }
+        for (int i = 0; i < m; i++) {
+            s_u[i] += alpha * dsu[i]; s_l[i] += alpha * dsl[i];
+            z_u[i] += alpha * dzu[i]; z_l[i] += alpha * dzl[i];
+        }
+        t += alpha * dt;
+    }
+    *t_out = t;
+    return -max_it;
+}
+
+int assetgen_banded_solve(int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+                          const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                          const double *e_l, const double *e_u, int has_t, double tol, int max_it,
+                          double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations) {
+    double *work = malloc(sizeof(double) * (17 * (size_t)m + 24 * (size_t)n + 2 * W * (size_t)n));
+    if (!work) return 0;
+    for (int k = 0; k < p; k++)
+        iterations[k] = ipm(n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
+                            box_lo + (size_t)k * n, box_hi + (size_t)k * n, has_t ? e_l + (size_t)k * m : NULL,
+                            has_t ? e_u + (size_t)k * m : NULL, has_t, tol, max_it, y + (size_t)k * n, t + k,
+                            z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n, zb_u + (size_t)k * n, work);
+    free(work);
+    return 1;
+}
+
+int assetgen_banded_factor_solve(int n, const double *h, int p, double *rhs) {
+    double *l = malloc(sizeof(double) * W * (size_t)n);
+    if (!l) return 0;
+    int ok = cholesky(n, h, l);
+    if (ok)
+        for (int k = 0; k < p; k++) cho_solve(n, l, rhs + (size_t)k * n);
+    free(l);
+    return ok;
+}
