@@ -1,13 +1,16 @@
-"""The trajectory solver: constraints hold exactly, policies relax correctly, backends agree."""
+"""The trajectory solver: constraints hold exactly, answers are checked, policies relax correctly, backends agree."""
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 from scipy.interpolate import BSpline
 
 from assetgen.errors import InfeasibleTrajectoryError, ProblemError
-from assetgen.trajectory.problem import Component
-from assetgen.trajectory.solve import SolveOptions, _Work, smallest_gamma, solve_line
-from assetgen.trajectory.problem import LineMatrices
+from assetgen.trajectory import ipm
+from assetgen.trajectory.ipm import LineBatch
+from assetgen.trajectory.kkt import TOLERANCE
+from assetgen.trajectory.policies import _highs_lp, smallest_gamma
+from assetgen.trajectory.problem import Component, LineMatrices
+from assetgen.trajectory.solve import SolveOptions, solve_line
 
 TOL = 1e-9
 
@@ -21,27 +24,35 @@ def problem(seed: int, m: int, half_width: float = 0.15, duration: float = 2.0, 
     return times, values, w, values - half_width, values + half_width
 
 
-def component(times, values, w, lo, hi, gamma, rest=(0.0, 0.0)):
-    return Component(times, values, w, lo, hi, rest[0], rest[1], gamma)
+def component(times, values, w, lo, hi, gamma, rest=(0.0, 0.0), envelope=(-3.0, 3.0)):
+    """Random targets in [-1, 1]; the envelope leaves room to reach them with few control points (m = 1 has one)."""
+    return Component(times, values, w, lo, hi, rest[0], rest[1], gamma, envelope)
 
 
 def gamma_star(c, duration=2.0):
-    return smallest_gamma(_Work(c, LineMatrices.build(0.0, duration, c.times, c.weights)))
+    batch = LineBatch.build(LineMatrices.build(0.0, duration, c.times, c.weights), [c])
+    return float(smallest_gamma(batch, [0])[0]) * c.gamma
 
 
 def assert_feasible(traj, c, gamma, lo=None, hi=None, duration=2.0):
+    """Every constraint on a dense grid and at the knots: ranges, |S″| ≤ γ, rests, the envelope; and the KKT check."""
     lo = c.lo if lo is None else lo
     hi = c.hi if hi is None else hi
     s = BSpline(traj.knots, traj.coefficients, 3)
     values = s(c.times)
     scale = 1 + np.abs(values)
     assert np.all(values >= lo - TOL * scale) and np.all(values <= hi + TOL * scale)
-    grid = np.linspace(0, duration, 4001)
-    knots = np.unique(traj.knots)
-    accel = np.abs(np.concatenate([s.derivative(2)(grid), s.derivative(2)(knots)]))
+    grid = np.concatenate([np.linspace(0, duration, 4001), np.unique(traj.knots)])
+    accel = np.abs(s.derivative(2)(grid))
     assert accel.max() <= gamma * (1 + TOL) + TOL
+    low, high = traj.report.envelope
+    assert (low, high) == c.box()
+    curve = s(grid)
+    assert curve.min() >= low - TOL and curve.max() <= high + TOL
     for end, rest in ((0.0, c.rest_start), (duration, c.rest_end)):
         assert abs(s(end) - rest) <= TOL and abs(s.derivative(1)(end)) <= TOL * (1 + gamma) and abs(s.derivative(2)(end)) <= TOL * (1 + gamma)
+    kkt = dict(traj.report.kkt)
+    assert set(kkt) == {"primal", "dual", "complementarity", "stationarity"} and max(kkt.values()) <= TOLERANCE
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
@@ -53,7 +64,7 @@ def test_feasible_problems_satisfy_every_constraint(seed, m, factor, rest):
     gamma = gamma_star(probe) * factor + 1e-6
     c = component(times, values, w, lo, hi, gamma, rest)
     (traj,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="error"))
-    assert traj.report.policy_applied == "none" and traj.report.status == "optimal"
+    assert traj.report.policy_applied == "none" and traj.report.status == "optimal" and traj.report.solver == "banded"
     assert_feasible(traj, c, gamma)
     assert traj.report.max_abs_accel <= gamma * (1 + TOL)
 
@@ -62,10 +73,13 @@ def test_feasible_problems_satisfy_every_constraint(seed, m, factor, rest):
 @given(seed=st.integers(0, 100_000), m=st.integers(2, 20), factor=st.floats(0.1, 0.9))
 def test_relaxed_solutions_are_feasible(seed, m, factor):
     times, values, w, lo, hi = problem(seed, m)
-    gamma = gamma_star(component(times, values, w, lo, hi, 1.0)) * factor
+    needed = gamma_star(component(times, values, w, lo, hi, 1.0))
+    assume(needed > 1e-3)  # else the ranges hold with the curve at rest
+    gamma = needed * factor
     c = component(times, values, w, lo, hi, gamma)
     (acc,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="relax-acceleration"))
     assert acc.report.policy_applied == "relax-acceleration" and acc.report.gamma_used > gamma
+    assert acc.report.relaxation == pytest.approx(acc.report.gamma_used / gamma)
     assert_feasible(acc, c, acc.report.gamma_used)
     (ranges,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="relax-ranges"))
     assert ranges.report.policy_applied == "relax-ranges" and ranges.report.gamma_used == gamma
@@ -73,7 +87,8 @@ def test_relaxed_solutions_are_feasible(seed, m, factor):
     assert_feasible(ranges, c, gamma, lo - half, hi + half)
     assert ranges.report.max_range_violation > 0
     (soft,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="soft"))
-    assert soft.report.max_abs_accel <= gamma * (1 + TOL)
+    assert soft.report.policy_applied == "soft" and soft.report.max_abs_accel <= gamma * (1 + TOL)
+    assert max(dict(soft.report.kkt).values()) <= TOLERANCE
     with pytest.raises(InfeasibleTrajectoryError, match=r"line 'p' component 0: acceleration bound .* minimal feasible bound is"):
         solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="error"))
 
@@ -87,16 +102,20 @@ def test_backends_agree_on_feasible_problems(seed, m):
     results = {s: solve_line("p", 0.0, 2.0, [c], SolveOptions(solver=s, on_infeasible="error"))[0] for s in ("daqp", "clarabel", "banded", "sqp")}
     reference = results["daqp"].coefficients
     for name, traj in results.items():
-        assert np.abs(traj.coefficients - reference).max() <= 1e-6 * (1 + np.abs(reference).max()), name
+        assert traj.report.solver == name
+        # DAQP's active set is exact; the interior points stop at KKT residuals ~1e-9, which with the
+        # energy term's conditioning leaves the curve within ~1e-5 of the visemes' span (0.5 µm on a mouth)
+        assert np.abs(traj.coefficients - reference).max() <= 3e-5 * (1 + np.abs(reference).max()), name
+        assert_feasible(traj, c, gamma)
 
 
 def test_weights_matter_only_when_constraints_are_active():
     times, values, _, lo, hi = problem(7, 8, half_width=5.0)
     heavy = np.array([1, 1, 1, 10, 1, 1, 1, 1.0])
     loose = [solve_line("p", 0, 2, [component(times, values, w, lo, hi, 1e7)])[0] for w in (np.ones(8), heavy)]
-    # only the energy regulariser (relative weight 1e-4) sees the weights: its effect stays below 1e-4
-    assert np.abs(loose[0].coefficients - loose[1].coefficients).max() < 1e-4
-    assert np.abs(loose[0].report.target_errors).max() < 1e-4  # targets are interpolated
+    # only the energy term (relative weight 1e-3) sees the weights: its effect on the curve stays small
+    assert np.abs(loose[0].coefficients - loose[1].coefficients).max() < 2e-3
+    assert np.abs(loose[0].report.target_errors).max() < 2e-3  # targets are interpolated, to the energy term's pull
     gamma = 0.7 * loose[0].report.max_abs_accel  # active, but far from the minimal feasible bound
     tight = [solve_line("p", 0, 2, [component(times, values, w, lo, hi, gamma)])[0] for w in (np.ones(8), heavy)]
     assert np.abs(tight[0].coefficients - tight[1].coefficients).max() > 1e-2
@@ -118,6 +137,7 @@ def test_half_speed_meets_targets_the_same_gamma_misses():
     (dict(times=np.array([0.5, 2.5])), "target 1 time 2.5 is outside"),
     (dict(gamma=0.0), "gamma must be > 0"),
     (dict(values=np.array([np.nan, 0.0])), "target 0 has a non-finite 'value'"),
+    (dict(envelope=(1.0, -1.0)), "envelope"),
     (dict(times=np.array([]), values=np.array([]), weights=np.array([]), lo=np.array([]), hi=np.array([])), "no targets"),
 ])
 def test_bad_problems_name_the_problem_and_field(change, words):
@@ -129,30 +149,69 @@ def test_bad_problems_name_the_problem_and_field(change, words):
     assert "line-7" in str(info.value)
 
 
-def test_long_line_uses_the_banded_solver_and_matches_daqp():
+def test_long_line_matches_daqp():
     times, values, w, lo, hi = problem(11, 120, duration=12.0)
     gamma = gamma_star(component(times, values, w, lo, hi, 1.0), duration=12.0) * 1.3
     comps = [component(times, values * s, w, np.minimum(lo * s, hi * s), np.maximum(lo * s, hi * s), gamma) for s in (1.0, 0.5, -0.8)]
     auto = solve_line("long", 0.0, 12.0, comps, SolveOptions(on_infeasible="error"))
     exact = solve_line("long", 0.0, 12.0, comps, SolveOptions(solver="daqp", on_infeasible="error"))
-    assert {t.report.solver for t in auto} == {"banded"}
+    assert {t.report.solver for t in auto} == {"banded"} and {t.report.solver for t in exact} == {"daqp"}
     for a, b, c in zip(auto, exact, comps):
-        assert np.abs(a.coefficients - b.coefficients).max() <= 1e-7
+        assert np.abs(a.coefficients - b.coefficients).max() <= 1e-5
         assert_feasible(a, c, gamma, duration=12.0)
 
 
 @settings(max_examples=40, deadline=None, derandomize=True)
 @given(seed=st.integers(0, 10_000), m=st.integers(2, 25), half_width=st.floats(0.01, 0.4))
 def test_smallest_gamma_agrees_with_highs(seed, m, half_width):
-    """DAQP's LP answer is HiGHS's γ* (to 1e-7), and HiGHS alone decides when DAQP has no optimum."""
-    import daqp
-
+    """The banded LP's γ* is HiGHS's, from above (its regulariser only ever raises it), within 1e-5."""
     c = component(*problem(seed, m, half_width), gamma=1.0)
-    fast = gamma_star(c)
-    real = daqp.solve
-    try:
-        daqp.solve = lambda *a, **k: (None, None, -1, None)  # as if DAQP gave up: the HiGHS path
-        reference = gamma_star(c)
-    finally:
-        daqp.solve = real
-    assert fast == pytest.approx(reference, rel=1e-7, abs=1e-9)
+    batch = LineBatch.build(LineMatrices.build(0.0, 2.0, c.times, c.weights), [c])
+    lower, upper = batch.bounds([0], np.zeros(1))
+    widen = np.zeros_like(lower)
+    widen[:, batch.matrices.n_range:] = 1.0 / batch.matrices.accel_scale
+    fast = batch.lp([0], lower, upper, widen)[0]
+    reference = _highs_lp(batch, 0, lower[0], upper[0], widen[0])
+    assert reference * (1 - 1e-7) - 1e-9 <= fast <= reference * (1 + 1e-5) + 1e-9
+
+
+def test_a_failing_solver_falls_back_and_the_report_says_which_answered(monkeypatch):
+    times, values, w, lo, hi = problem(5, 10)
+    c = component(times, values, w, lo, hi, gamma_star(component(times, values, w, lo, hi, 1.0)) * 1.2)
+    monkeypatch.setattr(ipm.LineBatch, "qp", lambda self, index, lower, upper: [ipm.Answer(None, None, "did not converge") for _ in index])
+    (traj,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="error"))
+    assert traj.report.solver == "clarabel"
+    assert "banded (did not converge) failed" in traj.report.native_status
+    assert_feasible(traj, c, c.gamma)
+
+
+def test_rests_out_of_reach_raise_gamma_as_the_last_resort():
+    """relax-ranges keeps γ, but no widening joins rests 1.0 and -1.0 at γ = 0.5 in 2 s: γ is raised and the report says so."""
+    times = np.array([1.0])
+    c = Component(times, np.zeros(1), np.ones(1), np.array([-0.1]), np.array([0.1]), 1.0, -1.0, 0.5)
+    (traj,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="relax-ranges"))
+    assert traj.report.gamma_used > 0.5 and any("raised" in note for note in traj.report.notes)
+    assert traj.report.max_abs_accel <= traj.report.gamma_used * (1 + TOL)
+
+
+def test_ranges_no_gamma_can_meet_are_widened_and_reported():
+    """A narrow range at the envelope's edge right after the rest: no acceleration bound meets it."""
+    times = np.array([0.02, 1.0])
+    c = Component(times, np.array([1.0, 0.0]), np.ones(2), np.array([0.99, -0.1]), np.array([1.0, 0.1]), 0.0, 0.0, 10.0, (0.0, 1.0))
+    (traj,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="relax-acceleration"))
+    assert traj.report.policy_applied == "relax-ranges" and traj.report.notes
+    assert traj.report.max_range_violation > 0
+    with pytest.raises(InfeasibleTrajectoryError, match="no acceleration bound lets the trajectory meet the ranges"):
+        solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="error"))
+
+
+def test_the_envelope_bounds_the_curve_between_targets():
+    """Far-apart targets with a loose γ: without the envelope the curve was free between them."""
+    times = np.array([0.3, 0.35, 3.0])
+    c = Component(times, np.array([1.0, -1.0, 1.0]), np.ones(3), np.array([0.5, -1.0, 0.5]), np.array([1.0, -0.5, 1.0]),
+                  0.0, 0.0, 1e4, (-1.0, 1.0))
+    (traj,) = solve_line("p", 0.0, 3.5, [c])
+    curve = BSpline(traj.knots, traj.coefficients, 3)(np.linspace(0, 3.5, 20001))
+    low, high = c.box()
+    assert (low, high) == pytest.approx((-1.1, 1.1))
+    assert curve.min() >= low - TOL and curve.max() <= high + TOL

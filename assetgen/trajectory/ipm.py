@@ -10,10 +10,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .kkt import KKTResiduals, residuals
+from .kkt import TOLERANCE, KKTResiduals, residuals
 from .problem import Component, LineMatrices
-from .qp.banded import solve_banded
+from .qp.banded import BandedResult, polish, solve_banded
 
+POLISH_ROUNDS = 8  # active-set corrections tried when the first guess is not the optimum's
+POLISHED = 1e-8  # a polished answer must pass a stricter check than the interior point's own
 LP_REGULARISATION = 1e-6  # the LP mode's ½η yᵀHy: keeps its Newton matrix definite; only raises t* by ~η
 
 
@@ -66,19 +68,54 @@ class LineBatch:
         return out
 
     def qp(self, index: list[int], lower: np.ndarray, upper: np.ndarray) -> list[Answer]:
-        """The QP of each component in ``index`` at the given row bounds."""
-        sigma = self.scale
-        result = solve_banded(self.matrices.h_band / sigma, self.matrices.rows, self.f[index] / sigma, lower, upper,
-                              self.box_lo[index], self.box_hi[index])
+        """The QP of each component in ``index`` at the given row bounds: the interior point's answer, polished
+        to the exact optimum of its active set where that passes the stricter check."""
+        sigma, rows = self.scale, self.matrices.rows
+        problem = (self.matrices.h_band / sigma, rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index])
+        result = solve_banded(*problem)
+        native = [f"banded interior point, {result.iterations[j]} iterations" + ("" if result.converged[j] else ", not converged")
+                  for j in range(len(index))]
+        return self.polished(index, lower, upper, result, native)
+
+    def polished(self, index: list[int], lower: np.ndarray, upper: np.ndarray, result: BandedResult, native: list[str]) -> list[Answer]:
+        """Answers (with multipliers in the scaled problem's units) polished to the exact optimum of their
+        active set where that passes the stricter check, else kept where they pass the usual one."""
+        sigma, rows = self.scale, self.matrices.rows
+        h = self.matrices.h_band / sigma
+        y = result.y
+        gy = rows.times(y)
+        side = np.where(result.z_upper > upper - gy, 1, np.where(result.z_lower > gy - lower, -1, 0))
+        side_box = np.where(result.zb_upper > self.box_hi[index] - y, 1, np.where(result.zb_lower > y - self.box_lo[index], -1, 0))
+        answers: dict[int, Answer] = {}
+        f = self.f[index] / sigma
+        for _ in range(POLISH_ROUNDS):
+            todo = [j for j in range(len(index)) if j not in answers]
+            if not todo:
+                break
+            box_lo, box_hi = self.box_lo[index][todo], self.box_hi[index][todo]
+            exact = polish(h, rows, f[todo], lower[todo], upper[todo], box_lo, box_hi, _subset(result, todo), side[todo], side_box[todo])
+            for k, j in enumerate(todo):
+                check = self._check(index[j], lower[j], upper[j], exact, k, sigma) if exact.converged[k] else None
+                if check is not None and check.ok(POLISHED):
+                    answers[j] = Answer(exact.y[k, : self.matrices.n_free], check, native[j] + ", polished")
+                    continue
+                # the guess was not the optimum's active set: hold the most violated row, or else free the one
+                # pulling hardest the wrong way (one change a round, as a primal active-set method would)
+                _correct(side[j], side_box[j], rows.times(exact.y[k]), exact.y[k], lower[j], upper[j], box_lo[k], box_hi[k],
+                         exact.z_upper[k], exact.z_lower[k], exact.zb_upper[k], exact.zb_lower[k])
         out = []
         for j, i in enumerate(index):
-            z = [sigma * v[j] for v in (result.z_lower, result.z_upper, result.zb_lower, result.zb_upper)]
-            check = residuals(self.h_times, self.matrices.rows, self.f[i], lower[j], upper[j], self.box_lo[i], self.box_hi[i],
-                              result.y[j], *z)
-            native = f"banded interior point, {result.iterations[j]} iterations" + ("" if result.converged[j] else ", not converged")
-            ok = result.converged[j] and check.ok()
-            out.append(Answer(result.y[j, : self.matrices.n_free] if ok else None, check, native))
+            if j in answers:
+                out.append(answers[j])
+                continue
+            check = self._check(i, lower[j], upper[j], result, j, sigma) if result.converged[j] else None
+            ok = check is not None and check.ok(TOLERANCE)
+            out.append(Answer(result.y[j, : self.matrices.n_free] if ok else None, check, native[j]))
         return out
+
+    def _check(self, i: int, lower: np.ndarray, upper: np.ndarray, answer, k: int, sigma: float) -> KKTResiduals:
+        z = [sigma * v[k] for v in (answer.z_lower, answer.z_upper, answer.zb_lower, answer.zb_upper)]
+        return residuals(self.h_times, self.matrices.rows, self.f[i], lower, upper, self.box_lo[i], self.box_hi[i], answer.y[k], *z)
 
     def lp(self, index: list[int], lower: np.ndarray, upper: np.ndarray, widen: np.ndarray) -> np.ndarray:
         """The smallest t with  lower − widen·t ≤ G y ≤ upper + widen·t  and the box, per component
@@ -87,3 +124,29 @@ class LineBatch:
         result = solve_banded(h, self.matrices.rows, np.zeros((len(index), self.matrices.rows.n)), lower, upper,
                               self.box_lo[index], self.box_hi[index], (widen, widen), tolerance=1e-8)
         return np.where(result.converged, result.t, np.nan)
+
+
+def _subset(result, rows: list[int]):
+    return type(result)(**{k: (v[rows] if isinstance(v, np.ndarray) else v) for k, v in result.__dict__.items()})
+
+
+def _correct(side, side_box, gy, y, lower, upper, box_lo, box_hi, z_u, z_l, zb_u, zb_l) -> None:
+    """One active-set change in place: the most violated bound joins, else the most wrong-signed leaves."""
+    violation = np.concatenate([(gy - upper) / (1 + np.abs(upper)), (lower - gy) / (1 + np.abs(lower)),
+                                (y - box_hi) / (1 + np.abs(box_hi)), (box_lo - y) / (1 + np.abs(box_lo))])
+    r, n = len(gy), len(y)
+    worst = int(np.argmax(violation))
+    if violation[worst] > 1e-12:
+        if worst < 2 * r:
+            side[worst % r] = 1 if worst < r else -1
+        else:
+            side_box[(worst - 2 * r) % n] = 1 if worst < 2 * r + n else -1
+        return
+    wrong = np.concatenate([np.where(side > 0, z_u, 0.0), np.where(side < 0, z_l, 0.0), np.where(side_box > 0, zb_u, 0.0),
+                            np.where(side_box < 0, zb_l, 0.0)])
+    worst = int(np.argmin(wrong))
+    if wrong[worst] < 0:
+        if worst < 2 * r:
+            side[worst % r] = 0
+        else:
+            side_box[(worst - 2 * r) % n] = 0

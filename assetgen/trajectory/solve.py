@@ -17,12 +17,14 @@ import numpy as np
 from ..errors import InfeasibleTrajectoryError, ProblemError
 from .ipm import Answer, LineBatch
 from .kkt import residuals
+from .qp.banded import BandedResult
 from .policies import POLICIES, Plan, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
 from .qp.backends import BACKENDS, Status
 from .qp.banded import unconstrained
 
 SOLVERS = ("auto", "banded", "clarabel", "daqp", "sqp")
+SAFETY = 2e-9  # relative: how far inside its row bounds a QP is solved
 DENSE_FALLBACK_MAX = 600  # free points: DAQP's dense matrices beyond this take seconds
 
 
@@ -194,6 +196,9 @@ def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer
 def _final_qps(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.ndarray, solver: str, line_id: str,
                numbers: list[int]) -> list[tuple[Answer, str]]:
     """Each QP by the chosen solver; an answer that fails its KKT check goes down the fallback chain."""
+    # solved a hair inside the bounds, so an answer's residual (≤ 1e-9 of its bound) never shows as a violation
+    middle = 0.5 * (lower + upper)
+    lower, upper = np.minimum(lower + SAFETY * (1.0 + np.abs(lower)), middle), np.maximum(upper - SAFETY * (1.0 + np.abs(upper)), middle)
     chain = ["banded", "clarabel", "daqp"] if solver in ("auto", "banded") else [solver, "banded", "clarabel"]
     if batch.matrices.n_free > DENSE_FALLBACK_MAX:
         chain = [s for s in chain if s not in ("daqp", "sqp")] or ["banded", "clarabel"]
@@ -228,11 +233,12 @@ def _backend(batch: LineBatch, name: str, i: int, lower: np.ndarray, upper: np.n
     result = BACKENDS[name](h, batch.f[i, :k], a, lower, upper, batch.box_lo[i, :k], batch.box_hi[i, :k])
     if result.status is not Status.OPTIMAL or result.y is None:
         return Answer(None, None, result.native)
-    padded = m.rows.n
-    pad = lambda v: np.concatenate([v, np.zeros(padded - k)])  # noqa: E731
-    check = residuals(batch.h_times, m.rows, batch.f[i], lower, upper, batch.box_lo[i], batch.box_hi[i], pad(result.y),
-                      result.z_lower, result.z_upper, pad(result.zb_lower), pad(result.zb_upper))
-    return Answer(result.y if check.ok() else None, check, result.native + ("" if check.ok() else f", KKT residual {check.worst():.1e}"))
+    # checked, and polished to its active set's exact optimum, the way the banded solver's answers are
+    padded, sigma = m.rows.n, batch.scale
+    pad = lambda v: np.concatenate([v, np.zeros(padded - k)])[None]  # noqa: E731
+    answer = BandedResult(pad(result.y), np.zeros(1), result.z_lower[None] / sigma, result.z_upper[None] / sigma,
+                          pad(result.zb_lower) / sigma, pad(result.zb_upper) / sigma, np.ones(1, dtype=bool), np.zeros(1, dtype=int))
+    return batch.polished([i], lower[None], upper[None], answer, [result.native])[0]
 
 
 def _soft_plan(batch: LineBatch, j: int, base: Plan) -> Plan:
@@ -265,7 +271,7 @@ def _soft_plan(batch: LineBatch, j: int, base: Plan) -> Plan:
                                       [clarabel.NonnegativeConeT(len(b))], settings).solve()
     if not str(solution.status).endswith("Solved"):
         raise InfeasibleTrajectoryError(f"component {j}: the soft policy's solve failed ({solution.status})")
-    slack = np.maximum(np.asarray(solution.x)[k:], 0.0) * (1 + 1e-9) + 1e-12
+    slack = np.maximum(np.asarray(solution.x)[k:], 0.0) * (1 + 1e-7) + 1e-7 * (1 + np.abs(c.values))  # room for SAFETY
     return Plan(base.gamma_used, c.lo - slack, c.hi + slack, "soft", float(slack.sum()))
 
 

@@ -298,3 +298,74 @@ int assetgen_banded_factor_solve(int n, const double *h, int p, double *rhs) {
     free(l);
     return ok;
 }
+
+/* Polish an answer to the exact optimum of an active set: the rows (and box sides) with side ±1 are held at
+ * their upper/lower bounds, and the equality-constrained QP is solved by
+ * the method of multipliers on  K = H + ρ JᵀJ  (banded like the Newton matrix): y = K⁻¹(−f − Jᵀμ + ρ Jᵀb),
+ * μ += ρ (J y − b), which converges in a few steps for a large ρ. The caller checks the result (signs of
+ * the multipliers, feasibility of the other rows) and keeps the interior-point answer otherwise.
+ * On return: y and the multipliers of the polished answer; 0 if K could not be factorised. */
+static int polish(int n, int m, const double *h, const long *start, const double *vals, const double *f,
+                  const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                  const signed char *side, const signed char *sideb,
+                  double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
+    double *gy = work, *mu = gy + m, *target = mu + m, *tmp_m = target + m;
+    double *rhs = tmp_m + m, *mub = rhs + n, *targetb = mub + n, *band = targetb + n, *lfac = band + W * n;
+    double scale = 0.0;
+    for (int j = 0; j < n; j++) scale = max2(scale, fabs(h[j]));
+    double rho = 1e7 * max2(scale, 1e-300);
+    for (int i = 0; i < m; i++) {
+        mu[i] = side[i] ? z_u[i] - z_l[i] : 0.0;
+        target[i] = side[i] > 0 ? upper[i] : lower[i];
+    }
+    for (int j = 0; j < n; j++) {
+        mub[j] = sideb[j] ? zb_u[j] - zb_l[j] : 0.0;
+        targetb[j] = sideb[j] > 0 ? box_hi[j] : box_lo[j];
+    }
+    memcpy(band, h, sizeof(double) * W * n);
+    for (int i = 0; i < m; i++) {
+        if (!side[i]) continue;
+        const double *v = vals + W * i;
+        for (int a = 0; a < W; a++)
+            for (int b = 0; b <= a; b++) band[(a - b) * n + start[i] + b] += rho * v[a] * v[b];
+    }
+    for (int j = 0; j < n; j++)
+        if (sideb[j]) band[j] += rho;
+    if (!cholesky(n, band, lfac)) return 0;
+    for (int step = 0; step < 16; step++) {
+        for (int i = 0; i < m; i++) tmp_m[i] = side[i] ? mu[i] - rho * target[i] : 0.0;
+        gt_times(n, m, start, vals, tmp_m, rhs);
+        for (int j = 0; j < n; j++) rhs[j] = -f[j] - rhs[j] - (sideb[j] ? mub[j] - rho * targetb[j] : 0.0);
+        cho_solve(n, lfac, rhs);
+        memcpy(y, rhs, sizeof(double) * n);
+        g_times(m, start, vals, y, gy);
+        for (int i = 0; i < m; i++)
+            if (side[i]) mu[i] += rho * (gy[i] - target[i]);
+        for (int j = 0; j < n; j++)
+            if (sideb[j]) mub[j] += rho * (y[j] - targetb[j]);
+    }
+    for (int i = 0; i < m; i++) { /* a wrong sign stays visible as a negative multiplier */
+        z_u[i] = side[i] > 0 ? mu[i] : 0.0;
+        z_l[i] = side[i] < 0 ? -mu[i] : 0.0;
+    }
+    for (int j = 0; j < n; j++) {
+        zb_u[j] = sideb[j] > 0 ? mub[j] : 0.0;
+        zb_l[j] = sideb[j] < 0 ? -mub[j] : 0.0;
+    }
+    return 1;
+}
+
+int assetgen_banded_polish(int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+                           const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                           const signed char *side, const signed char *sideb,
+                           double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, int *ok) {
+    double *work = malloc(sizeof(double) * (4 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n));
+    if (!work) return 0;
+    for (int k = 0; k < p; k++)
+        ok[k] = polish(n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
+                       box_lo + (size_t)k * n, box_hi + (size_t)k * n, side + (size_t)k * m, sideb + (size_t)k * n,
+                       y + (size_t)k * n, z_l + (size_t)k * m,
+                       z_u + (size_t)k * m, zb_l + (size_t)k * n, zb_u + (size_t)k * n, work);
+    free(work);
+    return 1;
+}
