@@ -8,8 +8,11 @@ Per component, with X = x0 + Z y (the six boundary control points fixed, Table 1
                env_lo ≤ X_j ≤ env_hi  (⇔ env_lo ≤ S(t) ≤ env_hi for all t, by the convex hull property)
 
 The envelope is the span of the visemes on that PC (the targets' ranges and rests for a problems file),
-widened by ``ENVELOPE_MARGIN`` of its width: between targets only γ and the energy term hold the curve,
-and without it long lines swung to several times the widest viseme.
+widened by ``ENVELOPE_MARGIN`` = 30% of its width on each side: between targets only γ and the energy term
+hold the curve, and without it long lines swung to 3.5 times the widest viseme. The margin is what a sharp
+peak at the widest viseme needs: its control points lie beyond the viseme while the curve barely does
+(an emphatic half-speed "mamá" meets its A with control points at 1.3 and the curve at 1.005 of the span;
+with a 5% margin it missed the A by 0.18 and its ranges had to be widened).
 
 The energy term makes the optimum unique: ε = ENERGY_RATIO·‖BᵀWB‖/‖R‖ (Frobenius norms). At 1e-3 it keeps
 H's condition number near 1e5 on dialogue lines, so two solvers at 1e-9 agree on the curve to ~1e-5 of the
@@ -30,7 +33,7 @@ from .spline import DEGREE, accelerations, add_to_band, basis_rows, energy_band,
 
 FIXED = 3  # control points fixed at each end: X0 = X1 = X2 = rest gives S = rest, S′ = S″ = 0
 ENERGY_RATIO = 1e-3
-ENVELOPE_MARGIN = 0.05  # of the envelope's width, on each side
+ENVELOPE_MARGIN = 0.3  # of the envelope's width, on each side
 
 
 @dataclass(frozen=True)
