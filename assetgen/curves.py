@@ -66,8 +66,9 @@ class Curves:
     fit_deviation_m: float = 0.0
 
     def sample(self, t: np.ndarray) -> np.ndarray:
-        """(len(t), C) weights at arbitrary times: Hermite for exact keys, linear for samples."""
-        t = np.asarray(t, dtype=np.float64)
+        """(len(t), C) weights at arbitrary times: Hermite for exact keys, linear for samples; a time past the
+        last key (USD's last frame may be) holds the last key, as players do."""
+        t = np.clip(np.asarray(t, dtype=np.float64), self.times[0], self.times[-1])
         if self.in_tangents is None:
             return np.stack([np.interp(t, self.times, self.weights[:, c]) for c in range(len(self.channels))], axis=1)
         k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)

@@ -30,7 +30,9 @@ def sample():
 def exact_mesh(report, basis, t):
     """mean + E·b(t) from the report alone (what anyone can recompute with scipy)."""
     rest, scale = np.array(report["normalisation"]["rest"]), np.array(report["normalisation"]["scale"])
-    u = np.stack([BSpline(np.array(c["knots"]), np.array(c["coefficients"]), 3)(t) for c in report["components"]], axis=-1)
+    # the line holds its rest after its end (the last frame may lie a little past it): no extrapolation
+    u = np.stack([BSpline(np.array(c["knots"]), np.array(c["coefficients"]), 3)(np.clip(t, c["knots"][0], c["knots"][-1]))
+                  for c in report["components"]], axis=-1)
     return basis.reconstruct(rest + scale * u)
 
 

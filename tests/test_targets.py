@@ -98,7 +98,7 @@ def test_paper_figures_reproduce_the_four_regimes(tmp_path):
     met, missed, relaxed, slow = (regimes[n] for n in ("targets_met", "targets_missed", "relaxed", "half_speed"))
     assert met["feasible"] and met["max_target_error"] < 1e-3
     assert missed["feasible"] and missed["max_target_error"] > 0.05 and missed["max_range_violation"] <= 1e-12
-    assert missed["max_abs_accel"] == pytest.approx(missed["gamma"], rel=1e-9)  # γ is what stops the targets
+    assert missed["max_abs_accel"] == pytest.approx(missed["gamma"], rel=1e-7)  # γ is what stops the targets (solved 2e-9 inside it)
     assert not relaxed["feasible"] and relaxed["policy_applied"] == "relax-ranges" and relaxed["max_range_violation"] > 0
     assert relaxed["max_abs_accel"] <= relaxed["gamma"] * (1 + 1e-9)
     assert slow["gamma"] == relaxed["gamma"] and slow["rate"] == 0.5

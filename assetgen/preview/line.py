@@ -191,9 +191,9 @@ def read_report(path: Path | str) -> ReportLine:
                   for k in ("time", "value", "weight", "lo", "hi")}
         solve = get(get(document, "solve", "/solve"), j, f"/solve/{j}")
         try:
-            fields = {k: (tuple(v) if isinstance(v, list) else v) for k, v in solve.items()}
-            fields["kkt"] = tuple(dict(fields.get("kkt", {})).items())
-            report = SolveReport(**fields, solve_ms=0.0)
+            recorded = {k: (tuple(v) if isinstance(v, list) else v) for k, v in solve.items()}
+            recorded["kkt"] = tuple(dict(recorded.get("kkt", {})).items())
+            report = SolveReport(**recorded, solve_ms=0.0)
         except TypeError as error:
             raise _broken(path, f"/solve/{j}", f"does not match a solve report ({error})") from None
         gamma = float(get(c, "gamma_used", f"{where}/gamma_used"))
