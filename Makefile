@@ -6,6 +6,7 @@ STAMP := $(VENV)/.installed-$(shell cksum pyproject.toml | cut -d' ' -f1)
 OUT ?= out/demo
 
 JS_STAMP := tests/js/node_modules/.package-lock.json
+SOLVER := assetgen/trajectory/qp/_banded.so
 
 .PHONY: demo test sample-head benchmark clean js-tools
 
@@ -15,7 +16,7 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	rm -f $(VENV)/.installed-* && touch $@
 
-demo: $(STAMP) js-tools
+demo: $(STAMP) $(SOLVER) js-tools
 	$(BIN)/assetgen inspect sample_heads/mara.glb
 	$(BIN)/assetgen basis sample_heads/mara.glb --out $(OUT)/mara.basis.npz
 	$(BIN)/assetgen export "Hola, ¿cómo estás?" --head sample_heads/mara.glb --out $(OUT) --id hola --formats glb,usdz --backend espeak
@@ -33,7 +34,11 @@ $(JS_STAMP): tests/js/package-lock.json
 
 js-tools: $(JS_STAMP)
 
-test: $(STAMP) js-tools
+# the banded trajectory solver, rebuilt in place when its C source changes (pip install builds it too)
+$(SOLVER): assetgen/trajectory/qp/banded.c $(STAMP)
+	$(BIN)/python hatch_build.py
+
+test: $(STAMP) $(SOLVER) js-tools
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 sample-head: $(STAMP)
@@ -43,4 +48,4 @@ benchmark: $(STAMP)
 	$(BIN)/python benchmarks/import_basis.py
 
 clean:
-	rm -rf $(VENV) out build dist .pytest_cache .hypothesis
+	rm -rf $(VENV) out build dist .pytest_cache .hypothesis $(SOLVER)

@@ -43,3 +43,7 @@ class CustomBuildHook(BuildHookInterface):
             build_data["artifacts"].append(str(LIBRARY))
             if version != "editable":
                 build_data["force_include"][str(built)] = str(LIBRARY)
+
+
+if __name__ == "__main__":  # `make` rebuilds the library in place when banded.c changes
+    sys.exit(0 if build_library(Path(__file__).resolve().parent) else 1)

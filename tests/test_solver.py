@@ -213,5 +213,5 @@ def test_the_envelope_bounds_the_curve_between_targets():
     (traj,) = solve_line("p", 0.0, 3.5, [c])
     curve = BSpline(traj.knots, traj.coefficients, 3)(np.linspace(0, 3.5, 20001))
     low, high = c.box()
-    assert (low, high) == pytest.approx((-1.1, 1.1))
+    assert (low, high) == pytest.approx((-1.6, 1.6))  # the visemes' span, widened by 30% of it on each side
     assert curve.min() >= low - TOL and curve.max() <= high + TOL

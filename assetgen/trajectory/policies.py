@@ -114,7 +114,8 @@ def _widened(batch: LineBatch, i: int, gamma: float, margin: float, notes: tuple
         delta = smallest_widening(batch, i, gamma_used)
         if np.isfinite(delta):
             delta = max(delta, 0.0) * (1 + margin) + 1e-9
-            if gamma_used > gamma:
+            if gamma_used > gamma:  # the doubling that first worked may be just enough: leave the QP some room
+                gamma_used *= 1 + margin
                 notes += (f"γ {gamma:.6g} cannot bring the trajectory from rest to rest: raised to {gamma_used:.6g}",)
             return Plan(gamma_used, c.lo - delta * half, c.hi + delta * half, "relax-ranges", delta, notes)
         gamma_used *= 2.0

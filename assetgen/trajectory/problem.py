@@ -203,8 +203,8 @@ class LineMatrices:
         import scipy.sparse as sp
 
         k = self.n_free
-        diagonals = [self.h_band[0, :k]] + [self.h_band[d, : k - d] for d in range(1, DEGREE + 1)]
-        offsets = list(range(DEGREE + 1))
+        offsets = list(range(min(DEGREE + 1, k)))
+        diagonals = [self.h_band[0, :k]] + [self.h_band[d, : k - d] for d in offsets[1:]]
         return sp.diags(diagonals + diagonals[1:], offsets + [-d for d in offsets[1:]], shape=(k, k), format="csc")
 
     def rows_sparse(self):
