@@ -6,11 +6,11 @@ of its components and hand back answers with their KKT residuals.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kkt import TOLERANCE, KKTResiduals, residuals
+from .kkt import TOLERANCE, KKTResiduals, residuals_many
 from .problem import Component, LineMatrices
 from .qp.banded import BandedResult, polish, solve_banded
 
@@ -35,6 +35,7 @@ class LineBatch:
     box_lo: np.ndarray
     box_hi: np.ndarray
     gamma: np.ndarray  # (P,) requested
+    _operators: dict = field(default_factory=dict, repr=False)
 
     @classmethod
     def build(cls, matrices: LineMatrices, components: list[Component]) -> "LineBatch":
@@ -60,11 +61,12 @@ class LineBatch:
         return np.array(lower), np.array(upper)
 
     def h_times(self, y: np.ndarray) -> np.ndarray:
+        """H y for y (n,) or (P, n)."""
         out = self.matrices.h_band[0] * y
         for d in range(1, self.matrices.h_band.shape[0]):
             band = self.matrices.h_band[d, :-d]
-            out[d:] += band * y[:-d]
-            out[:-d] += band * y[d:]
+            out[..., d:] += band * y[..., :-d]
+            out[..., :-d] += band * y[..., d:]
         return out
 
     def qp(self, index: list[int], lower: np.ndarray, upper: np.ndarray) -> list[Answer]:
@@ -94,8 +96,9 @@ class LineBatch:
                 break
             box_lo, box_hi = self.box_lo[index][todo], self.box_hi[index][todo]
             exact = polish(h, rows, f[todo], lower[todo], upper[todo], box_lo, box_hi, _subset(result, todo), side[todo], side_box[todo])
+            checks = self.checks([index[j] for j in todo], lower[todo], upper[todo], exact)
             for k, j in enumerate(todo):
-                check = self._check(index[j], lower[j], upper[j], exact, k, sigma) if exact.converged[k] else None
+                check = checks[k] if exact.converged[k] else None
                 if check is not None and check.ok(POLISHED):
                     answers[j] = Answer(exact.y[k, : self.matrices.n_free], check, native[j] + ", polished")
                     continue
@@ -104,18 +107,29 @@ class LineBatch:
                 _correct(side[j], side_box[j], rows.times(exact.y[k]), exact.y[k], lower[j], upper[j], box_lo[k], box_hi[k],
                          exact.z_upper[k], exact.z_lower[k], exact.zb_upper[k], exact.zb_lower[k])
         out = []
+        plain = self.checks(index, lower, upper, result) if len(answers) < len(index) else []
         for j, i in enumerate(index):
             if j in answers:
                 out.append(answers[j])
                 continue
-            check = self._check(i, lower[j], upper[j], result, j, sigma) if result.converged[j] else None
+            check = plain[j] if result.converged[j] else None
             ok = check is not None and check.ok(TOLERANCE)
             out.append(Answer(result.y[j, : self.matrices.n_free] if ok else None, check, native[j]))
         return out
 
-    def _check(self, i: int, lower: np.ndarray, upper: np.ndarray, answer, k: int, sigma: float) -> KKTResiduals:
-        z = [sigma * v[k] for v in (answer.z_lower, answer.z_upper, answer.zb_lower, answer.zb_upper)]
-        return residuals(self.h_times, self.matrices.rows, self.f[i], lower, upper, self.box_lo[i], self.box_hi[i], answer.y[k], *z)
+    def operators(self, kind: str):
+        """(H, G) over the free points, dense or sparse, built once per line for the general backends."""
+        if kind not in self._operators:
+            m = self.matrices
+            self._operators[kind] = (m.hessian(), m.rows.dense()[:, : m.n_free]) if kind == "dense" else (m.hessian_sparse(), m.rows_sparse())
+        return self._operators[kind]
+
+    def checks(self, index: list[int], lower: np.ndarray, upper: np.ndarray, answer) -> list[KKTResiduals]:
+        """The KKT residuals of the answers (rows of ``answer``, multipliers in the scaled problem's units) of
+        components ``index`` at row bounds ``lower``, ``upper``."""
+        z = [self.scale * v for v in (answer.z_lower, answer.z_upper, answer.zb_lower, answer.zb_upper)]
+        return residuals_many(self.h_times, self.matrices.rows, self.f[index], lower, upper, self.box_lo[index], self.box_hi[index],
+                              answer.y, *z)
 
     def lp(self, index: list[int], lower: np.ndarray, upper: np.ndarray, widen: np.ndarray) -> np.ndarray:
         """The smallest t with  lower − widen·t ≤ G y ≤ upper + widen·t  and the box, per component

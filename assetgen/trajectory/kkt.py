@@ -36,19 +36,29 @@ class KKTResiduals:
 
 def residuals(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u) -> KKTResiduals:
     """``h_times(y)`` gives H y; every vector is over the padded free points (``rows.n``)."""
+    args = (f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u)
+    return residuals_many(h_times, rows, *(np.asarray(a)[None] for a in args))[0]
+
+
+def residuals_many(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u) -> list[KKTResiduals]:
+    """The residuals of P answers at once: every argument (P, ·); ``h_times`` takes (P, n)."""
     gy = rows.times(y)
-    bound = 1.0 + max(np.abs(lower).max(initial=0.0), np.abs(upper).max(initial=0.0), np.abs(box_lo).max(), np.abs(box_hi).max())
-    violation = max(((lower - gy) / (1.0 + np.abs(lower))).max(initial=0.0), ((gy - upper) / (1.0 + np.abs(upper))).max(initial=0.0),
-                    ((box_lo - y) / (1.0 + np.abs(box_lo))).max(), ((y - box_hi) / (1.0 + np.abs(box_hi))).max(), 0.0)
-    multipliers = np.concatenate([z_l, z_u, zb_l, zb_u])
-    largest = 1.0 + np.abs(multipliers).max(initial=0.0)
-    slack = np.concatenate([gy - lower, upper - gy, y - box_lo, box_hi - y])
+    bound = 1.0 + np.maximum.reduce([np.abs(v).max(axis=1, initial=0.0) for v in (lower, upper, box_lo, box_hi)])
+    violation = np.maximum.reduce([((lower - gy) / (1.0 + np.abs(lower))).max(axis=1, initial=0.0),
+                                   ((gy - upper) / (1.0 + np.abs(upper))).max(axis=1, initial=0.0),
+                                   ((box_lo - y) / (1.0 + np.abs(box_lo))).max(axis=1, initial=0.0),
+                                   ((y - box_hi) / (1.0 + np.abs(box_hi))).max(axis=1, initial=0.0)])
+    multipliers = np.concatenate([z_l, z_u, zb_l, zb_u], axis=1)
+    largest = 1.0 + np.abs(multipliers).max(axis=1, initial=0.0)
+    slack = np.concatenate([gy - lower, upper - gy, y - box_lo, box_hi - y], axis=1)
     hy = h_times(y)
-    gz = rows.transpose_times(z_u - z_l)
+    p, n = y.shape
+    columns = rows.start[:, None] + np.arange(rows.values.shape[1])
+    index = (np.arange(p)[:, None, None] * n + columns[None]).ravel()
+    gz = np.bincount(index, weights=((z_u - z_l)[:, :, None] * rows.values[None]).ravel(), minlength=p * n).reshape(p, n)
     gradient = hy + f + gz + zb_u - zb_l
-    return KKTResiduals(
-        primal=float(violation),
-        dual=float(max(-multipliers.min(initial=0.0), 0.0) / largest),
-        complementarity=float(np.abs(np.maximum(multipliers, 0.0) * slack).max(initial=0.0) / (largest * bound)),
-        stationarity=float(np.abs(gradient).max() / (1.0 + max(np.abs(hy).max(), np.abs(f).max(), np.abs(gz).max()))),
-    )
+    scale = 1.0 + np.maximum.reduce([np.abs(hy).max(axis=1), np.abs(f).max(axis=1), np.abs(gz).max(axis=1)])
+    dual = np.maximum(-multipliers.min(axis=1, initial=0.0), 0.0) / largest
+    complementarity = np.abs(np.maximum(multipliers, 0.0) * slack).max(axis=1, initial=0.0) / (largest * bound)
+    stationarity = np.abs(gradient).max(axis=1) / scale
+    return [KKTResiduals(float(a), float(b), float(c), float(d)) for a, b, c, d in zip(violation, dual, complementarity, stationarity)]

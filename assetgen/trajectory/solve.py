@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InfeasibleTrajectoryError, ProblemError
-from .ipm import Answer, LineBatch
-from .kkt import residuals
+from .ipm import POLISHED, Answer, LineBatch
+from .kkt import residuals_many
 from .qp.banded import BandedResult
 from .policies import POLICIES, Plan, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
@@ -182,14 +182,12 @@ def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer
     inside = ((gy >= lower - slack) & (gy <= upper + slack)).all(axis=1) & \
         ((y >= batch.box_lo[index]) & (y <= batch.box_hi[index])).all(axis=1)
     out = {}
-    rows = len(lower[0])
+    zero_r, zero_n = np.zeros_like(lower), np.zeros_like(y)
+    checks = residuals_many(batch.h_times, batch.matrices.rows, batch.f[index], lower, upper, batch.box_lo[index], batch.box_hi[index],
+                            y, zero_r, zero_r, zero_n, zero_n)
     for j in np.flatnonzero(inside):
-        i = index[j]
-        zero_r, zero_n = np.zeros(rows), np.zeros(len(y[j]))
-        check = residuals(batch.h_times, batch.matrices.rows, batch.f[i], lower[j], upper[j], batch.box_lo[i], batch.box_hi[i],
-                          y[j], zero_r, zero_r, zero_n, zero_n)
-        if check.ok():
-            out[i] = (Answer(y[j, : batch.matrices.n_free], check, "unconstrained optimum is feasible"), "banded")
+        if checks[j].ok():
+            out[index[j]] = (Answer(y[j, : batch.matrices.n_free], checks[j], "unconstrained optimum is feasible"), "banded")
     return out
 
 
@@ -199,6 +197,8 @@ def _final_qps(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.
     # solved a hair inside the bounds, so an answer's residual (≤ 1e-9 of its bound) never shows as a violation
     middle = 0.5 * (lower + upper)
     lower, upper = np.minimum(lower + SAFETY * (1.0 + np.abs(lower)), middle), np.maximum(upper - SAFETY * (1.0 + np.abs(upper)), middle)
+    # auto = banded: DAQP on the final QPs of short lines was measured no faster (25.6 against 25.8 ms on 2-s
+    # lines, 80 against 33 ms on 4-s ones), the LPs and the checks being the same
     chain = ["banded", "clarabel", "daqp"] if solver in ("auto", "banded") else [solver, "banded", "clarabel"]
     if batch.matrices.n_free > DENSE_FALLBACK_MAX:
         chain = [s for s in chain if s not in ("daqp", "sqp")] or ["banded", "clarabel"]
@@ -228,16 +228,18 @@ def _backend(batch: LineBatch, name: str, i: int, lower: np.ndarray, upper: np.n
     """One QP by a general backend, its answer checked like the banded solver's."""
     m = batch.matrices
     k = m.n_free
-    a = m.rows_sparse()
-    h = m.hessian_sparse() if name == "clarabel" else m.hessian()
+    h, a = batch.operators("sparse" if name == "clarabel" else "dense")
     result = BACKENDS[name](h, batch.f[i, :k], a, lower, upper, batch.box_lo[i, :k], batch.box_hi[i, :k])
     if result.status is not Status.OPTIMAL or result.y is None:
         return Answer(None, None, result.native)
-    # checked, and polished to its active set's exact optimum, the way the banded solver's answers are
     padded, sigma = m.rows.n, batch.scale
     pad = lambda v: np.concatenate([v, np.zeros(padded - k)])[None]  # noqa: E731
     answer = BandedResult(pad(result.y), np.zeros(1), result.z_lower[None] / sigma, result.z_upper[None] / sigma,
                           pad(result.zb_lower) / sigma, pad(result.zb_upper) / sigma, np.ones(1, dtype=bool), np.zeros(1, dtype=int))
+    (check,) = batch.checks([i], lower[None], upper[None], answer)
+    if check.ok(POLISHED):  # an active set's exact answer (DAQP's) needs no polish
+        return Answer(result.y, check, result.native)
+    # else polished to its active set's exact optimum, the way the banded solver's answers are
     return batch.polished([i], lower[None], upper[None], answer, [result.native])[0]
 
 
