@@ -24,7 +24,7 @@ from .basis import Basis
 from .binding import BoundVisemes
 from .model import BlendShape, HeadRig
 from .trajectory.solve import Trajectory
-from .trajectory.spline import design_matrix
+from .trajectory.spline import evaluate
 from .targets import LineTargets, normalisation
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
@@ -126,9 +126,11 @@ def _pchip_end(h0, h1, m0, m1) -> np.ndarray:
 
 def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:
     """(len(t), K) basis coordinates b(t) = rest + scale · u(t)."""
-    design = design_matrix(t, trajectories[0].knots)  # a line's components share one knot vector
-    u = np.stack([(design if np.array_equal(tr.knots, trajectories[0].knots) else design_matrix(t, tr.knots)) @ tr.coefficients
-                  for tr in trajectories], axis=1)
+    knots = trajectories[0].knots  # a line's components share one knot vector
+    if all(np.array_equal(tr.knots, knots) for tr in trajectories):
+        u = evaluate(knots, np.stack([tr.coefficients for tr in trajectories], axis=1), t)  # banded: O(len(t)) memory
+    else:
+        u = np.stack([evaluate(tr.knots, tr.coefficients, t) for tr in trajectories], axis=1)
     return targets.to_pc(u)
 
 

@@ -8,7 +8,7 @@ from assetgen.errors import InfeasibleTrajectoryError, ProblemError
 from assetgen.trajectory import ipm
 from assetgen.trajectory.ipm import LineBatch
 from assetgen.trajectory.kkt import TOLERANCE
-from assetgen.trajectory.policies import _highs_lp, smallest_gamma
+from assetgen.trajectory.policies import highs_lp, smallest_gamma
 from assetgen.trajectory.problem import Component, LineMatrices
 from assetgen.trajectory.solve import SolveOptions, solve_line
 
@@ -171,7 +171,7 @@ def test_smallest_gamma_agrees_with_highs(seed, m, half_width):
     widen = np.zeros_like(lower)
     widen[:, batch.matrices.n_range:] = 1.0 / batch.matrices.accel_scale
     fast = batch.lp([0], lower, upper, widen)[0]
-    reference = _highs_lp(batch, 0, lower[0], upper[0], widen[0])
+    reference = highs_lp(batch, 0, lower[0], upper[0], widen[0])
     assert reference * (1 - 1e-7) - 1e-9 <= fast <= reference * (1 + 1e-5) + 1e-9
 
 

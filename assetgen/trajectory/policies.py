@@ -48,7 +48,7 @@ def smallest_gamma(batch: LineBatch, index: list[int]) -> np.ndarray:
     widen[:, r:] = batch.gamma[index, None] / m.accel_scale[None, :]
     t = batch.lp(index, lower, upper, widen)
     for j in np.flatnonzero(~np.isfinite(t)):
-        t[j] = _highs_lp(batch, index[j], lower[j], upper[j], widen[j])
+        t[j] = highs_lp(batch, index[j], lower[j], upper[j], widen[j])
     return t
 
 
@@ -59,10 +59,10 @@ def smallest_widening(batch: LineBatch, i: int, gamma: float) -> float:
     widen = np.zeros_like(lower)
     widen[0, : batch.matrices.n_range] = half_widths(c.lo, c.hi)
     t = batch.lp([i], lower, upper, widen)[0]
-    return float(t) if np.isfinite(t) else _highs_lp(batch, i, lower[0], upper[0], widen[0])
+    return float(t) if np.isfinite(t) else highs_lp(batch, i, lower[0], upper[0], widen[0])
 
 
-def _highs_lp(batch: LineBatch, i: int, lower: np.ndarray, upper: np.ndarray, widen: np.ndarray) -> float:
+def highs_lp(batch: LineBatch, i: int, lower: np.ndarray, upper: np.ndarray, widen: np.ndarray) -> float:
     """min t  s.t.  lower − widen·t ≤ G y ≤ upper + widen·t, the box; by HiGHS on sparse rows. inf if infeasible."""
     import scipy.sparse as sp
     from scipy.optimize import linprog

@@ -1,13 +1,13 @@
 """Clamped cubic B-splines as linear maps of their control points (paper §2, eqs. (2)–(4)).
 
-Everything here is plain numpy: the matrices that evaluate S(t_i), the exact knot values of S″ and the
-energy ∫S″² dt, for one knot vector shared by all principal components of a line. The basis functions
+Everything here is plain numpy and banded (O(n) memory): the basis at the targets (4 values a row), the
+exact knot values of S″ (3 a row) and the band of the energy ∫S″² dt, for one knot vector shared by all
+principal components of a line. The basis functions
 are evaluated here too (de Boor's recurrence, pinned to ``scipy.interpolate.BSpline`` by a property
 test): importing scipy.interpolate takes 0.4 s, which was most of a one-line re-bake.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -100,11 +100,14 @@ def add_to_band(band: np.ndarray, rows_first: np.ndarray, rows_values: np.ndarra
     storage, band[d, j] = M[j + d, j]."""
     width = rows_values.shape[1]
     n = band.shape[1]
+    flat, contributions = [], []
     for a in range(width):
         for b in range(a + 1):
             columns = rows_first + b
             keep = (rows_first + a < n) & (columns >= 0)
-            np.add.at(band[a - b], columns[keep], (weights * rows_values[:, a] * rows_values[:, b])[keep])
+            flat.append((a - b) * n + columns[keep])
+            contributions.append((weights * rows_values[:, a] * rows_values[:, b])[keep])
+    band += np.bincount(np.concatenate(flat), weights=np.concatenate(contributions), minlength=band.size).reshape(band.shape)
 
 
 def energy_band(knots: np.ndarray) -> np.ndarray:
