@@ -305,3 +305,15 @@ def test_re_baking_a_changed_line_loads_no_slow_library(scene, tmp_path):
              "print(json.dumps([r['run']['baked'], sorted({m.split('.')[0] for m in sys.modules} & {'scipy', 'fast_simplification', 'trimesh'})]))")
     result = subprocess.run([sys.executable, "-c", probe, str(scene), str(out)], capture_output=True, text=True, check=True)
     assert json.loads(result.stdout.splitlines()[-1]) == [1, []]
+
+
+def test_quiet_bake_still_says_why_a_line_failed_and_takes_a_solver(scene, tmp_path):
+    text = scene.read_text(encoding="utf-8").replace('{id: c003, text: "¿Tienen pan dulce? Me encantan las conchas."}',
+                                                      '{id: c003, text: "¿Tienen pan dulce?", style: gritando}')
+    scene.write_text(text, encoding="utf-8")
+    result = subprocess.run([sys.executable, "-m", "assetgen", "bake", str(scene), "--out", str(tmp_path / "out"), "--quiet",
+                             "--solver", "clarabel"], capture_output=True, text=True)
+    assert result.returncode == 3 and result.stdout == ""
+    assert "failed c003" in result.stderr and "gritando" in result.stderr and "Traceback" not in result.stderr
+    report = json.loads((tmp_path / "out" / "lines" / "c002" / "c002.report.json").read_text())
+    assert {s["solver"] for s in report["solve"]} <= {"clarabel", "banded"} and "clarabel" in {s["solver"] for s in report["solve"]}

@@ -261,3 +261,14 @@ def test_visemes_channels_move_no_faster_than_the_curve(sample):
     exact = basis.mean + np.tensordot(pc_trajectory(trajectories, targets, curves.times), basis.eigenvectors, axes=(1, 0))
     step = lambda m: np.linalg.norm(np.diff(m, axis=0), axis=2).max(axis=1)  # noqa: E731
     assert step(mesh).max() <= step(exact).max() + 1e-4
+
+
+def test_report_phones_are_on_the_animation_clock(tmp_path):
+    """The curves start with a rest: a phone is listed where its target is, at the phone's own time."""
+    report = export_line("Hola, mamá", HEAD, tmp_path, "clock", ExportOptions(formats=("glb",), rate=0.5))
+    assert report["phones_clock"] == "animation" and report["rate"] == 0.5
+    phones, targets = report["phones"], report["components"][0]["targets"]
+    assert phones[0]["start"] == pytest.approx(0.15 / 0.5) and phones[-1]["end"] == pytest.approx(report["duration"] - 0.15 / 0.5)
+    closures = [p for p in phones if p["viseme"] == "B.M.P"]
+    for phone in closures:  # the m's target lies inside its phone
+        assert any(phone["start"] <= t["time"] <= phone["end"] for t in targets)
