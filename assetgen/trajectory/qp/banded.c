@@ -1,7 +1,7 @@
 /* The banded interior point of banded.py, compiled: every loop is O(n) in the line's length.
  *
- * min ½ yᵀHy + fᵀy + t  s.t.  lower − e_l t ≤ G y ≤ upper + e_u t,  box_lo ≤ y ≤ box_hi
- * (t only when has_t). H: lower band storage h[d*n + j] = H[j+d][j], d < 4. G: row r has the values
+ * min ½ yᵀHy + fᵀy + c t  s.t.  lower − e_l t ≤ G y ≤ upper + e_u t,  box_lo ≤ y ≤ box_hi,  t ≥ 0
+ * (t only when has_t; c = cost). H: lower band storage h[d*n + j] = H[j+d][j], d < 4. G: row r has the values
  * vals[4r .. 4r+3] at columns start[r] .. start[r]+3. Mehrotra predictor-corrector, infeasible start.
  */
 #include <math.h>
@@ -85,7 +85,7 @@ static inline double max3(double a, double b, double c) { return max2(a, max2(b,
 /* One problem; returns iterations (negative when it did not converge). */
 static int ipm(int n, int m, const double *h, const long *start, const double *vals, const double *f,
                const double *lower, const double *upper, const double *box_lo, const double *box_hi,
-               const double *e_l, const double *e_u, int has_t, double tol, int max_it,
+               const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                double *y, double *t_out, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
     double *gy = work, *r_u = gy + m, *r_l = r_u + m, *s_u = r_l + m, *s_l = s_u + m, *w_u = s_l + m, *w_l = w_u + m,
            *tmp_m = w_l + m, *dsu = tmp_m + m, *dsl = dsu + m, *dzu = dsl + m, *dzl = dzu + m, *asu = dzl + m,
@@ -106,7 +106,8 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
         }
         t += 1.0;
     }
-    double scale_p = 1.0, scale_d = has_t ? 2.0 : 1.0;
+    double s_t = has_t ? t : 1.0, z_t = has_t ? 1.0 : 0.0; /* t ≥ 0 as  -t + s_t = 0, s_t ≥ 0 */
+    double scale_p = 1.0, scale_d = has_t ? 1.0 + fabs(cost) : 1.0;
     for (int i = 0; i < m; i++) {
         double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
         s_u[i] = max2(upper[i] + eu * t - gy[i], 1.0);
@@ -121,13 +122,18 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
         scale_p = max3(scale_p, 1.0 + fabs(box_lo[j]), 1.0 + fabs(box_hi[j]));
         scale_d = max2(scale_d, 1.0 + fabs(f[j]));
     }
-    double count = 2.0 * (m + n);
+    double count = 2.0 * (m + n) + (has_t ? 1.0 : 0.0);
     for (int iteration = 1; iteration <= max_it; iteration++) {
         g_times(m, start, vals, y, gy);
         h_times(n, h, y, hy);
         for (int i = 0; i < m; i++) tmp_m[i] = z_u[i] - z_l[i];
         gt_times(n, m, start, vals, tmp_m, r_d);
-        double primal = 0.0, gap = 0.0, worst_pair = 0.0, r_t = has_t ? 1.0 : 0.0;
+        double primal = 0.0, gap = 0.0, worst_pair = 0.0, r_t = has_t ? cost - z_t : 0.0, r_pt = has_t ? -t + s_t : 0.0;
+        if (has_t) {
+            primal = fabs(r_pt);
+            gap += s_t * z_t;
+            worst_pair = s_t * z_t;
+        }
         for (int i = 0; i < m; i++) {
             double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
             r_u[i] = gy[i] - eu * t + s_u[i] - upper[i];
@@ -190,9 +196,10 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
             gt_times(n, m, start, vals, tmp_m, gcol);
             memcpy(kg, gcol, sizeof(double) * n);
             cho_solve(n, lfac, kg);
+            d_tt += z_t / s_t;
             for (int j = 0; j < n; j++) d_tt -= gcol[j] * kg[j];
         }
-        double sigma_mu = 0.0, alpha = 1.0, dt = 0.0;
+        double sigma_mu = 0.0, alpha = 1.0, dt = 0.0, dst = 0.0, dzt = 0.0, ast = 0.0, azt = 0.0;
         for (int corrector = 0; corrector < 2; corrector++) {
             /* complementarity targets: s z (predictor), s z + Δs Δz − σμ (corrector) */
             for (int i = 0; i < m; i++) {
@@ -203,9 +210,13 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
                 tmp_m[i] = dzu[i] - dzl[i];
             }
             gt_times(n, m, start, vals, tmp_m, tmp_n);
-            double rhs_t = -r_t;
-            if (has_t)
+            double rhs_t = -r_t, v_t = 0.0;
+            if (has_t) {
                 for (int i = 0; i < m; i++) rhs_t += e_u[i] * dzu[i] + e_l[i] * dzl[i];
+                double ct = s_t * z_t + (corrector ? ast * azt - sigma_mu : 0.0);
+                v_t = (-ct + z_t * r_pt) / s_t;
+                rhs_t += v_t;
+            }
             for (int j = 0; j < n; j++) {
                 double cbu = sb_u[j] * zb_u[j] + (corrector ? asbu[j] * azbu[j] - sigma_mu : 0.0);
                 double cbl = sb_l[j] * zb_l[j] + (corrector ? asbl[j] * azbl[j] - sigma_mu : 0.0);
@@ -220,6 +231,10 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
                 for (int j = 0; j < n; j++) gdot += gcol[j] * dy[j];
                 dt = (rhs_t - gdot) / d_tt;
                 for (int j = 0; j < n; j++) dy[j] -= kg[j] * dt;
+            }
+            if (has_t) {
+                dst = -r_pt + dt;
+                dzt = v_t - (z_t / s_t) * dt;
             }
             g_times(m, start, vals, dy, gdy);
             for (int i = 0; i < m; i++) {
@@ -244,8 +259,13 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
             alpha = max_step(n, sb_l, dsbl, alpha);
             alpha = max_step(n, zb_u, dzbu, alpha);
             alpha = max_step(n, zb_l, dzbl, alpha);
+            if (has_t) {
+                if (dst < 0.0 && -s_t / dst < alpha) alpha = -s_t / dst;
+                if (dzt < 0.0 && -z_t / dzt < alpha) alpha = -z_t / dzt;
+            }
             if (corrector == 0) {
-                double gap_aff = 0.0;
+                double gap_aff = has_t ? (s_t + alpha * dst) * (z_t + alpha * dzt) : 0.0;
+                ast = dst; azt = dzt;
                 for (int i = 0; i < m; i++) {
                     gap_aff += (s_u[i] + alpha * dsu[i]) * (z_u[i] + alpha * dzu[i]) + (s_l[i] + alpha * dsl[i]) * (z_l[i] + alpha * dzl[i]);
                     asu[i] = dsu[i]; asl[i] = dsl[i]; azu[i] = dzu[i]; azl[i] = dzl[i];
@@ -269,6 +289,8 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
             z_u[i] += alpha * dzu[i]; z_l[i] += alpha * dzl[i];
         }
         t += alpha * dt;
+        s_t += alpha * dst;
+        z_t += alpha * dzt;
     }
     *t_out = t;
     return -max_it;
@@ -276,14 +298,14 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
 
 int assetgen_banded_solve(int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                           const double *lower, const double *upper, const double *box_lo, const double *box_hi,
-                          const double *e_l, const double *e_u, int has_t, double tol, int max_it,
+                          const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                           double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations) {
     double *work = malloc(sizeof(double) * (17 * (size_t)m + 24 * (size_t)n + 2 * W * (size_t)n));
     if (!work) return 0;
     for (int k = 0; k < p; k++)
         iterations[k] = ipm(n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
                             box_lo + (size_t)k * n, box_hi + (size_t)k * n, has_t ? e_l + (size_t)k * m : NULL,
-                            has_t ? e_u + (size_t)k * m : NULL, has_t, tol, max_it, y + (size_t)k * n, t + k,
+                            has_t ? e_u + (size_t)k * m : NULL, has_t, cost, tol, max_it, y + (size_t)k * n, t + k,
                             z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n, zb_u + (size_t)k * n, work);
     free(work);
     return 1;

@@ -9,10 +9,12 @@ vectors cost more than the arithmetic, and numba's start-up (1.7 s per process) 
 Solved, for P problems sharing H and the rows G (each with its own f, bounds and widening coefficients):
 
     min  ½ yᵀ H y + fᵀ y + c t
-    s.t. lower − e_l t ≤ G y ≤ upper + e_u t,      box_lo ≤ y ≤ box_hi
+    s.t. lower − e_l t ≤ G y ≤ upper + e_u t,      box_lo ≤ y ≤ box_hi,      t ≥ 0
 
-t is a scalar per problem that exists only in the LP mode of the policies (it scales the acceleration
-bound or widens the ranges; c = 1 prices it). Mehrotra's predictor-corrector from an infeasible start;
+t is an optional scalar per problem that relaxes rows: in the policies' LPs it scales the acceleration
+bound or widens the ranges (c = 1 prices it). (Pricing it high in the QP instead, an exact penalty that
+keeps t at 0 wherever γ holds, was measured: t matched the LP's to 8 digits, but at prices safe for every
+line the solve took 30–60 iterations, more than the LP and the QP together.) Mehrotra's predictor-corrector from an infeasible start;
 every bound must be finite. The answer comes with its multipliers, so the caller can check the KKT
 conditions.
 """
@@ -103,7 +105,8 @@ def _library():
         if lib is not None:
             pointer = ctypes.c_void_p  # arrays go as their data pointers: the callers make them contiguous
             lib.assetgen_banded_solve.restype = ctypes.c_int
-            lib.assetgen_banded_solve.argtypes = [ctypes.c_int] * 3 + [pointer] * 10 + [ctypes.c_int, ctypes.c_double, ctypes.c_int] + [pointer] * 7
+            lib.assetgen_banded_solve.argtypes = [ctypes.c_int] * 3 + [pointer] * 10 + [ctypes.c_int, ctypes.c_double, ctypes.c_double,
+                                                                                       ctypes.c_int] + [pointer] * 7
             lib.assetgen_banded_polish.restype = ctypes.c_int
             lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 3 + [pointer] * 16
             lib.assetgen_banded_factor_solve.restype = ctypes.c_int
@@ -114,9 +117,9 @@ def _library():
 
 def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.ndarray, upper: np.ndarray,
                  box_lo: np.ndarray, box_hi: np.ndarray, widen: tuple[np.ndarray, np.ndarray] | None = None,
-                 tolerance: float = 1e-9, max_iterations: int = 100) -> BandedResult:
+                 tolerance: float = 1e-9, max_iterations: int = 100, cost: float = 1.0) -> BandedResult:
     """Solve P problems (rows of f, lower, upper, box_lo, box_hi); ``widen`` = (e_l, e_u), each (P, R),
-    adds the priced variable t (cost 1). Scale the problem so H's entries are O(1) before calling."""
+    adds the variable t ≥ 0 priced at ``cost``. Scale the problem so H's entries are O(1) before calling."""
     lib = _library()
     if lib is None:
         raise RuntimeError(f"the banded solver is not built ({LIBRARY.name} missing); reinstall assetgen with a C compiler")
@@ -135,8 +138,8 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi]
     outputs = [y, t, z_l, z_u, zb_l, zb_u, iterations]
-    if not lib.assetgen_banded_solve(p, n, r, *(a.__array_interface__["data"][0] for a in inputs), e_l, e_u, int(widen is not None), tolerance,
-                                     max_iterations, *(a.__array_interface__["data"][0] for a in outputs)):
+    if not lib.assetgen_banded_solve(p, n, r, *(a.__array_interface__["data"][0] for a in inputs), e_l, e_u, int(widen is not None), cost,
+                                     tolerance, max_iterations, *(a.__array_interface__["data"][0] for a in outputs)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return BandedResult(y, t, z_l, z_u, zb_l, zb_u, iterations > 0, np.abs(iterations))
 
