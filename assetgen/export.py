@@ -185,6 +185,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
                        for t, c in zip(trajectories, targets.components)],
         "normalisation": {"rest": targets.rest.tolist(), "scale": targets.scale.tolist(),
                           "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
+        "audio_source": utterance.audio_source,  # the recording the WAV was converted from, if any
         "basis": options.basis,
         "style": options.style,
         "rate": rate,  # the time scale applied to the phones (a synthesizing engine or a recording: 1)

@@ -8,12 +8,14 @@ each other.
 from __future__ import annotations
 
 import codecs
+import io
 import json
 import struct
 import wave
 from pathlib import Path
 
 import jsonschema
+import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 from praatio import textgrid
@@ -485,37 +487,55 @@ def test_attach_audio(tmp_path):
     utterance = read_timing(tmp_path / "hola.tsv")
     wav = write_wav(tmp_path / "hola.wav", 0.5)
     with_audio = attach_audio(utterance, wav)
-    assert with_audio.audio == wav.read_bytes() and with_audio.sample_rate == 16000
+    assert with_audio.audio == wav.read_bytes() and with_audio.sample_rate == 16000  # 16-bit PCM passes through as it is
     assert with_audio.phones == utterance.phones and with_audio.warnings == ()
     short = attach_audio(utterance, write_wav(tmp_path / "short.wav", 0.2))
     assert "short.wav lasts 0.200 s but the timing runs to 0.470 s" in short.warnings[0]
 
 
-def float_wav(path: Path) -> Path:
-    """A 32-bit float WAV (format tag 3), as DAWs export: not PCM."""
-    data = struct.pack("<4f", 0.0, 0.5, -0.5, 0.0)
-    fmt = struct.pack("<HHIIHH", 3, 1, 16000, 64000, 4, 32)
-    path.write_bytes(b"RIFF" + struct.pack("<I", 4 + 8 + len(fmt) + 8 + len(data)) + b"WAVE" + b"fmt "
-                     + struct.pack("<I", len(fmt)) + fmt + b"data" + struct.pack("<I", len(data)) + data)
-    return path
+# what studios and DAWs deliver: (format, subtype, rate, channels, lossless)
+STUDIO = [("WAVEX", "PCM_24", 48000, 2, True), ("WAV", "PCM_24", 48000, 1, True), ("WAV", "PCM_32", 44100, 1, True),
+          ("WAV", "FLOAT", 48000, 1, True), ("WAV", "DOUBLE", 96000, 1, True), ("WAV", "PCM_U8", 22050, 1, True),
+          ("FLAC", "PCM_24", 48000, 2, True), ("AIFF", "PCM_16", 44100, 1, True), ("OGG", "VORBIS", 48000, 1, False),
+          ("MP3", "MPEG_LAYER_III", 44100, 1, False)]
 
 
-def test_attach_audio_rejects_what_is_not_16_bit_pcm(tmp_path):
+@pytest.mark.parametrize("fmt, subtype, rate, channels, lossless", STUDIO)
+def test_attach_audio_reads_what_studios_deliver(tmp_path, fmt, subtype, rate, channels, lossless):
+    import soundfile
+
+    (tmp_path / "hola.tsv").write_text(RHUBARB_TSV)
+    utterance = read_timing(tmp_path / "hola.tsv")
+    t = np.arange(int(0.6 * rate)) / rate
+    signal = 0.5 * np.sin(2 * np.pi * 220 * t)[:, None] * np.linspace(1.0, 0.5, channels)[None, :]
+    suffix = {"WAVEX": "wav", "AIFF": "aiff", "MP3": "mp3"}.get(fmt, fmt.lower())
+    source = tmp_path / f"take.{suffix}"
+    soundfile.write(str(source), signal, rate, format=fmt, subtype=subtype)
+    with_audio = attach_audio(utterance, source)
+    with wave.open(io.BytesIO(with_audio.audio)) as reader:  # what every consumer plays
+        assert (reader.getsampwidth(), reader.getframerate(), reader.getnchannels()) == (2, rate, channels)
+        pcm = np.frombuffer(reader.readframes(reader.getnframes()), dtype="<i2").reshape(-1, channels) / 32767.0
+    assert with_audio.sample_rate == rate and with_audio.warnings == ()
+    assert with_audio.audio_source.startswith(f"take.{suffix} (") and str(rate) in with_audio.audio_source
+    if lossless:
+        assert len(pcm) == len(signal) and np.abs(pcm - signal).max() <= (1 / 64 if subtype == "PCM_U8" else 1e-4)
+    else:  # lossy codecs shift and smear the samples a little: the tone is still there
+        n = min(len(pcm), len(signal))
+        assert abs(len(pcm) - len(signal)) < 0.1 * rate and np.corrcoef(pcm[:n, 0], signal[:n, 0])[0, 1] > 0.5 or \
+            abs(np.sqrt((pcm**2).mean()) - np.sqrt((signal**2).mean())) < 0.05
+    assert attach_audio(utterance, source).audio == with_audio.audio  # deterministic
+
+
+def test_attach_audio_names_the_file_it_cannot_read(tmp_path):
     (tmp_path / "hola.tsv").write_text(RHUBARB_TSV)
     utterance = read_timing(tmp_path / "hola.tsv")
     text = tmp_path / "notes.wav"
     text.write_text("not audio")
-    with pytest.raises(TimingFileError, match=r"notes\.wav: not a PCM WAV file"):
+    with pytest.raises(TimingFileError, match=r"notes\.wav: not an audio file assetgen can read .*deliver WAV, FLAC, OGG or MP3"):
         attach_audio(utterance, text)
-    with pytest.raises(TimingFileError, match=r"float\.wav: not a PCM WAV file .*16-bit PCM"):
-        attach_audio(utterance, float_wav(tmp_path / "float.wav"))
-    with pytest.raises(TimingFileError, match=r"8bit\.wav: the audio is 8-bit"):
-        attach_audio(utterance, write_wav(tmp_path / "8bit.wav", 0.1, width=1))
-    cut = tmp_path / "cut.wav"
-    cut.write_bytes(write_wav(tmp_path / "full.wav", 0.5).read_bytes()[:2000])
-    with pytest.raises(TimingFileError, match=r"cut\.wav: the WAV header promises 8000 frames but the file holds 978"):
-        attach_audio(utterance, cut)
-    with pytest.raises(TimingFileError, match=r"gone\.wav: cannot read the audio file"):
+    with pytest.raises(TimingFileError, match=r"empty\.wav: the recording holds no samples"):
+        attach_audio(utterance, write_wav(tmp_path / "empty.wav", 0.0))
+    with pytest.raises(TimingFileError, match=r"gone\.wav: audio file not found"):
         attach_audio(utterance, tmp_path / "gone.wav")
 
 

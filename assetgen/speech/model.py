@@ -24,7 +24,8 @@ class Phone:
 
 @dataclass(frozen=True)
 class Utterance:
-    """A line's phones (sorted, non-overlapping), its words, and optional audio (16-bit PCM WAV bytes)."""
+    """A line's phones (sorted, non-overlapping), its words, and optional audio (16-bit PCM WAV bytes;
+    ``audio_source`` names the recording it was converted from)."""
 
     text: str
     phones: tuple[Phone, ...]
@@ -34,6 +35,7 @@ class Utterance:
     backend: str = ""
     backend_version: str = ""
     warnings: tuple[str, ...] = field(default=())
+    audio_source: str | None = None
 
     @property
     def duration(self) -> float:

@@ -20,12 +20,9 @@ from __future__ import annotations
 
 import codecs
 import dataclasses
-import io
 import json
 import re
-import struct
 import tempfile
-import wave
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -158,44 +155,32 @@ def read_timing(path: str | Path, format: str = "auto", mouth_shapes: str | Path
                      backend_version=parsed.version, warnings=tuple(parsed.warnings))
 
 
-def attach_audio(utterance: Utterance, wav_path: str | Path) -> Utterance:
-    """The utterance with ``audio`` = the WAV file's bytes and ``sample_rate`` = its rate.
+def attach_audio(utterance: Utterance, audio_path: str | Path) -> Utterance:
+    """The utterance with ``audio`` = the recording as 16-bit PCM WAV bytes (its own rate and channels),
+    ``sample_rate`` its rate and ``audio_source`` what the file was.
 
     Parameters
     ----------
     utterance : Utterance
         Usually from ``read_timing``.
-    wav_path : str or Path
-        A 16-bit PCM WAV file (mono or multi-channel), read with the standard ``wave`` module.
+    audio_path : str or Path
+        A recording as studios deliver it: WAV of any flavour (WAVE_FORMAT_EXTENSIBLE, 8/16/24/32-bit integer,
+        32/64-bit float), FLAC, OGG, AIFF or MP3 (``speech.recording``).
 
     Raises
     ------
     TimingFileError
-        The file is missing, not a WAV file, compressed or float (not PCM), not 16-bit, or cut off.
+        The file is missing, not audio, empty or holds non-finite samples.
     """
-    path = Path(wav_path)
-    try:
-        raw = path.read_bytes()
-    except OSError as error:
-        raise TimingFileError(f"{path}: cannot read the audio file ({error.strerror}); check the path") from None
-    convert = "convert it to 16-bit PCM WAV, e.g. `sox IN -b 16 -e signed-integer OUT.wav`"
-    try:
-        with wave.open(io.BytesIO(raw)) as reader:
-            rate, width, channels = reader.getframerate(), reader.getsampwidth(), reader.getnchannels()
-            frames = reader.getnframes()
-            data = reader.readframes(frames)
-    except (wave.Error, EOFError, struct.error) as error:
-        raise TimingFileError(f"{path}: not a PCM WAV file ({error}); {convert}") from None
-    if width != 2:
-        raise TimingFileError(f"{path}: the audio is {8 * width}-bit; assetgen carries 16-bit PCM: {convert}")
-    if len(data) < frames * width * channels:
-        raise TimingFileError(f"{path}: the WAV header promises {frames} frames but the file holds "
-                              f"{len(data) // (width * channels)}; the file is cut off — export it again")
+    from .recording import read_recording
+
+    path = Path(audio_path)
+    recording = read_recording(path)
     warnings = list(utterance.warnings)
-    audio_s = frames / rate if rate else 0.0
-    if utterance.duration > audio_s + 0.05:  # more than a video frame or so: probably the wrong take
-        warnings.append(f"{path.name} lasts {audio_s:.3f} s but the timing runs to {utterance.duration:.3f} s")
-    return dataclasses.replace(utterance, audio=raw, sample_rate=rate, warnings=tuple(warnings))
+    if utterance.duration > recording.seconds + 0.05:  # more than a video frame or so: probably the wrong take
+        warnings.append(f"{path.name} lasts {recording.seconds:.3f} s but the timing runs to {utterance.duration:.3f} s")
+    return dataclasses.replace(utterance, audio=recording.wav, sample_rate=recording.sample_rate, warnings=tuple(warnings),
+                               audio_source=f"{path.name} ({recording.source})")
 
 
 # ---------------------------------------------------------------------------------------------------

@@ -1,0 +1,81 @@
+"""Recorded dialogue as studios deliver it, turned into the 16-bit PCM WAV every consumer plays.
+
+Read with soundfile (libsndfile): WAV in every flavour (WAVE_FORMAT_EXTENSIBLE, 8-bit unsigned, 16/24/32-bit
+integer, 32/64-bit float), RF64, FLAC, OGG Vorbis/Opus, AIFF and MP3, any sample rate, any channel count.
+What libsndfile cannot open (AAC/M4A, or MP3 with an older libsndfile) is decoded by the ffmpeg that
+imageio-ffmpeg bundles. The samples keep their rate and channels; only the encoding changes: float → 16-bit
+by rounding with clipping, so the same file always gives the same bytes.
+"""
+from __future__ import annotations
+
+import io
+import subprocess
+import wave
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import TimingFileError
+
+FFMPEG_ONLY = (".m4a", ".aac", ".mp4", ".wma")
+
+
+@dataclass(frozen=True)
+class Recording:
+    wav: bytes  # 16-bit PCM WAV, the original rate and channels
+    sample_rate: int
+    channels: int
+    seconds: float
+    source: str  # what the file was, e.g. "WAVEX PCM_24, 48000 Hz, 2 channels"
+
+
+def read_recording(path: str | Path) -> Recording:
+    """The recording at ``path`` as 16-bit PCM WAV; ``TimingFileError`` naming the file when it cannot be read."""
+    import soundfile
+
+    path = Path(path)
+    if not path.is_file():
+        raise TimingFileError(f"{path}: audio file not found; check the path")
+    samples = rate = None
+    source = ""
+    if path.suffix.lower() not in FFMPEG_ONLY:
+        try:
+            info = soundfile.info(str(path))
+            samples, rate = soundfile.read(str(path), dtype="float32", always_2d=True)
+            source = f"{info.format} {info.subtype}, {rate} Hz, {info.channels} channel{'s' if info.channels > 1 else ''}"
+        except (RuntimeError, soundfile.LibsndfileError, TypeError, ValueError):  # libsndfile's "unknown format" and friends
+            samples = None
+    if samples is None:
+        samples, rate, source = _decode_with_ffmpeg(path)
+    if len(samples) == 0:
+        raise TimingFileError(f"{path}: the recording holds no samples; export it again")
+    if not np.isfinite(samples).all():
+        raise TimingFileError(f"{path}: the recording holds NaN or infinite samples; export it again")
+    return Recording(_wav16(samples, int(rate)), int(rate), samples.shape[1], len(samples) / rate, source)
+
+
+def _wav16(samples: np.ndarray, rate: int) -> bytes:
+    pcm = np.clip(np.round(samples * 32767.0), -32768, 32767).astype("<i2")
+    out = io.BytesIO()
+    with wave.open(out, "wb") as writer:
+        writer.setnchannels(samples.shape[1])
+        writer.setsampwidth(2)
+        writer.setframerate(rate)
+        writer.writeframes(pcm.tobytes())
+    return out.getvalue()
+
+
+def _decode_with_ffmpeg(path: Path) -> tuple[np.ndarray, int, str]:
+    import imageio_ffmpeg
+    import soundfile
+
+    command = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-nostdin", "-i", str(path),
+               "-map_metadata", "-1", "-vn", "-c:a", "pcm_f32le", "-f", "wav", "pipe:1"]
+    result = subprocess.run(command, capture_output=True, check=False)
+    if result.returncode != 0 or not result.stdout:
+        message = result.stderr.decode(errors="replace").strip().splitlines()
+        raise TimingFileError(f"{path}: not an audio file assetgen can read ({message[-1] if message else 'no audio'}); "
+                              "deliver WAV, FLAC, OGG or MP3")
+    samples, rate = soundfile.read(io.BytesIO(result.stdout), dtype="float32", always_2d=True)
+    return samples, rate, f"{path.suffix.lstrip('.').upper()} via ffmpeg, {rate} Hz, {samples.shape[1]} channels"
