@@ -89,23 +89,14 @@ class LineBatch:
         side = np.where(result.z_upper > upper - gy, 1, np.where(result.z_lower > gy - lower, -1, 0))
         side_box = np.where(result.zb_upper > self.box_hi[index] - y, 1, np.where(result.zb_lower > y - self.box_lo[index], -1, 0))
         answers: dict[int, Answer] = {}
-        f = self.f[index] / sigma
-        for _ in range(POLISH_ROUNDS):
-            todo = [j for j in range(len(index)) if j not in answers]
-            if not todo:
-                break
-            box_lo, box_hi = self.box_lo[index][todo], self.box_hi[index][todo]
-            exact = polish(h, rows, f[todo], lower[todo], upper[todo], box_lo, box_hi, _subset(result, todo), side[todo], side_box[todo])
-            checks = self.checks([index[j] for j in todo], lower[todo], upper[todo], exact)
-            for k, j in enumerate(todo):
-                check = checks[k] if exact.converged[k] else None
-                if check is not None and check.ok(POLISHED):
-                    answers[j] = Answer(exact.y[k, : self.matrices.n_free], check, native[j] + ", polished")
-                    continue
-                # the guess was not the optimum's active set: hold the most violated row, or else free the one
-                # pulling hardest the wrong way (one change a round, as a primal active-set method would)
-                _correct(side[j], side_box[j], rows.times(exact.y[k]), exact.y[k], lower[j], upper[j], box_lo[k], box_hi[k],
-                         exact.z_upper[k], exact.z_lower[k], exact.zb_upper[k], exact.zb_lower[k])
+        exact = polish(h, rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index], result, side, side_box,
+                       POLISH_ROUNDS)
+        settled = [j for j in range(len(index)) if exact.converged[j]]
+        if settled:
+            checks = self.checks([index[j] for j in settled], lower[settled], upper[settled], _subset(exact, settled))
+            for j, check in zip(settled, checks):
+                if check.ok(POLISHED):
+                    answers[j] = Answer(exact.y[j, : self.matrices.n_free], check, native[j] + ", polished")
         out = []
         plain = self.checks(index, lower, upper, result) if len(answers) < len(index) else []
         for j, i in enumerate(index):
@@ -138,6 +129,10 @@ class LineBatch:
         result = solve_banded(h, self.matrices.rows, np.zeros((len(index), self.matrices.rows.n)), lower, upper,
                               self.box_lo[index], self.box_hi[index], (widen, widen), tolerance=1e-8)
         return np.where(result.converged, result.t, np.nan)
+
+
+def _subset(result, rows: list[int]):
+    return type(result)(**{k: (v[rows] if isinstance(v, np.ndarray) else v) for k, v in result.__dict__.items()})
 
 
 def _subset(result, rows: list[int]):

@@ -332,7 +332,7 @@ static int polish(int n, int m, const double *h, const long *start, const double
                   const signed char *side, const signed char *sideb,
                   double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
     double *gy = work, *mu = gy + m, *target = mu + m, *tmp_m = target + m;
-    double *rhs = tmp_m + m, *mub = rhs + n, *targetb = mub + n, *band = targetb + n, *lfac = band + W * n;
+    double *rhs = tmp_m + m, *mub = rhs + n, *targetb = mub + n, *band = targetb + n, *lfac = band + W * n;  /* 4m + 3n + 8n */
     double scale = 0.0;
     for (int j = 0; j < n; j++) scale = max2(scale, fabs(h[j]));
     double rho = 1e7 * max2(scale, 1e-300);
@@ -377,17 +377,63 @@ static int polish(int n, int m, const double *h, const long *start, const double
     return 1;
 }
 
+/* Rounds of polish: after each, the most violated bound joins the active set, or else the active bound
+ * whose multiplier pulls the wrong way hardest leaves it (one change a round, as a primal active-set method
+ * makes). Returns 1 when a round's answer is feasible with rightly signed multipliers. */
+static int polish_rounds(int n, int m, const double *h, const long *start, const double *vals, const double *f,
+                         const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                         signed char *side, signed char *sideb, double *y, double *z_l, double *z_u, double *zb_l,
+                         double *zb_u, int rounds, double *work, double *gy) {
+    for (int round = 0; round < rounds; round++) {
+        if (!polish(n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, y, z_l, z_u, zb_l, zb_u, work)) return 0;
+        g_times(m, start, vals, y, gy);
+        double worst = 1e-10;
+        int at = -1, up = 0;
+        for (int i = 0; i < m; i++) {
+            double above = (gy[i] - upper[i]) / (1.0 + fabs(upper[i])), below = (lower[i] - gy[i]) / (1.0 + fabs(lower[i]));
+            if (above > worst) { worst = above; at = i; up = 1; }
+            if (below > worst) { worst = below; at = i; up = -1; }
+        }
+        for (int j = 0; j < n; j++) {
+            double above = (y[j] - box_hi[j]) / (1.0 + fabs(box_hi[j])), below = (box_lo[j] - y[j]) / (1.0 + fabs(box_lo[j]));
+            if (above > worst) { worst = above; at = m + j; up = 1; }
+            if (below > worst) { worst = below; at = m + j; up = -1; }
+        }
+        if (at >= 0) {
+            if (at < m) side[at] = (signed char)up; else sideb[at - m] = (signed char)up;
+            continue;
+        }
+        double largest = 0.0;
+        for (int i = 0; i < m; i++) largest = max3(largest, fabs(z_u[i]), fabs(z_l[i]));
+        for (int j = 0; j < n; j++) largest = max3(largest, fabs(zb_u[j]), fabs(zb_l[j]));
+        double wrong = -1e-9 * (1.0 + largest);
+        for (int i = 0; i < m; i++) {
+            double z = side[i] > 0 ? z_u[i] : (side[i] < 0 ? z_l[i] : 0.0);
+            if (z < wrong) { wrong = z; at = i; }
+        }
+        for (int j = 0; j < n; j++) {
+            double z = sideb[j] > 0 ? zb_u[j] : (sideb[j] < 0 ? zb_l[j] : 0.0);
+            if (z < wrong) { wrong = z; at = m + j; }
+        }
+        if (at < 0) return 1;
+        if (at < m) side[at] = 0; else sideb[at - m] = 0;
+    }
+    return 0;
+}
+
 int assetgen_banded_polish(int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                            const double *lower, const double *upper, const double *box_lo, const double *box_hi,
-                           const signed char *side, const signed char *sideb,
+                           signed char *side, signed char *sideb, int rounds,
                            double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, int *ok) {
-    double *work = malloc(sizeof(double) * (4 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n));
+    size_t used = 4 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n;
+    double *work = malloc(sizeof(double) * (used + (size_t)m) + (size_t)m + (size_t)n + 16);
     if (!work) return 0;
+    double *gy = work + used;
     for (int k = 0; k < p; k++)
-        ok[k] = polish(n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
-                       box_lo + (size_t)k * n, box_hi + (size_t)k * n, side + (size_t)k * m, sideb + (size_t)k * n,
-                       y + (size_t)k * n, z_l + (size_t)k * m,
-                       z_u + (size_t)k * m, zb_l + (size_t)k * n, zb_u + (size_t)k * n, work);
+        ok[k] = polish_rounds(n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
+                              box_lo + (size_t)k * n, box_hi + (size_t)k * n, side + (size_t)k * m, sideb + (size_t)k * n,
+                              y + (size_t)k * n, z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n,
+                              zb_u + (size_t)k * n, rounds, work, gy);
     free(work);
     return 1;
 }

@@ -108,7 +108,7 @@ def _library():
             lib.assetgen_banded_solve.argtypes = [ctypes.c_int] * 3 + [pointer] * 10 + [ctypes.c_int, ctypes.c_double, ctypes.c_double,
                                                                                        ctypes.c_int] + [pointer] * 7
             lib.assetgen_banded_polish.restype = ctypes.c_int
-            lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 3 + [pointer] * 16
+            lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 3 + [pointer] * 10 + [ctypes.c_int] + [pointer] * 6
             lib.assetgen_banded_factor_solve.restype = ctypes.c_int
             lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, pointer, ctypes.c_int, pointer]
         _LIB.append(lib)
@@ -145,18 +145,21 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
 
 
 def polish(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi, result: BandedResult,
-           side: np.ndarray, side_box: np.ndarray) -> BandedResult:
-    """The exact optimum of each problem's active set (``side`` (P, R) and ``side_box`` (P, n): +1 held at the
-    upper bound, -1 at the lower, 0 free), by the method of multipliers on banded matrices, started from
-    ``result``'s multipliers. The caller checks it (signs, the other rows) and keeps whichever answer passes."""
+           side: np.ndarray, side_box: np.ndarray, rounds: int = 8) -> BandedResult:
+    """The exact optimum of each problem's active set, from a first guess (``side`` (P, R) and ``side_box``
+    (P, n): +1 held at the upper bound, -1 at the lower, 0 free) corrected one change a round while a round's
+    answer breaks a bound or pulls the wrong way (up to ``rounds``). Each round solves the equality-constrained
+    QP by the method of multipliers on banded matrices. ``converged`` says which problems settled; the caller
+    still checks the answers and keeps whichever passes."""
     lib = _library()
     f, lower, upper, box_lo, box_hi = (np.ascontiguousarray(np.atleast_2d(v), dtype=np.float64) for v in (f, lower, upper, box_lo, box_hi))
     outputs = [np.array(v, dtype=np.float64, order="C") for v in (result.y, result.z_lower, result.z_upper, result.zb_lower, result.zb_upper)]
     ok = np.zeros(len(f), dtype=np.int32)
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi,
-              np.ascontiguousarray(side, dtype=np.int8), np.ascontiguousarray(side_box, dtype=np.int8)]
-    if not lib.assetgen_banded_polish(len(f), f.shape[1], lower.shape[1], *(a.__array_interface__["data"][0] for a in inputs + outputs + [ok])):
+              np.array(side, dtype=np.int8, order="C"), np.array(side_box, dtype=np.int8, order="C")]
+    if not lib.assetgen_banded_polish(len(f), f.shape[1], lower.shape[1], *(a.__array_interface__["data"][0] for a in inputs), rounds,
+                                      *(a.__array_interface__["data"][0] for a in outputs + [ok])):
         raise MemoryError("the banded solver could not allocate its workspace")
     y, z_l, z_u, zb_l, zb_u = outputs
     return BandedResult(y, result.t, z_l, z_u, zb_l, zb_u, ok > 0, result.iterations)
