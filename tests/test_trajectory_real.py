@@ -96,3 +96,25 @@ def test_the_trajectory_package_imports_no_writer_speech_or_usd():
              "print(sorted(m for m in sys.modules if m.startswith(('pxr', 'pygltflib', 'assetgen.speech', 'assetgen.formats', "
              "'assetgen.export', 'assetgen.curves', 'trimesh'))))")
     assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip() == "[]"
+
+
+@pytest.mark.parametrize("word", ["Sí.", "¿Eh?", "Mm", "A"])
+@pytest.mark.parametrize("style", STYLES)
+def test_single_words_solve(head, word, style):
+    """The shortest lines (0.4–0.6 s with their rests), at both ends of the rate range."""
+    for rate in (0.5, 2.0):
+        utterance = synthesize(word, "rules", "es-MX")
+        targets, trajectories = solve_utterance(utterance, PhonemeMap.load("es-MX"), head.basis, ConstraintPreset.load(style),
+                                                "word", rate=rate)
+        check_line(targets, trajectories)
+
+
+def test_a_timing_file_line_solves(head, tmp_path):
+    """Recorded dialogue's phones, from a Rhubarb TSV (viseme-level), through the same solve."""
+    from assetgen.speech.timing_files import read_timing
+
+    cues = "".join(f"{0.12 * k:.2f}\t{shape}\n" for k, shape in enumerate("XBCDEFABCGHXDCBAX"))
+    (tmp_path / "take.tsv").write_text(cues + f"{0.12 * 17:.2f}\tX\n")
+    targets, trajectories = solve_utterance(read_timing(tmp_path / "take.tsv"), PhonemeMap.load("es-MX"), head.basis,
+                                            ConstraintPreset.load("normal"), "take")
+    check_line(targets, trajectories)
