@@ -10,7 +10,6 @@ from __future__ import annotations
 import codecs
 import io
 import json
-import struct
 import wave
 from pathlib import Path
 

@@ -56,9 +56,15 @@ class LineBatch:
     def bounds(self, index: list[int], gamma: np.ndarray, lo: list | None = None, hi: list | None = None):
         """(lower, upper) of the rows, (len(index), R), at accelerations ``gamma`` and the given ranges."""
         m = self.matrices
-        lower, upper = zip(*(m.bounds(self.components[i], self.x0[i], g, None if lo is None else lo[j], None if hi is None else hi[j])
-                             for j, (i, g) in enumerate(zip(index, gamma))))
-        return np.array(lower), np.array(upper)
+        x0 = self.x0[index]
+        offset_range = m.values_at_targets(x0)  # (P, m): what the fixed points give
+        offset_accel = m.accelerations(x0)[:, m.accel_rows]
+        lo = np.stack([self.components[i].lo for i in index]) if lo is None else np.asarray(lo)
+        hi = np.stack([self.components[i].hi for i in index]) if hi is None else np.asarray(hi)
+        gamma = np.asarray(gamma, dtype=np.float64)[:, None]
+        lower = np.hstack([lo - offset_range, (-gamma - offset_accel) / m.accel_scale])
+        upper = np.hstack([hi - offset_range, (gamma - offset_accel) / m.accel_scale])
+        return lower, upper
 
     def h_times(self, y: np.ndarray) -> np.ndarray:
         """H y for y (n,) or (P, n)."""

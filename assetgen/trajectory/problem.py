@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .qp.banded import BandedRows
-from .spline import DEGREE, accelerations, add_to_band, basis_rows, energy_band, knot_vector, second_derivative_diagonals
+from .spline import DEGREE, add_to_band, basis_rows, energy_band, knot_vector, second_derivative_diagonals
 
 FIXED = 3  # control points fixed at each end: X0 = X1 = X2 = rest gives S = rest, S′ = S″ = 0
 ENERGY_RATIO = 1e-3
@@ -98,6 +98,7 @@ class LineMatrices:
     rows: BandedRows  # range rows then kept acceleration rows, in the free points
     accel_scale: np.ndarray  # (r,)
     accel_rows: np.ndarray  # indices j of the S″ coefficients kept (the two ends are fixed to 0)
+    accel_diagonals: tuple  # (d0, d1, d2): S″ coefficient j = d0_j X_j + d1_j X_j+1 + d2_j X_j+2
 
     @classmethod
     def build(cls, start: float, end: float, times: np.ndarray, weights: np.ndarray, per_gap: int = 1) -> "LineMatrices":
@@ -110,7 +111,8 @@ class LineMatrices:
         epsilon = ENERGY_RATIO * _frobenius(data) / max(_frobenius(energy), 1e-300)
         h_band = _free_band(2.0 * (data + epsilon * energy), n)
         # acceleration rows in the free points: row j touches X_j..X_j+2, free columns FIXED..n-FIXED-1
-        d2 = np.stack(second_derivative_diagonals(knots), axis=1)
+        diagonals = second_derivative_diagonals(knots)
+        d2 = np.stack(diagonals, axis=1)
         j = np.arange(n - 2)
         columns = j[:, None] + np.arange(3)
         free = (columns >= FIXED) & (columns < n - FIXED)
@@ -138,7 +140,7 @@ class LineMatrices:
             shifted[ok, a] = row_values[np.flatnonzero(ok), source[ok]]
         rows = BandedRows(new_first.astype(np.int64), np.ascontiguousarray(shifted), padded)
         return cls(knots, first, values, np.asarray(weights, dtype=np.float64), data, energy, float(epsilon), h_band, rows,
-                   scale[kept], kept)
+                   scale[kept], kept, diagonals)
 
     @property
     def size(self) -> int:
@@ -159,7 +161,9 @@ class LineMatrices:
 
     def accelerations(self, x: np.ndarray) -> np.ndarray:
         """S″ at every knot (its extrema) for x (n,) or (P, n)."""
-        return accelerations(self.knots, x)
+        d0, d1, d2 = self.accel_diagonals
+        x = np.asarray(x)
+        return d0 * x[..., :-2] + d1 * x[..., 1:-1] + d2 * x[..., 2:]
 
     def fixed_points(self, component: Component) -> np.ndarray:
         """x0: the full control vector with only the boundary points set."""
@@ -175,20 +179,6 @@ class LineMatrices:
         np.add.at(grad, (self.eval_first[:, None] + np.arange(4)).ravel(), (residual[:, None] * self.eval_values).ravel())
         grad += self.epsilon * _band_times(self.energy_band, x0)
         return 2.0 * grad[FIXED:-FIXED]
-
-    def bounds(self, component: Component, x0: np.ndarray, gamma: float, lo=None, hi=None) -> tuple[np.ndarray, np.ndarray]:
-        """(lower, upper) of the rows: the ranges, then ±γ on S″, both minus what the fixed points give."""
-        offset_range = self.values_at_targets(x0)
-        offset_accel = self.accelerations(x0)[self.accel_rows]
-        lo = component.lo if lo is None else lo
-        hi = component.hi if hi is None else hi
-        lower = np.concatenate([lo - offset_range, (-gamma - offset_accel) / self.accel_scale])
-        upper = np.concatenate([hi - offset_range, (gamma - offset_accel) / self.accel_scale])
-        return lower, upper
-
-    def box(self, component: Component) -> tuple[np.ndarray, np.ndarray]:
-        low, high = component.box()
-        return np.full(self.n_free, low), np.full(self.n_free, high)
 
     def control_points(self, x0: np.ndarray, y: np.ndarray) -> np.ndarray:
         x = x0.copy()

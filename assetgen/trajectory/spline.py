@@ -88,13 +88,6 @@ def second_derivative_map(knots: np.ndarray) -> np.ndarray:
     return d2
 
 
-def accelerations(knots: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
-    """S″ at knots[3:-3] (its extrema: it is linear in between) for coefficients (n,) or (P, n)."""
-    d0, d1, d2 = second_derivative_diagonals(knots)
-    x = np.asarray(coefficients)
-    return d0 * x[..., :-2] + d1 * x[..., 1:-1] + d2 * x[..., 2:]
-
-
 def add_to_band(band: np.ndarray, rows_first: np.ndarray, rows_values: np.ndarray, weights: np.ndarray) -> None:
     """band += Rᵀ diag(weights) R for rows R given as (first column, consecutive values): lower band
     storage, band[d, j] = M[j + d, j]."""
