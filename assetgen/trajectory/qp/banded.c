@@ -70,15 +70,6 @@ static void h_times(int n, const double *h, const double *y, double *out) {
         }
 }
 
-static double max_step(int len, const double *v, const double *dv, double alpha) {
-    for (int i = 0; i < len; i++)
-        if (dv[i] < 0.0) {
-            double ratio = -v[i] / dv[i];
-            if (ratio < alpha) alpha = ratio;
-        }
-    return alpha;
-}
-
 static inline double max2(double a, double b) { return a > b ? a : b; }
 static inline double max3(double a, double b, double c) { return max2(a, max2(b, c)); }
 
@@ -124,10 +115,15 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
     }
     double count = 2.0 * (m + n) + (has_t ? 1.0 : 0.0);
     for (int iteration = 1; iteration <= max_it; iteration++) {
-        g_times(m, start, vals, y, gy);
         h_times(n, h, y, hy);
-        for (int i = 0; i < m; i++) tmp_m[i] = z_u[i] - z_l[i];
-        gt_times(n, m, start, vals, tmp_m, r_d);
+        memset(r_d, 0, sizeof(double) * n);
+        for (int i = 0; i < m; i++) { /* G y and Gᵀ(z_u − z_l) in one pass */
+            const double *v = vals + W * i, *x = y + start[i];
+            gy[i] = v[0] * x[0] + v[1] * x[1] + v[2] * x[2] + v[3] * x[3];
+            double dz = z_u[i] - z_l[i];
+            double *o = r_d + start[i];
+            o[0] += v[0] * dz; o[1] += v[1] * dz; o[2] += v[2] * dz; o[3] += v[3] * dz;
+        }
         double primal = 0.0, gap = 0.0, worst_pair = 0.0, r_t = has_t ? cost - z_t : 0.0, r_pt = has_t ? -t + s_t : 0.0;
         if (has_t) {
             primal = fabs(r_pt);
@@ -202,14 +198,17 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
         double sigma_mu = 0.0, alpha = 1.0, dt = 0.0, dst = 0.0, dzt = 0.0, ast = 0.0, azt = 0.0;
         for (int corrector = 0; corrector < 2; corrector++) {
             /* complementarity targets: s z (predictor), s z + Δs Δz − σμ (corrector) */
-            for (int i = 0; i < m; i++) {
+            memset(tmp_n, 0, sizeof(double) * n);
+            for (int i = 0; i < m; i++) { /* v = S⁻¹(−c + Z r), and Gᵀ(v_u − v_l) accumulated in the same pass */
                 double cu = s_u[i] * z_u[i] + (corrector ? asu[i] * azu[i] - sigma_mu : 0.0);
                 double cl = s_l[i] * z_l[i] + (corrector ? asl[i] * azl[i] - sigma_mu : 0.0);
                 dzu[i] = (-cu + z_u[i] * r_u[i]) / s_u[i];
                 dzl[i] = (-cl + z_l[i] * r_l[i]) / s_l[i];
-                tmp_m[i] = dzu[i] - dzl[i];
+                double dv = dzu[i] - dzl[i];
+                const double *v = vals + W * i;
+                double *o = tmp_n + start[i];
+                o[0] += v[0] * dv; o[1] += v[1] * dv; o[2] += v[2] * dv; o[3] += v[3] * dv;
             }
-            gt_times(n, m, start, vals, tmp_m, tmp_n);
             double rhs_t = -r_t, v_t = 0.0;
             if (has_t) {
                 for (int i = 0; i < m; i++) rhs_t += e_u[i] * dzu[i] + e_l[i] * dzl[i];
@@ -236,29 +235,29 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
                 dst = -r_pt + dt;
                 dzt = v_t - (z_t / s_t) * dt;
             }
-            g_times(m, start, vals, dy, gdy);
+            /* ds, dz and the longest step that keeps s, z > 0, in one pass over the rows and one over the box */
+            alpha = 1.0;
             for (int i = 0; i < m; i++) {
+                const double *v = vals + W * i, *x = dy + start[i];
+                double g = v[0] * x[0] + v[1] * x[1] + v[2] * x[2] + v[3] * x[3];
                 double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
-                dsu[i] = -r_u[i] - gdy[i] + eu * dt;
-                dsl[i] = -r_l[i] + gdy[i] + el * dt;
-                dzu[i] += w_u[i] * (gdy[i] - eu * dt); /* dz = v + W (a·dy + b dt) */
-                dzl[i] += w_l[i] * (-gdy[i] - el * dt);
+                double a = -r_u[i] - g + eu * dt, b = -r_l[i] + g + el * dt;
+                double c = dzu[i] + w_u[i] * (g - eu * dt), d = dzl[i] + w_l[i] * (-g - el * dt); /* dz = v + W (a·dy + b dt) */
+                dsu[i] = a; dsl[i] = b; dzu[i] = c; dzl[i] = d;
+                if (a < 0.0 && -s_u[i] > alpha * a) alpha = -s_u[i] / a;
+                if (b < 0.0 && -s_l[i] > alpha * b) alpha = -s_l[i] / b;
+                if (c < 0.0 && -z_u[i] > alpha * c) alpha = -z_u[i] / c;
+                if (d < 0.0 && -z_l[i] > alpha * d) alpha = -z_l[i] / d;
             }
             for (int j = 0; j < n; j++) {
-                dsbu[j] = -rb_u[j] - dy[j];
-                dsbl[j] = -rb_l[j] + dy[j];
-                dzbu[j] += wb_u[j] * dy[j];
-                dzbl[j] -= wb_l[j] * dy[j];
+                double a = -rb_u[j] - dy[j], b = -rb_l[j] + dy[j];
+                double c = dzbu[j] + wb_u[j] * dy[j], d = dzbl[j] - wb_l[j] * dy[j];
+                dsbu[j] = a; dsbl[j] = b; dzbu[j] = c; dzbl[j] = d;
+                if (a < 0.0 && -sb_u[j] > alpha * a) alpha = -sb_u[j] / a;
+                if (b < 0.0 && -sb_l[j] > alpha * b) alpha = -sb_l[j] / b;
+                if (c < 0.0 && -zb_u[j] > alpha * c) alpha = -zb_u[j] / c;
+                if (d < 0.0 && -zb_l[j] > alpha * d) alpha = -zb_l[j] / d;
             }
-            alpha = 1.0;
-            alpha = max_step(m, s_u, dsu, alpha);
-            alpha = max_step(m, s_l, dsl, alpha);
-            alpha = max_step(m, z_u, dzu, alpha);
-            alpha = max_step(m, z_l, dzl, alpha);
-            alpha = max_step(n, sb_u, dsbu, alpha);
-            alpha = max_step(n, sb_l, dsbl, alpha);
-            alpha = max_step(n, zb_u, dzbu, alpha);
-            alpha = max_step(n, zb_l, dzbl, alpha);
             if (has_t) {
                 if (dst < 0.0 && -s_t / dst < alpha) alpha = -s_t / dst;
                 if (dzt < 0.0 && -z_t / dzt < alpha) alpha = -z_t / dzt;
