@@ -8,9 +8,9 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define W 4
+#define INLINE static inline __attribute__((always_inline))
 
-static int cholesky(int n, const double *a, double *l) {
+INLINE int cholesky(int W, int n, const double *a, double *l) {
     for (int j = 0; j < n; j++) {
         double s = a[j];
         for (int d = 1; d < W; d++)
@@ -29,7 +29,7 @@ static int cholesky(int n, const double *a, double *l) {
     return 1;
 }
 
-static void cho_solve(int n, const double *l, double *b) {
+INLINE void cho_solve(int W, int n, const double *l, double *b) {
     for (int j = 0; j < n; j++) {
         double v = b[j];
         for (int d = 1; d < W; d++)
@@ -44,24 +44,26 @@ static void cho_solve(int n, const double *l, double *b) {
     }
 }
 
-static void g_times(int m, const long *start, const double *vals, const double *y, double *out) {
+INLINE void g_times(int W, int m, const long *start, const double *vals, const double *y, double *out) {
     for (int r = 0; r < m; r++) {
         const double *v = vals + W * r;
         const double *x = y + start[r];
-        out[r] = v[0] * x[0] + v[1] * x[1] + v[2] * x[2] + v[3] * x[3];
+        double sum = 0.0;
+        for (int a = 0; a < W; a++) sum += v[a] * x[a];
+        out[r] = sum;
     }
 }
 
-static void gt_times(int n, int m, const long *start, const double *vals, const double *z, double *out) {
+INLINE void gt_times(int W, int n, int m, const long *start, const double *vals, const double *z, double *out) {
     memset(out, 0, sizeof(double) * n);
     for (int r = 0; r < m; r++) {
         const double *v = vals + W * r;
         double *o = out + start[r];
-        o[0] += v[0] * z[r]; o[1] += v[1] * z[r]; o[2] += v[2] * z[r]; o[3] += v[3] * z[r];
+        for (int a = 0; a < W; a++) o[a] += v[a] * z[r];
     }
 }
 
-static void h_times(int n, const double *h, const double *y, double *out) {
+INLINE void h_times(int W, int n, const double *h, const double *y, double *out) {
     for (int j = 0; j < n; j++) out[j] = h[j] * y[j];
     for (int d = 1; d < W; d++)
         for (int j = 0; j + d < n; j++) {
@@ -74,7 +76,7 @@ static inline double max2(double a, double b) { return a > b ? a : b; }
 static inline double max3(double a, double b, double c) { return max2(a, max2(b, c)); }
 
 /* One problem; returns iterations (negative when it did not converge). */
-static int ipm(int n, int m, const double *h, const long *start, const double *vals, const double *f,
+INLINE int ipm(int W, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                double *y, double *t_out, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
@@ -88,7 +90,7 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
     memset(asu, 0, sizeof(double) * m * 4);
     memset(asbu, 0, sizeof(double) * n * 4);
     for (int j = 0; j < n; j++) y[j] = fmin(max2(0.0, box_lo[j]), box_hi[j]);
-    g_times(m, start, vals, y, gy);
+    g_times(W, m, start, vals, y, gy);
     double t = 0.0;
     if (has_t) { /* start where every widened row holds: only the box and the fixed rows start infeasible */
         for (int i = 0; i < m; i++) {
@@ -115,14 +117,16 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
     }
     double count = 2.0 * (m + n) + (has_t ? 1.0 : 0.0);
     for (int iteration = 1; iteration <= max_it; iteration++) {
-        h_times(n, h, y, hy);
+        h_times(W, n, h, y, hy);
         memset(r_d, 0, sizeof(double) * n);
         for (int i = 0; i < m; i++) { /* G y and Gᵀ(z_u − z_l) in one pass */
             const double *v = vals + W * i, *x = y + start[i];
-            gy[i] = v[0] * x[0] + v[1] * x[1] + v[2] * x[2] + v[3] * x[3];
+            double sum = 0.0;
+            for (int a = 0; a < W; a++) sum += v[a] * x[a];
+            gy[i] = sum;
             double dz = z_u[i] - z_l[i];
             double *o = r_d + start[i];
-            o[0] += v[0] * dz; o[1] += v[1] * dz; o[2] += v[2] * dz; o[3] += v[3] * dz;
+            for (int a = 0; a < W; a++) o[a] += v[a] * dz;
         }
         double primal = 0.0, gap = 0.0, worst_pair = 0.0, r_t = has_t ? cost - z_t : 0.0, r_pt = has_t ? -t + s_t : 0.0;
         if (has_t) {
@@ -175,12 +179,12 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
         }
         /* near the optimum W spans many decades and the factorisation can lose definiteness to rounding:
            regularise the diagonal a little more each time (an inexact Newton step still converges) */
-        int factored = cholesky(n, band, lfac);
+        int factored = cholesky(W, n, band, lfac);
         double largest = 0.0;
         for (int j = 0; j < n && !factored; j++) largest = max2(largest, band[j]);
         for (double delta = 1e-14 * largest; !factored && delta < 1e-4 * largest; delta *= 100.0) {
             for (int j = 0; j < n; j++) band[j] += delta;
-            factored = cholesky(n, band, lfac);
+            factored = cholesky(W, n, band, lfac);
         }
         if (!factored) { *t_out = t; return -iteration; }
         double d_tt = 0.0;
@@ -189,9 +193,9 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
                 tmp_m[i] = -w_u[i] * e_u[i] + w_l[i] * e_l[i];
                 d_tt += w_u[i] * e_u[i] * e_u[i] + w_l[i] * e_l[i] * e_l[i];
             }
-            gt_times(n, m, start, vals, tmp_m, gcol);
+            gt_times(W, n, m, start, vals, tmp_m, gcol);
             memcpy(kg, gcol, sizeof(double) * n);
-            cho_solve(n, lfac, kg);
+            cho_solve(W, n, lfac, kg);
             d_tt += z_t / s_t;
             for (int j = 0; j < n; j++) d_tt -= gcol[j] * kg[j];
         }
@@ -207,7 +211,7 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
                 double dv = dzu[i] - dzl[i];
                 const double *v = vals + W * i;
                 double *o = tmp_n + start[i];
-                o[0] += v[0] * dv; o[1] += v[1] * dv; o[2] += v[2] * dv; o[3] += v[3] * dv;
+                for (int a = 0; a < W; a++) o[a] += v[a] * dv;
             }
             double rhs_t = -r_t, v_t = 0.0;
             if (has_t) {
@@ -223,7 +227,7 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
                 dzbl[j] = (-cbl + zb_l[j] * rb_l[j]) / sb_l[j];
                 dy[j] = -r_d[j] - tmp_n[j] - (dzbu[j] - dzbl[j]);
             }
-            cho_solve(n, lfac, dy);
+            cho_solve(W, n, lfac, dy);
             dt = 0.0;
             if (has_t) {
                 double gdot = 0.0;
@@ -239,7 +243,8 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
             alpha = 1.0;
             for (int i = 0; i < m; i++) {
                 const double *v = vals + W * i, *x = dy + start[i];
-                double g = v[0] * x[0] + v[1] * x[1] + v[2] * x[2] + v[3] * x[3];
+                double g = 0.0;
+                for (int q = 0; q < W; q++) g += v[q] * x[q];
                 double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
                 double a = -r_u[i] - g + eu * dt, b = -r_l[i] + g + el * dt;
                 double c = dzu[i] + w_u[i] * (g - eu * dt), d = dzl[i] + w_l[i] * (-g - el * dt); /* dz = v + W (a·dy + b dt) */
@@ -295,27 +300,39 @@ static int ipm(int n, int m, const double *h, const long *start, const double *v
     return -max_it;
 }
 
-int assetgen_banded_solve(int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+INLINE void solve_all(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+                      const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                      const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
+                      double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations, double *work) {
+    for (int k = 0; k < p; k++)
+        iterations[k] = ipm(W, n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
+                            box_lo + (size_t)k * n, box_hi + (size_t)k * n, has_t ? e_l + (size_t)k * m : NULL,
+                            has_t ? e_u + (size_t)k * m : NULL, has_t, cost, tol, max_it, y + (size_t)k * n, t + k,
+                            z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n, zb_u + (size_t)k * n, work);
+}
+
+/* W: the rows' width (the consecutive variables a row touches) = the band's levels (H's half-bandwidth + 1).
+ * Width 4, a cubic B-spline's rows, is compiled on its own so that its loops unroll. */
+int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                           const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                           const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                           double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations) {
     double *work = malloc(sizeof(double) * (17 * (size_t)m + 24 * (size_t)n + 2 * W * (size_t)n));
     if (!work) return 0;
-    for (int k = 0; k < p; k++)
-        iterations[k] = ipm(n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
-                            box_lo + (size_t)k * n, box_hi + (size_t)k * n, has_t ? e_l + (size_t)k * m : NULL,
-                            has_t ? e_u + (size_t)k * m : NULL, has_t, cost, tol, max_it, y + (size_t)k * n, t + k,
-                            z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n, zb_u + (size_t)k * n, work);
+    if (W == 4)
+        solve_all(4, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
+    else
+        solve_all(W, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
     free(work);
     return 1;
 }
 
-int assetgen_banded_factor_solve(int n, const double *h, int p, double *rhs) {
+int assetgen_banded_factor_solve(int W, int n, const double *h, int p, double *rhs) {
     double *l = malloc(sizeof(double) * W * (size_t)n);
     if (!l) return 0;
-    int ok = cholesky(n, h, l);
+    int ok = cholesky(W, n, h, l);
     if (ok)
-        for (int k = 0; k < p; k++) cho_solve(n, l, rhs + (size_t)k * n);
+        for (int k = 0; k < p; k++) cho_solve(W, n, l, rhs + (size_t)k * n);
     free(l);
     return ok;
 }
@@ -326,7 +343,7 @@ int assetgen_banded_factor_solve(int n, const double *h, int p, double *rhs) {
  * μ += ρ (J y − b), which converges in a few steps for a large ρ. The caller checks the result (signs of
  * the multipliers, feasibility of the other rows) and keeps the interior-point answer otherwise.
  * On return: y and the multipliers of the polished answer; 0 if K could not be factorised. */
-static int polish(int n, int m, const double *h, const long *start, const double *vals, const double *f,
+INLINE int polish(int W, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                   const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                   const signed char *side, const signed char *sideb,
                   double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
@@ -352,14 +369,14 @@ static int polish(int n, int m, const double *h, const long *start, const double
     }
     for (int j = 0; j < n; j++)
         if (sideb[j]) band[j] += rho;
-    if (!cholesky(n, band, lfac)) return 0;
+    if (!cholesky(W, n, band, lfac)) return 0;
     for (int step = 0; step < 16; step++) {
         for (int i = 0; i < m; i++) tmp_m[i] = side[i] ? mu[i] - rho * target[i] : 0.0;
-        gt_times(n, m, start, vals, tmp_m, rhs);
+        gt_times(W, n, m, start, vals, tmp_m, rhs);
         for (int j = 0; j < n; j++) rhs[j] = -f[j] - rhs[j] - (sideb[j] ? mub[j] - rho * targetb[j] : 0.0);
-        cho_solve(n, lfac, rhs);
+        cho_solve(W, n, lfac, rhs);
         memcpy(y, rhs, sizeof(double) * n);
-        g_times(m, start, vals, y, gy);
+        g_times(W, m, start, vals, y, gy);
         for (int i = 0; i < m; i++)
             if (side[i]) mu[i] += rho * (gy[i] - target[i]);
         for (int j = 0; j < n; j++)
@@ -379,13 +396,13 @@ static int polish(int n, int m, const double *h, const long *start, const double
 /* Rounds of polish: after each, the most violated bound joins the active set, or else the active bound
  * whose multiplier pulls the wrong way hardest leaves it (one change a round, as a primal active-set method
  * makes). Returns 1 when a round's answer is feasible with rightly signed multipliers. */
-static int polish_rounds(int n, int m, const double *h, const long *start, const double *vals, const double *f,
+INLINE int polish_rounds(int W, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                          const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                          signed char *side, signed char *sideb, double *y, double *z_l, double *z_u, double *zb_l,
                          double *zb_u, int rounds, double *work, double *gy) {
     for (int round = 0; round < rounds; round++) {
-        if (!polish(n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, y, z_l, z_u, zb_l, zb_u, work)) return 0;
-        g_times(m, start, vals, y, gy);
+        if (!polish(W, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, y, z_l, z_u, zb_l, zb_u, work)) return 0;
+        g_times(W, m, start, vals, y, gy);
         double worst = 1e-10;
         int at = -1, up = 0;
         for (int i = 0; i < m; i++) {
@@ -420,19 +437,29 @@ static int polish_rounds(int n, int m, const double *h, const long *start, const
     return 0;
 }
 
-int assetgen_banded_polish(int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+INLINE void polish_all(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+                       const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                       signed char *side, signed char *sideb, int rounds,
+                       double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, int *ok, double *work, double *gy) {
+    for (int k = 0; k < p; k++)
+        ok[k] = polish_rounds(W, n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
+                              box_lo + (size_t)k * n, box_hi + (size_t)k * n, side + (size_t)k * m, sideb + (size_t)k * n,
+                              y + (size_t)k * n, z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n,
+                              zb_u + (size_t)k * n, rounds, work, gy);
+}
+
+int assetgen_banded_polish(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                            const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                            signed char *side, signed char *sideb, int rounds,
                            double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, int *ok) {
     size_t used = 4 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n;
-    double *work = malloc(sizeof(double) * (used + (size_t)m) + (size_t)m + (size_t)n + 16);
+    double *work = malloc(sizeof(double) * (used + (size_t)m));
     if (!work) return 0;
     double *gy = work + used;
-    for (int k = 0; k < p; k++)
-        ok[k] = polish_rounds(n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
-                              box_lo + (size_t)k * n, box_hi + (size_t)k * n, side + (size_t)k * m, sideb + (size_t)k * n,
-                              y + (size_t)k * n, z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n,
-                              zb_u + (size_t)k * n, rounds, work, gy);
+    if (W == 4)
+        polish_all(4, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, rounds, y, z_l, z_u, zb_l, zb_u, ok, work, gy);
+    else
+        polish_all(W, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, rounds, y, z_l, z_u, zb_l, zb_u, ok, work, gy);
     free(work);
     return 1;
 }

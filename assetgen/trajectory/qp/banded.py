@@ -33,7 +33,8 @@ WIDTH = BANDWIDTH + 1  # columns a row may touch
 
 @dataclass(frozen=True)
 class BandedRows:
-    """G's rows as (first column, 4 consecutive values, zero-padded); shared by the problems of a line."""
+    """G's rows as (first column, ``width`` consecutive values, zero-padded); shared by the problems of a
+    line. A cubic B-spline's rows are 4 wide; the solver takes any width, with H's band as deep."""
 
     start: np.ndarray  # (R,) int64
     values: np.ndarray  # (R, 4)
@@ -50,25 +51,32 @@ class BandedRows:
         columns = start[:, None] + np.arange(WIDTH)
         return cls(start, np.ascontiguousarray(np.take_along_axis(a, columns, axis=1)), a.shape[1])
 
+    @property
+    def width(self) -> int:
+        return self.values.shape[1]
+
+    def columns(self) -> np.ndarray:
+        return self.start[:, None] + np.arange(self.width)
+
     def dense(self) -> np.ndarray:
         out = np.zeros((len(self.start), self.n))
-        np.put_along_axis(out, self.start[:, None] + np.arange(WIDTH), self.values, axis=1)
+        np.put_along_axis(out, self.columns(), self.values, axis=1)
         return out
 
     def times(self, y: np.ndarray) -> np.ndarray:
         """G y for y (n,) or (P, n)."""
-        return np.einsum("...rk,rk->...r", np.asarray(y)[..., self.start[:, None] + np.arange(WIDTH)], self.values)
+        return np.einsum("...rk,rk->...r", np.asarray(y)[..., self.columns()], self.values)
 
     def transpose_times(self, z: np.ndarray) -> np.ndarray:
         """Gᵀ z for z (R,)."""
-        return np.bincount((self.start[:, None] + np.arange(WIDTH)).ravel(), weights=(z[:, None] * self.values).ravel(), minlength=self.n)
+        return np.bincount(self.columns().ravel(), weights=(z[:, None] * self.values).ravel(), minlength=self.n)
 
 
-def band_of(h: np.ndarray) -> np.ndarray:
-    """Lower band storage of a symmetric matrix of half-bandwidth 3: band[d, j] = H[j + d, j]."""
+def band_of(h: np.ndarray, levels: int = WIDTH) -> np.ndarray:
+    """Lower band storage of a symmetric matrix of half-bandwidth ``levels`` - 1: band[d, j] = H[j + d, j]."""
     n = h.shape[0]
-    band = np.zeros((WIDTH, n))
-    for d in range(min(WIDTH, n)):
+    band = np.zeros((levels, n))
+    for d in range(min(levels, n)):
         band[d, : n - d] = np.diagonal(h, -d)
     return band
 
@@ -105,12 +113,12 @@ def _library():
         if lib is not None:
             pointer = ctypes.c_void_p  # arrays go as their data pointers: the callers make them contiguous
             lib.assetgen_banded_solve.restype = ctypes.c_int
-            lib.assetgen_banded_solve.argtypes = [ctypes.c_int] * 3 + [pointer] * 10 + [ctypes.c_int, ctypes.c_double, ctypes.c_double,
+            lib.assetgen_banded_solve.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int, ctypes.c_double, ctypes.c_double,
                                                                                        ctypes.c_int] + [pointer] * 7
             lib.assetgen_banded_polish.restype = ctypes.c_int
-            lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 3 + [pointer] * 10 + [ctypes.c_int] + [pointer] * 6
+            lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int] + [pointer] * 6
             lib.assetgen_banded_factor_solve.restype = ctypes.c_int
-            lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, pointer, ctypes.c_int, pointer]
+            lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer]
         _LIB.append(lib)
     return _LIB[0]
 
@@ -138,7 +146,7 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi]
     outputs = [y, t, z_l, z_u, zb_l, zb_u, iterations]
-    if not lib.assetgen_banded_solve(p, n, r, *(a.__array_interface__["data"][0] for a in inputs), e_l, e_u, int(widen is not None), cost,
+    if not lib.assetgen_banded_solve(rows.values.shape[1], p, n, r, *(a.__array_interface__["data"][0] for a in inputs), e_l, e_u, int(widen is not None), cost,
                                      tolerance, max_iterations, *(a.__array_interface__["data"][0] for a in outputs)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return BandedResult(y, t, z_l, z_u, zb_l, zb_u, iterations > 0, np.abs(iterations))
@@ -158,7 +166,7 @@ def polish(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi,
               np.array(side, dtype=np.int8, order="C"), np.array(side_box, dtype=np.int8, order="C")]
-    if not lib.assetgen_banded_polish(len(f), f.shape[1], lower.shape[1], *(a.__array_interface__["data"][0] for a in inputs), rounds,
+    if not lib.assetgen_banded_polish(rows.values.shape[1], len(f), f.shape[1], lower.shape[1], *(a.__array_interface__["data"][0] for a in inputs), rounds,
                                       *(a.__array_interface__["data"][0] for a in outputs + [ok])):
         raise MemoryError("the banded solver could not allocate its workspace")
     y, z_l, z_u, zb_l, zb_u = outputs
@@ -178,6 +186,6 @@ def unconstrained(h_band: np.ndarray, f: np.ndarray) -> np.ndarray | None:
             return None
         return cho_solve_banded((factor, True), y.T).T
     h = np.ascontiguousarray(h_band, dtype=np.float64)
-    if not lib.assetgen_banded_factor_solve(h_band.shape[1], h.ctypes.data, y.shape[0], y.ctypes.data):
+    if not lib.assetgen_banded_factor_solve(h_band.shape[0], h_band.shape[1], h.ctypes.data, y.shape[0], y.ctypes.data):
         return None
     return y
