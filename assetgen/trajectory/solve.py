@@ -182,12 +182,16 @@ def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer
     inside = ((gy >= lower - slack) & (gy <= upper + slack)).all(axis=1) & \
         ((y >= batch.box_lo[index]) & (y <= batch.box_hi[index])).all(axis=1)
     out = {}
-    zero_r, zero_n = np.zeros_like(lower), np.zeros_like(y)
-    checks = residuals_many(batch.h_times, batch.matrices.rows, batch.f[index], lower, upper, batch.box_lo[index], batch.box_hi[index],
-                            y, zero_r, zero_r, zero_n, zero_n)
-    for j in np.flatnonzero(inside):
-        if checks[j].ok():
-            out[index[j]] = (Answer(y[j, : batch.matrices.n_free], checks[j], "unconstrained optimum is feasible"), "banded")
+    held = [int(j) for j in np.flatnonzero(inside)]
+    if not held:  # the usual case on real lines: every PC meets a constraint
+        return out
+    zero_r, zero_n = np.zeros_like(lower[held]), np.zeros_like(y[held])
+    checks = residuals_many(batch.h_times, batch.matrices.rows, batch.f[[index[j] for j in held]], lower[held], upper[held],
+                            batch.box_lo[[index[j] for j in held]], batch.box_hi[[index[j] for j in held]], y[held],
+                            zero_r, zero_r, zero_n, zero_n)
+    for j, check in zip(held, checks):
+        if check.ok():
+            out[index[j]] = (Answer(y[j, : batch.matrices.n_free], check, "unconstrained optimum is feasible"), "banded")
     return out
 
 
