@@ -186,6 +186,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         "normalisation": {"rest": targets.rest.tolist(), "scale": targets.scale.tolist(),
                           "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
         "audio_source": utterance.audio_source,  # the recording the WAV was converted from, if any
+        "warnings": list(utterance.warnings),  # what the speech front end or the recording's reader noticed
         "basis": options.basis,
         "style": options.style,
         "rate": rate,  # the time scale applied to the phones (a synthesizing engine or a recording: 1)

@@ -487,9 +487,10 @@ def test_attach_audio(tmp_path):
     wav = write_wav(tmp_path / "hola.wav", 0.5)
     with_audio = attach_audio(utterance, wav)
     assert with_audio.audio == wav.read_bytes() and with_audio.sample_rate == 16000  # 16-bit PCM passes through as it is
-    assert with_audio.phones == utterance.phones and with_audio.warnings == ()
+    assert with_audio.phones == utterance.phones
+    assert with_audio.warnings == ("hola.wav is silent (below -80 dBFS); is it the right file?",)  # write_wav writes silence
     short = attach_audio(utterance, write_wav(tmp_path / "short.wav", 0.2))
-    assert "short.wav lasts 0.200 s but the timing runs to 0.470 s" in short.warnings[0]
+    assert any("short.wav lasts 0.200 s but the timing runs to 0.470 s" in w for w in short.warnings)
 
 
 # what studios and DAWs deliver: (format, subtype, rate, channels, lossless)
@@ -523,6 +524,20 @@ def test_attach_audio_reads_what_studios_deliver(tmp_path, fmt, subtype, rate, c
         assert abs(len(pcm) - len(signal)) < 0.1 * rate and np.corrcoef(pcm[:n, 0], signal[:n, 0])[0, 1] > 0.5 or \
             abs(np.sqrt((pcm**2).mean()) - np.sqrt((signal**2).mean())) < 0.05
     assert attach_audio(utterance, source).audio == with_audio.audio  # deterministic
+
+
+def test_attach_audio_warns_of_clipping_silence_and_a_short_take(tmp_path):
+    import soundfile
+
+    (tmp_path / "hola.tsv").write_text(RHUBARB_TSV)
+    utterance = read_timing(tmp_path / "hola.tsv")
+    t = np.arange(24000) / 48000
+    soundfile.write(str(tmp_path / "loud.wav"), np.clip(3 * np.sin(2 * np.pi * 200 * t), -1, 1), 48000, subtype="PCM_24")
+    soundfile.write(str(tmp_path / "quiet.wav"), np.zeros(24000), 48000, subtype="PCM_24")
+    soundfile.write(str(tmp_path / "short.wav"), 0.3 * np.sin(2 * np.pi * 200 * t[:4800]), 48000)
+    assert any("loud.wav clips: " in w for w in attach_audio(utterance, tmp_path / "loud.wav").warnings)
+    assert any("quiet.wav is silent" in w for w in attach_audio(utterance, tmp_path / "quiet.wav").warnings)
+    assert any("short.wav lasts only 0.100 s" in w for w in attach_audio(utterance, tmp_path / "short.wav").warnings)
 
 
 def test_attach_audio_names_the_file_it_cannot_read(tmp_path):

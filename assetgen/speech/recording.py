@@ -28,6 +28,7 @@ class Recording:
     channels: int
     seconds: float
     source: str  # what the file was, e.g. "WAVEX PCM_24, 48000 Hz, 2 channels"
+    warnings: tuple[str, ...] = ()  # clipping, silence, a take too short to hold a line
 
 
 def read_recording(path: str | Path) -> Recording:
@@ -52,7 +53,27 @@ def read_recording(path: str | Path) -> Recording:
         raise TimingFileError(f"{path}: the recording holds no samples; export it again")
     if not np.isfinite(samples).all():
         raise TimingFileError(f"{path}: the recording holds NaN or infinite samples; export it again")
-    return Recording(_wav16(samples, int(rate)), int(rate), samples.shape[1], len(samples) / rate, source)
+    return Recording(_wav16(samples, int(rate)), int(rate), samples.shape[1], len(samples) / rate, source,
+                     _warnings(path, samples, int(rate)))
+
+
+CLIPPED = 0.999  # |sample| at or above this is taken as clipped
+CLIPPED_SHARE = 1e-3  # more than this share of clipped samples is worth a warning
+SILENT_RMS = 1e-4  # about -80 dBFS
+SHORTEST_S = 0.25  # a take shorter than this cannot hold a spoken line
+
+
+def _warnings(path: Path, samples: np.ndarray, rate: int) -> tuple[str, ...]:
+    out = []
+    seconds = len(samples) / rate
+    if seconds < SHORTEST_S:
+        out.append(f"{path.name} lasts only {seconds:.3f} s; is it the right take?")
+    clipped = float((np.abs(samples) >= CLIPPED).mean())
+    if clipped > CLIPPED_SHARE:
+        out.append(f"{path.name} clips: {100 * clipped:.1f}% of its samples are at full scale; record it again lower if you can")
+    if float(np.sqrt((samples.astype(np.float64) ** 2).mean())) < SILENT_RMS:
+        out.append(f"{path.name} is silent (below -80 dBFS); is it the right file?")
+    return tuple(out)
 
 
 def _wav16(samples: np.ndarray, rate: int) -> bytes:

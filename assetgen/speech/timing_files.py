@@ -176,7 +176,7 @@ def attach_audio(utterance: Utterance, audio_path: str | Path) -> Utterance:
 
     path = Path(audio_path)
     recording = read_recording(path)
-    warnings = list(utterance.warnings)
+    warnings = list(utterance.warnings) + list(recording.warnings)
     if utterance.duration > recording.seconds + 0.05:  # more than a video frame or so: probably the wrong take
         warnings.append(f"{path.name} lasts {recording.seconds:.3f} s but the timing runs to {utterance.duration:.3f} s")
     return dataclasses.replace(utterance, audio=recording.wav, sample_rate=recording.sample_rate, warnings=tuple(warnings),
