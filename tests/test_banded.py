@@ -4,7 +4,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 
 from assetgen.trajectory.qp.backends import daqp_solve
-from assetgen.trajectory.qp.banded import BandedRows, band_of, polish, solve_banded, unconstrained
+from assetgen.trajectory.qp.banded import BandedRows, band_dense, band_times, polish, solve_banded, unconstrained
 
 
 def banded_qp(seed: int, n: int, width: int):
@@ -50,4 +50,7 @@ def test_unconstrained_solve_is_h_inverse_f():
     h, rows, f, *_ = banded_qp(3, 30, 6)
     y = unconstrained(band_levels(h, 6), f[None])
     assert np.allclose(y[0], -np.linalg.solve(h, f), atol=1e-10)
-    assert np.array_equal(band_of(h, 6), band_levels(h, 6))
+    band = band_levels(h, 6)
+    assert np.array_equal(band_dense(band), h)
+    x = np.random.default_rng(1).normal(size=(2, 30))
+    assert np.allclose(band_times(band, x), x @ h, atol=1e-12)

@@ -32,6 +32,13 @@ def test_inspect_json(head_file):
     assert report["visemes"]["missing"] == []
 
 
+def test_the_solver_choices_are_the_solvers():
+    from assetgen.cli import SOLVER_CHOICES
+    from assetgen.trajectory.solve import SOLVERS
+
+    assert SOLVER_CHOICES == list(SOLVERS)
+
+
 def test_inspect_text(head_file):
     out = run("inspect", head_file).stdout
     assert "24 vertices" in out and "all 15 visemes bound" in out

@@ -185,6 +185,21 @@ def test_a_failing_solver_falls_back_and_the_report_says_which_answered(monkeypa
     assert_feasible(traj, c, c.gamma)
 
 
+def test_without_the_compiled_solver_clarabel_answers_every_policy(monkeypatch):
+    """A machine that installed assetgen without a C compiler: no traceback, Clarabel and HiGHS do the work."""
+    from assetgen.trajectory.qp import banded
+
+    monkeypatch.setattr(banded, "_LIB", [None])
+    times, values, w, lo, hi = problem(8, 10)
+    needed = gamma_star(component(times, values, w, lo, hi, 1.0))
+    for factor, policy in ((1.3, "error"), (0.5, "relax-acceleration"), (0.5, "relax-ranges")):
+        c = component(times, values, w, lo, hi, needed * factor)
+        (traj,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible=policy))
+        assert traj.report.solver == "clarabel" and "banded solver is not built" in traj.report.native_status
+        assert traj.report.policy_applied == ("none" if factor > 1 else policy)
+        assert max(dict(traj.report.kkt).values()) <= TOLERANCE
+
+
 def test_rests_out_of_reach_raise_gamma_as_the_last_resort():
     """relax-ranges keeps γ, but no widening joins rests 1.0 and -1.0 at γ = 0.5 in 2 s: γ is raised and the report says so."""
     times = np.array([1.0])

@@ -519,10 +519,11 @@ def test_attach_audio_reads_what_studios_deliver(tmp_path, fmt, subtype, rate, c
     assert with_audio.audio_source.startswith(f"take.{suffix} (") and str(rate) in with_audio.audio_source
     if lossless:
         assert len(pcm) == len(signal) and np.abs(pcm - signal).max() <= (1 / 64 if subtype == "PCM_U8" else 1e-4)
-    else:  # lossy codecs shift and smear the samples a little: the tone is still there
-        n = min(len(pcm), len(signal))
-        assert abs(len(pcm) - len(signal)) < 0.1 * rate and np.corrcoef(pcm[:n, 0], signal[:n, 0])[0, 1] > 0.5 or \
-            abs(np.sqrt((pcm**2).mean()) - np.sqrt((signal**2).mean())) < 0.05
+    else:  # lossy codecs shift and smear the samples a little: the same tone, as loud, about as long
+        assert abs(len(pcm) - len(signal)) < 0.1 * rate
+        assert abs(np.sqrt((pcm**2).mean()) - np.sqrt((signal**2).mean())) < 0.05
+        spectrum = np.abs(np.fft.rfft(pcm[:, 0]))
+        assert abs(np.fft.rfftfreq(len(pcm), 1 / rate)[np.argmax(spectrum)] - 220) < 5
     assert attach_audio(utterance, source).audio == with_audio.audio  # deterministic
 
 

@@ -45,7 +45,7 @@ def read_recording(path: str | Path) -> Recording:
             info = soundfile.info(str(path))
             samples, rate = soundfile.read(str(path), dtype="float32", always_2d=True)
             source = f"{info.format} {info.subtype}, {rate} Hz, {info.channels} channel{'s' if info.channels > 1 else ''}"
-        except (RuntimeError, soundfile.LibsndfileError, TypeError, ValueError):  # libsndfile's "unknown format" and friends
+        except (RuntimeError, TypeError, ValueError):  # libsndfile's "unknown format" and friends (LibsndfileError)
             samples = None
     if samples is None:
         samples, rate, source = _decode_with_ffmpeg(path)

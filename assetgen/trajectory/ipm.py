@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kkt import TOLERANCE, KKTResiduals, residuals_many
+from .kkt import TOLERANCE, KKTResiduals, residuals
 from .problem import Component, LineMatrices
-from .qp.banded import BandedResult, polish, solve_banded
+from .qp.banded import BandedResult, available, band_times, polish, solve_banded
 
 POLISH_ROUNDS = 8  # active-set corrections tried when the first guess is not the optimum's
 POLISHED = 1e-8  # a polished answer must pass a stricter check than the interior point's own
@@ -68,16 +68,13 @@ class LineBatch:
 
     def h_times(self, y: np.ndarray) -> np.ndarray:
         """H y for y (n,) or (P, n)."""
-        out = self.matrices.h_band[0] * y
-        for d in range(1, self.matrices.h_band.shape[0]):
-            band = self.matrices.h_band[d, :-d]
-            out[..., d:] += band * y[..., :-d]
-            out[..., :-d] += band * y[..., d:]
-        return out
+        return band_times(self.matrices.h_band, y)
 
     def qp(self, index: list[int], lower: np.ndarray, upper: np.ndarray) -> list[Answer]:
         """The QP of each component in ``index`` at the given row bounds: the interior point's answer, polished
         to the exact optimum of its active set where that passes the stricter check."""
+        if not available():
+            return [Answer(None, None, "the banded solver is not built (no C compiler at install)") for _ in index]
         sigma, rows = self.scale, self.matrices.rows
         problem = (self.matrices.h_band / sigma, rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index])
         result = solve_banded(*problem)
@@ -95,9 +92,9 @@ class LineBatch:
         side = np.where(result.z_upper > upper - gy, 1, np.where(result.z_lower > gy - lower, -1, 0))
         side_box = np.where(result.zb_upper > self.box_hi[index] - y, 1, np.where(result.zb_lower > y - self.box_lo[index], -1, 0))
         answers: dict[int, Answer] = {}
-        exact = polish(h, rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index], result, side, side_box,
+        exact = _subset(result, []) if not available() else polish(h, rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index], result, side, side_box,
                        POLISH_ROUNDS)
-        settled = [j for j in range(len(index)) if exact.converged[j]]
+        settled = [j for j in range(len(exact.converged)) if exact.converged[j]]
         if settled:
             checks = self.checks([index[j] for j in settled], lower[settled], upper[settled], _subset(exact, settled))
             for j, check in zip(settled, checks):
@@ -125,43 +122,20 @@ class LineBatch:
         """The KKT residuals of the answers (rows of ``answer``, multipliers in the scaled problem's units) of
         components ``index`` at row bounds ``lower``, ``upper``."""
         z = [self.scale * v for v in (answer.z_lower, answer.z_upper, answer.zb_lower, answer.zb_upper)]
-        return residuals_many(self.h_times, self.matrices.rows, self.f[index], lower, upper, self.box_lo[index], self.box_hi[index],
+        return residuals(self.h_times, self.matrices.rows, self.f[index], lower, upper, self.box_lo[index], self.box_hi[index],
                               answer.y, *z)
 
     def lp(self, index: list[int], lower: np.ndarray, upper: np.ndarray, widen: np.ndarray) -> np.ndarray:
         """The smallest t with  lower − widen·t ≤ G y ≤ upper + widen·t  and the box, per component
-        (``widen`` (len(index), R) ≥ 0); NaN where the banded solver did not converge."""
+        (``widen`` (len(index), R) ≥ 0); NaN where the banded solver did not converge or is not built."""
+        if not available():
+            return np.full(len(index), np.nan)
         h = LP_REGULARISATION * self.matrices.h_band / self.scale
         result = solve_banded(h, self.matrices.rows, np.zeros((len(index), self.matrices.rows.n)), lower, upper,
                               self.box_lo[index], self.box_hi[index], (widen, widen), tolerance=1e-8)
         return np.where(result.converged, result.t, np.nan)
 
 
-def _subset(result, rows: list[int]):
-    return type(result)(**{k: (v[rows] if isinstance(v, np.ndarray) else v) for k, v in result.__dict__.items()})
-
 
 def _subset(result, rows: list[int]):
     return type(result)(**{k: (v[rows] if isinstance(v, np.ndarray) else v) for k, v in result.__dict__.items()})
-
-
-def _correct(side, side_box, gy, y, lower, upper, box_lo, box_hi, z_u, z_l, zb_u, zb_l) -> None:
-    """One active-set change in place: the most violated bound joins, else the most wrong-signed leaves."""
-    violation = np.concatenate([(gy - upper) / (1 + np.abs(upper)), (lower - gy) / (1 + np.abs(lower)),
-                                (y - box_hi) / (1 + np.abs(box_hi)), (box_lo - y) / (1 + np.abs(box_lo))])
-    r, n = len(gy), len(y)
-    worst = int(np.argmax(violation))
-    if violation[worst] > 1e-12:
-        if worst < 2 * r:
-            side[worst % r] = 1 if worst < r else -1
-        else:
-            side_box[(worst - 2 * r) % n] = 1 if worst < 2 * r + n else -1
-        return
-    wrong = np.concatenate([np.where(side > 0, z_u, 0.0), np.where(side < 0, z_l, 0.0), np.where(side_box > 0, zb_u, 0.0),
-                            np.where(side_box < 0, zb_l, 0.0)])
-    worst = int(np.argmin(wrong))
-    if wrong[worst] < 0:
-        if worst < 2 * r:
-            side[worst % r] = 0
-        else:
-            side_box[(worst - 2 * r) % n] = 0

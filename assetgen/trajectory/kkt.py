@@ -34,13 +34,7 @@ class KKTResiduals:
         return {"primal": self.primal, "dual": self.dual, "complementarity": self.complementarity, "stationarity": self.stationarity}
 
 
-def residuals(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u) -> KKTResiduals:
-    """``h_times(y)`` gives H y; every vector is over the padded free points (``rows.n``)."""
-    args = (f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u)
-    return residuals_many(h_times, rows, *(np.asarray(a)[None] for a in args))[0]
-
-
-def residuals_many(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u) -> list[KKTResiduals]:
+def residuals(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u) -> list[KKTResiduals]:
     """The residuals of P answers at once: every argument (P, ·); ``h_times`` takes (P, n)."""
     gy = rows.times(y)
     bound = 1.0 + np.maximum.reduce([np.abs(v).max(axis=1, initial=0.0) for v in (lower, upper, box_lo, box_hi)])

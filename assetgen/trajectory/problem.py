@@ -12,7 +12,7 @@ widened by ``ENVELOPE_MARGIN`` = 30% of its width on each side: between targets 
 hold the curve, and without it long lines swung to 3.5 times the widest viseme. The margin is what a sharp
 peak at the widest viseme needs: its control points lie beyond the viseme while the curve barely does
 (an emphatic half-speed "mamá" meets its A with control points at 1.3 and the curve at 1.005 of the span;
-with a 5% margin it missed the A by 0.18 and its ranges had to be widened).
+with a 5% margin it missed the A by 0.23 and its ranges had to be widened).
 
 The energy term makes the optimum unique: ε = ENERGY_RATIO·‖BᵀWB‖/‖R‖ (Frobenius norms). At 1e-3 it keeps
 H's condition number near 1e5 on dialogue lines, so two solvers at 1e-9 agree on the curve to ~1e-5 of the
@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .qp.banded import BandedRows
+from .qp.banded import BandedRows, band_dense, band_times
 from .spline import DEGREE, add_to_band, basis_rows, energy_band, knot_vector, second_derivative_diagonals
 
 FIXED = 3  # control points fixed at each end: X0 = X1 = X2 = rest gives S = rest, S′ = S″ = 0
@@ -175,9 +175,9 @@ class LineMatrices:
     def linear_term(self, component: Component, x0: np.ndarray) -> np.ndarray:
         """f with ½yᵀHy + fᵀy = the objective up to a constant: 2 Zᵀ (BᵀW(B x0 - V) + εR x0)."""
         residual = self.weights * (self.values_at_targets(x0) - component.values)
-        grad = np.zeros(self.size)
-        np.add.at(grad, (self.eval_first[:, None] + np.arange(4)).ravel(), (residual[:, None] * self.eval_values).ravel())
-        grad += self.epsilon * _band_times(self.energy_band, x0)
+        grad = np.bincount((self.eval_first[:, None] + np.arange(4)).ravel(), weights=(residual[:, None] * self.eval_values).ravel(),
+                           minlength=self.size)
+        grad += self.epsilon * band_times(self.energy_band, x0)
         return 2.0 * grad[FIXED:-FIXED]
 
     def control_points(self, x0: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -187,7 +187,7 @@ class LineMatrices:
 
     def hessian(self) -> np.ndarray:
         """H dense (for the dense reference solvers)."""
-        return _band_dense(self.h_band)[: self.n_free, : self.n_free]
+        return band_dense(self.h_band)[: self.n_free, : self.n_free]
 
     def hessian_sparse(self):
         import scipy.sparse as sp
@@ -204,19 +204,3 @@ class LineMatrices:
         keep = (self.rows.values != 0) & (columns < self.n_free)
         return sp.csr_matrix((self.rows.values[keep], (np.nonzero(keep)[0], columns[keep])), shape=(len(self.rows.start), self.n_free))
 
-
-def _band_times(band: np.ndarray, x: np.ndarray) -> np.ndarray:
-    out = band[0] * x
-    for d in range(1, band.shape[0]):
-        out[d:] += band[d, :-d] * x[:-d]
-        out[:-d] += band[d, :-d] * x[d:]
-    return out
-
-
-def _band_dense(band: np.ndarray) -> np.ndarray:
-    k = band.shape[1]
-    out = np.diag(band[0])
-    for d in range(1, band.shape[0]):
-        idx = np.arange(k - d)
-        out[idx + d, idx] = out[idx, idx + d] = band[d, : k - d]
-    return out

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InfeasibleTrajectoryError, ProblemError
 from .ipm import POLISHED, Answer, LineBatch
-from .kkt import residuals_many
+from .kkt import residuals
 from .qp.banded import BandedResult
 from .policies import POLICIES, Plan, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
@@ -163,7 +163,7 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
         plans.update(plan(batch, pending, options.on_infeasible, options.margin, line_id, [members[j] for j in pending]))
         soft = [j for j in pending if plans[j].policy == "soft"]
         for j in soft:
-            plans[j] = _soft_plan(batch, j, plans[j])
+            plans[j] = _soft_plan(batch, j, plans[j], f"line '{line_id}' component {members[j]}")
         lower, upper = batch.bounds(pending, np.array([plans[j].gamma_used for j in pending]),
                                     [plans[j].lo for j in pending], [plans[j].hi for j in pending])
         for j, answer in zip(pending, _final_qps(batch, pending, lower, upper, options.solver, line_id, [members[j] for j in pending])):
@@ -186,7 +186,7 @@ def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer
     if not held:  # the usual case on real lines: every PC meets a constraint
         return out
     zero_r, zero_n = np.zeros_like(lower[held]), np.zeros_like(y[held])
-    checks = residuals_many(batch.h_times, batch.matrices.rows, batch.f[[index[j] for j in held]], lower[held], upper[held],
+    checks = residuals(batch.h_times, batch.matrices.rows, batch.f[[index[j] for j in held]], lower[held], upper[held],
                             batch.box_lo[[index[j] for j in held]], batch.box_hi[[index[j] for j in held]], y[held],
                             zero_r, zero_r, zero_n, zero_n)
     for j, check in zip(held, checks):
@@ -247,7 +247,7 @@ def _backend(batch: LineBatch, name: str, i: int, lower: np.ndarray, upper: np.n
     return batch.polished([i], lower[None], upper[None], answer, [result.native])[0]
 
 
-def _soft_plan(batch: LineBatch, j: int, base: Plan) -> Plan:
+def _soft_plan(batch: LineBatch, j: int, base: Plan, where: str) -> Plan:
     """The soft policy: ranges L1-elastic with ρ_i ∝ w_i / half-width_i (Clarabel, variables y and slacks s).
     The answer's slacks become the ranges of the final QP, whose optimum is the same y (a checked one)."""
     import clarabel
@@ -257,10 +257,9 @@ def _soft_plan(batch: LineBatch, j: int, base: Plan) -> Plan:
     k, targets = m.n_free, m.n_range
     lower, upper = batch.bounds([j], np.array([base.gamma_used]))
     lower, upper = lower[0], upper[0]
-    h = m.hessian_sparse()
+    h, g = batch.operators("sparse")
     scale = float(h.diagonal().mean())
     rho = scale * (c.weights + 1e-3) / half_widths(c.lo, c.hi)
-    g = m.rows_sparse()
     g_range, g_accel = g[:targets], g[targets:]
     eye_t, eye_k = sp.identity(targets, format="csr"), sp.identity(k, format="csr")
     zeros_a = sp.csr_matrix((g_accel.shape[0], targets))
@@ -276,7 +275,8 @@ def _soft_plan(batch: LineBatch, j: int, base: Plan) -> Plan:
     solution = clarabel.DefaultSolver(sp.triu(p, format="csc"), np.concatenate([batch.f[j, :k], rho]), stack, b,
                                       [clarabel.NonnegativeConeT(len(b))], settings).solve()
     if not str(solution.status).endswith("Solved"):
-        raise InfeasibleTrajectoryError(f"component {j}: the soft policy's solve failed ({solution.status})")
+        raise InfeasibleTrajectoryError(f"{where}: the soft policy's solve failed ({solution.status}); "
+                                        f"try on_infeasible='relax-ranges'")
     slack = np.maximum(np.asarray(solution.x)[k:], 0.0) * (1 + 1e-7) + 1e-7 * (1 + np.abs(c.values))  # room for SAFETY
     return Plan(base.gamma_used, c.lo - slack, c.hi + slack, "soft", float(slack.sum()))
 

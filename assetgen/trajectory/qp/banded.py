@@ -72,13 +72,23 @@ class BandedRows:
         return np.bincount(self.columns().ravel(), weights=(z[:, None] * self.values).ravel(), minlength=self.n)
 
 
-def band_of(h: np.ndarray, levels: int = WIDTH) -> np.ndarray:
-    """Lower band storage of a symmetric matrix of half-bandwidth ``levels`` - 1: band[d, j] = H[j + d, j]."""
-    n = h.shape[0]
-    band = np.zeros((levels, n))
-    for d in range(min(levels, n)):
-        band[d, : n - d] = np.diagonal(h, -d)
-    return band
+def band_times(band: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """M x for the symmetric matrix in lower band storage (band[d, j] = M[j + d, j]) and x (n,) or (P, n)."""
+    out = band[0] * x
+    for d in range(1, band.shape[0]):
+        out[..., d:] += band[d, :-d] * x[..., :-d]
+        out[..., :-d] += band[d, :-d] * x[..., d:]
+    return out
+
+
+def band_dense(band: np.ndarray) -> np.ndarray:
+    """The symmetric matrix of a lower band storage, dense (for the dense reference solvers)."""
+    k = band.shape[1]
+    out = np.diag(band[0])
+    for d in range(1, band.shape[0]):
+        idx = np.arange(k - d)
+        out[idx + d, idx] = out[idx, idx + d] = band[d, : k - d]
+    return out
 
 
 @dataclass(frozen=True)
