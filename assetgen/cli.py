@@ -170,11 +170,24 @@ def cmd_export(args: argparse.Namespace) -> int:
         print(f"wrote {Path(args.out) / output['path']}")
     print(f"wrote {Path(args.out) / (args.id + '.report.json')}: {report['duration']:.3f} s, {len(report['channels'])} channels "
           f"({report['basis']}), max deviation {report['max_deviation_m'] * 1000:.2f} mm "
-          f"({report['fit_deviation_m'] * 1000:.2f} mm of it inside the basis)")
-    relaxed = [f"PC {j} {s['policy_applied']} ×{s['relaxation']:.3g}" for j, s in enumerate(report["solve"]) if s["policy_applied"] != "none"]
-    solvers = sorted({s["solver"] for s in report["solve"]})
-    print(f"solved by {', '.join(solvers)}" + (f"; relaxed: {', '.join(relaxed)}" if relaxed else "; every constraint met as asked"))
+          f"(the basis's own error)" if report["basis"] == "visemes" else "")
+    print(_solve_summary(report))
     return 0
+
+
+def _solve_summary(report: dict) -> str:
+    """One line: who solved, and what was relaxed (once for the viseme channels' joint solve, else per PC)."""
+    solves = report["solve"]
+    solvers = ", ".join(sorted({s["solver"] for s in solves}))
+    unit = {"relax-acceleration": "× γ", "relax-ranges": " half-widths", "soft": " total slack"}
+    if report["basis"] == "visemes":
+        joint = solves[0]
+        if joint["policy_applied"] == "none":
+            return f"solved jointly by {solvers}; every constraint met as asked"
+        return f"solved jointly by {solvers}; relaxed on every PC: {joint['policy_applied']} {joint['relaxation']:.3g}{unit[joint['policy_applied']]}"
+    relaxed = [f"PC {j} {s['policy_applied']} {s['relaxation']:.3g}{unit[s['policy_applied']]}" for j, s in enumerate(solves)
+               if s["policy_applied"] != "none"]
+    return f"solved by {solvers}" + (f"; relaxed: {', '.join(relaxed)}" if relaxed else "; every constraint met as asked")
 
 
 def cmd_validate(args: argparse.Namespace) -> int:

@@ -1,18 +1,19 @@
-"""A line's trajectory (one B-spline per PC) → channel weights in [0, 1] that engines and DCCs accept.
+"""A line's solved trajectory → channel weights in [0, 1] that engines and DCCs accept, as exact curves.
 
 Blender's glTF and USD importers clamp shape-key values to [0, 1], so signed PC weights cannot be
 exported as they are. Two bases:
 
-- ``visemes`` (default): one channel per head blendshape the binding uses, as animators expect. At
-  each sample, bounded least squares in the 8-D PC space finds weights c ∈ [0, 1] whose PC coordinates
-  P c come closest to the trajectory, regularised toward the keys' viseme recipes, interpolated in time
-  between keys (Neutral at the line's ends) so the channels never jump (15 shapes
-  for 8 dimensions is underdetermined). At a met target the residual and the regulariser both vanish
-  at the viseme's own recipe, so the weights are one-hot and the mesh is the artist's viseme.
-- ``pcs`` (exact): PC j becomes two targets ±κ s_j e_j with weights max(0, ±u_j(t))/κ, where u_j is
+- ``visemes`` (default): one channel per head blendshape the binding uses, as animators expect. The
+  channels are what the joint solve (``trajectory.joint``) solved: each viseme weight is a cubic B-spline
+  inside the convex hull of the artist's visemes, and each shape weight is a fixed linear blend of them
+  (the binding's recipes), so a B-spline too, in [0, 1] at every t.
+- ``pcs`` (exact per-PC): PC j becomes two targets ±κ s_j e_j with weights max(0, ±u_j(t))/κ, where u_j is
   the normalised trajectory (``targets``), so base + Σ = mean + E b(t) exactly. Each weight is a piece
-  of the cubic u_j or zero, so glTF CUBICSPLINE keys at every knot and every zero crossing (in- and
-  out-tangents differ there) reproduce it exactly.
+  of the cubic u_j or zero.
+
+Either way the keys are the curves' own values and derivatives (glTF CUBICSPLINE) at every knot, every
+zero crossing (pcs) and every frame of ``fps``, so the spec's Hermite formula reproduces the B-spline
+exactly, and a consumer that drops the tangents and sets its own (Blender's importer) still lands close.
 """
 from __future__ import annotations
 
@@ -23,12 +24,14 @@ import numpy as np
 from .basis import Basis
 from .binding import BoundVisemes
 from .model import BlendShape, HeadRig
+from .trajectory.joint import ChannelSolution
 from .trajectory.solve import Trajectory
-from .trajectory.spline import evaluate
+from .trajectory.spline import derivative, evaluate
+from .visemes import VISEMES
 from .targets import LineTargets, normalisation
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
-REGULARISATION = 1e-3  # λ relative to the PC-space fit, toward the current viseme's recipe
+KEY_GAP = 0.5  # of a frame: the shortest distance between a frame key and a knot
 
 
 @dataclass(frozen=True)
@@ -90,38 +93,24 @@ def resampled(curves: Curves, fps: float) -> Curves:
     return replace(curves, times=times, weights=np.clip(curves.sample(times), 0.0, 1.0), in_tangents=None, out_tangents=None)
 
 
-def fitted_cubic(curves: Curves) -> Curves:
-    """Sampled curves as CUBICSPLINE keys with monotone (PCHIP) tangents at every sample.
-
-    PCHIP never overshoots: on each segment the weight stays between its two key values, so the curve
-    remains in [0, 1] between keys, passes through every sample, and is C¹ where LINEAR has kinks.
-    """
-    slopes = pchip_slopes(curves.times, curves.weights)
-    return replace(curves, in_tangents=slopes, out_tangents=slopes.copy())
-
-
-def pchip_slopes(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Fritsch–Carlson tangents at the samples, per column of ``y`` — what scipy's PchipInterpolator
-    uses (its tests pin the two together), without building the interpolant for every line."""
-    h = np.diff(x)[:, None]
-    m = np.diff(y, axis=0) / h
-    d = np.zeros_like(y)
-    if len(x) < 3:
-        d[:] = m[0] if len(m) else 0.0
-        return d
-    w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
-    same = (np.sign(m[:-1]) * np.sign(m[1:]) > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        d[1:-1] = np.where(same, (w1 + w2) / (w1 / m[:-1] + w2 / m[1:]), 0.0)
-    d[0], d[-1] = _pchip_end(h[0], h[1], m[0], m[1]), _pchip_end(h[-1], h[-2], m[-1], m[-2])
-    return d
+def key_times(knots: np.ndarray, fps: float, extra: np.ndarray = np.zeros(0)) -> np.ndarray:
+    """Every distinct knot, the ``extra`` times (zero crossings) and every frame at ``fps`` from the first knot;
+    a frame within ``KEY_GAP`` frames of a knot yields to it, so no Hermite segment is so short that float32
+    rounding of its keys shows in its second derivative. Strictly increasing in float32."""
+    breaks = np.unique(np.concatenate([np.unique(knots), extra]))
+    start, end = breaks[0], breaks[-1]
+    frames = start + np.arange(int(np.floor((end - start) * fps + 1e-9)) + 1) / fps
+    frames = frames.astype(np.float32).astype(np.float64)  # the times the file will hold, so values are taken there
+    nearest = _distance_to_sorted(frames, breaks)
+    times = np.unique(np.concatenate([breaks, frames[nearest >= KEY_GAP / fps]]))
+    return times[np.concatenate([[True], np.diff(times.astype(np.float32)) > 0])]
 
 
-def _pchip_end(h0, h1, m0, m1) -> np.ndarray:
-    """A one-sided three-point slope, kept shape-preserving (scipy's ``_edge_case``)."""
-    d = ((2 * h0 + h1) * m0 - h0 * m1) / (h0 + h1)
-    d = np.where(np.sign(d) != np.sign(m0), 0.0, d)
-    return np.where((np.sign(m0) != np.sign(m1)) & (np.abs(d) > 3 * np.abs(m0)), 3 * m0, d)
+def _distance_to_sorted(t: np.ndarray, sorted_points: np.ndarray) -> np.ndarray:
+    if len(sorted_points) == 1:
+        return np.abs(t - sorted_points[0])
+    i = np.clip(np.searchsorted(sorted_points, t), 1, len(sorted_points) - 1)
+    return np.minimum(np.abs(t - sorted_points[i - 1]), np.abs(sorted_points[i] - t))
 
 
 def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:
@@ -162,17 +151,13 @@ def _build_pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
                    meters_per_unit=head.meters_per_unit, up_axis=head.up_axis, source=head.source, mesh_name=head.mesh_name)
 
 
-def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: LineTargets) -> Curves:
+def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: LineTargets, fps: float) -> Curves:
     from scipy.interpolate import BSpline, PPoly  # the pcs basis only: a slow import
 
     pieces = [PPoly.from_spline(BSpline(tr.knots, tr.coefficients, 3)) for tr in trajectories]
     roots = np.unique(np.concatenate([[r for r in piece.roots(extrapolate=False) if targets.start < r < targets.end]
                                       for piece in pieces]))
-    knots = np.unique(trajectories[0].knots)
-    # keys must stay strictly increasing in float32: a knot within 1e-5 s of a zero crossing yields to it
-    near = np.abs(knots[:, None] - roots[None, :]).min(axis=1, initial=np.inf) < 1e-5 if len(roots) else np.zeros(len(knots), bool)
-    times = np.unique(np.concatenate([knots[~near | (knots == knots[0]) | (knots == knots[-1])], roots]))
-    times = times[np.concatenate([[True], np.diff(times.astype(np.float32)) > 0])]
+    times = key_times(trajectories[0].knots, fps, roots)
     values = np.stack([p(times) for p in pieces], axis=1) / PCS_HEADROOM
     slopes = np.stack([p.derivative()(times) for p in pieces], axis=1) / PCS_HEADROOM
     # which side of zero u lies just before and after each key: its sign, or at a zero crossing its slope's
@@ -191,29 +176,6 @@ def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: L
     return Curves(tuple(rig.shape_names), times, np.clip(weights, 0.0, 1.0), tin, tout, rig, 0.0, clipped)
 
 
-def _box_qp(h: np.ndarray, linear: np.ndarray) -> np.ndarray:
-    """Rows of argmin ½cᵀHc + fᵀc over 0 ≤ c ≤ 1 for each row f of ``linear`` (exact, DAQP)."""
-    import daqp
-
-    s = h.shape[0]
-    model = daqp.Model()
-    out = np.zeros_like(linear)
-    lower, upper, sense = np.zeros(s), np.ones(s), np.zeros(s, dtype=np.int32)
-    for k, f in enumerate(linear):
-        f = np.ascontiguousarray(f)
-        if k == 0:
-            model.setup(np.ascontiguousarray(h), f, np.zeros((0, s)), upper, lower, sense)
-        else:
-            model.update(f=f)
-        x, _, flag, _ = model.solve()
-        if flag < 1:  # never expected for a convex box QP; keep the exact answer anyway
-            from scipy.optimize import lsq_linear
-
-            x = lsq_linear(np.linalg.cholesky(h).T, np.linalg.solve(np.linalg.cholesky(h), -f), bounds=(0.0, 1.0), method="bvls").x
-        out[k] = x
-    return out
-
-
 def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:
     """(K, S) PC coordinates of each shape's deltas: P c is the PC displacement of Σ c_s Δ_s."""
     flat = basis.eigenvectors.reshape(basis.components, -1)
@@ -222,14 +184,13 @@ def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _VisemeFit:
-    """What fitting a head's viseme channels needs, computed once per head, binding and basis."""
+    """What turning a head's solved viseme channels into shape weights needs, once per head, binding and basis."""
 
-    names: list[str]
-    p: np.ndarray  # (K, S) PC coordinates of each channel's deltas
+    names: list[str]  # the shapes the recipes use, in the head's order
+    p: np.ndarray  # (K, S) PC coordinates of each shape's deltas
     b_base: np.ndarray  # (K,) PC coordinates of the base mesh
-    h: np.ndarray  # PᵀP + λ²I
-    lam2: float
-    recipes: dict[str, np.ndarray]
+    neutral: np.ndarray  # (S,) Neutral's recipe
+    blend: np.ndarray  # (S, V) each channel's recipe minus Neutral's: shape weights = neutral + blend @ c
     # mesh − (mean + E b) = [1, c, b] @ offsets on the vertices that move at all (x, y, z apart), and
     # the distance of the still ones, which no weight changes
     offsets: tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y and z columns apart: (1+S+K, moving) each
@@ -241,17 +202,16 @@ class _VisemeFit:
         names = sorted({s for recipe in bound.recipes.values() for s, _ in recipe}, key=head.shape_names.index)
         p = _shape_coords(head, basis, names)
         b_base = basis.eigenvectors.reshape(basis.components, -1) @ (head.points - basis.mean).ravel()
-        lam2 = REGULARISATION * np.linalg.norm(p, 2) ** 2
-        recipes = {v: np.array([dict(bound.recipes[v]).get(n, 0.0) for n in names]) for v in bound.recipes}
+        recipes = np.array([[dict(bound.recipes[v]).get(n, 0.0) for n in names] for v in VISEMES])  # (15, S)
         n = len(head.points)
         moving = np.any(basis.eigenvectors != 0, axis=(0, 2))
-        moving[np.concatenate([head.shape(nm).indices for nm in names])] = True
+        moving[np.concatenate([head.shape(nm).indices for nm in names] or [np.zeros(0, dtype=np.int64)])] = True
         eigen = basis.eigenvectors[:, moving].reshape(basis.components, -1)
-        deltas = np.stack([head.shape(nm).dense(n)[moving].ravel() for nm in names])
+        deltas = np.stack([head.shape(nm).dense(n)[moving].ravel() for nm in names]).reshape(len(names), -1)
         # float32: a deviation is reported in mm, and halving the bytes halves the time of the two products
         offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen]).astype(np.float32)
         still = float(np.linalg.norm(head.points[~moving] - basis.mean[~moving], axis=1).max(initial=0.0))
-        return _VisemeFit(names, p, b_base, p.T @ p + lam2 * np.eye(len(names)), lam2, recipes, _by_axis(offsets),
+        return _VisemeFit(names, p, b_base, recipes[0], (recipes[1:] - recipes[0]).T, _by_axis(offsets),
                           _by_axis(eigen.astype(np.float32)), still)
 
 
@@ -288,35 +248,30 @@ def _largest_distance(left: np.ndarray, by_axis: tuple[np.ndarray, np.ndarray, n
     return float(np.sqrt(square.max(initial=0.0)))
 
 
-def _visemes(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
+def _visemes(solution: ChannelSolution, head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
              fps: float) -> Curves:
     fit = _viseme_fit(head, basis, bound)
-    frames = int(np.floor((targets.end - targets.start) * fps + 1e-9))
-    times = targets.start + np.arange(frames + 1) / fps
-    if times[-1] < targets.end - 1e-9:
-        times = np.append(times, targets.end)
-    b = pc_trajectory(trajectories, targets, times)
-    # the prior glides from key to key (Neutral at the line's ends, where the mouth rests): a prior that
-    # switched at some frame would make the fit, and the channel curves, jump there
-    neutral = fit.recipes["Neutral"]
-    key_times = np.concatenate([[targets.start], targets.components[0].times, [targets.end]])
-    key_recipes = np.stack([neutral] + [fit.recipes.get(v, neutral) for v in targets.visemes] + [neutral])
-    priors = np.stack([np.interp(times, key_times, key_recipes[:, s]) for s in range(key_recipes.shape[1])], axis=1)
-    # min ‖P c − Δb‖² + λ² ‖c − prior‖² over 0 ≤ c ≤ 1: one small box QP per frame, sharing H = PᵀP + λ²I,
-    # so one DAQP workspace serves every frame (only the linear term changes)
-    linear = -((b - fit.b_base) @ fit.p + fit.lam2 * priors)
-    weights = np.clip(_box_qp(fit.h, linear), 0.0, 1.0)
+    # each shape weight's control points: Neutral's recipe plus the channels' blend (a partition of unity)
+    control = fit.neutral + solution.control @ fit.blend.T
+    times = key_times(solution.knots, fps)
+    raw = evaluate(solution.knots, control, times)
+    weights = np.clip(raw, 0.0, 1.0)  # the interior point's round-off, ≤ 1e-9
+    slopes = derivative(solution.knots, control, times)
+    b = pc_trajectory(solution.trajectories, targets, times)  # the PCs' own curves: the deviation at every key
     y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
     deviation = max(_largest_distance(y, fit.offsets), fit.still) * head.meters_per_unit
     inside = _largest_distance(fit.b_base + weights @ fit.p.T - b, fit.eigenvectors) * head.meters_per_unit
-    return Curves(tuple(fit.names), times, weights, None, None, head, deviation, 0.0, inside)
+    clipped = float(max(raw.max(initial=0.0) - 1.0, -raw.min(initial=0.0), 0.0))
+    return Curves(tuple(fit.names), times, weights, slopes, slopes.copy(), head, deviation, clipped, inside)
 
 
 def line_curves(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
-                options: CurveOptions = CurveOptions()) -> Curves:
-    """Channel weights for a solved line in the chosen basis."""
+                options: CurveOptions = CurveOptions(), channels: ChannelSolution | None = None) -> Curves:
+    """Channel weights for a solved line in the chosen basis (``visemes`` needs the joint solve's ``channels``)."""
     if options.basis == "pcs":
-        return _pcs(trajectories, head, basis, targets)
+        return _pcs(trajectories, head, basis, targets, options.fps)
     if options.basis == "visemes":
-        return _visemes(trajectories, head, basis, bound, targets, options.fps)
+        if channels is None:
+            raise ValueError("the visemes basis needs the line's solved channels (trajectory.joint.solve_channels)")
+        return _visemes(channels, head, basis, bound, targets, options.fps)
     raise ValueError(f"unknown curve basis {options.basis!r}; use visemes or pcs")

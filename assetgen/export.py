@@ -17,16 +17,18 @@ from .atomic import write_bytes
 from .audio import encode_mp3, padded
 from .basis import compute_basis
 from .binding import require_complete, resolve_binding
-from .curves import CurveOptions, fitted_cubic, line_curves, pcs_rig, resampled
+from .curves import CurveOptions, line_curves, pcs_rig, resampled
 from .errors import AssetgenError
 from .formats import gltf as gltf_format
 from .formats import read_head
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
+from .trajectory.joint import solve_channels
 from .trajectory.solve import SOLVERS, SolveOptions, solve_line
 from .speech import Utterance, synthesize
 from .speech.visemes_map import KeyOptions, PhonemeMap, utterance_json, viseme_keys
-from .targets import ConstraintPreset, build_targets
+from .targets import ConstraintPreset, build_targets, channel_targets
+from .visemes import VISEMES
 
 FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
 
@@ -101,17 +103,42 @@ def prepare_head(head_path: Path | str, binding: str | None = None) -> HeadConte
     return HeadContext(head, bound, compute_basis(head, bound))
 
 
+def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, rate: float,
+                 on_infeasible: str | None, gamma: float | None, solver: str):
+    keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
+    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
+    options = SolveOptions(solver=solver, on_infeasible=on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
+    return targets, options
+
+
 def solve_utterance(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, line_id: str,
                     rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None, solver: str = "auto") -> tuple:
-    """Timed phones → viseme targets → one solved trajectory per PC: ``(LineTargets, [Trajectory])``.
+    """Timed phones → viseme targets → one solved trajectory per PC (the paper's method, the ``pcs`` basis):
+    ``(LineTargets, [Trajectory])``.
 
     ``rate`` scales the phones' times (0.5 = half speed); ``on_infeasible`` and ``gamma`` override the
     style's policy and acceleration bound.
     """
-    keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
-    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
-    options = SolveOptions(solver=solver, on_infeasible=on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
+    targets, options = _solve_setup(utterance, phoneme_map, basis, preset, rate, on_infeasible, gamma, solver)
     return targets, solve_line(line_id, targets.start, targets.end, list(targets.components), options)
+
+
+def solve_utterance_channels(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, line_id: str,
+                             rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None,
+                             solver: str = "auto") -> tuple:
+    """The same targets solved jointly over the viseme channels (the ``visemes`` basis):
+    ``(LineTargets, ChannelSolution)``; the solution's ``trajectories`` are its PC curves."""
+    targets, options = _solve_setup(utterance, phoneme_map, basis, preset, rate, on_infeasible, gamma, solver)
+    return targets, solve_channels(line_id, channel_targets(targets, basis), options)
+
+
+def solve_for_basis(basis_kind: str, *args, **kwargs) -> tuple:
+    """``(LineTargets, [Trajectory], ChannelSolution or None)`` for the ``visemes`` or ``pcs`` basis."""
+    if basis_kind == "visemes":
+        targets, channels = solve_utterance_channels(*args, **kwargs)
+        return targets, channels.trajectories, channels
+    targets, trajectories = solve_utterance(*args, **kwargs)
+    return targets, trajectories, None
 
 
 def _on_animation_clock(phones: list[dict], rate: float) -> list[dict]:
@@ -137,12 +164,11 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
     phoneme_map = PhonemeMap.load(options.language)
     rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
-    targets, trajectories = solve_utterance(utterance, phoneme_map, basis, preset, line_id, rate, options.on_infeasible, gamma, options.solver)
-    curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps))
-    if options.interpolation == "linear" and curves.in_tangents is not None:
+    targets, trajectories, channels = solve_for_basis(options.basis, utterance, phoneme_map, basis, preset, line_id, rate,
+                                                      options.on_infeasible, gamma, options.solver)
+    curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
+    if options.interpolation == "linear":
         curves = resampled(curves, options.fps)
-    elif options.interpolation == "cubic" and curves.in_tangents is None:
-        curves = fitted_cubic(curves)
 
     outputs: dict[str, Path] = {}
     audio = wav = None
@@ -183,6 +209,11 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
                         "targets": [{"time": float(tm), "value": float(v), "weight": float(w), "lo": float(lo), "hi": float(hi)}
                                     for tm, v, w, lo, hi in zip(c.times, c.values, c.weights, c.lo, c.hi)]}
                        for t, c in zip(trajectories, targets.components)],
+        "viseme_channels": None if channels is None else {
+            "knots": channels.knots.tolist(), "visemes": list(VISEMES[1:]), "coefficients": channels.control.T.tolist(),
+            "policy": channels.policy, "gamma_scale": channels.gamma_scale,
+            "note": "viseme weight c_v(t) = BSpline(knots, coefficients[v], 3)(t); Neutral = 1 - sum of c_v; each shape "
+                    "weight blends the binding's recipes by them"},
         "normalisation": {"rest": targets.rest.tolist(), "scale": targets.scale.tolist(),
                           "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
         "audio_source": utterance.audio_source,  # the recording the WAV was converted from, if any

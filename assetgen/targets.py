@@ -16,6 +16,7 @@ import numpy as np
 
 from .basis import Basis
 from .errors import ProblemError
+from .trajectory.channels import ChannelTargets
 from .trajectory.problem import Component
 from .resources import load_json, template_path
 from .visemes import NEUTRAL, VISEMES
@@ -101,3 +102,19 @@ def build_targets(keys: list[tuple[str, float]], duration_s: float, basis: Basis
                   envelope=(float(span[:, j].min()), float(span[:, j].max())))
         for j in range(basis.components))
     return LineTargets(0.0, duration_s / rate, names, components, rest, scale)
+
+
+def channel_targets(targets: LineTargets, basis: Basis) -> ChannelTargets:
+    """The joint solve's view of a line: every PC's targets at once, and the 14 viseme channels (Neutral is the
+    remainder) as directions in the same normalised PC units."""
+    rest, scale = normalisation(basis)
+    channels = VISEMES[1:]
+    directions = ((np.array([basis.coords_of(v) for v in channels]) - rest) / scale).T
+    index = {v: i for i, v in enumerate(channels)}
+    first = targets.components[0]
+    return ChannelTargets(
+        start=targets.start, end=targets.end, times=first.times, weights=first.weights,
+        keys=np.array([index.get(v, -1) for v in targets.visemes], dtype=np.int64),
+        values=np.stack([c.values for c in targets.components]), lo=np.stack([c.lo for c in targets.components]),
+        hi=np.stack([c.hi for c in targets.components]), gamma=np.array([c.gamma for c in targets.components]),
+        directions=directions)

@@ -1,29 +1,45 @@
-"""Channel-curve math on its own: the PCHIP tangents of fitted visemes curves."""
+"""The curves' keys: every knot, every frame, none too close, all distinct in float32; exact Hermite keys."""
 import numpy as np
 from hypothesis import given, settings, strategies as st
-from scipy.interpolate import PchipInterpolator
+from scipy.interpolate import BSpline
 
-from assetgen.curves import pchip_slopes
+from assetgen.curves import KEY_GAP, key_times
+from assetgen.trajectory.spline import derivative, knot_vector
 
 
-@settings(max_examples=200, deadline=None, derandomize=True)
-@given(n=st.integers(2, 120), channels=st.integers(1, 6), seed=st.integers(0, 2**31 - 1), sparse=st.booleans())
-def test_pchip_slopes_are_scipys(n, channels, seed, sparse):
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 40), seed=st.integers(0, 10_000), fps=st.sampled_from([24.0, 30.0, 60.0]), offset=st.floats(0.0, 590.0))
+def test_keys_hold_every_knot_and_frame(n, seed, fps, offset):
     rng = np.random.default_rng(seed)
-    x = np.cumsum(rng.uniform(0.005, 0.05, n))
-    y = rng.random((n, channels))
-    if sparse:  # weights rest at 0 for stretches, as viseme channels do
-        y *= rng.random((n, channels)) > 0.5
-    expected = PchipInterpolator(x, y, axis=0).derivative()(x)
-    assert np.allclose(pchip_slopes(x, y), expected, rtol=1e-12, atol=1e-12)
+    times = offset + 0.05 + np.cumsum(rng.uniform(0.005, 0.2, n))  # phones are ≥ 5 ms apart
+    knots = knot_vector(offset, times[-1] + 0.1, times, 2)
+    keys = key_times(knots, fps)
+    assert np.all(np.isin(np.unique(knots), keys))  # a change of cubic piece is always a key
+    assert np.all(np.diff(keys.astype(np.float32)) > 0)
+    inner = keys[1:-1]  # the ends stay as solved: past them the end pieces continue
+    assert np.array_equal(inner, inner.astype(np.float32).astype(np.float64))  # what the file holds, exactly
+    frames = keys[~np.isin(keys, knots)]
+    assert np.abs(frames[:, None] - np.unique(knots)[None]).min(initial=np.inf) >= KEY_GAP / fps - 1e-6
+    gaps = np.diff(keys)
+    assert gaps.max() <= 2 / fps + 1e-4  # two frames dropped beside two knots at most
 
 
-def test_pchip_keeps_a_weight_between_its_keys():
-    x = np.linspace(0, 1, 7)
-    y = np.array([[0.0], [0.0], [1.0], [1.0], [0.2], [0.0], [0.0]])
-    d = pchip_slopes(x, y)[:, 0]
-    s = np.linspace(0, 1, 50)[:, None]
-    h = np.diff(x)[None]
-    p0, p1, m0, m1 = y[:-1, 0][None], y[1:, 0][None], d[:-1][None] * h, d[1:][None] * h
-    between = (2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1 + (s**3 - s**2) * m1
-    assert between.min() >= -1e-12 and between.max() <= 1 + 1e-12
+@settings(max_examples=20, deadline=None)
+@given(seed=st.integers(0, 10_000))
+def test_hermite_keys_reproduce_the_bspline(seed):
+    rng = np.random.default_rng(seed)
+    times = np.sort(rng.uniform(0.1, 2.9, 12))
+    knots = knot_vector(0.0, 3.0, times, 2)
+    control = rng.uniform(0, 1, (len(knots) - 4, 3))
+    control[:3] = control[-3:] = 0.0
+    keys = key_times(knots, 60.0)
+    spline = BSpline(knots, control, 3)
+    values, slopes = spline(keys), derivative(knots, control, keys)
+    assert np.allclose(slopes, spline.derivative()(keys), atol=1e-10)
+    grid = np.linspace(0, 3, 5001)
+    k = np.clip(np.searchsorted(keys, grid, side="right") - 1, 0, len(keys) - 2)
+    h = (keys[k + 1] - keys[k])[:, None]
+    s = (grid - keys[k])[:, None] / h
+    hermite = ((2 * s**3 - 3 * s**2 + 1) * values[k] + (s**3 - 2 * s**2 + s) * h * slopes[k] + (-2 * s**3 + 3 * s**2) * values[k + 1]
+               + (s**3 - s**2) * h * slopes[k + 1])
+    assert np.abs(hermite - spline(grid)).max() <= 1e-10

@@ -238,31 +238,6 @@ def test_exported_files_pass_assetgen_validate(pcs_line):
         assert {i.code for i in report.issues} <= {"UNSUPPORTED_EXTENSION", "UNUSED_OBJECT"}
 
 
-def test_visemes_channels_move_no_faster_than_the_curve(sample):
-    """The fit's prior glides from key to key, so the weighted mesh never jumps between two frames more
-    than the exact curve mean + E·b(t) moves (a prior switched at one frame made it jump 0.5 mm more)."""
-    require_module("espeakng_loader", "pip install 'assetgen[speech]'")
-    from assetgen.curves import CurveOptions, line_curves, pc_trajectory
-    from assetgen.export import prepare_head
-    from assetgen.trajectory.solve import SolveOptions, solve_line
-    from assetgen.speech import synthesize
-    from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-    from assetgen.targets import ConstraintPreset, build_targets
-
-    context = prepare_head(HEAD)
-    head, basis = context.head, context.basis
-    preset = ConstraintPreset.load("normal")
-    keys, duration = viseme_keys(synthesize("Hola", "espeak", "es-MX", 1.0), PhonemeMap.load("es-MX"), preset.weights)
-    targets = build_targets(keys, duration, basis, preset)
-    trajectories = solve_line("hola", targets.start, targets.end, list(targets.components), SolveOptions())
-    curves = line_curves(trajectories, head, basis, context.bound, targets, CurveOptions())
-    n = len(head.points)
-    mesh = head.points + np.tensordot(curves.weights, np.stack([head.shape(c).dense(n) for c in curves.channels]), axes=(1, 0))
-    exact = basis.mean + np.tensordot(pc_trajectory(trajectories, targets, curves.times), basis.eigenvectors, axes=(1, 0))
-    step = lambda m: np.linalg.norm(np.diff(m, axis=0), axis=2).max(axis=1)  # noqa: E731
-    assert step(mesh).max() <= step(exact).max() + 1e-4
-
-
 def test_report_phones_are_on_the_animation_clock(tmp_path):
     """The curves start with a rest: a phone is listed where its target is, at the phone's own time."""
     report = export_line("Hola, mamá", HEAD, tmp_path, "clock", ExportOptions(formats=("glb",), rate=0.5))

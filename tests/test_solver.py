@@ -178,7 +178,7 @@ def test_smallest_gamma_agrees_with_highs(seed, m, half_width):
 def test_a_failing_solver_falls_back_and_the_report_says_which_answered(monkeypatch):
     times, values, w, lo, hi = problem(5, 10)
     c = component(times, values, w, lo, hi, gamma_star(component(times, values, w, lo, hi, 1.0)) * 1.2)
-    monkeypatch.setattr(ipm.LineBatch, "qp", lambda self, index, lower, upper: [ipm.Answer(None, None, "did not converge") for _ in index])
+    monkeypatch.setattr(ipm.LineBatch, "qp", lambda self, index, lower, upper, *args, **kwargs: [ipm.Answer(None, None, "did not converge") for _ in index])
     (traj,) = solve_line("p", 0.0, 2.0, [c], SolveOptions(on_infeasible="error"))
     assert traj.report.solver == "clarabel"
     assert "banded (did not converge) failed" in traj.report.native_status

@@ -15,8 +15,9 @@ import numpy as np
 
 from ..curves import CurveOptions, Curves, line_curves
 from ..errors import AssetgenError
-from ..export import HeadContext, prepare_head, solve_utterance
+from ..export import HeadContext, prepare_head, solve_for_basis
 from ..trajectory.problem import Component
+from ..trajectory.joint import ChannelSolution
 from ..trajectory.solve import SolveReport, Trajectory
 from ..speech.model import Phone, Utterance
 from ..speech.visemes_map import CLOSURE_FRACTION, STOPS, KeyOptions, PhonemeMap
@@ -116,6 +117,7 @@ class ReportLine:
     channels: tuple[str, ...]
     outputs: dict[str, Path]
     style: str | None = None
+    solved_channels: ChannelSolution | None = None  # the visemes basis: the joint solve's channels
 
     @property
     def audio(self) -> Path | None:
@@ -210,13 +212,24 @@ def read_report(path: Path | str) -> ReportLine:
     basis = get(document, "basis", "/basis")
     if basis not in ("visemes", "pcs"):
         raise _broken(path, "/basis", f"'{basis}' is neither visemes nor pcs")
+    solved = None
+    if basis == "visemes":
+        joint = get(document, "viseme_channels", "/viseme_channels")
+        if not isinstance(joint, dict):
+            raise _broken(path, "/viseme_channels", "is missing (a report from before the joint solve)")
+        knots = array(get(joint, "knots", "/viseme_channels/knots"), "/viseme_channels/knots")
+        control = np.asarray(get(joint, "coefficients", "/viseme_channels/coefficients"), dtype=np.float64).T
+        if control.ndim != 2 or len(control) != len(knots) - 4:
+            raise _broken(path, "/viseme_channels/coefficients", f"holds {control.shape} values for {len(knots)} knots")
+        solved = ChannelSolution(knots, control, list(trajectories), float(joint.get("gamma_scale", 1.0)),
+                                 str(joint.get("policy", "none")), "report")
     spoken = phones[-1].end + 2 * LEAD_S if phones else duration
     # the export's own rate and style when the report records them; older reports: inferred from the duration
     rate = float(document["rate"]) if "rate" in document else round(spoken / duration, 5) if duration > 0 else 1.0
     return ReportLine(path=path, id=str(get(document, "id", "/id")), text=str(document.get("text", "")), duration_s=duration,
                       phones=phones, rate=rate, style=document.get("style"), trajectories=tuple(trajectories),
                       components=tuple(components), rest=rest, scale=scale, basis=basis,
-                      channels=tuple(get(document, "channels", "/channels")), outputs=outputs)
+                      channels=tuple(get(document, "channels", "/channels")), outputs=outputs, solved_channels=solved)
 
 
 def find_report(folder: Path) -> Path:
@@ -302,23 +315,23 @@ def _identify(line: ReportLine, context: HeadContext) -> tuple[str, ...]:
 def animate(line: ReportLine, context: HeadContext, setting: Setting = Setting(), fps: float = 60.0) -> Animation:
     """The line on its head: the report's curves, or a re-solve from its phones for another setting.
 
-    A re-solve runs ``export.solve_utterance`` (what ``export_line`` runs after speech) and the
+    A re-solve runs ``export.solve_for_basis`` (what ``export_line`` runs after speech) and the
     channel curves on the report's phones, so ``Setting(line style, 1)`` reproduces the report.
-    ``fps`` is the channel sample rate (exported ``visemes`` curves are samples, played linearly).
+    ``fps``: the curves' frame keys (the curves are exact B-splines whatever it is).
     """
     head, bound, basis = context.head, context.bound, context.basis
     if setting.style is None:
         targets = LineTargets(0.0, line.duration_s, _identify(line, context), line.components, line.rest, line.scale)
-        trajectories = line.trajectories
+        trajectories, channels = line.trajectories, line.solved_channels
         key_times = line.key_times()
     else:
         preset = ConstraintPreset.load(setting.style or line.style or "normal")
         utterance = Utterance(line.text, line.phones, backend="report")
         phoneme_map = PhonemeMap("report", {p.ipa: p.viseme for p in line.phones}, line.path)
-        targets, solved = solve_utterance(utterance, phoneme_map, basis, preset, line.id, rate=line.rate * setting.rate)
+        targets, solved, channels = solve_for_basis(line.basis, utterance, phoneme_map, basis, preset, line.id, rate=line.rate * setting.rate)
         trajectories = tuple(solved)
         key_times = line.key_times(setting.rate)
-    curves = line_curves(list(trajectories), head, basis, bound, targets, CurveOptions(basis=line.basis, fps=fps))
+    curves = line_curves(list(trajectories), head, basis, bound, targets, CurveOptions(basis=line.basis, fps=fps), channels)
     n = len(curves.rig.points)
     deltas = np.stack([curves.rig.shape(name).dense(n) for name in curves.channels]) if curves.channels else np.zeros((0, n, 3))
     return Animation(setting.label(line.style), targets.end - targets.start, key_times, targets, trajectories, curves, deltas)

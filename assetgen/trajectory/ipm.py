@@ -28,7 +28,7 @@ class Answer:
 
 @dataclass
 class LineBatch:
-    matrices: LineMatrices
+    matrices: LineMatrices  # or a ``channels.ChannelProblem``: anything with h_band, rows, n_free and the sparse forms
     components: list[Component]
     x0: np.ndarray  # (P, n)
     f: np.ndarray  # (P, k') padded free points
@@ -70,16 +70,21 @@ class LineBatch:
         """H y for y (n,) or (P, n)."""
         return band_times(self.matrices.h_band, y)
 
-    def qp(self, index: list[int], lower: np.ndarray, upper: np.ndarray) -> list[Answer]:
+    def qp(self, index: list[int], lower: np.ndarray, upper: np.ndarray, polish: bool = True,
+           max_iterations: int = 100) -> list[Answer]:
         """The QP of each component in ``index`` at the given row bounds: the interior point's answer, polished
-        to the exact optimum of its active set where that passes the stricter check."""
+        to the exact optimum of its active set where that passes the stricter check (``polish``)."""
         if not available():
             return [Answer(None, None, "the banded solver is not built (no C compiler at install)") for _ in index]
         sigma, rows = self.scale, self.matrices.rows
         problem = (self.matrices.h_band / sigma, rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index])
-        result = solve_banded(*problem)
+        result = solve_banded(*problem, max_iterations=max_iterations)
         native = [f"banded interior point, {result.iterations[j]} iterations" + ("" if result.converged[j] else ", not converged")
                   for j in range(len(index))]
+        if not polish:
+            checks = self.checks(index, lower, upper, result)
+            return [Answer(result.y[j, : self.matrices.n_free] if result.converged[j] and checks[j].ok(TOLERANCE) else None,
+                           checks[j], native[j]) for j in range(len(index))]
         return self.polished(index, lower, upper, result, native)
 
     def polished(self, index: list[int], lower: np.ndarray, upper: np.ndarray, result: BandedResult, native: list[str]) -> list[Answer]:

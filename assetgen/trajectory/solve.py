@@ -166,7 +166,8 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
             plans[j] = _soft_plan(batch, j, plans[j], f"line '{line_id}' component {members[j]}")
         lower, upper = batch.bounds(pending, np.array([plans[j].gamma_used for j in pending]),
                                     [plans[j].lo for j in pending], [plans[j].hi for j in pending])
-        for j, answer in zip(pending, _final_qps(batch, pending, lower, upper, options.solver, line_id, [members[j] for j in pending])):
+        labels = [f"component {members[j]}" for j in pending]
+        for j, answer in zip(pending, final_qps(batch, pending, lower, upper, options.solver, line_id, labels)):
             answers[j] = answer
     return [(answers[j][0], plans[j], answers[j][1]) for j in everyone]
 
@@ -195,12 +196,16 @@ def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer
     return out
 
 
-def _final_qps(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.ndarray, solver: str, line_id: str,
-               numbers: list[int]) -> list[tuple[Answer, str]]:
-    """Each QP by the chosen solver; an answer that fails its KKT check goes down the fallback chain."""
-    # solved a hair inside the bounds, so an answer's residual (≤ 1e-9 of its bound) never shows as a violation
+def inside(lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds a hair inside, so an answer's residual (≤ 1e-9 of its bound) never shows as a violation."""
     middle = 0.5 * (lower + upper)
-    lower, upper = np.minimum(lower + SAFETY * (1.0 + np.abs(lower)), middle), np.maximum(upper - SAFETY * (1.0 + np.abs(upper)), middle)
+    return np.minimum(lower + SAFETY * (1.0 + np.abs(lower)), middle), np.maximum(upper - SAFETY * (1.0 + np.abs(upper)), middle)
+
+
+def final_qps(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.ndarray, solver: str, line_id: str,
+              labels: list[str], polish: bool = True) -> list[tuple[Answer, str]]:
+    """Each QP by the chosen solver; an answer that fails its KKT check goes down the fallback chain."""
+    lower, upper = inside(lower, upper)
     # auto = banded: DAQP on the final QPs of short lines was measured no faster (25.6 against 25.8 ms on 2-s
     # lines, 80 against 33 ms on 4-s ones), the LPs and the checks being the same
     chain = ["banded", "clarabel", "daqp"] if solver in ("auto", "banded") else [solver, "banded", "clarabel"]
@@ -213,9 +218,9 @@ def _final_qps(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.
         if not todo:
             break
         if name == "banded":
-            found = batch.qp([index[j] for j in todo], lower[todo], upper[todo])
+            found = batch.qp([index[j] for j in todo], lower[todo], upper[todo], polish)
         else:
-            found = [_backend(batch, name, index[j], lower[j], upper[j]) for j in todo]
+            found = [backend_answer(batch, name, index[j], lower[j], upper[j]) for j in todo]
         for j, answer in zip(todo, found):
             if answer.y is not None:
                 results[j] = (Answer(answer.y, answer.kkt, answer.native + "".join(f"; {t} failed" for t in tried[j])), name)
@@ -223,12 +228,12 @@ def _final_qps(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.
                 tried[j].append(f"{name} ({answer.native})")
     for j in range(len(index)):
         if j not in results:
-            raise InfeasibleTrajectoryError(f"line '{line_id}' component {numbers[j]}: no solver found a checked optimum: "
+            raise InfeasibleTrajectoryError(f"line '{line_id}' {labels[j]}: no solver found a checked optimum: "
                                             f"{'; '.join(tried[j])}; try another --solver or style")
     return [results[j] for j in range(len(index))]
 
 
-def _backend(batch: LineBatch, name: str, i: int, lower: np.ndarray, upper: np.ndarray) -> Answer:
+def backend_answer(batch: LineBatch, name: str, i: int, lower: np.ndarray, upper: np.ndarray) -> Answer:
     """One QP by a general backend, its answer checked like the banded solver's."""
     m = batch.matrices
     k = m.n_free

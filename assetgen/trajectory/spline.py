@@ -24,28 +24,34 @@ def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -
     fractions = np.arange(1, per_gap + 1) / (per_gap + 1)
     extra = breaks[:-1, None] + np.diff(breaks)[:, None] * fractions[None, :]
     inner = np.sort(np.concatenate([breaks[1:-1], extra.ravel()]))
+    # inner knots a float32 can hold: the files' key times are float32, and a knot between two keys would put a
+    # change of cubic piece inside a Hermite segment (its second derivative off by up to 1e-2 of γ at 10 min).
+    # The ends stay: past them a key only extends the end pieces, which are the same cubic.
+    rounded = inner.astype(np.float32).astype(np.float64)
+    if np.all(np.diff(np.concatenate([[start], rounded, [end]])) > 0):
+        inner = rounded
     return np.concatenate([[start] * (DEGREE + 1), inner, [end] * (DEGREE + 1)])
 
 
-def basis_rows(t: np.ndarray, knots: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The cubic basis at each t as (first index j0, the 4 values of B_j0 … B_j0+3): the banded form of
-    the design matrix, O(len(t)) memory whatever the line's length."""
+def basis_rows(t: np.ndarray, knots: np.ndarray, degree: int = DEGREE) -> tuple[np.ndarray, np.ndarray]:
+    """The basis at each t as (first index j0, the degree + 1 values of B_j0 … B_j0+degree): the banded
+    form of the design matrix, O(len(t)) memory whatever the line's length."""
     t = np.asarray(t, dtype=np.float64)
-    n = len(knots) - DEGREE - 1
+    n = len(knots) - degree - 1
     # the knot interval of each t: knots[i] <= t < knots[i+1], the last one closed
-    i = np.clip(np.searchsorted(knots, t, side="right") - 1, DEGREE, n - 1)
-    values = np.zeros((len(t), DEGREE + 1))
+    i = np.clip(np.searchsorted(knots, t, side="right") - 1, degree, n - 1)
+    values = np.zeros((len(t), degree + 1))
     values[:, 0] = 1.0
-    left = t[:, None] - knots[i[:, None] + 1 - np.arange(DEGREE + 1)]  # left[:, j] = t - knots[i+1-j]
-    right = knots[i[:, None] + np.arange(DEGREE + 1)] - t[:, None]  # right[:, j] = knots[i+j] - t
-    for j in range(1, DEGREE + 1):  # The NURBS Book, A2.2: never divides by zero on a non-empty interval
+    left = t[:, None] - knots[i[:, None] + 1 - np.arange(degree + 1)]  # left[:, j] = t - knots[i+1-j]
+    right = knots[i[:, None] + np.arange(degree + 1)] - t[:, None]  # right[:, j] = knots[i+j] - t
+    for j in range(1, degree + 1):  # The NURBS Book, A2.2: never divides by zero on a non-empty interval
         saved = np.zeros(len(t))
         for r in range(j):
             temp = values[:, r] / (right[:, r + 1] + left[:, j - r])
             values[:, r] = saved + right[:, r + 1] * temp
             saved = left[:, j - r] * temp
         values[:, j] = saved
-    return i - DEGREE, values
+    return i - degree, values
 
 
 def design_matrix(t: np.ndarray, knots: np.ndarray) -> np.ndarray:
@@ -57,12 +63,21 @@ def design_matrix(t: np.ndarray, knots: np.ndarray) -> np.ndarray:
     return matrix
 
 
-def evaluate(knots: np.ndarray, coefficients: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """S(t) of the cubic B-spline (``coefficients`` (n,) or (n, k) for k splines on one knot vector)."""
-    first, values = basis_rows(t, knots)
+def evaluate(knots: np.ndarray, coefficients: np.ndarray, t: np.ndarray, degree: int = DEGREE) -> np.ndarray:
+    """S(t) of the B-spline (``coefficients`` (n,) or (n, k) for k splines on one knot vector)."""
+    first, values = basis_rows(t, knots, degree)
     coefficients = np.asarray(coefficients)
-    picked = coefficients[first[:, None] + np.arange(DEGREE + 1)]  # (len(t), 4) or (len(t), 4, k)
+    picked = coefficients[first[:, None] + np.arange(degree + 1)]  # (len(t), 4) or (len(t), 4, k)
     return np.einsum("ta,ta...->t...", values, picked)
+
+
+def derivative(knots: np.ndarray, coefficients: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """S′(t) of the cubic B-spline: a quadratic one on knots[1:-1], Q_j = 3 (X_j+1 − X_j) / (t_j+4 − t_j+1)."""
+    coefficients = np.asarray(coefficients, dtype=np.float64)
+    n = len(knots) - DEGREE - 1
+    span = (knots[DEGREE + 1 : DEGREE + n] - knots[1:n]).reshape((-1,) + (1,) * (coefficients.ndim - 1))
+    q = DEGREE * np.diff(coefficients, axis=0) / np.where(span > 0, span, 1.0)
+    return evaluate(knots[1:-1], q, t, DEGREE - 1)
 
 
 def second_derivative_diagonals(knots: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -93,14 +108,23 @@ def add_to_band(band: np.ndarray, rows_first: np.ndarray, rows_values: np.ndarra
     storage, band[d, j] = M[j + d, j]."""
     width = rows_values.shape[1]
     n = band.shape[1]
-    flat, contributions = [], []
-    for a in range(width):
-        for b in range(a + 1):
-            columns = rows_first + b
-            keep = (rows_first + a < n) & (columns >= 0)
-            flat.append((a - b) * n + columns[keep])
-            contributions.append((weights * rows_values[:, a] * rows_values[:, b])[keep])
-    band += np.bincount(np.concatenate(flat), weights=np.concatenate(contributions), minlength=band.size).reshape(band.shape)
+    a, b = np.tril_indices(width)  # the pairs a ≥ b of each row's outer product
+    columns = rows_first[:, None] + b[None, :]
+    products = weights[:, None] * rows_values[:, a] * rows_values[:, b]
+    keep = (rows_first[:, None] + a[None, :] < n) & (columns >= 0)
+    flat = (a - b)[None, :] * n + columns
+    band += np.bincount(flat[keep], weights=products[keep], minlength=band.size).reshape(band.shape)
+
+
+def add_blocks_to_band(band: np.ndarray, first: np.ndarray, blocks: np.ndarray) -> None:
+    """band += Σ_r the symmetric (W, W) ``blocks[r]`` placed at rows and columns first[r] …: lower band storage."""
+    width = blocks.shape[1]
+    n = band.shape[1]
+    a, b = np.tril_indices(width)
+    columns = first[:, None] + b[None, :]
+    keep = (first[:, None] + a[None, :] < n) & (columns >= 0)
+    flat = (a - b)[None, :] * n + columns
+    band += np.bincount(flat[keep], weights=blocks[:, a, b][keep], minlength=band.size).reshape(band.shape)
 
 
 def energy_band(knots: np.ndarray) -> np.ndarray:

@@ -312,7 +312,8 @@ INLINE void solve_all(int W, int p, int n, int m, const double *h, const long *s
 }
 
 /* W: the rows' width (the consecutive variables a row touches) = the band's levels (H's half-bandwidth + 1).
- * Width 4, a cubic B-spline's rows, is compiled on its own so that its loops unroll. */
+ * Width 4, a cubic B-spline's rows, and 16, the viseme channels' (4 points × 4 slots), are compiled on their
+ * own so that their loops unroll. */
 int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                           const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                           const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
@@ -321,6 +322,8 @@ int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const lon
     if (!work) return 0;
     if (W == 4)
         solve_all(4, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
+    else if (W == 16)
+        solve_all(16, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
     else
         solve_all(W, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
     free(work);
@@ -458,6 +461,8 @@ int assetgen_banded_polish(int W, int p, int n, int m, const double *h, const lo
     double *gy = work + used;
     if (W == 4)
         polish_all(4, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, rounds, y, z_l, z_u, zb_l, zb_u, ok, work, gy);
+    else if (W == 16)
+        polish_all(16, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, rounds, y, z_l, z_u, zb_l, zb_u, ok, work, gy);
     else
         polish_all(W, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, rounds, y, z_l, z_u, zb_l, zb_u, ok, work, gy);
     free(work);

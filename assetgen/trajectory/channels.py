@@ -1,0 +1,267 @@
+"""One QP per line over the viseme channels, so that what ships is what was solved.
+
+The unknowns are the control points X[i, v] of each viseme weight c_v(t) on the line's knot vector;
+Neutral is the remainder 1 − Σ_v c_v. The face's normalised PC coordinates are linear in them: u(t) = D c(t),
+where column v of D holds viseme v's coordinates (``targets.normalisation``; Neutral is 0). So the paper's
+problem is posed on the channels themselves:
+
+    minimise   Σ_k w_k ‖D c(t_k) − V_k‖²              eq. (2), summed over the PCs
+             + μ Σ_k w_k ‖c(t_k) − e(v_k)‖²           tie-breaker: toward the key's own viseme
+             + ε Σ_v ∫ c_v″(t)² dt                    energy term, as per PC (``problem.ENERGY_RATIO``)
+    s.t.       lo_k ≤ D c(t_k) ≤ hi_k                 eq. (3), on every PC
+               |D_j c″(τ)| ≤ γ_j at every knot τ      eq. (4) on PC j, exact: c″ is piecewise linear
+               X[i, v] ≥ 0,  Σ_v X[i, v] ≤ 1          the convex hull: every c(t) is a convex blend
+               X = 0 on the first and last 3 points   rest at both ends, zero velocity and acceleration
+
+By the convex hull property the face is a convex blend of the artist's visemes at every t, so every shape
+weight stays in [0, 1] and the curves in the files are exactly these B-splines. The channels have 6 more
+dimensions than the PCs; the tie-breaker (μ = ``TIE_BREAK`` of the data term's weight) makes a met target
+the key's own viseme rather than another blend with the same PC coordinates.
+
+Support: control point i carries ``SLOTS`` channels, the visemes of the keys nearest the middle of its basis
+function's support (a cubic basis function spans 4 knot intervals, about 3 keys). Every other channel is 0
+there. That keeps the Newton matrix a band of half-bandwidth 4·SLOTS − 1 in the point-major unknowns, and
+the banded interior point linear in the line's length, as per PC.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .problem import ENERGY_RATIO, FIXED
+from .qp.banded import BandedRows
+from .spline import DEGREE, add_blocks_to_band, basis_rows, energy_band, knot_vector, second_derivative_diagonals
+
+SLOTS = 4  # channels per control point
+TIE_BREAK = 1e-2  # μ relative to the data term
+FLOAT32_ROOM = 1e-6  # how far inside the ranges and Σ ≤ 1 the channels are solved: 10 float32 steps of a weight
+
+
+@dataclass(frozen=True)
+class ChannelTargets:
+    """A line's targets for the joint solve. m keys, K PCs, V channels (the visemes other than Neutral).
+
+    keys : (m,) the channel of each key's viseme, -1 for Neutral (a pause: the tie-breaker pulls to rest)
+    values, lo, hi : (K, m) normalised PC targets and ranges
+    gamma : (K,) acceleration bound per PC
+    directions : (K, V) D, each channel's viseme in normalised PC coordinates
+    """
+
+    start: float
+    end: float
+    times: np.ndarray
+    weights: np.ndarray
+    keys: np.ndarray
+    values: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    gamma: np.ndarray
+    directions: np.ndarray
+
+
+def _frobenius(band: np.ndarray) -> float:
+    return float(np.sqrt((band[0] ** 2).sum() + 2 * (band[1:] ** 2).sum()))
+
+
+def choose_slots(knots: np.ndarray, free: int, padded: int, times: np.ndarray, keys: np.ndarray, channels: int,
+                 slots: int) -> np.ndarray:
+    """(padded, slots) channel of each free point's slots: the distinct visemes of the keys nearest the middle
+    of its basis function, then the other channels in order (a line with few visemes still fills them)."""
+    spoken = np.flatnonzero(keys >= 0)
+    i = np.arange(padded) + FIXED
+    middle = 0.5 * (knots[np.minimum(i, len(knots) - 1)] + knots[np.minimum(i + DEGREE + 1, len(knots) - 1)])
+    order = np.zeros((padded, 0), dtype=np.int64)
+    if len(spoken):
+        window = 2 * slots
+        position = np.searchsorted(times[spoken], middle)
+        near = np.clip(position[:, None] + np.arange(-window, window), 0, len(spoken) - 1)  # (padded, 2·window)
+        distance = np.abs(times[spoken][near] - middle[:, None])
+        ranked = np.take_along_axis(near, np.argsort(distance, axis=1, kind="stable"), axis=1)
+        order = keys[spoken][ranked]
+    # then every channel, so each row holds at least ``slots`` distinct ones
+    order = np.concatenate([order, np.broadcast_to(np.arange(channels), (padded, channels))], axis=1)
+    first = np.ones(order.shape, dtype=bool)
+    for a in range(1, order.shape[1]):
+        first[:, a] = (order[:, a, None] != order[:, :a]).all(axis=1)
+    chosen = np.where(first, np.cumsum(first, axis=1), 0)
+    out = np.zeros((padded, slots), dtype=np.int64)
+    for s in range(slots):
+        out[:, s] = order[np.arange(padded), np.argmax(chosen == s + 1, axis=1)]
+    return np.sort(out, axis=1)  # one order per point: deterministic, whatever the ranking's ties
+
+
+def _rows(point_first: np.ndarray, coefficients: np.ndarray, free: int, padded: int) -> tuple[np.ndarray, np.ndarray]:
+    """Rows over points p0 … p0+A-1 (free-point indices, possibly outside the free points) with coefficients
+    (R, A, L) → (first variable, (R, 4L) values) windows inside the padded points; points outside are fixed at 0."""
+    r, width, slots = coefficients.shape
+    points = point_first[:, None] + np.arange(width)
+    valid = (points >= 0) & (points < free)
+    new_first = np.clip(point_first, 0, padded - 4)
+    values = np.zeros((r, 4, slots))
+    for a in range(width):
+        destination = points[:, a] - new_first
+        ok = valid[:, a] & (destination >= 0) & (destination < 4)
+        values[ok, destination[ok]] = coefficients[ok, a]
+    return (new_first * slots).astype(np.int64), values.reshape(r, 4 * slots)
+
+
+@dataclass(frozen=True)
+class ChannelProblem:
+    """The joint QP in the free variables y (point-major: y[p·L + l] is slot l of free point p):
+    min ½ yᵀHy + fᵀy  s.t.  lower ≤ G y ≤ upper,  box_lo ≤ y ≤ box_hi. G's rows: the ranges (PC-major,
+    ``n_range``), the accelerations (PC-major, scaled to unit largest entry), the sums Σ_l y[p·L + l] ≤ 1."""
+
+    targets: ChannelTargets
+    knots: np.ndarray
+    slot: np.ndarray  # (padded, L) channel of each slot
+    n_points: int  # free control points (before padding)
+    h_band: np.ndarray  # (4L, N) lower band of H
+    f: np.ndarray  # (N,)
+    rows: BandedRows
+    lower: np.ndarray  # the rows' bounds at the requested γ
+    upper: np.ndarray
+    box_lo: np.ndarray
+    box_hi: np.ndarray
+    n_range: int
+    accel_gamma: np.ndarray  # (rows of acceleration,) γ_j / the row's scale: the bound at the requested γ
+    accel_pc: np.ndarray  # the PC of each acceleration row
+    half_widths: np.ndarray  # (n_range,) of each range row
+
+    @classmethod
+    def build(cls, targets: ChannelTargets, per_gap: int = 1, slots: int = SLOTS) -> "ChannelProblem":
+        d = np.asarray(targets.directions, dtype=np.float64)
+        pcs, channels = d.shape
+        slots = min(slots, channels)
+        knots = knot_vector(targets.start, targets.end, targets.times, per_gap)
+        n = len(knots) - DEGREE - 1
+        free = n - 2 * FIXED
+        padded = max(free, 4)
+        size = padded * slots
+        slot = choose_slots(knots, free, padded, targets.times, targets.keys, channels, slots)
+        d_slot = d[:, slot]  # (K, padded, L)
+
+        # ranges: target t touches points first_t … first_t + 3
+        first, basis = basis_rows(targets.times, knots)
+        p0 = first - FIXED
+        m = len(first)
+        points = np.clip(p0[:, None] + np.arange(4), 0, padded - 1)  # (m, 4)
+        range_coefficients = basis[None, :, :, None] * d_slot[:, points]  # (K, m, 4, L)
+        range_start, range_values = _rows(np.tile(p0, pcs), range_coefficients.reshape(pcs * m, 4, slots), free, padded)
+
+        # accelerations: S″ coefficient r = Σ_a d_a X[r + a], free point r + a − FIXED
+        d2 = np.stack(second_derivative_diagonals(knots), axis=1)  # (n - 2, 3)
+        r = np.arange(n - 2)
+        on_free = (r[:, None] + np.arange(3) >= FIXED) & (r[:, None] + np.arange(3) < n - FIXED)
+        scale = np.abs(np.where(on_free, d2, 0.0)).max(axis=1)
+        kept = np.flatnonzero(scale > 0)
+        a0 = kept - FIXED
+        apoints = np.clip(a0[:, None] + np.arange(3), 0, padded - 1)
+        accel_coefficients = (d2[kept] / scale[kept, None])[None, :, :, None] * d_slot[:, apoints]  # (K, r, 3, L)
+        accel_start, accel_values = _rows(np.tile(a0, pcs), accel_coefficients.reshape(pcs * len(kept), 3, slots), free, padded)
+
+        # Σ_l y[p, l] ≤ 1 on each free point
+        sum_start, sum_values = _rows(np.arange(free), np.ones((free, 1, slots)), free, padded)
+
+        rows = BandedRows(np.concatenate([range_start, accel_start, sum_start]),
+                          np.ascontiguousarray(np.vstack([range_values, accel_values, sum_values])), size)
+        accel_gamma = np.repeat(targets.gamma, len(kept)) / np.tile(scale[kept], pcs)
+        n_range = pcs * m
+
+        # H = 2 (data + μ tie + ε energy), f from the data and the tie-breaker. Per target, the basis at every
+        # slot of its window (c_t) and the slots' channels (s_t): the data term's block is w_t c cᵀ ∘ (DᵀD)[s, s],
+        # the tie-breaker's w_t c cᵀ ∘ [s = s′] (a channel meets only itself)
+        window_start, window = _rows(p0, np.repeat(basis[:, :, None], slots, axis=2), free, padded)
+        window_points = window_start[:, None] // slots + np.arange(4)
+        channel = slot[window_points].reshape(m, 4 * slots)  # (m, 4L)
+        outer = targets.weights[:, None, None] * window[:, :, None] * window[:, None, :]
+        data = np.zeros((4 * slots, size))
+        add_blocks_to_band(data, window_start, outer * (d.T @ d)[channel[:, :, None], channel[:, None, :]])
+        tie = np.zeros_like(data)
+        add_blocks_to_band(tie, window_start, outer * (channel[:, :, None] == channel[:, None, :]))
+        mu = TIE_BREAK * _frobenius(data) / max(_frobenius(tie), 1e-300)
+        energy = _channel_energy(knots, slot, free, slots)
+        epsilon = ENERGY_RATIO * _frobenius(data) / max(_frobenius(energy), 1e-300)
+        h_band = 2.0 * (data + mu * tie + epsilon * energy)
+        h_band[0, free * slots :] = 1.0  # padding points: unconstrained, no row touches them
+
+        pulled = (d.T @ targets.values)[channel, np.arange(m)[:, None]]  # (m, 4L): Σ_j V_jt D_j at each slot's channel
+        own = (channel == targets.keys[:, None]) & (targets.keys[:, None] >= 0)
+        linear = -2.0 * targets.weights[:, None] * window * (pulled + mu * own)
+        f = np.bincount((window_start[:, None] + np.arange(4 * slots)).ravel(), weights=linear.ravel(), minlength=size)
+
+        # the ranges and the sums a float32 step inside: the files round each weight to float32
+        middle = 0.5 * (targets.lo + targets.hi).ravel()
+        lower = np.concatenate([np.minimum(targets.lo.ravel() + FLOAT32_ROOM, middle), -accel_gamma, np.full(free, -1.0)])
+        upper = np.concatenate([np.maximum(targets.hi.ravel() - FLOAT32_ROOM, middle), accel_gamma, np.full(free, 1.0 - FLOAT32_ROOM)])
+        box_lo = np.where(np.arange(size) < free * slots, 0.0, -1.0)
+        box_hi = np.ones(size)
+        half = np.maximum(0.5 * (targets.hi - targets.lo), 1e-3).ravel()
+        return cls(targets, knots, slot, free, h_band, f, rows, lower, upper, box_lo, box_hi, n_range, accel_gamma,
+                   np.repeat(np.arange(pcs), len(kept)), half)
+
+    @property
+    def n_free(self) -> int:
+        """Variables before padding (what the general backends see)."""
+        return self.n_points * self.slot.shape[1]
+
+    @property
+    def n_accel(self) -> int:
+        return len(self.accel_gamma)
+
+    def bounds(self, gamma_scale: np.ndarray | float = 1.0, widening: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+        """The rows' bounds with each PC's γ scaled (scalar or (K,)) and the ranges widened by ``widening``
+        half-widths."""
+        lower, upper = self.lower.copy(), self.upper.copy()
+        r, a = self.n_range, self.n_range + self.n_accel
+        scale = np.broadcast_to(np.asarray(gamma_scale, dtype=np.float64), (self.targets.values.shape[0],))[self.accel_pc]
+        lower[r:a], upper[r:a] = -self.accel_gamma * scale, self.accel_gamma * scale
+        lower[:r] -= widening * self.half_widths
+        upper[:r] += widening * self.half_widths
+        return lower, upper
+
+    def control_points(self, y: np.ndarray) -> np.ndarray:
+        """(n, V) every channel's control points, the fixed ones included."""
+        channels = self.targets.directions.shape[1]
+        slots = self.slot.shape[1]
+        x = np.zeros((len(self.knots) - DEGREE - 1, channels))
+        points = np.repeat(np.arange(self.n_points), slots)
+        x[points + FIXED, self.slot[: self.n_points].ravel()] = np.asarray(y)[: self.n_free]
+        return x
+
+    def hessian_sparse(self):
+        import scipy.sparse as sp
+
+        k = self.n_free
+        depth = self.h_band.shape[0]
+        diagonals = [self.h_band[d, : k - d] for d in range(min(depth, k))]
+        offsets = list(range(len(diagonals)))
+        return sp.diags(diagonals + diagonals[1:], offsets + [-o for o in offsets[1:]], shape=(k, k), format="csc")
+
+    def rows_sparse(self):
+        import scipy.sparse as sp
+
+        columns = self.rows.columns()
+        keep = (self.rows.values != 0) & (columns < self.n_free)
+        return sp.csr_matrix((self.rows.values[keep], (np.nonzero(keep)[0], columns[keep])), shape=(len(self.rows.start), self.n_free))
+
+    def hessian(self) -> np.ndarray:
+        return self.hessian_sparse().toarray()
+
+
+def _channel_energy(knots: np.ndarray, slot: np.ndarray, free: int, slots: int) -> np.ndarray:
+    """Σ_v ∫ c_v″² in the slot variables: the scalar R between points i and i + d wherever two slots hold the
+    same channel."""
+    scalar = energy_band(knots)  # (4, n), global points
+    padded = slot.shape[0]
+    band = np.zeros((4 * slots, padded * slots))
+    a, b = np.meshgrid(np.arange(slots), np.arange(slots), indexing="ij")
+    for d in range(DEGREE + 1):
+        i = np.arange(max(free - d, 0))
+        pairs = (b >= a) if d == 0 else np.ones_like(a, dtype=bool)  # the lower band: row (i+d, b) ≥ column (i, a)
+        pa, pb = a[pairs], b[pairs]
+        same = slot[i + d][:, pb] == slot[i][:, pa]  # (i, pairs)
+        rows = d * slots + pb - pa
+        columns = i[:, None] * slots + pa[None, :]
+        band[rows[None, :], columns] += np.where(same, scalar[d, i + FIXED][:, None], 0.0)
+    return band

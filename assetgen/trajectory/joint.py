@@ -1,0 +1,201 @@
+"""Solve a line's viseme channels jointly (``channels``): the policies, a checked answer, a report per PC.
+
+1. The smallest feasible scale γ*/γ of every PC's acceleration bound at once, by LP (the banded solver's LP
+   mode, HiGHS if that does not converge). One scale for all PCs: the PCs are coupled through the channels,
+   so relaxing them together keeps their ratios, the style's own.
+2. The plan, by the line's policy, as per PC (``policies``): ``relax-acceleration`` scales every γ by
+   γ*/γ·(1 + margin); ``relax-ranges`` widens every range by the smallest δ of its half-width at γ;
+   ``soft`` makes the ranges elastic; ``error`` raises. Where no γ meets the ranges (a range the convex
+   blends of the visemes cannot reach), the ranges are widened and the report says so.
+3. The banded interior point solves the QP, polished; Clarabel if its answer fails the KKT check.
+
+The acceleration rows are solved ``ACCEL_MARGIN`` inside γ_used: the files hold float32 keys, and their
+rounding, through the Hermite formula's second derivative over a frame, is ~1e-6 of γ.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InfeasibleTrajectoryError, ProblemError
+from .channels import ChannelProblem, ChannelTargets
+from .ipm import Answer, LineBatch
+from .policies import POLICIES, highs_lp
+from .qp.backends import Status
+from .solve import SOLVERS, SolveOptions, SolveReport, Trajectory, final_qps, inside
+from .spline import evaluate, second_derivative_diagonals
+
+ACCEL_MARGIN = 1e-4  # relative: how far inside γ_used the acceleration rows are solved
+FIRST_TRY_ITERATIONS = 30  # the QP at the requested γ: a feasible one converges in 15–20; an infeasible one never does
+
+
+@dataclass(frozen=True)
+class ChannelSolution:
+    """The solved channels: c_v(t) = ``BSpline(knots, control[:, v], 3)``, and each PC's projection u_j = D_j c
+    as a ``Trajectory`` with its report."""
+
+    knots: np.ndarray
+    control: np.ndarray  # (n, V)
+    trajectories: list[Trajectory]
+    gamma_scale: float  # γ_used / γ on every PC
+    policy: str
+    solver: str
+
+
+@dataclass(frozen=True)
+class _Plan:
+    scale: float  # γ_used / γ
+    widening: np.ndarray  # per range row, added to both sides
+    policy: str
+    relaxation: float
+    notes: tuple[str, ...] = ()
+
+
+def _batch(problem: ChannelProblem) -> LineBatch:
+    return LineBatch(problem, [], np.zeros((1, 0)), problem.f[None], problem.box_lo[None], problem.box_hi[None],
+                     np.asarray(problem.targets.gamma, dtype=np.float64))
+
+
+def _lp(batch: LineBatch, lower: np.ndarray, upper: np.ndarray, widen: np.ndarray) -> float:
+    t = batch.lp([0], lower[None], upper[None], widen[None])[0]
+    return float(t) if np.isfinite(t) else highs_lp(batch, 0, lower, upper, widen)
+
+
+def smallest_scale(problem: ChannelProblem, batch: LineBatch) -> float:
+    """γ*/γ: min t s.t. |D_j c″| ≤ t·γ_j on every PC, the ranges, the hull; inf if no γ meets the ranges."""
+    lower, upper = problem.bounds(0.0)
+    widen = np.zeros_like(lower)
+    widen[problem.n_range : problem.n_range + problem.n_accel] = problem.accel_gamma
+    return _lp(batch, lower, upper, widen)
+
+
+def smallest_widening(problem: ChannelProblem, batch: LineBatch, scale: float) -> float:
+    """δ in half-widths of the ranges that channels at γ·scale need (finite: c = 0 meets every γ)."""
+    lower, upper = problem.bounds(scale)
+    widen = np.zeros_like(lower)
+    widen[: problem.n_range] = problem.half_widths
+    return _lp(batch, lower, upper, widen)
+
+
+def _plan(problem: ChannelProblem, batch: LineBatch, policy: str, margin: float, line_id: str) -> _Plan:
+    none = np.zeros(problem.n_range)
+    if policy == "relax-ranges":  # its own LP says whether the ranges need widening at all
+        delta = smallest_widening(problem, batch, 1.0)
+        if np.isfinite(delta) and delta <= 0.0:
+            return _Plan(1.0, none, "none", 0.0)
+        return _widened(problem, delta, margin, (), line_id)
+    ratio = smallest_scale(problem, batch)
+    if ratio <= 1.0:
+        return _Plan(1.0, none, "none", 0.0)
+    if policy == "error":
+        if not np.isfinite(ratio):
+            raise InfeasibleTrajectoryError(f"line '{line_id}': no acceleration bound lets the viseme channels meet the ranges; "
+                                            "widen them, or use on_infeasible='relax-ranges'")
+        raise InfeasibleTrajectoryError(f"line '{line_id}': the acceleration bounds cannot be met with the ranges; they must be "
+                                        f"raised {ratio:.4g}× — raise gamma, or use on_infeasible='relax-acceleration' or 'relax-ranges'")
+    if policy == "relax-acceleration" and np.isfinite(ratio):
+        scale = ratio * (1 + margin)
+        return _Plan(scale, none, policy, scale)
+    if policy == "soft":
+        return _soft(problem, batch, line_id)
+    notes = ("no acceleration bound meets the ranges: they were widened",)
+    return _widened(problem, smallest_widening(problem, batch, 1.0), margin, notes, line_id)
+
+
+def _widened(problem: ChannelProblem, delta: float, margin: float, notes: tuple, line_id: str) -> _Plan:
+    if not np.isfinite(delta):
+        raise InfeasibleTrajectoryError(f"line '{line_id}': no widening of the ranges was found at the acceleration bound; "
+                                        "try another --solver or style")
+    delta = max(delta, 0.0) * (1 + margin) + 1e-9
+    return _Plan(1.0, delta * problem.half_widths, "relax-ranges", delta, notes)
+
+
+def _soft(problem: ChannelProblem, batch: LineBatch, line_id: str) -> _Plan:
+    """Elastic ranges, L1 penalty ρ_i ∝ w_i / half-width_i (Clarabel); the slacks become the final QP's ranges."""
+    import clarabel
+    import scipy.sparse as sp
+
+    h, g = batch.operators("sparse")
+    k, r = problem.n_free, problem.n_range
+    lower, upper = problem.bounds(1.0)
+    weights = np.tile(problem.targets.weights, problem.targets.values.shape[0])
+    rho = float(h.diagonal().mean()) * (weights + 1e-3) / problem.half_widths
+    g_range, g_rest = g[:r], g[r:]
+    eye_r = sp.identity(r, format="csr")
+    zeros_rest, zeros_k = sp.csr_matrix((g_rest.shape[0], r)), sp.csr_matrix((k, r))
+    eye_k = sp.identity(k, format="csr")
+    stack = sp.vstack([sp.hstack([g_range, -eye_r]), sp.hstack([-g_range, -eye_r]), sp.hstack([g_rest, zeros_rest]),
+                       sp.hstack([-g_rest, zeros_rest]), sp.hstack([eye_k, zeros_k]), sp.hstack([-eye_k, zeros_k]),
+                       sp.hstack([sp.csr_matrix((r, k)), -eye_r])], format="csc")
+    b = np.concatenate([upper[:r], -lower[:r], upper[r:], -lower[r:], problem.box_hi[:k], -problem.box_lo[:k], np.zeros(r)])
+    p = sp.block_diag([h, sp.identity(r) * 1e-9 * float(h.diagonal().mean())], format="csc")
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solution = clarabel.DefaultSolver(sp.triu(p, format="csc"), np.concatenate([problem.f[:k], rho]), stack, b,
+                                      [clarabel.NonnegativeConeT(len(b))], settings).solve()
+    if not str(solution.status).endswith("Solved"):
+        raise InfeasibleTrajectoryError(f"line '{line_id}': the soft policy's solve failed ({solution.status}); "
+                                        "try on_infeasible='relax-ranges'")
+    slack = np.maximum(np.asarray(solution.x)[k:], 0.0) * (1 + 1e-7) + 1e-7 * (1 + np.abs(problem.targets.values.ravel()))
+    return _Plan(1.0, slack, "soft", float(slack.sum()))
+
+
+def solve_channels(line_id: str, targets: ChannelTargets, options: SolveOptions = SolveOptions()) -> ChannelSolution:
+    """The joint QP of a line's viseme channels, planned by the policy, checked; raises for a line none solves."""
+    if options.on_infeasible not in POLICIES:
+        raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {options.on_infeasible!r}")
+    if options.solver not in SOLVERS:
+        raise ProblemError(f"line '{line_id}': unknown solver {options.solver!r}; use {', '.join(SOLVERS)}")
+    started = time.perf_counter()
+    problem = ChannelProblem.build(targets, options.knots_per_gap)
+    batch = _batch(problem)
+    solver = options.solver if options.solver in ("auto", "banded", "clarabel") else "clarabel"  # dense ones do not scale here
+    answer = None
+    if solver in ("auto", "banded"):  # most lines meet their γ: one QP, and the LP only when it fails
+        lower, upper = inside(*problem.bounds(1.0 - ACCEL_MARGIN))
+        (first,) = batch.qp([0], lower[None], upper[None], polish=False, max_iterations=FIRST_TRY_ITERATIONS)
+        if first.y is not None:
+            answer, name, chosen = first, "banded", _Plan(1.0, np.zeros(problem.n_range), "none", 0.0)
+    if answer is None:
+        chosen = _plan(problem, batch, options.on_infeasible, options.margin, line_id)
+        lower, upper = problem.bounds(chosen.scale * (1 - ACCEL_MARGIN))
+        lower[: problem.n_range] -= chosen.widening
+        upper[: problem.n_range] += chosen.widening
+        ((answer, name),) = final_qps(batch, [0], lower[None], upper[None], solver, line_id, ["viseme channels"], polish=False)
+    control = problem.control_points(answer.y)
+    elapsed = (time.perf_counter() - started) * 1000
+    trajectories = _reports(problem, control, answer, chosen, name, elapsed)
+    return ChannelSolution(problem.knots, control, trajectories, chosen.scale, chosen.policy, name)
+
+
+def _reports(problem: ChannelProblem, control: np.ndarray, answer: Answer, chosen: _Plan, solver: str,
+             elapsed_ms: float) -> list[Trajectory]:
+    """Each PC's projection u_j = D_j c and its report (the joint KKT residuals on every PC)."""
+    t = problem.targets
+    u = control @ t.directions.T  # (n, K) control points of each PC's curve
+    values = evaluate(problem.knots, u, t.times).T  # (K, m)
+    d0, d1, d2 = second_derivative_diagonals(problem.knots)
+    accel = d0[:, None] * u[:-2] + d1[:, None] * u[1:-1] + d2[:, None] * u[2:]
+    widening = chosen.widening.reshape(t.values.shape)
+    out = []
+    for j in range(len(t.gamma)):
+        errors = values[j] - t.values[j]
+        violation = max(float(np.maximum(t.lo[j] - values[j], values[j] - t.hi[j]).max(initial=0.0)), 0.0)
+        gamma_used = float(t.gamma[j] * chosen.scale)
+        notes = chosen.notes
+        if widening[j].any():
+            notes += (f"ranges widened by up to {float(widening[j].max()):.4g}",)
+        report = SolveReport(
+            status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=chosen.policy,
+            relaxation=float(chosen.relaxation), gamma_requested=float(t.gamma[j]), gamma_used=gamma_used,
+            max_abs_accel=float(np.abs(accel[:, j]).max()), max_range_violation=violation, target_errors=tuple(errors.tolist()),
+            objective=float(np.sum(t.weights * errors**2)), solve_ms=elapsed_ms / len(t.gamma),
+            envelope=(float(t.directions[j].min(initial=0.0)), float(t.directions[j].max(initial=0.0))),
+            kkt=tuple(answer.kkt.to_json().items()), notes=notes)
+        out.append(Trajectory(problem.knots, u[:, j].copy(), report))
+    return out
+
+
+__all__ = ["ACCEL_MARGIN", "ChannelSolution", "solve_channels"]

@@ -1,0 +1,84 @@
+"""The joint viseme-channel solve (the default ``visemes`` basis), measured in one run on the sample head:
+
+ordinary Spanish text through the rules front end, every shipped style, lines of about 3 s, 60 s and
+10 minutes, the policy path included (γ as the style asks). Median ms per line and per second of speech,
+the policies that fired, the interior point's iterations and the worst KKT residual; beside it, the
+per-PC solve of the same lines (the ``pcs`` basis) for scale.
+
+Run on demand:  python benchmarks/joint.py [--repeats N] [--skip-10min]
+The last line printed is a JSON object of the figures. Targets: ≤ 10 ms per 3-s line, linear in length
+(≤ 200 ms for a 60-s monologue).
+"""
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import re
+import statistics
+import time
+from pathlib import Path
+
+from assetgen.export import prepare_head
+from assetgen.speech import synthesize
+from assetgen.speech.sample_text import dialogue
+from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
+from assetgen.targets import ConstraintPreset, build_targets, channel_targets
+from assetgen.trajectory.joint import solve_channels
+from assetgen.trajectory.solve import SolveOptions, solve_line
+
+HEAD = Path(__file__).resolve().parent.parent / "sample_heads" / "mara.glb"
+LENGTHS = {"3s": (1, 12), "60s": (27, 3), "10min": (270, 1)}  # sentences of the sample dialogue, lines
+
+
+def median_ms(fn, repeats: int) -> float:
+    samples = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        fn()
+        samples.append((time.perf_counter() - started) * 1000)
+    return statistics.median(samples)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--skip-10min", action="store_true")
+    args = parser.parse_args()
+    head = prepare_head(HEAD)
+    phoneme_map = PhonemeMap.load("es-MX")
+    figures = {}
+    for style in ("normal", "emphasis", "mumble"):
+        preset = ConstraintPreset.load(style)
+        options = SolveOptions(on_infeasible=preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
+        for label, (sentences, count) in LENGTHS.items():
+            if label == "10min" and args.skip_10min:
+                continue
+            joint_ms, per_pc_ms, speech, policies, iterations, worst = [], [], 0.0, collections.Counter(), [], 0.0
+            for first in range(count):
+                keys, duration = viseme_keys(synthesize(dialogue(sentences, first * 3), "rules", "es-MX"), phoneme_map, preset.weights)
+                targets = build_targets(keys, duration, head.basis, preset)
+                problem = channel_targets(targets, head.basis)
+                solution = solve_channels("warm", problem, options)
+                repeats = 1 if label == "10min" else args.repeats
+                joint_ms.append(median_ms(lambda: solve_channels("bench", problem, options), repeats))
+                per_pc_ms.append(median_ms(lambda: solve_line("bench", targets.start, targets.end, list(targets.components), options), repeats))
+                speech += targets.end - targets.start
+                report = solution.trajectories[0].report
+                policies[report.policy_applied] += 1
+                iterations += [int(n) for n in re.findall(r"(\d+) iterations", report.native_status)]
+                worst = max(worst, max(dict(report.kkt).values()))
+            seconds = speech / count
+            entry = {"lines": count, "speech_s": round(seconds, 2), "joint_ms_per_line": round(statistics.median(joint_ms), 2),
+                     "joint_ms_per_speech_s": round(statistics.median(joint_ms) / seconds, 3),
+                     "per_pc_ms_per_line": round(statistics.median(per_pc_ms), 2), "policies": dict(policies),
+                     "iterations": max(iterations, default=0), "worst_kkt": worst}
+            figures[f"{style}_{label}"] = entry
+            print(f"{style:>8} {label:>5}: joint {entry['joint_ms_per_line']:9.2f} ms/line ({seconds:6.1f} s of speech, "
+                  f"{entry['joint_ms_per_speech_s']:.2f} ms per s); per PC {entry['per_pc_ms_per_line']:8.2f} ms; policies {dict(policies)}, "
+                  f"≤ {entry['iterations']} iterations, worst KKT {worst:.1e}", flush=True)
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()

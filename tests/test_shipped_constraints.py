@@ -1,0 +1,132 @@
+"""What ships is what was solved: a line's GLB, read back and evaluated by the glTF spec's CUBICSPLINE formula,
+projected onto the head's PCs, meets every constraint the joint solve was given — on real text, every style,
+1–12 sentences, at several rates, and for a recipe binding (one viseme = a blend of several shapes)."""
+import json
+
+import numpy as np
+import pygltflib
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from assetgen.export import ExportOptions, export_line, prepare_head
+from assetgen.speech.sample_text import dialogue
+from assetgen.trajectory.policies import half_widths
+from assetgen.visemes import NEUTRAL, VISEMES
+
+from conftest import REPO
+
+STYLES = ("normal", "emphasis", "mumble")
+FLOAT32 = 1e-6  # the files' weights are float32: ten steps of a weight near 1
+
+
+@pytest.fixture(scope="module")
+def head():
+    return prepare_head(REPO / "sample_heads" / "mara.glb")
+
+
+def read_weights(path):
+    """(times, in-tangents, values, out-tangents, interpolation) of the GLB's weights sampler, by hand."""
+    gltf = pygltflib.GLTF2().load(str(path))
+    blob = gltf.binary_blob()
+
+    def accessor(index):
+        a = gltf.accessors[index]
+        view = gltf.bufferViews[a.bufferView]
+        data = np.frombuffer(blob, dtype=np.float32, count=a.count, offset=(view.byteOffset or 0) + (a.byteOffset or 0))
+        return data.astype(np.float64)
+
+    animation = gltf.animations[0]
+    (channel,) = [c for c in animation.channels if c.target.path == "weights"]
+    sampler = animation.samplers[channel.sampler]
+    times, output = accessor(sampler.input), accessor(sampler.output)
+    if sampler.interpolation == "LINEAR":
+        values = output.reshape(len(times), -1)
+        return times, None, values, None, "LINEAR"
+    output = output.reshape(len(times), 3, -1)
+    return times, output[:, 0], output[:, 1], output[:, 2], sampler.interpolation
+
+
+def spec_cubic(t, v, a, b, grid):
+    """glTF 2.0 Appendix C: the cubic Hermite spline of the keys, at ``grid``."""
+    k = np.clip(np.searchsorted(t, grid, side="right") - 1, 0, len(t) - 2)
+    td = (t[k + 1] - t[k])[:, None]
+    s = ((grid - t[k])[:, None] / td)
+    return ((2 * s**3 - 3 * s**2 + 1) * v[k] + td * (s**3 - 2 * s**2 + s) * b[k] + (-2 * s**3 + 3 * s**2) * v[k + 1]
+            + td * (s**3 - s**2) * a[k + 1])
+
+
+def spec_second_derivative(t, v, a, b):
+    """The Hermite segments' second derivative at both ends of every segment: its extremes (it is linear)."""
+    td = np.diff(t)[:, None]
+    ends = [((12 * s - 6) * v[:-1] + td * (6 * s - 4) * b[:-1] + (-12 * s + 6) * v[1:] + td * (6 * s - 2) * a[1:]) / td**2
+            for s in (0.0, 1.0)]
+    return np.concatenate(ends)
+
+
+def check_shipped(context, out, line_id="line"):
+    """Every acceptance bound of the shipped face, from the files alone (and the head the line was made for)."""
+    report = json.loads((out / f"{line_id}.report.json").read_text())
+    head, basis, bound = context.head, context.basis, context.bound
+    t, a, v, b, interpolation = read_weights(out / f"{line_id}.glb")
+    assert interpolation == "CUBICSPLINE"
+    channels = report["channels"]
+    flat = basis.eigenvectors.reshape(basis.components, -1)
+    shapes = np.stack([flat @ head.shape(n).dense(len(head.points)).ravel() for n in channels], axis=1)  # (K, S)
+    rest, scale = np.array(report["normalisation"]["rest"]), np.array(report["normalisation"]["scale"])
+    base = flat @ (head.points - basis.mean).ravel()
+    gamma = np.array([c["gamma_used"] for c in report["components"]])
+
+    # |u″| ≤ γ_used on every PC, exactly where the Hermite pieces peak
+    accel = spec_second_derivative(t, v, a, b) @ (shapes / scale[:, None]).T
+    assert (np.abs(accel) / gamma).max() <= 1 + 1e-6
+
+    # the ranges at the targets (as the policy widened them, if it did)
+    for j, (c, solve) in enumerate(zip(report["components"], report["solve"])):
+        times = np.array([x["time"] for x in c["targets"]])
+        u = (base[j] + spec_cubic(t, v, a, b, times) @ shapes[j] - rest[j]) / scale[j]
+        lo, hi = np.array([x["lo"] for x in c["targets"]]), np.array([x["hi"] for x in c["targets"]])
+        if solve["policy_applied"] == "relax-ranges":
+            widening = half_widths(lo, hi) * solve["relaxation"]
+            lo, hi = lo - widening, hi + widening
+        assert np.all(u >= lo - FLOAT32) and np.all(u <= hi + FLOAT32), (j, np.maximum(lo - u, u - hi).max())
+
+    # every shape weight in [0, 1] on a dense grid; the visemes' own weights (Neutral the remainder) sum to ≤ 1
+    grid = np.linspace(t[0], t[-1], 40 * len(t))
+    weights = spec_cubic(t, v, a, b, grid)
+    assert weights.min() >= -FLOAT32 and weights.max() <= 1 + FLOAT32
+    recipes = {VISEMES.index(name): dict(bound.recipes[name]) for name in VISEMES}
+    blend = np.array([[recipes[i].get(n, 0.0) for n in channels] for i in range(len(VISEMES))])  # (15, S)
+    if np.allclose(blend[1:], np.eye(len(VISEMES))[1:, [VISEMES.index(n) if n in VISEMES else 0 for n in channels]]):
+        spoken = [k for k, n in enumerate(channels) if n != NEUTRAL]
+        assert weights[:, spoken].sum(axis=1).max() <= 1 + FLOAT32
+    # the joint solve's own channels are the convex weights: ≥ 0, Σ ≤ 1 at every control point
+    control = np.array(report["viseme_channels"]["coefficients"])
+    assert control.min() >= -1e-9 and control.sum(axis=0).max() <= 1 + 1e-9
+
+    # the mesh deviation is only the basis truncation
+    assert report["max_deviation_m"] <= basis.max_error.max() * head.meters_per_unit * (1 + 1e-3) + 1e-7
+    assert report["fit_deviation_m"] <= 1e-6
+    return report
+
+
+@settings(max_examples=12, deadline=None, derandomize=True)
+@given(sentences=st.integers(1, 12), first=st.integers(0, 40), style=st.sampled_from(STYLES), rate=st.sampled_from([0.75, 1.0, 1.5]))
+def test_shipped_face_meets_the_constraints(head, tmp_path_factory, sentences, first, style, rate):
+    out = tmp_path_factory.mktemp("line")
+    export_line(dialogue(sentences, first), head, out, "line", ExportOptions(formats=("glb",), style=style, rate=rate))
+    check_shipped(head, out)
+
+
+@pytest.mark.parametrize("style", STYLES)
+def test_every_style_on_a_short_and_a_long_line(head, tmp_path, style):
+    for sentences in (1, 12):
+        out = tmp_path / f"{style}{sentences}"
+        report = check_shipped(head, _export(head, out, dialogue(sentences, 3), style))
+        for pc in report["solve"]:
+            assert pc["gamma_used"] >= pc["gamma_requested"] * (1 - 1e-12)
+            assert pc["policy_applied"] in ("none", "relax-acceleration", "relax-ranges")
+
+
+def _export(context, out, text, style="normal"):
+    export_line(text, context, out, "line", ExportOptions(formats=("glb",), style=style))
+    return out
