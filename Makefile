@@ -8,7 +8,7 @@ OUT ?= out/demo
 JS_STAMP := tests/js/node_modules/.package-lock.json
 SOLVER := assetgen/trajectory/qp/_banded.so
 
-.PHONY: demo test sample-head benchmark clean js-tools
+.PHONY: demo test sample-head benchmark clean js-tools blender-tools
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -34,11 +34,22 @@ $(JS_STAMP): tests/js/package-lock.json
 
 js-tools: $(JS_STAMP)
 
+# Blender as a Python module (bpy, CPython 3.11 only, ~1 GB) in its own environment, for the Blender consumer
+# tests; without python3.11 those tests skip (never in CI).
+BLENDER_STAMP := tests/blender/.venv/.installed-$(shell cksum tests/blender/requirements.txt | cut -d' ' -f1)
+$(BLENDER_STAMP): tests/blender/requirements.txt
+	@if command -v python3.11 >/dev/null; then python3.11 -m venv tests/blender/.venv && \
+	tests/blender/.venv/bin/python -m pip install --quiet -r tests/blender/requirements.txt && \
+	rm -f tests/blender/.venv/.installed-* && touch $@; \
+	else echo "python3.11 not found: Blender consumer tests will be skipped"; fi
+
+blender-tools: $(BLENDER_STAMP)
+
 # the banded trajectory solver, rebuilt in place when its C source changes (pip install builds it too)
 $(SOLVER): assetgen/trajectory/qp/banded.c $(STAMP)
 	$(BIN)/python hatch_build.py
 
-test: $(STAMP) $(SOLVER) js-tools
+test: $(STAMP) $(SOLVER) js-tools blender-tools
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
 
 sample-head: $(STAMP)

@@ -7,13 +7,13 @@ exported as they are. Two bases:
   channels are what the joint solve (``trajectory.joint``) solved: each viseme weight is a cubic B-spline
   inside the convex hull of the artist's visemes, and each shape weight is a fixed linear blend of them
   (the binding's recipes), so a B-spline too, in [0, 1] at every t.
-- ``pcs`` (exact per-PC): PC j becomes two targets ±κ s_j e_j with weights max(0, ±u_j(t))/κ, where u_j is
-  the normalised trajectory (``targets``), so base + Σ = mean + E b(t) exactly. Each weight is a piece
-  of the cubic u_j or zero.
+- ``pcs`` (exact per-PC): PC j becomes two targets ±κ s_j e_j, where u_j is the normalised trajectory
+  (``targets``). Their weights are the B-splines of u_j's control points split by sign, max(0, ±X)/κ:
+  both ≥ 0, smooth, and their difference is u_j/κ, so base + Σ = mean + E b(t) exactly.
 
-Either way the keys are the curves' own values and derivatives (glTF CUBICSPLINE) at every knot, every
-zero crossing (pcs) and every frame of ``fps``, so the spec's Hermite formula reproduces the B-spline
-exactly, and a consumer that drops the tangents and sets its own (Blender's importer) still lands close.
+Either way the keys are the curves' own values and derivatives (glTF CUBICSPLINE) at every knot and every
+frame of ``fps``, so the spec's Hermite formula reproduces the B-spline exactly, and a consumer that drops
+the tangents and sets its own handles (Blender's importer) lands within 1e-5 of it.
 """
 from __future__ import annotations
 
@@ -94,7 +94,7 @@ def resampled(curves: Curves, fps: float) -> Curves:
 
 
 def key_times(knots: np.ndarray, fps: float, extra: np.ndarray = np.zeros(0)) -> np.ndarray:
-    """Every distinct knot, the ``extra`` times (zero crossings) and every frame at ``fps`` from the first knot;
+    """Every distinct knot, the ``extra`` times and every frame at ``fps`` from the first knot;
     a frame within ``KEY_GAP`` frames of a knot yields to it, so no Hermite segment is so short that float32
     rounding of its keys shows in its second derivative. Strictly increasing in float32."""
     breaks = np.unique(np.concatenate([np.unique(knots), extra]))
@@ -152,28 +152,17 @@ def _build_pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
 
 
 def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: LineTargets, fps: float) -> Curves:
-    from scipy.interpolate import BSpline, PPoly  # the pcs basis only: a slow import
-
-    pieces = [PPoly.from_spline(BSpline(tr.knots, tr.coefficients, 3)) for tr in trajectories]
-    roots = np.unique(np.concatenate([[r for r in piece.roots(extrapolate=False) if targets.start < r < targets.end]
-                                      for piece in pieces]))
-    times = key_times(trajectories[0].knots, fps, roots)
-    values = np.stack([p(times) for p in pieces], axis=1) / PCS_HEADROOM
-    slopes = np.stack([p.derivative()(times) for p in pieces], axis=1) / PCS_HEADROOM
-    # which side of zero u lies just before and after each key: its sign, or at a zero crossing its slope's
-    at_root = np.abs(values) <= 1e-6  # weights are O(1); a key this close to zero is a crossing
-    after = np.where(at_root, np.sign(slopes), np.sign(values))
-    before = np.where(at_root, -np.sign(slopes), np.sign(values))
-    weights, tin, tout = [], [], []
-    for sign in (1.0, -1.0):  # pc_pos carries the positive part, pc_neg the negative part
-        weights.append(np.maximum(sign * values, 0.0))
-        tin.append(np.where(sign * before > 0, sign * slopes, 0.0))
-        tout.append(np.where(sign * after > 0, sign * slopes, 0.0))
-    order = np.arange(2 * basis.components).reshape(2, -1).T.ravel()  # pc1_pos, pc1_neg, pc2_pos, ...
-    weights, tin, tout = (np.concatenate(a, axis=1)[:, order] for a in (weights, tin, tout))
-    clipped = float(max(weights.max(initial=0.0) - 1.0, 0.0))
+    knots = trajectories[0].knots  # a line's components share one knot vector
+    control = np.stack([tr.coefficients for tr in trajectories], axis=1) / PCS_HEADROOM  # (n, K) of u_j / κ
+    # the control points split by sign: pc_pos = Σ max(X, 0) B, pc_neg = Σ max(−X, 0) B. Both are cubic
+    # B-splines ≥ 0 (the convex hull again), with no kink where u crosses 0, and pos − neg = u / κ exactly
+    split = np.stack([np.maximum(control, 0.0), np.maximum(-control, 0.0)], axis=2).reshape(len(control), -1)  # pc1_pos, pc1_neg, …
+    times = key_times(knots, fps)
+    raw = evaluate(knots, split, times)
+    slopes = derivative(knots, split, times)
+    clipped = float(max(raw.max(initial=0.0) - 1.0, 0.0))
     rig = pcs_rig(head, basis)
-    return Curves(tuple(rig.shape_names), times, np.clip(weights, 0.0, 1.0), tin, tout, rig, 0.0, clipped)
+    return Curves(tuple(rig.shape_names), times, np.clip(raw, 0.0, 1.0), slopes, slopes.copy(), rig, 0.0, clipped)
 
 
 def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:

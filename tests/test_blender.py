@@ -1,0 +1,47 @@
+"""Blender (bpy 5, its own glTF importer) plays the exported lines as the glTF spec says they play, for both
+bases and for LINEAR keys: its importer sets its own Bezier handles from the neighbouring keys rather than the
+file's tangents, so this is what the keys at every frame are for."""
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from assetgen.export import ExportOptions, export_line
+from test_shipped_constraints import read_weights, spec_cubic
+
+from conftest import REPO
+
+BLENDER_PYTHON = REPO / "tests" / "blender" / ".venv" / "bin" / "python"
+PROBE = REPO / "tests" / "blender" / "probe.py"
+TEXT = "Hola, ¿cómo estás? Mamá come mangos con pan."
+
+
+def blender_plays(path: Path, times: np.ndarray) -> tuple[list[str], np.ndarray]:
+    if not BLENDER_PYTHON.exists():
+        if os.environ.get("CI"):
+            pytest.fail("Blender (bpy) is missing in CI: make blender-tools")
+        pytest.skip("Blender (bpy) not installed: make blender-tools")
+    out = subprocess.run([str(BLENDER_PYTHON), str(PROBE), str(path), ",".join(f"{t:.9f}" for t in times)],
+                         capture_output=True, text=True, timeout=300)
+    lines = [line for line in out.stdout.splitlines() if line.startswith("BLENDER_PROBE ")]
+    assert lines, out.stderr[-2000:]
+    played = json.loads(lines[0].removeprefix("BLENDER_PROBE "))
+    return played["names"], np.array(played["values"])
+
+
+@pytest.mark.parametrize("basis,interpolation", [("visemes", "cubic"), ("pcs", "cubic"), ("visemes", "linear")])
+def test_blender_plays_the_spec_values(tmp_path, basis, interpolation):
+    report = export_line(TEXT, REPO / "sample_heads" / "mara.glb", tmp_path, "line",
+                         ExportOptions(formats=("glb",), basis=basis, interpolation=interpolation))
+    t, a, v, b, kind = read_weights(tmp_path / "line.glb")
+    probe = np.linspace(0.0, report["duration"], 500)
+    names, played = blender_plays(tmp_path / "line.glb", probe)
+    assert names == report["channels"]
+    if kind == "CUBICSPLINE":
+        spec = spec_cubic(t, v, a, b, probe)
+    else:
+        spec = np.stack([np.interp(probe, t, v[:, c]) for c in range(v.shape[1])], axis=1)
+    assert np.abs(played - spec).max() <= 1e-3
