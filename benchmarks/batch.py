@@ -91,24 +91,23 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
     import orjson
 
     from assetgen.atomic import write_bytes
-    from assetgen.curves import CurveOptions, fitted_cubic, line_curves
-    from assetgen.export import prepare_head
+    from assetgen.curves import CurveOptions, line_curves
+    from assetgen.export import prepare_head, solve_utterance_channels
     from assetgen.formats import gltf as gltf_format
     from assetgen.formats import usd as usd_format
-    from assetgen.trajectory.solve import SolveOptions, solve_line
     from assetgen.speech import synthesize
-    from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-    from assetgen.targets import ConstraintPreset, build_targets
+    from assetgen.speech.visemes_map import PhonemeMap
+    from assetgen.targets import ConstraintPreset
 
     context = prepare_head(folder / "mara.glb")
     preset = ConstraintPreset.load("normal")
     head_layer = usd_format.write(context.head, folder / "floor.head.usdc")
     times = []
     for k in range(count):
-        keys, duration = viseme_keys(synthesize(SENTENCES[k % len(SENTENCES)], "rules", "es-MX", 1.0), PhonemeMap.load("es-MX"), preset.weights)
-        targets = build_targets(keys, duration, context.basis, preset)
-        trajectories = solve_line("f", targets.start, targets.end, list(targets.components), SolveOptions(knots_per_gap=preset.knots_per_gap))
-        curves = fitted_cubic(line_curves(trajectories, context.head, context.basis, context.bound, targets, CurveOptions()))
+        utterance = synthesize(SENTENCES[k % len(SENTENCES)], "rules", "es-MX", 1.0)
+        targets, channels = solve_utterance_channels(utterance, PhonemeMap.load("es-MX"), context.basis, preset, "f")
+        trajectories = channels.trajectories
+        curves = line_curves(trajectories, context.head, context.basis, context.bound, targets, CurveOptions(), channels)
         report = {"components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist()} for t in trajectories]}
         started = time.perf_counter()
         gltf_format.write_line(curves.rig, curves, "f", folder / "floor.glb")
@@ -121,19 +120,23 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lines", type=int, default=1000)
+    parser.add_argument("--jobs", default="1,2", help="the --jobs values to bake at, e.g. 2")
     args = parser.parse_args()
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         shutil.copy(REPO / "sample_heads" / "mara.glb", folder / "mara.glb")
         path = script(folder, args.lines)
-        for jobs in (1, 2):
+        for jobs in [int(j) for j in args.jobs.split(",")]:
             r = run(path, folder / f"out{jobs}", jobs)
             figures[f"jobs_{jobs}"] = {"lines_per_s": args.lines / r["seconds"], "real_time_factor": r["duration"] / r["seconds"],
                                        "peak_pss_mb": r["peak_pss_mb"], "peak_rss_mb": r["peak_rss_mb"], "seconds": r["seconds"]}
             f = figures[f"jobs_{jobs}"]
             print(f"--jobs {jobs}: {f['lines_per_s']:.1f} lines/s, {f['real_time_factor']:.0f}x real time, peak memory {f['peak_pss_mb']:.0f} MB "
                   f"(PSS, all processes; largest process RSS {f['peak_rss_mb']:.0f} MB), {f['seconds']:.1f} s", flush=True)
+        if "jobs_1" not in figures:
+            print(json.dumps(figures))
+            return
         script(folder, args.lines, changed=True)
         r = run(path, folder / "out2", 2)
         figures["one_changed_line_s"] = r["seconds"]

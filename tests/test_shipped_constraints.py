@@ -130,3 +130,19 @@ def test_every_style_on_a_short_and_a_long_line(head, tmp_path, style):
 def _export(context, out, text, style="normal"):
     export_line(text, context, out, "line", ExportOptions(formats=("glb",), style=style))
     return out
+
+
+def test_a_recipe_binding_ships_the_solved_face(tmp_path):
+    """ARKit shapes: each viseme is a recipe of several shapes, so every shape weight is a blend of the solved
+    channels; the face the file plays still meets every constraint and every weight stays in [0, 1]."""
+    from assetgen.formats import gltf as gltf_format
+    from conftest import tiny_head
+    from test_binding import ARKIT_MOUTH
+
+    path = gltf_format.write(tiny_head(ARKIT_MOUTH, n_points=120, seed=3), tmp_path / "arkit.glb")
+    context = prepare_head(path)
+    assert context.bound.binding.name == "arkit"
+    out = tmp_path / "line"
+    export_line(dialogue(2, 5), context, out, "line", ExportOptions(formats=("glb",)))
+    report = check_shipped(context, out)
+    assert len(report["channels"]) > 14  # shapes, not visemes

@@ -35,6 +35,25 @@ def _bands(ax, spans: np.ndarray) -> None:
         ax.axvspan(a, b, color=PHONE_BANDS[k % 2], zorder=0, lw=0)
 
 
+def _channels_panel(ax, joint, t: np.ndarray, spans: np.ndarray) -> None:
+    """The viseme weights c_v(t) the file plays (Neutral is the remainder), each named at its peak."""
+    from ..visemes import VISEMES
+
+    _bands(ax, spans)
+    weights = BSpline(joint.knots, joint.control, 3)(t)
+    for v in range(weights.shape[1]):
+        peak = int(np.argmax(weights[:, v]))
+        if weights[peak, v] < 0.05:
+            continue
+        ax.plot(t, weights[:, v], color=f"C{v % 10}", lw=1.1, zorder=3)
+        ax.text(t[peak], weights[peak, v] + 0.03, VISEMES[1 + v], ha="center", va="bottom", fontsize=6, color=f"C{v % 10}")
+    ax.set_ylim(-0.02, 1.18)
+    ax.set_ylabel("viseme\nweights", fontsize=8, rotation=0, ha="right", va="center")
+    ax.text(1.005, 0.5, "what the file plays;\nNeutral = 1 − Σ", transform=ax.transAxes, va="center", fontsize=7)
+    ax.tick_params(labelsize=6.5, labelbottom=False)
+    ax.grid(alpha=0.25)
+
+
 def write_curves_plot(line: ReportLine, path: Path | str, options: PlotOptions = PlotOptions()) -> Path:
     """Write the curves plot PNG (atomically) and return its path.
 
@@ -54,11 +73,16 @@ def write_curves_plot(line: ReportLine, path: Path | str, options: PlotOptions =
     # a fixed page width in inches, the pixels from the dpi: the layout and its fonts scale with the size
     dpi = options.width / PAGE_WIDTH_IN
     fig = Figure(figsize=(PAGE_WIDTH_IN, options.height / dpi), dpi=dpi)
-    # one column: every panel shares the time axis at the same place on the page, under the phones
-    grid = fig.add_gridspec(k + 2, 1, height_ratios=[0.5] + [1.0] * k + [2.2], hspace=0.1, left=0.06, right=0.9,
-                            top=0.95, bottom=0.05)
+    # one column: every panel shares the time axis at the same place on the page, under the phones; the
+    # visemes basis adds the channels the file plays, between the PCs and the accelerations
+    joint = line.solved_channels
+    extra = [] if joint is None else [1.8]
+    grid = fig.add_gridspec(k + 2 + len(extra), 1, height_ratios=[0.5] + [1.0] * k + extra + [2.2], hspace=0.1, left=0.06,
+                            right=0.9, top=0.95, bottom=0.05)
     phones_ax = fig.add_subplot(grid[0])
-    accel_ax = fig.add_subplot(grid[k + 1], sharex=phones_ax)
+    accel_ax = fig.add_subplot(grid[k + 1 + len(extra)], sharex=phones_ax)
+    if joint is not None:
+        _channels_panel(fig.add_subplot(grid[k + 1], sharex=phones_ax), joint, t, spans)
     colours = [f"C{j}" for j in range(k)]
     for j, (trajectory, component) in enumerate(zip(line.trajectories, line.components)):
         ax = fig.add_subplot(grid[1 + j], sharex=phones_ax)
