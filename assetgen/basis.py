@@ -25,9 +25,11 @@ FORMAT_VERSION = 1
 
 @dataclass(frozen=True)
 class BasisOptions:
-    """components: number of principal components kept (the paper uses 8)."""
+    """components: number of principal components kept (the paper uses 8). up_to: keep fewer when the
+    visemes span fewer dimensions (what a bake wants); else that is an error (``assetgen basis --components``)."""
 
     components: int = 8
+    up_to: bool = False
 
 
 @dataclass(frozen=True)
@@ -157,6 +159,8 @@ def compute_basis(head: HeadRig, bound: BoundVisemes, options: BasisOptions = Ba
     tolerance = s.max(initial=0.0) * max(flat.shape) * np.finfo(float).eps
     rank = int(np.count_nonzero(s > tolerance))
     k = options.components
+    if options.up_to and rank >= 1:
+        k = min(k, rank)  # a head with 5 mouth shapes (VRM's A I U E O) spans 5 dimensions: all of them
     if k < 1 or k > rank:
         raise BasisError(
             f"{head.label}: {k} components requested but the 15 viseme meshes span only {rank} "

@@ -2,7 +2,10 @@
 
 A binding gives each viseme a recipe (blendshape name -> weight). Names match loosely, so one template
 serves many exporters: ``jawOpen``, ``JawOpen``, ``blendShape1.jawOpen``, ``ns:jaw_open`` and
-``mouthStretchLeft`` / ``mouthStretch_L`` / ``mouth_stretch_l`` are the same name.
+``mouthStretchLeft`` / ``mouthStretch_L`` / ``mouth_stretch_l`` are the same name. Failing that, a name
+matches a shape whose words hold the name's words in a row with a prefix or suffix around them
+(Rocketbox's ``h_expressions.AE_AA_h`` for ``AE_AA``); such affix matches rank a binding below one that
+needs none.
 """
 from __future__ import annotations
 
@@ -52,6 +55,7 @@ class BoundVisemes:
     binding: VisemeBinding
     recipes: dict[str, tuple[tuple[str, float], ...]]
     missing: dict[str, tuple[str, ...]]
+    affixed: int = 0  # names matched only with a prefix or suffix around them
 
     @property
     def bound(self) -> list[str]:
@@ -73,18 +77,36 @@ class BoundVisemes:
         return out
 
 
+def _words(name: str) -> tuple[str, ...]:
+    return tuple(w for w in re.split(r"[^a-z0-9]+", name.lower()) if w)
+
+
+def _affixed(wanted: str, words: dict[str, tuple[str, ...]]) -> list[str]:
+    """The shapes whose words hold ``wanted``'s words in a row (with words before or after them)."""
+    key = _words(wanted)
+    if not key:
+        return []
+    return [name for name, have in words.items()
+            if len(have) > len(key) and any(have[i : i + len(key)] == key for i in range(len(have) - len(key) + 1))]
+
+
 def bind(head: HeadRig, binding: VisemeBinding) -> BoundVisemes:
-    """Resolve a binding's names against a head's shapes (exact name first, then the loose key)."""
+    """Resolve a binding's names against a head's shapes (exact name, then the loose key, then with affixes)."""
     exact = set(head.shape_names)
     loose: dict[str, list[str]] = {}
     for name in head.shape_names:
         loose.setdefault(normalize_name(name), []).append(name)
+    words = {name: _words(name) for name in head.shape_names}
     recipes: dict[str, tuple[tuple[str, float], ...]] = {}
     missing: dict[str, tuple[str, ...]] = {}
+    affixed = 0
     for viseme in VISEMES:
         resolved, absent = [], []
         for wanted, weight in binding.recipes[viseme].items():
             matches = [wanted] if wanted in exact else loose.get(normalize_name(wanted), [])
+            if not matches:
+                matches = _affixed(wanted, words)
+                affixed += len(matches) == 1
             if len(matches) == 1:
                 resolved.append((matches[0], float(weight)))
             else:
@@ -93,7 +115,7 @@ def bind(head: HeadRig, binding: VisemeBinding) -> BoundVisemes:
             missing[viseme] = tuple(absent)
         else:
             recipes[viseme] = tuple(resolved)
-    return BoundVisemes(binding, recipes, missing)
+    return BoundVisemes(binding, recipes, missing, affixed)
 
 
 def shipped_bindings() -> list[VisemeBinding]:
@@ -104,14 +126,15 @@ def shipped_bindings() -> list[VisemeBinding]:
 def resolve_binding(head: HeadRig, binding: Path | str | None = None) -> BoundVisemes:
     """The binding for a head: the given file, or the best shipped one.
 
-    Auto-detection prefers a complete binding, then the fewest recipe terms (a head with both viseme
-    shapes and ARKit shapes is driven by its visemes). The result may be incomplete: call
+    Auto-detection prefers a complete binding, then the fewest names matched only with affixes, then the
+    fewest recipe terms (a head with both viseme shapes and ARKit shapes is driven by its visemes). The
+    result may be incomplete: call
     ``require_complete`` before using it to build a basis.
     """
     if binding is not None:
         return bind(head, VisemeBinding.load(binding))
     candidates = [bind(head, b) for b in shipped_bindings()]
-    return min(candidates, key=lambda c: (len(c.missing), c.binding.terms(), c.binding.name))
+    return min(candidates, key=lambda c: (len(c.missing), c.affixed, c.binding.terms(), c.binding.name))
 
 
 def require_complete(bound: BoundVisemes, head: HeadRig, tried_auto: bool) -> BoundVisemes:

@@ -164,7 +164,7 @@ def cmd_export(args: argparse.Namespace) -> int:
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
-                            mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver)
+                            mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh)
     report = export_line(args.text, args.head, args.out, args.id, options)
     for output in report["outputs"].values():
         print(f"wrote {Path(args.out) / output['path']}")
@@ -303,6 +303,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--style", default="normal", help="constraint style: normal, emphasis, mumble or a preset file")
     p.add_argument("--rate", type=float, default=1.0)
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
+    p.add_argument("--mesh", help="the head's mesh when its file holds several (default: the largest that binds the visemes)")
     p.add_argument("--mp3", action="store_true", help="also write ID.mp3 for glTF's KHR_audio_emitter (when there is audio)")
     p.add_argument("--lods", metavar="R,R,...", help="levels of detail as vertex fractions, e.g. 1.0,0.5,0.25")
     p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help="trajectory QP solver (default auto)")

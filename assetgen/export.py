@@ -15,7 +15,7 @@ import orjson
 
 from .atomic import write_bytes
 from .audio import encode_mp3, padded
-from .basis import compute_basis
+from .basis import BasisOptions, compute_basis
 from .binding import require_complete, resolve_binding
 from .curves import CurveOptions, line_curves, pcs_rig, resampled
 from .errors import AssetgenError
@@ -50,6 +50,7 @@ class ExportOptions:
     style: str = "normal"
     rate: float = 1.0
     binding: str | None = None
+    mesh: str | None = None  # the head's mesh when its file holds several (else the face: the largest binding mesh)
     on_infeasible: str | None = None  # overrides the style's policy
     solver: str = "auto"  # the trajectory QP solver (trajectory.solve.SOLVERS)
     lods: tuple[float, ...] = ()  # vertex fractions of the levels of detail, e.g. (1.0, 0.5, 0.25); () = the head only
@@ -97,10 +98,11 @@ class HeadContext:
         return self.lod_chains[key]
 
 
-def prepare_head(head_path: Path | str, binding: str | None = None) -> HeadContext:
-    head = read_head(head_path)
+def prepare_head(head_path: Path | str, binding: str | None = None, mesh: str | None = None) -> HeadContext:
+    """Read (the ``mesh`` of) a head, bind its visemes and reduce them: what every line of it needs."""
+    head = read_head(head_path, mesh=mesh)
     bound = require_complete(resolve_binding(head, binding), head, tried_auto=binding is None)
-    return HeadContext(head, bound, compute_basis(head, bound))
+    return HeadContext(head, bound, compute_basis(head, bound, BasisOptions(up_to=True)))
 
 
 def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, rate: float,
@@ -157,7 +159,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     """
     _check(options)
     out_dir = Path(out_dir)
-    context = head if isinstance(head, HeadContext) else prepare_head(head, options.binding)
+    context = head if isinstance(head, HeadContext) else prepare_head(head, options.binding, options.mesh)
     head, bound, basis = context.head, context.bound, context.basis
     preset = ConstraintPreset.load(options.style)
     if utterance is None:

@@ -78,3 +78,22 @@ def test_missing_neutral_and_bad_manifest(tmp_path):
 def test_polygons_and_negative_indices(tmp_path):
     _write_obj(tmp_path / "quad.obj", [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], faces="f -4 -3 -2 -1\n")
     assert read_head(tmp_path / "quad.obj").faces.tolist() == [[0, 1, 2], [0, 2, 3]]
+
+
+def test_a_folder_finds_its_neutral_by_name(tmp_path):
+    """ICT-FaceKit names its neutral generic_neutral_mesh.obj; a DCC export may say head_base.obj."""
+    from assetgen.formats import read_head
+
+    for neutral in ("generic_neutral_mesh.obj", "head_base.obj"):
+        folder = tmp_path / neutral.split(".")[0]
+        folder.mkdir()
+        _write_obj(folder / neutral, [(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+        _write_obj(folder / "jawOpen.obj", [(0, 0, 0), (1, 0, 0), (0, 1.5, 0)])
+        head = read_head(folder)
+        assert head.shape_names == ["jawOpen"] and head.mesh_name == neutral.split(".")[0]
+    both = tmp_path / "both"
+    both.mkdir()
+    for name in ("a_neutral.obj", "b_neutral.obj"):
+        _write_obj(both / name, [(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+    with pytest.raises(HeadImportError, match="several files could be the neutral mesh"):
+        read_head(both)

@@ -70,6 +70,10 @@ def check_shipped(context, out, line_id="line"):
     t, a, v, b, interpolation = read_weights(out / f"{line_id}.glb")
     assert interpolation == "CUBICSPLINE"
     channels = report["channels"]
+    # the file animates every target of the mesh, in the mesh's order: the channels' columns
+    assert v.shape[1] == len(head.shapes)
+    columns = [head.shape_names.index(n) for n in channels]
+    a, v, b = a[:, columns], v[:, columns], b[:, columns]
     flat = basis.eigenvectors.reshape(basis.components, -1)
     shapes = np.stack([flat @ head.shape(n).dense(len(head.points)).ravel() for n in channels], axis=1)  # (K, S)
     rest, scale = np.array(report["normalisation"]["rest"]), np.array(report["normalisation"]["scale"])

@@ -158,13 +158,16 @@ def _choose_mesh(doc: _Document, name: str | None) -> int:
 
     bindings = shipped_bindings()
 
-    def score(i: int) -> tuple[int, int, int]:
+    def score(i: int) -> tuple[int, int, int, int]:
         mesh = meshes[i]
         names = _target_names(mesh, len(mesh.primitives[0].targets))
         probe = HeadRig(points=np.zeros((1, 3)), faces=np.zeros((0, 3), np.int64),
                         shapes=tuple(BlendShape(n, np.zeros(0, np.int64), np.zeros((0, 3))) for n in dict.fromkeys(names)))
         bound = max(15 - len(bind(probe, b).missing) for b in bindings)
-        return (bound, len(names), -i)
+        # of the meshes binding as many visemes (an avatar's head, teeth and eyes share its targets), the face is
+        # the largest: never an eye
+        vertices = sum(doc.gltf.accessors[p.attributes.POSITION].count for p in mesh.primitives if p.attributes.POSITION is not None)
+        return (bound, vertices, len(names), -i)
 
     return max(with_targets, key=score)
 
@@ -420,7 +423,18 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
         return len(doc["accessors"]) - 1
 
     exact = interpolation == "cubic" and curves.in_tangents is not None
-    output = (np.stack([curves.in_tangents, curves.weights, curves.out_tangents], axis=1) if exact else curves.weights).astype(np.float32)
+    # a sampler holds every morph target of the mesh, in the mesh's order (glTF 2.0 §5.7: output count =
+    # keys × targets): the shapes no channel drives stay at 0
+    columns = [head.shape_names.index(name) for name in curves.channels]
+
+    def every_target(values: np.ndarray) -> np.ndarray:
+        out = np.zeros((len(values), len(head.shapes)))
+        out[:, columns] = values
+        return out
+
+    parts = [curves.in_tangents, curves.weights, curves.out_tangents] if exact else [curves.weights]
+    output = np.stack([every_target(p) for p in parts], axis=1) if exact else every_target(curves.weights)
+    output = output.astype(np.float32)
     if not (np.isfinite(output).all() and np.isfinite(curves.times).all()):
         raise ValueError(f"{path}: animation values are not finite")  # a solver bug: never write it
     sampler = {"input": accessor(curves.times.astype(np.float32), bounds=True), "output": accessor(output.ravel()),

@@ -122,9 +122,16 @@ def _folder_entries(folder: Path) -> tuple[Path, dict[str, Path], float, str]:
         return _manifest_entries(folder / MANIFEST)
     files = sorted(p for p in folder.iterdir() if p.suffix.lower() == ".obj")
     neutral = next((p for p in files if p.name.lower() in NEUTRAL_NAMES), None)
+    if neutral is None:  # ICT-FaceKit's generic_neutral_mesh.obj, a DCC's head_base.obj: one such name, no doubt
+        named = [p for p in files if "neutral" in p.stem.lower() or re.search(r"(^|[^a-z])base($|[^a-z])", p.stem.lower())]
+        if len(named) > 1:
+            raise HeadImportError(f"{folder}: several files could be the neutral mesh ({', '.join(p.name for p in named)}); "
+                                  f"rename the neutral to neutral.obj, or add a {MANIFEST} manifest")
+        neutral = named[0] if named else None
     if neutral is None:
         found = ", ".join(p.name for p in files[:8]) or "no .obj files"
-        raise HeadImportError(f"{folder}: no neutral mesh; name it neutral.obj (or base.obj), or add a {MANIFEST} manifest (found: {found})")
+        raise HeadImportError(f"{folder}: no neutral mesh; name it neutral.obj (any name with 'neutral' or 'base' in it), "
+                              f"or add a {MANIFEST} manifest (found: {found})")
     return neutral, {p.stem: p for p in files if p != neutral}, 1.0, "Y"
 
 
