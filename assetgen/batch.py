@@ -1,6 +1,7 @@
 """Bake a whole dialogue script: every line to its folder, heads once, re-baking only what changed.
 
-Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``lines/ID/ID.glb``
+Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``heads/NAME.glb`` (the head
+with every line as a named clip, for engines), ``lines/ID/ID.glb``
 (and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
 line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
 the style preset, the phoneme map, any audio and timing files, the assetgen version): an unchanged line
@@ -24,6 +25,7 @@ from . import __version__
 from .atomic import write_text
 from .errors import AssetgenError, SchemaError
 from .export import ExportOptions, HeadContext, export_line, prepare_head
+from .formats import gltf as gltf_format
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
 from .progress import Progress
@@ -388,6 +390,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         if not digests.current(dialogue, key):
             usd_format.write_dialogue(dialogue, usd_lines, fps)
             digests.made(dialogue, key)
+    _write_head_clips(out, manifest, by_id, digests)
     digests.save()
     failed = manifest["summary"]["failed"]
     return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
@@ -479,6 +482,22 @@ def _run_on_dask(address: str, timeout: float, pending: list[LineJob], out: Path
 
 def _ratios(job: LineJob) -> tuple[float, ...]:
     return tuple(float(r) for r in job.settings["lods"] or ())
+
+
+def _write_head_clips(out: Path, manifest: dict, by_id: dict, digests) -> None:
+    """``heads/NAME.glb``: each head (per basis and levels) with every baked line as a named clip, rewritten only
+    when one of its lines changed."""
+    groups: dict[Path, list[tuple[str, Path, str]]] = {}
+    for entry in manifest["lines"]:
+        if entry["status"] == "baked" and "glb" in entry["outputs"]:
+            job = by_id[entry["id"]]
+            glb = entry["outputs"]["glb"]
+            groups.setdefault(_head_layer_path(out, job).with_suffix(".glb"), []).append((job.id, out / glb["path"], glb["sha256"]))
+    for path, lines in sorted(groups.items()):
+        key = hashlib.sha256(repr([(i, h) for i, _, h in lines]).encode()).hexdigest()
+        if not digests.current(path, key):
+            gltf_format.write_clips(path, [(i, p) for i, p, _ in lines])
+            digests.made(path, key)
 
 
 def _rig_key(job: LineJob) -> str:

@@ -7,8 +7,10 @@ import pytest
 from assetgen.export import ExportOptions, export_line, prepare_head
 from assetgen.formats import gltf as gltf_format
 
-from conftest import SAMPLE_SHAPES, tiny_head
+from conftest import REPO, SAMPLE_SHAPES, tiny_head
 from validators import assert_valid_gltf
+
+REPO_HEAD = REPO / "sample_heads" / "mara.glb"
 
 
 def test_a_head_with_unbound_shapes_animates_every_target(tmp_path):
@@ -69,7 +71,12 @@ def _avatar(tmp_path):
     head = tiny_head(OCULUS_SHAPES, n_points=150, seed=5)
     for name, n, scale in (("EyeLeft", 20, 0.01), ("Wolf3D_Head", 150, 1.0), ("Wolf3D_Teeth", 40, 0.2)):
         part = head if n == 150 else tiny_head(OCULUS_SHAPES, n_points=n, seed=n)
-        doc.mesh(name, part.points, part.faces, {s.name: s.dense(n) * scale for s in part.shapes})
+        targets = {s.name: s.dense(n) * scale for s in part.shapes}
+        doc.mesh(name, part.points, part.faces, targets)
+        primitive = doc.gltf.meshes[-1].primitives[0]
+        _bounds(doc.gltf.accessors[primitive.attributes.POSITION], part.points.astype(np.float32))
+        for target, deltas in zip(primitive.targets, targets.values()):
+            _bounds(doc.gltf.accessors[target.POSITION], deltas.astype(np.float32))
     return doc.save(tmp_path / "avatar.glb")
 
 
@@ -82,3 +89,146 @@ def test_automatic_mesh_choice_takes_the_face_not_an_eye(tmp_path):
     out = tmp_path / "out"
     export_line("Hola.", path, out, "line", ExportOptions(formats=("glb",), mesh="Wolf3D_Teeth"))
     assert json.loads((out / "line.report.json").read_text())["channels"]
+
+
+def _png() -> bytes:
+    import io
+
+    from PIL import Image
+
+    buffer = io.BytesIO()
+    Image.new("RGB", (4, 4), (200, 150, 120)).save(buffer, format="PNG")
+    return buffer.getvalue()
+
+
+def _textured_avatar(tmp_path, external: bool = False, compressed: bool = False):
+    """A skinned, textured avatar of three meshes (eyes first) sharing Oculus targets; its image embedded, or
+    (``external``) a .gltf whose buffer and image are files beside it; ``compressed``: meshopt + quantized."""
+    import pygltflib
+    from gltf_builder import Doc
+    from test_binding import OCULUS_SHAPES
+
+    doc = Doc()
+    head = tiny_head(OCULUS_SHAPES, n_points=150, seed=5)
+    for name, n, scale in (("EyeLeft", 20, 0.01), ("Wolf3D_Head", 150, 1.0), ("Wolf3D_Teeth", 40, 0.2)):
+        part = head if n == 150 else tiny_head(OCULUS_SHAPES, n_points=n, seed=n)
+        targets = {s.name: s.dense(n) * scale for s in part.shapes}
+        doc.mesh(name, part.points, part.faces, targets, quantize=compressed, meshopt_rows=compressed, skinned=name == "Wolf3D_Head")
+        primitive = doc.gltf.meshes[-1].primitives[0]
+        _bounds(doc.gltf.accessors[primitive.attributes.POSITION], part.points.astype(np.float32))
+        for target, deltas in zip(primitive.targets, targets.values()):
+            stored = np.round(deltas / 0.1 * 32767) if compressed else deltas.astype(np.float32)  # integers: their raw values
+            _bounds(doc.gltf.accessors[target.POSITION], stored)
+        if name == "Wolf3D_Head":
+            primitive.attributes.TEXCOORD_0 = doc.accessor(part.uvs.astype(np.float32), "VEC2")
+            primitive.attributes.JOINTS_0 = doc.accessor(np.zeros((n, 4), np.uint16), "VEC4")
+            primitive.attributes.WEIGHTS_0 = doc.accessor(np.tile(np.float32([1, 0, 0, 0]), (n, 1)), "VEC4")
+            primitive.material = 0
+    image = pygltflib.Image(mimeType="image/png", bufferView=doc.view(_png())) if not external else pygltflib.Image(uri="skin.png")
+    doc.gltf.images.append(image)
+    doc.gltf.samplers.append(pygltflib.Sampler())
+    doc.gltf.textures.append(pygltflib.Texture(source=0, sampler=0))
+    doc.gltf.materials.append(pygltflib.Material(name="skin", pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
+        baseColorTexture=pygltflib.TextureInfo(index=0))))
+    path = doc.save(tmp_path / "avatar.glb")
+    if not external:
+        return path
+    # the same document as .gltf + .bin + .png
+    gltf = pygltflib.GLTF2().load(str(path))
+    (tmp_path / "avatar.bin").write_bytes(gltf.binary_blob())
+    (tmp_path / "skin.png").write_bytes(_png())
+    gltf.buffers[0].uri = "avatar.bin"
+    gltf.set_binary_blob(None)
+    gltf.save_json(str(tmp_path / "avatar.gltf"))
+    return tmp_path / "avatar.gltf"
+
+
+def _bounds(accessor, values: np.ndarray) -> None:
+    accessor.min, accessor.max = values.min(axis=0).astype(float).tolist(), values.max(axis=0).astype(float).tolist()
+
+
+def _counts(gltf) -> dict:
+    return {k: len(getattr(gltf, k)) for k in ("nodes", "meshes", "skins", "materials", "textures", "images", "samplers")}
+
+
+@pytest.mark.parametrize("kind", ["embedded", "external", "compressed"])
+def test_an_avatar_comes_back_whole_with_its_lips_moving(tmp_path, kind):
+    import pygltflib
+
+    source = _textured_avatar(tmp_path, external=kind == "external", compressed=kind == "compressed")
+    out = tmp_path / "out"
+    report = export_line("Hola, mamá.", source, out, "line", ExportOptions(formats=("glb",)))
+    before = pygltflib.GLTF2().load(str(source))
+    after = pygltflib.GLTF2().load(str(out / "line.glb"))
+    assert _counts(after) == _counts(before)
+    assert [n.name for n in after.nodes] == [n.name for n in before.nodes]
+    assert after.nodes[[n.name for n in after.nodes].index("Wolf3D_Head")].skin is not None
+    assert set(after.extensionsRequired or []) == set(before.extensionsRequired or [])
+    assert after.images[0].bufferView is not None and after.images[0].uri is None  # the file stands alone
+    # every mesh carrying the targets is driven: the head, the teeth and the eye
+    (animation,) = after.animations
+    driven = sorted(after.nodes[c.target.node].name for c in animation.channels)
+    assert driven == ["EyeLeft", "Wolf3D_Head", "Wolf3D_Teeth"]
+    assert report["channels"]
+    validation = assert_valid_gltf(out / "line.glb")
+    assert validation["issues"]["numErrors"] == 0
+
+
+def test_threejs_plays_the_clip_on_every_animated_mesh(tmp_path):
+    from test_validate import probe
+
+    source = _avatar(tmp_path)
+    out = tmp_path / "out"
+    report = export_line("Hola, mamá.", source, out, "line", ExportOptions(formats=("glb",)))
+    times = [0.3, 0.6, report["duration"] / 2]
+    played = probe(out / "line.glb", *times)
+    assert set(played["meshes"]) == {"EyeLeft", "Wolf3D_Head", "Wolf3D_Teeth"}
+    head, teeth = np.array(played["meshes"]["Wolf3D_Head"]), np.array(played["meshes"]["Wolf3D_Teeth"])
+    assert head.max() > 0.3 and np.allclose(head, teeth, atol=1e-6)  # the teeth follow the same weights
+
+
+def test_an_invalid_animation_is_never_written(tmp_path, monkeypatch):
+    """The fast check runs before the file is written: a sampler short of the mesh's targets (what ICT-FaceKit's
+    57 targets got before) is an error naming the file and the check, and leaves no file."""
+    from assetgen.atomic import OutputError
+    from assetgen.formats import gltf
+
+    real = gltf._add_animation
+
+    def short(doc, blob, curves, name, interpolation, audio, nodes, path):  # the old bug: the channels only
+        real(doc, blob, curves, name, interpolation, audio, [(n, list(curves.channels[:-1])) for n, _ in nodes], path)
+    monkeypatch.setattr(gltf, "_add_animation", short)
+    with pytest.raises(OutputError, match=r"line\.glb: the file would be invalid glTF \(/animations/0/channels/0: sampler 0 holds"):
+        export_line("Hola.", REPO_HEAD, tmp_path, "line", ExportOptions(formats=("glb",)))
+    assert not (tmp_path / "line.glb").exists()
+
+
+def test_a_two_avatar_script_bakes_one_clip_file_per_head(tmp_path):
+    """heads/NAME.glb: each avatar whole, with every one of its lines as an animation named by the line's id, as
+    engines import clips; the Khronos validator finds no error and three.js lists the clips."""
+    import shutil
+
+    from assetgen.batch import bake
+    from test_validate import probe
+
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    shutil.copy(REPO_HEAD, folder / "mara.glb")
+    shutil.copy(_avatar(tmp_path), folder / "avatar.glb")
+    (folder / "duo.yaml").write_text(
+        "schema_version: 1\nheads: {mara: mara.glb, wolf: avatar.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\nlines:\n"
+        "  - {id: m1, text: 'Hola.'}\n  - {id: w1, speaker: wolf, text: 'Buenos días.'}\n"
+        "  - {id: m2, text: '¿Cómo estás?'}\n  - {id: w2, speaker: wolf, text: 'Muy bien, mamá.'}\n", encoding="utf-8")
+    out = tmp_path / "out"
+    bake(folder / "duo.yaml", out)
+    for head, ids in (("mara", ["m1", "m2"]), ("wolf", ["w1", "w2"])):
+        path = out / "heads" / f"{head}.glb"
+        assert_valid_gltf(path)
+        played = probe(path, 0.2)
+        assert [c["name"] for c in played["clips"]] == ids
+        line = probe(out / "lines" / ids[0] / f"{ids[0]}.glb", 0.2)
+        assert np.allclose(played["influences"], line["influences"], atol=1e-6)  # clip 0 plays as the line's own file
+    assert (out / "dialogue.usda").is_file()
+    before = (out / "heads" / "wolf.glb").stat().st_mtime_ns
+    bake(folder / "duo.yaml", out)  # nothing changed: nothing rewritten
+    assert (out / "heads" / "wolf.glb").stat().st_mtime_ns == before

@@ -22,4 +22,4 @@ def test_wheel_install_finds_schemas_and_templates(tmp_path):
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=tmp_path,
                          env={"PYTHONPATH": str(target), "PATH": ""}).stdout.splitlines()
     assert out[0].startswith(str(target)) and out[1].startswith(str(target / "assetgen" / "_data"))
-    assert out[2] == "['arkit', 'oculus', 'sample_head']"
+    assert out[2] == "['arkit', 'character_creator', 'oculus', 'rocketbox', 'sample_head', 'vrm', 'vroid']"

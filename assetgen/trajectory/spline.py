@@ -9,6 +9,8 @@ test): importing scipy.interpolate takes 0.4 s, which was most of a one-line re-
 from __future__ import annotations
 
 
+import functools
+
 import numpy as np
 
 DEGREE = 3
@@ -103,12 +105,17 @@ def second_derivative_map(knots: np.ndarray) -> np.ndarray:
     return d2
 
 
+@functools.lru_cache(maxsize=8)
+def _pairs(width: int) -> tuple[np.ndarray, np.ndarray]:
+    return np.tril_indices(width)
+
+
 def add_to_band(band: np.ndarray, rows_first: np.ndarray, rows_values: np.ndarray, weights: np.ndarray) -> None:
     """band += Rᵀ diag(weights) R for rows R given as (first column, consecutive values): lower band
     storage, band[d, j] = M[j + d, j]."""
     width = rows_values.shape[1]
     n = band.shape[1]
-    a, b = np.tril_indices(width)  # the pairs a ≥ b of each row's outer product
+    a, b = _pairs(width)  # the pairs a ≥ b of each row's outer product
     columns = rows_first[:, None] + b[None, :]
     products = weights[:, None] * rows_values[:, a] * rows_values[:, b]
     keep = (rows_first[:, None] + a[None, :] < n) & (columns >= 0)
@@ -120,7 +127,7 @@ def add_blocks_to_band(band: np.ndarray, first: np.ndarray, blocks: np.ndarray) 
     """band += Σ_r the symmetric (W, W) ``blocks[r]`` placed at rows and columns first[r] …: lower band storage."""
     width = blocks.shape[1]
     n = band.shape[1]
-    a, b = np.tril_indices(width)
+    a, b = _pairs(width)
     columns = first[:, None] + b[None, :]
     keep = (first[:, None] + a[None, :] < n) & (columns >= 0)
     flat = (a - b)[None, :] * n + columns

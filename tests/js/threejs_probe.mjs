@@ -4,7 +4,8 @@
 //
 // Prints JSON: {"morphTargetDictionary": {name: index}, "clips": [{"name", "duration"}],
 // "influences": [[...] per requested time]} for the first mesh with morph targets, the influences
-// sampled by an AnimationMixer playing the first clip once (held at its last key after the end).
+// sampled by an AnimationMixer playing the first clip once (held at its last key after the end), and
+// "meshes": {mesh name: [[...] per requested time]} for every mesh with morph targets.
 // Only self-contained GLBs without textures are supported: no DOM, no image decoding.
 import { readFile } from "node:fs/promises";
 import { AnimationMixer, LoopOnce } from "three";
@@ -22,8 +23,12 @@ const data = bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.byteL
 const gltf = await new Promise((resolve, reject) => new GLTFLoader().parse(data, "", resolve, reject));
 
 let mesh = null;
+const morphed = [];
 gltf.scene.traverse((object) => {
-  if (mesh === null && object.isMesh && object.morphTargetInfluences?.length) mesh = object;
+  if (object.isMesh && object.morphTargetInfluences?.length) {
+    if (mesh === null) mesh = object;
+    morphed.push(object);
+  }
 });
 if (mesh === null) {
   process.stderr.write(`${file}: no mesh with morph targets\n`);
@@ -32,6 +37,11 @@ if (mesh === null) {
 
 const clips = gltf.animations.map((clip) => ({ name: clip.name, duration: clip.duration }));
 const influences = [];
+const meshes = Object.fromEntries(morphed.map((m) => [m.name, []]));
+const record = () => {
+  influences.push(Array.from(mesh.morphTargetInfluences));
+  for (const m of morphed) meshes[m.name].push(Array.from(m.morphTargetInfluences));
+};
 if (gltf.animations.length) {
   const mixer = new AnimationMixer(gltf.scene);
   const action = mixer.clipAction(gltf.animations[0]);
@@ -40,10 +50,10 @@ if (gltf.animations.length) {
   for (const t of times) {
     action.reset().play(); // a clamped LoopOnce action stays paused; each time starts afresh
     mixer.setTime(Number(t));
-    influences.push(Array.from(mesh.morphTargetInfluences));
+    record();
   }
 } else {
-  for (const _ of times) influences.push(Array.from(mesh.morphTargetInfluences));
+  for (const _ of times) record();
 }
 
-process.stdout.write(JSON.stringify({ morphTargetDictionary: mesh.morphTargetDictionary, clips, influences }));
+process.stdout.write(JSON.stringify({ morphTargetDictionary: mesh.morphTargetDictionary, clips, influences, meshes }));

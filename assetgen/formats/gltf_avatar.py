@@ -1,0 +1,135 @@
+"""A glTF avatar passed through whole: the input document, every node, mesh, skin, material, texture, image,
+animation and extension kept as they are, ready for a line's animation to be added (``gltf.write_line``).
+
+Buffers become one binary chunk: the GLB's own, then data URIs and external ``.bin`` files, each 16-byte
+aligned (buffer views and EXT_meshopt_compression views are re-pointed into it). External images are copied
+into it as buffer views, so the output stands alone wherever it is written. Compressed data stays compressed:
+EXT_meshopt_compression views and their fallback buffers, and KHR_mesh_quantization accessors, are kept with
+the same required extensions (decoding them would grow the file several-fold and lose nothing a consumer
+that reads the input cannot read).
+"""
+from __future__ import annotations
+
+import base64
+import copy
+import struct
+from pathlib import Path
+
+import orjson
+
+from ..errors import HeadImportError
+
+ALIGN = 16
+IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp", ".ktx2": "image/ktx2"}
+_CACHE: dict[tuple[str, int, int], tuple[dict, bytes, list[dict]]] = {}
+
+
+def is_avatar(path: Path | None) -> bool:
+    return path is not None and Path(path).suffix.lower() in (".glb", ".gltf") and Path(path).is_file()
+
+
+def glb_chunks(path: Path, data: bytes) -> tuple[dict, bytes | None]:
+    """(JSON document, BIN chunk or None) of a .glb's bytes; a .gltf's JSON and None."""
+    if data[:4] != b"glTF":
+        return orjson.loads(data), None
+    length = struct.unpack_from("<I", data, 8)[0]
+    offset, doc, blob = 12, None, None
+    while offset + 8 <= min(length, len(data)):
+        size, kind = struct.unpack_from("<II", data, offset)
+        chunk = data[offset + 8 : offset + 8 + size]
+        if kind == 0x4E4F534A:
+            doc = orjson.loads(chunk)
+        elif kind == 0x004E4942 and blob is None:
+            blob = bytes(chunk)
+        offset += 8 + size
+    if doc is None:
+        raise HeadImportError(f"{path}: a GLB without a JSON chunk; re-export the avatar")
+    return doc, blob
+
+
+def _read_uri(path: Path, uri: str, what: str) -> bytes:
+    if uri.startswith("data:"):
+        return base64.b64decode(uri.split(",", 1)[1])
+    try:
+        return (path.parent / uri).read_bytes()
+    except OSError as error:
+        raise HeadImportError(f"{path}: {what} '{uri}' cannot be read ({error.strerror}); keep it beside the file") from None
+
+
+def avatar_document(path: Path) -> tuple[dict, bytearray, list[dict]]:
+    """(document without ``buffers``, the merged binary chunk, the buffers after it) of the avatar at ``path``:
+    a fresh copy each call (the caller adds its animation), read once per file version."""
+    path = Path(path)
+    stat = path.stat()
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    if key not in _CACHE:
+        if len(_CACHE) >= 4:
+            _CACHE.pop(next(iter(_CACHE)))
+        _CACHE[key] = _merged(path)
+    doc, blob, extra = _CACHE[key]
+    return copy.deepcopy(doc), bytearray(blob), copy.deepcopy(extra)
+
+
+def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
+    doc, glb_blob = glb_chunks(path, path.read_bytes())
+    merged = bytearray()
+    where: dict[int, int] = {}  # old buffer → its offset in the merged chunk
+    kept: dict[int, int] = {}  # old buffer (a meshopt fallback, no data) → its new index after the chunk
+    extra: list[dict] = []
+    for i, buffer in enumerate(doc.get("buffers", [])):
+        if "uri" not in buffer and glb_blob is not None and i == 0:
+            data = glb_blob[: buffer.get("byteLength", len(glb_blob))]
+        elif "uri" in buffer:
+            data = _read_uri(path, buffer["uri"], "buffer")
+        else:  # no data of its own: EXT_meshopt_compression's fallback, decoded by the consumer
+            kept[i] = 1 + len(extra)
+            extra.append({k: v for k, v in buffer.items() if k != "uri"})
+            continue
+        merged.extend(b"\0" * (-len(merged) % ALIGN))
+        where[i] = len(merged)
+        merged.extend(data)
+    for view in doc.get("bufferViews", []):
+        _repoint(view, where, kept)
+        meshopt = view.get("extensions", {}).get("EXT_meshopt_compression")
+        if meshopt is not None:
+            _repoint(meshopt, where, kept)
+    for image in doc.get("images", []):
+        uri = image.get("uri")
+        if uri is None or uri.startswith("data:"):
+            continue
+        data = _read_uri(path, uri, "image")
+        merged.extend(b"\0" * (-len(merged) % ALIGN))
+        doc.setdefault("bufferViews", []).append({"buffer": 0, "byteOffset": len(merged), "byteLength": len(data)})
+        merged.extend(data)
+        image.pop("uri")
+        image["bufferView"] = len(doc["bufferViews"]) - 1
+        image.setdefault("mimeType", IMAGE_TYPES.get(Path(uri).suffix.lower(), "image/png"))
+    doc.pop("buffers", None)
+    return doc, bytes(merged), extra
+
+
+def _repoint(view: dict, where: dict[int, int], kept: dict[int, int]) -> None:
+    old = view.get("buffer", 0)
+    if old in where:
+        view["buffer"] = 0
+        view["byteOffset"] = view.get("byteOffset", 0) + where[old]
+    else:
+        view["buffer"] = kept[old]
+
+
+def animated_nodes(doc: dict, channels: tuple[str, ...]) -> list[tuple[int, list[str]]]:
+    """(node, its mesh's target names) for every node whose mesh carries any of ``channels``: the head, the
+    teeth, the tongue, the eyes."""
+    wanted = set(channels)
+    out = []
+    for index, node in enumerate(doc.get("nodes", [])):
+        if "mesh" not in node:
+            continue
+        mesh = doc["meshes"][node["mesh"]]
+        primitives = mesh.get("primitives") or [{}]
+        count = len(primitives[0].get("targets", []))
+        names = (mesh.get("extras") or {}).get("targetNames") or (primitives[0].get("extras") or {}).get("targetNames")
+        names = [str(n) for n in names] if names else [f"target_{i}" for i in range(count)]
+        if count and len(names) == count and wanted & set(names):
+            out.append((index, names))
+    return out
