@@ -1,7 +1,8 @@
 """Bake a whole dialogue script: every line to its folder, heads once, re-baking only what changed.
 
 Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``heads/NAME.glb`` (the head
-with every line as a named clip, for engines), ``lines/ID/ID.glb``
+with every line as a named clip, for engines), ``dialogue.usda`` and ``dialogue.flat.usdc`` (its timeline with
+the value clips baked into time samples), ``lines/ID/ID.glb``
 (and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
 line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
 the style preset, the phoneme map, any audio and timing files, the assetgen version): an unchanged line
@@ -386,10 +387,13 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         fps = max(float(j.settings["fps"]) for j in jobs)
         # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
         key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
-        dialogue = out / "dialogue.usda"
+        dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
         if not digests.current(dialogue, key):
             usd_format.write_dialogue(dialogue, usd_lines, fps)
             digests.made(dialogue, key)
+        if not digests.current(flat, key):
+            usd_format.write_flat_dialogue(dialogue, flat)
+            digests.made(flat, key)
     _write_head_clips(out, manifest, by_id, digests)
     digests.save()
     failed = manifest["summary"]["failed"]

@@ -1,7 +1,7 @@
 """Validate exported files with the real consumers' validators plus the checks those validators lack.
 
 USD (.usd/.usda/.usdc/.usdz) runs every ``pxr.UsdValidation`` validator; glTF (.glb/.gltf) runs the
-Khronos glTF validator under node (``tests/js/validate_gltf.mjs``). Neither checks blendshape counts,
+Khronos glTF validator under node (``validate_gltf.mjs``, shipped with the package; see ``node_modules``). Neither checks blendshape counts,
 point-index ranges, per-sample weight lengths, morph-target name counts or where audio lives
 (DESIGN.md §7–8), so the checks below do. Own checks have stable ``USD_*`` / ``GLTF_*`` codes; where a
 third-party validator restates one of them (missing metersPerUnit, a sampler count), only ours is
@@ -61,9 +61,11 @@ SEVERITIES = ("error", "warning", "info")
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
 GLTF_SUFFIXES = (".glb", ".gltf")
 VALIDATOR_ENV = "ASSETGEN_GLTF_VALIDATOR"
-DEFAULT_VALIDATOR_SCRIPT = Path(__file__).resolve().parents[1] / "tests" / "js" / "validate_gltf.mjs"
+DEFAULT_VALIDATOR_SCRIPT = Path(__file__).resolve().with_name("validate_gltf.mjs")  # ships with the package
+NODE_MODULES_ENV = "ASSETGEN_NODE_MODULES"  # a node_modules folder holding gltf-validator
 VALIDATOR_TIMEOUT_S = 600
-UNAVAILABLE = "Khronos validator not available: install node and run npm ci --prefix tests/js"
+UNAVAILABLE = ("Khronos validator not available: install node and `npm install -g gltf-validator` (or set "
+               f"{NODE_MODULES_ENV} to a node_modules folder holding it; in a checkout, npm ci --prefix tests/js)")
 
 
 class ValidationToolError(AssetgenError):
@@ -112,7 +114,7 @@ def validate_file(path: Path | str, validator_script: Path | str | None = None) 
     ----------
     path : a .usd/.usda/.usdc/.usdz or .glb/.gltf file.
     validator_script : the node script that runs the Khronos validator (default: ``$ASSETGEN_GLTF_VALIDATOR``,
-        else ``tests/js/validate_gltf.mjs`` of the checkout this module lives in).
+        else the ``validate_gltf.mjs`` shipped with the package, with gltf-validator from ``node_modules()``).
 
     Returns
     -------
@@ -473,15 +475,37 @@ def _resolve_script(validator_script: Path | str | None) -> tuple[Path, bool]:
     return DEFAULT_VALIDATOR_SCRIPT, False
 
 
+_NPM_ROOT: list = []
+
+
+def node_modules() -> Path | None:
+    """The node_modules folder that holds gltf-validator: ``$ASSETGEN_NODE_MODULES``, a checkout's
+    ``tests/js/node_modules``, or npm's global root (``npm install -g gltf-validator``); None if none does."""
+    candidates = [Path(os.environ[NODE_MODULES_ENV])] if os.environ.get(NODE_MODULES_ENV) else []
+    candidates.append(Path(__file__).resolve().parents[1] / "tests" / "js" / "node_modules")
+    if not _NPM_ROOT:
+        npm = shutil.which("npm")
+        try:
+            root = subprocess.run([npm, "root", "-g"], capture_output=True, text=True, timeout=30).stdout.strip() if npm else ""
+        except (OSError, subprocess.TimeoutExpired):
+            root = ""
+        _NPM_ROOT.append(Path(root) if root else None)
+    if _NPM_ROOT[0] is not None:
+        candidates.append(_NPM_ROOT[0])
+    return next((c for c in candidates if (c / "gltf-validator").is_dir()), None)
+
+
 def _khronos(path: Path, validator_script: Path | str | None) -> list[Issue]:
     script, chosen = _resolve_script(validator_script)
     if chosen and not script.is_file():
         raise ValidationToolError(f"glTF validator script {script} does not exist; fix the path (or unset {VALIDATOR_ENV})")
     node = shutil.which("node")
-    if node is None or not script.is_file() or (not chosen and not (script.parent / "node_modules" / "gltf-validator").is_dir()):
+    modules = node_modules()
+    if node is None or not script.is_file() or (not chosen and modules is None):
         return [Issue("warning", "KHRONOS_VALIDATOR_UNAVAILABLE", UNAVAILABLE)]
+    env = {**os.environ, **({NODE_MODULES_ENV: str(modules)} if modules is not None else {})}
     try:
-        run = subprocess.run([node, str(script), str(path)], capture_output=True, text=True, timeout=VALIDATOR_TIMEOUT_S)
+        run = subprocess.run([node, str(script), str(path)], capture_output=True, text=True, timeout=VALIDATOR_TIMEOUT_S, env=env)
     except subprocess.TimeoutExpired:
         raise ValidationToolError(f"{path}: the Khronos validator ({script}) ran longer than {VALIDATOR_TIMEOUT_S} s") from None
     if run.returncode != 0:

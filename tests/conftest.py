@@ -71,3 +71,17 @@ def require_module(name: str, hint: str):
         if os.environ.get("CI"):
             pytest.fail(f"{name} is missing in CI: {hint}")
         pytest.skip(f"{name} not installed: {hint}")
+
+
+def script_folder(tmp_path: Path, script: str, heads: dict[str, Path] | None = None) -> Path:
+    """A script folder: the heads copied in (the sample head as mara.glb by default) and ``script`` as
+    scene.yaml; returns the script's path."""
+    import shutil
+
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    for name, source in (heads or {"mara.glb": REPO / "sample_heads" / "mara.glb"}).items():
+        shutil.copy(source, folder / name)
+    path = folder / "scene.yaml"
+    path.write_text(script, encoding="utf-8")
+    return path

@@ -7,7 +7,7 @@ import pytest
 from assetgen.export import ExportOptions, export_line, prepare_head
 from assetgen.formats import gltf as gltf_format
 
-from conftest import REPO, SAMPLE_SHAPES, tiny_head
+from conftest import REPO, SAMPLE_SHAPES, script_folder, tiny_head
 from validators import assert_valid_gltf
 
 REPO_HEAD = REPO / "sample_heads" / "mara.glb"
@@ -206,21 +206,15 @@ def test_an_invalid_animation_is_never_written(tmp_path, monkeypatch):
 def test_a_two_avatar_script_bakes_one_clip_file_per_head(tmp_path):
     """heads/NAME.glb: each avatar whole, with every one of its lines as an animation named by the line's id, as
     engines import clips; the Khronos validator finds no error and three.js lists the clips."""
-    import shutil
-
     from assetgen.batch import bake
     from test_validate import probe
 
-    folder = tmp_path / "scene"
-    folder.mkdir()
-    shutil.copy(REPO_HEAD, folder / "mara.glb")
-    shutil.copy(_avatar(tmp_path), folder / "avatar.glb")
-    (folder / "duo.yaml").write_text(
-        "schema_version: 1\nheads: {mara: mara.glb, wolf: avatar.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\nlines:\n"
-        "  - {id: m1, text: 'Hola.'}\n  - {id: w1, speaker: wolf, text: 'Buenos días.'}\n"
-        "  - {id: m2, text: '¿Cómo estás?'}\n  - {id: w2, speaker: wolf, text: 'Muy bien, mamá.'}\n", encoding="utf-8")
+    script = script_folder(tmp_path, "schema_version: 1\nheads: {mara: mara.glb, wolf: avatar.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\n"
+                   "lines:\n  - {id: m1, text: 'Hola.'}\n  - {id: w1, speaker: wolf, text: 'Buenos días.'}\n"
+                   "  - {id: m2, text: '¿Cómo estás?'}\n  - {id: w2, speaker: wolf, text: 'Muy bien, mamá.'}\n",
+                   {"mara.glb": REPO_HEAD, "avatar.glb": _avatar(tmp_path)})
     out = tmp_path / "out"
-    bake(folder / "duo.yaml", out)
+    bake(script, out)
     for head, ids in (("mara", ["m1", "m2"]), ("wolf", ["w1", "w2"])):
         path = out / "heads" / f"{head}.glb"
         assert_valid_gltf(path)
@@ -230,5 +224,5 @@ def test_a_two_avatar_script_bakes_one_clip_file_per_head(tmp_path):
         assert np.allclose(played["influences"], line["influences"], atol=1e-6)  # clip 0 plays as the line's own file
     assert (out / "dialogue.usda").is_file()
     before = (out / "heads" / "wolf.glb").stat().st_mtime_ns
-    bake(folder / "duo.yaml", out)  # nothing changed: nothing rewritten
+    bake(script, out)  # nothing changed: nothing rewritten
     assert (out / "heads" / "wolf.glb").stat().st_mtime_ns == before

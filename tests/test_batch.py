@@ -12,7 +12,7 @@ import pytest
 from assetgen.batch import BakeOptions, BatchError, bake
 from assetgen.errors import SchemaError
 
-from conftest import REPO, require_module
+from conftest import REPO, require_module, script_folder
 
 SCENE = REPO / "templates" / "scenes" / "cafe.yaml"
 
@@ -157,15 +157,11 @@ def test_dialogue_timeline_plays_lines_back_to_back(tmp_path):
     from validators import usd_errors
 
     require_module("espeakng_loader", "pip install 'assetgen[speech]'")
-    folder = tmp_path / "scene"
-    folder.mkdir()
-    shutil.copy(REPO / "sample_heads" / "mara.glb", folder / "mara.glb")
-    (folder / "duo.yaml").write_text(
-        "schema_version: 1\nheads: {ana: mara.glb, ben: mara.glb}\ndefaults: {head: ana, formats: [usdc]}\nlines:\n"
-        "  - {id: a1, text: 'Hola, Ben.', backend: espeak}\n  - {id: b1, speaker: ben, text: 'Buenos días.'}\n"
-        "  - {id: a2, text: '¿Cómo estás?'}\n", encoding="utf-8")
+    script = script_folder(tmp_path, "schema_version: 1\nheads: {ana: mara.glb, ben: mara.glb}\ndefaults: {head: ana, formats: [usdc]}\nlines:\n"
+                   "  - {id: a1, text: 'Hola, Ben.', backend: espeak}\n  - {id: b1, speaker: ben, text: 'Buenos días.'}\n"
+                   "  - {id: a2, text: '¿Cómo estás?'}\n")
     out = tmp_path / "out"
-    bake(folder / "duo.yaml", out)
+    bake(script, out)
     stage = Usd.Stage.Open(str(out / "dialogue.usda"))
     lines = {i: Usd.Stage.Open(str(out / "lines" / i / f"{i}.usdc")) for i in ("a1", "b1", "a2")}
     frames = {i: int(s.GetEndTimeCode()) for i, s in lines.items()}

@@ -12,7 +12,7 @@ import pytest
 from assetgen.export import ExportOptions, export_line
 from test_shipped_constraints import read_weights, spec_cubic
 
-from conftest import REPO
+from conftest import REPO, script_folder
 
 BLENDER_PYTHON = REPO / "tests" / "blender" / ".venv" / "bin" / "python"
 PROBE = REPO / "tests" / "blender" / "probe.py"
@@ -45,3 +45,41 @@ def test_blender_plays_the_spec_values(tmp_path, basis, interpolation):
     else:
         spec = np.stack([np.interp(probe, t, v[:, c]) for c in range(v.shape[1])], axis=1)
     assert np.abs(played - spec).max() <= 1e-3
+
+
+def blender_usd(path: Path, frames: list[int]) -> dict:
+    if not BLENDER_PYTHON.exists():
+        if os.environ.get("CI"):
+            pytest.fail("Blender (bpy) is missing in CI: make blender-tools")
+        pytest.skip("Blender (bpy) not installed: make blender-tools")
+    out = subprocess.run([str(BLENDER_PYTHON), str(REPO / "tests" / "blender" / "probe_usd.py"), str(path), ",".join(map(str, frames))],
+                         capture_output=True, text=True, timeout=300)
+    lines = [line for line in out.stdout.splitlines() if line.startswith("BLENDER_USD_PROBE ")]
+    assert lines, out.stderr[-2000:]
+    return json.loads(lines[0].removeprefix("BLENDER_USD_PROBE "))["meshes"]
+
+
+def test_blender_plays_the_flattened_timeline(tmp_path):
+    """dialogue.flat.usdc: Blender's USD import, which ignores value clips, plays every speaker's timeline as
+    usd-core composes dialogue.usda (each head still between its own lines)."""
+    from pxr import Usd
+
+    from assetgen.batch import bake
+
+    script = script_folder(tmp_path, "schema_version: 1\nheads: {ana: mara.glb, ben: mara.glb}\ndefaults: {head: ana, formats: [usdc]}\nlines:\n"
+                   "  - {id: a1, text: 'Hola, Ben.'}\n  - {id: b1, speaker: ben, text: 'Buenos días, mamá.'}\n"
+                   "  - {id: a2, text: '¿Cómo estás?'}\n")
+    out = tmp_path / "out"
+    bake(script, out)
+    composed = Usd.Stage.Open(str(out / "dialogue.usda"))
+    end = int(composed.GetEndTimeCode())
+    frames = list(range(0, end + 1, max(1, end // 40)))
+    played = blender_usd(out / "dialogue.flat.usdc", frames)
+    for speaker in ("ana", "ben"):
+        (key,) = [k for k in played if k.startswith(f"Timeline/{speaker}/")]
+        anim = composed.GetPrimAtPath(f"/Timeline/{speaker}/Skel/Anim")
+        names = list(anim.GetAttribute("blendShapes").Get())
+        expected = np.array([list(anim.GetAttribute("blendShapeWeights").Get(f)) for f in frames])
+        got = np.array(played[key]["values"])[:, [played[key]["names"].index(n) for n in names]]
+        assert np.abs(got - expected).max() <= 1e-6
+        assert expected.max() > 0.5  # the speaker does talk

@@ -423,13 +423,15 @@ def test_khronos_unavailable_is_a_warning_not_a_pass(tmp_path, monkeypatch):
     assert [(i.severity, i.message) for i in report.issues if i.code == "KHRONOS_VALIDATOR_UNAVAILABLE"] == [("warning", UNAVAILABLE)]
 
 
-def test_khronos_package_missing_beside_a_chosen_script(tmp_path, monkeypatch):
-    node = need_js_package("gltf-validator")
-    assert node
-    script = shutil.copy(JS / "validate_gltf.mjs", tmp_path / "validate_gltf.mjs")  # no node_modules beside it
+def test_a_chosen_script_gets_the_validator_package(tmp_path, monkeypatch):
+    """A script elsewhere (no node_modules beside it) still finds gltf-validator: the folder is passed to it."""
+    from assetgen.validate import DEFAULT_VALIDATOR_SCRIPT
+
+    need_js_package("gltf-validator")
+    script = shutil.copy(DEFAULT_VALIDATOR_SCRIPT, tmp_path / "validate_gltf.mjs")
     monkeypatch.setenv("ASSETGEN_GLTF_VALIDATOR", str(script))
     report = validate_file(write_head(tiny_head(), tmp_path / "h.glb"))
-    assert "KHRONOS_VALIDATOR_UNAVAILABLE" in codes(report, "warning")
+    assert "KHRONOS_VALIDATOR_UNAVAILABLE" not in codes(report, "warning") and not report.errors
 
 
 def test_broken_validator_script_raises(tmp_path):

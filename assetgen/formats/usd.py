@@ -364,6 +364,18 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
     return path
 
 
+def write_flat_dialogue(dialogue: Path, path: Path) -> Path:
+    """``dialogue`` composed and flattened into one layer: every reference, the selected line and every value
+    clip resolved into time samples, for viewers without value clips (Blender 5's USD import keeps
+    ``/Timeline``'s heads still otherwise). Larger, since it holds every head's mesh."""
+    stage = Usd.Stage.Open(str(dialogue))
+    flat = stage.Flatten()
+    flat.documentation = f"{Path(dialogue).name} flattened: value clips baked into time samples"  # no absolute path
+    with atomic_path(Path(path)) as temp:
+        flat.Export(str(temp))
+    return Path(path)
+
+
 def _timeline(layer: Sdf.Layer, where: str, lines: list[DialogueLine], firsts: dict, fps: float) -> float:
     """Author ``/Timeline``; returns its last time code. Line k starts where line k−1 ends."""
     starts, start = {}, 0.0
