@@ -1,7 +1,8 @@
 """Bake a whole dialogue script: every line to its folder, heads once, re-baking only what changed.
 
 Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``heads/NAME.glb`` (the head
-with every line as a named clip, for engines), ``dialogue.usda`` and ``dialogue.flat.usdc`` (its timeline with
+with every line as a named clip, for engines), ``heads/NAME.bin`` (the head's binary part, shared by every line's
+``.gltf``), ``dialogue.usda`` and ``dialogue.flat.usdc`` (its timeline with
 the value clips baked into time samples), ``lines/ID/ID.glb``
 (and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
 line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
@@ -213,7 +214,8 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
         elif job.audio is not None:
             raise AssetgenError(f"line '{job.id}': /audio is given without /timing; add the recording's timing file (TextGrid, labels, ...)")
         report = export_line(job.text, _WORKER_HEADS[job.head], out / "lines" / job.id, job.id, options,
-                             head_layer=head_layers.get(_rig_key(job)), utterance=utterance, gamma=s["gamma"])
+                             head_layer=head_layers.get(_rig_key(job)), utterance=utterance, gamma=s["gamma"],
+                             head_buffer=_head_layer_path(out, job).with_suffix(".bin"))
         relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()}
         solve = {"max_abs_accel": max(r["max_abs_accel"] for r in report["solve"]),
                  "policies": sorted({r["policy_applied"] for r in report["solve"]})}

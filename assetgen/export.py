@@ -150,12 +150,13 @@ def _on_animation_clock(phones: list[dict], rate: float) -> list[dict]:
 
 def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, line_id: str,
                 options: ExportOptions = ExportOptions(), head_layer: Path | None = None,
-                utterance: Utterance | None = None, gamma: float | None = None) -> dict:
+                utterance: Utterance | None = None, gamma: float | None = None, head_buffer: Path | None = None) -> dict:
     """Bake one line; returns the report written to ``OUT/ID.report.json``.
 
     ``head_layer``: an existing USD head layer to reference (a batch writes one per head); else the line
     writes ``OUT/ID.head.usdc``. ``utterance``: phones (and audio) from elsewhere, e.g. a recording's
     timing file; else the text is synthesized. ``gamma`` overrides the style's acceleration bound.
+    ``head_buffer``: the ``.gltf`` keeps the head's binary part in that shared file (a batch: one per head).
     """
     _check(options)
     out_dir = Path(out_dir)
@@ -187,7 +188,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     for fmt in ("glb", "gltf"):
         if fmt in options.formats:
             outputs[fmt] = gltf_format.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
-                                                  audio_ref, lods=levels[1:])
+                                                  audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None)
     usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
     if usd_formats:
         if head_layer is None:

@@ -226,3 +226,32 @@ def test_a_two_avatar_script_bakes_one_clip_file_per_head(tmp_path):
     before = (out / "heads" / "wolf.glb").stat().st_mtime_ns
     bake(script, out)  # nothing changed: nothing rewritten
     assert (out / "heads" / "wolf.glb").stat().st_mtime_ns == before
+
+
+def test_line_gltfs_of_a_bake_share_the_head_buffer(tmp_path):
+    """A bake's .gltf lines reference heads/NAME.bin, written once, and hold only their animation: 1,000 lines of
+    a big head are not 1,000 copies of it. They validate, and play what the line's GLB plays."""
+    from assetgen.batch import bake
+    from test_shipped_constraints import read_weights
+
+    script = script_folder(tmp_path, "schema_version: 1\nheads: {wolf: avatar.glb}\ndefaults: {head: wolf, formats: [gltf, glb]}\n"
+                           "lines:\n  - {id: w1, text: 'Buenos días.'}\n  - {id: w2, text: 'Muy bien, mamá.'}\n",
+                           {"avatar.glb": _avatar(tmp_path)})
+    out = tmp_path / "out"
+    bake(script, out)
+    shared = out / "heads" / "wolf.bin"
+    for line in ("w1", "w2"):
+        gltf = json.loads((out / "lines" / line / f"{line}.gltf").read_text())
+        assert gltf["buffers"][0]["uri"] == "../../heads/wolf.bin" and gltf["buffers"][0]["byteLength"] == shared.stat().st_size
+        assert (out / "lines" / line / f"{line}.bin").stat().st_size < shared.stat().st_size  # its animation alone
+        assert_valid_gltf(out / "lines" / line / f"{line}.gltf")
+    # the same animation as the line's GLB, read through the shared buffer by the Khronos-checked layout
+    import pygltflib
+
+    doc = pygltflib.GLTF2().load(str(out / "lines" / "w1" / "w1.gltf"))
+    sampler = doc.animations[0].samplers[0]
+    view = doc.bufferViews[doc.accessors[sampler.output].bufferView]
+    own = (out / "lines" / "w1" / doc.buffers[view.buffer].uri).read_bytes()
+    values = np.frombuffer(own, np.float32, count=doc.accessors[sampler.output].count, offset=view.byteOffset or 0)
+    _, a, v, b, _ = read_weights(out / "lines" / "w1" / "w1.glb")
+    assert np.array_equal(values.reshape(len(v), 3, -1)[:, 1], v.astype(np.float32))

@@ -36,7 +36,7 @@ def read_weights(path):
         return data.astype(np.float64)
 
     animation = gltf.animations[0]
-    (channel,) = [c for c in animation.channels if c.target.path == "weights"]
+    channel = [c for c in animation.channels if c.target.path == "weights"][0]  # an avatar: one per animated mesh
     sampler = animation.samplers[channel.sampler]
     times, output = accessor(sampler.input), accessor(sampler.output)
     if sampler.interpolation == "LINEAR":

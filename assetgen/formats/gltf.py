@@ -398,7 +398,7 @@ def _head_part(rigs: tuple[HeadRig, ...]) -> tuple[dict, bytes]:
 
 
 def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None,
-               lods: tuple[HeadRig, ...] = ()) -> Path:
+               lods: tuple[HeadRig, ...] = (), head_buffer: Path | None = None) -> Path:
     """The head with one animation of morph weights, as .glb or .gltf + .bin, atomically.
 
     A glTF avatar (``head.source``) passes through whole (``gltf_avatar``): the animation drives every node
@@ -408,7 +408,9 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     all values, then all out-tangents, in units per second. ``audio`` = {"uri", "mimeType"[, "mp3"]} adds the
     sidecar to MSFT_audio_emitter and the animation's extras, and an MP3 sidecar to KHR_audio_emitter (both
     in extensionsUsed only: Babylon refuses files that require an unratified extension). ``lods``: lighter
-    levels of ``head`` (see ``head_document``).
+    levels of ``head`` (see ``head_document``). ``head_buffer`` (a .gltf only): the head's binary part goes to
+    that shared file (written when it differs) and the line's own ``.bin`` holds just its animation, so the
+    lines of a dialogue do not each carry a copy of the head.
     """
     from . import gltf_avatar
 
@@ -425,12 +427,37 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
         nodes = [(node, list(head.shape_names)) for node in range(1 + len(lods))]
     doc.setdefault("accessors", [])
     doc.setdefault("bufferViews", [])
+    blob.extend(b"\0" * (-len(blob) % 16))
+    head_size, head_views = len(blob), len(doc["bufferViews"])
     _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path)
     blob.extend(b"\0" * (-len(blob) % 4))
     problems = animation_problems(doc)
     if problems:  # never written: an engine would refuse it, or play it wrong
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
-    return _save_json(doc, bytes(blob), Path(path), extra_buffers)
+    path = Path(path)
+    if head_buffer is None or path.suffix.lower() != ".gltf":
+        return _save_json(doc, bytes(blob), path, extra_buffers)
+    return _save_shared(doc, bytes(blob), head_size, head_views, path, Path(head_buffer), extra_buffers)
+
+
+def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: Path, head_buffer: Path,
+                 extra_buffers: list[dict]) -> Path:
+    """A .gltf whose buffer 0 is the shared head file and whose last buffer, ``ID.bin``, is the animation."""
+    head, own = blob[:head_size], blob[head_size:]
+    try:
+        current = head_buffer.read_bytes() == head
+    except OSError:
+        current = False
+    if not current:  # every line of the head writes the same bytes: the first writes them, the rest only read
+        write_bytes(head_buffer, head)
+    index = 1 + len(extra_buffers)
+    for view in doc["bufferViews"][head_views:]:
+        view["buffer"], view["byteOffset"] = index, view["byteOffset"] - head_size
+    bin_path = path.with_suffix(".bin")
+    write_bytes(bin_path, own)
+    shared = Path(os.path.relpath(head_buffer, path.parent)).as_posix()
+    doc = {**doc, "buffers": [{"byteLength": len(head), "uri": shared}] + list(extra_buffers) + [{"byteLength": len(own), "uri": bin_path.name}]}
+    return write_bytes(path, json.dumps(doc, indent=1, allow_nan=False).encode())
 
 
 def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:

@@ -81,14 +81,13 @@ def choose_slots(knots: np.ndarray, free: int, padded: int, times: np.ndarray, k
         order = keys[spoken][ranked]
     # then every channel, so each row holds at least ``slots`` distinct ones
     order = np.concatenate([order, np.broadcast_to(np.arange(channels), (padded, channels))], axis=1)
-    first = np.ones(order.shape, dtype=bool)
-    for a in range(1, order.shape[1]):
-        first[:, a] = (order[:, a, None] != order[:, :a]).all(axis=1)
-    chosen = np.where(first, np.cumsum(first, axis=1), 0)
-    out = np.zeros((padded, slots), dtype=np.int64)
-    for s in range(slots):
-        out[:, s] = order[np.arange(padded), np.argmax(chosen == s + 1, axis=1)]
-    return np.sort(out, axis=1)  # one order per point: deterministic, whatever the ranking's ties
+    # each channel's first place in its row (sort by channel, then place), the first ``slots`` of those places
+    width = order.shape[1]
+    by_channel = np.sort(order * width + np.arange(width), axis=1)
+    channel, place = by_channel // width, by_channel % width
+    first = np.concatenate([np.ones((padded, 1), dtype=bool), channel[:, 1:] != channel[:, :-1]], axis=1)
+    places = np.sort(np.where(first, place, width), axis=1)[:, :slots]
+    return np.sort(np.take_along_axis(order, places, axis=1), axis=1)  # one order per point, whatever the ties
 
 
 def _rows(point_first: np.ndarray, coefficients: np.ndarray, free: int, padded: int) -> tuple[np.ndarray, np.ndarray]:
