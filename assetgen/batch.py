@@ -27,7 +27,7 @@ from . import __version__
 from .atomic import write_text
 from .errors import AssetgenError, SchemaError
 from .export import ExportOptions, HeadContext, export_line, prepare_head
-from .formats import gltf as gltf_format
+from .formats import gltf_line
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
 from .progress import Progress
@@ -502,7 +502,7 @@ def _write_head_clips(out: Path, manifest: dict, by_id: dict, digests) -> None:
     for path, lines in sorted(groups.items()):
         key = hashlib.sha256(repr([(i, h) for i, _, h in lines]).encode()).hexdigest()
         if not digests.current(path, key):
-            gltf_format.write_clips(path, [(i, p) for i, p, _ in lines])
+            gltf_line.write_clips(path, [(i, p) for i, p, _ in lines])
             digests.made(path, key)
 
 

@@ -19,7 +19,7 @@ from .basis import BasisOptions, compute_basis
 from .binding import require_complete, resolve_binding
 from .curves import CurveOptions, line_curves, pcs_rig, resampled
 from .errors import AssetgenError
-from .formats import gltf as gltf_format
+from .formats import gltf_line
 from .formats import read_head
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
@@ -187,7 +187,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     levels = tuple(level.head for level in lods) or (curves.rig,)  # level 0 first: the full rig unless the ratios skip it
     for fmt in ("glb", "gltf"):
         if fmt in options.formats:
-            outputs[fmt] = gltf_format.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
+            outputs[fmt] = gltf_line.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
                                                   audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None)
     usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
     if usd_formats:

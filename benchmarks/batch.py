@@ -93,7 +93,7 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
     from assetgen.atomic import write_bytes
     from assetgen.curves import CurveOptions, line_curves
     from assetgen.export import prepare_head, solve_utterance_channels
-    from assetgen.formats import gltf as gltf_format
+    from assetgen.formats import gltf_line
     from assetgen.formats import usd as usd_format
     from assetgen.speech import synthesize
     from assetgen.speech.visemes_map import PhonemeMap
@@ -110,7 +110,7 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
         curves = line_curves(trajectories, context.head, context.basis, context.bound, targets, CurveOptions(), channels)
         report = {"components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist()} for t in trajectories]}
         started = time.perf_counter()
-        gltf_format.write_line(curves.rig, curves, "f", folder / "floor.glb")
+        gltf_line.write_line(curves.rig, curves, "f", folder / "floor.glb")
         usd_format.write_line(head_layer, curves.rig, curves, folder / "floor.usdc", 60.0)
         write_bytes(folder / "floor.report.json", orjson.dumps(report))
         times.append(time.perf_counter() - started)

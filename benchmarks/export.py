@@ -20,15 +20,17 @@ from solve import median_ms  # benchmarks/solve.py: the same median timer
 
 from assetgen.basis import compute_basis
 from assetgen.binding import resolve_binding
-from assetgen.curves import CurveOptions, fitted_cubic, line_curves
+from assetgen.curves import CurveOptions, line_curves
 from assetgen.formats import gltf as gltf_format
+from assetgen.formats import gltf_line
 from assetgen.formats import read_head
 from assetgen.formats import usd as usd_format
 from assetgen.model import BlendShape, HeadRig
-from assetgen.trajectory.solve import solve_line
+from assetgen.trajectory.joint import solve_channels
+from assetgen.trajectory.solve import SolveOptions
 from assetgen.speech import synthesize
 from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-from assetgen.targets import ConstraintPreset, build_targets
+from assetgen.targets import ConstraintPreset, build_targets, channel_targets
 
 REPO = Path(__file__).resolve().parent.parent
 TEXT = "Buenos días, señora López; ¿ya desayunó? Hoy hace calor en Oaxaca."  # ~3 s
@@ -40,8 +42,8 @@ def solved(head: HeadRig):
     preset = ConstraintPreset.load("normal")
     keys, duration = viseme_keys(synthesize(TEXT), PhonemeMap.load("es-MX"), preset.weights)
     targets = build_targets(keys, duration, basis, preset)
-    trajectories = solve_line("bench", targets.start, targets.end, list(targets.components))
-    return bound, basis, targets, trajectories
+    channels = solve_channels("bench", channel_targets(targets, basis), SolveOptions(knots_per_gap=preset.knots_per_gap))
+    return bound, basis, targets, channels
 
 
 def big_head(sample: HeadRig, n_vertices: int = 25_000) -> HeadRig:
@@ -65,8 +67,8 @@ def library_ms(head_layer: Path, curves, out: Path, fps: float = 60.0) -> float:
 
     frames = int(round((curves.times[-1] - curves.times[0]) * fps))
     rows = [Vt.FloatArray.FromNumpy(r) for r in np.clip(curves.sample(curves.times[0] + np.arange(frames + 1) / fps), 0, 1).astype(np.float32)]
-    gltf_format.write_line(curves.rig, curves, "bench", out / "probe.glb")
-    head_json, blob = gltf_format._head_part((curves.rig,))
+    gltf_line.write_line(curves.rig, curves, "bench", out / "probe.glb")
+    head_json, blob = gltf_format.head_part((curves.rig,))
 
     def usd():  # the calls write_line makes, on the layer, with the weights already Vt arrays
         layer = Sdf.Layer.CreateNew(str(out / "floor.usdc"))
@@ -91,15 +93,15 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp)
         for label, head in (("sample_head", sample), ("head_25k", big_head(sample))):
-            bound, basis, targets, trajectories = solved(head)
-            curves = fitted_cubic(line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis="visemes")))
+            bound, basis, targets, channels = solved(head)
+            curves = line_curves(channels.trajectories, head, basis, bound, targets, CurveOptions(basis="visemes"), channels)
             head_layer = out / f"{label}.head.usdc"
 
             def write_head_layer():
                 usd_format.write(curves.rig, head_layer)
 
             def write_line():
-                gltf_format.write_line(curves.rig, curves, "bench", out / f"{label}.glb")
+                gltf_line.write_line(curves.rig, curves, "bench", out / f"{label}.glb")
                 usd_format.write_line(head_layer, curves.rig, curves, out / f"{label}.usdc", 60.0)
 
             def write_usd_line():

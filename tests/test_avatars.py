@@ -191,13 +191,13 @@ def test_an_invalid_animation_is_never_written(tmp_path, monkeypatch):
     """The fast check runs before the file is written: a sampler short of the mesh's targets (what ICT-FaceKit's
     57 targets got before) is an error naming the file and the check, and leaves no file."""
     from assetgen.atomic import OutputError
-    from assetgen.formats import gltf
+    from assetgen.formats import gltf_line
 
-    real = gltf._add_animation
+    real = gltf_line._add_animation
 
     def short(doc, blob, curves, name, interpolation, audio, nodes, path):  # the old bug: the channels only
         real(doc, blob, curves, name, interpolation, audio, [(n, list(curves.channels[:-1])) for n, _ in nodes], path)
-    monkeypatch.setattr(gltf, "_add_animation", short)
+    monkeypatch.setattr(gltf_line, "_add_animation", short)
     with pytest.raises(OutputError, match=r"line\.glb: the file would be invalid glTF \(/animations/0/channels/0: sampler 0 holds"):
         export_line("Hola.", REPO_HEAD, tmp_path, "line", ExportOptions(formats=("glb",)))
     assert not (tmp_path / "line.glb").exists()

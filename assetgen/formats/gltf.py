@@ -9,18 +9,14 @@ appears after bind-pose skinning, which is not applied — the reader says so in
 from __future__ import annotations
 
 import base64
-import json
-import os
-import struct
 from pathlib import Path
 
 import meshopt
 import numpy as np
-import orjson
 import pygltflib
 
 from .. import __version__
-from ..atomic import OutputError, atomic_path, write_bytes
+from ..atomic import atomic_path, write_bytes
 from ..errors import HeadImportError, UnsupportedFormatError
 from ..model import BlendShape, HeadRig, vertex_normals
 
@@ -384,7 +380,7 @@ def _finish(gltf: pygltflib.GLTF2, builder: "_Builder") -> bytes:
 _HEAD_PARTS: dict[tuple[int, ...], tuple[tuple[HeadRig, ...], dict, bytes]] = {}
 
 
-def _head_part(rigs: tuple[HeadRig, ...]) -> tuple[dict, bytes]:
+def head_part(rigs: tuple[HeadRig, ...]) -> tuple[dict, bytes]:
     """The head's glTF JSON (as pygltflib serialises it) and binary buffer, built once per head: every
     line of a dialogue carries the same mesh and targets, and only its animation differs."""
     key = tuple(id(r) for r in rigs)
@@ -395,232 +391,6 @@ def _head_part(rigs: tuple[HeadRig, ...]) -> tuple[dict, bytes]:
             _HEAD_PARTS.pop(next(iter(_HEAD_PARTS)))
         cached = _HEAD_PARTS[key] = (rigs, pygltflib.delete_empty_keys(pygltflib.gltf_asdict(gltf)), bytes(builder.blob))
     return cached[1], cached[2]
-
-
-def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None,
-               lods: tuple[HeadRig, ...] = (), head_buffer: Path | None = None) -> Path:
-    """The head with one animation of morph weights, as .glb or .gltf + .bin, atomically.
-
-    A glTF avatar (``head.source``) passes through whole (``gltf_avatar``): the animation drives every node
-    whose mesh carries the channels, each sampler holding every target of its mesh. Other heads (OBJ, USD,
-    the ``pcs`` rig, levels of detail) get a document of our own, the animation on every level's node.
-    CUBICSPLINE from exact keys, else LINEAR samples. glTF CUBICSPLINE stores per key all in-tangents, then
-    all values, then all out-tangents, in units per second. ``audio`` = {"uri", "mimeType"[, "mp3"]} adds the
-    sidecar to MSFT_audio_emitter and the animation's extras, and an MP3 sidecar to KHR_audio_emitter (both
-    in extensionsUsed only: Babylon refuses files that require an unratified extension). ``lods``: lighter
-    levels of ``head`` (see ``head_document``). ``head_buffer`` (a .gltf only): the head's binary part goes to
-    that shared file (written when it differs) and the line's own ``.bin`` holds just its animation, so the
-    lines of a dialogue do not each carry a copy of the head.
-    """
-    from . import gltf_avatar
-
-    doc, extra_buffers, nodes = None, [], []
-    if not lods and gltf_avatar.is_avatar(head.source):
-        doc, blob, extra_buffers = gltf_avatar.avatar_document(head.source)
-        nodes = gltf_avatar.animated_nodes(doc, curves.channels)
-    if not nodes:
-        head_json, head_blob = _head_part((head, *lods))
-        doc = {**head_json, "accessors": list(head_json["accessors"]), "bufferViews": list(head_json["bufferViews"]),
-               "scenes": [dict(scene) for scene in head_json["scenes"]]}
-        doc.pop("buffers", None)
-        blob, extra_buffers = bytearray(head_blob), []
-        nodes = [(node, list(head.shape_names)) for node in range(1 + len(lods))]
-    doc.setdefault("accessors", [])
-    doc.setdefault("bufferViews", [])
-    blob.extend(b"\0" * (-len(blob) % 16))
-    head_size, head_views = len(blob), len(doc["bufferViews"])
-    _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path)
-    blob.extend(b"\0" * (-len(blob) % 4))
-    problems = animation_problems(doc)
-    if problems:  # never written: an engine would refuse it, or play it wrong
-        raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
-    path = Path(path)
-    if head_buffer is None or path.suffix.lower() != ".gltf":
-        return _save_json(doc, bytes(blob), path, extra_buffers)
-    return _save_shared(doc, bytes(blob), head_size, head_views, path, Path(head_buffer), extra_buffers)
-
-
-def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: Path, head_buffer: Path,
-                 extra_buffers: list[dict]) -> Path:
-    """A .gltf whose buffer 0 is the shared head file and whose last buffer, ``ID.bin``, is the animation."""
-    head, own = blob[:head_size], blob[head_size:]
-    try:
-        current = head_buffer.read_bytes() == head
-    except OSError:
-        current = False
-    if not current:  # every line of the head writes the same bytes: the first writes them, the rest only read
-        write_bytes(head_buffer, head)
-    index = 1 + len(extra_buffers)
-    for view in doc["bufferViews"][head_views:]:
-        view["buffer"], view["byteOffset"] = index, view["byteOffset"] - head_size
-    bin_path = path.with_suffix(".bin")
-    write_bytes(bin_path, own)
-    shared = Path(os.path.relpath(head_buffer, path.parent)).as_posix()
-    doc = {**doc, "buffers": [{"byteLength": len(head), "uri": shared}] + list(extra_buffers) + [{"byteLength": len(own), "uri": bin_path.name}]}
-    return write_bytes(path, json.dumps(doc, indent=1, allow_nan=False).encode())
-
-
-def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
-    """One GLB of the head with every line as a named animation (clip), how engines import dialogue: the
-    first line's file (the avatar and its clip), plus each other line's weights animation, renamed to its id.
-    The lines were written for the same head, basis and levels, so their documents agree node for node; each
-    clip's audio, if any, is referenced from ``extras.audio`` relative to ``path``."""
-    from .gltf_avatar import glb_chunks
-
-    path = Path(path)
-    doc, blob = None, bytearray()
-    animations = []
-    for line_id, line_path in lines:
-        line_doc, line_blob = glb_chunks(line_path, line_path.read_bytes())
-        if doc is None:
-            doc, blob = line_doc, bytearray(line_blob or b"")
-            extra_buffers = line_doc.get("buffers", [])[1:]
-            for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):  # one line's sound: per clip below instead
-                doc.get("extensions", {}).pop(key, None)
-                for scene in doc.get("scenes", []):
-                    scene.get("extensions", {}).pop(key, None)
-            doc["extensionsUsed"] = [e for e in doc.get("extensionsUsed", []) if e not in ("MSFT_audio_emitter", "KHR_audio_emitter")]
-            base = line_doc["animations"][0]
-            samplers = base["samplers"]
-        else:
-            base = line_doc["animations"][0]
-            samplers = []
-            for sampler in base["samplers"]:
-                copied = dict(sampler)
-                for role in ("input", "output"):
-                    accessor = dict(line_doc["accessors"][sampler[role]])
-                    view = line_doc["bufferViews"][accessor["bufferView"]]
-                    data = line_blob[view.get("byteOffset", 0) : view.get("byteOffset", 0) + view["byteLength"]]
-                    blob.extend(b"\0" * (-len(blob) % 4))
-                    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
-                    blob.extend(data)
-                    accessor["bufferView"] = len(doc["bufferViews"]) - 1
-                    doc["accessors"].append(accessor)
-                    copied[role] = len(doc["accessors"]) - 1
-                samplers.append(copied)
-        clip = {"name": line_id, "samplers": samplers, "channels": base["channels"]}
-        audio = (base.get("extras") or {}).get("audio")
-        if audio:
-            relative = os.path.relpath(line_path.parent / audio["uri"], path.parent)
-            clip["extras"] = {"audio": {**audio, "uri": Path(relative).as_posix()}}
-        animations.append(clip)
-    if not doc.get("extensions"):
-        doc.pop("extensions", None)
-    if not doc["extensionsUsed"]:
-        doc.pop("extensionsUsed")
-    doc["animations"] = animations + doc["animations"][1:]  # the avatar's own animations after the clips
-    doc.pop("buffers", None)
-    blob.extend(b"\0" * (-len(blob) % 4))
-    problems = animation_problems(doc)
-    if problems:
-        raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
-    return _save_json(doc, bytes(blob), path, extra_buffers)
-
-
-def animation_problems(doc: dict) -> list[str]:
-    """The project's fast check of a document's weight animations (glTF 2.0 §3.11, §5.7), before it is written:
-    each sampler's output holds keys × the targets of every mesh it drives (× 3 for CUBICSPLINE), its input is
-    float seconds increasing strictly, and every channel points at a node with a mesh of morph targets."""
-    problems = []
-    accessors, nodes, meshes = doc.get("accessors", []), doc.get("nodes", []), doc.get("meshes", [])
-    for a, animation in enumerate(doc.get("animations", [])):
-        for c, channel in enumerate(animation.get("channels", [])):
-            target = channel.get("target", {})
-            if target.get("path") != "weights":
-                continue
-            where = f"/animations/{a}/channels/{c}"
-            node = target.get("node")
-            if node is None or not 0 <= node < len(nodes) or "mesh" not in nodes[node]:
-                problems.append(f"{where}: drives a node without a mesh")
-                continue
-            targets = len((meshes[nodes[node]["mesh"]].get("primitives") or [{}])[0].get("targets", []))
-            sampler = animation["samplers"][channel["sampler"]]
-            keys = accessors[sampler["input"]]["count"]
-            per_key = 3 if sampler.get("interpolation") == "CUBICSPLINE" else 1
-            if accessors[sampler["output"]]["count"] != keys * targets * per_key:
-                problems.append(f"{where}: sampler {channel['sampler']} holds {accessors[sampler['output']]['count']} values; "
-                                f"{keys} keys × {targets} targets{' × 3' if per_key == 3 else ''} are needed")
-            bounds = accessors[sampler["input"]]
-            if keys > 1 and not bounds.get("min", [0.0])[0] < bounds.get("max", [0.0])[0]:
-                problems.append(f"{where}: key times do not increase")
-    return problems
-
-
-def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation: str, audio: dict | None,
-                   nodes: list[tuple[int, list[str]]], path: Path) -> None:
-    def accessor(values: np.ndarray, bounds: bool = False) -> int:
-        blob.extend(b"\0" * (-len(blob) % 4))
-        doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
-        blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
-        entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": len(values), "type": "SCALAR"}
-        if bounds:
-            entry.update(min=[float(values.min())], max=[float(values.max())])
-        doc["accessors"].append(entry)
-        return len(doc["accessors"]) - 1
-
-    exact = interpolation == "cubic" and curves.in_tangents is not None
-    if not (np.isfinite(curves.weights).all() and np.isfinite(curves.times).all()):
-        raise ValueError(f"{path}: animation values are not finite")  # a solver bug: never write it
-    parts = [curves.in_tangents, curves.weights, curves.out_tangents] if exact else [curves.weights]
-    times = accessor(curves.times.astype(np.float32), bounds=True)
-    samplers: dict[tuple[str, ...], int] = {}
-    animation_samplers, channels = [], []
-    for node, targets in nodes:
-        key = tuple(targets)
-        if key not in samplers:
-            # a sampler holds every morph target of the mesh, in the mesh's order (glTF 2.0 §5.7: output
-            # count = keys × targets): the targets no channel drives stay at 0
-            position = {t: i for i, t in enumerate(targets)}
-            columns = [position.get(c, -1) for c in curves.channels]
-            keep = [k for k, c in enumerate(columns) if c >= 0]
-            stacked = np.zeros((len(curves.times), len(parts), len(targets)))
-            for p, values in enumerate(parts):
-                stacked[:, p, [columns[k] for k in keep]] = values[:, keep]
-            output = (stacked if exact else stacked[:, 0]).astype(np.float32)
-            samplers[key] = len(animation_samplers)
-            animation_samplers.append({"input": times, "output": accessor(output.ravel()),
-                                       "interpolation": "CUBICSPLINE" if exact else "LINEAR"})
-        channels.append({"sampler": samplers[key], "target": {"node": node, "path": "weights"}})
-    animation = {"name": name, "samplers": animation_samplers, "channels": channels}
-    used = list(doc.get("extensionsUsed", []))
-    extensions = dict(doc.get("extensions", {}))
-    if audio is not None:
-        animation["extras"] = {"audio": {"uri": audio["uri"], "mimeType": audio["mimeType"], "startTime": 0.0}}
-        extensions["MSFT_audio_emitter"] = {"clips": [{"uri": audio["uri"]}],
-                                            "emitters": [{"name": name, "type": "global", "clips": [{"clip": 0}]}]}
-        animation["extensions"] = {"MSFT_audio_emitter": {"events": [{"action": "play", "emitter": 0, "time": 0.0}]}}
-        used.append("MSFT_audio_emitter")
-        if audio.get("mp3"):  # the KHR_audio_emitter draft takes audio/mpeg only: one global emitter on the scene
-            extensions["KHR_audio_emitter"] = {
-                "audio": [{"uri": audio["mp3"], "mimeType": "audio/mpeg"}],
-                "sources": [{"name": name, "audio": 0, "autoPlay": True, "loop": False, "gain": 1.0}],
-                "emitters": [{"name": name, "type": "global", "gain": 1.0, "sources": [0]}]}
-            if doc.get("scenes"):
-                scene = doc["scenes"][doc.get("scene", 0)]
-                scene["extensions"] = {**scene.get("extensions", {}), "KHR_audio_emitter": {"emitters": [0]}}
-            used.append("KHR_audio_emitter")
-    doc["animations"] = [animation] + list(doc.get("animations", []))  # ours first: players default to clip 0
-    if used:
-        doc["extensionsUsed"] = list(dict.fromkeys(used))
-    if extensions:
-        doc["extensions"] = extensions
-
-
-def _save_json(doc: dict, blob: bytes, path: Path, extra_buffers: list[dict] = ()) -> Path:
-    """A glTF document as .glb (JSON and BIN chunks, each 4-byte aligned) or .gltf + .bin, atomically.
-    ``extra_buffers`` follow the binary one (an avatar's EXT_meshopt_compression fallbacks)."""
-    extra_buffers = list(extra_buffers)
-    if path.suffix.lower() == ".glb":
-        doc = {**doc, "buffers": [{"byteLength": len(blob)}] + extra_buffers}
-        text = orjson.dumps(doc)  # a tenth of json's time; the head's part is most of it
-        text += b" " * (-len(text) % 4)
-        data = b"".join([struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(blob)),
-                         struct.pack("<II", len(text), 0x4E4F534A), text, struct.pack("<II", len(blob), 0x004E4942), blob])
-        return write_bytes(path, data)
-    bin_path = path.with_suffix(".bin")
-    write_bytes(bin_path, blob)
-    doc = {**doc, "buffers": [{"byteLength": len(blob), "uri": bin_path.name}] + extra_buffers}
-    return write_bytes(path, json.dumps(doc, indent=1, allow_nan=False).encode())
 
 
 def save(gltf: pygltflib.GLTF2, builder: "_Builder", path: Path) -> Path:

@@ -1,5 +1,5 @@
 """A glTF avatar passed through whole: the input document, every node, mesh, skin, material, texture, image,
-animation and extension kept as they are, ready for a line's animation to be added (``gltf.write_line``).
+animation and extension kept as they are, ready for a line's animation to be added (``gltf_line.write_line``).
 
 Buffers become one binary chunk: the GLB's own, then data URIs and external ``.bin`` files, each 16-byte
 aligned (buffer views and EXT_meshopt_compression views are re-pointed into it). External images are copied
@@ -11,7 +11,6 @@ that reads the input cannot read).
 from __future__ import annotations
 
 import base64
-import copy
 import struct
 from pathlib import Path
 
@@ -21,7 +20,7 @@ from ..errors import HeadImportError
 
 ALIGN = 16
 IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp", ".ktx2": "image/ktx2"}
-_CACHE: dict[tuple[str, int, int], tuple[dict, bytes, list[dict]]] = {}
+_CACHE: dict[tuple[str, int, int], tuple[bytes, bytes, bytes]] = {}
 
 
 def is_avatar(path: Path | None) -> bool:
@@ -65,9 +64,10 @@ def avatar_document(path: Path) -> tuple[dict, bytearray, list[dict]]:
     if key not in _CACHE:
         if len(_CACHE) >= 4:
             _CACHE.pop(next(iter(_CACHE)))
-        _CACHE[key] = _merged(path)
+        doc, blob, extra = _merged(path)
+        _CACHE[key] = (orjson.dumps(doc), blob, orjson.dumps(extra))  # a fresh copy is one C parse, not a deepcopy
     doc, blob, extra = _CACHE[key]
-    return copy.deepcopy(doc), bytearray(blob), copy.deepcopy(extra)
+    return orjson.loads(doc), bytearray(blob), orjson.loads(extra)
 
 
 def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
