@@ -150,3 +150,11 @@ def test_a_recipe_binding_ships_the_solved_face(tmp_path):
     export_line(dialogue(2, 5), context, out, "line", ExportOptions(formats=("glb",)))
     report = check_shipped(context, out)
     assert len(report["channels"]) > 14  # shapes, not visemes
+
+
+@pytest.mark.parametrize("style", STYLES)
+@pytest.mark.parametrize("word", ["Mm", "¿Eh?", "A", "Sí.", "pppp tttt"])
+def test_single_words_ship_the_solved_face(head, tmp_path, word, style):
+    """The shortest lines: one or two keys, fewer free control points than a row is wide (padded)."""
+    export_line(word, head, tmp_path, "line", ExportOptions(formats=("glb",), style=style))
+    check_shipped(head, tmp_path)

@@ -42,11 +42,14 @@ def _channels_panel(ax, joint, t: np.ndarray, spans: np.ndarray) -> None:
     _bands(ax, spans)
     weights = BSpline(joint.knots, joint.control, 3)(t)
     for v in range(weights.shape[1]):
-        peak = int(np.argmax(weights[:, v]))
-        if weights[peak, v] < 0.05:
+        w = weights[:, v]
+        if w.max() < 0.05:
             continue
-        ax.plot(t, weights[:, v], color=f"C{v % 10}", lw=1.1, zorder=3)
-        ax.text(t[peak], weights[peak, v] + 0.03, VISEMES[1 + v], ha="center", va="bottom", fontsize=6, color=f"C{v % 10}")
+        ax.plot(t, w, color=f"C{v % 10}", lw=1.1, zorder=3)
+        # every peak above a third, named (a viseme spoken twice peaks twice)
+        peaks = np.flatnonzero((w[1:-1] > 0.33) & (w[1:-1] >= w[:-2]) & (w[1:-1] > w[2:])) + 1
+        for peak in peaks:
+            ax.text(t[peak], w[peak] + 0.03, VISEMES[1 + v], ha="center", va="bottom", fontsize=6, color=f"C{v % 10}")
     ax.set_ylim(-0.02, 1.18)
     ax.set_ylabel("viseme\nweights", fontsize=8, rotation=0, ha="right", va="center")
     ax.text(1.005, 0.5, "what the file plays;\nNeutral = 1 − Σ", transform=ax.transAxes, va="center", fontsize=7)
