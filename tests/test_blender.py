@@ -19,7 +19,8 @@ PROBE = REPO / "tests" / "blender" / "probe.py"
 TEXT = "Hola, ¿cómo estás? Mamá come mangos con pan."
 
 
-def blender_plays(path: Path, times: np.ndarray) -> tuple[list[str], np.ndarray]:
+def blender_plays(path: Path, times: np.ndarray) -> dict[str, tuple[list[str], np.ndarray]]:
+    """Per animated mesh object: its shape keys' names and their values at ``times``."""
     if not BLENDER_PYTHON.exists():
         if os.environ.get("CI"):
             pytest.fail("Blender (bpy) is missing in CI: make blender-tools")
@@ -28,8 +29,8 @@ def blender_plays(path: Path, times: np.ndarray) -> tuple[list[str], np.ndarray]
                          capture_output=True, text=True, timeout=300)
     lines = [line for line in out.stdout.splitlines() if line.startswith("BLENDER_PROBE ")]
     assert lines, out.stderr[-2000:]
-    played = json.loads(lines[0].removeprefix("BLENDER_PROBE "))
-    return played["names"], np.array(played["values"])
+    played = json.loads(lines[0].removeprefix("BLENDER_PROBE "))["meshes"]
+    return {name: (mesh["names"], np.array(mesh["values"])) for name, mesh in played.items()}
 
 
 @pytest.mark.parametrize("basis,interpolation", [("visemes", "cubic"), ("pcs", "cubic"), ("visemes", "linear")])
@@ -38,7 +39,7 @@ def test_blender_plays_the_spec_values(tmp_path, basis, interpolation):
                          ExportOptions(formats=("glb",), basis=basis, interpolation=interpolation))
     t, a, v, b, kind = read_weights(tmp_path / "line.glb")
     probe = np.linspace(0.0, report["duration"], 500)
-    names, played = blender_plays(tmp_path / "line.glb", probe)
+    ((names, played),) = blender_plays(tmp_path / "line.glb", probe).values()
     assert names == report["channels"]
     if kind == "CUBICSPLINE":
         spec = spec_cubic(t, v, a, b, probe)
@@ -83,3 +84,19 @@ def test_blender_plays_the_flattened_timeline(tmp_path):
         got = np.array(played[key]["values"])[:, [played[key]["names"].index(n) for n in names]]
         assert np.abs(got - expected).max() <= 1e-6
         assert expected.max() > 0.5  # the speaker does talk
+
+
+def test_blender_imports_an_avatar_with_every_mesh_moving(tmp_path):
+    """The RPM-like avatar (eyes, head, teeth share its targets): Blender's glTF import gives each mesh all of
+    its shape keys, and each plays the spec's values."""
+    from test_avatars import _avatar
+
+    report = export_line(TEXT, _avatar(tmp_path), tmp_path / "out", "line", ExportOptions(formats=("glb",)))
+    t, a, v, b, _ = read_weights(tmp_path / "out" / "line.glb")
+    probe = np.linspace(0.0, report["duration"], 200)
+    meshes = blender_plays(tmp_path / "out" / "line.glb", probe)
+    assert len(meshes) == 3
+    spec = spec_cubic(t, v, a, b, probe)
+    for names, played in meshes.values():
+        assert len(names) == v.shape[1]  # every target of the mesh is a shape key
+        assert np.abs(played - spec).max() <= 1e-3

@@ -1,5 +1,5 @@
-"""Blender (bpy) as a consumer: import a glTF with Blender's own importer and print the shape-key values it
-plays at the given times (seconds), as JSON. Run with the Python that has bpy:
+"""Blender (bpy) as a consumer: import a glTF with Blender's own importer and print, for every animated mesh,
+the shape-key values it plays at the given times (seconds), as JSON. Run with the Python that has bpy:
 
     tests/blender/.venv/bin/python tests/blender/probe.py LINE.glb 0.1,0.5,1.2
 """
@@ -16,17 +16,20 @@ def main() -> None:
     bpy.ops.import_scene.gltf(filepath=path)
     scene = bpy.context.scene
     fps = scene.render.fps / scene.render.fps_base
-    (mesh,) = [o for o in scene.objects if o.type == "MESH" and o.data.shape_keys and o.data.shape_keys.animation_data]
-    keys = mesh.data.shape_keys
-    first = keys.animation_data.action.frame_range[0]  # the frame of the first key, time 0
-    names = [block.name for block in keys.key_blocks[1:]]  # after the basis
-    values = []
-    for t in times:
-        frame = first + t * fps
-        whole = math.floor(frame)
-        scene.frame_set(int(whole), subframe=frame - whole)
-        values.append([keys.key_blocks[name].value for name in names])
-    print("BLENDER_PROBE " + json.dumps({"version": bpy.app.version_string, "fps": fps, "names": names, "values": values}))
+    meshes = [o for o in scene.objects if o.type == "MESH" and o.data.shape_keys and o.data.shape_keys.animation_data]
+    out = {}
+    for mesh in sorted(meshes, key=lambda o: o.name):
+        keys = mesh.data.shape_keys
+        first = keys.animation_data.action.frame_range[0]  # the frame of the first key, time 0
+        names = [block.name for block in keys.key_blocks[1:]]  # after the basis
+        values = []
+        for t in times:
+            frame = first + t * fps
+            whole = math.floor(frame)
+            scene.frame_set(int(whole), subframe=frame - whole)
+            values.append([keys.key_blocks[name].value for name in names])
+        out[mesh.name] = {"names": names, "values": values}
+    print("BLENDER_PROBE " + json.dumps({"version": bpy.app.version_string, "fps": fps, "meshes": out}))
 
 
 if __name__ == "__main__":
