@@ -2,7 +2,7 @@
 
 Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``heads/NAME.glb`` (the head
 with every line as a named clip, for engines), ``heads/NAME.bin`` (the head's binary part, shared by every line's
-``.gltf``), ``dialogue.usda`` and ``dialogue.flat.usdc`` (its timeline with
+``.gltf``), ``dialogue.usda`` and, asked for, ``dialogue.flat.usdc`` (its timeline with
 the value clips baked into time samples), ``lines/ID/ID.glb``
 (and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
 line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
@@ -60,6 +60,7 @@ class BakeOptions:
     lods: tuple[float, ...] | None = None  # overrides every line's levels of detail
     scheduler: str | None = None  # a Dask scheduler address (tcp://host:8786): bake on that cluster
     connect_timeout: float = 20.0  # seconds to wait for that scheduler
+    flat_timeline: bool = False  # also write dialogue.flat.usdc (composing 1,000 lines' clips takes ~5 s)
 
 
 @dataclass
@@ -393,7 +394,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         if not digests.current(dialogue, key):
             usd_format.write_dialogue(dialogue, usd_lines, fps)
             digests.made(dialogue, key)
-        if not digests.current(flat, key):
+        if options.flat_timeline and not digests.current(flat, key):
             usd_format.write_flat_dialogue(dialogue, flat)
             digests.made(flat, key)
     _write_head_clips(out, manifest, by_id, digests)

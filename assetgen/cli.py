@@ -214,7 +214,8 @@ def cmd_bake(args: argparse.Namespace) -> int:
     try:
         manifest = bake(args.script, args.out, BakeOptions(jobs=args.jobs, force=args.force, formats=formats,
                                                            allow_outside=args.allow_outside, scheduler=args.scheduler,
-                                                           lods=_lod_ratios(args.lods) or None, solver=args.solver),
+                                                           lods=_lod_ratios(args.lods) or None, solver=args.solver,
+                                                           flat_timeline=args.flat_timeline),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
@@ -286,6 +287,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="re-bake unchanged lines too")
     p.add_argument("--solver", choices=SOLVER_CHOICES, help="override every line's trajectory solver (default auto)")
     p.add_argument("--allow-outside", action="store_true", help="allow heads, audio and timing outside the script's folder")
+    p.add_argument("--flat-timeline", action="store_true",
+                   help="also write dialogue.flat.usdc: the timeline with its value clips baked, for viewers without clips (Blender)")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(run=cmd_bake)

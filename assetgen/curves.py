@@ -47,9 +47,10 @@ class Curves:
     """Channel weights over time.
 
     channels : names of the morph targets / blendshapes driven, in order
-    times : (T,) seconds of the samples (visemes) or of the Hermite keys (pcs)
+    times : (T,) seconds of the keys (every knot and frame, see ``key_times``) or of the samples
     weights : (T, C) in [0, 1]
-    in_tangents, out_tangents : (T, C) d/dt per second for exact CUBICSPLINE keys (pcs), else None
+    in_tangents, out_tangents : (T, C) d/dt per second: the B-splines' own (exact CUBICSPLINE keys); None for
+        samples (``resampled``, LINEAR keys)
     rig : the HeadRig whose shapes are ``channels`` (the head itself, or its ±PC rig)
     max_deviation_m : largest vertex distance between the weighted mesh and mean + E·b(t), metres
     clipped : largest amount a weight was clipped to [0, 1] (0 when none was)
@@ -93,11 +94,11 @@ def resampled(curves: Curves, fps: float) -> Curves:
     return replace(curves, times=times, weights=np.clip(curves.sample(times), 0.0, 1.0), in_tangents=None, out_tangents=None)
 
 
-def key_times(knots: np.ndarray, fps: float, extra: np.ndarray = np.zeros(0)) -> np.ndarray:
-    """Every distinct knot, the ``extra`` times and every frame at ``fps`` from the first knot;
+def key_times(knots: np.ndarray, fps: float) -> np.ndarray:
+    """Every distinct knot and every frame at ``fps`` from the first knot;
     a frame within ``KEY_GAP`` frames of a knot yields to it, so no Hermite segment is so short that float32
     rounding of its keys shows in its second derivative. Strictly increasing in float32."""
-    breaks = np.unique(np.concatenate([np.unique(knots), extra]))
+    breaks = np.unique(knots)
     start, end = breaks[0], breaks[-1]
     frames = start + np.arange(int(np.floor((end - start) * fps + 1e-9)) + 1) / fps
     frames = frames.astype(np.float32).astype(np.float64)  # the times the file will hold, so values are taken there

@@ -16,7 +16,6 @@ import collections
 import json
 import re
 import statistics
-import time
 from pathlib import Path
 
 from assetgen.export import prepare_head
@@ -26,18 +25,10 @@ from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
 from assetgen.targets import ConstraintPreset, build_targets, channel_targets
 from assetgen.trajectory.joint import solve_channels
 from assetgen.trajectory.solve import SolveOptions, solve_line
+from solve import median_ms  # benchmarks/solve.py, beside this script
 
 HEAD = Path(__file__).resolve().parent.parent / "sample_heads" / "mara.glb"
 LENGTHS = {"3s": (1, 12), "60s": (27, 3), "10min": (270, 1)}  # sentences of the sample dialogue, lines
-
-
-def median_ms(fn, repeats: int) -> float:
-    samples = []
-    for _ in range(repeats):
-        started = time.perf_counter()
-        fn()
-        samples.append((time.perf_counter() - started) * 1000)
-    return statistics.median(samples)
 
 
 def main() -> None:

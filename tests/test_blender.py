@@ -65,13 +65,15 @@ def test_blender_plays_the_flattened_timeline(tmp_path):
     usd-core composes dialogue.usda (each head still between its own lines)."""
     from pxr import Usd
 
-    from assetgen.batch import bake
+    from assetgen.batch import BakeOptions, bake
 
     script = script_folder(tmp_path, "schema_version: 1\nheads: {ana: mara.glb, ben: mara.glb}\ndefaults: {head: ana, formats: [usdc]}\nlines:\n"
                    "  - {id: a1, text: 'Hola, Ben.'}\n  - {id: b1, speaker: ben, text: 'Buenos días, mamá.'}\n"
                    "  - {id: a2, text: '¿Cómo estás?'}\n")
     out = tmp_path / "out"
     bake(script, out)
+    assert not (out / "dialogue.flat.usdc").exists()  # asked for only: composing a long script's clips takes seconds
+    bake(script, out, BakeOptions(flat_timeline=True))
     composed = Usd.Stage.Open(str(out / "dialogue.usda"))
     end = int(composed.GetEndTimeCode())
     frames = list(range(0, end + 1, max(1, end // 40)))

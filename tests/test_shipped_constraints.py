@@ -158,3 +158,45 @@ def test_single_words_ship_the_solved_face(head, tmp_path, word, style):
     """The shortest lines: one or two keys, fewer free control points than a row is wide (padded)."""
     export_line(word, head, tmp_path, "line", ExportOptions(formats=("glb",), style=style))
     check_shipped(head, tmp_path)
+
+
+def _channels_at(head, gamma):
+    from assetgen.speech import synthesize
+    from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
+    from assetgen.targets import ConstraintPreset, build_targets, channel_targets
+
+    preset = ConstraintPreset.load("normal")
+    keys, duration = viseme_keys(synthesize(dialogue(1, 3), "rules", "es-MX"), PhonemeMap.load("es-MX"), preset.weights)
+    targets = build_targets(keys, duration, head.basis, preset, gamma=gamma)
+    return channel_targets(targets, head.basis)
+
+
+@pytest.mark.parametrize("policy", ["relax-acceleration", "relax-ranges", "soft", "error"])
+def test_joint_policies_when_gamma_and_ranges_fight(head, policy):
+    """At a tenth of the style's γ no blend of the visemes meets the ranges: each policy relaxes what it says
+    it does (one scale for every PC, the ranges, elastic ranges), the answer is checked, or the error says γ*."""
+    from assetgen.errors import InfeasibleTrajectoryError
+    from assetgen.trajectory.joint import solve_channels
+    from assetgen.trajectory.kkt import TOLERANCE
+    from assetgen.trajectory.solve import SolveOptions
+
+    problem = _channels_at(head, 130.0)
+    options = SolveOptions(on_infeasible=policy, knots_per_gap=2)
+    if policy == "error":
+        with pytest.raises(InfeasibleTrajectoryError, match=r"line 'fight': the acceleration bounds cannot be met .* raised [0-9.]+×"):
+            solve_channels("fight", problem, options)
+        return
+    solution = solve_channels("fight", problem, options)
+    reports = [t.report for t in solution.trajectories]
+    assert {r.policy_applied for r in reports} == {policy}
+    for j, (traj, r) in enumerate(zip(solution.trajectories, reports)):
+        assert max(dict(r.kkt).values()) <= TOLERANCE
+        assert r.max_abs_accel <= r.gamma_used * (1 + 1e-9)
+        values = np.array(r.target_errors) + problem.values[j]
+        if policy == "relax-acceleration":  # one scale, > 1, every PC; the ranges hold as asked
+            assert r.gamma_used == pytest.approx(130.0 * solution.gamma_scale) and solution.gamma_scale > 1
+            assert np.all(values >= problem.lo[j] - 1e-9) and np.all(values <= problem.hi[j] + 1e-9)
+        else:  # γ holds as asked; the ranges gave
+            assert r.gamma_used == 130.0 and r.relaxation > 0
+            assert np.all(values >= problem.lo[j] - r.relaxation * 2) and np.all(values <= problem.hi[j] + r.relaxation * 2)
+    assert solution.control.min() >= -1e-9 and solution.control.sum(axis=1).max() <= 1 + 1e-9

@@ -88,33 +88,19 @@ def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
     doc, blob = None, bytearray()
     animations = []
     for line_id, line_path in lines:
-        line_doc, line_blob = gltf_avatar.glb_chunks(line_path, line_path.read_bytes())
         if doc is None:
-            doc, blob = line_doc, bytearray(line_blob or b"")
-            extra_buffers = line_doc.get("buffers", [])[1:]
+            doc, line_blob = gltf_avatar.glb_chunks(line_path, line_path.read_bytes())
+            blob = bytearray(line_blob or b"")
+            extra_buffers = doc.get("buffers", [])[1:]
             for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):  # one line's sound: per clip below instead
                 doc.get("extensions", {}).pop(key, None)
                 for scene in doc.get("scenes", []):
                     scene.get("extensions", {}).pop(key, None)
             doc["extensionsUsed"] = [e for e in doc.get("extensionsUsed", []) if e not in ("MSFT_audio_emitter", "KHR_audio_emitter")]
-            base = line_doc["animations"][0]
+            base = doc["animations"][0]
             samplers = base["samplers"]
-        else:
-            base = line_doc["animations"][0]
-            samplers = []
-            for sampler in base["samplers"]:
-                copied = dict(sampler)
-                for role in ("input", "output"):
-                    accessor = dict(line_doc["accessors"][sampler[role]])
-                    view = line_doc["bufferViews"][accessor["bufferView"]]
-                    data = line_blob[view.get("byteOffset", 0) : view.get("byteOffset", 0) + view["byteLength"]]
-                    blob.extend(b"\0" * (-len(blob) % 4))
-                    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
-                    blob.extend(data)
-                    accessor["bufferView"] = len(doc["bufferViews"]) - 1
-                    doc["accessors"].append(accessor)
-                    copied[role] = len(doc["accessors"]) - 1
-                samplers.append(copied)
+        else:  # only its JSON and its animation's bytes are read: a re-bake of one line reads kB per line, not the head
+            base, samplers = _copy_animation(line_path, doc, blob)
         clip = {"name": line_id, "samplers": samplers, "channels": base["channels"]}
         audio = (base.get("extras") or {}).get("audio")
         if audio:
@@ -132,6 +118,35 @@ def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
     if problems:
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
     return _save_json(doc, bytes(blob), path, extra_buffers)
+
+
+def _copy_animation(line_path: Path, doc: dict, blob: bytearray) -> tuple[dict, list[dict]]:
+    """A line GLB's first animation, its accessors' data appended to ``doc`` and ``blob``: (animation, samplers
+    pointing at the copies). Reads the JSON chunk and the animation's byte ranges only."""
+    with open(line_path, "rb") as f:
+        f.seek(12)
+        size, _ = struct.unpack("<II", f.read(8))
+        line_doc = orjson.loads(f.read(size))
+        chunk = 12 + 8 + size + 8  # the BIN chunk's data
+        base = line_doc["animations"][0]
+        copied: dict[int, int] = {}  # a line's samplers share their input (the key times): copied once
+
+        def copy(index: int) -> int:
+            if index not in copied:
+                accessor = dict(line_doc["accessors"][index])
+                view = line_doc["bufferViews"][accessor["bufferView"]]
+                f.seek(chunk + view.get("byteOffset", 0))
+                data = f.read(view["byteLength"])
+                blob.extend(b"\0" * (-len(blob) % 4))
+                doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
+                blob.extend(data)
+                accessor["bufferView"] = len(doc["bufferViews"]) - 1
+                doc["accessors"].append(accessor)
+                copied[index] = len(doc["accessors"]) - 1
+            return copied[index]
+
+        samplers = [{**sampler, "input": copy(sampler["input"]), "output": copy(sampler["output"])} for sampler in base["samplers"]]
+    return base, samplers
 
 
 def animation_problems(doc: dict) -> list[str]:

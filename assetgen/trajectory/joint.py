@@ -1,16 +1,19 @@
 """Solve a line's viseme channels jointly (``channels``): the policies, a checked answer, a report per PC.
 
-1. The smallest feasible scale γ*/γ of every PC's acceleration bound at once, by LP (the banded solver's LP
-   mode, HiGHS if that does not converge). One scale for all PCs: the PCs are coupled through the channels,
-   so relaxing them together keeps their ratios, the style's own.
+1. The QP at the requested γ, by the banded interior point (at most ``FIRST_TRY_ITERATIONS``): most lines of
+   the shipped styles meet it, and are done. Otherwise the smallest feasible scale γ*/γ of every PC's
+   acceleration bound at once, by LP (the banded solver's LP mode, HiGHS if that does not converge). One scale
+   for all PCs: the PCs are coupled through the channels, so relaxing them together keeps their ratios.
 2. The plan, by the line's policy, as per PC (``policies``): ``relax-acceleration`` scales every γ by
    γ*/γ·(1 + margin); ``relax-ranges`` widens every range by the smallest δ of its half-width at γ;
    ``soft`` makes the ranges elastic; ``error`` raises. Where no γ meets the ranges (a range the convex
    blends of the visemes cannot reach), the ranges are widened and the report says so.
-3. The banded interior point solves the QP, polished; Clarabel if its answer fails the KKT check.
+3. The banded interior point solves the planned QP; Clarabel if its answer fails the KKT check. Answers are
+   not polished to their active set: on the channels that settled on few lines, at 17 ms a line.
 
 The acceleration rows are solved ``ACCEL_MARGIN`` inside γ_used: the files hold float32 keys, and their
-rounding, through the Hermite formula's second derivative over a frame, is ~1e-6 of γ.
+rounding, through the Hermite formula's second derivative over keys half a frame apart, reaches ~1e-5 of γ
+(2.2e-4 before frames yielded to knots).
 """
 from __future__ import annotations
 
@@ -22,12 +25,13 @@ import numpy as np
 from ..errors import InfeasibleTrajectoryError, ProblemError
 from .channels import ChannelProblem, ChannelTargets
 from .ipm import Answer, LineBatch
-from .policies import POLICIES, highs_lp
+from .policies import POLICIES, elastic_slacks, highs_lp
 from .qp.backends import Status
 from .solve import SOLVERS, SolveOptions, SolveReport, Trajectory, final_qps, inside
 from .spline import evaluate, second_derivative_diagonals
 
 ACCEL_MARGIN = 1e-4  # relative: how far inside γ_used the acceleration rows are solved
+AS_SOLVED = 1 - ACCEL_MARGIN  # the scale of γ every QP and LP of a plan is posed at, so a plan fits the final QP
 FIRST_TRY_ITERATIONS = 30  # the QP at the requested γ: a feasible one converges in 15–20; an infeasible one never does
 
 
@@ -82,7 +86,7 @@ def smallest_widening(problem: ChannelProblem, batch: LineBatch, scale: float) -
 def _plan(problem: ChannelProblem, batch: LineBatch, policy: str, margin: float, line_id: str) -> _Plan:
     none = np.zeros(problem.n_range)
     if policy == "relax-ranges":  # its own LP says whether the ranges need widening at all
-        delta = smallest_widening(problem, batch, 1.0)
+        delta = smallest_widening(problem, batch, AS_SOLVED)
         if np.isfinite(delta) and delta <= 0.0:
             return _Plan(1.0, none, "none", 0.0)
         return _widened(problem, delta, margin, (), line_id)
@@ -101,7 +105,7 @@ def _plan(problem: ChannelProblem, batch: LineBatch, policy: str, margin: float,
     if policy == "soft":
         return _soft(problem, batch, line_id)
     notes = ("no acceleration bound meets the ranges: they were widened",)
-    return _widened(problem, smallest_widening(problem, batch, 1.0), margin, notes, line_id)
+    return _widened(problem, smallest_widening(problem, batch, AS_SOLVED), margin, notes, line_id)
 
 
 def _widened(problem: ChannelProblem, delta: float, margin: float, notes: tuple, line_id: str) -> _Plan:
@@ -113,32 +117,11 @@ def _widened(problem: ChannelProblem, delta: float, margin: float, notes: tuple,
 
 
 def _soft(problem: ChannelProblem, batch: LineBatch, line_id: str) -> _Plan:
-    """Elastic ranges, L1 penalty ρ_i ∝ w_i / half-width_i (Clarabel); the slacks become the final QP's ranges."""
-    import clarabel
-    import scipy.sparse as sp
-
-    h, g = batch.operators("sparse")
-    k, r = problem.n_free, problem.n_range
-    lower, upper = problem.bounds(1.0)
-    weights = np.tile(problem.targets.weights, problem.targets.values.shape[0])
-    rho = float(h.diagonal().mean()) * (weights + 1e-3) / problem.half_widths
-    g_range, g_rest = g[:r], g[r:]
-    eye_r = sp.identity(r, format="csr")
-    zeros_rest, zeros_k = sp.csr_matrix((g_rest.shape[0], r)), sp.csr_matrix((k, r))
-    eye_k = sp.identity(k, format="csr")
-    stack = sp.vstack([sp.hstack([g_range, -eye_r]), sp.hstack([-g_range, -eye_r]), sp.hstack([g_rest, zeros_rest]),
-                       sp.hstack([-g_rest, zeros_rest]), sp.hstack([eye_k, zeros_k]), sp.hstack([-eye_k, zeros_k]),
-                       sp.hstack([sp.csr_matrix((r, k)), -eye_r])], format="csc")
-    b = np.concatenate([upper[:r], -lower[:r], upper[r:], -lower[r:], problem.box_hi[:k], -problem.box_lo[:k], np.zeros(r)])
-    p = sp.block_diag([h, sp.identity(r) * 1e-9 * float(h.diagonal().mean())], format="csc")
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    solution = clarabel.DefaultSolver(sp.triu(p, format="csc"), np.concatenate([problem.f[:k], rho]), stack, b,
-                                      [clarabel.NonnegativeConeT(len(b))], settings).solve()
-    if not str(solution.status).endswith("Solved"):
-        raise InfeasibleTrajectoryError(f"line '{line_id}': the soft policy's solve failed ({solution.status}); "
-                                        "try on_infeasible='relax-ranges'")
-    slack = np.maximum(np.asarray(solution.x)[k:], 0.0) * (1 + 1e-7) + 1e-7 * (1 + np.abs(problem.targets.values.ravel()))
+    """Every PC's ranges made elastic at once (``policies.elastic_slacks``); the slacks widen the final QP's."""
+    lower, upper = problem.bounds(AS_SOLVED)
+    t = problem.targets
+    slack = elastic_slacks(batch, 0, lower, upper, problem.n_range, np.tile(t.weights, t.values.shape[0]), problem.half_widths,
+                           t.values.ravel(), f"line '{line_id}'")
     return _Plan(1.0, slack, "soft", float(slack.sum()))
 
 
@@ -154,13 +137,13 @@ def solve_channels(line_id: str, targets: ChannelTargets, options: SolveOptions 
     solver = options.solver if options.solver in ("auto", "banded", "clarabel") else "clarabel"  # dense ones do not scale here
     answer = None
     if solver in ("auto", "banded"):  # most lines meet their γ: one QP, and the LP only when it fails
-        lower, upper = inside(*problem.bounds(1.0 - ACCEL_MARGIN))
+        lower, upper = inside(*problem.bounds(AS_SOLVED))
         (first,) = batch.qp([0], lower[None], upper[None], polish=False, max_iterations=FIRST_TRY_ITERATIONS)
         if first.y is not None:
             answer, name, chosen = first, "banded", _Plan(1.0, np.zeros(problem.n_range), "none", 0.0)
     if answer is None:
         chosen = _plan(problem, batch, options.on_infeasible, options.margin, line_id)
-        lower, upper = problem.bounds(chosen.scale * (1 - ACCEL_MARGIN))
+        lower, upper = problem.bounds(chosen.scale * AS_SOLVED)
         lower[: problem.n_range] -= chosen.widening
         upper[: problem.n_range] += chosen.widening
         ((answer, name),) = final_qps(batch, [0], lower[None], upper[None], solver, line_id, ["viseme channels"], polish=False)

@@ -79,6 +79,35 @@ def highs_lp(batch: LineBatch, i: int, lower: np.ndarray, upper: np.ndarray, wid
     return float(result.x[-1]) if result.status == 0 else float("inf")
 
 
+def elastic_slacks(batch: LineBatch, i: int, lower: np.ndarray, upper: np.ndarray, n_range: int, weights: np.ndarray,
+                   half: np.ndarray, values: np.ndarray, where: str) -> np.ndarray:
+    """The soft policy's slacks: the first ``n_range`` rows L1-elastic with ρ ∝ weight / half-width, solved by
+    Clarabel (variables y and slacks s); returned with room for the final QP's SAFETY margin, so that QP at the
+    slack-widened ranges has the same optimum, checked like any other."""
+    import clarabel
+    import scipy.sparse as sp
+
+    h, g = batch.operators("sparse")
+    k, r = batch.matrices.n_free, n_range
+    scale = float(h.diagonal().mean())
+    rho = scale * (weights + 1e-3) / half
+    g_range, g_rest = g[:r], g[r:]
+    eye_r, eye_k = sp.identity(r, format="csr"), sp.identity(k, format="csr")
+    zeros_rest, zeros_k = sp.csr_matrix((g_rest.shape[0], r)), sp.csr_matrix((k, r))
+    stack = sp.vstack([sp.hstack([g_range, -eye_r]), sp.hstack([-g_range, -eye_r]), sp.hstack([g_rest, zeros_rest]),
+                       sp.hstack([-g_rest, zeros_rest]), sp.hstack([eye_k, zeros_k]), sp.hstack([-eye_k, zeros_k]),
+                       sp.hstack([sp.csr_matrix((r, k)), -eye_r])], format="csc")
+    b = np.concatenate([upper[:r], -lower[:r], upper[r:], -lower[r:], batch.box_hi[i, :k], -batch.box_lo[i, :k], np.zeros(r)])
+    p = sp.block_diag([h, sp.identity(r) * 1e-9 * scale], format="csc")
+    settings = clarabel.DefaultSettings()
+    settings.verbose = False
+    solution = clarabel.DefaultSolver(sp.triu(p, format="csc"), np.concatenate([batch.f[i, :k], rho]), stack, b,
+                                      [clarabel.NonnegativeConeT(len(b))], settings).solve()
+    if not str(solution.status).endswith("Solved"):
+        raise InfeasibleTrajectoryError(f"{where}: the soft policy's solve failed ({solution.status}); try on_infeasible='relax-ranges'")
+    return np.maximum(np.asarray(solution.x)[k:], 0.0) * (1 + 1e-7) + 1e-7 * (1 + np.abs(values))
+
+
 def plan(batch: LineBatch, index: list[int], policy: str, margin: float, line_id: str, components: list[int]) -> dict[int, Plan]:
     """The final QP of each component in ``index`` (``components`` gives their numbers in the line)."""
     ratio = smallest_gamma(batch, index)

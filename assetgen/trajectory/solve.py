@@ -18,7 +18,7 @@ from ..errors import InfeasibleTrajectoryError, ProblemError
 from .ipm import POLISHED, Answer, LineBatch
 from .kkt import residuals
 from .qp.banded import BandedResult
-from .policies import POLICIES, Plan, half_widths, plan
+from .policies import POLICIES, Plan, elastic_slacks, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
 from .qp.backends import BACKENDS, Status
 from .qp.banded import unconstrained
@@ -253,36 +253,10 @@ def backend_answer(batch: LineBatch, name: str, i: int, lower: np.ndarray, upper
 
 
 def _soft_plan(batch: LineBatch, j: int, base: Plan, where: str) -> Plan:
-    """The soft policy: ranges L1-elastic with ρ_i ∝ w_i / half-width_i (Clarabel, variables y and slacks s).
-    The answer's slacks become the ranges of the final QP, whose optimum is the same y (a checked one)."""
-    import clarabel
-    import scipy.sparse as sp
-
-    m, c = batch.matrices, batch.components[j]
-    k, targets = m.n_free, m.n_range
+    """The soft policy: the component's ranges made elastic (``policies.elastic_slacks``), widened by its slacks."""
+    c = batch.components[j]
     lower, upper = batch.bounds([j], np.array([base.gamma_used]))
-    lower, upper = lower[0], upper[0]
-    h, g = batch.operators("sparse")
-    scale = float(h.diagonal().mean())
-    rho = scale * (c.weights + 1e-3) / half_widths(c.lo, c.hi)
-    g_range, g_accel = g[:targets], g[targets:]
-    eye_t, eye_k = sp.identity(targets, format="csr"), sp.identity(k, format="csr")
-    zeros_a = sp.csr_matrix((g_accel.shape[0], targets))
-    zeros_k = sp.csr_matrix((k, targets))
-    stack = sp.vstack([sp.hstack([g_range, -eye_t]), sp.hstack([-g_range, -eye_t]), sp.hstack([g_accel, zeros_a]),
-                       sp.hstack([-g_accel, zeros_a]), sp.hstack([eye_k, zeros_k]), sp.hstack([-eye_k, zeros_k]),
-                       sp.hstack([sp.csr_matrix((targets, k)), -eye_t])], format="csc")
-    b = np.concatenate([upper[:targets], -lower[:targets], upper[targets:], -lower[targets:], batch.box_hi[j, :k],
-                        -batch.box_lo[j, :k], np.zeros(targets)])
-    p = sp.block_diag([h, sp.identity(targets) * 1e-9 * scale], format="csc")
-    settings = clarabel.DefaultSettings()
-    settings.verbose = False
-    solution = clarabel.DefaultSolver(sp.triu(p, format="csc"), np.concatenate([batch.f[j, :k], rho]), stack, b,
-                                      [clarabel.NonnegativeConeT(len(b))], settings).solve()
-    if not str(solution.status).endswith("Solved"):
-        raise InfeasibleTrajectoryError(f"{where}: the soft policy's solve failed ({solution.status}); "
-                                        f"try on_infeasible='relax-ranges'")
-    slack = np.maximum(np.asarray(solution.x)[k:], 0.0) * (1 + 1e-7) + 1e-7 * (1 + np.abs(c.values))  # room for SAFETY
+    slack = elastic_slacks(batch, j, lower[0], upper[0], batch.matrices.n_range, c.weights, half_widths(c.lo, c.hi), c.values, where)
     return Plan(base.gamma_used, c.lo - slack, c.hi + slack, "soft", float(slack.sum()))
 
 
