@@ -26,7 +26,7 @@ from typing import Callable
 from . import __version__
 from .atomic import write_text
 from .errors import AssetgenError, SchemaError
-from .export import ExportOptions, HeadContext, export_line, prepare_head
+from .export import ExportOptions, HeadContext, HeadSpec, export_line
 from .formats import gltf_line
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
@@ -61,6 +61,7 @@ class BakeOptions:
     scheduler: str | None = None  # a Dask scheduler address (tcp://host:8786): bake on that cluster
     connect_timeout: float = 20.0  # seconds to wait for that scheduler
     flat_timeline: bool = False  # also write dialogue.flat.usdc (composing 1,000 lines' clips takes ~5 s)
+    mesh: str | None = None  # overrides every head's mesh (a name or USD prim path)
 
 
 @dataclass
@@ -142,11 +143,25 @@ def _inside(path: Path, root: Path, what: str, pointer: str, script: Path, allow
     return resolved
 
 
-def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJob], dict[str, Path]]:
+def _head_digest(spec: HeadSpec) -> str:
+    """What a head's lines depend on: the file, the mesh asked for, the binding file."""
+    parts = [_file_hash(spec.path), spec.mesh or "", _file_hash(spec.binding) if spec.binding else ""]
+    return hashlib.sha256(":".join(parts).encode()).hexdigest()[:32]
+
+
+def _head_spec(name: str, entry: str | dict, root: Path, script: Path, options: BakeOptions) -> HeadSpec:
+    pointer = f"/heads/{name}"
+    entry = {"path": entry} if isinstance(entry, str) else entry
+    path = _inside(Path(entry["path"]), root, "head", pointer if "mesh" not in entry and "binding" not in entry else f"{pointer}/path",
+                   script, options.allow_outside)
+    binding = _inside(Path(entry["binding"]), root, "binding", f"{pointer}/binding", script, options.allow_outside) if "binding" in entry else None
+    return HeadSpec(path, options.mesh or entry.get("mesh"), binding)
+
+
+def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJob], dict[str, HeadSpec]]:
     """Lines with their settings resolved, and the heads they use (paths checked)."""
     root = script.parent
-    heads = {name: _inside(Path(p), root, "head", f"/heads/{name}", script, options.allow_outside)
-             for name, p in document["heads"].items()}
+    heads = {name: _head_spec(name, entry, root, script, options) for name, entry in document["heads"].items()}
     defaults = {**DEFAULTS, **document.get("defaults", {})}
     seen: dict[str, int] = {}
     jobs = []
@@ -224,8 +239,12 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
                 "solve": solve, "error": None, "seconds": time.perf_counter() - started}
     except Exception as error:  # a bug must not sink the other lines either; it is named as one
         message = str(error) if isinstance(error, AssetgenError) else f"internal error ({type(error).__name__}: {error}); please report it"
-        return {"id": job.id, "status": "failed", "hash": job.hash, "outputs": {}, "duration": None, "solve": None,
-                "error": message, "seconds": time.perf_counter() - started}
+        return _failed(job, message, time.perf_counter() - started)
+
+
+def _failed(job: LineJob, message: str, seconds: float) -> dict:
+    return {"id": job.id, "status": "failed", "hash": job.hash, "outputs": {}, "duration": None, "solve": None,
+            "error": message, "seconds": seconds}
 
 
 class _Digests:
@@ -313,7 +332,7 @@ def _take_lock(lock: Path, out: Path) -> None:
     raise BatchError(f"{out}: cannot take the bake lock {lock}")
 
 
-def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, Path],
+def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, HeadSpec],
           progress: Progress, digests: "_Digests") -> dict:
     manifest_path = out / "manifest.json"
     # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
@@ -327,21 +346,28 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         except (ValueError, KeyError):
             previous = {}
     used = sorted({j.head for j in jobs})
-    head_hashes = {name: _file_hash(head_paths[name]) for name in used}
+    head_hashes = {name: _head_digest(head_paths[name]) for name in used}
     memo: dict = {}
     for job in jobs:
         job.hash = _line_hash(job, head_hashes[job.head], memo)
     pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
                or previous[j.id].get("status") != "baked" or not _outputs_intact(previous[j.id], out, digests)]
     results = {j.id: previous[j.id] for j in jobs if j not in pending}  # still "baked": its outputs are current
+    skipped = len(results)
     heads: dict[str, HeadContext] = {}
     head_layers: dict[str, Path] = {}
     for name in sorted({j.head for j in pending}):
-        heads[name] = prepare_head(head_paths[name])
+        try:
+            heads[name] = head_paths[name].prepare()
+        except AssetgenError as error:  # that head's lines fail with the reason; the other heads' lines bake
+            for job in [j for j in pending if j.head == name]:
+                results[job.id] = _failed(job, f"{script}: /heads/{name}: {error}", 0.0)
+                pending.remove(job)
     # one head layer (and one LOD chain, built here so the workers receive it) per head, basis and LODs
     for key, job in sorted({_rig_key(j): j for j in pending}.items()):
         levels = heads[job.head].lods(job.settings["basis"], _ratios(job))
-        if any(f in ("usda", "usdc", "usdz") for j in pending if _rig_key(j) == key for f in j.settings["formats"]):
+        uses_usd = any(f in ("usda", "usdc", "usdz") for j in pending if _rig_key(j) == key for f in j.settings["formats"])
+        if uses_usd and heads[job.head].usd_avatar(job.settings["basis"], _ratios(job))[0] is None:  # else: the user's file
             layer, made_of = _head_layer_path(out, job), f"{__version__}:{head_hashes[job.head]}:{key}"
             if not digests.current(layer, made_of):
                 rigs = tuple(level.head for level in levels) or (heads[job.head].rig(job.settings["basis"]),)
@@ -359,7 +385,6 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             _write_manifest(manifest_path, jobs, results)
             last_write[0] = time.perf_counter()
 
-    skipped = len(jobs) - len(pending)
     try:
         if options.scheduler:
             _run_on_dask(options.scheduler, options.connect_timeout, pending, out, head_layers, heads, record)
@@ -383,7 +408,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             digests.sha256(output["path"], known=output["sha256"])
     by_id = {j.id: j for j in jobs}
     usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
-                                         _head_layer_path(out, by_id[e["id"]]), e["duration"], float(by_id[e["id"]].settings["fps"]),
+                                         e["duration"], float(by_id[e["id"]].settings["fps"]),
                                          out / e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
                  for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
     if usd_lines:
@@ -400,7 +425,8 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     _write_head_clips(out, manifest, by_id, digests)
     digests.save()
     failed = manifest["summary"]["failed"]
-    return {**manifest, "run": {"baked": len(pending) - sum(results[j.id]["status"] == "failed" for j in pending),
+    failed_now = sum(e["status"] == "failed" for e in results.values())  # every failed line was tried this run
+    return {**manifest, "run": {"baked": len(jobs) - skipped - failed_now,
                                 "skipped": skipped, "failed": failed, "total": len(jobs)}}
 
 

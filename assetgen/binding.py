@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from .errors import BindingError
-from .model import HeadRig
+from .model import BlendShape, HeadRig
 from .resources import data_dir, load_json
 from .visemes import VISEMES
 
@@ -121,6 +121,14 @@ def bind(head: HeadRig, binding: VisemeBinding) -> BoundVisemes:
 def shipped_bindings() -> list[VisemeBinding]:
     """Every binding in ``templates/visemes/``, in file-name order."""
     return [VisemeBinding.load(p) for p in sorted((data_dir("templates") / "visemes").glob("*.json"))]
+
+
+def visemes_bound(names: list[str]) -> int:
+    """How many of the 15 visemes the best shipped binding binds from these shape names: how a file's face mesh
+    is told from its other meshes."""
+    probe = HeadRig(points=np.zeros((1, 3)), faces=np.zeros((0, 3), np.int64),
+                    shapes=tuple(BlendShape(n, np.zeros(0, np.int64), np.zeros((0, 3))) for n in dict.fromkeys(names)))
+    return max(len(VISEMES) - len(bind(probe, b).missing) for b in shipped_bindings())
 
 
 def resolve_binding(head: HeadRig, binding: Path | str | None = None) -> BoundVisemes:

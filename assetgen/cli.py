@@ -215,7 +215,7 @@ def cmd_bake(args: argparse.Namespace) -> int:
         manifest = bake(args.script, args.out, BakeOptions(jobs=args.jobs, force=args.force, formats=formats,
                                                            allow_outside=args.allow_outside, scheduler=args.scheduler,
                                                            lods=_lod_ratios(args.lods) or None, solver=args.solver,
-                                                           flat_timeline=args.flat_timeline),
+                                                           flat_timeline=args.flat_timeline, mesh=args.mesh),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
@@ -285,6 +285,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS", help="bake on a Dask cluster, e.g. tcp://host:8786 (pip install 'assetgen[dask]')")
     p.add_argument("--formats", help="override every line's formats, e.g. glb,usdc")
     p.add_argument("--force", action="store_true", help="re-bake unchanged lines too")
+    p.add_argument("--mesh", help="every head's face mesh (name or USD prim path; per head: heads: {NAME: {path: ..., mesh: ...}})")
     p.add_argument("--solver", choices=SOLVER_CHOICES, help="override every line's trajectory solver (default auto)")
     p.add_argument("--allow-outside", action="store_true", help="allow heads, audio and timing outside the script's folder")
     p.add_argument("--flat-timeline", action="store_true",

@@ -172,6 +172,11 @@ def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:
     return np.stack([flat @ head.shape(n).dense(len(head.points)).ravel() for n in names], axis=1)
 
 
+def recipe_shapes(head: HeadRig, bound: BoundVisemes) -> list[str]:
+    """The shapes the binding's recipes use, in the head's order: the ``visemes`` basis's channels."""
+    return sorted({s for recipe in bound.recipes.values() for s, _ in recipe}, key=head.shape_names.index)
+
+
 @dataclass(frozen=True)
 class _VisemeFit:
     """What turning a head's solved viseme channels into shape weights needs, once per head, binding and basis."""
@@ -189,7 +194,7 @@ class _VisemeFit:
 
     @staticmethod
     def build(head: HeadRig, basis: Basis, bound: BoundVisemes) -> "_VisemeFit":
-        names = sorted({s for recipe in bound.recipes.values() for s, _ in recipe}, key=head.shape_names.index)
+        names = recipe_shapes(head, bound)
         p = _shape_coords(head, basis, names)
         b_base = basis.eigenvectors.reshape(basis.components, -1) @ (head.points - basis.mean).ravel()
         recipes = np.array([[dict(bound.recipes[v]).get(n, 0.0) for n in names] for v in VISEMES])  # (15, S)

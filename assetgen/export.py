@@ -17,11 +17,12 @@ from .atomic import write_bytes
 from .audio import encode_mp3, padded
 from .basis import BasisOptions, compute_basis
 from .binding import require_complete, resolve_binding
-from .curves import CurveOptions, line_curves, pcs_rig, resampled
+from .curves import CurveOptions, line_curves, pcs_rig, recipe_shapes, resampled
 from .errors import AssetgenError
 from .formats import gltf_line
 from .formats import read_head
 from .formats import usd as usd_format
+from .formats import usd_avatar
 from .lod.options import ratios_problem
 from .trajectory.joint import solve_channels
 from .trajectory.solve import SOLVERS, SolveOptions, solve_line
@@ -81,6 +82,7 @@ class HeadContext:
     bound: object
     basis: object
     lod_chains: dict = field(default_factory=dict, compare=False, repr=False)  # (basis kind, ratios) → levels
+    usd_avatars: dict = field(default_factory=dict, compare=False, repr=False)  # 0 → (AvatarRig or None, why), once
 
     def rig(self, basis_kind: str):
         """The rig the channels drive: the head itself, or its ±PC rig."""
@@ -96,6 +98,28 @@ class HeadContext:
 
             self.lod_chains[key] = tuple(build_lods(self.rig(basis_kind), ratios))
         return self.lod_chains[key]
+
+
+    def usd_avatar(self, basis_kind: str, ratios: tuple[float, ...]):
+        """(``usd_avatar.AvatarRig`` or None, why not): a USD head's lines reference the file itself when they
+        drive its own shapes (the ``visemes`` basis, no levels of detail); (None, "") for other heads."""
+        if basis_kind != "visemes" or ratios or not usd_avatar.is_avatar(self.head.source):
+            return None, ""
+        if not self.usd_avatars:
+            self.usd_avatars[0] = usd_avatar.avatar_rig(self.head.source, tuple(recipe_shapes(self.head, self.bound)))
+        return self.usd_avatars[0]
+
+
+@dataclass(frozen=True)
+class HeadSpec:
+    """A head as a script names it: its file, and the mesh and binding to use when given (else automatic)."""
+
+    path: Path
+    mesh: str | None = None
+    binding: Path | None = None
+
+    def prepare(self) -> HeadContext:
+        return prepare_head(self.path, self.binding, self.mesh)
 
 
 def prepare_head(head_path: Path | str, binding: str | None = None, mesh: str | None = None) -> HeadContext:
@@ -190,12 +214,20 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
             outputs[fmt] = gltf_line.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
                                                   audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None)
     usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
+    avatar, warnings = None, list(utterance.warnings)
     if usd_formats:
+        avatar, why = context.usd_avatar(options.basis, options.lods)
+        if avatar:
+            head_layer = avatar.asset
+            warnings += [f"skeleton {s} of {avatar.asset.name} had its own animation; the line's replaces it" for s in avatar.replaced]
+        elif why:
+            warnings.append(f"{head.label}: the USD lines play on a copy of the face mesh, not the asset itself: {why}")
         if head_layer is None:
             head_layer = usd_format.write(levels[0], out_dir / f"{line_id}.head.usdc", lods=levels[1:])
             outputs["head"] = head_layer
         for fmt in usd_formats:
-            outputs[fmt] = usd_format.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio)
+            outputs[fmt] = usd_format.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio,
+                                                 avatar)
     if audio:
         outputs["wav"] = audio
     if mp3:
@@ -220,7 +252,10 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         "normalisation": {"rest": targets.rest.tolist(), "scale": targets.scale.tolist(),
                           "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
         "audio_source": utterance.audio_source,  # the recording the WAV was converted from, if any
-        "warnings": list(utterance.warnings),  # what the speech front end or the recording's reader noticed
+        "warnings": warnings,  # what the speech front end, the recording's reader or the head's writer noticed
+        "usd_avatar": None if avatar is None else {"asset": str(avatar.asset), "prim": avatar.prim, "meshes": list(avatar.meshes),
+                                                   "skeletons": list(avatar.skeletons)},
+        "mesh": head.mesh_name,  # the face mesh the basis was computed on
         "basis": options.basis,
         "style": options.style,
         "rate": rate,  # the time scale applied to the phones (a synthesizing engine or a recording: 1)

@@ -255,3 +255,23 @@ def test_line_gltfs_of_a_bake_share_the_head_buffer(tmp_path):
     values = np.frombuffer(own, np.float32, count=doc.accessors[sampler.output].count, offset=view.byteOffset or 0)
     _, a, v, b, _ = read_weights(out / "lines" / "w1" / "w1.glb")
     assert np.array_equal(values.reshape(len(v), 3, -1)[:, 1], v.astype(np.float32))
+
+
+def test_a_script_picks_each_head_s_mesh_and_bake_mesh_overrides_it(tmp_path):
+    import shutil
+
+    from assetgen.cli import main
+
+    avatar = _avatar(tmp_path)
+    script = script_folder(tmp_path, "schema_version: 1\nheads: {rpm: {path: avatar.glb, mesh: Wolf3D_Teeth}}\n"
+                                     "defaults: {formats: [glb]}\nlines:\n  - {id: a1, text: 'Hola, mamá.'}\n",
+                           heads={"avatar.glb": avatar})
+    assert main(["bake", str(script), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    report = json.loads((tmp_path / "out" / "lines" / "a1" / "a1.report.json").read_text())
+    assert report["mesh"] == "Wolf3D_Teeth"
+    shutil.rmtree(tmp_path / "out")
+    assert main(["bake", str(script), "--out", str(tmp_path / "out"), "--quiet", "--mesh", "Wolf3D_Head"]) == 0
+    assert json.loads((tmp_path / "out" / "lines" / "a1" / "a1.report.json").read_text())["mesh"] == "Wolf3D_Head"
+    assert main(["bake", str(script), "--out", str(tmp_path / "out"), "--quiet", "--mesh", "Nope"]) == 3
+    manifest = json.loads((tmp_path / "out" / "manifest.json").read_text())
+    assert "scene.yaml: /heads/rpm: " in manifest["lines"][0]["error"] and "no mesh named 'Nope'" in manifest["lines"][0]["error"]

@@ -102,3 +102,43 @@ def test_blender_imports_an_avatar_with_every_mesh_moving(tmp_path):
     for names, played in meshes.values():
         assert len(names) == v.shape[1]  # every target of the mesh is a shape key
         assert np.abs(played - spec).max() <= 1e-3
+
+
+def test_blender_imports_a_usd_avatar_line_with_every_mesh_moving(tmp_path):
+    """A line of a USD avatar references the asset in place: Blender's USD import gives each of its three shape
+    meshes all its blend shapes as shape keys, playing the line's weights at every frame tried."""
+    from pxr import Usd, UsdSkel
+    from usd_avatar import MESHES, usd_avatar
+
+    from conftest import OCULUS_SHAPES
+
+    report = export_line(TEXT, usd_avatar(tmp_path / "assets"), tmp_path / "out", "line", ExportOptions(formats=("usda",)))
+    stage = Usd.Stage.Open(str(tmp_path / "out" / "line.usda"))
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Head/LipSync"))
+    frames = list(range(0, int(report["duration"] * 60), 7))
+    meshes = blender_usd(tmp_path / "out" / "line.usda", frames)
+    assert sorted(path.rsplit("/", 1)[-1] for path in meshes) == sorted(name for name, _, _ in MESHES)
+    channels = report["channels"]
+    expected = np.array([[w[channels.index(s)] if s in channels else 0.0 for s in OCULUS_SHAPES]
+                         for w in (np.array(anim.GetBlendShapeWeightsAttr().Get(f)) for f in frames)])
+    assert expected.max() > 0.5
+    for mesh in meshes.values():
+        assert mesh["names"] == OCULUS_SHAPES
+        assert np.abs(np.array(mesh["values"]) - expected).max() <= 1e-6
+
+
+def test_blender_sees_every_blend_shape_of_a_written_head(tmp_path):
+    """A head USD of our own keeps shapes that move nothing on this mesh (VRoid's teeth shapes on its face) as one
+    zero offset: Blender's import drops a blend shape with no offsets, and showed 108 of 124 before."""
+    from assetgen.formats import gltf as gltf_format
+    from assetgen.model import BlendShape, HeadRig
+    from test_avatars import VROID
+
+    from conftest import tiny_head
+
+    tiny = tiny_head(VROID, n_points=90, seed=4)
+    shapes = tuple(BlendShape(s.name, np.zeros(0, np.int64), np.zeros((0, 3))) if s.name.startswith("Fcl_HA") else s for s in tiny.shapes)
+    path = gltf_format.write(HeadRig(points=tiny.points, faces=tiny.faces, shapes=shapes), tmp_path / "vroid.glb")
+    export_line("Hola, mamá.", path, tmp_path / "out", "line", ExportOptions(formats=("usdc",)))
+    ((mesh),) = blender_usd(tmp_path / "out" / "line.usdc", [10]).values()
+    assert mesh["names"] == VROID

@@ -195,7 +195,7 @@ def test_a_baked_script_previews_every_line(tmp_path):
     from assetgen.preview.run import _script_lines
 
     lines, warnings = _script_lines(folder / "scene.yaml", options)
-    assert [(line.id, line.style, head.name) for line, head in lines] == [("a1", "normal", "mara.glb"), ("a2", "mumble", "mara.glb")]
+    assert [(line.id, line.style, head.path.name) for line, head in lines] == [("a1", "normal", "mara.glb"), ("a2", "mumble", "mara.glb")]
     assert warnings == [] and Setting("", 2.0).label(lines[1][0].style) == "mumble, rate 2 (fast)"   # @2 keeps the line's style
 
 

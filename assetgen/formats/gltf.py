@@ -151,16 +151,12 @@ def _choose_mesh(doc: _Document, name: str | None) -> int:
     with_targets = [i for i, m in enumerate(meshes) if m.primitives and m.primitives[0].targets]
     if not with_targets:
         return 0
-    from ..binding import bind, shipped_bindings  # reading a head file needs bindings only to pick its face mesh
-
-    bindings = shipped_bindings()
+    from ..binding import visemes_bound  # reading a head file needs bindings only to pick its face mesh
 
     def score(i: int) -> tuple[int, int, int, int]:
         mesh = meshes[i]
         names = _target_names(mesh, len(mesh.primitives[0].targets))
-        probe = HeadRig(points=np.zeros((1, 3)), faces=np.zeros((0, 3), np.int64),
-                        shapes=tuple(BlendShape(n, np.zeros(0, np.int64), np.zeros((0, 3))) for n in dict.fromkeys(names)))
-        bound = max(15 - len(bind(probe, b).missing) for b in bindings)
+        bound = visemes_bound(names)
         # of the meshes binding as many visemes (an avatar's head, teeth and eyes share its targets), the face is
         # the largest: never an eye
         vertices = sum(doc.gltf.accessors[p.attributes.POSITION].count for p in mesh.primitives if p.attributes.POSITION is not None)

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 
-from ..atomic import atomic_path
+from ..atomic import OutputError, atomic_path
 from ..errors import HeadImportError
 from ..model import BlendShape, HeadRig, Inbetween
+from .usd_avatar import AvatarRig
 
 
 def _open(path: Path) -> Usd.Stage:
@@ -50,11 +51,16 @@ def _choose_mesh(stage: Usd.Stage, path: Path, name: str | None) -> UsdGeom.Mesh
                 return mesh
         raise HeadImportError(f"{path}: no mesh '{name}'; meshes: {', '.join(str(m.GetPath()) for m in meshes)}")
 
-    def shape_count(mesh: UsdGeom.Mesh) -> int:
-        tokens = UsdSkel.BindingAPI(mesh.GetPrim()).GetBlendShapesAttr().Get()
-        return len(tokens) if tokens else 0
+    from ..binding import visemes_bound  # reading a head file needs bindings only to pick its face mesh
 
-    return max(meshes, key=shape_count)  # first of the meshes with the most blendshapes
+    def score(k: int) -> tuple[int, int, int, int]:
+        names = list(UsdSkel.BindingAPI(meshes[k].GetPrim()).GetBlendShapesAttr().Get() or [])
+        points = _value(meshes[k].GetPointsAttr())
+        # of the meshes binding as many visemes (an avatar's head, teeth and eyes share its shapes), the face is
+        # the largest: never an eye
+        return (visemes_bound(names) if names else -1, len(points) if points is not None else 0, len(names), -k)
+
+    return meshes[max(range(len(meshes)), key=score)]
 
 
 def _triangulate(counts: np.ndarray, indices: np.ndarray, path: Path) -> np.ndarray:
@@ -99,7 +105,7 @@ def _blendshape(prim: Usd.Prim, name: str, n_points: int, path: Path) -> BlendSh
 
 
 def read(path: Path, mesh: str | None = None) -> HeadRig:
-    """Read the Mesh with the most UsdSkel blendshapes (or the one at/named ``mesh``)."""
+    """Read the face Mesh (of the meshes binding the most visemes, the largest) or the one at/named ``mesh``."""
     path = Path(path)
     stage = _open(path)
     usd_mesh = _choose_mesh(stage, path, mesh)
@@ -137,6 +143,9 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
         uvs = np.asarray(st.ComputeFlattened(), dtype=np.float64)
     notes = [f"shape '{s.name}' has in-betweens at weight(s) {', '.join(f'{ib.weight:g}' for ib in s.inbetweens)}; only the full shape is driven"
              for s in shapes if s.inbetweens]
+    meshes = sum(1 for p in stage.Traverse() if p.IsA(UsdGeom.Mesh))
+    if meshes > 1:
+        notes.append(f"mesh {prim.GetPath()} chosen of {meshes}; pass --mesh NAME for another")
     if not stage.HasAuthoredMetadata(UsdGeom.Tokens.metersPerUnit):
         notes.append("metersPerUnit not authored: USD's default 0.01 (centimetres) assumed")
     return HeadRig(points=points, faces=faces, shapes=tuple(shapes), normals=normals, uvs=uvs,
@@ -207,8 +216,11 @@ def _define_mesh(stage: Usd.Stage, head: HeadRig, path: str, skeleton: UsdSkel.S
     targets = []
     for shape in head.shapes:
         blend = UsdSkel.BlendShape.Define(stage, mesh.GetPath().AppendChild(prim_name(shape.name, taken)))
-        blend.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(shape.offsets.astype(np.float32)))
-        blend.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(shape.indices.astype(np.int32)))  # always: Houdini needs them
+        indices, offsets = shape.indices, shape.offsets
+        if not len(indices):  # a shape that moves nothing: Blender's import drops empty shapes, so one zero offset
+            indices, offsets = np.zeros(1, np.int64), np.zeros((1, 3))
+        blend.CreateOffsetsAttr(Vt.Vec3fArray.FromNumpy(offsets.astype(np.float32)))
+        blend.CreatePointIndicesAttr(Vt.IntArray.FromNumpy(indices.astype(np.int32)))  # always: Houdini needs them
         for ib in shape.inbetweens:
             inbetween = blend.CreateInbetween(ib.name)
             inbetween.SetOffsets(Vt.Vec3fArray.FromNumpy(ib.offsets.astype(np.float32)))
@@ -230,11 +242,15 @@ def write(head: HeadRig, path: Path, lods: tuple[HeadRig, ...] = ()) -> Path:
     return path
 
 
-def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, audio: Path | None = None) -> Path:
+def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, audio: Path | None = None,
+               avatar: AvatarRig | None = None) -> Path:
     """A line's layer: references the head layer and adds a SkelAnimation (blendShapeWeights time
     samples at ``fps``) bound as skel:animationSource, plus a UsdMedia.SpatialAudio for ``audio``.
 
-    ``.usdz`` packs the line layer, the head layer and the audio into one package.
+    ``avatar``: the head is the user's own USD asset (``head_layer``): the layer references it in place and
+    binds the animation to each of its skeletons that carry the shapes. ``.usdz`` packs the line layer, the
+    head layer (or asset, with what it references) and the audio into one package. The layer's
+    ``customLayerData`` names its animation and the skeletons it drives, for ``write_dialogue``.
     """
     from pxr import UsdUtils
 
@@ -244,6 +260,7 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
     frames = int(round((curves.times[-1] - curves.times[0]) * fps))
     times = curves.times[0] + np.arange(frames + 1) / fps
     weights = np.clip(curves.sample(times), 0.0, 1.0).astype(np.float32)
+    animation, skeletons = (avatar.animation, avatar.skeletons) if avatar else ("Skel/Anim", ("Skel",))
     # authored on the layer itself: a stage would compose the referenced head for every line (2× slower)
     with atomic_path(layer_path) as temp:
         layer = Sdf.Layer.CreateNew(str(temp))
@@ -252,19 +269,20 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
             layer.pseudoRoot.SetInfo("metersPerUnit", rig.meters_per_unit)
             layer.timeCodesPerSecond = layer.framesPerSecond = fps
             layer.startTimeCode, layer.endTimeCode = 0, frames
+            layer.customLayerData = {"assetgen:animation": animation, "assetgen:skeletons": Vt.StringArray(list(skeletons))}
             root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
-            root.referenceList.Prepend(Sdf.Reference(_relative(head_layer, path)))
+            reference = _relative(head_layer, path)
+            root.referenceList.Prepend(Sdf.Reference(reference, avatar.prim) if avatar else Sdf.Reference(reference))
             layer.defaultPrim = "Head"
-            skel = Sdf.PrimSpec(root, "Skel", Sdf.SpecifierOver)
-            animation = Sdf.PrimSpec(skel, "Anim", Sdf.SpecifierDef, "SkelAnimation")
-            _uniform(animation, "blendShapes", Sdf.ValueTypeNames.TokenArray, list(curves.channels))
-            attr = Sdf.AttributeSpec(animation, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
+            anim = _bind_animation(layer, root.path, animation, skeletons, list(curves.channels))
+            attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
             for frame, row in enumerate(weights):
                 layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
-            skel.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
-            Sdf.RelationshipSpec(skel, "skel:animationSource", custom=False).targetPathList.Prepend(animation.path)
             if audio is not None:
                 _spatial_audio(Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio"), _relative(audio, path), 0, frames)
+        problems = line_problems(layer, len(curves.channels))
+        if problems:  # never written: a consumer would play it wrong or not at all
+            raise OutputError(f"{path}: the line's USD would be invalid ({'; '.join(problems)}); nothing was written")
         layer.Save()
         del layer
     if packaged:
@@ -275,6 +293,43 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
         finally:
             layer_path.unlink(missing_ok=True)
     return path
+
+
+def _bind_animation(layer: Sdf.Layer, head: Sdf.Path, animation: str, skeletons, channels: list[str]) -> Sdf.PrimSpec:
+    """Define the SkelAnimation at ``head/animation`` and make it every skeleton's ``skel:animationSource``."""
+    anim_path = head.AppendPath(animation)
+    Sdf.CreatePrimInLayer(layer, anim_path.GetParentPath())
+    anim = Sdf.PrimSpec(layer.GetPrimAtPath(anim_path.GetParentPath()), anim_path.name, Sdf.SpecifierDef, "SkelAnimation")
+    _uniform(anim, "blendShapes", Sdf.ValueTypeNames.TokenArray, channels)
+    for relative in skeletons:
+        skel = Sdf.CreatePrimInLayer(layer, head.AppendPath(relative))
+        skel.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
+        Sdf.RelationshipSpec(skel, "skel:animationSource", custom=False).targetPathList.explicitItems = [anim.path]
+    return anim
+
+
+def line_problems(layer: Sdf.Layer, channels: int) -> list[str]:
+    """What would make a line layer play wrong, checked on the layer alone (no composition, ~1 ms): every
+    weights sample as long as the animation's blendShapes, finite and in [0, 1]; the referenced head there."""
+    problems = []
+    data = layer.customLayerData
+    anim = layer.GetPrimAtPath(Sdf.Path("/Head").AppendPath(data["assetgen:animation"]))
+    shapes = anim.attributes["blendShapes"].default if anim and "blendShapes" in anim.attributes else None
+    if shapes is None or len(shapes) != channels:
+        problems.append(f"the SkelAnimation's blendShapes hold {0 if shapes is None else len(shapes)} names for {channels} channels")
+    weights = anim.attributes["blendShapeWeights"].path if anim and "blendShapeWeights" in anim.attributes else None
+    samples = layer.ListTimeSamplesForPath(weights) if weights else []
+    if not samples:
+        problems.append("blendShapeWeights has no time samples")
+    for time in samples:
+        row = np.asarray(layer.QueryTimeSample(weights, time))
+        if len(row) != channels or not np.all(np.isfinite(row)) or row.min(initial=0) < 0 or row.max(initial=0) > 1:
+            problems.append(f"blendShapeWeights at time {time:g}: {len(row)} values, not {channels} finite weights in [0, 1]")
+            break
+    for reference in layer.GetPrimAtPath("/Head").referenceList.prependedItems:
+        if not os.path.isfile(os.path.join(os.path.dirname(layer.realPath), reference.assetPath)):
+            problems.append(f"the head it references, {reference.assetPath}, is missing")
+    return problems
 
 
 def _spatial_audio(sound: Sdf.PrimSpec, file_path: str, start: float, end: float) -> None:
@@ -298,8 +353,9 @@ def _relative(target: Path, layer: Path | str) -> str:
     # abspath, not resolve: no symlink lookups per call
     folder = layer if isinstance(layer, str) else os.path.dirname(os.path.abspath(layer))
     target = os.path.abspath(target)
-    inside = target[len(folder) + 1:] if target.startswith(folder + os.sep) else os.path.relpath(target, folder)
-    return "./" + inside.replace(os.sep, "/")
+    if target.startswith(folder + os.sep):
+        return "./" + target[len(folder) + 1:].replace(os.sep, "/")
+    return os.path.relpath(target, folder).replace(os.sep, "/")  # "../NAME": already anchored to the layer
 
 
 HEAD_SPACING_M = 0.4  # the timeline's heads stand this far apart, beside /Dialogue
@@ -307,12 +363,12 @@ HEAD_SPACING_M = 0.4  # the timeline's heads stand this far apart, beside /Dialo
 
 @dataclass(frozen=True)
 class DialogueLine:
-    """One baked line as the aggregate stage sees it: its USD layer, its head's layer and its audio."""
+    """One baked line as the aggregate stage sees it: its USD layer (which names the head it references) and its
+    audio."""
 
     id: str
     layer: Path
     head: str
-    head_layer: Path
     seconds: float  # the line's duration
     fps: float  # its layer's time codes per second
     audio: Path | None = None
@@ -389,15 +445,17 @@ def _timeline(layer: Sdf.Layer, where: str, lines: list[DialogueLine], firsts: d
     for index, speaker in enumerate(speakers):
         own = [line for line in lines if line.head == speaker]
         head = Sdf.PrimSpec(timeline, speaker, Sdf.SpecifierDef)
-        head.referenceList.Prepend(Sdf.Reference(_relative(own[0].head_layer, where)))
+        data = firsts[speaker].customLayerData  # where the line's animation lives and what it drives
+        animation, skeletons = data.get("assetgen:animation", "Skel/Anim"), data.get("assetgen:skeletons", ["Skel"])
+        # the head the line references (its own head layer, or the user's avatar), relative to this file
+        (reference,) = firsts[speaker].GetPrimAtPath("/Head").referenceList.prependedItems
+        asset = os.path.join(os.path.dirname(firsts[speaker].realPath), reference.assetPath)
+        head.referenceList.Prepend(Sdf.Reference(_relative(asset, where), reference.primPath))
         # beside /Dialogue, a head's width apart per speaker
         Sdf.AttributeSpec(head, "xformOp:translate", Sdf.ValueTypeNames.Double3).default = Gf.Vec3d(HEAD_SPACING_M / meters * (index + 1), 0, 0)
         _uniform(head, "xformOpOrder", Sdf.ValueTypeNames.TokenArray, ["xformOp:translate"])
-        skel = Sdf.PrimSpec(head, "Skel", Sdf.SpecifierOver)
-        anim = Sdf.PrimSpec(skel, "Anim", Sdf.SpecifierDef, "SkelAnimation")
-        _uniform(anim, "blendShapes", Sdf.ValueTypeNames.TokenArray, list(firsts[speaker].GetAttributeAtPath("/Head/Skel/Anim.blendShapes").default))
-        skel.SetInfo("apiSchemas", Sdf.TokenListOp.Create(prependedItems=["SkelBindingAPI"]))
-        Sdf.RelationshipSpec(skel, "skel:animationSource", custom=False).targetPathList.Prepend(anim.path)
+        channels = list(firsts[speaker].GetAttributeAtPath(f"/Head/{animation}.blendShapes").default)
+        anim = _bind_animation(layer, head.path, animation, skeletons, channels)
         times = []
         for line in own:
             begin, clip_end, seconds = starts[line.id]
@@ -407,7 +465,7 @@ def _timeline(layer: Sdf.Layer, where: str, lines: list[DialogueLine], firsts: d
             times += [Gf.Vec2d(begin, 0.0), Gf.Vec2d(begin + seconds * fps, clip_end)]
         anim.SetInfo("clips", {"default": {
             "assetPaths": Sdf.AssetPathArray([Sdf.AssetPath(_relative(line.layer, where)) for line in own]),
-            "primPath": "/Head/Skel/Anim",
+            "primPath": f"/Head/{animation}",
             "active": Vt.Vec2dArray([Gf.Vec2d(starts[line.id][0], k) for k, line in enumerate(own)]),
             "times": Vt.Vec2dArray(times)}})
         for line in own:

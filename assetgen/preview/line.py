@@ -15,7 +15,7 @@ import numpy as np
 
 from ..curves import CurveOptions, Curves, line_curves
 from ..errors import AssetgenError
-from ..export import HeadContext, prepare_head, solve_for_basis
+from ..export import HeadContext, HeadSpec, solve_for_basis
 from ..trajectory.problem import Component
 from ..trajectory.joint import ChannelSolution
 from ..trajectory.solve import SolveReport, Trajectory
@@ -257,13 +257,15 @@ def head_path(line: ReportLine, head: Path | None = None) -> Path:
                        f"pass --head with the head it was exported from")
 
 
-def load_head(line: ReportLine, path: Path, cache: dict[Path, HeadContext] | None = None) -> HeadContext:
-    """Read, bind and reduce the head once (``cache``), and check it is the line's head."""
-    key = Path(path).resolve()
+def load_head(line: ReportLine, head: Path | HeadSpec, cache: dict | None = None) -> HeadContext:
+    """Read, bind and reduce the head (a path, or a script's head with its mesh and binding) once (``cache``),
+    and check it is the line's head."""
+    spec = head if isinstance(head, HeadSpec) else HeadSpec(Path(head))
+    path, key = spec.path, (Path(spec.path).resolve(), spec.mesh, spec.binding)
     if cache is not None and key in cache:
         context = cache[key]
     else:
-        context = prepare_head(path)
+        context = spec.prepare()
         if cache is not None:
             cache[key] = context
     rest, scale = normalisation(context.basis)

@@ -13,7 +13,7 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from ..export import HeadContext
+from ..export import HeadContext, HeadSpec
 from .line import DEFAULT_SETTINGS, PreviewError, ReportLine, Setting, animate, find_report, head_path, load_head, read_report
 from .look import face_look
 from .plot import PlotOptions, write_curves_plot
@@ -93,8 +93,8 @@ def _writable(out_dir: Path) -> None:
         raise PreviewError(f"{out_dir}: cannot write previews here ({error.strerror}); choose another --out") from None
 
 
-def preview_line(line: ReportLine, head: Path, out_dir: Path, options: PreviewOptions = PreviewOptions(),
-                 heads: dict[Path, HeadContext] | None = None) -> PreviewResult:
+def preview_line(line: ReportLine, head: Path | HeadSpec, out_dir: Path, options: PreviewOptions = PreviewOptions(),
+                 heads: dict[tuple, HeadContext] | None = None) -> PreviewResult:
     """Write the previews of one line posed on ``head``; ``heads`` caches read heads across lines."""
     seconds, paths, warnings = [], [], []
     started = time.perf_counter()
@@ -199,7 +199,7 @@ def preview(source: Path | str, out_dir: Path | str, options: PreviewOptions = P
         line = read_report(source)
         lines = [(line, head_path(line, options.head))]
     _writable(out_dir)
-    heads: dict[Path, HeadContext] = {}
+    heads: dict[tuple, HeadContext] = {}
     results = [preview_line(line, head, out_dir, options, heads) for line, head in lines]
     if warnings:
         results[0] = PreviewResult(results[0].id, results[0].paths, tuple(warnings) + results[0].warnings, results[0].seconds)
