@@ -221,22 +221,25 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
                             on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=_ratios(job), solver=s["solver"])
     try:
         utterance = None
-        if job.timing is not None:
-            from .speech.timing_files import attach_audio, read_timing
+        if job.audio is not None:  # its timing file, else the recording aligned to the text
+            from .speech.recorded import recorded_utterance
+
+            utterance = recorded_utterance(job.text, job.audio, job.timing, s["language"])
+        elif job.timing is not None:
+            from .speech.timing_files import read_timing
 
             utterance = read_timing(job.timing)
-            if job.audio is not None:
-                utterance = attach_audio(utterance, job.audio)
-        elif job.audio is not None:
-            raise AssetgenError(f"line '{job.id}': /audio is given without /timing; add the recording's timing file (TextGrid, labels, ...)")
         report = export_line(job.text, _WORKER_HEADS[job.head], out / "lines" / job.id, job.id, options,
                              head_layer=head_layers.get(_rig_key(job)), utterance=utterance, gamma=s["gamma"],
                              head_buffer=_head_layer_path(out, job).with_suffix(".bin"))
         relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()}
         solve = {"max_abs_accel": max(r["max_abs_accel"] for r in report["solve"]),
                  "policies": sorted({r["policy_applied"] for r in report["solve"]})}
-        return {"id": job.id, "status": "baked", "hash": job.hash, "outputs": relative, "duration": report["duration"],
-                "solve": solve, "error": None, "seconds": time.perf_counter() - started}
+        entry = {"id": job.id, "status": "baked", "hash": job.hash, "outputs": relative, "duration": report["duration"],
+                 "solve": solve, "error": None, "seconds": time.perf_counter() - started}
+        if report["warnings"]:  # a take that clips, an alignment in doubt: said per line, not only in its report
+            entry["warnings"] = [f"line '{job.id}': {w}" for w in report["warnings"]]
+        return entry
     except Exception as error:  # a bug must not sink the other lines either; it is named as one
         message = str(error) if isinstance(error, AssetgenError) else f"internal error ({type(error).__name__}: {error}); please report it"
         return _failed(job, message, time.perf_counter() - started)

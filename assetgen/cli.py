@@ -114,7 +114,13 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
     from .speech.visemes_map import PhonemeMap, utterance_json
 
     phoneme_map = PhonemeMap.load(args.lang)
-    if args.timing:
+    if args.align:
+        from .speech.recorded import recorded_utterance
+
+        if not args.text:
+            raise SpeechError(f"--align {args.align}: give the line's TEXT too; the recording is aligned to it")
+        utterances = [recorded_utterance(args.text, args.align, args.timing, args.lang)]
+    elif args.timing:
         from .speech.timing_files import read_timing
 
         utterances = [read_timing(args.timing, format=args.format)]
@@ -140,8 +146,10 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
     if args.json or args.lines:
         _print_json(documents if args.lines else documents[0])
         return 0
-    for document in documents:
-        print(f"{document['text']!r}: {document['duration']:.3f} s, {len(document['phones'])} phones ({document['backend']})")
+    for document, utterance in zip(documents, utterances):
+        aligned = utterance.alignment
+        how = f"aligned to {args.align}, confidence {aligned['confidence']:.2f}" if aligned else document["backend"]
+        print(f"{document['text']!r}: {document['duration']:.3f} s, {len(document['phones'])} phones ({how})")
         print("  " + " ".join(f"{p['ipa'] or '|'}" for p in document["phones"]))
         print("  " + " ".join(p["viseme"] for p in document["phones"]))
     return 0
@@ -165,7 +173,18 @@ def cmd_export(args: argparse.Namespace) -> int:
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
                             mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh)
-    report = export_line(args.text, args.head, args.out, args.id, options)
+    utterance = None
+    if args.audio:  # a recording: its --timing file, else aligned to the text
+        from .speech.recorded import recorded_utterance
+
+        utterance = recorded_utterance(args.text, args.audio, args.timing, args.lang)
+    elif args.timing:
+        from .speech.timing_files import read_timing
+
+        utterance = read_timing(args.timing)
+    report = export_line(args.text, args.head, args.out, args.id, options, utterance=utterance)
+    for warning in report["warnings"]:
+        print(f"assetgen: warning: {warning}", file=sys.stderr)
     for output in report["outputs"].values():
         print(f"wrote {Path(args.out) / output['path']}")
     print(f"wrote {Path(args.out) / (args.id + '.report.json')}: {report['duration']:.3f} s, {len(report['channels'])} channels "
@@ -309,6 +328,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
     p.add_argument("--mesh", help="the head's mesh when its file holds several (default: the largest that binds the visemes)")
     p.add_argument("--mp3", action="store_true", help="also write ID.mp3 for glTF's KHR_audio_emitter (when there is audio)")
+    p.add_argument("--audio", type=Path, metavar="REC", help="the line's recording (WAV/FLAC/OGG/MP3): aligned to TEXT unless --timing")
+    p.add_argument("--timing", type=Path, help="the recording's timing file (TextGrid, labels, Rhubarb, ...)")
     p.add_argument("--lods", metavar="R,R,...", help="levels of detail as vertex fractions, e.g. 1.0,0.5,0.25")
     p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help="trajectory QP solver (default auto)")
     p.set_defaults(run=cmd_export)
@@ -324,7 +345,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--lines", type=Path, help="a text file, one line of dialogue per line (JSON list out)")
     p.add_argument("--timing", type=Path, help="a timing file of recorded dialogue")
     p.add_argument("--format", default="auto", help="timing file format (auto, textgrid, audacity, htk, esps, rhubarb, papagayo, moho)")
-    p.add_argument("--wav", type=Path, help="write the synthesized audio here")
+    p.add_argument("--align", type=Path, metavar="REC", help="a recording of TEXT: time the text's phones on it (WAV/FLAC/OGG/MP3)")
+    p.add_argument("--wav", type=Path, help="write the audio here (synthesized, or the recording as 16-bit PCM)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(run=cmd_phonemes)
     p = sub.add_parser("paper-figures", help="the paper's 'hola, cómo estás?' experiment: Figs. 7-10 analogues + summary.json")

@@ -252,6 +252,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         "normalisation": {"rest": targets.rest.tolist(), "scale": targets.scale.tolist(),
                           "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
         "audio_source": utterance.audio_source,  # the recording the WAV was converted from, if any
+        "alignment": utterance.alignment,  # how well the phones were aligned to the recording, when they were
         "warnings": warnings,  # what the speech front end, the recording's reader or the head's writer noticed
         "usd_avatar": None if avatar is None else {"asset": str(avatar.asset), "prim": avatar.prim, "meshes": list(avatar.meshes),
                                                    "skeletons": list(avatar.skeletons)},

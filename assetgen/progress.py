@@ -32,6 +32,8 @@ class LogProgress(Progress):
     def line(self, done: int, entry: dict) -> None:
         state = "baked" if entry["status"] == "baked" else f"FAILED: {entry['error']}"
         print(f"[{done}/{self.pending}] {entry['id']} {state}", file=self.stream, flush=True)
+        for warning in entry.get("warnings", []):
+            print(f"  warning: {warning}", file=self.stream, flush=True)
 
 
 class BarProgress(Progress):
@@ -55,6 +57,8 @@ class BarProgress(Progress):
     def line(self, done: int, entry: dict) -> None:
         if entry["status"] != "baked":
             self.console.print(f"[red]failed[/red] {entry['id']}: {entry['error']}", markup=True, highlight=False)
+        for warning in entry.get("warnings", []):
+            self.console.print(f"[yellow]warning[/yellow] {warning}", markup=True, highlight=False)
         elapsed = time.perf_counter() - self.started
         self.bar.update(self.task, completed=done, rate=f"{done / elapsed:.1f} lines/s" if elapsed > 0 else "")
 

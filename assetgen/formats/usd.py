@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import os
 import re
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -283,7 +285,8 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
         problems = line_problems(layer, len(curves.channels))
         if problems:  # never written: a consumer would play it wrong or not at all
             raise OutputError(f"{path}: the line's USD would be invalid ({'; '.join(problems)}); nothing was written")
-        layer.Save()
+        with _crate_upgrade_quiet():
+            layer.Save()
         del layer
     if packaged:
         try:
@@ -330,6 +333,22 @@ def line_problems(layer: Sdf.Layer, channels: int) -> list[str]:
         if not os.path.isfile(os.path.join(os.path.dirname(layer.realPath), reference.assetPath)):
             problems.append(f"the head it references, {reference.assetPath}, is missing")
     return problems
+
+
+@contextmanager
+def _crate_upgrade_quiet():
+    """usd-core tells stderr each time a .usdc needs crate 0.9 for a timecode (SpatialAudio's start and end):
+    expected here, so not printed; any other diagnostic is passed on."""
+    from pxr import UsdUtils
+
+    delegate = UsdUtils.CoalescingDiagnosticDelegate()
+    try:
+        yield
+    finally:
+        for diagnostic in delegate.TakeUncoalescedDiagnostics():
+            if "Upgrading crate file" not in diagnostic.commentary:
+                print(f"Warning: {diagnostic.commentary}", file=sys.stderr)
+        del delegate
 
 
 def _spatial_audio(sound: Sdf.PrimSpec, file_path: str, start: float, end: float) -> None:
@@ -428,7 +447,8 @@ def write_flat_dialogue(dialogue: Path, path: Path) -> Path:
     flat = stage.Flatten()
     flat.documentation = f"{Path(dialogue).name} flattened: value clips baked into time samples"  # no absolute path
     with atomic_path(Path(path)) as temp:
-        flat.Export(str(temp))
+        with _crate_upgrade_quiet():
+            flat.Export(str(temp))
     return Path(path)
 
 

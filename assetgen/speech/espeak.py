@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import ctypes
 import io
+import os
+import pickle
 import threading
 import wave
 from dataclasses import dataclass
@@ -94,16 +96,45 @@ class _Engine:
 
     def synthesize(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
         with self._lock:
-            if self.lib.espeak_SetVoiceByName(voice.encode()) != 0:
-                raise SpeechError(f"eSpeak NG has no voice '{voice}'; try es-419 (Latin-American Spanish) or es")
-            self.lib.espeak_SetParameter(RATE, int(round(DEFAULT_WPM * rate)), 0)
-            self._audio, self._events = [], []
-            data = text.encode("utf-8")
-            status = self.lib.espeak_Synth(data, len(data) + 1, 0, POS_CHARACTER, 0, CHARS_UTF8 | ENDPAUSE, None, None)
-            self.lib.espeak_Synchronize()
-            if status != 0:
-                raise SpeechError(f"eSpeak NG could not synthesize {text[:60]!r} (status {status})")
-            return b"".join(self._audio), list(self._events)
+            return self._in_child(text, voice, rate) if hasattr(os, "fork") else self._synthesize(text, voice, rate)
+
+    def _in_child(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
+        """The engine carries state from one synthesis to the next (the same text twice gives other samples), so
+        each synthesis runs in a child forked from the engine as initialised, which never speaks itself: the
+        same text then gives the same audio and times whatever was said before (about 2 ms a fork)."""
+        read, write = os.pipe()
+        pid = os.fork()
+        if pid == 0:  # the child: synthesize, send, leave without running the parent's exit handlers
+            os.close(read)
+            try:
+                payload = pickle.dumps(("ok", self._synthesize(text, voice, rate)))
+            except BaseException as error:  # noqa: BLE001 - every failure goes back to the parent as a message
+                payload = pickle.dumps(("error", str(error)))
+            with os.fdopen(write, "wb") as out:
+                out.write(payload)
+            os._exit(0)
+        os.close(write)
+        with os.fdopen(read, "rb") as source:
+            data = source.read()
+        os.waitpid(pid, 0)
+        if not data:
+            raise SpeechError(f"eSpeak NG stopped while synthesizing {text[:60]!r}")
+        kind, value = pickle.loads(data)
+        if kind == "error":
+            raise SpeechError(value)
+        return value
+
+    def _synthesize(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
+        if self.lib.espeak_SetVoiceByName(voice.encode()) != 0:
+            raise SpeechError(f"eSpeak NG has no voice '{voice}'; try es-419 (Latin-American Spanish) or es")
+        self.lib.espeak_SetParameter(RATE, int(round(DEFAULT_WPM * rate)), 0)
+        self._audio, self._events = [], []
+        data = text.encode("utf-8")
+        status = self.lib.espeak_Synth(data, len(data) + 1, 0, POS_CHARACTER, 0, CHARS_UTF8 | ENDPAUSE, None, None)
+        self.lib.espeak_Synchronize()
+        if status != 0:
+            raise SpeechError(f"eSpeak NG could not synthesize {text[:60]!r} (status {status})")
+        return b"".join(self._audio), list(self._events)
 
 
 def _ipa(mnemonic: str) -> list[str]:

@@ -25,7 +25,8 @@ class Phone:
 @dataclass(frozen=True)
 class Utterance:
     """A line's phones (sorted, non-overlapping), its words, and optional audio (16-bit PCM WAV bytes;
-    ``audio_source`` names the recording it was converted from)."""
+    ``audio_source`` names the recording it was converted from; ``alignment`` says how well the phones were
+    aligned to it, when they were)."""
 
     text: str
     phones: tuple[Phone, ...]
@@ -36,6 +37,7 @@ class Utterance:
     backend_version: str = ""
     warnings: tuple[str, ...] = field(default=())
     audio_source: str | None = None
+    alignment: dict | None = None  # a recording aligned to the text: {"confidence", "cost", "low_confidence"}
 
     @property
     def duration(self) -> float:

@@ -85,4 +85,5 @@ def utterance_json(utterance: Utterance, phoneme_map: PhonemeMap, audio: str | N
         "audio": audio,
         "backend": utterance.backend,
         "warnings": list(utterance.warnings),
+        **({"alignment": utterance.alignment} if utterance.alignment else {}),
     }

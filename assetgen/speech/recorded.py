@@ -1,0 +1,32 @@
+"""A recorded line's timed phones: from its timing file when it has one, else aligned to its text
+(``speech.align``); the recording carried as the 16-bit PCM WAV every consumer plays."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from .model import Utterance
+
+
+def recorded_utterance(text: str, audio: Path | str, timing: Path | str | None = None, language: str = "es-MX") -> Utterance:
+    """The line's phones on the recording's clock, with its audio.
+
+    ``timing`` (TextGrid, labels, Rhubarb, ...) wins when given; otherwise the recording is aligned to
+    ``text`` and the utterance's ``alignment`` holds the confidence, its ``warnings`` any doubt. Errors
+    (``TimingFileError``, ``AlignmentError``) name the recording.
+    """
+    from .recording import read_recording
+    from .timing_files import attach_audio, read_timing
+
+    if timing is not None:
+        return attach_audio(read_timing(timing), audio)
+    from .align import align
+
+    path = Path(audio)
+    recording = read_recording(path)
+    aligned = align(text, recording.wav, language, where=str(path))
+    return dataclasses.replace(aligned.utterance, audio=recording.wav, sample_rate=recording.sample_rate,
+                               audio_source=f"{path.name} ({recording.source})",
+                               warnings=tuple(recording.warnings) + tuple(aligned.utterance.warnings),
+                               alignment={"confidence": round(aligned.confidence, 4), "cost": round(aligned.cost, 4),
+                                          "low_confidence": aligned.low_confidence})
