@@ -68,7 +68,7 @@ def test_bad_lines_are_reported_and_the_rest_bake(scene, tmp_path):
     manifest = bake(scene, tmp_path / "out")
     failed = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
     assert set(failed) == {"c001", "c003", "c005"} and manifest["run"]["baked"] == 17
-    assert "no speakable text" in failed["c001"] and "gritando" in failed["c003"] and "/timing" in failed["c005"]
+    assert "no speakable text" in failed["c001"] and "gritando" in failed["c003"] and "c005.wav: audio file not found" in failed["c005"]
 
 
 def test_schema_errors_point_at_the_field(scene, tmp_path):

@@ -91,3 +91,14 @@ def test_espeak_gives_the_same_reading_whatever_was_said_before():
     synthesize("Otra frase, con otras palabras y otra entonación.")
     again = synthesize(TEXT)
     assert first.audio == again.audio and first.phones == again.phones
+
+
+def test_a_clipped_take_aligns_with_a_warning_and_a_tiny_one_is_refused(tmp_path, capsys):
+    path, _, _ = take(tmp_path / "loud.wav")
+    samples, rate = soundfile.read(path)
+    soundfile.write(tmp_path / "loud.wav", np.clip(samples * 30, -1, 1), rate, subtype="PCM_24")
+    assert main(["phonemes", TEXT, "--align", str(tmp_path / "loud.wav")]) == 0
+    assert "loud.wav clips" in capsys.readouterr().err
+    soundfile.write(tmp_path / "tiny.wav", samples[: rate // 10], rate, subtype="PCM_24")
+    assert main(["phonemes", TEXT, "--align", str(tmp_path / "tiny.wav")]) != 0
+    assert "tiny.wav" in capsys.readouterr().err
