@@ -52,3 +52,14 @@ def test_rate_and_bad_voice():
         synthesize("hola", backend="espeak", language="xx-nope")
     with pytest.raises(SpeechError, match="no speakable text"):
         synthesize("   ", backend="espeak")
+
+
+def test_english_voices_give_english_phones():
+    """eSpeak's English mnemonics map to the en-US phoneme map's IPA: every vowel is a vowel, none a pause."""
+    utterance = synthesize("Peter bought a big bag of apples at the market.", "espeak", "en-US")
+    assert utterance.warnings == ()
+    ipa = [p.ipa for p in utterance.phones]
+    assert ipa[:5] == ["p", "i", "ɾ", "ɚ", "b"] and "" not in ipa[1:-1]
+    phoneme_map = PhonemeMap.load("en-US")
+    assert all(phoneme_map.viseme(p) for p in ipa)
+    assert [phoneme_map.viseme(p) for p in ipa].count("B.M.P") == 6  # p b b b p m: every closure kept

@@ -27,8 +27,9 @@ of |centre error| of every /p b m/ and vowel, ms):
 
 Accuracy: eSpeak Spanish takes by other voices and rates, with sox tempo 0.8/1.25, pitch ±300 cents,
 noise, telephone band and reverb: medians 2-12 ms, p90 ≤ 18 ms. Festival English (another engine and
-phonemisation, and eSpeak's en-us phones partly unmapped): medians 16-18 ms, p90 50-59 ms. Speed
-~80-100× real time for lines, ~60× for a 10-minute take (383 MB peak), eSpeak synthesis included.
+phonemisation): medians 18-20 ms, p90 57-58 ms (lip closures 42 ms, vowel centres 65 ms: the engines
+place vowel boundaries next to l, r and w differently). Speed ~50-100× real time for lines, ~70× for a
+10-minute take (383 MB peak), eSpeak synthesis included.
 
 Confidence: the coarse (80 ms) alignment cost divided by the cost of aligning the synthetic frames
 reversed (the same sounds in a meaningless order), mapped to 2 * (1 - ratio) in 0..1. Measured:

@@ -32,6 +32,17 @@ MNEMONICS = {"B": "b", "D": "d", "Q": "g", "G": "g", "n^": "ɲ", "J^": "ʝ", "jj
              "R": "r", "R2": "r", "**": "ɾ", "r": "ɾ", "T": "s", "z": "s", "N": "n", "v": "b", "h": "x", "E": "e",
              "O": "o", "a#": "a", "I": "i", "U": "u"}
 VOWELS = frozenset("aeiou")
+SYLLABIC = frozenset("aeiouæɑəɚɝɛɪɔʊʌ")  # a phone starting with one of these can carry stress
+# English voices (en-us, en): eSpeak's English mnemonics → the IPA of templates/phonemes/en-US.json; ';' (a
+# palatalisation mark) is no phone of its own
+ENGLISH = {"a": "æ", "aa": "æ", "a#": "ə", "A:": "ɑ", "A@": "ɑ", "0": "ɑ", "aI": "aɪ", "aI@": "aɪ", "aU": "aʊ",
+           "@": "ə", "@-": "ə", "@2": "ə", "@5": "ə", "3": "ɚ", "3:": "ɝ", "e": "ɛ", "E": "ɛ", "e@": "eə", "eI": "eɪ",
+           "i": "i", "i:": "i", "i@": "ɪə", "i@3": "ɪə", "I": "ɪ", "I2": "ɪ", "I#": "ɪ", "O": "ɔ", "O:": "ɔ", "O@": "ɔ",
+           "o@": "ɔ", "oU": "oʊ", "OI": "ɔɪ", "u:": "u", "U": "ʊ", "U@": "ʊə", "V": "ʌ", "T": "θ", "D": "ð", "S": "ʃ",
+           "Z": "ʒ", "tS": "tʃ", "dZ": "dʒ", "N": "ŋ", "r": "ɹ", "r-": "ɹ", "t#": "ɾ", "n-": "n̩", "m-": "m̩", "l-": "l̩",
+           "?": "t", "x": "k"}
+ENGLISH_PAIRS = {"@L": ["ə", "l"]}
+ENGLISH_MARKS = frozenset(";")
 
 
 class _ID(ctypes.Union):
@@ -137,11 +148,18 @@ class _Engine:
         return b"".join(self._audio), list(self._events)
 
 
-def _ipa(mnemonic: str) -> list[str]:
-    """One engine mnemonic → IPA phones ('' for pauses, [] for unknown)."""
+def _ipa(mnemonic: str, english: bool = False) -> list[str] | None:
+    """One engine mnemonic → IPA phones ('' for pauses, [] for unknown, None for a mark that is no phone)."""
     core = mnemonic.lstrip("',")
     if core.startswith("_") or core == "":
         return [""]
+    if english:
+        if core in ENGLISH_MARKS:
+            return None
+        if core in ENGLISH_PAIRS or core in ENGLISH:
+            return ENGLISH_PAIRS.get(core) or [ENGLISH[core]]
+        if len(core) == 1 and core in "pbtdkgfvszmnlhwj":
+            return [core]
     if core in MNEMONICS:
         return [MNEMONICS[core]]
     if len(core) == 2 and core[0].lower() in VOWELS and core[1] in "IU":  # diphthong: vowel + glide
@@ -175,7 +193,11 @@ def synthesize(text: str, options: EspeakOptions = EspeakOptions()) -> Utterance
     for k, (mnemonic, position_ms) in enumerate(events):
         start = position_ms / 1000
         end = events[k + 1][1] / 1000 if k + 1 < len(events) else total_s
-        phones = _ipa(mnemonic)
+        phones = _ipa(mnemonic, options.voice.startswith("en"))
+        if phones is None:  # a mark, not a phone: the previous phone lasts through it
+            if raw:
+                raw[-1][2] = end
+            continue
         if not phones:
             warnings.append(f"eSpeak phoneme '{mnemonic}' has no IPA mapping; kept as a pause")
             phones = [""]
@@ -188,7 +210,7 @@ def synthesize(text: str, options: EspeakOptions = EspeakOptions()) -> Utterance
             continue
         step = (end - start) * (0.6 if len(phones) == 2 else 1.0)
         stressed = mnemonic.startswith("'")
-        raw.append([phones[0], start, start + step if len(phones) == 2 else end, stressed and phones[0] in VOWELS])
+        raw.append([phones[0], start, start + step if len(phones) == 2 else end, stressed and phones[0][:1] in SYLLABIC])
         if len(phones) == 2:
             raw.append([phones[1], start + step, end, False])
     for k in range(1, len(raw)):
