@@ -13,12 +13,13 @@ of |centre error| of every /p b m/ and vowel, ms):
 4. The synthetic voice's mel filters are warped by 0.9..1.3 and the warp that aligns cheapest on
    80 ms frames is kept (vocal-tract length normalisation): without it a female or pitch-shifted take
    misaligns whole words (7.2 / 58.2, max errors over a second).
-5. DTW, symmetric steps (diagonal weight 2), found coarse to fine: a full DTW on frames averaged down
+5. DTW, every step (diagonal, down, right) weighing its cell once, found coarse to fine: a full DTW on frames averaged down
    to ~300, then at each finer level a band of ±10 frames around the projected path, so time and
    memory are linear in length (a Sakoe-Chiba band of ±25% gives the same 4.8 / 14.1 on lines up to a
    minute but grows quadratically). Each row of the band is a few numpy calls (the within-row steps
-   are a running minimum). Weights 1,1,1 measured 4.5 / 13.5, within eSpeak's own jitter; a 5 ms hop
-   4.8 / 14.5 at half the speed.
+   are a running minimum). The symmetric pattern (diagonal weight 2) measured 5.1 / 15.0 overall and
+   18 / 58 on Festival English against 4.8 / 14.0 and 12-16 / 40-46 with weight 1; a 5 ms hop 4.8 /
+   14.5 at half the speed.
 6. Every synthetic phone boundary is carried across the path (between the last recording frame
    matched to one synthetic frame and the first matched to the next); silence is added from 0 to the
    first phone and from the last to the end of the take.
@@ -27,14 +28,14 @@ of |centre error| of every /p b m/ and vowel, ms):
 
 Accuracy: eSpeak Spanish takes by other voices and rates, with sox tempo 0.8/1.25, pitch ±300 cents,
 noise, telephone band and reverb: medians 2-12 ms, p90 ≤ 18 ms. Festival English (another engine and
-phonemisation): medians 18-20 ms, p90 57-58 ms (lip closures 42 ms, vowel centres 65 ms: the engines
-place vowel boundaries next to l, r and w differently). Speed ~50-100× real time for lines, ~70× for a
-10-minute take (383 MB peak), eSpeak synthesis included.
+phonemisation): medians 12-16 ms, p90 40-46 ms (the engines place vowel boundaries next to l, r and w
+differently). Speed ~50-100× real time for lines, ~70× for a 10-minute take (383 MB peak), eSpeak
+synthesis included.
 
 Confidence: the coarse (80 ms) alignment cost divided by the cost of aligning the synthetic frames
 reversed (the same sounds in a meaningless order), mapped to 2 * (1 - ratio) in 0..1. Measured:
-Spanish matched 0.51..0.95, mismatched (another sentence) 0.00..0.22; Festival English matched
-0.14..0.52, mismatched 0.00..0.14. Below ``LOW_CONFIDENCE`` (Spanish 0.35, English 0.15) the alignment
+Spanish matched 0.60..1.00, mismatched (another sentence) 0.00..0.28; Festival English matched
+0.20..0.67, mismatched 0.00..0.18. Below ``LOW_CONFIDENCE`` (Spanish 0.35, English 0.19) the alignment
 is reported as low-confidence, and so is a take whose speech lasts over 2.5 times eSpeak's reading of
 the line (a take of several lines, or of a longer sentence that starts like this one). A mismatch is a
 warning, never an error: matched and mismatched costs overlap across voices.
@@ -79,7 +80,7 @@ class Settings:
     band: str = "multiscale"  # "multiscale" (a band around a coarser path) or "diagonal" (Sakoe-Chiba)
     radius_s: float = 0.10  # half-width of the band around the projected coarse path
     diagonal_radius: float = 0.25  # diagonal band half-width as a share of the synthetic length
-    diagonal_weight: float = 2.0  # symmetric step pattern: a diagonal step costs twice its cell
+    diagonal_weight: float = 1.0  # a diagonal step costs one cell, as a horizontal or vertical one (2: symmetric)
     pad_s: float = 0.20  # silence kept around the voiced region on both signals
     refine: str = ""  # "": none; "lips": /p b m/ edges to energy slopes; "all": also others to spectral change
     n_mels: int = 40
@@ -95,9 +96,9 @@ SHORTEST_VOICED_S = 0.20
 SHORTEST_SHARE = 0.25  # voiced recording shorter than this share of the synthetic speech is the wrong take
 MIN_PHONE_S = 0.005
 COARSEST_FRAMES = 300  # the multiscale search runs a full DTW once both sides are this short
-# confidence below this is low: Spanish matched takes measured 0.51..0.95 and other sentences 0.00..0.22;
-# English across engines (Festival takes, eSpeak reading) 0.14..0.52 matched, 0.00..0.14 mismatched
-LOW_CONFIDENCE = {"es": 0.35, "en": 0.15}
+# confidence below this is low: Spanish matched takes measured 0.60..1.00 and other sentences 0.00..0.28;
+# English across engines (Festival takes, eSpeak reading) 0.20..0.67 matched, 0.00..0.18 mismatched
+LOW_CONFIDENCE = {"es": 0.35, "en": 0.19}
 LOW_CONFIDENCE_OTHER = 0.2
 SLOWEST_PACE = 2.5  # a take with this many times eSpeak's speaking time holds more than its line (or long pauses)
 
