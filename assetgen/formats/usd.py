@@ -282,7 +282,7 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
                 layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
             if audio is not None:
                 _spatial_audio(Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio"), _relative(audio, path), 0, frames)
-        problems = line_problems(layer, len(curves.channels))
+        problems = line_problems(layer, weights)
         if problems:  # never written: a consumer would play it wrong or not at all
             raise OutputError(f"{path}: the line's USD would be invalid ({'; '.join(problems)}); nothing was written")
         with _crate_upgrade_quiet():
@@ -311,24 +311,25 @@ def _bind_animation(layer: Sdf.Layer, head: Sdf.Path, animation: str, skeletons,
     return anim
 
 
-def line_problems(layer: Sdf.Layer, channels: int) -> list[str]:
-    """What would make a line layer play wrong, checked on the layer alone (no composition, ~1 ms): every
-    weights sample as long as the animation's blendShapes, finite and in [0, 1]; the referenced head there."""
+def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
+    """What would make a line layer play wrong, checked on the layer alone (no composition, well under 1 ms):
+    the weights finite and in [0, 1], one per shape; the layer's animation holding one name per channel and a
+    sample per frame of them, as long as the names; the referenced head there."""
     problems = []
-    data = layer.customLayerData
-    anim = layer.GetPrimAtPath(Sdf.Path("/Head").AppendPath(data["assetgen:animation"]))
+    frames, channels = weights.shape
+    if not np.all(np.isfinite(weights)) or weights.min(initial=0) < 0 or weights.max(initial=0) > 1:
+        problems.append("blendShapeWeights are not all finite weights in [0, 1]")
+    anim = layer.GetPrimAtPath(Sdf.Path("/Head").AppendPath(layer.customLayerData["assetgen:animation"]))
     shapes = anim.attributes["blendShapes"].default if anim and "blendShapes" in anim.attributes else None
     if shapes is None or len(shapes) != channels:
         problems.append(f"the SkelAnimation's blendShapes hold {0 if shapes is None else len(shapes)} names for {channels} channels")
-    weights = anim.attributes["blendShapeWeights"].path if anim and "blendShapeWeights" in anim.attributes else None
-    samples = layer.ListTimeSamplesForPath(weights) if weights else []
-    if not samples:
-        problems.append("blendShapeWeights has no time samples")
-    for time in samples:
-        row = np.asarray(layer.QueryTimeSample(weights, time))
-        if len(row) != channels or not np.all(np.isfinite(row)) or row.min(initial=0) < 0 or row.max(initial=0) > 1:
-            problems.append(f"blendShapeWeights at time {time:g}: {len(row)} values, not {channels} finite weights in [0, 1]")
-            break
+    attr = anim.attributes["blendShapeWeights"].path if anim and "blendShapeWeights" in anim.attributes else None
+    samples = layer.ListTimeSamplesForPath(attr) if attr else []
+    if len(samples) != frames:
+        problems.append(f"blendShapeWeights has {len(samples)} time samples for {frames} frames")
+    for time in samples[:1] + samples[-1:]:
+        if len(layer.QueryTimeSample(attr, time)) != channels:
+            problems.append(f"blendShapeWeights at time {time:g} holds {len(layer.QueryTimeSample(attr, time))} values, not {channels}")
     for reference in layer.GetPrimAtPath("/Head").referenceList.prependedItems:
         if not os.path.isfile(os.path.join(os.path.dirname(layer.realPath), reference.assetPath)):
             problems.append(f"the head it references, {reference.assetPath}, is missing")
