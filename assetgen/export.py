@@ -219,7 +219,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         avatar, why = context.usd_avatar(options.basis, options.lods)
         if avatar:
             head_layer = avatar.asset
-            warnings += [f"skeleton {s} of {avatar.asset.name} had its own animation; the line's replaces it" for s in avatar.replaced]
+            warnings += [f"skeleton {s} of {avatar.asset.name} had its own animation, unlike the others; the line's replaces it"
+                         for s in avatar.replaced]
         elif why:
             warnings.append(f"{head.label}: the USD lines play on a copy of the face mesh, not the asset itself: {why}")
         if head_layer is None:

@@ -33,6 +33,12 @@ def played(stage: Usd.Stage, time: float) -> dict[str, np.ndarray]:
     return out
 
 
+def jaw(stage: Usd.Stage, time: float, skeleton: str = "/Head/Rig") -> float:
+    """The jaw joint's height at ``time``, as UsdSkel evaluates the skeleton's animation."""
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton)))
+    return float(query.GetAnimQuery().ComputeJointLocalTransforms(time)[1].ExtractTranslation()[1])
+
+
 def test_a_usd_avatar_is_referenced_in_place_and_every_mesh_plays(tmp_path):
     avatar = usd_avatar(tmp_path / "assets")
     context = prepare_head(avatar)
@@ -41,7 +47,7 @@ def test_a_usd_avatar_is_referenced_in_place_and_every_mesh_plays(tmp_path):
     report = export_line(TEXT, context, out, "line", ExportOptions(formats=("usda", "usdc")))
     assert not (out / "line.head.usdc").exists()  # no rewritten copy
     assert report["usd_avatar"]["meshes"] == [f"Geo/{name}" for name, _, _ in MESHES]
-    assert "skeleton Rig of avatar.usda had its own animation; the line's replaces it" in report["warnings"]
+    assert report["warnings"] == []  # the skeleton's own animation is kept, under the line's weights
     text = (out / "line.usda").read_text()
     assert "@../assets/avatar.usda@</Avatar>" in text
     for fmt in ("usda", "usdc"):
@@ -64,6 +70,8 @@ def test_a_usd_avatar_is_referenced_in_place_and_every_mesh_plays(tmp_path):
             expected = [weights[channels.index(s)] if s in channels else 0.0 for s in OCULUS_SHAPES]
             np.testing.assert_allclose(values, expected, atol=1e-7)
         assert weights.max() > 0.3
+        # the avatar's own jaw animation still plays under the line, on the clock in seconds (the asset: 24 fps)
+        assert jaw(stage, 20.0) == pytest.approx(jaw(Usd.Stage.Open(str(avatar)), 20.0 * 24 / 60, "/Avatar/Rig")) == pytest.approx(0.008)
 
 
 def test_a_bake_of_a_usd_avatar_references_it_from_every_line_and_the_timeline(tmp_path):
@@ -86,6 +94,7 @@ def test_a_bake_of_a_usd_avatar_references_it_from_every_line_and_the_timeline(t
         for name in line:
             np.testing.assert_allclose(timeline[name], line[name], atol=1e-7)
         assert line["Head"].max() > 0.05
+    assert jaw(stage, a1.GetEndTimeCode() + 20.0, "/Timeline/ana/Rig") == pytest.approx(jaw(a2, a1.GetEndTimeCode() + 20.0))
 
 
 def test_a_usd_head_whose_shapes_reach_no_skeleton_plays_on_a_copy_and_says_why(tmp_path):
@@ -147,7 +156,7 @@ def test_openusd_s_own_skel_scene_plays_a_line_in_place(tmp_path, testdata):
     out = tmp_path / "out"
     report = export_line("Hola, mamá.", path, out, "line", ExportOptions(formats=("usda",), binding=str(binding)))
     assert report["usd_avatar"]["meshes"] == ["Mesh"] and report["usd_avatar"]["skeletons"] == ["Skel"]
-    assert "skeleton Skel of blendshapes.usda had its own animation; the line's replaces it" in report["warnings"]
+    assert report["warnings"] == []  # its own SkelAnimation is referenced by the line's, under the line's weights
     assert usd_errors(out / "line.usda") == []
     stage = Usd.Stage.Open(str(out / "line.usda"))
     assert stage.GetPrimAtPath("/Head/Mesh/targetC")  # Pixar's own prims, composed from its file

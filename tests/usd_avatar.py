@@ -55,7 +55,10 @@ def usd_avatar(folder: Path, name: str = "avatar.usda") -> Path:
     skeleton.CreateRestTransformsAttr(identity)
     idle = UsdSkel.Animation.Define(stage, "/Avatar/Rig/Idle")  # the avatar's own (joint) animation
     idle.CreateJointsAttr(["root", "root/jaw"])
-    idle.CreateTranslationsAttr(Vt.Vec3fArray([Gf.Vec3f(0), Gf.Vec3f(0)]))
+    for frame in range(0, 200, 20):  # the jaw bobs: a body animation the lines must keep
+        idle.CreateTranslationsAttr().Set(Vt.Vec3fArray([Gf.Vec3f(0), Gf.Vec3f(0, 0.001 * (frame % 40), 0)]), frame)
+    idle.CreateRotationsAttr(Vt.QuatfArray([Gf.Quatf(1), Gf.Quatf(1)]))
+    idle.CreateScalesAttr(Vt.Vec3hArray([Gf.Vec3h(1), Gf.Vec3h(1)]))
     UsdSkel.BindingAPI.Apply(skeleton.GetPrim()).CreateAnimationSourceRel().SetTargets([idle.GetPath()])
     geo = UsdGeom.Xform.Define(stage, "/Avatar/Geo")
     UsdSkel.BindingAPI.Apply(geo.GetPrim()).CreateSkeletonRel().SetTargets([skeleton.GetPath()])  # inherited by the meshes

@@ -271,12 +271,15 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
             layer.pseudoRoot.SetInfo("metersPerUnit", rig.meters_per_unit)
             layer.timeCodesPerSecond = layer.framesPerSecond = fps
             layer.startTimeCode, layer.endTimeCode = 0, frames
-            layer.customLayerData = {"assetgen:animation": animation, "assetgen:skeletons": Vt.StringArray(list(skeletons))}
+            layer.customLayerData = {"assetgen:animation": animation, "assetgen:skeletons": Vt.StringArray(list(skeletons)),
+                                     **({"assetgen:joints": avatar.joints} if avatar and avatar.joints else {})}
             root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
             reference = _relative(head_layer, path)
             root.referenceList.Prepend(Sdf.Reference(reference, avatar.prim) if avatar else Sdf.Reference(reference))
             layer.defaultPrim = "Head"
             anim = _bind_animation(layer, root.path, animation, skeletons, list(curves.channels))
+            if avatar and avatar.joints:  # the body keeps its own joint animation; the weights are the line's
+                anim.referenceList.Prepend(Sdf.Reference(reference, avatar.joints))
             attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
             for frame, row in enumerate(weights):
                 layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
@@ -477,6 +480,8 @@ def _timeline(layer: Sdf.Layer, where: str, lines: list[DialogueLine], firsts: d
         _uniform(head, "xformOpOrder", Sdf.ValueTypeNames.TokenArray, ["xformOp:translate"])
         channels = list(firsts[speaker].GetAttributeAtPath(f"/Head/{animation}.blendShapes").default)
         anim = _bind_animation(layer, head.path, animation, skeletons, channels)
+        if data.get("assetgen:joints"):  # as in the line: the avatar's own joint animation under the clips' weights
+            anim.referenceList.Prepend(Sdf.Reference(_relative(asset, where), data["assetgen:joints"]))
         times = []
         for line in own:
             begin, clip_end, seconds = starts[line.id]

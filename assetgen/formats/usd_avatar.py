@@ -21,8 +21,9 @@ class AvatarRig:
     """What a line layer needs to animate an avatar in place.
 
     ``prim``: the asset's prim the line references (its default prim). ``skeletons`` and ``meshes``: paths
-    relative to that prim. ``animation``: a child name of it free for the line's SkelAnimation. ``replaced``:
-    skeletons whose own animation source the line's replaces.
+    relative to that prim. ``animation``: a child name of it free for the line's SkelAnimation. ``joints``:
+    the skeletons' own SkelAnimation (its path in the asset), which the line's references so the body keeps
+    moving; ``replaced``: skeletons whose own animation is lost (they had different ones).
     """
 
     asset: Path
@@ -30,6 +31,7 @@ class AvatarRig:
     skeletons: tuple[str, ...]
     meshes: tuple[str, ...]
     animation: str = "LipSync"
+    joints: str | None = None
     replaced: tuple[str, ...] = ()
 
 
@@ -47,8 +49,8 @@ def avatar_rig(path: Path, channels: tuple[str, ...]) -> tuple[AvatarRig | None,
             return None, f"{path} has no defaultPrim and {len(roots)} root prims; set its defaultPrim to the avatar"
         root = roots[0]
     wanted, base = set(channels), root.GetPath()
-    skeletons: dict[str, None] = {}
-    meshes, replaced = [], []
+    skeletons: dict[str, str | None] = {}  # relative path → its own animation source, if any
+    meshes = []
     for prim in stage.Traverse():
         if not prim.IsA(UsdGeom.Mesh):
             continue
@@ -62,14 +64,15 @@ def avatar_rig(path: Path, channels: tuple[str, ...]) -> tuple[AvatarRig | None,
             return None, f"mesh {prim.GetPath()} has blend shapes but no Skeleton bound (skel:skeleton)"
         if not skeleton.GetPath().HasPrefix(base):
             return None, f"skeleton {skeleton.GetPath()} lies outside the default prim {base}"
-        relative = str(skeleton.GetPath().MakeRelativePath(base))
-        if relative not in skeletons and UsdSkel.BindingAPI(skeleton.GetPrim()).GetAnimationSourceRel().GetTargets():
-            replaced.append(relative)
-        skeletons[relative] = None
+        sources = UsdSkel.BindingAPI(skeleton.GetPrim()).GetAnimationSourceRel().GetForwardedTargets()
+        skeletons[str(skeleton.GetPath().MakeRelativePath(base))] = str(sources[0]) if sources else None
         meshes.append(str(prim.GetPath().MakeRelativePath(base)))
     if not meshes:
         return None, "no mesh of it carries the line's blend shapes"
     taken, animation = {child.GetName() for child in root.GetAllChildren()}, "LipSync"
     while animation in taken:
         animation += "_"
-    return AvatarRig(Path(path), str(base), tuple(skeletons), tuple(meshes), animation, tuple(replaced)), ""
+    own = set(skeletons.values()) - {None}
+    joints = own.pop() if len(own) == 1 and all(skeletons.values()) else None  # one body animation to keep
+    replaced = tuple(s for s, source in skeletons.items() if source and joints is None)
+    return AvatarRig(Path(path), str(base), tuple(skeletons), tuple(meshes), animation, joints, replaced), ""
