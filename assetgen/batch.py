@@ -151,9 +151,11 @@ def _head_digest(spec: HeadSpec) -> str:
 
 def _head_spec(name: str, entry: str | dict, root: Path, script: Path, options: BakeOptions) -> HeadSpec:
     pointer = f"/heads/{name}"
-    entry = {"path": entry} if isinstance(entry, str) else entry
-    path = _inside(Path(entry["path"]), root, "head", pointer if "mesh" not in entry and "binding" not in entry else f"{pointer}/path",
-                   script, options.allow_outside)
+    if isinstance(entry, str):  # the short form: just the file
+        entry, path_pointer = {"path": entry}, pointer
+    else:
+        path_pointer = f"{pointer}/path"
+    path = _inside(Path(entry["path"]), root, "head", path_pointer, script, options.allow_outside)
     binding = _inside(Path(entry["binding"]), root, "binding", f"{pointer}/binding", script, options.allow_outside) if "binding" in entry else None
     return HeadSpec(path, options.mesh or entry.get("mesh"), binding)
 

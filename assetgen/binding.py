@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -118,9 +119,11 @@ def bind(head: HeadRig, binding: VisemeBinding) -> BoundVisemes:
     return BoundVisemes(binding, recipes, missing, affixed)
 
 
-def shipped_bindings() -> list[VisemeBinding]:
-    """Every binding in ``templates/visemes/``, in file-name order."""
-    return [VisemeBinding.load(p) for p in sorted((data_dir("templates") / "visemes").glob("*.json"))]
+@lru_cache(maxsize=1)
+def shipped_bindings() -> tuple[VisemeBinding, ...]:
+    """Every binding in ``templates/visemes/``, in file-name order (read once: a head file's every mesh is
+    scored with them)."""
+    return tuple(VisemeBinding.load(p) for p in sorted((data_dir("templates") / "visemes").glob("*.json")))
 
 
 def visemes_bound(names: list[str]) -> int:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import orjson
@@ -82,7 +83,6 @@ class HeadContext:
     bound: object
     basis: object
     lod_chains: dict = field(default_factory=dict, compare=False, repr=False)  # (basis kind, ratios) → levels
-    usd_avatars: dict = field(default_factory=dict, compare=False, repr=False)  # 0 → (AvatarRig or None, why), once
 
     def rig(self, basis_kind: str):
         """The rig the channels drive: the head itself, or its ±PC rig."""
@@ -99,15 +99,16 @@ class HeadContext:
             self.lod_chains[key] = tuple(build_lods(self.rig(basis_kind), ratios))
         return self.lod_chains[key]
 
-
     def usd_avatar(self, basis_kind: str, ratios: tuple[float, ...]):
         """(``usd_avatar.AvatarRig`` or None, why not): a USD head's lines reference the file itself when they
         drive its own shapes (the ``visemes`` basis, no levels of detail); (None, "") for other heads."""
         if basis_kind != "visemes" or ratios or not usd_avatar.is_avatar(self.head.source):
             return None, ""
-        if not self.usd_avatars:
-            self.usd_avatars[0] = usd_avatar.avatar_rig(self.head.source, tuple(recipe_shapes(self.head, self.bound)))
-        return self.usd_avatars[0]
+        return self._usd_avatar_rig
+
+    @cached_property
+    def _usd_avatar_rig(self):  # the file is opened once per head (a frozen dataclass: cached in __dict__)
+        return usd_avatar.avatar_rig(self.head.source, tuple(recipe_shapes(self.head, self.bound)))
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,7 @@ pytest.importorskip("espeakng_loader")
 soundfile = pytest.importorskip("soundfile")
 
 from assetgen.errors import SpeechError  # noqa: E402
-from assetgen.speech.align import Alignment, AlignmentError, align, dtw_band, multiscale_path  # noqa: E402
+from assetgen.speech.align import DEFAULT, Alignment, AlignmentError, align, dtw_band, multiscale_path  # noqa: E402
 from assetgen.speech.espeak import EspeakOptions, synthesize  # noqa: E402
 from assetgen.speech.model import Phone  # noqa: E402
 
@@ -185,21 +185,26 @@ def _path_total(a, b, rows, cols, diagonal_weight):
     return float((weights * cost).sum())
 
 
+@pytest.mark.parametrize("diagonal_weight", [1.0, 2.0])
 @pytest.mark.parametrize("seed", range(5))
-def test_the_banded_dtw_with_a_full_band_is_exact_dtw(seed):
+def test_the_banded_dtw_with_a_full_band_is_exact_dtw(seed, diagonal_weight):
     rng = np.random.default_rng(seed)
     a, b = rng.normal(size=(int(rng.integers(5, 30)), 3)), rng.normal(size=(int(rng.integers(5, 30)), 3))
     lo, hi = np.zeros(len(a), dtype=np.int64), np.full(len(a), len(b), dtype=np.int64)
-    rows, cols = dtw_band(a, b, lo, hi, 2.0)
+    rows, cols = dtw_band(a, b, lo, hi, diagonal_weight)
     assert (rows[0], cols[0], rows[-1], cols[-1]) == (0, 0, len(a) - 1, len(b) - 1)
     assert set(np.diff(rows)) <= {0, 1} and set(np.diff(cols)) <= {0, 1}
     assert (np.diff(rows) + np.diff(cols) > 0).all()
-    assert _path_total(a, b, rows, cols, 2.0) == pytest.approx(_full_dtw(a, b, 2.0))
+    assert _path_total(a, b, rows, cols, diagonal_weight) == pytest.approx(_full_dtw(a, b, diagonal_weight))
 
 
 def test_the_multiscale_search_finds_a_smooth_warp_of_a_long_sequence():
     rng = np.random.default_rng(7)
     walk = np.cumsum(rng.normal(size=(3000, 4)), axis=0) * 0.1
     warp = np.clip((np.arange(2400) * 1.25 + 40 * np.sin(np.arange(2400) / 200)).astype(int), 0, 2999)
-    rows, cols = multiscale_path(walk[warp], walk, radius=10, diagonal_weight=2.0)
+    radius = int(round(DEFAULT.radius_s / DEFAULT.hop_s))  # the shipped search: it must find what a full DTW finds
+    weight = DEFAULT.diagonal_weight
+    rows, cols = multiscale_path(walk[warp], walk, radius=radius, diagonal_weight=weight)
     assert np.abs(cols[np.searchsorted(rows, np.arange(2400))] - warp).max() <= 3
+    full = dtw_band(walk[warp], walk, np.zeros(2400, dtype=np.int64), np.full(2400, 3000, dtype=np.int64), weight)
+    assert _path_total(walk[warp], walk, rows, cols, weight) == pytest.approx(_path_total(walk[warp], walk, *full, weight))

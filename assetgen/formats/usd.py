@@ -331,8 +331,8 @@ def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
     if len(samples) != frames:
         problems.append(f"blendShapeWeights has {len(samples)} time samples for {frames} frames")
     for time in samples[:1] + samples[-1:]:
-        if len(layer.QueryTimeSample(attr, time)) != channels:
-            problems.append(f"blendShapeWeights at time {time:g} holds {len(layer.QueryTimeSample(attr, time))} values, not {channels}")
+        if (held := len(layer.QueryTimeSample(attr, time))) != channels:
+            problems.append(f"blendShapeWeights at time {time:g} holds {held} values, not {channels}")
     for reference in layer.GetPrimAtPath("/Head").referenceList.prependedItems:
         if not os.path.isfile(os.path.join(os.path.dirname(layer.realPath), reference.assetPath)):
             problems.append(f"the head it references, {reference.assetPath}, is missing")

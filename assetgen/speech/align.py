@@ -13,12 +13,13 @@ of |centre error| of every /p b m/ and vowel, ms):
 4. The synthetic voice's mel filters are warped by 0.9..1.3 and the warp that aligns cheapest on
    80 ms frames is kept (vocal-tract length normalisation): without it a female or pitch-shifted take
    misaligns whole words (7.2 / 58.2, max errors over a second).
-5. DTW, every step (diagonal, down, right) weighing its cell once, found coarse to fine: a full DTW on frames averaged down
-   to ~300, then at each finer level a band of ±10 frames around the projected path, so time and
-   memory are linear in length (a Sakoe-Chiba band of ±25% gives the same 4.8 / 14.1 on lines up to a
+5. DTW, every step (diagonal, down, right) weighing its cell once, found coarse to fine: a full DTW on
+   frames averaged down to ~300, then at each finer level a band of ±20 frames around the projected
+   path (±10 lost the optimum of a long warp at these step weights), so time and memory are linear in
+   length (a Sakoe-Chiba band of ±25% gives the same 4.8 / 14.1 on lines up to a
    minute but grows quadratically). Each row of the band is a few numpy calls (the within-row steps
    are a running minimum). The symmetric pattern (diagonal weight 2) measured 5.1 / 15.0 overall and
-   18 / 58 on Festival English against 4.8 / 14.0 and 12-16 / 40-46 with weight 1; a 5 ms hop 4.8 /
+   18 / 58 on Festival English against 4.7 / 14.0 and 12-16 / 40-46 with weight 1; a 5 ms hop 4.8 /
    14.5 at half the speed.
 6. Every synthetic phone boundary is carried across the path (between the last recording frame
    matched to one synthetic frame and the first matched to the next); silence is added from 0 to the
@@ -29,7 +30,7 @@ of |centre error| of every /p b m/ and vowel, ms):
 Accuracy: eSpeak Spanish takes by other voices and rates, with sox tempo 0.8/1.25, pitch ±300 cents,
 noise, telephone band and reverb: medians 2-12 ms, p90 ≤ 18 ms. Festival English (another engine and
 phonemisation): medians 12-16 ms, p90 40-46 ms (the engines place vowel boundaries next to l, r and w
-differently). Speed ~50-100× real time for lines, ~70× for a 10-minute take (383 MB peak), eSpeak
+differently). Speed ~50-100× real time for lines, ~70× for a 10-minute take (400 MB peak), eSpeak
 synthesis included.
 
 Confidence: the coarse (80 ms) alignment cost divided by the cost of aligning the synthetic frames
@@ -78,7 +79,7 @@ class Settings:
     variance_normalise: bool = True
     mean_normalise: bool = True
     band: str = "multiscale"  # "multiscale" (a band around a coarser path) or "diagonal" (Sakoe-Chiba)
-    radius_s: float = 0.10  # half-width of the band around the projected coarse path
+    radius_s: float = 0.20  # half-width of the band around the projected coarse path (0.10 lost the optimum at weight 1)
     diagonal_radius: float = 0.25  # diagonal band half-width as a share of the synthetic length
     diagonal_weight: float = 1.0  # a diagonal step costs one cell, as a horizontal or vertical one (2: symmetric)
     pad_s: float = 0.20  # silence kept around the voiced region on both signals
@@ -191,7 +192,7 @@ def _band_costs(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray, of
 
 
 def dtw_band(a: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-             diagonal_weight: float = 2.0) -> tuple[np.ndarray, np.ndarray]:
+             diagonal_weight: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """Warping path from (0, 0) to (len(a)-1, len(b)-1) inside a band of columns ``lo[i]:hi[i]`` per row.
 
     Steps: diagonal (weight ``diagonal_weight``), down and right (weight 1). Each row is solved in a few

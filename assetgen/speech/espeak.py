@@ -115,15 +115,17 @@ class _Engine:
         same text then gives the same audio and times whatever was said before (about 2 ms a fork)."""
         read, write = os.pipe()
         pid = os.fork()
-        if pid == 0:  # the child: synthesize, send, leave without running the parent's exit handlers
-            os.close(read)
+        if pid == 0:  # the child: synthesize, send, and always leave here, never running the parent's code
             try:
-                payload = pickle.dumps(("ok", self._synthesize(text, voice, rate)))
-            except BaseException as error:  # noqa: BLE001 - every failure goes back to the parent as a message
-                payload = pickle.dumps(("error", str(error)))
-            with os.fdopen(write, "wb") as out:
-                out.write(payload)
-            os._exit(0)
+                os.close(read)
+                try:
+                    payload = pickle.dumps(("ok", self._synthesize(text, voice, rate)))
+                except BaseException as error:  # noqa: BLE001 - every failure goes back to the parent as a message
+                    payload = pickle.dumps(("error", str(error)))
+                with os.fdopen(write, "wb") as out:
+                    out.write(payload)
+            finally:
+                os._exit(0)
         os.close(write)
         with os.fdopen(read, "rb") as source:
             data = source.read()

@@ -25,8 +25,7 @@ def recorded_utterance(text: str, audio: Path | str, timing: Path | str | None =
     path = Path(audio)
     recording = read_recording(path)
     aligned = align(text, recording.wav, language, where=str(path))
-    return dataclasses.replace(aligned.utterance, audio=recording.wav, sample_rate=recording.sample_rate,
-                               audio_source=f"{path.name} ({recording.source})",
+    return dataclasses.replace(aligned.utterance, audio_source=f"{path.name} ({recording.source})",
                                warnings=tuple(recording.warnings) + tuple(aligned.utterance.warnings),
                                alignment={"confidence": round(aligned.confidence, 4), "cost": round(aligned.cost, 4),
                                           "low_confidence": aligned.low_confidence})
