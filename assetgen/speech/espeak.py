@@ -112,7 +112,8 @@ class _Engine:
     def _in_child(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
         """The engine carries state from one synthesis to the next (the same text twice gives other samples), so
         each synthesis runs in a child forked from the engine as initialised, which never speaks itself: the
-        same text then gives the same audio and times whatever was said before (about 2 ms a fork)."""
+        same text then gives the same audio and times whatever was said before (5-12 ms more than in process, on
+        a 2-s line)."""
         read, write = os.pipe()
         pid = os.fork()
         if pid == 0:  # the child: synthesize, send, and always leave here, never running the parent's code
