@@ -189,7 +189,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         print(f"wrote {Path(args.out) / output['path']}")
     print(f"wrote {Path(args.out) / (args.id + '.report.json')}: {report['duration']:.3f} s, {len(report['channels'])} channels "
           f"({report['basis']}), max deviation {report['max_deviation_m'] * 1000:.2f} mm "
-          f"(the basis's own error)" if report["basis"] == "visemes" else "")
+          + ("(the basis's own error)" if report["basis"] == "visemes" else ""))
     print(_solve_summary(report))
     return 0
 
