@@ -21,7 +21,7 @@ LIBRARY = SOURCE.with_name("_banded.so")
 
 def build_library(root: Path) -> Path | None:
     compiler = shlex.split(os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc")
-    command = [*compiler, "-O3", "-std=c99", "-shared", "-fPIC", "-o", str(root / LIBRARY), str(root / SOURCE), "-lm"]
+    command = [*compiler, "-O3", "-ffp-contract=off", "-std=c99", "-shared", "-fPIC", "-o", str(root / LIBRARY), str(root / SOURCE), "-lm"]
     try:
         subprocess.run(command, check=True, capture_output=True, text=True)
     except (OSError, subprocess.CalledProcessError) as error:

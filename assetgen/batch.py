@@ -25,6 +25,7 @@ from typing import Callable
 
 from . import __version__
 from .atomic import write_text
+from .blas import BLAS_THREADS, limit_this_process, single_threaded
 from .errors import AssetgenError, SchemaError
 from .export import ExportOptions, HeadContext, HeadSpec, export_line
 from .formats import gltf_line
@@ -40,7 +41,6 @@ DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"],
             "mp3": False, "lods": None, "solver": "auto"}
 
 
-BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
 CHUNK_LINES = 8  # lines per pool task, at most
 
 
@@ -211,6 +211,7 @@ _WORKER_HEADS: dict[str, HeadContext] = {}
 
 
 def _init_worker(heads: dict[str, HeadContext]) -> None:
+    limit_this_process()  # a Dask worker or a spawned one may have started with more
     _WORKER_HEADS.update(heads)
 
 
@@ -295,6 +296,7 @@ def _outputs_intact(entry: dict, out: Path, digests: _Digests) -> bool:
     return bool(entry.get("outputs")) and all(digests.sha256(o["path"]) == o["sha256"] for o in entry["outputs"].values())
 
 
+@single_threaded
 def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions(),
          progress: Progress | None = None) -> dict:
     """Bake every line of ``script`` into ``out``; returns the manifest (also ``out/manifest.json``)."""

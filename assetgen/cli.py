@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from . import __version__
+from .blas import one_blas_thread
 from .basis import BasisOptions, compute_basis
 from .binding import require_complete, resolve_binding
 from .errors import AssetgenError
@@ -376,7 +377,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        return args.run(args)
+        with one_blas_thread():  # the same bytes whatever the machine's thread count
+            return args.run(args)
     except AssetgenError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
         return 1

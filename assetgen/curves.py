@@ -32,6 +32,7 @@ from .targets import LineTargets, normalisation
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
 KEY_GAP = 0.5  # of a frame: the shortest distance between a frame key and a knot
+DISTANCE_RESOLUTION_M = 1e-9  # deviations are reported to the nanometre
 
 
 @dataclass(frozen=True)
@@ -188,8 +189,8 @@ class _VisemeFit:
     blend: np.ndarray  # (S, V) each channel's recipe minus Neutral's: shape weights = neutral + blend @ c
     # mesh − (mean + E b) = [1, c, b] @ offsets on the vertices that move at all (x, y, z apart), and
     # the distance of the still ones, which no weight changes
-    offsets: tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y and z columns apart: (1+S+K, moving) each
-    eigenvectors: tuple[np.ndarray, np.ndarray, np.ndarray]  # (K, moving) each
+    offsets: "_Columns"  # x, y and z columns apart: (1+S+K, moving) each
+    eigenvectors: "_Columns"  # (K, moving) each
     still: float
 
     @staticmethod
@@ -203,20 +204,31 @@ class _VisemeFit:
         moving[np.concatenate([head.shape(nm).indices for nm in names] or [np.zeros(0, dtype=np.int64)])] = True
         eigen = basis.eigenvectors[:, moving].reshape(basis.components, -1)
         deltas = np.stack([head.shape(nm).dense(n)[moving].ravel() for nm in names]).reshape(len(names), -1)
-        # float32: a deviation is reported in mm, and halving the bytes halves the time of the two products
-        offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen]).astype(np.float32)
+        offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen])
         still = float(np.linalg.norm(head.points[~moving] - basis.mean[~moving], axis=1).max(initial=0.0))
-        return _VisemeFit(names, p, b_base, recipes[0], (recipes[1:] - recipes[0]).T, _by_axis(offsets),
-                          _by_axis(eigen.astype(np.float32)), still)
+        return _VisemeFit(names, p, b_base, recipes[0], (recipes[1:] - recipes[0]).T, _Columns.of(offsets),
+                          _Columns.of(eigen), still)
 
 
-def _by_axis(a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(rows, moving·3) → its x, y and z columns, contiguous, with round-off entries (below 1e-9 of the
-    largest) set to 0: an SVD leaves ~1e-20 where a vertex does not move, and float32 squares of
-    those products are subnormals, which are slow."""
-    a = a.copy()
-    a[np.abs(a) < 1e-9 * np.abs(a).max(initial=0.0)] = 0.0
-    return tuple(np.ascontiguousarray(a[:, k::3]) for k in range(3))
+@dataclass(frozen=True)
+class _Columns:
+    """A (rows, moving·3) matrix M as its x, y and z columns, contiguous: in float32 to search ``left @ M``
+    for its largest vertex distance (half the bytes, half the time of the products), in float64 to
+    compute that distance where it can be."""
+
+    narrow: tuple[np.ndarray, np.ndarray, np.ndarray]
+    wide: tuple[np.ndarray, np.ndarray, np.ndarray]
+    largest: float  # max |M|
+
+    @staticmethod
+    def of(a: np.ndarray) -> "_Columns":
+        """Round-off entries (below 1e-9 of the largest) set to 0: an SVD leaves ~1e-20 where a vertex does
+        not move, and float32 squares of those products are subnormals, which are slow."""
+        a = np.array(a, dtype=np.float64)
+        largest = float(np.abs(a).max(initial=0.0))
+        a[np.abs(a) < 1e-9 * largest] = 0.0
+        wide = tuple(np.ascontiguousarray(a[:, k::3]) for k in range(3))
+        return _Columns(tuple(w.astype(np.float32) for w in wide), wide, largest)
 
 
 _FITS: dict[tuple[int, int, int], tuple[object, object, object, _VisemeFit]] = {}
@@ -232,15 +244,35 @@ def _viseme_fit(head: HeadRig, basis: Basis, bound: BoundVisemes) -> _VisemeFit:
     return cached[3]
 
 
-def _largest_distance(left: np.ndarray, by_axis: tuple[np.ndarray, np.ndarray, np.ndarray]) -> float:
-    """Largest vertex distance of the offsets ``left @ M`` (M given by axis, see ``_by_axis``): one
-    product per axis, squared in place, so no (T, moving·3) array is walked with a stride."""
-    left = np.ascontiguousarray(left, dtype=np.float32)
+def _largest_distance(left: np.ndarray, columns: _Columns, resolution: float) -> float:
+    """Largest vertex distance of the offsets ``left @ M``, to ``resolution`` (head units).
+
+    float32 products (one per axis, squared in place, so no (T, moving·3) array is walked with a stride)
+    find the times and vertices that can hold the largest; it is computed there in float64. So the figure
+    does not depend on how a CPU's BLAS kernel rounds float32 sums, which moved its 7th digit.
+    """
+    left = np.asarray(left, dtype=np.float64)
+    narrow = np.ascontiguousarray(left, dtype=np.float32)
     square = None
-    for part in by_axis:
-        axis = left @ part
+    for part in columns.narrow:
+        axis = narrow @ part
         square = np.square(axis, out=axis) if square is None else np.add(square, np.square(axis, out=axis), out=square)
-    return float(np.sqrt(square.max(initial=0.0)))
+    if square is None or square.size == 0:
+        return 0.0
+    # a float32 sum of products is within ~terms·2⁻²³ of Σ|l||m| ≤ ‖l‖₁·max|M| of the exact one, per axis
+    slack = 2.0 * np.sqrt(3.0) * 4 * left.shape[1] * 2.0**-23 * float(np.abs(left).sum(axis=1).max()) * columns.largest
+    found = float(np.sqrt(square.max()))
+    if found + slack < 0.5 * resolution:  # rounds to 0 whatever the exact value (e.g. a residual of round-off)
+        return 0.0
+    floor = np.float32(max(found - slack, 0.0) ** 2)
+    rows, cols = np.flatnonzero(square.max(axis=1) >= floor), np.flatnonzero(square.max(axis=0) >= floor)
+    exact = sum(np.square(left[rows] @ part[:, cols]) for part in columns.wide)
+    return float(np.sqrt(exact.max()))
+
+
+def _metres(value: float, head: HeadRig) -> float:
+    """A distance in head units as reported: metres, to the nanometre (no digit that rounding can move)."""
+    return round(value * head.meters_per_unit, 9)
 
 
 def _visemes(solution: ChannelSolution, head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
@@ -254,8 +286,9 @@ def _visemes(solution: ChannelSolution, head: HeadRig, basis: Basis, bound: Boun
     slopes = derivative(solution.knots, control, times)
     b = pc_trajectory(solution.trajectories, targets, times)  # the PCs' own curves: the deviation at every key
     y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
-    deviation = max(_largest_distance(y, fit.offsets), fit.still) * head.meters_per_unit
-    inside = _largest_distance(fit.b_base + weights @ fit.p.T - b, fit.eigenvectors) * head.meters_per_unit
+    resolution = DISTANCE_RESOLUTION_M / head.meters_per_unit
+    deviation = _metres(max(_largest_distance(y, fit.offsets, resolution), fit.still), head)
+    inside = _metres(_largest_distance(fit.b_base + weights @ fit.p.T - b, fit.eigenvectors, resolution), head)
     clipped = float(max(raw.max(initial=0.0) - 1.0, -raw.min(initial=0.0), 0.0))
     return Curves(tuple(fit.names), times, weights, slopes, slopes.copy(), head, deviation, clipped, inside)
 

@@ -17,6 +17,7 @@ import orjson
 from .atomic import write_bytes
 from .audio import encode_mp3, padded
 from .basis import BasisOptions, compute_basis
+from .blas import single_threaded
 from .binding import require_complete, resolve_binding
 from .curves import CurveOptions, line_curves, pcs_rig, recipe_shapes, resampled
 from .errors import AssetgenError
@@ -123,6 +124,7 @@ class HeadSpec:
         return prepare_head(self.path, self.binding, self.mesh)
 
 
+@single_threaded
 def prepare_head(head_path: Path | str, binding: str | None = None, mesh: str | None = None) -> HeadContext:
     """Read (the ``mesh`` of) a head, bind its visemes and reduce them: what every line of it needs."""
     head = read_head(head_path, mesh=mesh)
@@ -173,6 +175,7 @@ def _on_animation_clock(phones: list[dict], rate: float) -> list[dict]:
     return [p | {"start": round((p["start"] + lead) / rate, 6), "end": round((p["end"] + lead) / rate, 6)} for p in phones]
 
 
+@single_threaded
 def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, line_id: str,
                 options: ExportOptions = ExportOptions(), head_layer: Path | None = None,
                 utterance: Utterance | None = None, gamma: float | None = None, head_buffer: Path | None = None) -> dict:

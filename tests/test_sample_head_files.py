@@ -1,6 +1,7 @@
 """The committed sample head: reproducible, round-trips through every format, valid for real consumers."""
-import hashlib
 import json
+
+import numpy as np
 
 import pytest
 
@@ -22,9 +23,20 @@ def sample():
 
 
 def test_committed_glb_is_what_the_builder_makes(tmp_path):
+    """What matters of the committed head, not its bytes: the builder's trigonometry goes through the CPU's
+    libm (numpy picks SIMD sin/cos per CPU), so another machine writes other last bits."""
     written = write_sample_head(tmp_path, sheet=False)
-    assert hashlib.sha256(written[0].read_bytes()).digest() == hashlib.sha256(COMMITTED.read_bytes()).digest(), (
-        "sample_heads/ is stale: regenerate it with `make sample-head` and look at sample_heads/mara_visemes.png")
+    built, committed = read_head(written[0]), read_head(COMMITTED)
+    stale = "sample_heads/ is stale: regenerate it with `make sample-head` and look at sample_heads/mara_visemes.png"
+    assert np.array_equal(built.faces, committed.faces) and built.shape_names == committed.shape_names, stale
+    assert (built.mesh_name, built.meters_per_unit, built.up_axis) == (committed.mesh_name, committed.meters_per_unit, committed.up_axis), stale
+    metres = built.meters_per_unit
+    assert np.abs(built.points - committed.points).max() * metres <= 1e-6, stale
+    n = len(built.points)
+    for a, b in zip(built.shapes, committed.shapes):
+        assert np.abs(a.dense(n) - b.dense(n)).max() * metres <= 1e-6, f"{stale} (shape {a.name})"
+    assert np.abs(built.normals - committed.normals).max() <= 1e-6, stale
+    assert np.abs(built.uvs - committed.uvs).max() <= 1e-6, stale
     assert json.loads(written[1].read_text()) == json.loads((REPO / "sample_heads" / "mara.binding.json").read_text())
 
 
