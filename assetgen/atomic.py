@@ -7,11 +7,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from .errors import AssetgenError
-
-
-class OutputError(AssetgenError):
-    """An output file or folder cannot be written."""
+from .errors import OutputError
 
 
 @contextmanager

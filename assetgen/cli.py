@@ -9,11 +9,11 @@ from pathlib import Path
 
 from . import __version__
 from .blas import one_blas_thread
-from .basis import BasisOptions, compute_basis
-from .binding import require_complete, resolve_binding
 from .errors import AssetgenError
 from .formats import read_head
-from .report import basis_report, head_report
+from .head.basis import BasisOptions, compute_basis
+from .head.binding import require_complete, resolve_binding
+from .head.summary import basis_report, head_report
 
 
 def _print_json(document: dict) -> None:
@@ -70,7 +70,7 @@ def cmd_basis(args: argparse.Namespace) -> int:
 
 
 def cmd_sample_head(args: argparse.Namespace) -> int:
-    from .samples import write_sample_head
+    from .sample.files import write_sample_head
 
     for path in write_sample_head(Path(args.out), name=args.name, sheet=not args.no_sheet):
         print(f"wrote {path}")
@@ -96,7 +96,7 @@ def cmd_solve(args: argparse.Namespace) -> int:
 def cmd_paper_figures(args: argparse.Namespace) -> int:
     import json as _json
 
-    from .paper import paper_figures
+    from .research.paper import paper_figures
 
     written = paper_figures(args.out)
     for path in written:
@@ -112,7 +112,7 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
     from .atomic import write_bytes
     from .errors import SpeechError
     from .speech import synthesize
-    from .speech.visemes_map import PhonemeMap, utterance_json
+    from .targets.keys import PhonemeMap, utterance_json
 
     phoneme_map = PhonemeMap.load(args.lang)
     if args.align:
@@ -122,7 +122,7 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
             raise SpeechError(f"--align {args.align}: give the line's TEXT too; the recording is aligned to it")
         utterances = [recorded_utterance(args.text, args.align, args.timing, args.lang)]
     elif args.timing:
-        from .speech.timing_files import read_timing
+        from .speech.timing import read_timing
 
         utterances = [read_timing(args.timing, format=args.format)]
     elif args.lines:
@@ -157,7 +157,7 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
 
 
 def _lod_ratios(text: str | None) -> tuple[float, ...]:
-    from .lod import LodError
+    from .errors import LodError
 
     if not text:
         return ()
@@ -168,7 +168,8 @@ def _lod_ratios(text: str | None) -> tuple[float, ...]:
 
 
 def cmd_export(args: argparse.Namespace) -> int:
-    from .export import ExportOptions, export_line
+    from .line.export import export_line
+    from .line.options import ExportOptions
 
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
@@ -180,7 +181,7 @@ def cmd_export(args: argparse.Namespace) -> int:
 
         utterance = recorded_utterance(args.text, args.audio, args.timing, args.lang)
     elif args.timing:
-        from .speech.timing_files import read_timing
+        from .speech.timing import read_timing
 
         utterance = read_timing(args.timing)
     report = export_line(args.text, args.head, args.out, args.id, options, utterance=utterance)
@@ -227,7 +228,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_bake(args: argparse.Namespace) -> int:
     from .batch import BakeOptions, bake
     from .errors import SchemaError
-
     from .progress import for_terminal
 
     formats = tuple(f.strip() for f in args.formats.split(",")) if args.formats else None

@@ -39,3 +39,35 @@ class SpeechError(AssetgenError):
 
 class TimingFileError(AssetgenError):
     """A timing file (TextGrid, labels, Rhubarb, ...) is malformed; the message names file and line."""
+
+
+class AudioError(AssetgenError):
+    """Audio could not be encoded."""
+
+
+class ExportError(AssetgenError):
+    """An export request is malformed (unknown format, basis, interpolation)."""
+
+
+class LodError(AssetgenError):
+    """Level-of-detail options are invalid (ratios, weights, vertex indices) or the head has no triangles."""
+
+
+class BatchError(AssetgenError):
+    """A bake cannot start: the output folder is locked or a path leaves the script's folder."""
+
+
+class ValidationToolError(AssetgenError):
+    """A validator that is installed failed to run (crashed, timed out, printed no report)."""
+
+
+class AlignmentError(SpeechError):
+    """A recording cannot be aligned to its line (silent, too short, unreadable, or another sentence)."""
+
+
+class OutputError(AssetgenError):
+    """An output file or folder cannot be written."""
+
+
+class PreviewError(AssetgenError):
+    """A preview cannot be made: a missing or malformed report, no head, an unwritable output folder."""

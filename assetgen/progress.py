@@ -41,7 +41,13 @@ class BarProgress(Progress):
 
     def __init__(self, stream: TextIO = sys.stderr):
         from rich.console import Console
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress as Bar, TextColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            TextColumn,
+            TimeRemainingColumn,
+        )
+        from rich.progress import Progress as Bar
 
         self.console = Console(file=stream)
         self.bar = Bar(TextColumn("baking"), BarColumn(), MofNCompleteColumn(), TextColumn("{task.fields[rate]}"),

@@ -37,10 +37,12 @@ from pathlib import Path
 import numpy as np
 import soundfile
 
-from assetgen.speech.align import DEFAULT, AlignmentError, Settings, align_with
-from assetgen.speech.espeak import EspeakOptions, synthesize as espeak
+from assetgen.errors import AlignmentError
+from assetgen.sample.text import dialogue, sentences
+from assetgen.speech.align import DEFAULT, Settings, align_with
+from assetgen.speech.espeak import EspeakOptions
+from assetgen.speech.espeak import synthesize as espeak
 from assetgen.speech.model import Phone
-from assetgen.speech.sample_text import dialogue, sentences
 
 LEAD_S, TRAIL_S = 0.4, 0.6
 VOWELS = set("aeiouɑæʌɔəɚɛɝɪʊɒɜ")
@@ -115,7 +117,8 @@ def spanish_cases(texts: list[str], conditions: list[str], work: Path) -> list[C
 
 
 def festival_cases(texts: list[str]) -> list[Case]:
-    from assetgen.speech.festival import FestivalServer, synthesize as festival
+    from assetgen.speech.festival import FestivalServer
+    from assetgen.speech.festival import synthesize as festival
 
     cases = []
     with FestivalServer() as server:

@@ -91,13 +91,14 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
     import orjson
 
     from assetgen.atomic import write_bytes
-    from assetgen.curves import CurveOptions, line_curves
-    from assetgen.export import prepare_head, solve_utterance_channels
-    from assetgen.formats import gltf_line
-    from assetgen.formats import usd as usd_format
+    from assetgen.formats.gltf import line as gltf_line
+    from assetgen.formats.usd import head as usd_format
+    from assetgen.head.context import prepare_head
+    from assetgen.line.curves import CurveOptions, line_curves
+    from assetgen.line.export import solve_utterance_channels
     from assetgen.speech import synthesize
-    from assetgen.speech.visemes_map import PhonemeMap
-    from assetgen.targets import ConstraintPreset
+    from assetgen.targets.keys import PhonemeMap
+    from assetgen.targets.presets import ConstraintPreset
 
     context = prepare_head(folder / "mara.glb")
     preset = ConstraintPreset.load("normal")

@@ -15,22 +15,22 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-
 from solve import median_ms  # benchmarks/solve.py: the same median timer
 
-from assetgen.basis import compute_basis
-from assetgen.binding import resolve_binding
-from assetgen.curves import CurveOptions, line_curves
-from assetgen.formats import gltf as gltf_format
-from assetgen.formats import gltf_line
 from assetgen.formats import read_head
-from assetgen.formats import usd as usd_format
-from assetgen.model import BlendShape, HeadRig
+from assetgen.formats.gltf import head as gltf_format
+from assetgen.formats.gltf import line as gltf_line
+from assetgen.formats.usd import head as usd_format
+from assetgen.head.basis import compute_basis
+from assetgen.head.binding import resolve_binding
+from assetgen.head.model import BlendShape, HeadRig
+from assetgen.line.curves import CurveOptions, line_curves
+from assetgen.speech import synthesize
+from assetgen.targets.build import build_targets, channel_targets
+from assetgen.targets.keys import PhonemeMap, viseme_keys
+from assetgen.targets.presets import ConstraintPreset
 from assetgen.trajectory.joint import solve_channels
 from assetgen.trajectory.solve import SolveOptions
-from assetgen.speech import synthesize
-from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-from assetgen.targets import ConstraintPreset, build_targets, channel_targets
 
 REPO = Path(__file__).resolve().parent.parent
 TEXT = "Buenos días, señora López; ¿ya desayunó? Hoy hace calor en Oaxaca."  # ~3 s

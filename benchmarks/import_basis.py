@@ -27,7 +27,7 @@ ARKIT = ["eyeBlinkLeft", "eyeLookDownLeft", "eyeLookInLeft", "eyeLookOutLeft", "
 
 
 def make_head(n_vertices: int, n_shapes: int):
-    from assetgen.model import BlendShape, HeadRig
+    from assetgen.head.model import BlendShape, HeadRig
 
     rng = np.random.default_rng(0)
     side = int(np.ceil(np.sqrt(n_vertices)))
@@ -43,9 +43,9 @@ def make_head(n_vertices: int, n_shapes: int):
 
 
 def measure(path: str) -> None:
-    from assetgen.basis import compute_basis
-    from assetgen.binding import require_complete, resolve_binding
     from assetgen.formats import read_head
+    from assetgen.head.basis import compute_basis
+    from assetgen.head.binding import require_complete, resolve_binding
 
     start = time.perf_counter()
     head = read_head(path)

@@ -18,14 +18,16 @@ import re
 import statistics
 from pathlib import Path
 
-from assetgen.export import prepare_head
+from solve import median_ms  # benchmarks/solve.py, beside this script
+
+from assetgen.head.context import prepare_head
+from assetgen.sample.text import dialogue
 from assetgen.speech import synthesize
-from assetgen.speech.sample_text import dialogue
-from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-from assetgen.targets import ConstraintPreset, build_targets, channel_targets
+from assetgen.targets.build import build_targets, channel_targets
+from assetgen.targets.keys import PhonemeMap, viseme_keys
+from assetgen.targets.presets import ConstraintPreset
 from assetgen.trajectory.joint import solve_channels
 from assetgen.trajectory.solve import SolveOptions, solve_line
-from solve import median_ms  # benchmarks/solve.py, beside this script
 
 HEAD = Path(__file__).resolve().parent.parent / "sample_heads" / "mara.glb"
 LENGTHS = {"3s": (1, 12), "60s": (27, 3), "10min": (270, 1)}  # sentences of the sample dialogue, lines

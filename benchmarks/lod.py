@@ -14,7 +14,9 @@ import statistics
 import time
 from pathlib import Path
 
-from import_basis import make_head  # benchmarks/import_basis.py: the same generated head
+from import_basis import (
+    make_head,  # benchmarks/import_basis.py: the same generated head
+)
 
 from assetgen.formats import read_head
 from assetgen.lod import LodOptions, build_lods

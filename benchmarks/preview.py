@@ -15,7 +15,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from assetgen.export import ExportOptions, export_line
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 from assetgen.preview import PreviewOptions, preview
 from assetgen.preview.line import animate, head_path, load_head, read_report
 from assetgen.preview.look import face_look

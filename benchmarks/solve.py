@@ -23,17 +23,18 @@ from pathlib import Path
 
 import numpy as np
 
-from assetgen.export import prepare_head
+from assetgen.head.context import prepare_head
+from assetgen.head.visemes import VISEMES
+from assetgen.sample.text import dialogue
 from assetgen.speech import synthesize
-from assetgen.speech.sample_text import dialogue
-from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-from assetgen.targets import ConstraintPreset, build_targets
+from assetgen.targets.build import build_targets
+from assetgen.targets.keys import PhonemeMap, viseme_keys
+from assetgen.targets.presets import ConstraintPreset
 from assetgen.trajectory.ipm import LineBatch
 from assetgen.trajectory.policies import smallest_gamma
 from assetgen.trajectory.problem import LineMatrices
 from assetgen.trajectory.qp.backends import daqp_solve
 from assetgen.trajectory.solve import SolveOptions, solve_line
-from assetgen.visemes import VISEMES
 
 HEAD = Path(__file__).resolve().parent.parent / "sample_heads" / "mara.glb"
 LENGTHS = {"3s": 1, "60s": 27, "10min": 270}  # sentences of the sample dialogue

@@ -14,8 +14,11 @@ import pytest
 pytest.importorskip("espeakng_loader")
 soundfile = pytest.importorskip("soundfile")
 
-from assetgen.errors import SpeechError  # noqa: E402
-from assetgen.speech.align import DEFAULT, Alignment, AlignmentError, align, dtw_band, multiscale_path  # noqa: E402
+from assetgen.errors import (
+    AlignmentError,
+    SpeechError,  # noqa: E402
+)
+from assetgen.speech.align import DEFAULT, Alignment, align, dtw_band, multiscale_path
 from assetgen.speech.espeak import EspeakOptions, synthesize  # noqa: E402
 from assetgen.speech.model import Phone  # noqa: E402
 

@@ -3,12 +3,13 @@ import json
 
 import numpy as np
 import pytest
-
-from assetgen.export import ExportOptions, export_line, prepare_head
-from assetgen.formats import gltf as gltf_format
-
 from conftest import REPO, SAMPLE_SHAPES, script_folder, tiny_head
 from validators import assert_valid_gltf
+
+from assetgen.formats.gltf import head as gltf_format
+from assetgen.head.context import prepare_head
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 
 REPO_HEAD = REPO / "sample_heads" / "mara.glb"
 
@@ -43,7 +44,7 @@ CHARACTER_CREATOR = ["Open", "Explosive", "Dental_Lip", "Tight-O", "Tight", "Wid
 @pytest.mark.parametrize("names, expected", [(ROCKETBOX, "rocketbox"), (VROID, "vroid"), (VRM, "vrm"),
                                              (CHARACTER_CREATOR, "character_creator")])
 def test_conventions_in_the_wild_are_detected_and_bake(tmp_path, names, expected):
-    from assetgen.binding import resolve_binding
+    from assetgen.head.binding import resolve_binding
 
     path = gltf_format.write(tiny_head(names, n_points=90, seed=4), tmp_path / "head.glb")
     context = prepare_head(path)
@@ -190,8 +191,8 @@ def test_threejs_plays_the_clip_on_every_animated_mesh(tmp_path):
 def test_an_invalid_animation_is_never_written(tmp_path, monkeypatch):
     """The fast check runs before the file is written: a sampler short of the mesh's targets (what ICT-FaceKit's
     57 targets got before) is an error naming the file and the check, and leaves no file."""
-    from assetgen.atomic import OutputError
-    from assetgen.formats import gltf_line
+    from assetgen.errors import OutputError
+    from assetgen.formats.gltf import line as gltf_line
 
     real = gltf_line._add_animation
 
@@ -206,8 +207,9 @@ def test_an_invalid_animation_is_never_written(tmp_path, monkeypatch):
 def test_a_two_avatar_script_bakes_one_clip_file_per_head(tmp_path):
     """heads/NAME.glb: each avatar whole, with every one of its lines as an animation named by the line's id, as
     engines import clips; the Khronos validator finds no error and three.js lists the clips."""
-    from assetgen.batch import bake
     from test_validate import probe
+
+    from assetgen.batch import bake
 
     script = script_folder(tmp_path, "schema_version: 1\nheads: {mara: mara.glb, wolf: avatar.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\n"
                    "lines:\n  - {id: m1, text: 'Hola.'}\n  - {id: w1, speaker: wolf, text: 'Buenos días.'}\n"
@@ -231,8 +233,9 @@ def test_a_two_avatar_script_bakes_one_clip_file_per_head(tmp_path):
 def test_line_gltfs_of_a_bake_share_the_head_buffer(tmp_path):
     """A bake's .gltf lines reference heads/NAME.bin, written once, and hold only their animation: 1,000 lines of
     a big head are not 1,000 copies of it. They validate, and play what the line's GLB plays."""
-    from assetgen.batch import bake
     from test_shipped_constraints import read_weights
+
+    from assetgen.batch import bake
 
     script = script_folder(tmp_path, "schema_version: 1\nheads: {wolf: avatar.glb}\ndefaults: {head: wolf, formats: [gltf, glb]}\n"
                            "lines:\n  - {id: w1, text: 'Buenos días.'}\n  - {id: w2, text: 'Muy bien, mamá.'}\n",

@@ -1,10 +1,18 @@
 """The banded interior point on its own: any row width (the trajectory's rows are 4 wide; a line's viseme
 channels make wider ones), against DAQP's exact active set on the same QP."""
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from assetgen.trajectory.qp.backends import daqp_solve
-from assetgen.trajectory.qp.banded import BandedRows, band_dense, band_times, polish, solve_banded, unconstrained
+from assetgen.trajectory.qp.banded import (
+    BandedRows,
+    band_dense,
+    band_times,
+    polish,
+    solve_banded,
+    unconstrained,
+)
 
 
 def banded_qp(seed: int, n: int, width: int):

@@ -2,14 +2,14 @@ import hashlib
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from assetgen.basis import Basis, BasisOptions, compute_basis
-from assetgen.binding import resolve_binding
-from assetgen.errors import BasisError
-from assetgen.visemes import VISEMES
-
 from conftest import tiny_head
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from assetgen.errors import BasisError
+from assetgen.head.basis import Basis, BasisOptions, compute_basis
+from assetgen.head.binding import resolve_binding
+from assetgen.head.visemes import VISEMES
 
 
 def _basis(head, k=8):

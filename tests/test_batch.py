@@ -8,11 +8,10 @@ import sys
 import time
 
 import pytest
-
-from assetgen.batch import BakeOptions, BatchError, bake
-from assetgen.errors import SchemaError
-
 from conftest import REPO, require_module, script_folder
+
+from assetgen.batch import BakeOptions, bake
+from assetgen.errors import BatchError, SchemaError
 
 SCENE = REPO / "templates" / "scenes" / "cafe.yaml"
 
@@ -124,7 +123,6 @@ def test_shipped_scenes_validate(name):
 
 def test_dialogue_usda_switches_lines(scene, tmp_path):
     from pxr import Usd, UsdSkel
-
     from validators import usd_errors
 
     out = tmp_path / "out"
@@ -153,7 +151,6 @@ def test_unwritable_output_folder_is_a_clear_error(scene):
 def test_dialogue_timeline_plays_lines_back_to_back(tmp_path):
     """Two speakers: each head plays its own lines at their place in the script, and rests in between."""
     from pxr import Usd, UsdMedia, UsdSkel
-
     from validators import usd_errors
 
     require_module("espeakng_loader", "pip install 'assetgen[speech]'")

@@ -1,13 +1,19 @@
 import json
 
 import pytest
-
-from assetgen.binding import VisemeBinding, bind, normalize_name, require_complete, resolve_binding, shipped_bindings
-from assetgen.errors import BindingError, SchemaError
-from assetgen.resources import data_dir, validate
-from assetgen.visemes import VISEMES
-
 from conftest import OCULUS_SHAPES, SAMPLE_SHAPES, tiny_head
+
+from assetgen.errors import BindingError, SchemaError
+from assetgen.head.binding import (
+    VisemeBinding,
+    bind,
+    normalize_name,
+    require_complete,
+    resolve_binding,
+    shipped_bindings,
+)
+from assetgen.head.visemes import VISEMES
+from assetgen.resources import data_dir, validate
 
 ARKIT_MOUTH = ["jawOpen", "jawForward", "mouthClose", "mouthFunnel", "mouthPucker", "mouthRollLower", "mouthRollUpper",
                "mouthShrugLower", "mouthShrugUpper"] + [f"mouth{n}{side}" for n in ("Smile", "Stretch", "Press", "LowerDown", "UpperUp", "Frown")

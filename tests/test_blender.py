@@ -8,11 +8,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from assetgen.export import ExportOptions, export_line
+from conftest import REPO, script_folder
 from test_shipped_constraints import read_weights, spec_cubic
 
-from conftest import REPO, script_folder
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 
 BLENDER_PYTHON = REPO / "tests" / "blender" / ".venv" / "bin" / "python"
 PROBE = REPO / "tests" / "blender" / "probe.py"
@@ -107,10 +107,9 @@ def test_blender_imports_an_avatar_with_every_mesh_moving(tmp_path):
 def test_blender_imports_a_usd_avatar_line_with_every_mesh_moving(tmp_path):
     """A line of a USD avatar references the asset in place: Blender's USD import gives each of its three shape
     meshes all its blend shapes as shape keys, playing the line's weights at every frame tried."""
+    from conftest import OCULUS_SHAPES
     from pxr import Usd, UsdSkel
     from usd_avatar import MESHES, usd_avatar
-
-    from conftest import OCULUS_SHAPES
 
     report = export_line(TEXT, usd_avatar(tmp_path / "assets"), tmp_path / "out", "line", ExportOptions(formats=("usda",)))
     stage = Usd.Stage.Open(str(tmp_path / "out" / "line.usda"))
@@ -130,11 +129,11 @@ def test_blender_imports_a_usd_avatar_line_with_every_mesh_moving(tmp_path):
 def test_blender_sees_every_blend_shape_of_a_written_head(tmp_path):
     """A head USD of our own keeps shapes that move nothing on this mesh (VRoid's teeth shapes on its face) as one
     zero offset: Blender's import drops a blend shape with no offsets, and showed 108 of 124 before."""
-    from assetgen.formats import gltf as gltf_format
-    from assetgen.model import BlendShape, HeadRig
+    from conftest import tiny_head
     from test_avatars import VROID
 
-    from conftest import tiny_head
+    from assetgen.formats.gltf import head as gltf_format
+    from assetgen.head.model import BlendShape, HeadRig
 
     tiny = tiny_head(VROID, n_points=90, seed=4)
     shapes = tuple(BlendShape(s.name, np.zeros(0, np.int64), np.zeros((0, 3))) if s.name.startswith("Fcl_HA") else s for s in tiny.shapes)

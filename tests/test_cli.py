@@ -4,10 +4,9 @@ import subprocess
 import sys
 
 import pytest
+from conftest import OCULUS_SHAPES, tiny_head
 
 from assetgen.formats import write_head
-
-from conftest import OCULUS_SHAPES, tiny_head
 
 
 def run(*args, check=True):

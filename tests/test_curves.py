@@ -1,9 +1,10 @@
 """The curves' keys: every knot, every frame, none too close, all distinct in float32; exact Hermite keys."""
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from assetgen.curves import KEY_GAP, key_times
+from assetgen.line.curves import KEY_GAP, key_times
 from assetgen.trajectory.spline import derivative, knot_vector
 
 

@@ -5,17 +5,18 @@ import wave
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom, UsdSkel
-
-from assetgen.basis import compute_basis
-from assetgen.binding import resolve_binding
-from assetgen.export import ExportError, ExportOptions, export_line
-from assetgen.formats import read_head
-from assetgen.formats.gltf import _Document
-from scipy.interpolate import BSpline
-
 from conftest import REPO, require_module
+from pxr import Usd, UsdGeom, UsdSkel
+from scipy.interpolate import BSpline
 from validators import assert_valid_gltf, usd_errors
+
+from assetgen.errors import ExportError
+from assetgen.formats import read_head
+from assetgen.formats.gltf.head import _Document
+from assetgen.head.basis import compute_basis
+from assetgen.head.binding import resolve_binding
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 
 HEAD = REPO / "sample_heads" / "mara.glb"
 TEXT = "Hola, ¿cómo estás?"
@@ -60,7 +61,7 @@ def test_audio_sidecars_and_emitters(pcs_line):
 
     import imageio_ffmpeg
 
-    from assetgen.audio import encode_mp3
+    from assetgen.formats.audio import encode_mp3
 
     out, report = pcs_line
     gltf = _Document(out / "hola.glb").gltf
@@ -180,7 +181,7 @@ def test_failure_mid_write_leaves_nothing(tmp_path, monkeypatch, fmt):
     import errno
     from pathlib import Path
 
-    from assetgen.atomic import OutputError
+    from assetgen.errors import OutputError
 
     real = Path.write_bytes
 

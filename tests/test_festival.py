@@ -16,9 +16,15 @@ import wave
 import pytest
 
 from assetgen.errors import SpeechError
+from assetgen.head.visemes import VISEMES
 from assetgen.resources import data_dir
-from assetgen.speech.festival import PHONE_SETS, FestivalOptions, FestivalServer, _Connection, synthesize
-from assetgen.visemes import VISEMES
+from assetgen.speech.festival import (
+    PHONE_SETS,
+    FestivalOptions,
+    FestivalServer,
+    _Connection,
+    synthesize,
+)
 
 LINE = "Hello, how are you?"
 

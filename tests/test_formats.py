@@ -22,7 +22,7 @@ def test_no_writer_for_suffix(tmp_path, head):
 
 
 def test_failed_write_leaves_no_file(tmp_path, head, monkeypatch):
-    import assetgen.formats.gltf as gltf
+    import assetgen.formats.gltf.head as gltf
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
@@ -35,7 +35,6 @@ def test_failed_write_leaves_no_file(tmp_path, head, monkeypatch):
 
 def test_gltf_target_with_wrong_vertex_count_is_a_topology_error(tmp_path):
     import numpy as np
-
     from gltf_builder import Doc
 
     doc = Doc()

@@ -3,13 +3,12 @@ import dataclasses
 import numpy as np
 import pygltflib
 import pytest
+from conftest import OCULUS_SHAPES, assert_same_head, tiny_head
+from gltf_builder import Doc
 
 from assetgen.errors import HeadImportError, UnsupportedFormatError
 from assetgen.formats import read_head, write_head
-from assetgen.model import BlendShape
-
-from conftest import OCULUS_SHAPES, assert_same_head, tiny_head
-from gltf_builder import Doc
+from assetgen.head.model import BlendShape
 
 POINTS = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], dtype=float) * 0.1
 FACES = np.array([[0, 1, 2], [1, 3, 2]])

@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from assetgen.export import ExportOptions, export_line
+from conftest import REPO
 from test_shipped_constraints import read_weights
 
-from conftest import REPO
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 
 PROBE = REPO / "tests" / "godot" / "probe.gd"
 

@@ -3,16 +3,24 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from assetgen.errors import AssetgenError
-from assetgen.formats import read_head
-from assetgen.lod import Lod, LodError, LodOptions, SurfaceMap, build_lods, estimate_mouth_width, locate, transfer_shapes
-from assetgen.lod.surface import _closest_barycentric
-from assetgen.model import BlendShape, HeadRig, Inbetween
-from assetgen.sample_head import EYE, EYELID, SKIN, sample_head_parts
-
 from conftest import REPO, SAMPLE_SHAPES, tiny_head
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from assetgen.errors import AssetgenError, LodError
+from assetgen.formats import read_head
+from assetgen.head.model import BlendShape, HeadRig, Inbetween
+from assetgen.lod import (
+    Lod,
+    LodOptions,
+    SurfaceMap,
+    build_lods,
+    estimate_mouth_width,
+    locate,
+    transfer_shapes,
+)
+from assetgen.lod.surface import _closest_barycentric
+from assetgen.sample.head import EYE, EYELID, SKIN, sample_head_parts
 
 
 @pytest.fixture(scope="module")

@@ -4,13 +4,13 @@ import json
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdGeom, UsdSkel
-
-from assetgen.export import ExportOptions, export_line
-from assetgen.formats.gltf import _Document
-
 from conftest import REPO
+from pxr import Usd, UsdGeom, UsdSkel
 from validators import assert_valid_gltf, usd_errors
+
+from assetgen.formats.gltf.head import _Document
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 
 HEAD = REPO / "sample_heads" / "mara.glb"
 RATIOS = (1.0, 0.5, 0.25)

@@ -1,10 +1,9 @@
 import numpy as np
 import pytest
+from conftest import tiny_head
 
 from assetgen.errors import AssetgenError, HeadImportError
-from assetgen.model import BlendShape, HeadRig
-
-from conftest import tiny_head
+from assetgen.head.model import BlendShape, HeadRig
 
 
 def test_arrays_are_checked_and_frozen(head):

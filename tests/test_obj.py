@@ -2,11 +2,10 @@ import json
 
 import numpy as np
 import pytest
+from conftest import assert_same_head
 
 from assetgen.errors import HeadImportError, SchemaError
 from assetgen.formats import read_head, write_head
-
-from conftest import assert_same_head
 
 
 def test_round_trip_folder_with_manifest(tmp_path, head):

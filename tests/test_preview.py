@@ -6,16 +6,21 @@ import subprocess
 
 import numpy as np
 import pytest
+from conftest import REPO, require_module
 from PIL import Image
 
 from assetgen.cli import main
-from assetgen.export import ExportOptions, export_line
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 from assetgen.preview import PreviewError, PreviewOptions, Setting, preview
 from assetgen.preview.line import animate, head_path, load_head, read_report
+from assetgen.preview.render import (
+    RenderOptions,
+    ShadedOptions,
+    render_mesh,
+    render_shaded,
+)
 from assetgen.preview.sheet import SheetLayout
-from assetgen.render import RenderOptions, ShadedOptions, render_mesh, render_shaded
-
-from conftest import REPO, require_module
 
 HEAD = REPO / "sample_heads" / "mara.glb"
 TEXT = "Hola, ¿cómo estás?"  # has both B.M.P (m) and A (a)

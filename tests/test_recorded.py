@@ -6,12 +6,11 @@ import json
 import numpy as np
 import pytest
 import soundfile
+from conftest import script_folder
 
 from assetgen.batch import bake
 from assetgen.cli import main
 from assetgen.speech.espeak import EspeakOptions, synthesize
-
-from conftest import script_folder
 
 TEXT = "Hola, ¿cómo estás? Mamá come mangos con pan."
 

@@ -7,9 +7,20 @@ from PIL import Image
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from assetgen.render import RenderOptions, contact_sheet, render_mesh, zoom_to_mouth
-from assetgen.sample_head import (EYELID, TONGUE, UPPER_TEETH, SampleHeadOptions, build_sample_head,
-                                  sample_head_parts)
+from assetgen.preview.render import (
+    RenderOptions,
+    contact_sheet,
+    render_mesh,
+    zoom_to_mouth,
+)
+from assetgen.sample.head import (
+    EYELID,
+    TONGUE,
+    UPPER_TEETH,
+    SampleHeadOptions,
+    build_sample_head,
+    sample_head_parts,
+)
 
 NAMES = ["mouth_sil", "mouth_A", "mouth_E", "mouth_I", "mouth_O", "mouth_W", "mouth_BMP", "mouth_F",
          "mouth_DST", "mouth_L", "mouth_N", "mouth_R", "mouth_J", "mouth_K", "mouth_CHY"]

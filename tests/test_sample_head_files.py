@@ -2,17 +2,15 @@
 import json
 
 import numpy as np
-
 import pytest
-
-from assetgen.basis import compute_basis
-from assetgen.binding import resolve_binding
-from assetgen.formats import read_head, write_head
-from assetgen.sample_head import build_sample_head
-from assetgen.samples import write_sample_head
-
 from conftest import REPO, assert_same_head
 from validators import assert_valid_gltf, usd_errors
+
+from assetgen.formats import read_head, write_head
+from assetgen.head.basis import compute_basis
+from assetgen.head.binding import resolve_binding
+from assetgen.sample.files import write_sample_head
+from assetgen.sample.head import build_sample_head
 
 COMMITTED = REPO / "sample_heads" / "mara.glb"
 

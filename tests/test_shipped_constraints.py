@@ -6,14 +6,16 @@ import json
 import numpy as np
 import pygltflib
 import pytest
-from hypothesis import given, settings, strategies as st
-
-from assetgen.export import ExportOptions, export_line, prepare_head
-from assetgen.speech.sample_text import dialogue
-from assetgen.trajectory.policies import half_widths
-from assetgen.visemes import NEUTRAL, VISEMES
-
 from conftest import REPO
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from assetgen.head.context import prepare_head
+from assetgen.head.visemes import NEUTRAL, VISEMES
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
+from assetgen.sample.text import dialogue
+from assetgen.trajectory.policies import half_widths
 
 STYLES = ("normal", "emphasis", "mumble")
 FLOAT32 = 1e-6  # the files' weights are float32: ten steps of a weight near 1
@@ -139,9 +141,10 @@ def _export(context, out, text, style="normal"):
 def test_a_recipe_binding_ships_the_solved_face(tmp_path):
     """ARKit shapes: each viseme is a recipe of several shapes, so every shape weight is a blend of the solved
     channels; the face the file plays still meets every constraint and every weight stays in [0, 1]."""
-    from assetgen.formats import gltf as gltf_format
     from conftest import tiny_head
     from test_binding import ARKIT_MOUTH
+
+    from assetgen.formats.gltf import head as gltf_format
 
     path = gltf_format.write(tiny_head(ARKIT_MOUTH, n_points=120, seed=3), tmp_path / "arkit.glb")
     context = prepare_head(path)
@@ -162,8 +165,9 @@ def test_single_words_ship_the_solved_face(head, tmp_path, word, style):
 
 def _channels_at(head, gamma):
     from assetgen.speech import synthesize
-    from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-    from assetgen.targets import ConstraintPreset, build_targets, channel_targets
+    from assetgen.targets.build import build_targets, channel_targets
+    from assetgen.targets.keys import PhonemeMap, viseme_keys
+    from assetgen.targets.presets import ConstraintPreset
 
     preset = ConstraintPreset.load("normal")
     keys, duration = viseme_keys(synthesize(dialogue(1, 3), "rules", "es-MX"), PhonemeMap.load("es-MX"), preset.weights)

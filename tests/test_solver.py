@@ -1,7 +1,8 @@
 """The trajectory solver: constraints hold exactly, answers are checked, policies relax correctly, backends agree."""
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
 from assetgen.errors import InfeasibleTrajectoryError, ProblemError

@@ -3,12 +3,11 @@ import io
 import wave
 
 import pytest
+from conftest import require_module
 
 from assetgen.errors import SpeechError
 from assetgen.speech import synthesize
-from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
-
-from conftest import require_module
+from assetgen.targets.keys import PhonemeMap, viseme_keys
 
 require_module("espeakng_loader", "pip install 'assetgen[speech]'")
 

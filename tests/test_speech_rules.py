@@ -6,8 +6,9 @@ import pytest
 
 from assetgen.errors import SpeechError
 from assetgen.speech import synthesize
-from assetgen.speech.rules import RulesOptions, synthesize as rules_synthesize, transcribe_text
-from assetgen.speech.visemes_map import PhonemeMap, viseme_keys
+from assetgen.speech.rules import RulesOptions, transcribe_text
+from assetgen.speech.rules import synthesize as rules_synthesize
+from assetgen.targets.keys import PhonemeMap, viseme_keys
 
 TABLE = [tuple(line.split("\t")) for line in (Path(__file__).parent / "data" / "g2p_es_mx.tsv").read_text(encoding="utf-8").splitlines()
          if line and not line.startswith("#")]

@@ -1,6 +1,7 @@
 """The B-spline basis assetgen evaluates itself, pinned to scipy's."""
 import numpy as np
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
 from assetgen.trajectory.spline import design_matrix, evaluate, knot_vector

@@ -3,18 +3,18 @@ import json
 
 import numpy as np
 import pytest
-
-from assetgen.basis import compute_basis
-from assetgen.binding import resolve_binding
-from assetgen.dominance import dominance_curve
-from assetgen.errors import ProblemError, SchemaError
-from assetgen.paper import paper_figures
-from assetgen.resources import data_dir, validate
-from assetgen.trajectory.solve import solve_line
-from assetgen.targets import ConstraintPreset, build_targets, normalisation
-from assetgen.visemes import VISEMES
-
 from conftest import tiny_head
+
+from assetgen.errors import ProblemError, SchemaError
+from assetgen.head.basis import compute_basis
+from assetgen.head.binding import resolve_binding
+from assetgen.head.visemes import VISEMES
+from assetgen.research.dominance import dominance_curve
+from assetgen.research.paper import paper_figures
+from assetgen.resources import data_dir, validate
+from assetgen.targets.build import build_targets, normalisation
+from assetgen.targets.presets import ConstraintPreset
+from assetgen.trajectory.solve import solve_line
 
 
 @pytest.fixture(scope="module")
@@ -70,7 +70,7 @@ def test_build_targets_and_rate(basis):
 
 @pytest.fixture(scope="module")
 def sample_basis():
-    from assetgen.sample_head import build_sample_head
+    from assetgen.sample.head import build_sample_head
 
     head = build_sample_head()
     return compute_basis(head, resolve_binding(head))

@@ -16,15 +16,16 @@ from pathlib import Path
 import jsonschema
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from praatio import textgrid
 from praatio.data_classes.interval_tier import IntervalTier
 
 from assetgen.errors import AssetgenError, SchemaError, TimingFileError
+from assetgen.head.visemes import VISEMES
 from assetgen.resources import load_json, schema, template_path
 from assetgen.speech.model import Utterance
-from assetgen.speech.timing_files import FORMATS, TimingOptions, attach_audio, read_timing
-from assetgen.visemes import VISEMES
+from assetgen.speech.timing import FORMATS, TimingOptions, attach_audio, read_timing
 
 
 def rows(utterance: Utterance) -> list[tuple]:

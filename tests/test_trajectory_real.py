@@ -5,18 +5,19 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from conftest import REPO, require_module
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from assetgen.export import prepare_head, solve_utterance
+from assetgen.head.context import prepare_head
+from assetgen.line.export import solve_utterance
+from assetgen.sample.text import dialogue
 from assetgen.speech import synthesize
-from assetgen.speech.sample_text import dialogue
-from assetgen.speech.visemes_map import PhonemeMap
-from assetgen.targets import ConstraintPreset
+from assetgen.targets.keys import PhonemeMap
+from assetgen.targets.presets import ConstraintPreset
 from assetgen.trajectory.kkt import TOLERANCE
 from assetgen.trajectory.policies import half_widths
-
-from conftest import REPO, require_module
 
 STYLES = ("normal", "emphasis", "mumble")
 TOL = 1e-9
@@ -94,7 +95,7 @@ def test_the_energy_term_moves_the_targets_by_at_most_2e_3_of_the_span(head, mon
 def test_the_trajectory_package_imports_no_writer_speech_or_usd():
     probe = ("import sys, assetgen.trajectory.solve, assetgen.trajectory.problems_file; "
              "print(sorted(m for m in sys.modules if m.startswith(('pxr', 'pygltflib', 'assetgen.speech', 'assetgen.formats', "
-             "'assetgen.export', 'assetgen.curves', 'trimesh'))))")
+             "'assetgen.line', 'assetgen.head.context', 'trimesh'))))")
     assert subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout.strip() == "[]"
 
 
@@ -111,7 +112,7 @@ def test_single_words_solve(head, word, style):
 
 def test_a_timing_file_line_solves(head, tmp_path):
     """Recorded dialogue's phones, from a Rhubarb TSV (viseme-level), through the same solve."""
-    from assetgen.speech.timing_files import read_timing
+    from assetgen.speech.timing import read_timing
 
     cues = "".join(f"{0.12 * k:.2f}\t{shape}\n" for k, shape in enumerate("XBCDEFABCGHXDCBAX"))
     (tmp_path / "take.tsv").write_text(cues + f"{0.12 * 17:.2f}\tX\n")

@@ -1,11 +1,10 @@
 import numpy as np
 import pytest
+from conftest import assert_same_head, tiny_head
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
 from assetgen.errors import HeadImportError
 from assetgen.formats import read_head, write_head
-
-from conftest import assert_same_head, tiny_head
 
 
 @pytest.mark.parametrize("suffix", [".usda", ".usdc", ".usd"])

@@ -4,14 +4,15 @@ import json
 
 import numpy as np
 import pytest
-from pxr import Usd, UsdShade, UsdSkel
-
-from assetgen.batch import bake
-from assetgen.export import ExportOptions, export_line, prepare_head
-
 from conftest import OCULUS_SHAPES, script_folder
+from pxr import Usd, UsdShade, UsdSkel
 from usd_avatar import MESHES, usd_avatar
 from validators import usd_errors
+
+from assetgen.batch import bake
+from assetgen.head.context import prepare_head
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
 
 TEXT = "Hola, ¿cómo estás? Mamá come mangos."
 
@@ -125,10 +126,10 @@ def test_a_usdz_line_of_an_avatar_packs_the_asset_and_its_texture(tmp_path, fmt)
 def test_a_usd_line_that_would_play_wrong_is_never_written(tmp_path, broken):
     from types import SimpleNamespace
 
-    from assetgen.atomic import OutputError
-    from assetgen.formats import usd as usd_format
-
     from conftest import tiny_head
+
+    from assetgen.errors import OutputError
+    from assetgen.formats.usd import head as usd_format
 
     head = tiny_head()
     layer = usd_format.write(head, tmp_path / "head.usdc")

@@ -13,13 +13,19 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 import pytest
-from pxr import Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, UsdUtils, Vt
-
-from assetgen.formats import write_head
-from assetgen.validate import UNAVAILABLE, FileReport, Issue, ValidationToolError, validate_file, validate_files
-
 from conftest import tiny_head
 from gltf_builder import write_glb
+from pxr import Sdf, Usd, UsdGeom, UsdMedia, UsdSkel, UsdUtils, Vt
+
+from assetgen.errors import ValidationToolError
+from assetgen.formats import write_head
+from assetgen.validate import (
+    UNAVAILABLE,
+    FileReport,
+    Issue,
+    validate_file,
+    validate_files,
+)
 
 JS = Path(__file__).resolve().parent / "js"
 FPS = 30

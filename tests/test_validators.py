@@ -1,10 +1,9 @@
 """Exported heads pass the Khronos glTF validator and pxr.UsdValidation without errors or warnings."""
 import pytest
-
-from assetgen.formats import write_head
-
 from conftest import tiny_head
 from validators import assert_valid_gltf, usd_errors
+
+from assetgen.formats import write_head
 
 
 @pytest.mark.parametrize("name", ["h.glb", "h.gltf"])

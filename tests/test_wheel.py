@@ -17,7 +17,7 @@ def test_wheel_install_finds_schemas_and_templates(tmp_path):
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
                    check=True, capture_output=True)
-    probe = ("import assetgen, assetgen.resources as r, assetgen.binding as b; "
+    probe = ("import assetgen, assetgen.resources as r, assetgen.head.binding as b; "
              "print(assetgen.__file__); print(r.data_dir('templates')); print(sorted(x.name for x in b.shipped_bindings()))")
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True, cwd=tmp_path,
                          env={"PYTHONPATH": str(target), "PATH": ""}).stdout.splitlines()
@@ -37,7 +37,7 @@ def test_an_installed_wheel_finds_the_khronos_validator(tmp_path):
     subprocess.run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "--no-build-isolation", "-q", "-w", str(tmp_path)],
                    check=True, capture_output=True)
     wheel = next(tmp_path.glob("assetgen-*.whl"))
-    assert "assetgen/validate_gltf.mjs" in zipfile.ZipFile(wheel).namelist()
+    assert "assetgen/validate/validate_gltf.mjs" in zipfile.ZipFile(wheel).namelist()
     target = tmp_path / "site"
     subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target", str(target), str(wheel)],
                    check=True, capture_output=True)

@@ -6,9 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
-
 from conftest import OCULUS_SHAPES, tiny_head
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdSkel, Vt
 
 MESHES = (("EyeLeft", 20, 0.01), ("Head", 150, 1.0), ("Teeth", 40, 0.2))
 

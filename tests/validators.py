@@ -20,7 +20,7 @@ def khronos_report(path: Path) -> dict:
         if os.environ.get("CI"):
             pytest.fail("CI must install node and tests/js (npm ci --prefix tests/js)")
         pytest.skip("Khronos glTF validator not installed (npm ci --prefix tests/js)")
-    script = Path(__file__).resolve().parent.parent / "assetgen" / "validate_gltf.mjs"
+    script = Path(__file__).resolve().parent.parent / "assetgen" / "validate" / "validate_gltf.mjs"
     out = subprocess.run([node, str(script), str(path)], capture_output=True, text=True, check=True,
                          env={**os.environ, "ASSETGEN_NODE_MODULES": str(JS / "node_modules")})
     return json.loads(out.stdout)

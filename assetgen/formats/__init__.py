@@ -11,10 +11,10 @@ from importlib.metadata import entry_points
 from pathlib import Path
 
 from ..errors import HeadImportError, UnsupportedFormatError
-from ..model import HeadRig
+from ..head.model import HeadRig
 
 # suffix -> module; "/" stands for a folder of OBJ files.
-BUILTIN = {".glb": "gltf", ".gltf": "gltf", ".usd": "usd", ".usda": "usd", ".usdc": "usd", ".usdz": "usd",
+BUILTIN = {".glb": "gltf.head", ".gltf": "gltf.head", ".usd": "usd.head", ".usda": "usd.head", ".usdc": "usd.head", ".usdz": "usd.head",
            ".obj": "obj", ".json": "obj", "/": "obj"}
 
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..atomic import write_text
 from ..errors import HeadImportError
-from ..model import BlendShape, HeadRig
+from ..head.model import BlendShape, HeadRig
 from ..resources import load_json
 
 MANIFEST = "head.json"

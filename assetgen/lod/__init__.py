@@ -33,7 +33,7 @@ from importlib import import_module
 # where each public name lives; a module is imported on first use, so ``lod.options`` stays cheap for the
 # bake's chain check (the decimation stack imports scipy.spatial and fast-simplification)
 _HOMES = {"Lod": "chain", "build_lods": "chain", "decimate": "decimation", "LodReport": "measure", "measure_lod": "measure",
-          "LodError": "options", "LodOptions": "options", "detail_mask": "regions", "estimate_mouth_width": "regions",
+          "LodOptions": "options", "detail_mask": "regions", "estimate_mouth_width": "regions",
           "lip_line": "regions", "tearing_vertices": "regions", "SurfaceMap": "surface", "locate": "surface",
           "transfer_shapes": "surface"}
 __all__ = sorted(_HOMES)

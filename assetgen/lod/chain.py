@@ -5,12 +5,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..model import HeadRig
+from ..errors import LodError
+from ..head.model import HeadRig
 from .decimation import decimate, detail_budget
 from .measure import LodReport, compare
 from .mesh import all_deltas
-from .options import LodError, LodOptions, ratios_problem
-from .regions import detail_mask, detail_parts, estimate_mouth_width, lip_line, tearing_vertices, tiny_parts
+from .options import LodOptions, ratios_problem
+from .regions import (
+    detail_mask,
+    detail_parts,
+    estimate_mouth_width,
+    lip_line,
+    tearing_vertices,
+    tiny_parts,
+)
 from .surface import SurfaceMap, level_head, locate
 
 

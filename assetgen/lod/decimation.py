@@ -10,7 +10,7 @@ from __future__ import annotations
 import fast_simplification
 import numpy as np
 
-from ..model import HeadRig
+from ..head.model import HeadRig
 from .regions import tiny_parts
 
 # Aggressiveness of fast-simplification's sweeps, tried in turn until a pass meets its budget: the

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..model import HeadRig
+from ..head.model import HeadRig
 from .mesh import all_deltas
 from .surface import SurfaceMap, locate
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sparse
 
-from ..model import HeadRig
+from ..head.model import HeadRig
 
 
 def vertex_adjacency(faces: np.ndarray, n: int) -> sparse.csr_matrix:

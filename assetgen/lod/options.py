@@ -5,12 +5,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AssetgenError
-
-
-class LodError(AssetgenError):
-    """Level-of-detail options are invalid (ratios, weights, vertex indices) or the head has no triangles."""
-
 
 @dataclass(frozen=True)
 class LodOptions:

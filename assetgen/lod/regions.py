@@ -9,9 +9,10 @@ import numpy as np
 import scipy.sparse as sparse
 from scipy.spatial import cKDTree
 
-from ..model import HeadRig
+from ..errors import LodError
+from ..head.model import HeadRig
 from .mesh import all_deltas, vertex_adjacency
-from .options import LodError, LodOptions
+from .options import LodOptions
 
 _MIN_PART = 16         # vertices: smaller connected components are kept whole
 

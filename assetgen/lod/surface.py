@@ -8,7 +8,7 @@ import numpy as np
 import scipy.sparse as sparse
 from scipy.spatial import cKDTree
 
-from ..model import BlendShape, HeadRig, Inbetween, vertex_normals
+from ..head.model import BlendShape, HeadRig, Inbetween, vertex_normals
 from .mesh import scatter, vertex_adjacency
 
 

@@ -5,7 +5,8 @@ weights the exported asset plays (``line.Animation``), and three writers turn it
 ``plot`` (``ID.curves.png``), ``sheet`` (``ID.sheet.png``) and ``video`` (``ID.mp4``). ``run`` ties
 them together for a report, a line folder or a baked dialogue script.
 """
-from .line import PreviewError, Setting
+from ..errors import PreviewError
+from .line import Setting
 from .run import PreviewOptions, PreviewResult, preview
 
 __all__ = ["PreviewError", "PreviewOptions", "PreviewResult", "Setting", "preview"]

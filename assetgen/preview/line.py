@@ -13,23 +13,21 @@ from pathlib import Path
 
 import numpy as np
 
-from ..curves import CurveOptions, Curves, line_curves
-from ..errors import AssetgenError
-from ..export import HeadContext, HeadSpec, solve_for_basis
-from ..trajectory.problem import Component
-from ..trajectory.joint import ChannelSolution
-from ..trajectory.solve import SolveReport, Trajectory
+from ..errors import PreviewError
+from ..head.context import HeadContext, HeadSpec
+from ..head.visemes import VISEMES
+from ..line.curves import CurveOptions, Curves, line_curves
+from ..line.export import solve_for_basis
 from ..speech.model import Phone, Utterance
-from ..speech.visemes_map import CLOSURE_FRACTION, STOPS, KeyOptions, PhonemeMap
-from ..targets import ConstraintPreset, LineTargets, normalisation
-from ..visemes import VISEMES
+from ..targets.build import LineTargets, normalisation
+from ..targets.keys import CLOSURE_FRACTION, STOPS, KeyOptions, PhonemeMap
+from ..targets.presets import ConstraintPreset
+from ..trajectory.joint import ChannelSolution
+from ..trajectory.problem import Component
+from ..trajectory.solve import SolveReport, Trajectory
 
 LEAD_S = KeyOptions().lead_s  # export_line's rest before the first phone and after the last
 HEAD_OUTPUTS = ("glb", "gltf", "head", "usdc", "usda", "usdz")  # where a visemes line's head is, in order
-
-
-class PreviewError(AssetgenError):
-    """A preview cannot be made: a missing or malformed report, no head, an unwritable output folder."""
 
 
 @dataclass(frozen=True)

@@ -10,9 +10,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..binding import BoundVisemes
-from ..model import HeadRig
-from ..render import Frame
+from ..head.binding import BoundVisemes
+from ..head.model import HeadRig
+from .render import Frame
 
 MOVING = 0.25  # a vertex belongs to the mouth region when a viseme moves it this share of the largest motion
 FRONT = 0.05  # the lips: the front-most moving vertices, within this share of the head's depth
@@ -52,7 +52,7 @@ class FaceLook:
 def _sample_colours(head: HeadRig) -> np.ndarray | None:
     if head.mesh_name != "sample_head":
         return None
-    from ..sample_head import sample_head_parts
+    from ..sample.head import sample_head_parts
 
     parts = sample_head_parts()
     return parts.face_colors if len(parts.face_colors) == len(head.faces) and len(parts.part) == len(head.points) else None

@@ -37,7 +37,7 @@ def _bands(ax, spans: np.ndarray) -> None:
 
 def _channels_panel(ax, joint, t: np.ndarray, spans: np.ndarray) -> None:
     """The viseme weights c_v(t) the file plays (Neutral is the remainder), each named at its peak."""
-    from ..visemes import VISEMES
+    from ..head.visemes import VISEMES
 
     _bands(ax, spans)
     weights = BSpline(joint.knots, joint.control, 3)(t)

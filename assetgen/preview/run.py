@@ -13,8 +13,18 @@ import time
 from dataclasses import dataclass, replace
 from pathlib import Path
 
-from ..export import HeadContext, HeadSpec
-from .line import DEFAULT_SETTINGS, PreviewError, ReportLine, Setting, animate, find_report, head_path, load_head, read_report
+from ..errors import PreviewError
+from ..head.context import HeadContext, HeadSpec
+from .line import (
+    DEFAULT_SETTINGS,
+    ReportLine,
+    Setting,
+    animate,
+    find_report,
+    head_path,
+    load_head,
+    read_report,
+)
 from .look import face_look
 from .plot import PlotOptions, write_curves_plot
 from .sheet import write_contact_sheet

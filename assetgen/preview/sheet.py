@@ -13,9 +13,9 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from ..atomic import atomic_path
-from ..render import ShadedOptions, _font, render_shaded
 from .line import Animation, ReportLine
 from .look import FaceLook
+from .render import ShadedOptions, _font, render_shaded
 
 VIEWS = ("front", "three_quarter")
 SHEET_BACKGROUND = (238, 238, 234)

@@ -19,9 +19,10 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from ..atomic import atomic_path
-from ..render import ShadedOptions, render_shaded
-from .line import Animation, PreviewError, ReportLine
+from ..errors import PreviewError
+from .line import Animation, ReportLine
 from .look import FaceLook
+from .render import ShadedOptions, render_shaded
 from .sheet import label_font
 
 CAPTION_BACKGROUND = (30, 32, 36)

@@ -20,15 +20,18 @@ def synthesize(text: str, backend: str = "rules", language: str = "es-MX", rate:
     if backend == "rules":
         if not language.startswith("es"):
             raise SpeechError(f"the rules backend speaks Mexican Spanish only, not {language}; use --backend espeak or festival")
-        from .rules import RulesOptions, synthesize as run
+        from .rules import RulesOptions
+        from .rules import synthesize as run
 
         return run(text, RulesOptions(rate=rate))
     if backend == "espeak":
-        from .espeak import EspeakOptions, synthesize as run
+        from .espeak import EspeakOptions
+        from .espeak import synthesize as run
 
         return run(text, EspeakOptions(voice=ESPEAK_VOICES.get(language, language.lower()), rate=rate))
     if backend == "festival":
-        from .festival import FestivalOptions, synthesize as run
+        from .festival import FestivalOptions
+        from .festival import synthesize as run
 
         return run(text, FestivalOptions(rate=rate))
     raise SpeechError(f"unknown speech backend '{backend}'; use one of {', '.join(BACKENDS)}")

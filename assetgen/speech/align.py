@@ -52,14 +52,10 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import SpeechError
+from ..errors import AlignmentError, SpeechError
 from . import ESPEAK_VOICES
 from . import features as F
 from .model import Phone, Utterance
-
-
-class AlignmentError(SpeechError):
-    """A recording cannot be aligned to its line (silent, too short, unreadable, or another sentence)."""
 
 
 @dataclass(frozen=True)

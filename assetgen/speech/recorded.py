@@ -16,7 +16,7 @@ def recorded_utterance(text: str, audio: Path | str, timing: Path | str | None =
     (``TimingFileError``, ``AlignmentError``) name the recording.
     """
     from .recording import read_recording
-    from .timing_files import attach_audio, read_timing
+    from .timing import attach_audio, read_timing
 
     if timing is not None:
         return attach_audio(read_timing(timing), audio)

@@ -31,7 +31,14 @@ import numpy as np
 
 from .problem import ENERGY_RATIO, FIXED
 from .qp.banded import BandedRows
-from .spline import DEGREE, add_blocks_to_band, basis_rows, energy_band, knot_vector, second_derivative_diagonals
+from .spline import (
+    DEGREE,
+    add_blocks_to_band,
+    basis_rows,
+    energy_band,
+    knot_vector,
+    second_derivative_diagonals,
+)
 
 SLOTS = 4  # channels per control point
 TIE_BREAK = 1e-2  # μ relative to the data term

@@ -29,7 +29,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from .qp.banded import BandedRows, band_dense, band_times
-from .spline import DEGREE, add_to_band, basis_rows, energy_band, knot_vector, second_derivative_diagonals
+from .spline import (
+    DEGREE,
+    add_to_band,
+    basis_rows,
+    energy_band,
+    knot_vector,
+    second_derivative_diagonals,
+)
 
 FIXED = 3  # control points fixed at each end: X0 = X1 = X2 = rest gives S = rest, S′ = S″ = 0
 ENERGY_RATIO = 1e-3

@@ -7,8 +7,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .problem import Component
 from ..resources import load_json
+from .problem import Component
 from .solve import SolveOptions, solve_line
 
 

@@ -17,11 +17,10 @@ import numpy as np
 from ..errors import InfeasibleTrajectoryError, ProblemError
 from .ipm import POLISHED, Answer, LineBatch
 from .kkt import residuals
-from .qp.banded import BandedResult
 from .policies import POLICIES, Plan, elastic_slacks, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
 from .qp.backends import BACKENDS, Status
-from .qp.banded import unconstrained
+from .qp.banded import BandedResult, unconstrained
 
 SOLVERS = ("auto", "banded", "clarabel", "daqp", "sqp")
 SAFETY = 2e-9  # relative: how far inside its row bounds a QP is solved

@@ -8,7 +8,6 @@ test): importing scipy.interpolate takes 0.4 s, which was most of a one-line re-
 """
 from __future__ import annotations
 
-
 import functools
 
 import numpy as np

@@ -20,9 +20,8 @@ conditions.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import ctypes
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

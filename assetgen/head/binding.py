@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import BindingError
+from ..errors import BindingError
+from ..resources import data_dir, load_json
 from .model import BlendShape, HeadRig
-from .resources import data_dir, load_json
 from .visemes import VISEMES
 
 _SIDE = re.compile(r"(left|right)$")

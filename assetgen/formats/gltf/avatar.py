@@ -16,7 +16,7 @@ from pathlib import Path
 
 import orjson
 
-from ..errors import HeadImportError
+from ...errors import HeadImportError
 
 ALIGN = 16
 IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp", ".ktx2": "image/ktx2"}

@@ -15,10 +15,10 @@ import meshopt
 import numpy as np
 import pygltflib
 
-from .. import __version__
-from ..atomic import atomic_path, write_bytes
-from ..errors import HeadImportError, UnsupportedFormatError
-from ..model import BlendShape, HeadRig, vertex_normals
+from ... import __version__
+from ...atomic import atomic_path, write_bytes
+from ...errors import HeadImportError, UnsupportedFormatError
+from ...head.model import BlendShape, HeadRig, vertex_normals
 
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
@@ -151,7 +151,9 @@ def _choose_mesh(doc: _Document, name: str | None) -> int:
     with_targets = [i for i, m in enumerate(meshes) if m.primitives and m.primitives[0].targets]
     if not with_targets:
         return 0
-    from ..binding import visemes_bound  # reading a head file needs bindings only to pick its face mesh
+    from ...head.binding import (
+        visemes_bound,  # reading a head file needs bindings only to pick its face mesh
+    )
 
     def score(i: int) -> tuple[int, int, int, int]:
         mesh = meshes[i]

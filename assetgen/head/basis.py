@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path
+from ..atomic import atomic_path
+from ..errors import BasisError
 from .binding import BoundVisemes
-from .errors import BasisError
 from .model import HeadRig
 from .visemes import VISEMES
 

@@ -4,11 +4,11 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
-from .atomic import atomic_path
-from .formats import write_head
-from .render import RenderOptions, contact_sheet
-from .resources import template_path
-from .sample_head import SampleHeadOptions, build_sample_head, sample_head_parts
+from ..atomic import atomic_path
+from ..formats import write_head
+from ..preview.render import RenderOptions, contact_sheet
+from ..resources import template_path
+from .head import SampleHeadOptions, build_sample_head, sample_head_parts
 
 
 def write_sample_head(out_dir: Path, name: str = "mara", sheet: bool = True,

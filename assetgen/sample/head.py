@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .model import BlendShape, HeadRig, vertex_normals
+from ..head.model import BlendShape, HeadRig, vertex_normals
 
 _Y_MOUTH = -0.052                          # stomion: where the lips meet
 _HALF_MOUTH = 0.025                        # the mouth is 5 cm wide at rest

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .trajectory.problem import Component
+from ..trajectory.problem import Component
 
 
 @dataclass(frozen=True)

@@ -12,10 +12,11 @@ import numpy as np
 import orjson
 import pygltflib
 
-from ..atomic import OutputError, write_bytes
-from ..model import HeadRig
-from . import gltf_avatar
-from .gltf import head_part
+from ...atomic import write_bytes
+from ...errors import OutputError
+from ...head.model import HeadRig
+from . import avatar as gltf_avatar
+from .head import head_part
 
 
 def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None,

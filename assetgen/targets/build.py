@@ -10,48 +10,15 @@ are in these units; ``LineTargets.to_pc`` maps a normalised curve back to basis 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
-from .basis import Basis
-from .errors import ProblemError
-from .trajectory.channels import ChannelTargets
-from .trajectory.problem import Component
-from .resources import load_json, template_path
-from .visemes import NEUTRAL, VISEMES
-
-
-@dataclass(frozen=True)
-class ConstraintPreset:
-    """A speaking style: per-viseme weight and half-width, γ and the infeasibility policy."""
-
-    name: str
-    gamma: float
-    weights: dict[str, float]
-    half_widths: dict[str, float]
-    gamma_per_component: tuple[float, ...] = ()
-    on_infeasible: str = "relax-acceleration"
-    knots_per_gap: int = 1
-
-    @classmethod
-    def load(cls, name_or_path: str | Path) -> "ConstraintPreset":
-        """A shipped style by name (normal, emphasis, mumble) or a preset file."""
-        path = Path(name_or_path)
-        if not path.suffix:
-            path = template_path("constraints", f"{name_or_path}.json")
-            if not path.is_file():
-                shipped = sorted(p.stem for p in path.parent.glob("*.json"))
-                raise ProblemError(f"no constraint style '{name_or_path}'; shipped styles: {', '.join(shipped)}, or pass a preset file")
-        doc = load_json(path, "constraints")
-        return cls(name=doc["name"], gamma=float(doc["gamma"]), weights={v: float(doc["visemes"][v]["weight"]) for v in VISEMES},
-                   half_widths={v: float(doc["visemes"][v]["half_width"]) for v in VISEMES},
-                   gamma_per_component=tuple(doc.get("gamma_per_component", ())),
-                   on_infeasible=doc.get("on_infeasible", "relax-acceleration"), knots_per_gap=int(doc.get("knots_per_gap", 1)))
-
-    def gamma_for(self, component: int) -> float:
-        scale = self.gamma_per_component[component] if component < len(self.gamma_per_component) else 1.0
-        return self.gamma * scale
+from ..errors import ProblemError
+from ..head.basis import Basis
+from ..head.visemes import NEUTRAL, VISEMES
+from ..trajectory.channels import ChannelTargets
+from ..trajectory.problem import Component
+from .presets import ConstraintPreset
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
-from .atomic import atomic_path
-from .model import HeadRig, vertex_normals
+from ..atomic import atomic_path
+from ..head.model import HeadRig, vertex_normals
 
 VIEW_YAW_DEG = {"front": 0.0, "three_quarter": 35.0, "side": 90.0}
 Frame = tuple[tuple[float, float, float], tuple[float, float, float]]

@@ -13,12 +13,13 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_path, write_text
-from .basis import Basis, compute_basis
-from .binding import resolve_binding
-from .sample_head import build_sample_head
-from .trajectory.solve import SolveOptions, Trajectory, solve_line
-from .targets import ConstraintPreset, LineTargets, build_targets
+from ..atomic import atomic_path, write_text
+from ..head.basis import Basis, compute_basis
+from ..head.binding import resolve_binding
+from ..sample.head import build_sample_head
+from ..targets.build import LineTargets, build_targets
+from ..targets.presets import ConstraintPreset
+from ..trajectory.solve import SolveOptions, Trajectory, solve_line
 
 PAPER_UNIT = 4.0e4  # our γ (normalised units / s²) per unit of the paper's γ
 LEAD_S = 0.2  # rest before and after the sentence

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 
-from ..errors import SchemaError, TimingFileError
-from ..resources import load_json, template_path
-from .model import Phone, Utterance
+from ...errors import SchemaError, TimingFileError
+from ...resources import load_json, template_path
+from ..model import Phone, Utterance
 
 VERSION = "1"
 FORMATS: tuple[str, ...] = ("textgrid", "audacity", "htk", "esps", "rhubarb", "papagayo", "moho")
@@ -172,7 +172,7 @@ def attach_audio(utterance: Utterance, audio_path: str | Path) -> Utterance:
     TimingFileError
         The file is missing, not audio, empty or holds non-finite samples.
     """
-    from .recording import read_recording
+    from ..recording import read_recording
 
     path = Path(audio_path)
     recording = read_recording(path)

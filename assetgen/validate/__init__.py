@@ -55,7 +55,7 @@ from urllib.parse import unquote
 
 import numpy as np
 
-from .errors import AssetgenError
+from ..errors import AssetgenError, ValidationToolError
 
 SEVERITIES = ("error", "warning", "info")
 USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
@@ -66,10 +66,6 @@ NODE_MODULES_ENV = "ASSETGEN_NODE_MODULES"  # a node_modules folder holding gltf
 VALIDATOR_TIMEOUT_S = 600
 UNAVAILABLE = ("Khronos validator not available: install node and `npm install -g gltf-validator` (or set "
                f"{NODE_MODULES_ENV} to a node_modules folder holding it; in a checkout, npm ci --prefix tests/js)")
-
-
-class ValidationToolError(AssetgenError):
-    """A validator that is installed failed to run (crashed, timed out, printed no report)."""
 
 
 @dataclass(frozen=True)
@@ -156,7 +152,10 @@ _USD_RESTATED_METADATA = {"MissingDefaultPrim": "defaultPrim", "MissingUpAxisMet
 
 
 def _validate_usd(path: Path) -> list[Issue]:
-    from pxr import Tf, Usd  # imported here: loading pxr takes a while, and glTF-only runs need none of it
+    from pxr import (  # imported here: loading pxr takes a while, and glTF-only runs need none of it
+        Tf,
+        Usd,
+    )
 
     bad = _unreadable(path)
     if bad:
@@ -482,7 +481,7 @@ def node_modules() -> Path | None:
     """The node_modules folder that holds gltf-validator: ``$ASSETGEN_NODE_MODULES``, a checkout's
     ``tests/js/node_modules``, or npm's global root (``npm install -g gltf-validator``); None if none does."""
     candidates = [Path(os.environ[NODE_MODULES_ENV])] if os.environ.get(NODE_MODULES_ENV) else []
-    candidates.append(Path(__file__).resolve().parents[1] / "tests" / "js" / "node_modules")
+    candidates.append(Path(__file__).resolve().parents[2] / "tests" / "js" / "node_modules")
     if not _NPM_ROOT:
         npm = shutil.which("npm")
         try:
@@ -589,7 +588,9 @@ class _Values:
             return None
         try:
             if self.doc is None:
-                from .formats.gltf import _Document  # the readers' decoder: sparse, quantized, meshopt
+                from ..formats.gltf.head import (
+                    _Document,  # the readers' decoder: sparse, quantized, meshopt
+                )
 
                 self.doc = _Document(self.path)
             return self.doc.accessor(index)

@@ -15,10 +15,10 @@ from pathlib import Path
 import numpy as np
 from pxr import Gf, Sdf, Tf, Usd, UsdGeom, UsdSkel, Vt
 
-from ..atomic import OutputError, atomic_path
-from ..errors import HeadImportError
-from ..model import BlendShape, HeadRig, Inbetween
-from .usd_avatar import AvatarRig
+from ...atomic import atomic_path
+from ...errors import HeadImportError, OutputError
+from ...head.model import BlendShape, HeadRig, Inbetween
+from .avatar import AvatarRig
 
 
 def _open(path: Path) -> Usd.Stage:
@@ -53,7 +53,9 @@ def _choose_mesh(stage: Usd.Stage, path: Path, name: str | None) -> UsdGeom.Mesh
                 return mesh
         raise HeadImportError(f"{path}: no mesh '{name}'; meshes: {', '.join(str(m.GetPath()) for m in meshes)}")
 
-    from ..binding import visemes_bound  # reading a head file needs bindings only to pick its face mesh
+    from ...head.binding import (
+        visemes_bound,  # reading a head file needs bindings only to pick its face mesh
+    )
 
     def score(k: int) -> tuple[int, int, int, int]:
         names = list(UsdSkel.BindingAPI(meshes[k].GetPrim()).GetBlendShapesAttr().Get() or [])

@@ -13,13 +13,9 @@ import io
 import subprocess
 import wave
 
-from .errors import AssetgenError
+from ..errors import AudioError
 
 MP3_BITRATE = "96k"  # speech at 16–48 kHz: transparent enough for lip-sync review, ~12 kB/s
-
-
-class AudioError(AssetgenError):
-    """Audio could not be encoded."""
 
 
 def padded(wav: bytes, before_s: float, total_s: float, source: str) -> bytes:

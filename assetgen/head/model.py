@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import HeadImportError
+from ..errors import HeadImportError
 
 UP_AXES = ("Y", "Z")
 

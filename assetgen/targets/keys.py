@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import SpeechError
 from ..resources import load_json, template_path
-from .model import Utterance
+from ..speech.model import Utterance
 
 STOPS = frozenset("p b t d k g m".split())  # lips or tongue close first: the target is the closure
 CLOSURE_FRACTION = 0.3

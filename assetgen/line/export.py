@@ -8,128 +8,25 @@ and the same inputs give byte-identical files (the report holds no timings).
 from __future__ import annotations
 
 import hashlib
-from dataclasses import dataclass, field
-from functools import cached_property
 from pathlib import Path
 
 import orjson
 
-from .atomic import write_bytes
-from .audio import encode_mp3, padded
-from .basis import BasisOptions, compute_basis
-from .blas import single_threaded
-from .binding import require_complete, resolve_binding
-from .curves import CurveOptions, line_curves, pcs_rig, recipe_shapes, resampled
-from .errors import AssetgenError
-from .formats import gltf_line
-from .formats import read_head
-from .formats import usd as usd_format
-from .formats import usd_avatar
-from .lod.options import ratios_problem
-from .trajectory.joint import solve_channels
-from .trajectory.solve import SOLVERS, SolveOptions, solve_line
-from .speech import Utterance, synthesize
-from .speech.visemes_map import KeyOptions, PhonemeMap, utterance_json, viseme_keys
-from .targets import ConstraintPreset, build_targets, channel_targets
-from .visemes import VISEMES
-
-FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
-
-
-class ExportError(AssetgenError):
-    """An export request is malformed (unknown format, basis, interpolation)."""
-
-
-@dataclass(frozen=True)
-class ExportOptions:
-    """What to write and how. ``style`` is a shipped constraint style or a preset file."""
-
-    formats: tuple[str, ...] = ("glb", "usdc")
-    basis: str = "visemes"
-    interpolation: str = "cubic"
-    fps: float = 60.0
-    backend: str = "rules"
-    language: str = "es-MX"
-    style: str = "normal"
-    rate: float = 1.0
-    binding: str | None = None
-    mesh: str | None = None  # the head's mesh when its file holds several (else the face: the largest binding mesh)
-    on_infeasible: str | None = None  # overrides the style's policy
-    solver: str = "auto"  # the trajectory QP solver (trajectory.solve.SOLVERS)
-    lods: tuple[float, ...] = ()  # vertex fractions of the levels of detail, e.g. (1.0, 0.5, 0.25); () = the head only
-    mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
-
-
-def _check(options: ExportOptions) -> None:
-    unknown = [f for f in options.formats if f not in FORMATS]
-    if unknown or not options.formats:
-        raise ExportError(f"unknown format(s) {', '.join(unknown) or '(none)'}; choose from {', '.join(FORMATS)}")
-    if options.basis not in ("visemes", "pcs"):
-        raise ExportError(f"basis must be visemes or pcs, not {options.basis!r}")
-    if options.interpolation not in ("cubic", "linear"):
-        raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
-    if options.solver not in SOLVERS:
-        raise ExportError(f"solver must be one of {', '.join(SOLVERS)}, not {options.solver!r}")
-    if not options.fps > 0:
-        raise ExportError(f"fps must be > 0, not {options.fps}")
-    if options.lods and (problem := ratios_problem(options.lods)):
-        raise ExportError(f"lods {list(options.lods)}{problem}")
-
-
-@dataclass(frozen=True)
-class HeadContext:
-    """A head read once, bound and reduced: what every line of that head needs."""
-
-    head: object
-    bound: object
-    basis: object
-    lod_chains: dict = field(default_factory=dict, compare=False, repr=False)  # (basis kind, ratios) → levels
-
-    def rig(self, basis_kind: str):
-        """The rig the channels drive: the head itself, or its ±PC rig."""
-        return pcs_rig(self.head, self.basis) if basis_kind == "pcs" else self.head
-
-    def lods(self, basis_kind: str, ratios: tuple[float, ...]) -> tuple:
-        """The levels of detail of that rig (``lod.Lod``), built once per head; () for no ratios."""
-        if not ratios:
-            return ()
-        key = (basis_kind, tuple(ratios))
-        if key not in self.lod_chains:
-            from .lod import build_lods
-
-            self.lod_chains[key] = tuple(build_lods(self.rig(basis_kind), ratios))
-        return self.lod_chains[key]
-
-    def usd_avatar(self, basis_kind: str, ratios: tuple[float, ...]):
-        """(``usd_avatar.AvatarRig`` or None, why not): a USD head's lines reference the file itself when they
-        drive its own shapes (the ``visemes`` basis, no levels of detail); (None, "") for other heads."""
-        if basis_kind != "visemes" or ratios or not usd_avatar.is_avatar(self.head.source):
-            return None, ""
-        return self._usd_avatar_rig
-
-    @cached_property
-    def _usd_avatar_rig(self):  # the file is opened once per head (a frozen dataclass: cached in __dict__)
-        return usd_avatar.avatar_rig(self.head.source, tuple(recipe_shapes(self.head, self.bound)))
-
-
-@dataclass(frozen=True)
-class HeadSpec:
-    """A head as a script names it: its file, and the mesh and binding to use when given (else automatic)."""
-
-    path: Path
-    mesh: str | None = None
-    binding: Path | None = None
-
-    def prepare(self) -> HeadContext:
-        return prepare_head(self.path, self.binding, self.mesh)
-
-
-@single_threaded
-def prepare_head(head_path: Path | str, binding: str | None = None, mesh: str | None = None) -> HeadContext:
-    """Read (the ``mesh`` of) a head, bind its visemes and reduce them: what every line of it needs."""
-    head = read_head(head_path, mesh=mesh)
-    bound = require_complete(resolve_binding(head, binding), head, tried_auto=binding is None)
-    return HeadContext(head, bound, compute_basis(head, bound, BasisOptions(up_to=True)))
+from ..atomic import write_bytes
+from ..blas import single_threaded
+from ..formats.audio import encode_mp3, padded
+from ..formats.gltf import line as gltf_line
+from ..formats.usd import head as usd_format
+from ..head.context import HeadContext, prepare_head
+from ..head.visemes import VISEMES
+from ..speech import Utterance, synthesize
+from ..targets.build import build_targets, channel_targets
+from ..targets.keys import KeyOptions, PhonemeMap, utterance_json, viseme_keys
+from ..targets.presets import ConstraintPreset
+from ..trajectory.joint import solve_channels
+from ..trajectory.solve import SolveOptions, solve_line
+from .curves import CurveOptions, line_curves, resampled
+from .options import ExportOptions, check_options
 
 
 def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, rate: float,
@@ -186,7 +83,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     timing file; else the text is synthesized. ``gamma`` overrides the style's acceleration bound.
     ``head_buffer``: the ``.gltf`` keeps the head's binary part in that shared file (a batch: one per head).
     """
-    _check(options)
+    check_options(options)
     out_dir = Path(out_dir)
     context = head if isinstance(head, HeadContext) else prepare_head(head, options.binding, options.mesh)
     head, bound, basis = context.head, context.bound, context.basis

@@ -21,14 +21,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .basis import Basis
-from .binding import BoundVisemes
-from .model import BlendShape, HeadRig
-from .trajectory.joint import ChannelSolution
-from .trajectory.solve import Trajectory
-from .trajectory.spline import derivative, evaluate
-from .visemes import VISEMES
-from .targets import LineTargets, normalisation
+from ..head.basis import Basis
+from ..head.binding import BoundVisemes
+from ..head.model import BlendShape, HeadRig
+from ..head.visemes import VISEMES
+from ..targets.build import LineTargets, normalisation
+from ..trajectory.joint import ChannelSolution
+from ..trajectory.solve import Trajectory
+from ..trajectory.spline import derivative, evaluate
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
 KEY_GAP = 0.5  # of a frame: the shortest distance between a frame key and a knot

@@ -23,16 +23,18 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from . import __version__
-from .atomic import write_text
-from .blas import BLAS_THREADS, limit_this_process, single_threaded
-from .errors import AssetgenError, SchemaError
-from .export import ExportOptions, HeadContext, HeadSpec, export_line
-from .formats import gltf_line
-from .formats import usd as usd_format
-from .lod.options import ratios_problem
-from .progress import Progress
-from .resources import first_error, pointer, schema_text, template_path, validate
+from .. import __version__
+from ..atomic import write_text
+from ..blas import BLAS_THREADS, limit_this_process, single_threaded
+from ..errors import AssetgenError, BatchError, SchemaError
+from ..formats.gltf import line as gltf_line
+from ..formats.usd import head as usd_format
+from ..head.context import HeadContext, HeadSpec
+from ..line.export import export_line
+from ..line.options import ExportOptions
+from ..lod.options import ratios_problem
+from ..progress import Progress
+from ..resources import first_error, pointer, schema_text, template_path, validate
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
             "mp3", "lods", "solver")
@@ -42,10 +44,6 @@ DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"],
 
 
 CHUNK_LINES = 8  # lines per pool task, at most
-
-
-class BatchError(AssetgenError):
-    """A bake cannot start: the output folder is locked or a path leaves the script's folder."""
 
 
 @dataclass(frozen=True)
@@ -225,11 +223,11 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
     try:
         utterance = None
         if job.audio is not None:  # its timing file, else the recording aligned to the text
-            from .speech.recorded import recorded_utterance
+            from ..speech.recorded import recorded_utterance
 
             utterance = recorded_utterance(job.text, job.audio, job.timing, s["language"])
         elif job.timing is not None:
-            from .speech.timing_files import read_timing
+            from ..speech.timing import read_timing
 
             utterance = read_timing(job.timing)
         report = export_line(job.text, _WORKER_HEADS[job.head], out / "lines" / job.id, job.id, options,
@@ -455,7 +453,7 @@ def _warm_workers() -> None:
     saved = {k: os.environ.get(k) for k in BLAS_THREADS}
     os.environ.update({k: "1" for k in BLAS_THREADS})
     try:
-        multiprocessing.set_forkserver_preload(["assetgen.export"])
+        multiprocessing.set_forkserver_preload(["assetgen.line.export"])
         forkserver.ensure_running()
     finally:
         _restore(saved)
@@ -504,7 +502,8 @@ def _run_on_dask(address: str, timeout: float, pending: list[LineJob], out: Path
     """Bake on a Dask cluster. Workers write into ``out`` themselves, so they must see it at the same path
     (one machine, or shared storage); every write is still atomic."""
     try:
-        from distributed import Client, as_completed as dask_completed
+        from distributed import Client
+        from distributed import as_completed as dask_completed
     except ImportError:
         raise BatchError("--scheduler needs Dask's distributed package; pip install 'assetgen[dask]'") from None
     try:

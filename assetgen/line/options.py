@@ -1,0 +1,49 @@
+"""What one line bakes to and how (``ExportOptions``): the only defaults of a line's settings; the CLI's
+flags and a script's fields read theirs from here."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import ExportError
+from ..lod.options import ratios_problem
+from ..trajectory.solve import SOLVERS
+
+FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
+
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """What to write and how. ``style`` is a shipped constraint style or a preset file."""
+
+    formats: tuple[str, ...] = ("glb", "usdc")
+    basis: str = "visemes"
+    interpolation: str = "cubic"
+    fps: float = 60.0
+    backend: str = "rules"
+    language: str = "es-MX"
+    style: str = "normal"
+    rate: float = 1.0
+    binding: str | None = None
+    mesh: str | None = None  # the head's mesh when its file holds several (else the face: the largest binding mesh)
+    on_infeasible: str | None = None  # overrides the style's policy
+    solver: str = "auto"  # the trajectory QP solver (trajectory.solve.SOLVERS)
+    lods: tuple[float, ...] = ()  # vertex fractions of the levels of detail, e.g. (1.0, 0.5, 0.25); () = the head only
+    mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
+
+
+
+def check_options(options: ExportOptions) -> None:
+    unknown = [f for f in options.formats if f not in FORMATS]
+    if unknown or not options.formats:
+        raise ExportError(f"unknown format(s) {', '.join(unknown) or '(none)'}; choose from {', '.join(FORMATS)}")
+    if options.basis not in ("visemes", "pcs"):
+        raise ExportError(f"basis must be visemes or pcs, not {options.basis!r}")
+    if options.interpolation not in ("cubic", "linear"):
+        raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
+    if options.solver not in SOLVERS:
+        raise ExportError(f"solver must be one of {', '.join(SOLVERS)}, not {options.solver!r}")
+    if not options.fps > 0:
+        raise ExportError(f"fps must be > 0, not {options.fps}")
+    if options.lods and (problem := ratios_problem(options.lods)):
+        raise ExportError(f"lods {list(options.lods)}{problem}")
