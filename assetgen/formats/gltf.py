@@ -19,9 +19,11 @@ from .. import __version__
 from ..atomic import atomic_path, write_bytes
 from ..errors import HeadImportError, UnsupportedFormatError
 from ..model import BlendShape, HeadRig, vertex_normals
+from .gltf_avatar import glb_parts, parse_json
+from .gltf_check import INDEX_TYPES, accessor_name, check_document, damaged
 
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
-_WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}
+_WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
 # KHR_mesh_quantization / glTF 2.0 §3.11: normalized integer -> float.
 _NORMALIZE = {np.int8: lambda c: np.maximum(c / 127.0, -1.0), np.uint8: lambda c: c / 255.0,
               np.int16: lambda c: np.maximum(c / 32767.0, -1.0), np.uint16: lambda c: c / 65535.0}
@@ -44,21 +46,28 @@ class _Document:
             raise HeadImportError(f"{path}: cannot read ({error.strerror})") from None
         if not data.strip():
             raise HeadImportError(f"{path}: the file is empty; re-export the head")
-        try:
-            if data[:4] == b"glTF":
-                self.gltf = pygltflib.GLTF2.load_from_bytes(data)
-            else:
-                self.gltf = pygltflib.GLTF2.from_json(data.decode("utf-8"))
-        except Exception as error:  # pygltflib raises many types for malformed input
-            raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
-        required = set(self.gltf.extensionsRequired or [])
-        unsupported = sorted(required - SUPPORTED_EXTENSIONS)
+        text, blob = glb_parts(path, data)
+        self.raw = parse_json(path, text)  # as the file holds it, for the checks: pygltflib coerces 1.5 to 1
+        required = self.raw.get("extensionsRequired", [])
+        if not isinstance(required, list) or not all(isinstance(e, str) for e in required):
+            raise HeadImportError(f"{path}: extensionsRequired is not a list of names; re-export the head")
+        unsupported = sorted(set(required) - SUPPORTED_EXTENSIONS)
         if unsupported:
             raise UnsupportedFormatError(
                 f"{path}: requires glTF extension(s) {', '.join(unsupported)}, which assetgen cannot decode; "
                 "re-export without them (e.g. gltf-transform copy, or disable Draco compression)"
             )
+        check_document(path, self.raw)
+        try:
+            self.gltf = pygltflib.GLTF2.from_json(text.decode("utf-8"), infer_missing=data[:4] == b"glTF")
+        except Exception as error:  # pygltflib raises many types for malformed input
+            raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
+        if blob is not None:
+            self.gltf.set_binary_blob(blob)
         self._buffers: dict[int, bytes] = {}
+
+    def fail(self, problem: str) -> HeadImportError:
+        return damaged(self.path, problem)
 
     def buffer(self, index: int) -> bytes:
         if index not in self._buffers:
@@ -67,15 +76,21 @@ class _Document:
                 blob = self.gltf.binary_blob()
                 if blob is None:
                     raise HeadImportError(f"{self.path}: buffer {index} has no data (no uri, no GLB chunk)")
-                self._buffers[index] = bytes(blob)
+                data = bytes(blob)
             elif buf.uri.startswith("data:"):
-                self._buffers[index] = base64.b64decode(buf.uri.split(",", 1)[1])
+                try:
+                    data = base64.b64decode(buf.uri.split(",", 1)[1])
+                except (IndexError, ValueError):
+                    raise self.fail(f"buffer {index}'s data URI is not base64 data") from None
             else:
                 sidecar = self.path.parent / buf.uri
                 try:
-                    self._buffers[index] = sidecar.read_bytes()
-                except OSError:
+                    data = sidecar.read_bytes()
+                except (OSError, ValueError):
                     raise HeadImportError(f"{self.path}: buffer {index} points at '{buf.uri}', which cannot be read; keep it beside the .gltf") from None
+            if len(data) < buf.byteLength:
+                raise self.fail(f"buffer {index} holds {len(data)} bytes but declares {buf.byteLength} (is the file cut off?)")
+            self._buffers[index] = data
         return self._buffers[index]
 
     def view_bytes(self, index: int) -> tuple[bytes, int | None]:
@@ -90,7 +105,8 @@ class _Document:
                 decoded = meshopt.decode_gltf_buffer(compressed, meshopt_ext["count"], meshopt_ext["byteStride"],
                                                      meshopt_ext.get("mode", "ATTRIBUTES"), meshopt_ext.get("filter", "NONE"))
             except Exception as error:
-                raise UnsupportedFormatError(f"{self.path}: bufferView {index}: EXT_meshopt_compression data cannot be decoded ({error})") from None
+                reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+                raise UnsupportedFormatError(f"{self.path}: bufferView {index}: EXT_meshopt_compression data cannot be decoded ({reason})") from None
             return np.asarray(decoded).tobytes(), meshopt_ext["byteStride"]
         start = view.byteOffset or 0
         return self.buffer(view.buffer)[start : start + view.byteLength], view.byteStride
@@ -120,10 +136,16 @@ class _Document:
         if acc.sparse is not None and acc.sparse.count:
             s = acc.sparse
             idx = self._read_view(s.indices.bufferView, s.indices.byteOffset or 0, s.count, _DTYPES[s.indices.componentType], 1)[:, 0]
+            if idx.max() >= acc.count:
+                raise self.fail(f"{self.accessor_name(index)} has a sparse index {int(idx.max())}, past its count {acc.count}")
             sparse_values = self._read_view(s.values.bufferView, s.values.byteOffset or 0, s.count, dtype, width)
             values = values.copy()
             values[idx.astype(np.int64)] = self._to_float(sparse_values, dtype, acc.normalized)
         return values
+
+    def accessor_name(self, index: int) -> str:
+        """'accessor 12 (POSITION of mesh 'Wolf3D_Head')': what the file uses it for, for messages."""
+        return accessor_name(self.raw, index)
 
     @staticmethod
     def _to_float(values: np.ndarray, dtype, normalized: bool) -> np.ndarray:
@@ -133,10 +155,11 @@ class _Document:
 
 
 def _target_names(mesh: pygltflib.Mesh, count: int) -> list[str]:
-    names = (mesh.extras or {}).get("targetNames") or (mesh.primitives[0].extras or {}).get("targetNames")
+    names = next((extras["targetNames"] for extras in (mesh.extras, mesh.primitives[0].extras)
+                  if isinstance(extras, dict) and extras.get("targetNames")), None)
     if names is None:
         return [f"target_{i}" for i in range(count)]
-    return [str(n) for n in names]
+    return [str(n) for n in names] if isinstance(names, list) else []
 
 
 def _choose_mesh(doc: _Document, name: str | None) -> int:
@@ -191,6 +214,29 @@ def _world_matrix(gltf: pygltflib.GLTF2, mesh_index: int) -> tuple[np.ndarray, b
     return np.eye(4), False
 
 
+def _expect(doc: _Document, index: int, kind: str) -> int:
+    """``index``, once its accessor is of ``kind`` (VEC3 positions, VEC2 texture coordinates)."""
+    if doc.gltf.accessors[index].type != kind:
+        raise doc.fail(f"{doc.accessor_name(index)} is {doc.gltf.accessors[index].type}, not {kind}")
+    return index
+
+
+def _faces(doc: _Document, index: int | None, vertices: int) -> np.ndarray:
+    """A primitive's triangles, each index checked against its vertices: (F, 3) int64."""
+    if index is None:
+        if vertices % 3:
+            raise doc.fail(f"a primitive without indices has {vertices} vertices, not whole triangles")
+        return np.arange(vertices).reshape(-1, 3)
+    accessor = doc.gltf.accessors[index]
+    if accessor.type != "SCALAR" or accessor.componentType not in INDEX_TYPES or accessor.count % 3:
+        raise doc.fail(f"{doc.accessor_name(index)} holds {accessor.count} {accessor.type} of type {accessor.componentType}; "
+                       "triangle indices are unsigned integer scalars, three a triangle")
+    faces = doc.accessor(index)[:, 0].astype(np.int64)
+    if len(faces) and faces.max() >= vertices:
+        raise doc.fail(f"{doc.accessor_name(index)} holds vertex index {int(faces.max())}, the primitive has {vertices} vertices")
+    return faces.reshape(-1, 3)
+
+
 def read(path: Path, mesh: str | None = None) -> HeadRig:
     """Read the head mesh of a .glb/.gltf: the mesh binding the most visemes, or the one named ``mesh``."""
     path = Path(path)
@@ -201,6 +247,8 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
     names = _target_names(gmesh, n_targets)
     if len(names) != n_targets:
         raise HeadImportError(f"{path}: mesh '{gmesh.name}' has {n_targets} morph targets but {len(names)} targetNames; fix extras.targetNames")
+    if not all(names):
+        raise HeadImportError(f"{path}: mesh '{gmesh.name}' has an empty name in extras.targetNames; give every shape a name")
     points, faces, normals, uvs, deltas = [], [], [], [], [[] for _ in range(n_targets)]
     offset = 0
     for p_index, prim in enumerate(gmesh.primitives):
@@ -211,14 +259,15 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
             raise HeadImportError(f"{where}: has no POSITION attribute")
         if len(prim.targets or []) != n_targets:
             raise HeadImportError(f"{where}: has {len(prim.targets or [])} morph targets, the first primitive {n_targets}; every primitive needs the same targets")
+        _expect(doc, prim.attributes.POSITION, "VEC3")
         p = doc.accessor(prim.attributes.POSITION)
         points.append(p)
-        faces.append((doc.accessor(prim.indices)[:, 0].astype(np.int64) if prim.indices is not None else np.arange(len(p))).reshape(-1, 3) + offset)
-        normals.append(doc.accessor(prim.attributes.NORMAL) if prim.attributes.NORMAL is not None else None)
-        uvs.append(doc.accessor(prim.attributes.TEXCOORD_0) if prim.attributes.TEXCOORD_0 is not None else None)
+        faces.append(_faces(doc, prim.indices, len(p)) + offset)
+        normals.append(doc.accessor(_expect(doc, prim.attributes.NORMAL, "VEC3")) if prim.attributes.NORMAL is not None else None)
+        uvs.append(doc.accessor(_expect(doc, prim.attributes.TEXCOORD_0, "VEC2")) if prim.attributes.TEXCOORD_0 is not None else None)
         for t, target in enumerate(prim.targets or []):
             position = target.POSITION if isinstance(target, pygltflib.Attributes) else target.get("POSITION")
-            delta = doc.accessor(position) if position is not None else np.zeros_like(p)
+            delta = doc.accessor(_expect(doc, position, "VEC3")) if position is not None else np.zeros_like(p)
             if delta.shape != p.shape:
                 raise HeadImportError(f"{where}: shape '{names[t]}' has {len(delta)} deltas for {len(p)} vertices (mismatched topology); re-export the morph target")
             deltas[t].append(delta)

@@ -17,6 +17,7 @@ from pathlib import Path
 import orjson
 
 from ..errors import HeadImportError
+from .gltf_check import check_document
 
 ALIGN = 16
 IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp", ".ktx2": "image/ktx2"}
@@ -27,32 +28,60 @@ def is_avatar(path: Path | None) -> bool:
     return path is not None and Path(path).suffix.lower() in (".glb", ".gltf") and Path(path).is_file()
 
 
-def glb_chunks(path: Path, data: bytes) -> tuple[dict, bytes | None]:
-    """(JSON document, BIN chunk or None) of a .glb's bytes; a .gltf's JSON and None."""
+def glb_parts(path: Path, data: bytes) -> tuple[bytes, bytes | None]:
+    """(JSON text, BIN chunk or None) of a .glb's bytes (glTF 2.0 §4.4: the JSON chunk first); a .gltf's bytes
+    and None."""
     if data[:4] != b"glTF":
-        return orjson.loads(data), None
-    length = struct.unpack_from("<I", data, 8)[0]
-    offset, doc, blob = 12, None, None
+        return data, None
+    if len(data) < 20:
+        raise HeadImportError(f"{path}: the GLB is cut off after {len(data)} bytes; re-export the head")
+    version, length = struct.unpack_from("<II", data, 4)
+    if version != 2:
+        raise HeadImportError(f"{path}: GLB version {version}; assetgen reads glTF 2.0 (the file may be damaged): re-export the head")
+    size, kind = struct.unpack_from("<II", data, 12)
+    if kind != 0x4E4F534A:
+        raise HeadImportError(f"{path}: a GLB whose first chunk is not JSON; the file is damaged: re-export the head")
+    if 20 + size > len(data):
+        raise HeadImportError(f"{path}: the GLB is cut off inside its JSON chunk ({len(data)} of {20 + size} bytes); re-export the head")
+    text, offset, blob = data[20 : 20 + size], 20 + size, None
     while offset + 8 <= min(length, len(data)):
         size, kind = struct.unpack_from("<II", data, offset)
-        chunk = data[offset + 8 : offset + 8 + size]
-        if kind == 0x4E4F534A:
-            doc = orjson.loads(chunk)
-        elif kind == 0x004E4942 and blob is None:
-            blob = bytes(chunk)
+        if kind == 0x004E4942 and blob is None:
+            blob = bytes(data[offset + 8 : offset + 8 + size])
         offset += 8 + size
-    if doc is None:
-        raise HeadImportError(f"{path}: a GLB without a JSON chunk; re-export the avatar")
-    return doc, blob
+    return text, blob
+
+
+def parse_json(path: Path, text: bytes) -> dict:
+    """A glTF's JSON as a dict; ``HeadImportError`` naming the file, line and column when it is not JSON."""
+    try:
+        doc = orjson.loads(text)
+    except orjson.JSONDecodeError as error:
+        raise HeadImportError(f"{path}: not a valid glTF/GLB file (its JSON: {error}); re-export the head") from None
+    if not isinstance(doc, dict):
+        raise HeadImportError(f"{path}: not a valid glTF/GLB file (its JSON is not an object); re-export the head")
+    return doc
+
+
+def glb_chunks(path: Path, data: bytes) -> tuple[dict, bytes | None]:
+    """(JSON document, BIN chunk or None) of a .glb's bytes; a .gltf's JSON and None."""
+    text, blob = glb_parts(path, data)
+    return parse_json(path, text), blob
 
 
 def _read_uri(path: Path, uri: str, what: str) -> bytes:
+    if not isinstance(uri, str):
+        raise HeadImportError(f"{path}: {what} uri {uri!r} is not a file name or data URI; re-export the avatar")
     if uri.startswith("data:"):
-        return base64.b64decode(uri.split(",", 1)[1])
+        try:
+            return base64.b64decode(uri.split(",", 1)[1])
+        except (IndexError, ValueError):
+            raise HeadImportError(f"{path}: {what} '{uri[:40]}...' is not base64 data; re-export the avatar") from None
     try:
         return (path.parent / uri).read_bytes()
-    except OSError as error:
-        raise HeadImportError(f"{path}: {what} '{uri}' cannot be read ({error.strerror}); keep it beside the file") from None
+    except (OSError, ValueError) as error:
+        raise HeadImportError(f"{path}: {what} '{uri}' cannot be read ({getattr(error, 'strerror', None) or error}); "
+                              "keep it beside the file") from None
 
 
 def avatar_document(path: Path) -> tuple[dict, bytearray, list[dict]]:
@@ -72,13 +101,17 @@ def avatar_document(path: Path) -> tuple[dict, bytearray, list[dict]]:
 
 def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
     doc, glb_blob = glb_chunks(path, path.read_bytes())
+    check_document(path, doc)  # read_head checked this file already; a file changed since is checked again
     merged = bytearray()
     where: dict[int, int] = {}  # old buffer → its offset in the merged chunk
     kept: dict[int, int] = {}  # old buffer (a meshopt fallback, no data) → its new index after the chunk
     extra: list[dict] = []
     for i, buffer in enumerate(doc.get("buffers", [])):
         if "uri" not in buffer and glb_blob is not None and i == 0:
-            data = glb_blob[: buffer.get("byteLength", len(glb_blob))]
+            if len(glb_blob) < buffer["byteLength"]:
+                raise HeadImportError(f"{path}: buffer 0 holds {len(glb_blob)} bytes but declares {buffer['byteLength']} "
+                                      "(is the file cut off?); re-export the avatar")
+            data = glb_blob[: buffer["byteLength"]]
         elif "uri" in buffer:
             data = _read_uri(path, buffer["uri"], "buffer")
         else:  # no data of its own: EXT_meshopt_compression's fallback, decoded by the consumer
@@ -128,7 +161,8 @@ def animated_nodes(doc: dict, channels: tuple[str, ...]) -> list[tuple[int, list
         mesh = doc["meshes"][node["mesh"]]
         primitives = mesh.get("primitives") or [{}]
         count = len(primitives[0].get("targets", []))
-        names = (mesh.get("extras") or {}).get("targetNames") or (primitives[0].get("extras") or {}).get("targetNames")
+        names = next((extras["targetNames"] for extras in (mesh.get("extras"), primitives[0].get("extras"))
+                      if isinstance(extras, dict) and isinstance(extras.get("targetNames"), list) and extras["targetNames"]), None)
         names = [str(n) for n in names] if names else [f"target_{i}" for i in range(count)]
         if count and len(names) == count and wanted & set(names):
             out.append((index, names))

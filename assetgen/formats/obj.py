@@ -54,7 +54,10 @@ def _vertex_block(data: bytes) -> np.ndarray | None:
     rows = block.count(b"\n") + 1
     if block.count(b"\nv ") != rows - 1:
         return None  # other lines are mixed in
-    values = np.fromstring(block.replace(b"v ", b" ").decode("ascii", "replace"), sep=" ")
+    try:
+        values = np.fromstring(block.replace(b"v ", b" ").decode("ascii", "replace"), sep=" ")
+    except ValueError:  # something other than numbers: the line-by-line parse names it
+        return None
     return values.reshape(rows, 3) if len(values) == 3 * rows else None
 
 
@@ -72,9 +75,14 @@ def _faces(rows: list[bytes], n: int, path: Path) -> tuple[np.ndarray, bool]:
         corners = [c.split(b"/") for c in row.split()]
         if len(corners) < 3:
             raise HeadImportError(f"{path}: face {number + 1} has fewer than 3 corners")
-        v_idx = [int(c[0]) for c in corners]
+        try:
+            v_idx = [int(c[0]) for c in corners]
+            t_idx = [int(c[1]) - 1 for c in corners if len(c) > 1 and c[1]]
+        except ValueError:
+            text = row.decode("utf-8", "replace").strip()
+            raise HeadImportError(f"{path}: face {number + 1} ('f {text[:60]}') has a corner that is not a vertex number; "
+                                  "corners are v, v/vt, v//vn or v/vt/vn with whole numbers") from None
         v_idx = [i - 1 if i > 0 else n + i for i in v_idx]  # OBJ is 1-based; negatives count back
-        t_idx = [int(c[1]) - 1 for c in corners if len(c) > 1 and c[1]]
         uv_match = uv_match and t_idx == v_idx
         triangles.extend((v_idx[0], v_idx[k], v_idx[k + 1]) for k in range(1, len(v_idx) - 1))
     faces = np.array(triangles, dtype=np.int64).reshape(-1, 3)

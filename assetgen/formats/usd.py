@@ -29,10 +29,19 @@ def _open(path: Path) -> Usd.Stage:
     try:
         stage = Usd.Stage.Open(str(path))
     except Exception as error:  # pxr raises Tf.ErrorException with the parser's message
-        raise HeadImportError(f"{path}: not a readable USD file ({str(error).strip().splitlines()[-1]})") from None
+        raise HeadImportError(f"{path}: not a readable USD file ({_reason(error)}); re-export the head") from None
     if stage is None:
         raise HeadImportError(f"{path}: not a readable USD file")
     return stage
+
+
+def _reason(error: Exception) -> str:
+    """The last line of pxr's message (the parser's own words), which quotes the file's bytes as they are."""
+    try:
+        lines = str(error).strip().splitlines()
+    except UnicodeError:  # the bytes it quotes are not UTF-8
+        return "it holds bytes that are not UTF-8 text"
+    return lines[-1].strip() if lines else type(error).__name__
 
 
 def _value(attr: Usd.Attribute):
