@@ -29,6 +29,10 @@ class InfeasibleTrajectoryError(AssetgenError):
     """The acceleration bound and the range constraints cannot both hold (paper §5, "fighting")."""
 
 
+class SolverUnavailableError(AssetgenError):
+    """A solver asked for by name is not installed or not built here."""
+
+
 class ProblemError(AssetgenError):
     """A trajectory problem (targets, ranges, γ) is malformed."""
 

@@ -7,6 +7,7 @@ from PIL import Image
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from assetgen.errors import PreviewError
 from assetgen.preview.render import (
     RenderOptions,
     contact_sheet,
@@ -173,7 +174,7 @@ def test_render_mesh_frames_and_validates(head, parts):
     assert image.shape == (64, 64, 3) and image.dtype == np.uint8
     background = np.all(image == RenderOptions().background, axis=-1)
     assert 0.2 < background.mean() < 0.9                               # the head fills the frame, with margin
-    with pytest.raises(ValueError, match="view"):
+    with pytest.raises(PreviewError, match="view"):
         render_mesh(head.points, head.faces, RenderOptions(view="top"))
 
 

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import ExportError
 from ..head.basis import Basis
 from ..head.binding import BoundVisemes
 from ..head.model import BlendShape, HeadRig
@@ -300,6 +301,6 @@ def line_curves(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bou
         return _pcs(trajectories, head, basis, targets, options.fps)
     if options.basis == "visemes":
         if channels is None:
-            raise ValueError("the visemes basis needs the line's solved channels (trajectory.joint.solve_channels)")
+            raise ExportError("the visemes basis needs the line's solved channels (trajectory.joint.solve_channels)")
         return _visemes(channels, head, basis, bound, targets, options.fps)
-    raise ValueError(f"unknown curve basis {options.basis!r}; use visemes or pcs")
+    raise ExportError(f"unknown curve basis {options.basis!r}; use visemes or pcs")

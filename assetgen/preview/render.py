@@ -14,6 +14,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from ..atomic import atomic_path
+from ..errors import PreviewError
 from ..head.model import HeadRig, vertex_normals
 
 VIEW_YAW_DEG = {"front": 0.0, "three_quarter": 35.0, "side": 90.0}
@@ -86,7 +87,7 @@ def render_mesh(points, faces, options: RenderOptions = RenderOptions(), face_co
         The picture.
     """
     if options.view not in VIEW_YAW_DEG:
-        raise ValueError(f"view must be one of {sorted(VIEW_YAW_DEG)}, not {options.view!r}")
+        raise PreviewError(f"view must be one of {sorted(VIEW_YAW_DEG)}, not {options.view!r}")
     points, faces = np.asarray(points, dtype=float), np.asarray(faces, dtype=np.int64)
     s = options.size * options.supersample
     sx, sy, inv_w, rot, visible = _camera(points, options, s, s)
@@ -397,7 +398,7 @@ def render_shaded(points, faces, options: ShadedOptions = ShadedOptions(), face_
     (height, width, 3) uint8
     """
     if options.view not in VIEW_YAW_DEG:
-        raise ValueError(f"view must be one of {sorted(VIEW_YAW_DEG)}, not {options.view!r}")
+        raise PreviewError(f"view must be one of {sorted(VIEW_YAW_DEG)}, not {options.view!r}")
     points, faces = np.asarray(points, dtype=float), np.asarray(faces, dtype=np.int64)
     k = options.supersample
     width, height = options.width * k, options.height * k

@@ -22,12 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InfeasibleTrajectoryError, ProblemError
+from ..errors import InfeasibleTrajectoryError
 from .channels import ChannelProblem, ChannelTargets
 from .ipm import Answer, LineBatch
-from .policies import POLICIES, elastic_slacks, highs_lp
-from .qp.backends import Status
-from .solve import SOLVERS, SolveOptions, SolveReport, Trajectory, final_qps, inside
+from .policies import elastic_slacks, highs_lp
+from .solve import SolveOptions, SolveReport, Trajectory, final_qps, inside
 from .spline import evaluate, second_derivative_diagonals
 
 ACCEL_MARGIN = 1e-4  # relative: how far inside γ_used the acceleration rows are solved
@@ -127,10 +126,7 @@ def _soft(problem: ChannelProblem, batch: LineBatch, line_id: str) -> _Plan:
 
 def solve_channels(line_id: str, targets: ChannelTargets, options: SolveOptions = SolveOptions()) -> ChannelSolution:
     """The joint QP of a line's viseme channels, planned by the policy, checked; raises for a line none solves."""
-    if options.on_infeasible not in POLICIES:
-        raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {options.on_infeasible!r}")
-    if options.solver not in SOLVERS:
-        raise ProblemError(f"line '{line_id}': unknown solver {options.solver!r}; use {', '.join(SOLVERS)}")
+    options.check(line_id)
     started = time.perf_counter()
     problem = ChannelProblem.build(targets, options.knots_per_gap)
     batch = _batch(problem)
@@ -164,19 +160,13 @@ def _reports(problem: ChannelProblem, control: np.ndarray, answer: Answer, chose
     widening = chosen.widening.reshape(t.values.shape)
     out = []
     for j in range(len(t.gamma)):
-        errors = values[j] - t.values[j]
-        violation = max(float(np.maximum(t.lo[j] - values[j], values[j] - t.hi[j]).max(initial=0.0)), 0.0)
-        gamma_used = float(t.gamma[j] * chosen.scale)
         notes = chosen.notes
         if widening[j].any():
             notes += (f"ranges widened by up to {float(widening[j].max()):.4g}",)
-        report = SolveReport(
-            status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=chosen.policy,
-            relaxation=float(chosen.relaxation), gamma_requested=float(t.gamma[j]), gamma_used=gamma_used,
-            max_abs_accel=float(np.abs(accel[:, j]).max()), max_range_violation=violation, target_errors=tuple(errors.tolist()),
-            objective=float(np.sum(t.weights * errors**2)), solve_ms=elapsed_ms / len(t.gamma),
-            envelope=(float(t.directions[j].min(initial=0.0)), float(t.directions[j].max(initial=0.0))),
-            kkt=tuple(answer.kkt.to_json().items()), notes=notes)
+        report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, t.gamma[j], t.gamma[j] * chosen.scale,
+                                       accel[:, j], values[j], t.values[j], t.weights, t.lo[j], t.hi[j],
+                                       elapsed_ms / len(t.gamma),
+                                       (float(t.directions[j].min(initial=0.0)), float(t.directions[j].max(initial=0.0))), notes)
         out.append(Trajectory(problem.knots, u[:, j].copy(), report))
     return out
 

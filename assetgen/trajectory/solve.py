@@ -19,8 +19,9 @@ from .ipm import POLISHED, Answer, LineBatch
 from .kkt import residuals
 from .policies import POLICIES, Plan, elastic_slacks, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
-from .qp.backends import BACKENDS, Status
+from .qp.backends import BACKENDS
 from .qp.banded import BandedResult, unconstrained
+from .qp.result import Status
 
 SOLVERS = ("auto", "banded", "clarabel", "daqp", "sqp")
 SAFETY = 2e-9  # relative: how far inside its row bounds a QP is solved
@@ -36,6 +37,13 @@ class SolveOptions:
     knots_per_gap: int = 1
     on_infeasible: str = "relax-acceleration"
     margin: float = 0.01
+
+    def check(self, line_id: str) -> None:
+        """Raise ``ProblemError`` naming the line for an unknown policy or solver."""
+        if self.on_infeasible not in POLICIES:
+            raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {self.on_infeasible!r}")
+        if self.solver not in SOLVERS:
+            raise ProblemError(f"line '{line_id}': unknown solver {self.solver!r}; use {', '.join(SOLVERS)}")
 
 
 @dataclass(frozen=True)
@@ -57,6 +65,20 @@ class SolveReport:
     envelope: tuple[float, float] = (0.0, 0.0)  # the control points' bounds: S(t) stays inside at every t
     kkt: tuple[tuple[str, float], ...] = ()  # relative KKT residuals of the answer (``kkt``)
     notes: tuple[str, ...] = ()
+
+    @classmethod
+    def of_answer(cls, solver: str, answer, policy: str, relaxation: float, gamma_requested: float, gamma_used: float,
+                  accelerations: np.ndarray, values: np.ndarray, targets: np.ndarray, weights: np.ndarray, lo: np.ndarray,
+                  hi: np.ndarray, solve_ms: float, envelope: tuple[float, float], notes: tuple[str, ...]) -> "SolveReport":
+        """The report of an optimal answer: its errors and range violation at the targets, its largest
+        acceleration and the answer's KKT residuals (the one place both the per-PC and the joint solve build it)."""
+        errors = values - targets
+        violation = max(float(np.maximum(lo - values, values - hi).max(initial=0.0)), 0.0)
+        return cls(status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=policy,
+                   relaxation=float(relaxation), gamma_requested=float(gamma_requested), gamma_used=float(gamma_used),
+                   max_abs_accel=float(np.abs(accelerations).max()), max_range_violation=violation,
+                   target_errors=tuple(errors.tolist()), objective=float(np.sum(weights * errors**2)), solve_ms=solve_ms,
+                   envelope=envelope, kkt=tuple(answer.kkt.to_json().items()), notes=notes)
 
     def to_json(self) -> dict:
         out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -127,10 +149,7 @@ def _all_valid(components: list[Component], start: float, end: float) -> bool:
 def solve_line(line_id: str, start: float, end: float, components: list[Component],
                options: SolveOptions = SolveOptions()) -> list[Trajectory]:
     """Solve every component of a line; matrices are built once per distinct (times, weights)."""
-    if options.on_infeasible not in POLICIES:
-        raise ProblemError(f"line '{line_id}': on_infeasible must be one of {', '.join(POLICIES)}, not {options.on_infeasible!r}")
-    if options.solver not in SOLVERS:
-        raise ProblemError(f"line '{line_id}': unknown solver {options.solver!r}; use {', '.join(SOLVERS)}")
+    options.check(line_id)
     if not components or not _all_valid(components, start, end):
         for i, c in enumerate(components):
             check_component(line_id, i, c, start, end)
@@ -262,15 +281,9 @@ def _soft_plan(batch: LineBatch, j: int, base: Plan, where: str) -> Plan:
 def _trajectory(batch: LineBatch, j: int, answer: Answer, chosen: Plan, solver: str, elapsed_ms: float) -> Trajectory:
     m, c = batch.matrices, batch.components[j]
     x = m.control_points(batch.x0[j], answer.y)
-    values = m.values_at_targets(x)
-    errors = values - c.values
-    violation = max(float(np.maximum(c.lo - values, values - c.hi).max(initial=0.0)), 0.0)
-    report = SolveReport(
-        status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=chosen.policy,
-        relaxation=float(chosen.relaxation), gamma_requested=float(c.gamma), gamma_used=float(chosen.gamma_used),
-        max_abs_accel=float(np.abs(m.accelerations(x)).max()), max_range_violation=violation,
-        target_errors=tuple(errors.tolist()), objective=float(np.sum(c.weights * errors**2)), solve_ms=elapsed_ms,
-        envelope=tuple(float(v) for v in c.box()), kkt=tuple(answer.kkt.to_json().items()), notes=chosen.notes)
+    report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, c.gamma, chosen.gamma_used,
+                                   m.accelerations(x), m.values_at_targets(x), c.values, c.weights, c.lo, c.hi, elapsed_ms,
+                                   tuple(float(v) for v in c.box()), chosen.notes)
     return Trajectory(m.knots, x, report)
 
 

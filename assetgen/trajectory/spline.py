@@ -94,16 +94,6 @@ def second_derivative_diagonals(knots: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return s2 * s1[:-1], -s2 * (s1[:-1] + s1[1:]), s2 * s1[1:]
 
 
-def second_derivative_map(knots: np.ndarray) -> np.ndarray:
-    """D2 dense, (n-2, n): S″'s coefficients = D2 @ X."""
-    n = len(knots) - DEGREE - 1
-    rows = np.arange(n - 2)
-    d2 = np.zeros((n - 2, n))
-    for offset, diagonal in enumerate(second_derivative_diagonals(knots)):
-        d2[rows, rows + offset] = diagonal
-    return d2
-
-
 @functools.lru_cache(maxsize=8)
 def _pairs(width: int) -> tuple[np.ndarray, np.ndarray]:
     return np.tril_indices(width)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .backends import QPResult, Status
+from .result import QPResult, Status
 
 
 def _equality_qp(h, f, rows, bounds) -> tuple[np.ndarray, np.ndarray] | None:

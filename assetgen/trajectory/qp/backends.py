@@ -8,31 +8,10 @@ same answer with its multipliers, so every answer can be checked the same way:
 """
 from __future__ import annotations
 
-import enum
-from dataclasses import dataclass
-
 import numpy as np
 
-
-class Status(str, enum.Enum):
-    OPTIMAL = "optimal"
-    INFEASIBLE = "infeasible"
-    MAX_ITERATIONS = "max_iterations"
-    NUMERICAL_ERROR = "numerical_error"
-
-
-@dataclass(frozen=True)
-class QPResult:
-    """y and the multipliers (≥ 0) of the lower and upper sides of the rows and of the box."""
-
-    y: np.ndarray | None
-    status: Status
-    native: str
-    z_lower: np.ndarray | None = None
-    z_upper: np.ndarray | None = None
-    zb_lower: np.ndarray | None = None
-    zb_upper: np.ndarray | None = None
-
+from .activeset import active_set
+from .result import QPResult, Status
 
 # DAQP exit flags (daqp docs: parameters/exitflags)
 _DAQP_STATUS = {1: Status.OPTIMAL, 2: Status.OPTIMAL, -1: Status.INFEASIBLE, -2: Status.NUMERICAL_ERROR,
@@ -84,8 +63,6 @@ def clarabel_solve(h, f, a, lower, upper, box_lo, box_hi) -> QPResult:
 
 
 def sqp_solve(h, f, a, lower, upper, box_lo, box_hi) -> QPResult:
-    from .activeset import active_set
-
     h, a = _dense(h), _dense(a)
     k = len(f)
     rows = np.vstack([a, np.eye(k)])

@@ -26,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ...errors import SolverUnavailableError
+
 BANDWIDTH = 3
 WIDTH = BANDWIDTH + 1  # columns a row may touch
 
@@ -139,7 +141,7 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
     adds the variable t ≥ 0 priced at ``cost``. Scale the problem so H's entries are O(1) before calling."""
     lib = _library()
     if lib is None:
-        raise RuntimeError(f"the banded solver is not built ({LIBRARY.name} missing); reinstall assetgen with a C compiler")
+        raise SolverUnavailableError(f"the banded solver is not built ({LIBRARY.name} missing); reinstall assetgen with a C compiler")
     f, lower, upper, box_lo, box_hi = (np.ascontiguousarray(np.atleast_2d(v), dtype=np.float64) for v in (f, lower, upper, box_lo, box_hi))
     p, n = f.shape
     r = lower.shape[1]
