@@ -14,6 +14,10 @@ from .formats import read_head
 from .head.basis import BasisOptions, compute_basis
 from .head.binding import require_complete, resolve_binding
 from .head.summary import basis_report, head_report
+from .line.options import BASES, FORMATS, INTERPOLATIONS, ExportOptions
+from .speech import BACKENDS
+
+LINE = ExportOptions()  # the defaults of a line's settings, shown by the flags
 
 
 def _print_json(document: dict) -> None:
@@ -115,16 +119,12 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
     from .targets.keys import PhonemeMap, utterance_json
 
     phoneme_map = PhonemeMap.load(args.lang)
-    if args.align:
-        from .speech.recorded import recorded_utterance
+    if args.align and not args.text:
+        raise SpeechError(f"--align {args.align}: give the line's TEXT too; the recording is aligned to it")
+    if args.align or args.timing:
+        from .speech.recorded import given_utterance
 
-        if not args.text:
-            raise SpeechError(f"--align {args.align}: give the line's TEXT too; the recording is aligned to it")
-        utterances = [recorded_utterance(args.text, args.align, args.timing, args.lang)]
-    elif args.timing:
-        from .speech.timing import read_timing
-
-        utterances = [read_timing(args.timing, format=args.format)]
+        utterances = [given_utterance(args.text, args.align, args.timing, args.lang, args.format)]
     elif args.lines:
         try:
             texts = [t for t in args.lines.read_text(encoding="utf-8").splitlines() if t.strip()]
@@ -169,21 +169,13 @@ def _lod_ratios(text: str | None) -> tuple[float, ...]:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .line.export import export_line
-    from .line.options import ExportOptions
-
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
                             mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh)
-    utterance = None
-    if args.audio:  # a recording: its --timing file, else aligned to the text
-        from .speech.recorded import recorded_utterance
+    from .speech.recorded import given_utterance
 
-        utterance = recorded_utterance(args.text, args.audio, args.timing, args.lang)
-    elif args.timing:
-        from .speech.timing import read_timing
-
-        utterance = read_timing(args.timing)
+    utterance = given_utterance(args.text, args.audio, args.timing, args.lang)  # None: synthesized from the text
     report = export_line(args.text, args.head, args.out, args.id, options, utterance=utterance)
     for warning in report["warnings"]:
         print(f"assetgen: warning: {warning}", file=sys.stderr)
@@ -318,21 +310,21 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--head", type=Path, required=True, help="head file (see inspect)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--id", default="line", help="file stem (default: line)")
-    p.add_argument("--formats", default="glb,usdc", help="comma list of glb, gltf, usda, usdc, usdz (default glb,usdc)")
-    p.add_argument("--basis", choices=["visemes", "pcs"], default="visemes")
-    p.add_argument("--interpolation", choices=["cubic", "linear"], default="cubic")
-    p.add_argument("--fps", type=float, default=60.0)
-    p.add_argument("--backend", choices=["rules", "espeak", "festival"], default="rules")
-    p.add_argument("--lang", default="es-MX")
-    p.add_argument("--style", default="normal", help="constraint style: normal, emphasis, mumble or a preset file")
-    p.add_argument("--rate", type=float, default=1.0)
+    p.add_argument("--formats", default=",".join(LINE.formats), help=f"comma list of {', '.join(FORMATS)} (default {','.join(LINE.formats)})")
+    p.add_argument("--basis", choices=BASES, default=LINE.basis)
+    p.add_argument("--interpolation", choices=INTERPOLATIONS, default=LINE.interpolation)
+    p.add_argument("--fps", type=float, default=LINE.fps)
+    p.add_argument("--backend", choices=BACKENDS, default=LINE.backend)
+    p.add_argument("--lang", default=LINE.language)
+    p.add_argument("--style", default=LINE.style, help="constraint style: normal, emphasis, mumble or a preset file")
+    p.add_argument("--rate", type=float, default=LINE.rate)
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
     p.add_argument("--mesh", help="the head's mesh when its file holds several (default: the largest that binds the visemes)")
     p.add_argument("--mp3", action="store_true", help="also write ID.mp3 for glTF's KHR_audio_emitter (when there is audio)")
     p.add_argument("--audio", type=Path, metavar="REC", help="the line's recording (WAV/FLAC/OGG/MP3): aligned to TEXT unless --timing")
     p.add_argument("--timing", type=Path, help="the recording's timing file (TextGrid, labels, Rhubarb, ...)")
     p.add_argument("--lods", metavar="R,R,...", help="levels of detail as vertex fractions, e.g. 1.0,0.5,0.25")
-    p.add_argument("--solver", choices=SOLVER_CHOICES, default="auto", help="trajectory QP solver (default auto)")
+    p.add_argument("--solver", choices=SOLVER_CHOICES, default=LINE.solver, help="trajectory QP solver (default auto)")
     p.set_defaults(run=cmd_export)
     p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
     p.add_argument("files", type=Path, nargs="+")
@@ -340,9 +332,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=cmd_validate)
     p = sub.add_parser("phonemes", help="text or a timing file → timed phones and visemes")
     p.add_argument("text", nargs="?", help="a line of dialogue")
-    p.add_argument("--lang", default="es-MX", help="language / phoneme map (es-MX, en-US)")
-    p.add_argument("--backend", choices=["rules", "espeak", "festival"], default="rules")
-    p.add_argument("--rate", type=float, default=1.0, help="speaking-rate factor (0.5 = half speed)")
+    p.add_argument("--lang", default=LINE.language, help="language / phoneme map (es-MX, en-US)")
+    p.add_argument("--backend", choices=BACKENDS, default=LINE.backend)
+    p.add_argument("--rate", type=float, default=LINE.rate, help="speaking-rate factor (0.5 = half speed)")
     p.add_argument("--lines", type=Path, help="a text file, one line of dialogue per line (JSON list out)")
     p.add_argument("--timing", type=Path, help="a timing file of recorded dialogue")
     p.add_argument("--format", default="auto", help="timing file format (auto, textgrid, audacity, htk, esps, rhubarb, papagayo, moho)")

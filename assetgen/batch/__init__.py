@@ -38,9 +38,11 @@ from ..resources import first_error, pointer, schema_text, template_path, valida
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
             "mp3", "lods", "solver")
-DEFAULTS = {"language": "es-MX", "backend": "rules", "formats": ["glb", "usdc"], "fps": 60.0, "basis": "visemes",
-            "interpolation": "cubic", "style": "normal", "rate": 1.0, "on_infeasible": None, "gamma": None,
-            "mp3": False, "lods": None, "solver": "auto"}
+_LINE = ExportOptions()  # a script's defaults are a line's: one source
+DEFAULTS = {"language": _LINE.language, "backend": _LINE.backend, "formats": list(_LINE.formats), "fps": _LINE.fps,
+            "basis": _LINE.basis, "interpolation": _LINE.interpolation, "style": _LINE.style, "rate": _LINE.rate,
+            "on_infeasible": _LINE.on_infeasible, "gamma": None, "mp3": _LINE.mp3, "lods": list(_LINE.lods) or None,
+            "solver": _LINE.solver}
 
 
 CHUNK_LINES = 8  # lines per pool task, at most
@@ -221,15 +223,9 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path]) -> dict:
                             backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
                             on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=_ratios(job), solver=s["solver"])
     try:
-        utterance = None
-        if job.audio is not None:  # its timing file, else the recording aligned to the text
-            from ..speech.recorded import recorded_utterance
+        from ..speech.recorded import given_utterance
 
-            utterance = recorded_utterance(job.text, job.audio, job.timing, s["language"])
-        elif job.timing is not None:
-            from ..speech.timing import read_timing
-
-            utterance = read_timing(job.timing)
+        utterance = given_utterance(job.text, job.audio, job.timing, s["language"])  # None: synthesized from the text
         report = export_line(job.text, _WORKER_HEADS[job.head], out / "lines" / job.id, job.id, options,
                              head_layer=head_layers.get(_rig_key(job)), utterance=utterance, gamma=s["gamma"],
                              head_buffer=_head_layer_path(out, job).with_suffix(".bin"))

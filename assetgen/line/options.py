@@ -9,6 +9,8 @@ from ..lod.options import ratios_problem
 from ..trajectory.solve import SOLVERS
 
 FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
+BASES = ("visemes", "pcs")
+INTERPOLATIONS = ("cubic", "linear")
 
 
 
@@ -37,9 +39,9 @@ def check_options(options: ExportOptions) -> None:
     unknown = [f for f in options.formats if f not in FORMATS]
     if unknown or not options.formats:
         raise ExportError(f"unknown format(s) {', '.join(unknown) or '(none)'}; choose from {', '.join(FORMATS)}")
-    if options.basis not in ("visemes", "pcs"):
+    if options.basis not in BASES:
         raise ExportError(f"basis must be visemes or pcs, not {options.basis!r}")
-    if options.interpolation not in ("cubic", "linear"):
+    if options.interpolation not in INTERPOLATIONS:
         raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
     if options.solver not in SOLVERS:
         raise ExportError(f"solver must be one of {', '.join(SOLVERS)}, not {options.solver!r}")

@@ -29,3 +29,16 @@ def recorded_utterance(text: str, audio: Path | str, timing: Path | str | None =
                                warnings=tuple(recording.warnings) + tuple(aligned.utterance.warnings),
                                alignment={"confidence": round(aligned.confidence, 4), "cost": round(aligned.cost, 4),
                                           "low_confidence": aligned.low_confidence})
+
+
+def given_utterance(text: str, audio: Path | str | None, timing: Path | str | None, language: str = "es-MX",
+                    timing_format: str = "auto") -> Utterance | None:
+    """The one dispatch of what a line brings: a recording (its timing file, else aligned to ``text``), a
+    timing file alone, or neither (None: the text is to be synthesized)."""
+    if audio is not None:
+        return recorded_utterance(text, audio, timing, language)
+    if timing is not None:
+        from .timing import read_timing
+
+        return read_timing(timing, format=timing_format)
+    return None
