@@ -8,7 +8,7 @@ OUT ?= out/demo
 JS_STAMP := tests/js/node_modules/.package-lock.json
 SOLVER := assetgen/trajectory/qp/_banded.so
 
-.PHONY: demo test sample-head benchmark clean js-tools blender-tools
+.PHONY: demo test test-fast sample-head benchmark clean js-tools blender-tools
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -51,6 +51,10 @@ $(SOLVER): assetgen/trajectory/qp/banded.c $(STAMP)
 
 test: $(STAMP) $(SOLVER) js-tools blender-tools
 	$(BIN)/python -m pytest $(PYTEST_ARGS)
+
+# everything but the real consumers (Blender, Godot, Festival, node): the quick loop while editing
+test-fast: $(STAMP) $(SOLVER)
+	$(BIN)/python -m pytest -m "not slow" $(PYTEST_ARGS)
 
 sample-head: $(STAMP)
 	$(BIN)/assetgen sample-head --out sample_heads

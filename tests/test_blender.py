@@ -14,6 +14,8 @@ from test_shipped_constraints import read_weights, spec_cubic
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
 
+pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-fast` leaves it out
+
 BLENDER_PYTHON = REPO / "tests" / "blender" / ".venv" / "bin" / "python"
 PROBE = REPO / "tests" / "blender" / "probe.py"
 TEXT = "Hola, ¿cómo estás? Mamá come mangos con pan."

@@ -19,6 +19,8 @@ from assetgen.errors import SpeechError
 from assetgen.head.visemes import VISEMES
 from assetgen.resources import data_dir
 from assetgen.speech.festival import (
+
+pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-fast` leaves it out
     PHONE_SETS,
     FestivalOptions,
     FestivalServer,

@@ -16,6 +16,8 @@ from test_shipped_constraints import read_weights
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
 
+pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-fast` leaves it out
+
 PROBE = REPO / "tests" / "godot" / "probe.gd"
 
 
