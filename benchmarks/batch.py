@@ -92,7 +92,8 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
 
     from assetgen.atomic import write_bytes
     from assetgen.formats.gltf import line as gltf_line
-    from assetgen.formats.usd import head as usd_format
+    from assetgen.formats.usd import head as usd_head
+    from assetgen.formats.usd import line as usd_line
     from assetgen.head.context import prepare_head
     from assetgen.line.curves import CurveOptions, line_curves
     from assetgen.line.export import solve_utterance_channels
@@ -102,7 +103,7 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
 
     context = prepare_head(folder / "mara.glb")
     preset = ConstraintPreset.load("normal")
-    head_layer = usd_format.write(context.head, folder / "floor.head.usdc")
+    head_layer = usd_head.write(context.head, folder / "floor.head.usdc")
     times = []
     for k in range(count):
         utterance = synthesize(SENTENCES[k % len(SENTENCES)], "rules", "es-MX", 1.0)
@@ -112,7 +113,7 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
         report = {"components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist()} for t in trajectories]}
         started = time.perf_counter()
         gltf_line.write_line(curves.rig, curves, "f", folder / "floor.glb")
-        usd_format.write_line(head_layer, curves.rig, curves, folder / "floor.usdc", 60.0)
+        usd_line.write_line(head_layer, curves.rig, curves, folder / "floor.usdc", 60.0)
         write_bytes(folder / "floor.report.json", orjson.dumps(report))
         times.append(time.perf_counter() - started)
     return 1000 * statistics.median(times[2:])

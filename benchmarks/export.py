@@ -20,7 +20,8 @@ from solve import median_ms  # benchmarks/solve.py: the same median timer
 from assetgen.formats import read_head
 from assetgen.formats.gltf import head as gltf_format
 from assetgen.formats.gltf import line as gltf_line
-from assetgen.formats.usd import head as usd_format
+from assetgen.formats.usd import head as usd_head
+from assetgen.formats.usd import line as usd_line
 from assetgen.head.basis import compute_basis
 from assetgen.head.binding import resolve_binding
 from assetgen.head.model import BlendShape, HeadRig
@@ -98,14 +99,14 @@ def main() -> None:
             head_layer = out / f"{label}.head.usdc"
 
             def write_head_layer():
-                usd_format.write(curves.rig, head_layer)
+                usd_head.write(curves.rig, head_layer)
 
             def write_line():
                 gltf_line.write_line(curves.rig, curves, "bench", out / f"{label}.glb")
-                usd_format.write_line(head_layer, curves.rig, curves, out / f"{label}.usdc", 60.0)
+                usd_line.write_line(head_layer, curves.rig, curves, out / f"{label}.usdc", 60.0)
 
             def write_usd_line():
-                usd_format.write_line(head_layer, curves.rig, curves, out / f"{label}.line.usdc", 60.0)
+                usd_line.write_line(head_layer, curves.rig, curves, out / f"{label}.line.usdc", 60.0)
 
             write_head_layer()
             figures[label] = {"vertices": len(head.points), "shapes": len(head.shapes), "seconds": targets.end,

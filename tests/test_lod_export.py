@@ -8,7 +8,7 @@ from conftest import REPO
 from pxr import Usd, UsdGeom, UsdSkel
 from validators import assert_valid_gltf, usd_errors
 
-from assetgen.formats.gltf.head import _Document
+from assetgen.formats.gltf.read import Document
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
 
@@ -26,14 +26,14 @@ def lod_line(tmp_path_factory):
 def test_gltf_has_one_mesh_per_level_sharing_the_animation(lod_line):
     out, report = lod_line
     assert_valid_gltf(out / "hola.glb")
-    gltf = _Document(out / "hola.glb").gltf
+    gltf = Document(out / "hola.glb").gltf
     assert [len(m.primitives[0].targets) for m in gltf.meshes] == [15, 15, 15]
     assert all(m.extras["targetNames"] == report["channels"] for m in gltf.meshes)
     assert gltf.nodes[0].extensions["MSFT_lod"]["ids"] == [1, 2] and gltf.scenes[0].nodes == [0]
     assert "MSFT_lod" in gltf.extensionsUsed and not gltf.extensionsRequired
     channels = gltf.animations[0].channels
     assert sorted(c.target.node for c in channels) == [0, 1, 2] and {c.sampler for c in channels} == {0}
-    counts = [_Document(out / "hola.glb").accessor(m.primitives[0].attributes.POSITION).shape[0] for m in gltf.meshes]
+    counts = [Document(out / "hola.glb").accessor(m.primitives[0].attributes.POSITION).shape[0] for m in gltf.meshes]
     assert counts == [lod["vertices"] for lod in report["lods"]] and counts[0] > counts[1] > counts[2]
 
 
@@ -41,7 +41,7 @@ def test_usd_lod_variants_deform_like_the_gltf_levels(lod_line):
     """Each USD level, deformed by UsdSkel with the line's weights, is the same mesh as glTF's level."""
     out, report = lod_line
     assert usd_errors(out / "hola.usdc") == [] and usd_errors(out / "hola.head.usdc") == []
-    doc = _Document(out / "hola.glb")
+    doc = Document(out / "hola.glb")
     stage = Usd.Stage.Open(str(out / "hola.usdc"))
     variants = stage.GetPrimAtPath("/Head").GetVariantSets().GetVariantSet("lod")
     assert variants.GetVariantNames() == ["lod0", "lod1", "lod2"] and variants.GetVariantSelection() == "lod0"

@@ -129,10 +129,11 @@ def test_a_usd_line_that_would_play_wrong_is_never_written(tmp_path, broken):
     from conftest import tiny_head
 
     from assetgen.errors import OutputError
-    from assetgen.formats.usd import head as usd_format
+    from assetgen.formats.usd import head as usd_head
+    from assetgen.formats.usd import line as usd_line
 
     head = tiny_head()
-    layer = usd_format.write(head, tmp_path / "head.usdc")
+    layer = usd_head.write(head, tmp_path / "head.usdc")
     columns = len(head.shapes) - (broken == "short")
     values = np.full((1, columns), np.nan if broken == "nan" else 0.5)
     curves = SimpleNamespace(times=np.array([0.0, 1.0]), channels=tuple(head.shape_names),
@@ -140,7 +141,7 @@ def test_a_usd_line_that_would_play_wrong_is_never_written(tmp_path, broken):
     if broken == "missing head":
         layer.unlink()
     with pytest.raises(OutputError, match="line.usda: the line's USD would be invalid"):
-        usd_format.write_line(layer, head, curves, tmp_path / "line.usda", 24.0)
+        usd_line.write_line(layer, head, curves, tmp_path / "line.usda", 24.0)
     assert not list(tmp_path.glob("*line*"))
 
 

@@ -1,5 +1,5 @@
 """A glTF avatar passed through whole: the input document, every node, mesh, skin, material, texture, image,
-animation and extension kept as they are, ready for a line's animation to be added (``gltf_line.write_line``).
+animation and extension kept as they are, ready for a line's animation to be added (``line.write_line``).
 
 Buffers become one binary chunk: the GLB's own, then data URIs and external ``.bin`` files, each 16-byte
 aligned (buffer views and EXT_meshopt_compression views are re-pointed into it). External images are copied
@@ -11,12 +11,13 @@ that reads the input cannot read).
 from __future__ import annotations
 
 import base64
-import struct
 from pathlib import Path
 
 import orjson
 
 from ...errors import HeadImportError
+from .. import GLTF_SUFFIXES
+from . import container
 from .check import check_document
 
 ALIGN = 16
@@ -25,48 +26,7 @@ _CACHE: dict[tuple[str, int, int], tuple[bytes, bytes, bytes]] = {}
 
 
 def is_avatar(path: Path | None) -> bool:
-    return path is not None and Path(path).suffix.lower() in (".glb", ".gltf") and Path(path).is_file()
-
-
-def glb_parts(path: Path, data: bytes) -> tuple[bytes, bytes | None]:
-    """(JSON text, BIN chunk or None) of a .glb's bytes (glTF 2.0 §4.4: the JSON chunk first); a .gltf's bytes
-    and None."""
-    if data[:4] != b"glTF":
-        return data, None
-    if len(data) < 20:
-        raise HeadImportError(f"{path}: the GLB is cut off after {len(data)} bytes; re-export the head")
-    version, length = struct.unpack_from("<II", data, 4)
-    if version != 2:
-        raise HeadImportError(f"{path}: GLB version {version}; assetgen reads glTF 2.0 (the file may be damaged): re-export the head")
-    size, kind = struct.unpack_from("<II", data, 12)
-    if kind != 0x4E4F534A:
-        raise HeadImportError(f"{path}: a GLB whose first chunk is not JSON; the file is damaged: re-export the head")
-    if 20 + size > len(data):
-        raise HeadImportError(f"{path}: the GLB is cut off inside its JSON chunk ({len(data)} of {20 + size} bytes); re-export the head")
-    text, offset, blob = data[20 : 20 + size], 20 + size, None
-    while offset + 8 <= min(length, len(data)):
-        size, kind = struct.unpack_from("<II", data, offset)
-        if kind == 0x004E4942 and blob is None:
-            blob = bytes(data[offset + 8 : offset + 8 + size])
-        offset += 8 + size
-    return text, blob
-
-
-def parse_json(path: Path, text: bytes) -> dict:
-    """A glTF's JSON as a dict; ``HeadImportError`` naming the file, line and column when it is not JSON."""
-    try:
-        doc = orjson.loads(text)
-    except orjson.JSONDecodeError as error:
-        raise HeadImportError(f"{path}: not a valid glTF/GLB file (its JSON: {error}); re-export the head") from None
-    if not isinstance(doc, dict):
-        raise HeadImportError(f"{path}: not a valid glTF/GLB file (its JSON is not an object); re-export the head")
-    return doc
-
-
-def glb_chunks(path: Path, data: bytes) -> tuple[dict, bytes | None]:
-    """(JSON document, BIN chunk or None) of a .glb's bytes; a .gltf's JSON and None."""
-    text, blob = glb_parts(path, data)
-    return parse_json(path, text), blob
+    return path is not None and Path(path).suffix.lower() in GLTF_SUFFIXES and Path(path).is_file()
 
 
 def _read_uri(path: Path, uri: str, what: str) -> bytes:
@@ -100,7 +60,7 @@ def avatar_document(path: Path) -> tuple[dict, bytearray, list[dict]]:
 
 
 def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
-    doc, glb_blob = glb_chunks(path, path.read_bytes())
+    doc, glb_blob = container.read(path, path.read_bytes())
     check_document(path, doc)  # read_head checked this file already; a file changed since is checked again
     merged = bytearray()
     where: dict[int, int] = {}  # old buffer → its offset in the merged chunk
@@ -118,7 +78,7 @@ def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
             kept[i] = 1 + len(extra)
             extra.append({k: v for k, v in buffer.items() if k != "uri"})
             continue
-        merged.extend(b"\0" * (-len(merged) % ALIGN))
+        container.pad(merged, ALIGN)
         where[i] = len(merged)
         merged.extend(data)
     for view in doc.get("bufferViews", []):
@@ -131,7 +91,7 @@ def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
         if uri is None or uri.startswith("data:"):
             continue
         data = _read_uri(path, uri, "image")
-        merged.extend(b"\0" * (-len(merged) % ALIGN))
+        container.pad(merged, ALIGN)
         doc.setdefault("bufferViews", []).append({"buffer": 0, "byteOffset": len(merged), "byteLength": len(data)})
         merged.extend(data)
         image.pop("uri")

@@ -3,19 +3,18 @@ weights, as .glb or .gltf (+ a shared head buffer); every line of a head as name
 fast check every animation passes before it is written."""
 from __future__ import annotations
 
-import json
 import os
-import struct
 from pathlib import Path
 
 import numpy as np
-import orjson
 import pygltflib
 
 from ...atomic import write_bytes
 from ...errors import OutputError
 from ...head.model import HeadRig
+from .. import packed
 from . import avatar as gltf_avatar
+from . import container
 from .head import head_part
 
 
@@ -47,16 +46,16 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
         nodes = [(node, list(head.shape_names)) for node in range(1 + len(lods))]
     doc.setdefault("accessors", [])
     doc.setdefault("bufferViews", [])
-    blob.extend(b"\0" * (-len(blob) % 16))
+    container.pad(blob, 16)
     head_size, head_views = len(blob), len(doc["bufferViews"])
     _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path)
-    blob.extend(b"\0" * (-len(blob) % 4))
+    container.pad(blob)
     problems = animation_problems(doc)
     if problems:  # never written: an engine would refuse it, or play it wrong
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
     path = Path(path)
-    if head_buffer is None or path.suffix.lower() != ".gltf":
-        return _save_json(doc, bytes(blob), path, extra_buffers)
+    if head_buffer is None or packed(path):
+        return container.write(doc, bytes(blob), path, extra_buffers)
     return _save_shared(doc, bytes(blob), head_size, head_views, path, Path(head_buffer), extra_buffers)
 
 
@@ -77,7 +76,7 @@ def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: 
     write_bytes(bin_path, own)
     shared = Path(os.path.relpath(head_buffer, path.parent)).as_posix()
     doc = {**doc, "buffers": [{"byteLength": len(head), "uri": shared}] + list(extra_buffers) + [{"byteLength": len(own), "uri": bin_path.name}]}
-    return write_bytes(path, json.dumps(doc, indent=1, allow_nan=False).encode())
+    return write_bytes(path, container.gltf_text(doc))
 
 
 def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
@@ -90,7 +89,7 @@ def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
     animations = []
     for line_id, line_path in lines:
         if doc is None:
-            doc, line_blob = gltf_avatar.glb_chunks(line_path, line_path.read_bytes())
+            doc, line_blob = container.read(line_path, line_path.read_bytes())
             blob = bytearray(line_blob or b"")
             extra_buffers = doc.get("buffers", [])[1:]
             for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):  # one line's sound: per clip below instead
@@ -114,21 +113,18 @@ def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
         doc.pop("extensionsUsed")
     doc["animations"] = animations + doc["animations"][1:]  # the avatar's own animations after the clips
     doc.pop("buffers", None)
-    blob.extend(b"\0" * (-len(blob) % 4))
+    container.pad(blob)
     problems = animation_problems(doc)
     if problems:
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
-    return _save_json(doc, bytes(blob), path, extra_buffers)
+    return container.write(doc, bytes(blob), path, extra_buffers)
 
 
 def _copy_animation(line_path: Path, doc: dict, blob: bytearray) -> tuple[dict, list[dict]]:
     """A line GLB's first animation, its accessors' data appended to ``doc`` and ``blob``: (animation, samplers
     pointing at the copies). Reads the JSON chunk and the animation's byte ranges only."""
     with open(line_path, "rb") as f:
-        f.seek(12)
-        size, _ = struct.unpack("<II", f.read(8))
-        line_doc = orjson.loads(f.read(size))
-        chunk = 12 + 8 + size + 8  # the BIN chunk's data
+        line_doc, chunk = container.read_json_chunk(f)
         base = line_doc["animations"][0]
         copied: dict[int, int] = {}  # a line's samplers share their input (the key times): copied once
 
@@ -138,7 +134,7 @@ def _copy_animation(line_path: Path, doc: dict, blob: bytearray) -> tuple[dict, 
                 view = line_doc["bufferViews"][accessor["bufferView"]]
                 f.seek(chunk + view.get("byteOffset", 0))
                 data = f.read(view["byteLength"])
-                blob.extend(b"\0" * (-len(blob) % 4))
+                container.pad(blob)
                 doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
                 blob.extend(data)
                 accessor["bufferView"] = len(doc["bufferViews"]) - 1
@@ -154,6 +150,9 @@ def animation_problems(doc: dict) -> list[str]:
     """The project's fast check of a document's weight animations (glTF 2.0 §3.11, §5.7), before it is written:
     each sampler's output holds keys × the targets of every mesh it drives (× 3 for CUBICSPLINE), its input is
     float seconds increasing strictly, and every channel points at a node with a mesh of morph targets."""
+    # Apart from validate's glTF rules on purpose: those read a written file through pygltflib and decode its
+    # values; this runs on the dict about to be written, before any bytes exist, and its messages name the
+    # channel the writer got wrong (the output count is the same glTF 2.0 §5.7 rule as validate's).
     problems = []
     accessors, nodes, meshes = doc.get("accessors", []), doc.get("nodes", []), doc.get("meshes", [])
     for a, animation in enumerate(doc.get("animations", [])):
@@ -182,7 +181,7 @@ def animation_problems(doc: dict) -> list[str]:
 def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation: str, audio: dict | None,
                    nodes: list[tuple[int, list[str]]], path: Path) -> None:
     def accessor(values: np.ndarray, bounds: bool = False) -> int:
-        blob.extend(b"\0" * (-len(blob) % 4))
+        container.pad(blob)
         doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
         blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
         entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": len(values), "type": "SCALAR"}
@@ -237,20 +236,3 @@ def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation:
         doc["extensionsUsed"] = list(dict.fromkeys(used))
     if extensions:
         doc["extensions"] = extensions
-
-
-def _save_json(doc: dict, blob: bytes, path: Path, extra_buffers: list[dict] = ()) -> Path:
-    """A glTF document as .glb (JSON and BIN chunks, each 4-byte aligned) or .gltf + .bin, atomically.
-    ``extra_buffers`` follow the binary one (an avatar's EXT_meshopt_compression fallbacks)."""
-    extra_buffers = list(extra_buffers)
-    if path.suffix.lower() == ".glb":
-        doc = {**doc, "buffers": [{"byteLength": len(blob)}] + extra_buffers}
-        text = orjson.dumps(doc)  # a tenth of json's time; the head's part is most of it
-        text += b" " * (-len(text) % 4)
-        data = b"".join([struct.pack("<III", 0x46546C67, 2, 12 + 8 + len(text) + 8 + len(blob)),
-                         struct.pack("<II", len(text), 0x4E4F534A), text, struct.pack("<II", len(blob), 0x004E4942), blob])
-        return write_bytes(path, data)
-    bin_path = path.with_suffix(".bin")
-    write_bytes(bin_path, blob)
-    doc = {**doc, "buffers": [{"byteLength": len(blob), "uri": bin_path.name}] + extra_buffers}
-    return write_bytes(path, json.dumps(doc, indent=1, allow_nan=False).encode())

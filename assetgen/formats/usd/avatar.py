@@ -13,7 +13,7 @@ from pathlib import Path
 
 from pxr import Usd, UsdGeom, UsdSkel
 
-USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+from .. import USD_SUFFIXES
 
 
 @dataclass(frozen=True)

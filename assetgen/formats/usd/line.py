@@ -1,0 +1,103 @@
+"""A line's USD layer: an ``over`` of the head (its own head layer, or the user's avatar in place) adding a
+SkelAnimation of blendShapeWeights time samples and a SpatialAudio, as .usda, .usdc or a .usdz package; and the
+fast check every layer passes before it is saved.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+from pxr import Sdf, UsdGeom, Vt
+
+from ...atomic import atomic_path
+from ...errors import OutputError
+from ...head.model import HeadRig
+from .. import packed
+from .avatar import AvatarRig
+from .layer import bind_animation, crate_upgrade_quiet, relative, spatial_audio
+
+
+def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, audio: Path | None = None,
+               avatar: AvatarRig | None = None) -> Path:
+    """A line's layer: references the head layer and adds a SkelAnimation (blendShapeWeights time
+    samples at ``fps``) bound as skel:animationSource, plus a UsdMedia.SpatialAudio for ``audio``.
+
+    ``avatar``: the head is the user's own USD asset (``head_layer``): the layer references it in place and
+    binds the animation to each of its skeletons that carry the shapes. ``.usdz`` packs the line layer, the
+    head layer (or asset, with what it references) and the audio into one package. The layer's
+    ``customLayerData`` names its animation and the skeletons it drives, for ``write_dialogue``.
+    """
+    from pxr import UsdUtils
+
+    path = Path(path)
+    packaged = packed(path)
+    layer_path = path.with_name(f".{path.stem}.line.usdc") if packaged else path
+    frames = int(round((curves.times[-1] - curves.times[0]) * fps))
+    times = curves.times[0] + np.arange(frames + 1) / fps
+    weights = np.clip(curves.sample(times), 0.0, 1.0).astype(np.float32)
+    animation, skeletons = (avatar.animation, avatar.skeletons) if avatar else ("Skel/Anim", ("Skel",))
+    # authored on the layer itself: a stage would compose the referenced head for every line (2× slower)
+    with atomic_path(layer_path) as temp:
+        layer = Sdf.Layer.CreateNew(str(temp))
+        with Sdf.ChangeBlock():
+            layer.pseudoRoot.SetInfo("upAxis", UsdGeom.Tokens.y if rig.up_axis == "Y" else UsdGeom.Tokens.z)
+            layer.pseudoRoot.SetInfo("metersPerUnit", rig.meters_per_unit)
+            layer.timeCodesPerSecond = layer.framesPerSecond = fps
+            layer.startTimeCode, layer.endTimeCode = 0, frames
+            layer.customLayerData = {"assetgen:animation": animation, "assetgen:skeletons": Vt.StringArray(list(skeletons)),
+                                     **({"assetgen:joints": avatar.joints} if avatar and avatar.joints else {})}
+            root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
+            reference = relative(head_layer, path)
+            root.referenceList.Prepend(Sdf.Reference(reference, avatar.prim) if avatar else Sdf.Reference(reference))
+            layer.defaultPrim = "Head"
+            anim = bind_animation(layer, root.path, animation, skeletons, list(curves.channels))
+            if avatar and avatar.joints:  # the body keeps its own joint animation; the weights are the line's
+                anim.referenceList.Prepend(Sdf.Reference(reference, avatar.joints))
+            attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
+            for frame, row in enumerate(weights):
+                layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
+            if audio is not None:
+                spatial_audio(Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio"), relative(audio, path), 0, frames)
+        problems = line_problems(layer, weights)
+        if problems:  # never written: a consumer would play it wrong or not at all
+            raise OutputError(f"{path}: the line's USD would be invalid ({'; '.join(problems)}); nothing was written")
+        with crate_upgrade_quiet():
+            layer.Save()
+        del layer
+    if packaged:
+        try:
+            with atomic_path(path) as temp:
+                if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(temp)):
+                    raise RuntimeError(f"usd-core could not package {path}")
+        finally:
+            layer_path.unlink(missing_ok=True)
+    return path
+
+
+def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
+    """What would make a line layer play wrong, checked on the layer alone (no composition, well under 1 ms):
+    the weights finite and in [0, 1], one per shape; the layer's animation holding one name per channel and a
+    sample per frame of them, as long as the names; the referenced head there."""
+    # Apart from validate's USD rules on purpose: they open and compose a stage and read each sample back through
+    # Usd attributes (about 4 ms a line); this reads the weights still in memory and the layer's specs (about
+    # 0.2 ms), which every line of a bake can afford.
+    problems = []
+    frames, channels = weights.shape
+    if not np.all(np.isfinite(weights)) or weights.min(initial=0) < 0 or weights.max(initial=0) > 1:
+        problems.append("blendShapeWeights are not all finite weights in [0, 1]")
+    anim = layer.GetPrimAtPath(Sdf.Path("/Head").AppendPath(layer.customLayerData["assetgen:animation"]))
+    shapes = anim.attributes["blendShapes"].default if anim and "blendShapes" in anim.attributes else None
+    if shapes is None or len(shapes) != channels:
+        problems.append(f"the SkelAnimation's blendShapes hold {0 if shapes is None else len(shapes)} names for {channels} channels")
+    attr = anim.attributes["blendShapeWeights"].path if anim and "blendShapeWeights" in anim.attributes else None
+    samples = layer.ListTimeSamplesForPath(attr) if attr else []
+    if len(samples) != frames:
+        problems.append(f"blendShapeWeights has {len(samples)} time samples for {frames} frames")
+    for time in samples[:1] + samples[-1:]:
+        if (held := len(layer.QueryTimeSample(attr, time))) != channels:
+            problems.append(f"blendShapeWeights at time {time:g} holds {held} values, not {channels}")
+    for reference in layer.GetPrimAtPath("/Head").referenceList.prependedItems:
+        if not os.path.isfile(os.path.join(os.path.dirname(layer.realPath), reference.assetPath)):
+            problems.append(f"the head it references, {reference.assetPath}, is missing")
+    return problems
