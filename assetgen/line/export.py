@@ -7,10 +7,7 @@ and the same inputs give byte-identical files (the report holds no timings).
 """
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
-
-import orjson
 
 from ..atomic import write_bytes
 from ..blas import single_threaded
@@ -18,15 +15,15 @@ from ..formats.audio import encode_mp3, padded
 from ..formats.gltf import line as gltf_line
 from ..formats.usd import head as usd_format
 from ..head.context import HeadContext, prepare_head
-from ..head.visemes import VISEMES
 from ..speech import Utterance, synthesize
 from ..targets.build import build_targets, channel_targets
-from ..targets.keys import KeyOptions, PhonemeMap, utterance_json, viseme_keys
+from ..targets.keys import PhonemeMap, animation_time, utterance_json, viseme_keys
 from ..targets.presets import ConstraintPreset
 from ..trajectory.joint import solve_channels
 from ..trajectory.solve import SolveOptions, solve_line
 from .curves import CurveOptions, line_curves, resampled
 from .options import ExportOptions, check_options
+from .report import LineReport, Normalisation, ReportAvatar, ReportComponent, ReportOutput, ReportPhone, VisemeChannels
 
 
 def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, rate: float,
@@ -67,16 +64,11 @@ def solve_for_basis(basis_kind: str, *args, **kwargs) -> tuple:
     return targets, trajectories, None
 
 
-def _on_animation_clock(phones: list[dict], rate: float) -> list[dict]:
-    lead = KeyOptions().lead_s
-    return [p | {"start": round((p["start"] + lead) / rate, 6), "end": round((p["end"] + lead) / rate, 6)} for p in phones]
-
-
 @single_threaded
 def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, line_id: str,
                 options: ExportOptions = ExportOptions(), head_layer: Path | None = None,
                 utterance: Utterance | None = None, gamma: float | None = None, head_buffer: Path | None = None) -> dict:
-    """Bake one line; returns the report written to ``OUT/ID.report.json``.
+    """Bake one line; returns the report written to ``OUT/ID.report.json`` (``report.LineReport.to_dict``).
 
     ``head_layer``: an existing USD head layer to reference (a batch writes one per head); else the line
     writes ``OUT/ID.head.usdc``. ``utterance``: phones (and audio) from elsewhere, e.g. a recording's
@@ -101,7 +93,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     outputs: dict[str, Path] = {}
     audio = wav = None
     if utterance.audio is not None:  # silence for the rests, so sound and curves both start at time 0
-        wav = padded(utterance.audio, KeyOptions().lead_s / rate, targets.end - targets.start, f"{line_id} audio")
+        wav = padded(utterance.audio, animation_time(0.0, rate), targets.end - targets.start, f"{line_id} audio")
         audio = write_bytes(out_dir / f"{line_id}.wav", wav)
     audio_ref = {"uri": audio.name, "mimeType": "audio/wav"} if audio else None
     mp3 = None
@@ -135,41 +127,16 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     if mp3:
         outputs["mp3"] = mp3
 
-    report = {
-        "id": line_id,
-        "text": text,
-        "duration": targets.end - targets.start,
-        "phones": _on_animation_clock(utterance_json(utterance, phoneme_map)["phones"], rate),
-        "phones_clock": "animation",  # seconds from the first frame: (utterance time + the lead rest) / rate
-        "solve": [{k: v for k, v in t.report.to_json().items() if k != "solve_ms"} for t in trajectories],
-        "components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist(), "gamma_used": t.report.gamma_used,
-                        "targets": [{"time": float(tm), "value": float(v), "weight": float(w), "lo": float(lo), "hi": float(hi)}
-                                    for tm, v, w, lo, hi in zip(c.times, c.values, c.weights, c.lo, c.hi)]}
-                       for t, c in zip(trajectories, targets.components)],
-        "viseme_channels": None if channels is None else {
-            "knots": channels.knots.tolist(), "visemes": list(VISEMES[1:]), "coefficients": channels.control.T.tolist(),
-            "policy": channels.policy, "gamma_scale": channels.gamma_scale,
-            "note": "viseme weight c_v(t) = BSpline(knots, coefficients[v], 3)(t); Neutral = 1 - sum of c_v; each shape "
-                    "weight blends the binding's recipes by them"},
-        "normalisation": {"rest": targets.rest.tolist(), "scale": targets.scale.tolist(),
-                          "note": "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"},
-        "audio_source": utterance.audio_source,  # the recording the WAV was converted from, if any
-        "alignment": utterance.alignment,  # how well the phones were aligned to the recording, when they were
-        "warnings": warnings,  # what the speech front end, the recording's reader or the head's writer noticed
-        "usd_avatar": None if avatar is None else {"asset": str(avatar.asset), "prim": avatar.prim, "meshes": list(avatar.meshes),
-                                                   "skeletons": list(avatar.skeletons)},
-        "mesh": head.mesh_name,  # the face mesh the basis was computed on
-        "basis": options.basis,
-        "style": options.style,
-        "rate": rate,  # the time scale applied to the phones (a synthesizing engine or a recording: 1)
-        "fps": options.fps,
-        "channels": list(curves.channels),
-        "lods": [level.report.to_dict() for level in lods],
-        "max_deviation_m": curves.max_deviation_m,
-        "fit_deviation_m": curves.fit_deviation_m,
-        "weights_clipped": curves.clipped,
-        "outputs": {fmt: {"path": path.name, "sha256": hashlib.sha256(path.read_bytes()).hexdigest()} for fmt, path in outputs.items()},
-    }
-    # orjson: a report's 3,000 floats took json 2 ms, a tenth of the line
-    write_bytes(out_dir / f"{line_id}.report.json", orjson.dumps(report) + b"\n")
-    return report
+    report = LineReport(
+        id=line_id, text=text, duration=targets.end - targets.start,
+        phones=tuple(ReportPhone.of(p, rate) for p in utterance_json(utterance, phoneme_map)["phones"]),
+        solve=tuple(t.report for t in trajectories),
+        components=tuple(ReportComponent.of(t, c) for t, c in zip(trajectories, targets.components)),
+        viseme_channels=VisemeChannels.of(channels), normalisation=Normalisation(targets.rest, targets.scale),
+        audio_source=utterance.audio_source, alignment=utterance.alignment, warnings=tuple(warnings),
+        usd_avatar=ReportAvatar.of(avatar), mesh=head.mesh_name, basis=options.basis, style=options.style, rate=rate,
+        fps=options.fps, channels=tuple(curves.channels), lods=tuple(level.report.to_dict() for level in lods),
+        max_deviation_m=curves.max_deviation_m, fit_deviation_m=curves.fit_deviation_m, weights_clipped=curves.clipped,
+        outputs={fmt: ReportOutput.of(path) for fmt, path in outputs.items()})
+    report.write(out_dir / f"{line_id}.report.json")
+    return report.to_dict()

@@ -7,26 +7,25 @@ line's own ``.glb`` / ``.gltf`` / USD head layer, which carry the head with all 
 """
 from __future__ import annotations
 
-import json
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import PreviewError
+from ..errors import PreviewError, SchemaError
 from ..head.context import HeadContext, HeadSpec
 from ..head.visemes import VISEMES
 from ..line.curves import CurveOptions, Curves, line_curves
 from ..line.export import solve_for_basis
+from ..line.report import LineReport
 from ..speech.model import Phone, Utterance
 from ..targets.build import LineTargets, normalisation
-from ..targets.keys import CLOSURE_FRACTION, STOPS, KeyOptions, PhonemeMap
+from ..targets.keys import PhonemeMap, animation_time, key_time, utterance_time
 from ..targets.presets import ConstraintPreset
 from ..trajectory.joint import ChannelSolution
 from ..trajectory.problem import Component
-from ..trajectory.solve import SolveReport, Trajectory
+from ..trajectory.solve import Trajectory
 
-LEAD_S = KeyOptions().lead_s  # export_line's rest before the first phone and after the last
 HEAD_OUTPUTS = ("glb", "gltf", "head", "usdc", "usda", "usdz")  # where a visemes line's head is, in order
 
 
@@ -84,8 +83,7 @@ class ReportLine:
     path : Path
         The report.
     phones : tuple of Phone
-        In the utterance's time (as the report gives them); the line's time is
-        ``(utterance time + LEAD_S) / rate``.
+        In the utterance's time (the report gives them on the line's, ``targets.keys.animation_time``).
     rate : float
         Speaking rate the curves were solved at, relative to the phones' timing: 1 for engines and
         recordings (they already speak at their rate), the ``--rate`` of a ``rules`` line.
@@ -123,111 +121,44 @@ class ReportLine:
 
     def phone_spans(self, rate: float = 1.0) -> np.ndarray:
         """(P, 2) start and end of each phone in the line's time at ``rate`` × the line's own."""
-        return (np.array([[p.start, p.end] for p in self.phones]).reshape(-1, 2) + LEAD_S) / (self.rate * rate)
+        return animation_time(np.array([[p.start, p.end] for p in self.phones]).reshape(-1, 2), self.rate * rate)
 
     def key_times(self, rate: float = 1.0) -> np.ndarray:
         """(P,) line time of each phone's target at ``rate`` × the line's own: its centre, its closure for stops."""
-        at = np.array([p.start + (CLOSURE_FRACTION if p.ipa in STOPS else 0.5) * (p.end - p.start) for p in self.phones])
-        return (at + LEAD_S) / (self.rate * rate)
-
-
-def _broken(path: Path, pointer: str, what: str) -> PreviewError:
-    return PreviewError(f"{path}: {pointer}: {what}; this is not a report written by assetgen export or bake — re-export the line")
+        return animation_time(np.array([key_time(p) for p in self.phones]), self.rate * rate)
 
 
 def read_report(path: Path | str) -> ReportLine:
-    """Read ``ID.report.json``.
+    """Read ``ID.report.json`` (``line.report.LineReport.read``) into the preview's view of the line.
 
     Raises
     ------
     PreviewError
-        The file is missing or unreadable, not JSON, or misses a field the preview needs (named by
-        its JSON pointer).
+        The file is missing or unreadable, not JSON, or not a line report (the bad field named by its
+        JSON pointer).
     """
     path = Path(path)
     try:
-        document = json.loads(path.read_text(encoding="utf-8"))
+        report = LineReport.read(path)
     except FileNotFoundError:
         raise PreviewError(f"{path}: no such report; pass an ID.report.json, a line folder or a dialogue script") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise PreviewError(f"{path}: cannot read the report ({getattr(error, 'strerror', None) or error}); check the file") from None
-    except json.JSONDecodeError as error:
-        raise PreviewError(f"{path}: line {error.lineno} column {error.colno}: invalid JSON ({error.msg}); re-export the line") from None
-
-    def get(container, key, pointer):
-        if not isinstance(container, (dict, list)) or (key not in container if isinstance(container, dict) else key >= len(container)):
-            raise _broken(path, pointer, "is missing")
-        return container[key]
-
-    def array(value, pointer, dims=1):
-        try:
-            out = np.asarray(value, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise _broken(path, pointer, "is not a list of numbers") from None
-        if out.ndim != dims or not np.all(np.isfinite(out)):
-            raise _broken(path, pointer, "is not a list of finite numbers")
-        return out
-
-    if not isinstance(document, dict):
-        raise _broken(path, "/", "is not a JSON object")
-    try:
-        phones = tuple(Phone(str(p.get("ipa", "")), float(p["start"]), float(p["end"]), bool(p.get("stressed", False)),
-                             viseme=str(p["viseme"])) for p in get(document, "phones", "/phones"))
-    except (KeyError, TypeError, ValueError, AttributeError):
-        raise _broken(path, "/phones", "needs start, end and viseme per phone") from None
-    if unknown := sorted({p.viseme for p in phones} - set(VISEMES)):
-        raise _broken(path, "/phones", f"unknown viseme(s) {', '.join(unknown)}")
-    if document.get("phones_clock") == "animation":  # back to the utterance's own clock
-        clock = float(document.get("rate", 1.0))
-        phones = tuple(replace(p, start=p.start * clock - LEAD_S, end=p.end * clock - LEAD_S) for p in phones)
-    components, trajectories = [], []
-    for j, c in enumerate(get(document, "components", "/components")):
-        where = f"/components/{j}"
-        knots, coefficients = array(get(c, "knots", f"{where}/knots"), f"{where}/knots"), array(get(c, "coefficients", f"{where}/coefficients"), f"{where}/coefficients")
-        if len(knots) != len(coefficients) + 4:
-            raise _broken(path, where, f"{len(knots)} knots for {len(coefficients)} coefficients (a cubic needs 4 more knots)")
-        rows = get(c, "targets", f"{where}/targets")
-        fields = {k: array([get(t, k, f"{where}/targets/{i}/{k}") for i, t in enumerate(rows)], f"{where}/targets")
-                  for k in ("time", "value", "weight", "lo", "hi")}
-        solve = get(get(document, "solve", "/solve"), j, f"/solve/{j}")
-        try:
-            recorded = {k: (tuple(v) if isinstance(v, list) else v) for k, v in solve.items()}
-            recorded["kkt"] = tuple(dict(recorded.get("kkt", {})).items())
-            report = SolveReport(**recorded, solve_ms=0.0)
-        except TypeError as error:
-            raise _broken(path, f"/solve/{j}", f"does not match a solve report ({error})") from None
-        gamma = float(get(c, "gamma_used", f"{where}/gamma_used"))
-        components.append(Component(fields["time"], fields["value"], fields["weight"], fields["lo"], fields["hi"], 0.0, 0.0, gamma))
-        trajectories.append(Trajectory(knots, coefficients, report))
-    if not components:
-        raise _broken(path, "/components", "is empty")
-    norm = get(document, "normalisation", "/normalisation")
-    rest, scale = (array(get(norm, k, f"/normalisation/{k}"), f"/normalisation/{k}") for k in ("rest", "scale"))
-    if len(rest) != len(components) or len(scale) != len(components):
-        raise _broken(path, "/normalisation", f"has {len(rest)} PCs for {len(components)} components")
-    duration = float(get(document, "duration", "/duration"))
-    outputs = {fmt: path.parent / str(get(o, "path", f"/outputs/{fmt}/path")) for fmt, o in get(document, "outputs", "/outputs").items()}
-    basis = get(document, "basis", "/basis")
-    if basis not in ("visemes", "pcs"):
-        raise _broken(path, "/basis", f"'{basis}' is neither visemes nor pcs")
-    solved = None
-    if basis == "visemes":
-        joint = get(document, "viseme_channels", "/viseme_channels")
-        if not isinstance(joint, dict):
-            raise _broken(path, "/viseme_channels", "is missing (a report from before the joint solve)")
-        knots = array(get(joint, "knots", "/viseme_channels/knots"), "/viseme_channels/knots")
-        control = np.asarray(get(joint, "coefficients", "/viseme_channels/coefficients"), dtype=np.float64).T
-        if control.ndim != 2 or len(control) != len(knots) - 4:
-            raise _broken(path, "/viseme_channels/coefficients", f"holds {control.shape} values for {len(knots)} knots")
-        solved = ChannelSolution(knots, control, list(trajectories), float(joint.get("gamma_scale", 1.0)),
-                                 str(joint.get("policy", "none")), "report")
-    spoken = phones[-1].end + 2 * LEAD_S if phones else duration
-    # the export's own rate and style when the report records them; older reports: inferred from the duration
-    rate = float(document["rate"]) if "rate" in document else round(spoken / duration, 5) if duration > 0 else 1.0
-    return ReportLine(path=path, id=str(get(document, "id", "/id")), text=str(document.get("text", "")), duration_s=duration,
-                      phones=phones, rate=rate, style=document.get("style"), trajectories=tuple(trajectories),
-                      components=tuple(components), rest=rest, scale=scale, basis=basis,
-                      channels=tuple(get(document, "channels", "/channels")), outputs=outputs, solved_channels=solved)
+    except OSError as error:
+        raise PreviewError(f"{path}: cannot read the report ({error.strerror or error}); check the file") from None
+    except SchemaError as error:
+        raise PreviewError(f"{error}; this is not a report written by assetgen export or bake — re-export the line") from None
+    # the preview re-solves from the phones as the speech backends give them: on the utterance's clock
+    phones = tuple(Phone(p.ipa, utterance_time(p.start, report.rate), utterance_time(p.end, report.rate), p.stressed, viseme=p.viseme)
+                   for p in report.phones)
+    trajectories = tuple(Trajectory(c.knots, c.coefficients, solve) for c, solve in zip(report.components, report.solve))
+    components = tuple(Component(*np.ascontiguousarray(c.targets.T), 0.0, 0.0, c.gamma_used) for c in report.components)
+    joint = report.viseme_channels
+    solved = None if joint is None else ChannelSolution(joint.knots, joint.coefficients.T, list(trajectories), joint.gamma_scale,
+                                                        joint.policy, "report")
+    return ReportLine(path=path, id=report.id, text=report.text, duration_s=report.duration, phones=phones, rate=report.rate,
+                      style=report.style, trajectories=trajectories, components=components, rest=report.normalisation.rest,
+                      scale=report.normalisation.scale, basis=report.basis, channels=report.channels,
+                      outputs={fmt: path.parent / o.path for fmt, o in report.outputs.items()},
+                      solved_channels=None if report.basis == "pcs" else solved)
 
 
 def find_report(folder: Path) -> Path:

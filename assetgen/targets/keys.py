@@ -1,4 +1,10 @@
-"""Phones → timed visemes: the viseme keys the trajectory targets are built from."""
+"""Phones → timed visemes: the viseme keys the trajectory targets are built from, and the animation's clock.
+
+A line's animation starts with a rest of ``KeyOptions.lead_s`` before the first phone and plays the phones at
+the rate the curves were solved at: utterance time t is animation time ``(t + lead_s) / rate``
+(``animation_time``). Export (the report's phones, the audio's leading silence) and the preview (phone
+spans, key times) all go through these functions.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -6,7 +12,7 @@ from pathlib import Path
 
 from ..errors import SpeechError
 from ..resources import load_json, template_path
-from ..speech.model import Utterance
+from ..speech.model import Phone, Utterance
 
 STOPS = frozenset("p b t d k g m".split())  # lips or tongue close first: the target is the closure
 CLOSURE_FRACTION = 0.3
@@ -46,6 +52,48 @@ class KeyOptions:
     min_gap_s: float = 0.035
 
 
+def key_time(phone: Phone) -> float:
+    """A phone's viseme target on the utterance's clock: its centre, or its closure for stops (p b t d k g m).
+
+    Parameters
+    ----------
+    phone : Phone
+        ``start`` and ``end`` in seconds, on the utterance's clock.
+
+    Returns
+    -------
+    float
+        Seconds on the utterance's clock; ``animation_time`` puts it on the line's.
+    """
+    return phone.start + (CLOSURE_FRACTION if phone.ipa in STOPS else 0.5) * (phone.end - phone.start)
+
+
+def animation_time(t, rate: float = 1.0, options: KeyOptions = KeyOptions()):
+    """Utterance time → animation time: seconds from the line's first frame, ``(t + lead_s) / rate``.
+
+    Parameters
+    ----------
+    t : float or ndarray
+        Seconds on the utterance's clock (where its phones are; 0 is where its audio starts).
+    rate : float
+        The time scale the curves were solved at: a ``rules`` line's ``--rate`` (2 plays the phones in
+        half the time), 1 for an engine or a recording, which already speak at their pace.
+    options : KeyOptions
+        ``lead_s``: the rest before the first phone.
+
+    Returns
+    -------
+    float or ndarray
+        Seconds on the animation's clock, the shape of ``t``.
+    """
+    return (t + options.lead_s) / rate
+
+
+def utterance_time(t, rate: float = 1.0, options: KeyOptions = KeyOptions()):
+    """Animation time → utterance time, the inverse of ``animation_time``: ``t * rate - lead_s``."""
+    return t * rate - options.lead_s
+
+
 def viseme_keys(utterance: Utterance, phoneme_map: PhonemeMap, weights: dict[str, float] | None = None,
                 options: KeyOptions = KeyOptions()) -> tuple[list[tuple[str, float]], float]:
     """[(viseme, time_s)] and the line's duration including the rest before and after.
@@ -57,8 +105,7 @@ def viseme_keys(utterance: Utterance, phoneme_map: PhonemeMap, weights: dict[str
     for phone in utterance.phones:
         viseme = phone.viseme or phoneme_map.viseme(phone.ipa)
         length = phone.end - phone.start
-        at = phone.start + (CLOSURE_FRACTION if phone.ipa in STOPS else 0.5) * length
-        at += options.lead_s
+        at = key_time(phone) + options.lead_s  # the rate is applied by the targets (build_targets)
         if keys and keys[-1][0] == viseme:
             v, t, l = keys[-1]
             keys[-1] = (v, (t * l + at * length) / max(l + length, 1e-9), l + length)
