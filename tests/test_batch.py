@@ -249,11 +249,11 @@ def test_script_levels_of_detail(scene, tmp_path):
 
 
 def test_only_lines_not_validated_in_this_folder_are_validated(scene, tmp_path, monkeypatch):
-    import assetgen.batch as batch
+    from assetgen.batch import script
 
     validated = []  # the number of lines each validation saw
-    real = batch.first_error
-    monkeypatch.setattr(batch, "first_error", lambda document, name: validated.append(len(document["lines"])) or real(document, name))
+    real = script.first_error
+    monkeypatch.setattr(script, "first_error", lambda document, name: validated.append(len(document["lines"])) or real(document, name))
     out = tmp_path / "out"
     bake(scene, out)
     bake(scene, out)
@@ -270,21 +270,21 @@ def test_only_lines_not_validated_in_this_folder_are_validated(scene, tmp_path, 
 
 
 def test_a_worker_that_dies_keeps_the_finished_lines(scene, tmp_path, monkeypatch):
-    import assetgen.batch as batch
+    from assetgen.batch import run
 
-    real = batch.bake_line
+    real = run.bake_line
 
-    def dies_on_c005(job, out, head_layers):
+    def dies_on_c005(job, out, head_layers, heads):
         if job.id == "c005":
             raise MemoryError("worker killed")  # what a lost worker process looks like to the pool
-        return real(job, out, head_layers)
+        return real(job, out, head_layers, heads)
 
-    monkeypatch.setattr(batch, "bake_line", dies_on_c005)
+    monkeypatch.setattr(run, "bake_line", dies_on_c005)
     out = tmp_path / "out"
     with pytest.raises(BatchError, match=r"a bake worker stopped \(MemoryError: worker killed\); the 4 lines it finished are kept"):
         bake(scene, out)
     assert [e["id"] for e in json.loads((out / "manifest.json").read_text())["lines"]] == ["c001", "c002", "c003", "c004"]
-    monkeypatch.setattr(batch, "bake_line", real)
+    monkeypatch.setattr(run, "bake_line", real)
     assert bake(scene, out)["run"]["baked"] == 16 and not (out / ".assetgen-bake.lock").exists()
 
 

@@ -1,0 +1,59 @@
+"""What a bake writes besides the lines: the manifest, each head's clip file (every line as a clip) and
+USD head layer paths, and the check that a finished line's outputs are still intact."""
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+from ..atomic import write_text
+from ..formats.gltf import line as gltf_line
+from .hashing import Digests
+from .script import LineJob, lod_ratios
+
+
+def outputs_intact(entry: dict, out: Path, digests: Digests) -> bool:
+    return bool(entry.get("outputs")) and all(digests.sha256(o["path"]) == o["sha256"] for o in entry["outputs"].values())
+
+
+
+def write_head_clips(out: Path, manifest: dict, by_id: dict, digests) -> None:
+    """``heads/NAME.glb``: each head (per basis and levels) with every baked line as a named clip, rewritten only
+    when one of its lines changed."""
+    groups: dict[Path, list[tuple[str, Path, str]]] = {}
+    for entry in manifest["lines"]:
+        if entry["status"] == "baked" and "glb" in entry["outputs"]:
+            job = by_id[entry["id"]]
+            glb = entry["outputs"]["glb"]
+            groups.setdefault(head_layer_path(out, job).with_suffix(".glb"), []).append((job.id, out / glb["path"], glb["sha256"]))
+    for path, lines in sorted(groups.items()):
+        key = hashlib.sha256(repr([(i, h) for i, _, h in lines]).encode()).hexdigest()
+        if not digests.current(path, key):
+            gltf_line.write_clips(path, [(i, p) for i, p, _ in lines])
+            digests.made(path, key)
+
+
+
+def rig_key(job: LineJob) -> str:
+    return f"{job.head}:{job.settings['basis']}:{','.join(f'{r:g}' for r in lod_ratios(job))}"
+
+
+
+def head_layer_path(out: Path, job: LineJob) -> Path:
+    """The USD head layer a line references: one per head, basis and LOD chain (``NAME[.pcs][.lod1-0.5].usdc``)."""
+    basis, ratios = job.settings["basis"], lod_ratios(job)
+    parts = [job.head] + ([basis] if basis != "visemes" else []) + (["lod" + "-".join(f"{r:g}" for r in ratios)] if ratios else [])
+    return out / "heads" / (".".join(parts) + ".usdc")
+
+
+
+def write_manifest(path: Path, jobs: list[LineJob], results: dict[str, dict]) -> dict:
+    lines = [{k: v for k, v in results[j.id].items() if k != "seconds"} for j in jobs if j.id in results]
+    # each line's state, not what this run did: a resumed bake writes the same manifest as a clean one
+    counts = {s: sum(e["status"] == s for e in lines) for s in ("baked", "failed")}
+    manifest = {"lines": lines, "summary": {**counts, "total": len(jobs),
+                                            "duration": sum(e["duration"] or 0.0 for e in lines)}}
+    # one line per line of dialogue: readable and diffable, and the C encoder (indent= is pure Python)
+    entries = ",\n  ".join(json.dumps(e, ensure_ascii=False) for e in lines)
+    write_text(path, f'{{"lines": [\n  {entries}\n ],\n "summary": {json.dumps(manifest["summary"])}}}\n')
+    return manifest

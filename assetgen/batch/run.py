@@ -1,0 +1,174 @@
+"""``bake``: plan the script, skip what is unchanged, bake the rest on the chosen runner, write the outputs;
+one bake at a time per output folder (a lock file)."""
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time
+from pathlib import Path
+
+from .. import __version__
+from ..blas import single_threaded
+from ..errors import AssetgenError, BatchError
+from ..formats.usd import head as usd_format
+from ..head.context import HeadContext, HeadSpec
+from ..progress import Progress
+from .hashing import Digests, head_digest, line_hash
+from .outputs import (
+    head_layer_path,
+    outputs_intact,
+    rig_key,
+    write_head_clips,
+    write_manifest,
+)
+from .runners import (
+    bake_line,
+    failed_entry,
+    run_on_dask,
+    run_on_pool,
+    warm_workers,
+)
+from .script import BakeOptions, LineJob, load_script, lod_ratios, plan
+
+
+@single_threaded
+def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions(),
+         progress: Progress | None = None) -> dict:
+    """Bake every line of ``script`` into ``out``; returns the manifest (also ``out/manifest.json``)."""
+    script, out = Path(script), Path(out)
+    if options.jobs > 1 and not options.scheduler and (options.force or not (out / "manifest.json").is_file()):
+        warm_workers()  # a first bake: the workers' parent imports the pipeline while this one reads the script
+    digests = Digests(out)
+    document = load_script(script, digests)
+    jobs, head_paths = plan(script, document, options)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise BatchError(f"{out}: cannot create the output folder ({error.strerror}); choose another --out") from None
+    lock = out / ".assetgen-bake.lock"
+    _take_lock(lock, out)
+    try:
+        return _bake(script, out, options, jobs, head_paths, progress or Progress(), digests)
+    finally:
+        lock.unlink(missing_ok=True)
+
+
+
+def _take_lock(lock: Path, out: Path) -> None:
+    """One bake per output folder; a lock left by a killed bake (its process is gone) is taken over."""
+    for _ in range(2):
+        try:
+            fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
+        except FileExistsError:
+            try:
+                owner = int(lock.read_text().strip() or 0)
+                os.kill(owner, 0)
+            except (ValueError, ProcessLookupError, FileNotFoundError):
+                lock.unlink(missing_ok=True)  # stale: its bake was killed
+                continue
+            except PermissionError:
+                pass
+            raise BatchError(f"{out}: another bake (process {owner}) is writing here; wait for it to finish") from None
+        os.write(fd, str(os.getpid()).encode())
+        os.close(fd)
+        return
+    raise BatchError(f"{out}: cannot take the bake lock {lock}")
+
+
+
+def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, HeadSpec],
+          progress: Progress, digests: "Digests") -> dict:
+    manifest_path = out / "manifest.json"
+    # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
+    for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*")]:
+        if leftover.is_file() and leftover.name not in (".assetgen-bake.lock", ".assetgen-digests.json"):
+            leftover.unlink(missing_ok=True)
+    previous = {}
+    if manifest_path.is_file():
+        try:
+            previous = {e["id"]: e for e in json.loads(manifest_path.read_text())["lines"]}
+        except (ValueError, KeyError):
+            previous = {}
+    used = sorted({j.head for j in jobs})
+    head_hashes = {name: head_digest(head_paths[name]) for name in used}
+    memo: dict = {}
+    for job in jobs:
+        job.hash = line_hash(job, head_hashes[job.head], memo)
+    pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
+               or previous[j.id].get("status") != "baked" or not outputs_intact(previous[j.id], out, digests)]
+    results = {j.id: previous[j.id] for j in jobs if j not in pending}  # still "baked": its outputs are current
+    skipped = len(results)
+    heads: dict[str, HeadContext] = {}
+    head_layers: dict[str, Path] = {}
+    for name in sorted({j.head for j in pending}):
+        try:
+            heads[name] = head_paths[name].prepare()
+        except AssetgenError as error:  # that head's lines fail with the reason; the other heads' lines bake
+            for job in [j for j in pending if j.head == name]:
+                results[job.id] = failed_entry(job, f"{script}: /heads/{name}: {error}", 0.0)
+                pending.remove(job)
+    # one head layer (and one LOD chain, built here so the workers receive it) per head, basis and LODs
+    for key, job in sorted({rig_key(j): j for j in pending}.items()):
+        levels = heads[job.head].lods(job.settings["basis"], lod_ratios(job))
+        uses_usd = any(f in ("usda", "usdc", "usdz") for j in pending if rig_key(j) == key for f in j.settings["formats"])
+        if uses_usd and heads[job.head].usd_avatar(job.settings["basis"], lod_ratios(job))[0] is None:  # else: the user's file
+            layer, made_of = head_layer_path(out, job), f"{__version__}:{head_hashes[job.head]}:{key}"
+            if not digests.current(layer, made_of):
+                rigs = tuple(level.head for level in levels) or (heads[job.head].rig(job.settings["basis"]),)
+                usd_format.write(rigs[0], layer, lods=rigs[1:])
+                digests.made(layer, made_of)
+            head_layers[key] = layer
+    progress.start(len(pending), len(jobs))
+
+    last_write = [time.perf_counter()]
+
+    def record(entry: dict, done: int) -> None:
+        results[entry["id"]] = entry
+        progress.line(done, entry)
+        if time.perf_counter() - last_write[0] > 1.0:  # at most once a second: rewriting it per line is O(N²)
+            write_manifest(manifest_path, jobs, results)
+            last_write[0] = time.perf_counter()
+
+    try:
+        if options.scheduler:
+            run_on_dask(options.scheduler, options.connect_timeout, pending, out, head_layers, heads, record)
+        elif options.jobs <= 1 or len(pending) <= 1:
+            for done, job in enumerate(pending, 1):
+                record(bake_line(job, out, head_layers, heads), done)
+        else:
+            run_on_pool(options.jobs, pending, out, head_layers, heads, record)
+    except AssetgenError:
+        raise
+    except Exception as error:  # a worker process died (out of memory, killed): keep what finished
+        write_manifest(manifest_path, jobs, results)
+        raise BatchError(f"{out}: a bake worker stopped ({type(error).__name__}: {error}); the {len(results) - skipped} lines it "
+                         "finished are kept in the manifest; run the bake again to do the rest") from None
+    finally:
+        progress.finish()
+    manifest = write_manifest(manifest_path, jobs, results)
+    for job in pending:  # the writers' digests are current: the next bake need not read these files again
+        for output in results[job.id]["outputs"].values():
+            digests.sha256(output["path"], known=output["sha256"])
+    by_id = {j.id: j for j in jobs}
+    usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
+                                         e["duration"], float(by_id[e["id"]].settings["fps"]),
+                                         out / e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
+                 for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
+    if usd_lines:
+        fps = max(float(j.settings["fps"]) for j in jobs)
+        # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
+        key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
+        dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
+        if not digests.current(dialogue, key):
+            usd_format.write_dialogue(dialogue, usd_lines, fps)
+            digests.made(dialogue, key)
+        if options.flat_timeline and not digests.current(flat, key):
+            usd_format.write_flat_dialogue(dialogue, flat)
+            digests.made(flat, key)
+    write_head_clips(out, manifest, by_id, digests)
+    digests.save()
+    failed = manifest["summary"]["failed"]
+    failed_now = sum(e["status"] == "failed" for e in results.values())  # every failed line was tried this run
+    return {**manifest, "run": {"baked": len(jobs) - skipped - failed_now,
+                                "skipped": skipped, "failed": failed, "total": len(jobs)}}

@@ -1,0 +1,147 @@
+"""Where the lines bake: in this process, on a pool of worker processes (forkserver, one BLAS thread each) or
+on a Dask cluster. A worker receives the heads once and keeps them for every line it bakes."""
+from __future__ import annotations
+
+import multiprocessing
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+from typing import Callable
+
+from ..blas import BLAS_THREADS, limit_this_process
+from ..errors import AssetgenError, BatchError
+from ..head.context import HeadContext
+from ..line.export import export_line
+from ..line.options import ExportOptions
+from .outputs import head_layer_path, rig_key
+from .script import LineJob, lod_ratios
+
+CHUNK_LINES = 8  # lines per pool task, at most
+
+# A pool worker's heads: ProcessPoolExecutor hands a worker its state only through its initializer, so the
+# heads sent once per worker live here, read by the pool's task alone (``_bake_lines``)
+_POOL_HEADS: dict[str, HeadContext] = {}
+
+
+def _init_pool_worker(heads: dict[str, HeadContext]) -> None:
+    limit_this_process()  # a spawned worker may have started with more BLAS threads
+    _POOL_HEADS.update(heads)
+
+
+def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict[str, HeadContext]) -> dict:
+    """Bake one line in this process with its head from ``heads``; never raises for user errors."""
+    started = time.perf_counter()
+    s = job.settings
+    options = ExportOptions(formats=tuple(s["formats"]), basis=s["basis"], interpolation=s["interpolation"], fps=float(s["fps"]),
+                            backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
+                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=lod_ratios(job), solver=s["solver"])
+    try:
+        from ..speech.recorded import given_utterance
+
+        utterance = given_utterance(job.text, job.audio, job.timing, s["language"])  # None: synthesized from the text
+        report = export_line(job.text, heads[job.head], out / "lines" / job.id, job.id, options,
+                             head_layer=head_layers.get(rig_key(job)), utterance=utterance, gamma=s["gamma"],
+                             head_buffer=head_layer_path(out, job).with_suffix(".bin"))
+        relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()}
+        solve = {"max_abs_accel": max(r["max_abs_accel"] for r in report["solve"]),
+                 "policies": sorted({r["policy_applied"] for r in report["solve"]})}
+        entry = {"id": job.id, "status": "baked", "hash": job.hash, "outputs": relative, "duration": report["duration"],
+                 "solve": solve, "error": None, "seconds": time.perf_counter() - started}
+        if report["warnings"]:  # a take that clips, an alignment in doubt: said per line, not only in its report
+            entry["warnings"] = [f"line '{job.id}': {w}" for w in report["warnings"]]
+        return entry
+    except Exception as error:  # a bug must not sink the other lines either; it is named as one
+        message = str(error) if isinstance(error, AssetgenError) else f"internal error ({type(error).__name__}: {error}); please report it"
+        return failed_entry(job, message, time.perf_counter() - started)
+
+
+def failed_entry(job: LineJob, message: str, seconds: float) -> dict:
+    return {"id": job.id, "status": "failed", "hash": job.hash, "outputs": {}, "duration": None, "solve": None,
+            "error": message, "seconds": seconds}
+
+
+def _pool_context():
+    """Workers fork from a server that imported the pipeline once ("forkserver"), or start afresh ("spawn"
+    where there is no forkserver). Never a plain fork of this process: its BLAS thread pool is not safe
+    to reuse in a child."""
+    return multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+
+
+def warm_workers() -> None:
+    """Start the fork server now, with one BLAS thread and the pipeline imported (about a second), so
+    the pool's workers start at once when the lines are ready. Two workers that each kept 2 BLAS threads
+    oversubscribed the cores and were slower than one."""
+    if _pool_context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: "1" for k in BLAS_THREADS})
+    try:
+        multiprocessing.set_forkserver_preload(["assetgen.line.export"])
+        forkserver.ensure_running()
+    finally:
+        _restore(saved)
+
+
+def _restore(saved: dict[str, str | None]) -> None:
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
+
+
+def run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
+                 heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
+    warm_workers()  # a no-op when ``bake`` started it already
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: "1" for k in BLAS_THREADS})  # for spawned workers
+    try:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_init_pool_worker,
+                                 initargs=(heads,)) as pool:
+            # a few lines per task: one round trip per line cost the parent as much CPU as a worker
+            size = max(1, min(CHUNK_LINES, len(pending) // (4 * workers)))
+            futures = [pool.submit(_bake_lines, pending[k:k + size], out, head_layers) for k in range(0, len(pending), size)]
+            done = 0
+            for future in as_completed(futures):
+                for entry in future.result():
+                    done += 1
+                    record(entry, done)
+    finally:
+        _restore(saved)
+
+
+def _bake_lines(jobs: list[LineJob], out: Path, head_layers: dict[str, Path]) -> list[dict]:
+    return [bake_line(job, out, head_layers, _POOL_HEADS) for job in jobs]
+
+
+def _bake_with_heads(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict[str, HeadContext]) -> dict:
+    """A Dask task: the heads arrive once per worker (scattered), not once per line."""
+    limit_this_process()  # a Dask worker may have started with more BLAS threads
+    return bake_line(job, out, head_layers, heads)
+
+
+def run_on_dask(address: str, timeout: float, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
+                 heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
+    """Bake on a Dask cluster. Workers write into ``out`` themselves, so they must see it at the same path
+    (one machine, or shared storage); every write is still atomic."""
+    try:
+        from distributed import Client
+        from distributed import as_completed as dask_completed
+    except ImportError:
+        raise BatchError("--scheduler needs Dask's distributed package; pip install 'assetgen[dask]'") from None
+    try:
+        client = Client(address, timeout=timeout)
+    except (OSError, TimeoutError) as error:
+        raise BatchError(f"cannot reach the Dask scheduler at {address} ({error}); start one with "
+                         "`dask scheduler` (and `dask worker ADDRESS`), or bake without --scheduler") from None
+    with client:
+        shipped = client.scatter(heads, broadcast=True)  # each head's basis once per worker
+        futures = [client.submit(_bake_with_heads, job, out, head_layers, shipped, key=f"assetgen-line-{job.id}-{job.hash}",
+                                 pure=False) for job in pending]
+        for done, future in enumerate(dask_completed(futures), 1):
+            record(future.result(), done)
+
+
