@@ -96,6 +96,11 @@ def glb(text: bytes, blob: bytes) -> bytes:
                      struct.pack("<II", len(blob), BIN_CHUNK), blob])
 
 
+def sidecar(path: Path) -> Path:
+    """Where a .gltf's binary part lies: ``NAME.bin`` beside it."""
+    return path.with_suffix(".bin")
+
+
 def gltf_text(doc: dict) -> bytes:
     """A .gltf's JSON text, as assetgen writes it (one-space indent, no NaN)."""
     return json.dumps(doc, indent=1, allow_nan=False).encode()
@@ -108,7 +113,7 @@ def write(doc: dict, blob: bytes, path: Path, extra_buffers: list[dict] = ()) ->
     if packed(path):
         doc = {**doc, "buffers": [{"byteLength": len(blob)}] + extra_buffers}
         return write_bytes(path, glb(orjson.dumps(doc), blob))  # orjson: a tenth of json's time; the head's part is most of it
-    bin_path = path.with_suffix(".bin")
+    bin_path = sidecar(path)
     write_bytes(bin_path, blob)
     doc = {**doc, "buffers": [{"byteLength": len(blob), "uri": bin_path.name}] + extra_buffers}
     return write_bytes(path, gltf_text(doc))

@@ -161,7 +161,7 @@ def save(gltf: pygltflib.GLTF2, builder: "_Builder", path: Path) -> Path:
         with atomic_path(path) as temp:
             gltf.save_binary(str(temp))
         return path
-    bin_path = path.with_suffix(".bin")
+    bin_path = container.sidecar(path)
     gltf.buffers[0].uri = bin_path.name
     write_bytes(bin_path, blob)
     with atomic_path(path) as temp:

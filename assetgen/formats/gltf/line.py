@@ -72,7 +72,7 @@ def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: 
     index = 1 + len(extra_buffers)
     for view in doc["bufferViews"][head_views:]:
         view["buffer"], view["byteOffset"] = index, view["byteOffset"] - head_size
-    bin_path = path.with_suffix(".bin")
+    bin_path = container.sidecar(path)
     write_bytes(bin_path, own)
     shared = Path(os.path.relpath(head_buffer, path.parent)).as_posix()
     doc = {**doc, "buffers": [{"byteLength": len(head), "uri": shared}] + list(extra_buffers) + [{"byteLength": len(own), "uri": bin_path.name}]}

@@ -79,9 +79,9 @@ def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
     """What would make a line layer play wrong, checked on the layer alone (no composition, well under 1 ms):
     the weights finite and in [0, 1], one per shape; the layer's animation holding one name per channel and a
     sample per frame of them, as long as the names; the referenced head there."""
-    # Apart from validate's USD rules on purpose: they open and compose a stage and read each sample back through
-    # Usd attributes (about 4 ms a line); this reads the weights still in memory and the layer's specs (about
-    # 0.2 ms), which every line of a bake can afford.
+    # Apart from validate's USD rules on purpose: those open and compose a stage and read every sample back
+    # through Usd attributes, some 20 times slower (3-4 ms a line against 0.15-0.2 ms); this reads the weights
+    # still in memory and the layer's specs, which every line of a bake can afford.
     problems = []
     frames, channels = weights.shape
     if not np.all(np.isfinite(weights)) or weights.min(initial=0) < 0 or weights.max(initial=0) > 1:
