@@ -1,0 +1,114 @@
+"""ID.report.json as one model: export writes it, LineReport reads it back to the same bytes, and the schema
+names the field of a report that is missing or mistyped."""
+import dataclasses
+import json
+
+import numpy as np
+import orjson
+import pytest
+from conftest import REPO
+
+from assetgen.errors import SchemaError
+from assetgen.head.visemes import VISEMES
+from assetgen.line.export import export_line
+from assetgen.line.options import ExportOptions
+from assetgen.line.report import LineReport
+from assetgen.resources import schema
+from assetgen.speech.model import Phone
+from assetgen.targets.keys import KeyOptions, animation_time, key_time, utterance_time
+
+HEAD = REPO / "sample_heads" / "mara.glb"
+
+
+VISEMES_LINE = dict(formats=("glb",), lods=(1.0, 0.5))
+PCS_LINE = dict(formats=("usda",), basis="pcs", rate=1.5)
+
+
+@pytest.fixture(scope="module", params=[VISEMES_LINE, PCS_LINE], ids=["visemes-lods", "pcs-rate"])
+def exported(request, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    returned = export_line("Hola, mamá.", HEAD, out, "hola", ExportOptions(**request.param))
+    return out / "hola.report.json", returned
+
+
+def edited(tmp_path, exported, edit):
+    document = json.loads(exported[0].read_text(encoding="utf-8"))
+    edit(document)
+    path = tmp_path / "x.report.json"
+    path.write_text(json.dumps(document), encoding="utf-8")  # json writes NaN where orjson would not
+    return path
+
+
+def test_a_report_reads_back_to_the_same_bytes(exported):
+    path, returned = exported
+    report = LineReport.read(path)
+    assert report.to_json() == path.read_bytes()
+    assert returned == json.loads(path.read_bytes())  # export_line returns the document it wrote
+    assert report.components[0].targets.shape[1] == 5 and len(report.solve) == len(report.components)
+
+
+def test_every_field_round_trips_avatars_alignments_and_warnings_included(exported):
+    document = json.loads(exported[0].read_bytes())
+    document |= {"audio_source": "take.flac (FLAC PCM_24, 48000 Hz, 1 channel)", "warnings": ["the take clips at 1.2 s"],
+                 "alignment": {"confidence": 0.97, "cost": 1.9108, "low_confidence": False},
+                 "usd_avatar": {"asset": "avatar.usda", "prim": "/Avatar", "meshes": ["Geo/Head"], "skeletons": ["Rig"]}}
+    assert LineReport.from_dict(document).to_json() == orjson.dumps(document) + b"\n"
+
+
+def test_the_schema_and_the_model_name_the_same_fields():
+    document = schema("line_report")
+    fields = [f.name for f in dataclasses.fields(LineReport)]
+    assert document["required"] == fields[:4] + ["phones_clock"] + fields[4:]  # the file's order
+    assert tuple(document["$defs"]["viseme"]["enum"]) == VISEMES
+    assert document["$defs"]["component"]["properties"]["targets"]["items"]["required"] == ["time", "value", "weight", "lo", "hi"]
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda d: d.pop("rate"), r"x\.report\.json: /rate: is missing"),
+    (lambda d: d["components"][1].pop("knots"), r"x\.report\.json: /components/1/knots: is missing"),
+    (lambda d: d["components"][0]["targets"][2].pop("hi"), r"/components/0/targets/2/hi: is missing"),
+    (lambda d: d.update(duration="long"), r"x\.report\.json: /duration: 'long' is not of type 'number'"),
+    (lambda d: d["phones"][0].update(viseme="Q"), r"/phones/0/viseme: 'Q' is not one of \['Neutral'"),
+    (lambda d: d["solve"][0].update(kkt="small"), r"/solve/0/kkt: 'small' is not of type 'object'"),
+    (lambda d: d.update(basis="both"), r"/basis: 'both' is not one of \['visemes', 'pcs'\]"),
+    (lambda d: d.update(extra=1), r"x\.report\.json: /: Additional properties are not allowed \('extra' was unexpected\)"),
+    (lambda d: d["components"][0]["knots"].pop(), r"/components/0: \d+ knots for \d+ coefficients \(a cubic needs 4 more knots\)"),
+    (lambda d: d["components"][0]["coefficients"].__setitem__(3, float("nan")), r"/components/0/coefficients: is not a list of finite numbers"),
+    (lambda d: d["normalisation"]["rest"].pop(), r"x\.report\.json: /normalisation: rest has \d+ values but scale \d+"),
+    (lambda d: d["solve"].pop(), r"x\.report\.json: /solve: has \d+ solve reports for \d+ components"),
+])
+def test_a_broken_report_is_refused_naming_the_file_and_the_field(tmp_path, exported, edit, message):
+    with pytest.raises(SchemaError, match=message):
+        LineReport.read(edited(tmp_path, exported, edit))
+
+
+@pytest.mark.parametrize("exported", [VISEMES_LINE], ids=["visemes-lods"], indirect=True)
+def test_the_visemes_basis_needs_its_channels_and_their_shape(tmp_path, exported):
+    with pytest.raises(SchemaError, match=r"/viseme_channels: is null, but a line of the visemes basis"):
+        LineReport.read(edited(tmp_path, exported, lambda d: d.update(viseme_channels=None)))
+    with pytest.raises(SchemaError, match=r"/viseme_channels/coefficients: holds \(13, \d+\) values for 14 visemes"):
+        LineReport.read(edited(tmp_path, exported, lambda d: d["viseme_channels"]["coefficients"].pop()))
+
+
+def test_a_file_that_is_not_json_or_not_there(tmp_path):
+    (tmp_path / "bad.report.json").write_text("{oops", encoding="utf-8")
+    with pytest.raises(SchemaError, match=r"bad\.report\.json: line 1 column 2: invalid JSON"):
+        LineReport.read(tmp_path / "bad.report.json")
+    with pytest.raises(FileNotFoundError):
+        LineReport.read(tmp_path / "none.report.json")
+
+
+def test_one_clock_for_phones_keys_and_audio():
+    lead = KeyOptions().lead_s
+    assert animation_time(0.0, 2.0) == lead / 2.0  # where the sound starts in a line at twice the rate
+    times = np.array([0.0, 0.3, 1.25])
+    assert np.allclose(utterance_time(animation_time(times, 0.7), 0.7), times)
+    assert key_time(Phone("a", 0.2, 0.4)) == pytest.approx(0.3)  # a vowel: its centre
+    assert key_time(Phone("p", 0.2, 0.4)) == pytest.approx(0.26)  # a stop: its closure
+
+
+def test_report_phones_and_targets_share_the_clock(exported):
+    report = LineReport.read(exported[0])
+    first = report.phones[0]
+    assert first.start == round(animation_time(0.0, report.rate), 6)  # the lead rest, at the line's rate
+    assert report.phones[-1].end == pytest.approx(report.duration - KeyOptions().lead_s / report.rate)
