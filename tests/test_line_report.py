@@ -3,6 +3,7 @@ names the field of a report that is missing or mistyped."""
 import dataclasses
 import json
 
+import jsonschema
 import numpy as np
 import orjson
 import pytest
@@ -43,6 +44,7 @@ def test_a_report_reads_back_to_the_same_bytes(exported):
     path, returned = exported
     report = LineReport.read(path)
     assert report.to_json() == path.read_bytes()
+    assert LineReport.from_json(report.to_json()).to_json() == path.read_bytes()
     assert returned == json.loads(path.read_bytes())  # export_line returns the document it wrote
     assert report.components[0].targets.shape[1] == 5 and len(report.solve) == len(report.components)
 
@@ -57,6 +59,7 @@ def test_every_field_round_trips_avatars_alignments_and_warnings_included(export
 
 def test_the_schema_and_the_model_name_the_same_fields():
     document = schema("line_report")
+    jsonschema.Draft202012Validator.check_schema(document)
     fields = [f.name for f in dataclasses.fields(LineReport)]
     assert document["required"] == fields[:4] + ["phones_clock"] + fields[4:]  # the file's order
     assert tuple(document["$defs"]["viseme"]["enum"]) == VISEMES
@@ -94,6 +97,8 @@ def test_a_file_that_is_not_json_or_not_there(tmp_path):
     (tmp_path / "bad.report.json").write_text("{oops", encoding="utf-8")
     with pytest.raises(SchemaError, match=r"bad\.report\.json: line 1 column 2: invalid JSON"):
         LineReport.read(tmp_path / "bad.report.json")
+    with pytest.raises(SchemaError, match=r"x\.report\.json: byte 0: not UTF-8 text"):
+        LineReport.from_json(b"\xff{}", "x.report.json")
     with pytest.raises(FileNotFoundError):
         LineReport.read(tmp_path / "none.report.json")
 

@@ -78,7 +78,7 @@ class ReportPhone:
     viseme: str
 
     @classmethod
-    def of(cls, phone: dict, rate: float) -> "ReportPhone":
+    def of(cls, phone: dict, rate: float) -> ReportPhone:
         """A phone of ``targets.keys.utterance_json`` (utterance clock, to the microsecond) on the animation's clock."""
         return cls(phone["ipa"], round(animation_time(phone["start"], rate), 6), round(animation_time(phone["end"], rate), 6),
                    phone["stressed"], phone["viseme"])
@@ -119,13 +119,13 @@ class ReportComponent:
         object.__setattr__(self, "targets", targets)
 
     @classmethod
-    def of(cls, trajectory: Trajectory, component: "Component") -> "ReportComponent":
+    def of(cls, trajectory: Trajectory, component: Component) -> ReportComponent:
         """A solved PC and the targets it was solved for."""
         return cls(trajectory.knots, trajectory.coefficients, trajectory.report.gamma_used,
                    np.column_stack([component.times, component.values, component.weights, component.lo, component.hi]))
 
     @classmethod
-    def from_dict(cls, part: dict) -> "ReportComponent":
+    def from_dict(cls, part: dict) -> ReportComponent:
         return cls(part["knots"], part["coefficients"], part["gamma_used"],
                    [[target[k] for k in TARGET_FIELDS] for target in part["targets"]])
 
@@ -169,14 +169,14 @@ class VisemeChannels:
         object.__setattr__(self, "coefficients", coefficients)
 
     @classmethod
-    def of(cls, channels: "ChannelSolution | None") -> "VisemeChannels | None":
+    def of(cls, channels: ChannelSolution | None) -> VisemeChannels | None:
         """The joint solve's channels; None for a line solved per PC (the ``pcs`` basis)."""
         if channels is None:
             return None
         return cls(channels.knots, VISEMES[1:], channels.control.T, channels.policy, channels.gamma_scale)
 
     @classmethod
-    def from_dict(cls, part: dict) -> "VisemeChannels":
+    def from_dict(cls, part: dict) -> VisemeChannels:
         return cls(part["knots"], part["visemes"], part["coefficients"], part["policy"], part["gamma_scale"], part["note"])
 
     def to_dict(self) -> dict:
@@ -201,7 +201,7 @@ class Normalisation:
     def __post_init__(self) -> None:
         rest, scale = _floats(self.rest, 1, "rest"), _floats(self.scale, 1, "scale")
         if len(rest) != len(scale):
-            raise _bad(f"{len(scale)} values for the {len(rest)} of rest", "scale")
+            raise _bad(f"rest has {len(rest)} values but scale {len(scale)}")
         object.__setattr__(self, "rest", rest)
         object.__setattr__(self, "scale", scale)
 
@@ -229,7 +229,7 @@ class ReportAvatar:
     skeletons: tuple[str, ...]
 
     @classmethod
-    def of(cls, avatar: "AvatarRig | None") -> "ReportAvatar | None":
+    def of(cls, avatar: AvatarRig | None) -> ReportAvatar | None:
         return None if avatar is None else cls(str(avatar.asset), avatar.prim, tuple(avatar.meshes), tuple(avatar.skeletons))
 
     def to_dict(self) -> dict:
@@ -244,7 +244,7 @@ class ReportOutput:
     sha256: str
 
     @classmethod
-    def of(cls, path: Path) -> "ReportOutput":
+    def of(cls, path: Path) -> ReportOutput:
         return cls(path.name, hashlib.sha256(path.read_bytes()).hexdigest())
 
     def to_dict(self) -> dict:
@@ -383,7 +383,7 @@ class LineReport:
         return write_bytes(path, self.to_json())
 
     @classmethod
-    def from_dict(cls, document: object, source: Path | str = "report") -> "LineReport":
+    def from_dict(cls, document: object, source: Path | str = "report") -> LineReport:
         """Check a parsed report against ``schemas/line_report.schema.json`` and build the model.
 
         Raises
@@ -419,7 +419,24 @@ class LineReport:
             weights_clipped=d["weights_clipped"], outputs={fmt: ReportOutput(**o) for fmt, o in d["outputs"].items()}))
 
     @classmethod
-    def read(cls, path: Path | str) -> "LineReport":
+    def from_json(cls, data: bytes | str, source: Path | str = "report") -> LineReport:
+        """Parse the bytes ``to_json`` gives (or text) and check them as ``from_dict`` does.
+
+        Raises
+        ------
+        SchemaError
+            Not UTF-8 JSON, or not a line report: ``SOURCE: /json/pointer: what is wrong``.
+        """
+        try:
+            document = json.loads(data.decode("utf-8") if isinstance(data, bytes) else data)
+        except UnicodeDecodeError as error:
+            raise SchemaError(f"{source}: byte {error.start}: not UTF-8 text ({error.reason})") from None
+        except json.JSONDecodeError as error:
+            raise SchemaError(f"{source}: line {error.lineno} column {error.colno}: invalid JSON ({error.msg})") from None
+        return cls.from_dict(document, source)
+
+    @classmethod
+    def read(cls, path: Path | str) -> LineReport:
         """Read and check ``ID.report.json``.
 
         Raises
@@ -430,10 +447,4 @@ class LineReport:
             It is not UTF-8 JSON, or not a line report: ``FILE: /json/pointer: what is wrong``.
         """
         path = Path(path)
-        try:
-            document = json.loads(path.read_text(encoding="utf-8"))
-        except UnicodeDecodeError as error:
-            raise SchemaError(f"{path}: byte {error.start}: not UTF-8 text ({error.reason})") from None
-        except json.JSONDecodeError as error:
-            raise SchemaError(f"{path}: line {error.lineno} column {error.colno}: invalid JSON ({error.msg})") from None
-        return cls.from_dict(document, path)
+        return cls.from_json(path.read_bytes(), path)
