@@ -109,7 +109,7 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
         utterance = synthesize(SENTENCES[k % len(SENTENCES)], "rules", "es-MX", 1.0)
         targets, channels = solve_utterance_channels(utterance, PhonemeMap.load("es-MX"), context.basis, preset, "f")
         trajectories = channels.trajectories
-        curves = line_curves(trajectories, context.head, context.basis, context.bound, targets, CurveOptions(), channels)
+        curves = line_curves(trajectories, context, targets, CurveOptions(), channels)
         report = {"components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist()} for t in trajectories]}
         started = time.perf_counter()
         gltf_line.write_line(curves.rig, curves, "f", folder / "floor.glb")

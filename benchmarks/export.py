@@ -24,6 +24,7 @@ from assetgen.formats.usd import head as usd_head
 from assetgen.formats.usd import line as usd_line
 from assetgen.head.basis import compute_basis
 from assetgen.head.binding import resolve_binding
+from assetgen.head.context import HeadContext
 from assetgen.head.model import BlendShape, HeadRig
 from assetgen.line.curves import CurveOptions, line_curves
 from assetgen.speech import synthesize
@@ -95,7 +96,7 @@ def main() -> None:
         out = Path(tmp)
         for label, head in (("sample_head", sample), ("head_25k", big_head(sample))):
             bound, basis, targets, channels = solved(head)
-            curves = line_curves(channels.trajectories, head, basis, bound, targets, CurveOptions(basis="visemes"), channels)
+            curves = line_curves(channels.trajectories, HeadContext(head, bound, basis), targets, CurveOptions(basis="visemes"), channels)
             head_layer = out / f"{label}.head.usdc"
 
             def write_head_layer():

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import io
 import json
 import random
 import re
@@ -27,9 +26,10 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from assetgen.head.model import BlendShape, Inbetween  # noqa: E402
 from conftest import OCULUS_SHAPES, REPO, SAMPLE_SHAPES, tiny_head  # noqa: E402
 from gltf_builder import Doc  # noqa: E402
+
+from assetgen.head.model import BlendShape, Inbetween  # noqa: E402
 
 TEXT = "Hola, mamá."
 ROCKETBOX = [f"h_expressions.{n}_h" for n in ("AE_AA", "AO_a", "Ax_E", "TD_I", "UH_OO", "UW_U", "FV", "S", "SH_CH", "MPB_Up",
@@ -133,8 +133,8 @@ def _wav(path: Path, seconds: float = 0.8, rate: int = 16000) -> Path:
 
 def fixtures(folder: Path) -> dict[str, Path]:
     """Every input kind the fuzzer mutates, written into ``folder``: kind → path."""
-    from assetgen.formats.gltf import head as gltf
     from assetgen.formats import obj
+    from assetgen.formats.gltf import head as gltf
     from assetgen.formats.usd import head as usd
 
     folder.mkdir(parents=True, exist_ok=True)
@@ -478,8 +478,8 @@ def _alarm(signum, frame):
 def entry(kind: str, path: Path, out: Path) -> None:
     """The library call that reads this kind of input, as the CLI would make it."""
     if kind in ("glb", "avatar", "meshopt", "gltf", "usda", "obj"):
-        from assetgen.line.options import ExportOptions
         from assetgen.line.export import export_line
+        from assetgen.line.options import ExportOptions
 
         formats = ("glb", "usda") if kind == "usda" else ("glb",)
         export_line(TEXT, path, out, "line", ExportOptions(formats=formats))

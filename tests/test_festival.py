@@ -19,14 +19,14 @@ from assetgen.errors import SpeechError
 from assetgen.head.visemes import VISEMES
 from assetgen.resources import data_dir
 from assetgen.speech.festival import (
-
-pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-fast` leaves it out
     PHONE_SETS,
     FestivalOptions,
     FestivalServer,
     _Connection,
     synthesize,
 )
+
+pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-fast` leaves it out
 
 LINE = "Hello, how are you?"
 

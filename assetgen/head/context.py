@@ -11,7 +11,7 @@ from pathlib import Path
 from ..blas import single_threaded
 from ..formats import read_head
 from ..formats.usd import avatar as usd_avatar
-from ..line.curves import pcs_rig, recipe_shapes
+from ..line.curves import VisemeFit, build_pcs_rig, recipe_shapes
 from .basis import BasisOptions, compute_basis
 from .binding import require_complete, resolve_binding
 
@@ -27,7 +27,17 @@ class HeadContext:
 
     def rig(self, basis_kind: str):
         """The rig the channels drive: the head itself, or its ±PC rig."""
-        return pcs_rig(self.head, self.basis) if basis_kind == "pcs" else self.head
+        return self.pcs_rig if basis_kind == "pcs" else self.head
+
+    @cached_property
+    def pcs_rig(self):
+        """The ±PC rig (``line.curves.build_pcs_rig``), built once: every line shares the object."""
+        return build_pcs_rig(self.head, self.basis)
+
+    @cached_property
+    def viseme_fit(self) -> VisemeFit:
+        """What turns solved viseme channels into this head's shape weights, built once."""
+        return VisemeFit.build(self.head, self.basis, self.bound)
 
     def lods(self, basis_kind: str, ratios: tuple[float, ...]) -> tuple:
         """The levels of detail of that rig (``lod.Lod``), built once per head; () for no ratios."""

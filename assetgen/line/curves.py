@@ -126,24 +126,12 @@ def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.nd
     return targets.to_pc(u)
 
 
-_PCS_RIGS: dict[tuple[int, int], tuple[HeadRig, Basis, HeadRig]] = {}
-
-
-def pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
+def build_pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
     """The head as mean + E·b_rest with two shapes per PC (±κ s_j e_j): the exact, clamp-safe basis.
 
-    It depends on the head and its basis only, so every line of a head shares it (one USD head layer,
-    and the same object, so the writers' per-head caches hold).
+    It depends on the head and its basis only: ``HeadContext.pcs_rig`` builds it once per head, so every
+    line shares one object (one USD head layer, and the writers' per-head caches hold).
     """
-    cached = _PCS_RIGS.get((id(head), id(basis)))
-    if cached is None or cached[0] is not head or cached[1] is not basis:
-        if len(_PCS_RIGS) >= 8:
-            _PCS_RIGS.clear()
-        cached = _PCS_RIGS[(id(head), id(basis))] = (head, basis, _build_pcs_rig(head, basis))
-    return cached[2]
-
-
-def _build_pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
     rest, scale = normalisation(basis)
     base = basis.reconstruct(rest)
     shapes = []
@@ -154,7 +142,7 @@ def _build_pcs_rig(head: HeadRig, basis: Basis) -> HeadRig:
                    meters_per_unit=head.meters_per_unit, up_axis=head.up_axis, source=head.source, mesh_name=head.mesh_name)
 
 
-def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: LineTargets, fps: float) -> Curves:
+def _pcs(trajectories: list[Trajectory], rig: HeadRig, fps: float) -> Curves:
     knots = trajectories[0].knots  # a line's components share one knot vector
     control = np.stack([tr.coefficients for tr in trajectories], axis=1) / PCS_HEADROOM  # (n, K) of u_j / κ
     # the control points split by sign: pc_pos = Σ max(X, 0) B, pc_neg = Σ max(−X, 0) B. Both are cubic
@@ -164,7 +152,6 @@ def _pcs(trajectories: list[Trajectory], head: HeadRig, basis: Basis, targets: L
     raw = evaluate(knots, split, times)
     slopes = derivative(knots, split, times)
     clipped = float(max(raw.max(initial=0.0) - 1.0, 0.0))
-    rig = pcs_rig(head, basis)
     return Curves(tuple(rig.shape_names), times, np.clip(raw, 0.0, 1.0), slopes, slopes.copy(), rig, 0.0, clipped)
 
 
@@ -180,8 +167,9 @@ def recipe_shapes(head: HeadRig, bound: BoundVisemes) -> list[str]:
 
 
 @dataclass(frozen=True)
-class _VisemeFit:
-    """What turning a head's solved viseme channels into shape weights needs, once per head, binding and basis."""
+class VisemeFit:
+    """What turning a head's solved viseme channels into shape weights needs: ``HeadContext.viseme_fit``
+    builds it once per head, binding and basis."""
 
     names: list[str]  # the shapes the recipes use, in the head's order
     p: np.ndarray  # (K, S) PC coordinates of each shape's deltas
@@ -195,7 +183,7 @@ class _VisemeFit:
     still: float
 
     @staticmethod
-    def build(head: HeadRig, basis: Basis, bound: BoundVisemes) -> "_VisemeFit":
+    def build(head: HeadRig, basis: Basis, bound: BoundVisemes) -> "VisemeFit":
         names = recipe_shapes(head, bound)
         p = _shape_coords(head, basis, names)
         b_base = basis.eigenvectors.reshape(basis.components, -1) @ (head.points - basis.mean).ravel()
@@ -207,7 +195,7 @@ class _VisemeFit:
         deltas = np.stack([head.shape(nm).dense(n)[moving].ravel() for nm in names]).reshape(len(names), -1)
         offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen])
         still = float(np.linalg.norm(head.points[~moving] - basis.mean[~moving], axis=1).max(initial=0.0))
-        return _VisemeFit(names, p, b_base, recipes[0], (recipes[1:] - recipes[0]).T, _Columns.of(offsets),
+        return VisemeFit(names, p, b_base, recipes[0], (recipes[1:] - recipes[0]).T, _Columns.of(offsets),
                           _Columns.of(eigen), still)
 
 
@@ -230,19 +218,6 @@ class _Columns:
         a[np.abs(a) < 1e-9 * largest] = 0.0
         wide = tuple(np.ascontiguousarray(a[:, k::3]) for k in range(3))
         return _Columns(tuple(w.astype(np.float32) for w in wide), wide, largest)
-
-
-_FITS: dict[tuple[int, int, int], tuple[object, object, object, _VisemeFit]] = {}
-
-
-def _viseme_fit(head: HeadRig, basis: Basis, bound: BoundVisemes) -> _VisemeFit:
-    key = (id(head), id(basis), id(bound))
-    cached = _FITS.get(key)
-    if cached is None or cached[0] is not head or cached[1] is not basis or cached[2] is not bound:
-        if len(_FITS) > 8:
-            _FITS.clear()
-        cached = _FITS[key] = (head, basis, bound, _VisemeFit.build(head, basis, bound))
-    return cached[3]
 
 
 def _largest_distance(left: np.ndarray, columns: _Columns, resolution: float) -> float:
@@ -276,9 +251,7 @@ def _metres(value: float, head: HeadRig) -> float:
     return round(value * head.meters_per_unit, 9)
 
 
-def _visemes(solution: ChannelSolution, head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
-             fps: float) -> Curves:
-    fit = _viseme_fit(head, basis, bound)
+def _visemes(solution: ChannelSolution, head: HeadRig, fit: VisemeFit, targets: LineTargets, fps: float) -> Curves:
     # each shape weight's control points: Neutral's recipe plus the channels' blend (a partition of unity)
     control = fit.neutral + solution.control @ fit.blend.T
     times = key_times(solution.knots, fps)
@@ -294,13 +267,17 @@ def _visemes(solution: ChannelSolution, head: HeadRig, basis: Basis, bound: Boun
     return Curves(tuple(fit.names), times, weights, slopes, slopes.copy(), head, deviation, clipped, inside)
 
 
-def line_curves(trajectories: list[Trajectory], head: HeadRig, basis: Basis, bound: BoundVisemes, targets: LineTargets,
-                options: CurveOptions = CurveOptions(), channels: ChannelSolution | None = None) -> Curves:
-    """Channel weights for a solved line in the chosen basis (``visemes`` needs the joint solve's ``channels``)."""
+def line_curves(trajectories: list[Trajectory], context, targets: LineTargets, options: CurveOptions = CurveOptions(),
+                channels: ChannelSolution | None = None) -> Curves:
+    """Channel weights for a solved line in the chosen basis (``visemes`` needs the joint solve's ``channels``).
+
+    ``context`` is the line's ``head.context.HeadContext``: the head, its binding and basis, and what is
+    built from them once per head (the ±PC rig, the viseme fit).
+    """
     if options.basis == "pcs":
-        return _pcs(trajectories, head, basis, targets, options.fps)
+        return _pcs(trajectories, context.pcs_rig, options.fps)
     if options.basis == "visemes":
         if channels is None:
             raise ExportError("the visemes basis needs the line's solved channels (trajectory.joint.solve_channels)")
-        return _visemes(channels, head, basis, bound, targets, options.fps)
+        return _visemes(channels, context.head, context.viseme_fit, targets, options.fps)
     raise ExportError(f"unknown curve basis {options.basis!r}; use visemes or pcs")

@@ -23,7 +23,15 @@ from ..trajectory.joint import solve_channels
 from ..trajectory.solve import SolveOptions, solve_line
 from .curves import CurveOptions, line_curves, resampled
 from .options import ExportOptions, check_options
-from .report import LineReport, Normalisation, ReportAvatar, ReportComponent, ReportOutput, ReportPhone, VisemeChannels
+from .report import (
+    LineReport,
+    Normalisation,
+    ReportAvatar,
+    ReportComponent,
+    ReportOutput,
+    ReportPhone,
+    VisemeChannels,
+)
 
 
 def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, rate: float,
@@ -78,7 +86,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     check_options(options)
     out_dir = Path(out_dir)
     context = head if isinstance(head, HeadContext) else prepare_head(head, options.binding, options.mesh)
-    head, bound, basis = context.head, context.bound, context.basis
+    head, basis = context.head, context.basis
     preset = ConstraintPreset.load(options.style)
     if utterance is None:
         utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
@@ -86,7 +94,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
     targets, trajectories, channels = solve_for_basis(options.basis, utterance, phoneme_map, basis, preset, line_id, rate,
                                                       options.on_infeasible, gamma, options.solver)
-    curves = line_curves(trajectories, head, basis, bound, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
+    curves = line_curves(trajectories, context, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
     if options.interpolation == "linear":
         curves = resampled(curves, options.fps)
 

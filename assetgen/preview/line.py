@@ -250,7 +250,7 @@ def animate(line: ReportLine, context: HeadContext, setting: Setting = Setting()
     channel curves on the report's phones, so ``Setting(line style, 1)`` reproduces the report.
     ``fps``: the curves' frame keys (the curves are exact B-splines whatever it is).
     """
-    head, bound, basis = context.head, context.bound, context.basis
+    basis = context.basis
     if setting.style is None:
         targets = LineTargets(0.0, line.duration_s, _identify(line, context), line.components, line.rest, line.scale)
         trajectories, channels = line.trajectories, line.solved_channels
@@ -262,7 +262,7 @@ def animate(line: ReportLine, context: HeadContext, setting: Setting = Setting()
         targets, solved, channels = solve_for_basis(line.basis, utterance, phoneme_map, basis, preset, line.id, rate=line.rate * setting.rate)
         trajectories = tuple(solved)
         key_times = line.key_times(setting.rate)
-    curves = line_curves(list(trajectories), head, basis, bound, targets, CurveOptions(basis=line.basis, fps=fps), channels)
+    curves = line_curves(list(trajectories), context, targets, CurveOptions(basis=line.basis, fps=fps), channels)
     n = len(curves.rig.points)
     deltas = np.stack([curves.rig.shape(name).dense(n) for name in curves.channels]) if curves.channels else np.zeros((0, n, 3))
     return Animation(setting.label(line.style), targets.end - targets.start, key_times, targets, trajectories, curves, deltas)
