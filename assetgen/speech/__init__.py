@@ -1,10 +1,12 @@
-"""Speech front end: dialogue text or recorded timing → timed phones (→ visemes in ``visemes_map``).
+"""Stage 2, speech: dialogue text or recorded timing → timed phones (→ viseme keys in ``targets.keys``).
 
 Backends share one call, ``synthesize(text, backend, language, rate)``:
 - ``rules`` (default): pure-Python Mexican-Spanish G2P and durations, no audio;
 - ``espeak``: eSpeak NG audio and phoneme timings (optional extra ``assetgen[speech]``);
 - ``festival``: a Festival server (the paper's component; English voices in Debian).
-Recorded dialogue comes in through ``timing_files.read_timing``.
+Recorded dialogue comes in through ``timing.read_timing`` (a timing file) or ``align`` (the recording aligned to
+its text), dispatched once by ``recorded.given_utterance``. May import: ``errors``, ``resources``, ``atomic``;
+nothing of the stages after it.
 """
 from __future__ import annotations
 
