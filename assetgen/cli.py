@@ -10,7 +10,7 @@ from pathlib import Path
 from . import __version__
 from .blas import one_blas_thread
 from .errors import AssetgenError
-from .formats import read_head
+from .formats import read_head, supported
 from .head.basis import BasisOptions, compute_basis
 from .head.binding import require_complete, resolve_binding
 from .head.summary import basis_report, head_report
@@ -263,7 +263,7 @@ def cmd_preview(args: argparse.Namespace) -> int:
 
 
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("head", type=Path, help="head file: .glb/.gltf, .usd/.usda/.usdc/.usdz, .obj, an OBJ folder or manifest")
+    parser.add_argument("head", type=Path, help=f"head file: {supported()}")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
     parser.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect from templates/visemes/)")
     parser.add_argument("--json", action="store_true", help="print JSON")

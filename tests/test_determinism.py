@@ -66,7 +66,7 @@ def test_export_bytes_do_not_depend_on_blas_threads(tmp_path, style):
         for k, text in enumerate(LINES[:6]):
             basis = "pcs" if k % 3 == 2 else "visemes"
             run(["export", text, "--head", str(REPO / "sample_heads" / "mara.glb"), "--out", str(out), "--id", f"l{k}",
-                 "--style", style, "--basis", basis, "--formats", "glb,usda"], threads=threads)
+                 "--style", style, "--basis", basis, "--formats", "glb,usda,usdz"], threads=threads)
         run(["basis", str(REPO / "sample_heads" / "mara.glb"), "--out", str(out / "mara.basis.npz")], threads=threads)
         outputs[threads] = files(out)
     assert len(outputs[1]) >= 6 * 4 and not differing(outputs[1], outputs[2])

@@ -12,7 +12,7 @@ from validators import assert_valid_gltf, usd_errors
 
 from assetgen.errors import ExportError
 from assetgen.formats import read_head
-from assetgen.formats.gltf.head import _Document
+from assetgen.formats.gltf.read import Document
 from assetgen.head.basis import compute_basis
 from assetgen.head.binding import resolve_binding
 from assetgen.line.export import export_line
@@ -64,7 +64,7 @@ def test_audio_sidecars_and_emitters(pcs_line):
     from assetgen.formats.audio import encode_mp3
 
     out, report = pcs_line
-    gltf = _Document(out / "hola.glb").gltf
+    gltf = Document(out / "hola.glb").gltf
     assert {"MSFT_audio_emitter", "KHR_audio_emitter"} <= set(gltf.extensionsUsed) and not gltf.extensionsRequired
     khr = gltf.extensions["KHR_audio_emitter"]
     assert khr["audio"] == [{"uri": "hola.mp3", "mimeType": "audio/mpeg"}]
@@ -89,7 +89,7 @@ def test_audio_sidecars_and_emitters(pcs_line):
 def test_gltf_cubicspline_keys_are_exact(pcs_line, sample):
     out, report = pcs_line
     head, basis = sample
-    doc = _Document(out / "hola.glb")
+    doc = Document(out / "hola.glb")
     sampler = doc.gltf.animations[0].samplers[0]
     assert sampler.interpolation == "CUBICSPLINE"
     times = doc.accessor(sampler.input)[:, 0]
@@ -139,7 +139,7 @@ def test_visemes_basis_weights(tmp_path, sample, interpolation):
     head, basis = sample
     report = export_line("mamá", HEAD, tmp_path, "mama", ExportOptions(formats=("glb",), style="emphasis", rate=0.5,
                                                                         interpolation=interpolation))
-    doc = _Document(tmp_path / "mama.glb")
+    doc = Document(tmp_path / "mama.glb")
     sampler = doc.gltf.animations[0].samplers[0]
     assert sampler.interpolation == {"linear": "LINEAR", "cubic": "CUBICSPLINE"}[interpolation]
     times = doc.accessor(sampler.input)[:, 0]
@@ -212,7 +212,7 @@ def test_threejs_plays_the_exported_line(tmp_path, basis):
     from test_validate import probe
 
     report = export_line(TEXT, HEAD, tmp_path, "hola", ExportOptions(formats=("glb",), basis=basis))
-    doc = _Document(tmp_path / "hola.glb")
+    doc = Document(tmp_path / "hola.glb")
     sampler = doc.gltf.animations[0].samplers[0]
     times = doc.accessor(sampler.input)[:, 0]
     probe_times = np.linspace(0.1, report["duration"] - 0.1, 5)

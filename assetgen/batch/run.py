@@ -11,7 +11,9 @@ from pathlib import Path
 from .. import __version__
 from ..blas import single_threaded
 from ..errors import AssetgenError, BatchError
-from ..formats.usd import head as usd_format
+from ..formats import USD_LINE_FORMATS
+from ..formats.usd import dialogue as usd_dialogue
+from ..formats.usd import head as usd_head
 from ..head.context import HeadContext, HeadSpec
 from ..progress import Progress
 from .hashing import Digests, head_digest, line_hash
@@ -111,12 +113,12 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     # one head layer (and one LOD chain, built here so the workers receive it) per head, basis and LODs
     for key, job in sorted({rig_key(j): j for j in pending}.items()):
         levels = heads[job.head].lods(job.settings["basis"], lod_ratios(job))
-        uses_usd = any(f in ("usda", "usdc", "usdz") for j in pending if rig_key(j) == key for f in j.settings["formats"])
+        uses_usd = any(f in USD_LINE_FORMATS for j in pending if rig_key(j) == key for f in j.settings["formats"])
         if uses_usd and heads[job.head].usd_avatar(job.settings["basis"], lod_ratios(job))[0] is None:  # else: the user's file
             layer, made_of = head_layer_path(out, job), f"{__version__}:{head_hashes[job.head]}:{key}"
             if not digests.current(layer, made_of):
                 rigs = tuple(level.head for level in levels) or (heads[job.head].rig(job.settings["basis"]),)
-                usd_format.write(rigs[0], layer, lods=rigs[1:])
+                usd_head.write(rigs[0], layer, lods=rigs[1:])
                 digests.made(layer, made_of)
             head_layers[key] = layer
     progress.start(len(pending), len(jobs))
@@ -151,7 +153,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         for output in results[job.id]["outputs"].values():
             digests.sha256(output["path"], known=output["sha256"])
     by_id = {j.id: j for j in jobs}
-    usd_lines = [usd_format.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
+    usd_lines = [usd_dialogue.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
                                          e["duration"], float(by_id[e["id"]].settings["fps"]),
                                          out / e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
                  for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
@@ -161,10 +163,10 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
         dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
         if not digests.current(dialogue, key):
-            usd_format.write_dialogue(dialogue, usd_lines, fps)
+            usd_dialogue.write_dialogue(dialogue, usd_lines, fps)
             digests.made(dialogue, key)
         if options.flat_timeline and not digests.current(flat, key):
-            usd_format.write_flat_dialogue(dialogue, flat)
+            usd_dialogue.write_flat_dialogue(dialogue, flat)
             digests.made(flat, key)
     write_head_clips(out, manifest, by_id, digests)
     digests.save()

@@ -44,6 +44,8 @@ HEAD_SUFFIXES = tuple(SUFFIXES)  # what read_head reads
 USD_SUFFIXES = tuple(s for s, f in SUFFIXES.items() if f.family == "usd")
 GLTF_SUFFIXES = tuple(s for s, f in SUFFIXES.items() if f.family == "gltf")
 LINE_FORMATS = tuple(s.lstrip(".") for s, f in SUFFIXES.items() if f.line)  # ("glb", "gltf", "usda", "usdc", "usdz")
+GLTF_LINE_FORMATS = tuple(s.lstrip(".") for s in GLTF_SUFFIXES if SUFFIXES[s].line)
+USD_LINE_FORMATS = tuple(s.lstrip(".") for s in USD_SUFFIXES if SUFFIXES[s].line)
 
 # family -> the module that reads heads, and the one that writes them
 _READERS = {"gltf": "gltf.read", "usd": "usd.read", "obj": "obj"}

@@ -11,9 +11,11 @@ from pathlib import Path
 
 from ..atomic import write_bytes
 from ..blas import single_threaded
+from ..formats import GLTF_LINE_FORMATS, USD_LINE_FORMATS
 from ..formats.audio import encode_mp3, padded
 from ..formats.gltf import line as gltf_line
-from ..formats.usd import head as usd_format
+from ..formats.usd import head as usd_head
+from ..formats.usd import line as usd_line
 from ..head.context import HeadContext, prepare_head
 from ..speech import Utterance, synthesize
 from ..targets.build import build_targets, channel_targets
@@ -105,16 +107,16 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         audio = write_bytes(out_dir / f"{line_id}.wav", wav)
     audio_ref = {"uri": audio.name, "mimeType": "audio/wav"} if audio else None
     mp3 = None
-    if audio and options.mp3 and {"glb", "gltf"} & set(options.formats):
+    if audio and options.mp3 and set(GLTF_LINE_FORMATS) & set(options.formats):
         mp3 = write_bytes(out_dir / f"{line_id}.mp3", encode_mp3(wav, f"{line_id} audio"))
         audio_ref["mp3"] = mp3.name
     lods = context.lods(options.basis, options.lods)
     levels = tuple(level.head for level in lods) or (curves.rig,)  # level 0 first: the full rig unless the ratios skip it
-    for fmt in ("glb", "gltf"):
+    for fmt in GLTF_LINE_FORMATS:
         if fmt in options.formats:
             outputs[fmt] = gltf_line.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
                                                   audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None)
-    usd_formats = [f for f in ("usda", "usdc", "usdz") if f in options.formats]
+    usd_formats = [f for f in USD_LINE_FORMATS if f in options.formats]
     avatar, warnings = None, list(utterance.warnings)
     if usd_formats:
         avatar, why = context.usd_avatar(options.basis, options.lods)
@@ -125,10 +127,10 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         elif why:
             warnings.append(f"{head.label}: the USD lines play on a copy of the face mesh, not the asset itself: {why}")
         if head_layer is None:
-            head_layer = usd_format.write(levels[0], out_dir / f"{line_id}.head.usdc", lods=levels[1:])
+            head_layer = usd_head.write(levels[0], out_dir / f"{line_id}.head.usdc", lods=levels[1:])
             outputs["head"] = head_layer
         for fmt in usd_formats:
-            outputs[fmt] = usd_format.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio,
+            outputs[fmt] = usd_line.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio,
                                                  avatar)
     if audio:
         outputs["wav"] = audio

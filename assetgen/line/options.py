@@ -5,10 +5,11 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ExportError
+from ..formats import LINE_FORMATS
 from ..lod.options import ratios_problem
 from ..trajectory.solve import SOLVERS
 
-FORMATS = ("glb", "gltf", "usda", "usdc", "usdz")
+FORMATS = LINE_FORMATS  # what a line can be written as (formats.SUFFIXES)
 BASES = ("visemes", "pcs")
 INTERPOLATIONS = ("cubic", "linear")
 

@@ -14,7 +14,6 @@ from ...atomic import atomic_path, write_bytes
 from ...head.model import HeadRig, vertex_normals
 from .. import packed
 from . import container
-from .read import Document as _Document  # noqa: F401 (where tests/test_export.py looks for it)
 
 
 class _Builder:

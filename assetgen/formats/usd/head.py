@@ -11,8 +11,6 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
 
 from ...atomic import atomic_path
 from ...head.model import HeadRig
-from .dialogue import DialogueLine, write_dialogue, write_flat_dialogue  # noqa: F401 (where batch/ looks for them)
-from .line import write_line  # noqa: F401 (where line/export.py looks for it)
 
 
 def prim_name(name: str, taken: set[str]) -> str:

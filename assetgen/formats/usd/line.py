@@ -69,7 +69,8 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
         try:
             with atomic_path(path) as temp:
                 if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(temp)):
-                    raise RuntimeError(f"usd-core could not package {path}")
+                    raise OutputError(f"{path}: usd-core could not package the line; check the folder is writable")
+                _clear_zip_times(temp)
         finally:
             layer_path.unlink(missing_ok=True)
     return path
@@ -101,3 +102,32 @@ def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
         if not os.path.isfile(os.path.join(os.path.dirname(layer.realPath), reference.assetPath)):
             problems.append(f"the head it references, {reference.assetPath}, is missing")
     return problems
+
+
+ZIP_EPOCH = (0, (1 << 5) | 1)  # DOS time 00:00:00 and date 1980-01-01, the earliest a zip can hold
+
+
+def _clear_zip_times(path: Path) -> None:
+    """usd-core stamps each entry of a .usdz with the time it was written, so the same line packed twice
+    differed. Set every entry's time to the zip epoch, in place: the fields are fixed-size, so the 64-byte
+    alignment the usdz spec asks of each entry's data stays as it was."""
+    import struct
+    import zipfile
+
+    data = bytearray(path.read_bytes())
+    with zipfile.ZipFile(path) as archive:
+        infos = archive.infolist()
+    stamp = struct.pack("<HH", *ZIP_EPOCH)
+    for info in infos:  # the local header: signature, version, flags, method, then time and date
+        local = info.header_offset
+        if data[local:local + 4] != b"PK\x03\x04":
+            raise OutputError(f"{path}: the package usd-core wrote is not a zip file; nothing was written")
+        data[local + 10:local + 14] = stamp
+    central = data.rfind(b"PK\x05\x06")  # the end record: where the central directory starts
+    entries, start = struct.unpack_from("<H", data, central + 10)[0], struct.unpack_from("<I", data, central + 16)[0]
+    at = start
+    for _ in range(entries):  # each central header: signature, two versions, flags, method, then time and date
+        data[at + 12:at + 16] = stamp
+        names, extra, comment = struct.unpack_from("<HHH", data, at + 28)
+        at += 46 + names + extra + comment
+    path.write_bytes(bytes(data))
