@@ -32,7 +32,7 @@ from .formats import gltf_line
 from .formats import usd as usd_format
 from .lod.options import ratios_problem
 from .progress import Progress
-from .resources import first_error, pointer, schema_text, template_path, validate
+from .resources import first_error, pointer, schema_text, template_path
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
             "mp3", "lods", "solver")
@@ -76,34 +76,104 @@ class LineJob:
     result: dict = field(default_factory=dict)
 
 
+# What a script may hold: far beyond any studio's (a 10-minute monologue line is about 10,000 characters), and
+# little enough that a damaged or hostile script fails at once instead of filling memory.
+MAX_SCRIPT_BYTES = 64 * 2**20  # the file, and the document with its YAML aliases expanded
+MAX_SCRIPT_LINES = 100_000
+MAX_LINE_CHARS = 20_000  # a line's text
+MAX_SCRIPT_DEPTH = 32  # nesting of mappings and lists (a script needs 4)
+MAX_FPS = 1000.0
+
+
 def load_script(path: Path, digests: "_Digests | None" = None) -> dict:
     """A dialogue script (.yaml/.yml or .json), validated against ``schemas/dialogue.schema.json``.
 
     ``digests``: an output folder's remembered digests. Lines that already validated there (same
     assetgen version, same schema) are not validated again: validating 1,000 lines was a third of a
     one-line re-bake.
+
+    Raises
+    ------
+    SchemaError
+        ``SCRIPT: ...`` when it cannot be read or parsed, fails the schema, or exceeds a limit (``MAX_SCRIPT_BYTES``,
+        ``MAX_SCRIPT_LINES``, ``MAX_LINE_CHARS``, ``MAX_SCRIPT_DEPTH``; YAML aliases count where they are used).
     """
     try:
+        size = path.stat().st_size
+        if size > MAX_SCRIPT_BYTES:
+            raise SchemaError(f"{path}: the script is {size / 2**20:.0f} MiB; a script holds at most {MAX_SCRIPT_BYTES // 2**20} MiB "
+                              "(split it into several)")
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
         raise SchemaError(f"{path}: cannot read the script ({error})") from None
+    yaml_file = path.suffix.lower() in (".yaml", ".yml")
     try:
-        if path.suffix.lower() in (".yaml", ".yml"):
+        if yaml_file:
             import yaml
 
             document = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml: 10× faster
         else:
             document = json.loads(text)
-    except Exception as error:  # yaml and json both name the line in their message
-        raise SchemaError(f"{path}: not valid {path.suffix.lstrip('.').upper() or 'JSON'}: {error}") from None
+    except RecursionError:
+        raise SchemaError(f"{path}: nested deeper than {MAX_SCRIPT_DEPTH} levels; a script needs 4") from None
+    except Exception as error:
+        raise SchemaError(f"{path}: {_parse_problem(error, 'YAML' if yaml_file else 'JSON')}") from None
+    if yaml_file and "*" in text:  # an alias: one node may now stand in many places (nine of nine of nine...)
+        _expanded_size(document, path)
     _validate_script(document, path, digests)
     return document
+
+
+def _parse_problem(error: Exception, kind: str) -> str:
+    """One line: where the parser stopped and why (yaml's own message spans four)."""
+    mark = getattr(error, "problem_mark", None)
+    if mark is not None:
+        context = f" {error.context}" if getattr(error, "context", None) else ""
+        return f"line {mark.line + 1} column {mark.column + 1}: not valid {kind} ({error.problem}{context})"
+    if isinstance(error, json.JSONDecodeError):
+        return f"line {error.lineno} column {error.colno}: not valid {kind} ({error.msg})"
+    return f"not valid {kind}: {' '.join(str(error).split())}"
+
+
+def _expanded_size(document: object, path: Path) -> int:
+    """The document's size in characters of JSON with every alias written out where it is used, refused past
+    ``MAX_SCRIPT_BYTES`` (the "billion laughs": a kilobyte of aliases that stands for gigabytes). Each
+    distinct node is measured once, so this costs what the file holds, not what it stands for."""
+    sizes: dict[int, int] = {}
+
+    def size(node: object, depth: int) -> int:
+        if isinstance(node, str):
+            return len(node) + 2
+        if not isinstance(node, (dict, list)):
+            return 8
+        if id(node) in sizes:
+            return sizes[id(node)]
+        if depth >= MAX_SCRIPT_DEPTH:  # an alias to itself, too
+            raise SchemaError(f"{path}: nested deeper than {MAX_SCRIPT_DEPTH} levels (or an alias refers to itself); a script needs 4")
+        parts = [size(k, depth + 1) + size(v, depth + 1) for k, v in node.items()] if isinstance(node, dict) \
+            else [size(item, depth + 1) for item in node]
+        total = sizes[id(node)] = 2 + sum(parts) + 2 * len(parts)
+        if total > MAX_SCRIPT_BYTES:
+            raise SchemaError(f"{path}: its aliases (*name) expand it beyond {MAX_SCRIPT_BYTES // 2**20} MiB, the most a script may "
+                              "hold; write the repeated parts out, or nest fewer aliases")
+        return total
+
+    return size(document, 0)
 
 
 def _validate_script(document: object, path: Path, digests: "_Digests | None") -> None:
     lines = document.get("lines") if isinstance(document, dict) else None
     if not isinstance(lines, list):
-        return validate(document, "dialogue", path)
+        if error := first_error(document, "dialogue"):
+            raise SchemaError(f"{path}: {pointer(error[0])}: {_shortened(error[1])}")
+        return
+    if len(lines) > MAX_SCRIPT_LINES:
+        raise SchemaError(f"{path}: /lines: {len(lines):,} lines; a script holds at most {MAX_SCRIPT_LINES:,} (split it into several)")
+    for k, line in enumerate(lines):
+        text = line.get("text") if isinstance(line, dict) else None
+        if isinstance(text, str) and len(text) > MAX_LINE_CHARS:
+            raise SchemaError(f"{path}: /lines/{k}/text: {len(text):,} characters; a line holds at most {MAX_LINE_CHARS:,} "
+                              "(about 20 minutes of speech): split it into several lines")
     salt = f"{__version__}\0{schema_text('dialogue')}\0".encode()
     keys = [_line_key(salt, line) for line in lines]
     known = set(digests.known.get("valid-lines", ())) if digests is not None else set()
@@ -113,9 +183,15 @@ def _validate_script(document: object, path: Path, digests: "_Digests | None") -
         where = error[0]
         if len(where) > 1 and where[0] == "lines":
             where = ["lines", todo[where[1]], *where[2:]]
-        raise SchemaError(f"{path}: {pointer(where)}: {error[1]}")
+        raise SchemaError(f"{path}: {pointer(where)}: {_shortened(error[1])}")
     if digests is not None:
         digests.known["valid-lines"] = sorted(set(keys) - {""})  # saved with the bake's other digests
+
+
+def _shortened(message: str, limit: int = 300) -> str:
+    """A schema message on one line, at most ``limit`` characters (it quotes the bad value, which may be long)."""
+    message = " ".join(message.split())
+    return message if len(message) <= limit else message[: limit - 1] + "…"
 
 
 def _line_key(salt: bytes, line: object) -> str:
@@ -126,7 +202,17 @@ def _line_key(salt: bytes, line: object) -> str:
 
 
 def _file_hash(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
+    """sha256 of a file; of a folder (an OBJ head), of its files' names and digests; of a path that is neither,
+    a mark that differs from any digest: the reader then names what is missing, for that head's lines alone."""
+    try:
+        if path.is_dir():
+            digest = hashlib.sha256()
+            for item in sorted(p for p in path.iterdir() if p.is_file()):
+                digest.update(f"{item.name}\0{_file_hash(item)}\0".encode())
+            return digest.hexdigest()
+        return hashlib.sha256(path.read_bytes()).hexdigest()
+    except OSError as error:
+        return f"unreadable: {error.strerror}"
 
 
 def _input_hash(path: Path, memo: dict) -> str:
@@ -182,6 +268,9 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
             settings["solver"] = options.solver
         if options.lods:
             settings["lods"] = list(options.lods)
+        if not settings["fps"] <= MAX_FPS:  # frames are arrays: a billion a second would fill the memory
+            where = f"{pointer}/fps" if "fps" in line else "/defaults/fps"
+            raise SchemaError(f"{script}: {where}: {settings['fps']} frames a second; at most {MAX_FPS:g}")
         if settings["lods"] and (problem := ratios_problem(settings["lods"])):
             where = "--lods" if options.lods else f"{pointer}/lods" if "lods" in line else "/defaults/lods"
             raise SchemaError(f"{script}: {where} {list(settings['lods'])}{problem}")

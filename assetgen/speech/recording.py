@@ -17,8 +17,10 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TimingFileError
+from .timing_files import MAX_TIMING_SECONDS
 
 FFMPEG_ONLY = (".m4a", ".aac", ".mp4", ".wma")
+FFMPEG_TIMEOUT_S = 300  # an hour of AAC decodes in well under a minute
 
 
 @dataclass(frozen=True)
@@ -43,18 +45,28 @@ def read_recording(path: str | Path) -> Recording:
     if path.suffix.lower() not in FFMPEG_ONLY:
         try:
             info = soundfile.info(str(path))
+            _check_length(path, info.frames, info.samplerate)  # before reading: an hour of 8 channels is 5 GB of floats
             samples, rate = soundfile.read(str(path), dtype="float32", always_2d=True)
             source = f"{info.format} {info.subtype}, {rate} Hz, {info.channels} channel{'s' if info.channels > 1 else ''}"
         except (RuntimeError, TypeError, ValueError):  # libsndfile's "unknown format" and friends (LibsndfileError)
             samples = None
     if samples is None:
         samples, rate, source = _decode_with_ffmpeg(path)
+        _check_length(path, len(samples), rate)
     if len(samples) == 0:
         raise TimingFileError(f"{path}: the recording holds no samples; export it again")
     if not np.isfinite(samples).all():
         raise TimingFileError(f"{path}: the recording holds NaN or infinite samples; export it again")
     return Recording(_wav16(samples, int(rate)), int(rate), samples.shape[1], len(samples) / rate, source,
                      _warnings(path, samples, int(rate)))
+
+
+def _check_length(path: Path, frames: int, rate: int) -> None:
+    if rate <= 0:
+        raise TimingFileError(f"{path}: the recording's sample rate is {rate} Hz; export it again")
+    if frames / rate > MAX_TIMING_SECONDS:
+        raise TimingFileError(f"{path}: the recording lasts {frames / rate:.0f} s; a line's recording lasts at most "
+                              f"{MAX_TIMING_SECONDS:g} s: split it into lines")
 
 
 CLIPPED = 0.999  # |sample| at or above this is taken as clipped
@@ -93,7 +105,10 @@ def _decode_with_ffmpeg(path: Path) -> tuple[np.ndarray, int, str]:
 
     command = [imageio_ffmpeg.get_ffmpeg_exe(), "-hide_banner", "-loglevel", "error", "-nostdin", "-i", str(path),
                "-map_metadata", "-1", "-vn", "-c:a", "pcm_f32le", "-f", "wav", "pipe:1"]
-    result = subprocess.run(command, capture_output=True, check=False)
+    try:
+        result = subprocess.run(command, capture_output=True, check=False, timeout=FFMPEG_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        raise TimingFileError(f"{path}: ffmpeg did not finish decoding it in {FFMPEG_TIMEOUT_S} s; deliver WAV or FLAC") from None
     if result.returncode != 0 or not result.stdout:
         message = result.stderr.decode(errors="replace").strip().splitlines()
         raise TimingFileError(f"{path}: not an audio file assetgen can read ({message[-1] if message else 'no audio'}); "

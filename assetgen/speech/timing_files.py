@@ -21,6 +21,7 @@ from __future__ import annotations
 import codecs
 import dataclasses
 import json
+import math
 import re
 import tempfile
 from dataclasses import dataclass
@@ -41,6 +42,11 @@ WORD_TIERS = ("words", "word", "ort", "ort-mau", "palabras")
 # Papagayo strips these from a word before looking it up; we strip them before calling it a word.
 WORD_PUNCTUATION = '.,!?;-/()"\'¿¡«»'
 EPS_S = 1e-9  # boundaries closer than this are the same instant (float noise from text round trips)
+# What one line's timing may hold: an hour of phones is several times any line a studio records, and a
+# damaged file (a time of 1e12 s, a count of a billion) fails at once instead of filling the memory.
+MAX_TIMING_BYTES = 32 * 2**20
+MAX_TIMING_INTERVALS = 200_000
+MAX_TIMING_SECONDS = 3600.0
 _NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 _INTEGER = re.compile(r"[-+]?\d+")
 
@@ -189,6 +195,10 @@ def attach_audio(utterance: Utterance, audio_path: str | Path) -> Utterance:
 
 def _load(path: Path, mouth_shapes, tier, options: TimingOptions) -> _Source:
     try:
+        size = path.stat().st_size
+        if size > MAX_TIMING_BYTES:
+            raise TimingFileError(f"{path}: the file is {size / 2**20:.0f} MiB; a timing file holds at most "
+                                  f"{MAX_TIMING_BYTES // 2**20} MiB (one line's phones); is it the right file?")
         raw = path.read_bytes()
     except FileNotFoundError:
         raise TimingFileError(f"{path}: file not found; check the path") from None
@@ -296,8 +306,10 @@ def _seconds(source: _Source, line: int, text: str, what: str) -> float:
 def _integer(source: _Source, line: int, text: str, what: str, fix: str) -> int:
     text = text.strip()
     if _INTEGER.fullmatch(text):
+        if len(text.lstrip("+-")) > 15:  # past any frame or 100-ns count of an hour, and past what a float holds exactly
+            raise source.fail(line, f"{what} {text[:20]}... has {len(text.lstrip('+-'))} digits", fix)
         return int(text)
-    raise source.fail(line, f"{what} {text!r} is not a whole number", fix)
+    raise source.fail(line, f"{what} {text[:40]!r} is not a whole number", fix)
 
 
 def _name(label: str) -> str:
@@ -308,6 +320,12 @@ def _check(source: _Source, intervals: list[_Interval], zero_ok: bool) -> None:
     """Reject negative, reversed, out-of-order and overlapping intervals, naming the offending line."""
     previous: _Interval | None = None
     for iv in intervals:
+        if not (math.isfinite(iv.start) and math.isfinite(iv.end)):
+            raise source.fail(iv.line, f"{_name(iv.label)} has a time that is not a finite number ({iv.start:g}-{iv.end:g} s)",
+                              "times are seconds from the start of the recording")
+        if max(iv.start, iv.end) > MAX_TIMING_SECONDS:
+            raise source.fail(iv.line, f"{_name(iv.label)} ends at {max(iv.start, iv.end):g} s; a line's timing spans at most "
+                              f"{MAX_TIMING_SECONDS:g} s", "check the time (are they milliseconds, or frames?) or split the recording")
         if iv.start < 0 or iv.end < 0:
             raise source.fail(iv.line, f"{_name(iv.label)} has a negative time ({min(iv.start, iv.end):g} s)",
                               "times are seconds from the start of the recording; shift the labels so none is negative")
@@ -332,6 +350,9 @@ def _assemble(source: _Source, parsed: _Parsed) -> list[Phone]:
     intervals = parsed.intervals
     if not intervals:
         raise source.fail(source.content()[-1][0], "the file holds no intervals", "export the timing again")
+    if len(intervals) > MAX_TIMING_INTERVALS:
+        raise source.fail(intervals[MAX_TIMING_INTERVALS].line, f"the file holds {len(intervals):,} intervals; a line's timing "
+                          f"holds at most {MAX_TIMING_INTERVALS:,}", "split the recording into lines")
     _check(source, intervals, zero_ok=True)
     rest = "Neutral" if parsed.viseme_level else None
     phones: list[Phone] = []
@@ -559,7 +580,7 @@ def _praatio_read(source: _Source):
             copy.write_text(source.text, encoding="utf-8")
             return read(copy)
     except Exception as error:  # praatio raises bare ValueError/IndexError on malformed text, not one type
-        raise source.fail(1, f"praatio cannot read this TextGrid ({type(error).__name__}: {error})",
+        raise source.fail(1, f"praatio cannot read this TextGrid ({type(error).__name__}: {' '.join(str(error).split())})",
                           "open it in Praat and save it again as a text file") from None
 
 
@@ -780,6 +801,9 @@ def _read_rhubarb_json(source: _Source, shapes: _Shapes, parsed: _Parsed) -> _Pa
     except json.JSONDecodeError as error:
         cut = error.pos >= len(source.text.rstrip())
         raise source.fail(error.lineno, f"invalid JSON ({error.msg})" + (": the file is cut off" if cut else ""),
+                          "export it again with rhubarb -f json") from None
+    except (ValueError, RecursionError) as error:  # a number of thousands of digits, arrays nested thousands deep
+        raise source.fail(1, f"JSON Rhubarb does not write ({' '.join(str(error).split())[:80]})",
                           "export it again with rhubarb -f json") from None
     cues = document.get("mouthCues") if isinstance(document, dict) else None
     if not isinstance(cues, list):
