@@ -101,7 +101,7 @@ def load_script(path: Path, digests: "_Digests | None" = None) -> dict:
     try:
         size = path.stat().st_size
         if size > MAX_SCRIPT_BYTES:
-            raise SchemaError(f"{path}: the script is {size / 2**20:.0f} MiB; a script holds at most {MAX_SCRIPT_BYTES // 2**20} MiB "
+            raise SchemaError(f"{path}: the script is {_amount(size)}; a script holds at most {_amount(MAX_SCRIPT_BYTES)} "
                               "(split it into several)")
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as error:
@@ -122,6 +122,10 @@ def load_script(path: Path, digests: "_Digests | None" = None) -> dict:
         _expanded_size(document, path)
     _validate_script(document, path, digests)
     return document
+
+
+def _amount(size: int) -> str:
+    return f"{size / 2**20:.0f} MiB" if size >= 2**20 else f"{size:,} bytes"
 
 
 def _parse_problem(error: Exception, kind: str) -> str:
@@ -154,7 +158,7 @@ def _expanded_size(document: object, path: Path) -> int:
             else [size(item, depth + 1) for item in node]
         total = sizes[id(node)] = 2 + sum(parts) + 2 * len(parts)
         if total > MAX_SCRIPT_BYTES:
-            raise SchemaError(f"{path}: its aliases (*name) expand it beyond {MAX_SCRIPT_BYTES // 2**20} MiB, the most a script may "
+            raise SchemaError(f"{path}: its aliases (*name) expand it beyond {_amount(MAX_SCRIPT_BYTES)}, the most a script may "
                               "hold; write the repeated parts out, or nest fewer aliases")
         return total
 

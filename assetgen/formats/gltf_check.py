@@ -21,6 +21,8 @@ MESHOPT_MODES = ("ATTRIBUTES", "TRIANGLES", "INDICES")
 MESHOPT_FILTERS = ("NONE", "OCTAHEDRAL", "QUATERNION", "EXPONENTIAL", "COLOR")
 ARRAYS = ("buffers", "bufferViews", "accessors", "meshes", "nodes", "skins", "scenes", "animations", "images",
           "materials", "textures", "samplers", "cameras")
+SINGULAR = {"buffers": "buffer", "bufferViews": "bufferView", "accessors": "accessor", "meshes": "mesh", "nodes": "node",
+            "skins": "skin", "scenes": "scene", "materials": "material", "cameras": "camera"}
 _MISSING = object()
 
 
@@ -96,7 +98,7 @@ class _Check:
         size = len(self.items(array))
         if not is_index(value, size):
             shown = "missing" if value is _MISSING else repr(value)
-            raise self.fail(f"{where} points at {array[:-1]} {shown}, the file has {size}")
+            raise self.fail(f"{where} points at {SINGULAR[array]} {shown}, the file has {size}")
         return value
 
     def run(self) -> None:

@@ -107,11 +107,17 @@ def _blendshape(prim: Usd.Prim, name: str, n_points: int, path: Path) -> BlendSh
     if len(np.unique(indices)) != len(indices):
         raise HeadImportError(f"{path}: BlendShape {prim.GetPath()} lists a vertex twice in pointIndices")
     order = np.argsort(indices, kind="stable")
-    inbetweens = tuple(
-        Inbetween(ib.GetAttr().GetName().split(":", 1)[-1], float(ib.GetWeight()),
-                  np.asarray(ib.GetOffsets(), dtype=np.float64).reshape(-1, 3)[order])
-        for ib in shape.GetInbetweens() if ib.GetOffsets() is not None
-    )
+    inbetweens = []
+    for ib in shape.GetInbetweens():
+        ib_offsets = ib.GetOffsets()
+        if ib_offsets is None:
+            continue
+        ib_name = ib.GetAttr().GetName().split(":", 1)[-1]
+        if len(ib_offsets) != len(offsets):
+            raise HeadImportError(f"{path}: BlendShape {prim.GetPath()} ('{name}') has {len(offsets)} offsets but its in-between "
+                                  f"'{ib_name}' {len(ib_offsets)}; an in-between moves the same points: re-export the shape")
+        inbetweens.append(Inbetween(ib_name, float(ib.GetWeight()), np.asarray(ib_offsets, dtype=np.float64).reshape(-1, 3)[order]))
+    inbetweens = tuple(inbetweens)
     return BlendShape(name, indices[order], offsets[order], inbetweens)
 
 
