@@ -502,7 +502,8 @@ def entry(kind: str, path: Path, out: Path) -> None:
             error = line["error"] or ""
             if "internal error" in error:
                 raise LineTraceback(f"line {line['id']}: {error}")
-            if line["status"] == "failed" and (str(path.parent) not in error or "\n" in error):
+            # the bake prints a failed line's id before its reason: the reason names a file or the line itself
+            if line["status"] == "failed" and ((str(path.parent) not in error and line["id"] not in error) or "\n" in error):
                 raise UnnamedLine(f"line {line['id']}: {error}")
     else:
         raise ValueError(kind)

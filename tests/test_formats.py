@@ -74,3 +74,32 @@ def test_manifest_with_duplicate_shape_names(tmp_path, head):
     (folder / "head.json").write_text(text)
     with pytest.raises(SchemaError, match=r"head.json: key 'mouth_A' appears twice"):
         read_head(folder)
+
+
+def test_an_obj_corner_that_is_not_a_number_is_named(tmp_path, head):
+    folder = write_head(head, tmp_path / "objs")
+    neutral = folder / "neutral.obj"
+    neutral.write_text(neutral.read_text().replace("\nf ", "\nf x/1 ", 1))
+    with pytest.raises(HeadImportError, match=r"neutral\.obj: face 1 \('f x/1 .*'\) has a corner that is not a vertex number"):
+        read_head(folder)
+
+
+def test_a_usd_in_between_of_the_wrong_length_is_named(tmp_path, head):
+    from pxr import Usd, UsdSkel
+
+    path = write_head(head, tmp_path / "h.usda")
+    stage = Usd.Stage.Open(str(path))
+    shape = UsdSkel.BlendShape(next(p for p in stage.Traverse() if p.IsA(UsdSkel.BlendShape)))
+    shape.CreateInbetween("half").SetOffsets([(0.0, 0.0, 0.0)] * (len(shape.GetOffsetsAttr().Get()) + 1))
+    stage.Save()
+    with pytest.raises(HeadImportError, match=r"h\.usda: BlendShape .* has \d+ offsets but its in-between 'half' \d+; an in-between"):
+        read_head(path)
+
+
+def test_a_usda_with_bytes_that_are_not_utf8_is_named(tmp_path, head):
+    path = write_head(head, tmp_path / "h.usda")
+    data = bytearray(path.read_bytes())
+    data[data.index(b"def ")] = 0xFF
+    path.write_bytes(bytes(data))
+    with pytest.raises(HeadImportError, match=r"h\.usda: not a readable USD file \(.*\); re-export the head"):
+        read_head(path)

@@ -120,3 +120,67 @@ def test_nan_target_and_duplicate_names_name_file_and_shape(tmp_path):
     doc.gltf.meshes[0].extras["targetNames"] = ["jawOpen", "jawOpen"]
     with pytest.raises(HeadImportError, match=r"dup.glb: shape 'jawOpen' appears twice"):
         read_head(doc.save(tmp_path / "dup.glb"))
+
+
+# --- damaged documents: every index is checked before it is followed ---------------------------------
+
+
+def _damaged(tmp_path, edit, name: str = "bad.glb"):
+    """The 4-vertex face with ``edit(gltf, blob)`` applied, read back."""
+    doc = Doc()
+    doc.mesh("face", POINTS, FACES, DELTAS)
+    edit(doc.gltf, doc.blob)
+    return read_head(doc.save(tmp_path / name))
+
+
+@pytest.mark.parametrize("edit, message", [
+    (lambda g, b: setattr(g.nodes[0], "children", [0]), r"node 0 is its own child; glTF nodes form trees"),
+    (lambda g, b: (g.nodes.append(pygltflib.Node(children=[2])), g.nodes.append(pygltflib.Node(children=[1]))),
+     r"node 1's parents form a cycle; glTF nodes form trees"),
+    (lambda g, b: (g.nodes.append(pygltflib.Node(children=[0])), g.nodes.append(pygltflib.Node(children=[0]))),
+     r"node 0 is a child twice \(of nodes 1 and 2\); glTF nodes form trees"),
+    (lambda g, b: setattr(g.accessors[0], "count", 5), r"accessor 0 \(POSITION of mesh 'face'\) needs 60 bytes of bufferView 0, which holds 48"),
+    (lambda g, b: setattr(g.accessors[1], "componentType", 5124), r"accessor 1 \(indices of mesh 'face'\) has componentType 5124"),
+    (lambda g, b: setattr(g.bufferViews[2], "buffer", 3), r"bufferView 2 points at buffer 3, the file has 1"),
+    (lambda g, b: setattr(g.bufferViews[2], "byteOffset", 10**6), r"bufferView 2 spans bytes 1000000-1000048 of buffer 0, which holds \d+"),
+    (lambda g, b: setattr(g.meshes[0].primitives[0], "indices", 9), r"mesh 0 \('face'\) primitive 0 points at accessor 9, the file has 4"),
+    (lambda g, b: g.meshes[0].primitives[0].targets.__setitem__(1, {"POSITION": 7}),
+     r"mesh 0 \('face'\) primitive 0: morph target 1 POSITION points at accessor 7, the file has 4"),
+    (lambda g, b: setattr(g.accessors[1], "count", 5), r"accessor 1 \(indices of mesh 'face'\) holds 5 SCALAR of type 5125; triangle indices"),
+    (lambda g, b: b.__setitem__(slice(48, 52), (7).to_bytes(4, "little")), r"accessor 1 \(indices of mesh 'face'\) holds vertex index 7, the primitive has 4"),
+])
+def test_a_damaged_document_is_named_not_followed(tmp_path, edit, message):
+    with pytest.raises(HeadImportError, match=rf"bad\.glb: {message}.*; the file is damaged or its exporter wrote it wrong: re-export the head"):
+        _damaged(tmp_path, edit)
+
+
+def test_a_primitive_without_attributes_is_named(tmp_path):
+    def edit(gltf, blob):
+        gltf.meshes[0].primitives[0].attributes = pygltflib.Attributes()
+
+    with pytest.raises(HeadImportError, match=r"bad\.glb: mesh 'face' primitive 0: has no POSITION attribute"):
+        _damaged(tmp_path, edit)
+
+
+def test_a_glb_cut_off_says_so(tmp_path):
+    doc = Doc()
+    doc.mesh("face", POINTS, FACES, DELTAS)
+    data = doc.save(tmp_path / "whole.glb").read_bytes()
+    (tmp_path / "cut.glb").write_bytes(data[: len(data) - 40])
+    with pytest.raises(HeadImportError, match=r"cut\.glb: buffer 0 holds \d+ bytes but declares \d+ \(is the file cut off\?\)"):
+        read_head(tmp_path / "cut.glb")
+    (tmp_path / "cut.glb").write_bytes(data[:100])
+    with pytest.raises(HeadImportError, match=r"cut\.glb: the GLB is cut off inside its JSON chunk \(100 of \d+ bytes\)"):
+        read_head(tmp_path / "cut.glb")
+    (tmp_path / "cut.glb").write_bytes(data[:4] + b"\x01" + data[5:])
+    with pytest.raises(HeadImportError, match=r"cut\.glb: GLB version 1; assetgen reads glTF 2\.0"):
+        read_head(tmp_path / "cut.glb")
+
+
+def test_a_meshopt_view_that_decodes_past_its_length_is_named(tmp_path):
+    doc = Doc()
+    doc.mesh("face", POINTS, FACES, DELTAS, meshopt_rows=True)
+    doc.gltf.bufferViews[0].extensions["EXT_meshopt_compression"]["count"] = 10**6
+    with pytest.raises(HeadImportError, match=r"bad\.glb: bufferView 0's EXT_meshopt_compression decodes to 1000000 × 12 bytes, "
+                                              r"more than the view's 48"):
+        read_head(doc.save(tmp_path / "bad.glb"))

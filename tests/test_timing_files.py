@@ -10,6 +10,7 @@ from __future__ import annotations
 import codecs
 import io
 import json
+import re
 import wave
 from pathlib import Path
 
@@ -623,3 +624,46 @@ def test_htk_and_audacity_round_trip(tmp_path_factory, spans):
         utterance = read_timing(folder / name)
         assert rows(utterance) == want
         assert_well_formed(utterance)
+
+
+def test_a_praatio_complaint_stays_on_one_line(tmp_path):
+    """praatio's own message spans lines; ours quotes it on one."""
+    path = write_grid(tmp_path / "x.TextGrid", praat_grid({"words": WORDS, "phones": PHONES}), "long")
+    text = path.read_text(encoding="utf-8")
+    path.write_text(text.replace('    item [2]:\n', '', 1), encoding="utf-8")
+    with pytest.raises(TimingFileError) as info:
+        read_timing(path)
+    assert "x.TextGrid: line " in str(info.value) and "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("body, problem", [
+    ('{"mouthCues": ' + "[" * 5000 + "]" * 5000 + "}", "line 1: JSON nested thousands deep, which Rhubarb does not write"),
+    ('{"mouthCues": [{"start": 0, "end": 1e999, "value": "A"}]}', "line 1: 'A' has a time that is not a finite number (0-inf s)"),
+    ('{"mouthCues": [{"start": 0, "end": NaN, "value": "A"}]}', "line 1: 'A' has a time that is not a finite number (0-nan s)"),
+])
+def test_rhubarb_json_that_rhubarb_never_writes_is_named(tmp_path, body, problem):
+    path = tmp_path / "cues.json"
+    path.write_text(body, encoding="utf-8")
+    with pytest.raises(TimingFileError, match=rf"cues\.json: {re.escape(problem)}"):
+        read_timing(path)
+
+
+def test_a_papagayo_sound_of_a_billion_frames_is_refused(tmp_path):
+    path = tmp_path / "x.pgo"
+    path.write_text("lipsync version 1\nx.wav\n24\n24000000000\n1\nVoice\nhola\n1\nhola\n0\n10\n1\nhola 0 10 1\n0 O\n", encoding="utf-8")
+    with pytest.raises(TimingFileError, match=r"x\.pgo: line \d+: 'rest' ends at 1e\+09 s; a line's timing spans at most 3600 s"):
+        read_timing(path)
+
+
+def test_a_timing_file_past_the_size_limit_is_refused_unread(tmp_path, monkeypatch):
+    from assetgen.speech import timing_files
+
+    path = tmp_path / "x.txt"
+    path.write_text("0\t0.1\ta\n" * 100, encoding="utf-8")
+    monkeypatch.setattr(timing_files, "MAX_TIMING_BYTES", 200)
+    with pytest.raises(TimingFileError, match=r"x\.txt: the file is 800 bytes; a timing file holds at most 200 bytes"):
+        read_timing(path)
+    monkeypatch.setattr(timing_files, "MAX_TIMING_BYTES", 2**20)
+    monkeypatch.setattr(timing_files, "MAX_TIMING_INTERVALS", 10)
+    with pytest.raises(TimingFileError, match=r"x\.txt: line 11: the file holds 100 intervals; a line's timing holds at most 10"):
+        read_timing(path)

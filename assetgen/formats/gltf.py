@@ -64,6 +64,10 @@ class _Document:
             raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
         if blob is not None:
             self.gltf.set_binary_blob(blob)
+        for mesh in self.gltf.meshes:  # pygltflib leaves empty attributes ({}) a dict
+            for primitive in mesh.primitives:
+                if isinstance(primitive.attributes, dict):
+                    primitive.attributes = pygltflib.Attributes(**primitive.attributes)
         self._buffers: dict[int, bytes] = {}
 
     def fail(self, problem: str) -> HeadImportError:

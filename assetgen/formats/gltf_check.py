@@ -239,8 +239,10 @@ class _Check:
             children = node.get("children", [])
             self.indices(f"{where}'s children", children, "nodes")
             for child in children:
-                if child in parent or child == i:
-                    raise self.fail(f"node {child} is a child twice (of nodes {parent.get(child, i)} and {i}); glTF nodes form trees")
+                if child == i:
+                    raise self.fail(f"node {i} is its own child; glTF nodes form trees")
+                if child in parent:
+                    raise self.fail(f"node {child} is a child twice (of nodes {parent[child]} and {i}); glTF nodes form trees")
                 parent[child] = i
             for field, size in (("matrix", 16), ("rotation", 4), ("scale", 3), ("translation", 3)):
                 value = node.get(field)

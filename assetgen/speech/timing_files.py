@@ -197,8 +197,8 @@ def _load(path: Path, mouth_shapes, tier, options: TimingOptions) -> _Source:
     try:
         size = path.stat().st_size
         if size > MAX_TIMING_BYTES:
-            raise TimingFileError(f"{path}: the file is {size / 2**20:.0f} MiB; a timing file holds at most "
-                                  f"{MAX_TIMING_BYTES // 2**20} MiB (one line's phones); is it the right file?")
+            raise TimingFileError(f"{path}: the file is {_amount(size)}; a timing file holds at most {_amount(MAX_TIMING_BYTES)} "
+                                  "(one line's phones); is it the right file?")
         raw = path.read_bytes()
     except FileNotFoundError:
         raise TimingFileError(f"{path}: file not found; check the path") from None
@@ -212,6 +212,10 @@ def _load(path: Path, mouth_shapes, tier, options: TimingOptions) -> _Source:
         raise TimingFileError(f"{path}: line 1: the file is empty; export the timing from your tool again")
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
     return _Source(path, raw, text, lines, options, mouth_shapes, tier)
+
+
+def _amount(size: int) -> str:
+    return f"{size / 2**20:.0f} MiB" if size >= 2**20 else f"{size:,} bytes"
 
 
 def _utf16_without_bom(raw: bytes) -> str | None:
@@ -802,7 +806,9 @@ def _read_rhubarb_json(source: _Source, shapes: _Shapes, parsed: _Parsed) -> _Pa
         cut = error.pos >= len(source.text.rstrip())
         raise source.fail(error.lineno, f"invalid JSON ({error.msg})" + (": the file is cut off" if cut else ""),
                           "export it again with rhubarb -f json") from None
-    except (ValueError, RecursionError) as error:  # a number of thousands of digits, arrays nested thousands deep
+    except RecursionError:
+        raise source.fail(1, "JSON nested thousands deep, which Rhubarb does not write", "export it again with rhubarb -f json") from None
+    except ValueError as error:  # a number of thousands of digits
         raise source.fail(1, f"JSON Rhubarb does not write ({' '.join(str(error).split())[:80]})",
                           "export it again with rhubarb -f json") from None
     cues = document.get("mouthCues") if isinstance(document, dict) else None
