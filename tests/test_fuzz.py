@@ -25,7 +25,7 @@ import pytest
 
 import mutants
 from assetgen import batch
-from assetgen.errors import AssetgenError, HeadImportError, SchemaError, TimingFileError
+from assetgen.errors import HeadImportError, SchemaError, TimingFileError
 from assetgen.formats import read_head
 from conftest import REPO
 

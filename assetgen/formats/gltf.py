@@ -5,6 +5,8 @@ targets), ``EXT_meshopt_compression`` (decoded with the ``meshopt`` package) and
 primitives (concatenated into one vertex array). The mesh's node transform is applied (quantized
 files dequantize through it); for a skinned mesh glTF ignores node transforms and the real size only
 appears after bind-pose skinning, which is not applied — the reader says so in the head's notes.
+Before any data is decoded the document's references and byte ranges are checked (``gltf_check``), and as it is
+decoded every triangle and sparse index is checked against its count.
 """
 from __future__ import annotations
 
