@@ -188,7 +188,7 @@ def test_flipped_bytes_in_an_index_buffer_are_named(tmp_path, heads, where, byte
 
 
 def test_a_head_file_missing_from_a_script_fails_that_heads_lines_only(tmp_path):
-    """Was ``FileNotFoundError`` from ``batch.file_hash``: now the same form as every other head problem."""
+    """Was ``FileNotFoundError`` from ``batch._file_hash``: now the same form as every other head problem."""
     folder = tmp_path / "scene"
     folder.mkdir()
     (folder / "mara.glb").write_bytes((REPO / "sample_heads" / "mara.glb").read_bytes())
@@ -222,7 +222,7 @@ def _bomb(levels: int = 9) -> str:
 
 
 def test_a_yaml_alias_bomb_is_refused_at_once_in_little_memory(tmp_path):
-    """Was 5.6 GB and past 120 s (a ``MemoryError`` from ``batch.line_key`` under a 4 GB limit)."""
+    """Was 5.6 GB and past 120 s (a ``MemoryError`` from ``batch._line_key`` under a 4 GB limit)."""
     script = tmp_path / "bomb.yaml"
     script.write_text(_bomb(), encoding="utf-8")
     assert script.stat().st_size < 1024

@@ -66,7 +66,9 @@ def _read_json(source: Source, shapes: Shapes, parsed: Parsed) -> Parsed:
         cut = error.pos >= len(source.text.rstrip())
         raise source.fail(error.lineno, f"invalid JSON ({error.msg})" + (": the file is cut off" if cut else ""),
                           "export it again with rhubarb -f json") from None
-    except (ValueError, RecursionError) as error:  # a number of thousands of digits, arrays nested thousands deep
+    except RecursionError:
+        raise source.fail(1, "JSON nested thousands deep, which Rhubarb does not write", "export it again with rhubarb -f json") from None
+    except ValueError as error:  # a number of thousands of digits
         raise source.fail(1, f"JSON Rhubarb does not write ({' '.join(str(error).split())[:80]})",
                           "export it again with rhubarb -f json") from None
     cues = document.get("mouthCues") if isinstance(document, dict) else None

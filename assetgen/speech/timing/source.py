@@ -57,8 +57,8 @@ def load(path: Path, mouth_shapes, tier, options: TimingOptions) -> Source:
     try:
         size = path.stat().st_size
         if size > MAX_TIMING_BYTES:
-            raise TimingFileError(f"{path}: the file is {size / 2**20:.0f} MiB; a timing file holds at most "
-                                  f"{MAX_TIMING_BYTES // 2**20} MiB (one line's phones); is it the right file?")
+            raise TimingFileError(f"{path}: the file is {_amount(size)}; a timing file holds at most {_amount(MAX_TIMING_BYTES)} "
+                                  "(one line's phones); is it the right file?")
         raw = path.read_bytes()
     except FileNotFoundError:
         raise TimingFileError(f"{path}: file not found; check the path") from None
@@ -120,3 +120,7 @@ def integer(source: Source, line: int, text: str, what: str, fix: str) -> int:
             raise source.fail(line, f"{what} {text[:20]}... has {len(text.lstrip('+-'))} digits", fix)
         return int(text)
     raise source.fail(line, f"{what} {text[:40]!r} is not a whole number", fix)
+
+
+def _amount(size: int) -> str:
+    return f"{size / 2**20:.0f} MiB" if size >= 2**20 else f"{size:,} bytes"
