@@ -93,7 +93,7 @@ def test_blender_plays_the_flattened_timeline(tmp_path):
 def test_blender_imports_an_avatar_with_every_mesh_moving(tmp_path):
     """The RPM-like avatar (eyes, head, teeth share its targets): Blender's glTF import gives each mesh all of
     its shape keys, and each plays the spec's values."""
-    from test_avatars import _avatar
+    from test_formats_avatars import _avatar
 
     report = export_line(TEXT, _avatar(tmp_path), tmp_path / "out", "line", ExportOptions(formats=("glb",)))
     t, a, v, b, _ = read_weights(tmp_path / "out" / "line.glb")
@@ -132,7 +132,7 @@ def test_blender_sees_every_blend_shape_of_a_written_head(tmp_path):
     """A head USD of our own keeps shapes that move nothing on this mesh (VRoid's teeth shapes on its face) as one
     zero offset: Blender's import drops a blend shape with no offsets, and showed 108 of 124 before."""
     from conftest import tiny_head
-    from test_avatars import VROID
+    from test_formats_avatars import VROID
 
     from assetgen.formats.gltf import head as gltf_format
     from assetgen.head.model import BlendShape, HeadRig

@@ -19,7 +19,7 @@ from assetgen.lod import (
     locate,
     transfer_shapes,
 )
-from assetgen.lod.surface import _closest_barycentric
+from assetgen.lod.surface import closest_barycentric
 from assetgen.sample.head import EYE, EYELID, SKIN, sample_head_parts
 
 
@@ -86,7 +86,7 @@ def test_correspondence_error_bounds_the_posed_hausdorff_distance(chain, sample,
         tri = mine[lod.head.faces]
         q = np.repeat(full[near_mouth], len(tri), axis=0)
         a, b, c = (np.tile(tri[:, k], (len(near_mouth), 1)) for k in range(3))
-        weights = _closest_barycentric(q, a, b, c)
+        weights = closest_barycentric(q, a, b, c)
         closest = weights[:, :1] * a + weights[:, 1:2] * b + weights[:, 2:] * c
         hausdorff = np.linalg.norm(closest - q, axis=1).reshape(len(near_mouth), -1).min(axis=1).max()
         assert hausdorff <= lod.report.posed_errors_m[name] + 1e-12
@@ -229,14 +229,14 @@ def test_closest_point_on_a_triangle_beats_every_sample_of_it(seed):
     rng = np.random.default_rng(seed)
     a, b, c = rng.normal(size=(3, 200, 3))
     p = rng.normal(scale=2.0, size=(200, 3))
-    w = _closest_barycentric(p, a, b, c)
+    w = closest_barycentric(p, a, b, c)
     assert np.all(w >= 0) and np.allclose(w.sum(axis=1), 1.0)
     found = np.linalg.norm(w[:, :1] * a + w[:, 1:2] * b + w[:, 2:] * c - p, axis=1)
     grid = rng.dirichlet(np.ones(3), size=400)
     samples = grid[None, :, :1] * a[:, None] + grid[None, :, 1:2] * b[:, None] + grid[None, :, 2:] * c[:, None]
     assert np.all(found <= np.linalg.norm(samples - p[:, None], axis=2).min(axis=1) + 1e-12)
     # a point on a corner gets that corner with weight exactly 1
-    assert np.array_equal(_closest_barycentric(b, a, b, c), np.tile([0.0, 1.0, 0.0], (200, 1)))
+    assert np.array_equal(closest_barycentric(b, a, b, c), np.tile([0.0, 1.0, 0.0], (200, 1)))
 
 
 def test_surface_map_matrix_matches_interpolate(sample):

@@ -76,6 +76,7 @@ def test_report_names_each_levels_cost_and_error(lod_line):
     assert quarter["vertices"] < half["vertices"] and quarter["worst_shape"] in report["channels"]
 
 
+@pytest.mark.slow
 def test_threejs_plays_the_full_head_of_a_lod_file(lod_line, tmp_path):
     """A viewer without MSFT_lod shows node 0, the full head, driven as in a file without levels."""
     from test_validate import probe

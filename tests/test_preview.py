@@ -197,9 +197,9 @@ def test_a_baked_script_previews_every_line(tmp_path):
     results = preview(folder / "scene.yaml", tmp_path / "previews", options)
     assert [r.id for r in results] == ["a1", "a2"]
     assert sorted(p.name for p in (tmp_path / "previews").iterdir()) == ["a1.curves.png", "a1.sheet.png", "a2.curves.png", "a2.sheet.png"]
-    from assetgen.preview.run import _script_lines
+    from assetgen.preview.run import script_lines
 
-    lines, warnings = _script_lines(folder / "scene.yaml", options)
+    lines, warnings = script_lines(folder / "scene.yaml", options)
     assert [(line.id, line.style, head.path.name) for line, head in lines] == [("a1", "normal", "mara.glb"), ("a2", "mumble", "mara.glb")]
     assert warnings == [] and Setting("", 2.0).label(lines[1][0].style) == "mumble, rate 2 (fast)"   # @2 keeps the line's style
 

@@ -142,7 +142,7 @@ def test_a_recipe_binding_ships_the_solved_face(tmp_path):
     """ARKit shapes: each viseme is a recipe of several shapes, so every shape weight is a blend of the solved
     channels; the face the file plays still meets every constraint and every weight stays in [0, 1]."""
     from conftest import tiny_head
-    from test_binding import ARKIT_MOUTH
+    from test_head_binding import ARKIT_MOUTH
 
     from assetgen.formats.gltf import head as gltf_format
 

@@ -458,6 +458,7 @@ def probe(path: Path, *times: float) -> dict:
     return json.loads(out.stdout)
 
 
+@pytest.mark.slow
 def test_threejs_plays_triangle_morph_weights(tmp_path):
     path = triangle_glb(tmp_path / "tri.glb")
     assert not validate_file(path).errors
@@ -468,6 +469,7 @@ def test_threejs_plays_triangle_morph_weights(tmp_path):
     assert np.allclose(result["influences"], expected, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_threejs_loads_written_head(tmp_path):
     head = tiny_head(n_points=200)  # sparse and dense targets, NORMAL deltas
     result = probe(write_head(head, tmp_path / "h.glb"))

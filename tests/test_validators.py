@@ -5,6 +5,8 @@ from validators import assert_valid_gltf, usd_errors
 
 from assetgen.formats import write_head
 
+pytestmark = pytest.mark.slow  # the Khronos validator and three.js under node
+
 
 @pytest.mark.parametrize("name", ["h.glb", "h.gltf"])
 def test_khronos_validator_accepts_heads(tmp_path, name):

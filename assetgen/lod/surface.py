@@ -100,7 +100,7 @@ def locate(points: np.ndarray, faces: np.ndarray, query: np.ndarray, seed_query:
     touching = touching.tocoo()
     on_seed = np.isin(owner * len(faces) + face, touching.row.astype(np.int64) * len(faces) + touching.col)
     corners = points[faces[face]]
-    weights = _closest_barycentric(query[owner], corners[:, 0], corners[:, 1], corners[:, 2])
+    weights = closest_barycentric(query[owner], corners[:, 0], corners[:, 1], corners[:, 2])
     offset = np.einsum("ij,ijk->ik", weights, corners) - query[owner]
     squared = np.einsum("ij,ij->i", offset, offset)
     order = np.lexsort((face, ~on_seed, squared, owner))
@@ -110,7 +110,7 @@ def locate(points: np.ndarray, faces: np.ndarray, query: np.ndarray, seed_query:
     return SurfaceMap(face=face[first], corners=faces[face[first]], weights=weights[first], distance=np.sqrt(squared[first]))
 
 
-def _closest_barycentric(p, a, b, c):
+def closest_barycentric(p, a, b, c):
     """Barycentric weights of the closest point on triangles (a, b, c) to points p, all (M, 3).
 
     Ericson, Real-Time Collision Detection §5.1.5, vectorised: the Voronoi region tests return exact

@@ -154,7 +154,7 @@ def _is_script(path: Path) -> bool:
     return isinstance(document, dict) and "lines" in document and "heads" in document
 
 
-def _script_lines(script: Path, options: PreviewOptions) -> tuple[list[tuple[ReportLine, Path]], list[str]]:
+def script_lines(script: Path, options: PreviewOptions) -> tuple[list[tuple[ReportLine, Path]], list[str]]:
     """Each baked line of ``script`` with its head; warnings for lines that were not baked."""
     from ..batch import BakeOptions, load_script, plan
 
@@ -204,7 +204,7 @@ def preview(source: Path | str, out_dir: Path | str, options: PreviewOptions = P
         source = find_report(source)
     warnings: list[str] = []
     if _is_script(source):
-        lines, warnings = _script_lines(source, options)
+        lines, warnings = script_lines(source, options)
     else:
         line = read_report(source)
         lines = [(line, head_path(line, options.head))]

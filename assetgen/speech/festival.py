@@ -120,7 +120,7 @@ class FestivalOptions:
 
 # --- protocol ---------------------------------------------------------------------------------------
 
-class _Connection:
+class Connection:
     """A buffered socket that reads Festival's 3-byte keys and key-stuffed files."""
 
     def __init__(self, sock: socket.socket, where: str) -> None:
@@ -363,7 +363,7 @@ def synthesize(text: str, options: FestivalOptions = FestivalOptions()) -> Utter
     try:
         with sock:
             sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
-            conn = _Connection(sock, where)
+            conn = Connection(sock, where)
             _, info = conn.evaluate("(list festival_version (voice.list))", "report its version")
             version, voices = _parse_sexpr(info)
             try:

@@ -66,7 +66,7 @@ def _avatar(tmp_path):
     """Ready Player Me-like: the eyes come first in the file, then the head and the teeth; all three carry the
     same Oculus targets (the eyes' and teeth's barely move)."""
     from gltf_builder import Doc
-    from test_binding import OCULUS_SHAPES
+    from test_head_binding import OCULUS_SHAPES
 
     doc = Doc()
     head = tiny_head(OCULUS_SHAPES, n_points=150, seed=5)
@@ -107,7 +107,7 @@ def _textured_avatar(tmp_path, external: bool = False, compressed: bool = False)
     (``external``) a .gltf whose buffer and image are files beside it; ``compressed``: meshopt + quantized."""
     import pygltflib
     from gltf_builder import Doc
-    from test_binding import OCULUS_SHAPES
+    from test_head_binding import OCULUS_SHAPES
 
     doc = Doc()
     head = tiny_head(OCULUS_SHAPES, n_points=150, seed=5)
@@ -175,6 +175,7 @@ def test_an_avatar_comes_back_whole_with_its_lips_moving(tmp_path, kind):
     assert validation["issues"]["numErrors"] == 0
 
 
+@pytest.mark.slow
 def test_threejs_plays_the_clip_on_every_animated_mesh(tmp_path):
     from test_validate import probe
 

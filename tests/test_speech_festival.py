@@ -20,9 +20,9 @@ from assetgen.head.visemes import VISEMES
 from assetgen.resources import data_dir
 from assetgen.speech.festival import (
     PHONE_SETS,
+    Connection,
     FestivalOptions,
     FestivalServer,
-    _Connection,
     synthesize,
 )
 
@@ -158,7 +158,7 @@ def test_key_stuffed_files_decode_across_reads():
     with a, b:
         stream = b"".join(b"WV\n" + _festival_send_file(p) for p in payloads) + b"OK\n"
         threading.Thread(target=lambda: [a.sendall(stream[i:i + 7]) for i in range(0, len(stream), 7)]).start()
-        conn = _Connection(b, "test")
+        conn = Connection(b, "test")
         for payload in payloads:
             assert conn.exact(3) == b"WV\n"
             assert conn.stuffed_file() == payload

@@ -207,6 +207,7 @@ def test_bad_options_are_clear(tmp_path):
         export_line(TEXT, HEAD, tmp_path, "x", ExportOptions(basis="blend"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("basis", ["visemes", "pcs"])
 def test_threejs_plays_the_exported_line(tmp_path, basis):
     from test_validate import probe
