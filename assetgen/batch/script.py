@@ -1,16 +1,6 @@
-"""Bake a whole dialogue script: every line to its folder, heads once, re-baking only what changed.
-
-Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``heads/NAME.glb`` (the head
-with every line as a named clip, for engines), ``heads/NAME.bin`` (the head's binary part, shared by every line's
-``.gltf``), ``dialogue.usda`` and, asked for, ``dialogue.flat.usdc`` (its timeline with
-the value clips baked into time samples), ``lines/ID/ID.glb``
-(and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
-line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
-the style preset, the phoneme map, any audio and timing files, the assetgen version): an unchanged line
-is skipped. Every file is written atomically and the manifest at least once a second, so an interrupted bake
-loses nothing finished (a line finished after the last manifest write is simply baked again, to the same
-bytes); a failing line is recorded and the others still bake.
-"""
+"""A dialogue script read and checked, and planned into line jobs: the YAML or JSON file within its limits
+(size, aliases, lines, text, nesting), validated against ``schemas/script.schema.json`` (only the lines not
+validated in this output folder before), every line's settings after defaults, its head, audio and timing."""
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
