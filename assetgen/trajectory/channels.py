@@ -46,6 +46,45 @@ FLOAT32_ROOM = 1e-6  # how far inside the ranges and Σ ≤ 1 the channels are s
 
 
 @dataclass(frozen=True)
+class LinearRows:
+    """Directions as constraints on the channels: row r holds
+    ``lower[r] ≤ Σ_v coefficients[r, v] · c_v(times[r]) ≤ upper[r]``, c_v the 14 channel weights (``VISEMES[1:]``
+    order; Neutral is 1 − Σ_v c_v). A pin is one such row (a viseme's weight at a time), a seal bounds the lips'
+    gap (linear in the channels), an edit holds a shape weight (linear in them too).
+
+    times : (r,) seconds on the line's clock (``ChannelTargets.start`` … ``end``)
+    coefficients : (r, V)
+    lower, upper : (r,)
+    labels : what each row is, for the report, e.g. ``"pin 0"``, ``"seal 3"``
+    """
+
+    times: np.ndarray
+    coefficients: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    labels: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        r = len(self.times)
+        if self.coefficients.ndim != 2 or self.coefficients.shape[0] != r or len(self.lower) != r or len(self.upper) != r \
+                or len(self.labels) != r:
+            raise ValueError(f"LinearRows: {r} times but coefficients {self.coefficients.shape}, {len(self.lower)} lower, "
+                             f"{len(self.upper)} upper and {len(self.labels)} labels")
+
+    def __len__(self) -> int:
+        return len(self.times)
+
+    @staticmethod
+    def join(parts: "list[LinearRows]", channels: int) -> "LinearRows":
+        parts = [p for p in parts if p is not None and len(p)]
+        if not parts:
+            return LinearRows(np.zeros(0), np.zeros((0, channels)), np.zeros(0), np.zeros(0), ())
+        return LinearRows(np.concatenate([p.times for p in parts]), np.vstack([p.coefficients for p in parts]),
+                          np.concatenate([p.lower for p in parts]), np.concatenate([p.upper for p in parts]),
+                          tuple(label for p in parts for label in p.labels))
+
+
+@dataclass(frozen=True)
 class ChannelTargets:
     """A line's targets for the joint solve. m keys, K PCs, V channels (the visemes other than Neutral).
 
