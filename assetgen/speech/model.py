@@ -8,7 +8,11 @@ from dataclasses import dataclass, field
 class Phone:
     """One phone. ``ipa`` is plain Unicode IPA, one segment per phone ('tʃ' and 'ʝ' are single phones);
     '' for silence. ``viseme`` is set only by viseme-level sources (Rhubarb, Papagayo, Moho), whose
-    mouth shapes are mapped straight to our visemes."""
+    mouth shapes are mapped straight to our visemes. ``word_index`` is the word of the line's text the phone
+    belongs to, counting from 0 the words a reader sees (the text split on whitespace with markup removed,
+    punctuation-only tokens not counted); -1 for pauses and silence, or where the source does not know.
+    ``emphasis`` is the markup level of its word ("strong", "moderate", "reduced", "none"); None without
+    markup."""
 
     ipa: str
     start: float  # seconds
@@ -16,6 +20,8 @@ class Phone:
     stressed: bool = False
     word: str = ""
     viseme: str | None = None
+    word_index: int = -1
+    emphasis: str | None = None
 
     @property
     def is_silence(self) -> bool:
