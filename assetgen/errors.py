@@ -75,3 +75,11 @@ class OutputError(AssetgenError):
 
 class PreviewError(AssetgenError):
     """A preview cannot be made: a missing or malformed report, no head, an unwritable output folder."""
+
+
+class PinError(AssetgenError):
+    """A pin names a moment the line does not have (a word, a phone, a time outside it) or is malformed."""
+
+
+class MarkupError(SpeechError):
+    """A line's markup (the SSML subset: speak, emphasis, break, prosody) is malformed or asks for what is not supported."""
