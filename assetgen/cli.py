@@ -15,6 +15,7 @@ from .head.basis import BasisOptions, compute_basis
 from .head.binding import require_complete, resolve_binding
 from .head.summary import basis_report, head_report
 from .line.options import BASES, FORMATS, INTERPOLATIONS, ExportOptions
+from .targets.pins import load_pins
 from .speech import BACKENDS
 
 LINE = ExportOptions()  # the defaults of a line's settings, shown by the flags
@@ -172,7 +173,9 @@ def cmd_export(args: argparse.Namespace) -> int:
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
                             interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
-                            mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh)
+                            mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh,
+                            pins=load_pins(args.pins) if args.pins else (), edits=str(args.edits) if args.edits else None,
+                            intensity=args.intensity, lag_ms=args.lag_ms, seal=not args.no_seal)
     from .speech.recorded import given_utterance
 
     utterance = given_utterance(args.text, args.audio, args.timing, args.lang)  # None: synthesized from the text
@@ -185,6 +188,8 @@ def cmd_export(args: argparse.Namespace) -> int:
           f"({report['basis']}), max deviation {report['max_deviation_m'] * 1000:.2f} mm "
           + ("(the basis's own error)" if report["basis"] == "visemes" else ""))
     print(_solve_summary(report))
+    for line in _directions_summary(report):
+        print(line)
     return 0
 
 
@@ -197,10 +202,26 @@ def _solve_summary(report: dict) -> str:
         joint = solves[0]
         if joint["policy_applied"] == "none":
             return f"solved jointly by {solvers}; every constraint met as asked"
+        if joint["policy_applied"] == "directions":
+            return f"solved jointly by {solvers}; for the directions: {joint['notes'][0]}"
         return f"solved jointly by {solvers}; relaxed on every PC: {joint['policy_applied']} {joint['relaxation']:.3g}{unit[joint['policy_applied']]}"
     relaxed = [f"PC {j} {s['policy_applied']} {s['relaxation']:.3g}{unit[s['policy_applied']]}" for j, s in enumerate(solves)
                if s["policy_applied"] != "none"]
     return f"solved by {solvers}" + (f"; relaxed: {', '.join(relaxed)}" if relaxed else "; every constraint met as asked")
+
+
+def _directions_summary(report: dict) -> list[str]:
+    """One line per direction that did not hold as asked, and one for the seals."""
+    lines = []
+    seals = [d for d in report["directions"] if d["kind"] == "seal"]
+    if seals:
+        worst = max(d["gap_mm"] for d in seals)
+        lines.append(f"{sum(d['held'] for d in seals)} of {len(seals)} /p b m/ sealed (worst gap {worst:.2f} mm, "
+                     f"limit {seals[0]['limit_mm']:g} mm)")
+    for d in report["directions"]:
+        if not d["held"] and d["kind"] != "seal":
+            lines.append(f"{d.get('label', d['kind'])} did not hold ({d.get('relaxed', [''])[0]})")
+    return lines
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -325,6 +346,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--timing", type=Path, help="the recording's timing file (TextGrid, labels, Rhubarb, ...)")
     p.add_argument("--lods", metavar="R,R,...", help="levels of detail as vertex fractions, e.g. 1.0,0.5,0.25")
     p.add_argument("--solver", choices=SOLVER_CHOICES, default=LINE.solver, help="trajectory QP solver (default auto)")
+    p.add_argument("--pins", type=Path, metavar="PINS.json", help="pins: at a moment of the line a viseme has a weight")
+    p.add_argument("--edits", type=Path, metavar="LINE.edits.json", help="an animator's edits (assetgen edits), kept as constraints")
+    p.add_argument("--intensity", type=float, default=LINE.intensity, help="each target's distance from rest × this, 0–2 (default 1)")
+    p.add_argument("--lag-ms", type=float, default=LINE.lag_ms, help="the animation leads the audio by this many ms (default 0)")
+    p.add_argument("--no-seal", action="store_true", help="do not hold every /p b m/ closed (the style's seal_gap_mm)")
     p.set_defaults(run=cmd_export)
     p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
     p.add_argument("files", type=Path, nargs="+")

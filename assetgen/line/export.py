@@ -7,6 +7,7 @@ and the same inputs give byte-identical files (the report holds no timings).
 """
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 
 from ..atomic import write_bytes
@@ -16,6 +17,7 @@ from ..formats.audio import encode_mp3, padded
 from ..formats.gltf import line as gltf_line
 from ..formats.usd import head as usd_head
 from ..formats.usd import line as usd_line
+from ..errors import ExportError
 from ..head.context import HeadContext, prepare_head
 from ..speech import Utterance, synthesize
 from ..targets.build import build_targets, channel_targets
@@ -24,6 +26,7 @@ from ..targets.presets import ConstraintPreset
 from ..trajectory.joint import solve_channels
 from ..trajectory.solve import SolveOptions, solve_line
 from .curves import CurveOptions, line_curves, resampled
+from .directions import LineDirections, direction_report
 from .options import ExportOptions, check_options
 from .report import (
     LineReport,
@@ -45,7 +48,8 @@ def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: C
 
 
 def solve_utterance(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, line_id: str,
-                    rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None, solver: str = "auto") -> tuple:
+                    rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None, solver: str = "auto",
+                    directions: LineDirections | None = None) -> tuple:
     """Timed phones → viseme targets → one solved trajectory per PC (the paper's method, the ``pcs`` basis):
     ``(LineTargets, [Trajectory])``.
 
@@ -53,16 +57,23 @@ def solve_utterance(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset
     style's policy and acceleration bound.
     """
     targets, options = _solve_setup(utterance, phoneme_map, basis, preset, rate, on_infeasible, gamma, solver)
+    if directions is not None:  # the per-PC solve has no channels to pin or seal: only the intensity applies
+        targets = directions.scaled(targets)
     return targets, solve_line(line_id, targets.start, targets.end, list(targets.components), options)
 
 
 def solve_utterance_channels(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, line_id: str,
                              rate: float = 1.0, on_infeasible: str | None = None, gamma: float | None = None,
-                             solver: str = "auto") -> tuple:
+                             solver: str = "auto", directions: LineDirections | None = None) -> tuple:
     """The same targets solved jointly over the viseme channels (the ``visemes`` basis):
-    ``(LineTargets, ChannelSolution)``; the solution's ``trajectories`` are its PC curves."""
+    ``(LineTargets, ChannelSolution)``; the solution's ``trajectories`` are its PC curves. ``directions``: pins,
+    edits, the seal rule and the intensity, as constraints of the same QP."""
     targets, options = _solve_setup(utterance, phoneme_map, basis, preset, rate, on_infeasible, gamma, solver)
-    return targets, solve_channels(line_id, channel_targets(targets, basis), options)
+    rows = None
+    if directions is not None:
+        targets = directions.scaled(targets)
+        rows = directions.rows(utterance, targets, rate, f"line '{line_id}'")
+    return targets, solve_channels(line_id, dataclasses.replace(channel_targets(targets, basis), rows=rows), options)
 
 
 def solve_for_basis(basis_kind: str, *args, **kwargs) -> tuple:
@@ -94,8 +105,12 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
     phoneme_map = PhonemeMap.load(options.language)
     rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
+    directions = line_directions(options, preset, context)
+    warnings = list(utterance.warnings)
+    if options.basis == "pcs" and (options.pins or options.edits):
+        warnings.append("pins and edits steer the viseme channels: the pcs basis solves without them (use --basis visemes)")
     targets, trajectories, channels = solve_for_basis(options.basis, utterance, phoneme_map, basis, preset, line_id, rate,
-                                                      options.on_infeasible, gamma, options.solver)
+                                                      options.on_infeasible, gamma, options.solver, directions=directions)
     curves = line_curves(trajectories, context, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
     if options.interpolation == "linear":
         curves = resampled(curves, options.fps)
@@ -103,7 +118,11 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     outputs: dict[str, Path] = {}
     audio = wav = None
     if utterance.audio is not None:  # silence for the rests, so sound and curves both start at time 0
-        wav = padded(utterance.audio, animation_time(0.0, rate), targets.end - targets.start, f"{line_id} audio")
+        lead = animation_time(0.0, rate) + options.lag_ms / 1000  # a positive lag: the mouth leads the sound
+        if lead < 0:
+            raise ExportError(f"line '{line_id}': lag_ms {options.lag_ms:g} leads the audio by more than the line's rest "
+                              f"({animation_time(0.0, rate) * 1000:.0f} ms); use at least {-animation_time(0.0, rate) * 1000:.0f}")
+        wav = padded(utterance.audio, lead, targets.end - targets.start, f"{line_id} audio")
         audio = write_bytes(out_dir / f"{line_id}.wav", wav)
     audio_ref = {"uri": audio.name, "mimeType": "audio/wav"} if audio else None
     mp3 = None
@@ -117,7 +136,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
             outputs[fmt] = gltf_line.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
                                                   audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None)
     usd_formats = [f for f in USD_LINE_FORMATS if f in options.formats]
-    avatar, warnings = None, list(utterance.warnings)
+    avatar = None
     if usd_formats:
         avatar, why = context.usd_avatar(options.basis, options.lods)
         if avatar:
@@ -147,6 +166,17 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         usd_avatar=ReportAvatar.of(avatar), mesh=head.mesh_name, basis=options.basis, style=options.style, rate=rate,
         fps=options.fps, channels=tuple(curves.channels), lods=tuple(level.report.to_dict() for level in lods),
         max_deviation_m=curves.max_deviation_m, fit_deviation_m=curves.fit_deviation_m, weights_clipped=curves.clipped,
-        outputs={fmt: ReportOutput.of(path) for fmt, path in outputs.items()})
+        outputs={fmt: ReportOutput.of(path) for fmt, path in outputs.items()},
+        directions=tuple(direction_report(directions, channels.directions if channels else (), utterance, options.lag_ms,
+                                          channels.relaxed_spans if channels else ())),
+        intensity=options.intensity, lag_ms=options.lag_ms)
     report.write(out_dir / f"{line_id}.report.json")
     return report.to_dict()
+
+
+def line_directions(options: ExportOptions, preset: ConstraintPreset, context: HeadContext) -> LineDirections:
+    """The line's pins, intensity and seal rule (the style's ``seal_gap_mm`` on the visemes basis)."""
+    seal_mm = getattr(preset, "seal_gap_mm", None) if options.seal and options.basis == "visemes" else None
+    lips = context.lips if seal_mm is not None else None
+    return LineDirections(pins=options.pins, intensity=options.intensity, seal_limit_m=None if seal_mm is None else seal_mm / 1000,
+                          lips=lips, fit=context.viseme_fit if lips is not None else None)

@@ -33,6 +33,11 @@ class ExportOptions:
     solver: str = "auto"  # the trajectory QP solver (trajectory.solve.SOLVERS)
     lods: tuple[float, ...] = ()  # vertex fractions of the levels of detail, e.g. (1.0, 0.5, 0.25); () = the head only
     mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
+    pins: tuple = ()  # targets.pins.Pin: at a moment of the line, a viseme has a weight
+    edits: str | None = None  # an edits file (``assetgen edits``): an animator's changes, kept as constraints
+    intensity: float = 1.0  # each target's distance from rest × this, 0–2
+    lag_ms: float = 0.0  # the animation leads the audio by this (negative: lags it)
+    seal: bool = True  # every /p b m/ closes the lips (the style's seal_gap_mm)
 
 
 
@@ -48,5 +53,9 @@ def check_options(options: ExportOptions) -> None:
         raise ExportError(f"solver must be one of {', '.join(SOLVERS)}, not {options.solver!r}")
     if not options.fps > 0:
         raise ExportError(f"fps must be > 0, not {options.fps}")
+    if not 0.0 <= options.intensity <= 2.0:
+        raise ExportError(f"intensity must be between 0 and 2, not {options.intensity}; 1 is the style as it is")
+    if not -1000.0 <= options.lag_ms <= 1000.0:
+        raise ExportError(f"lag_ms must be between -1000 and 1000, not {options.lag_ms}; animators lead the audio by a frame or two")
     if options.lods and (problem := ratios_problem(options.lods)):
         raise ExportError(f"lods {list(options.lods)}{problem}")

@@ -305,6 +305,10 @@ class LineReport:
         Largest amount a channel weight was clipped to [0, 1].
     outputs : dict of str to ReportOutput
         Format ("glb", "usdc", "head", "wav", ...) → the file beside the report.
+    directions : tuple of dict
+        Every direction applied (emphasis, pins, edits, seals, intensity, lag): what it asked, whether it held.
+    intensity, lag_ms : float
+        The line's dials: each target's distance from rest × intensity; the animation leads the audio by lag_ms.
     """
 
     PHONES_CLOCK: ClassVar[str] = "animation"
@@ -332,9 +336,12 @@ class LineReport:
     fit_deviation_m: float
     weights_clipped: float
     outputs: dict[str, ReportOutput]
+    directions: tuple[dict, ...] = ()
+    intensity: float = 1.0
+    lag_ms: float = 0.0
 
     def __post_init__(self) -> None:
-        for name in ("phones", "solve", "components", "warnings", "channels", "lods"):
+        for name in ("phones", "solve", "components", "warnings", "channels", "lods", "directions"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
         k = len(self.components)
         if len(self.solve) != k:
@@ -371,6 +378,9 @@ class LineReport:
             "fit_deviation_m": self.fit_deviation_m,
             "weights_clipped": self.weights_clipped,
             "outputs": {fmt: o.to_dict() for fmt, o in self.outputs.items()},
+            "directions": list(self.directions),
+            "intensity": self.intensity,
+            "lag_ms": self.lag_ms,
         }
 
     def to_json(self) -> bytes:
@@ -416,7 +426,8 @@ class LineReport:
             usd_avatar=None if avatar is None else ReportAvatar(**avatar),
             mesh=d["mesh"], basis=d["basis"], style=d["style"], rate=d["rate"], fps=d["fps"], channels=d["channels"],
             lods=d["lods"], max_deviation_m=d["max_deviation_m"], fit_deviation_m=d["fit_deviation_m"],
-            weights_clipped=d["weights_clipped"], outputs={fmt: ReportOutput(**o) for fmt, o in d["outputs"].items()}))
+            weights_clipped=d["weights_clipped"], outputs={fmt: ReportOutput(**o) for fmt, o in d["outputs"].items()},
+            directions=tuple(d["directions"]), intensity=d["intensity"], lag_ms=d["lag_ms"]))
 
     @classmethod
     def from_json(cls, data: bytes | str, source: Path | str = "report") -> LineReport:

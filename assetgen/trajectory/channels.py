@@ -56,6 +56,8 @@ class LinearRows:
     coefficients : (r, V)
     lower, upper : (r,)
     labels : what each row is, for the report, e.g. ``"pin 0"``, ``"seal 3"``
+    slot : (r,) the channel each row needs a slot for at its time (a pinned viseme, the channel an edited
+        shape weight moves most), -1 for none (a seal: the channels that move the lips are the keys' own)
     """
 
     times: np.ndarray
@@ -63,6 +65,10 @@ class LinearRows:
     lower: np.ndarray
     upper: np.ndarray
     labels: tuple[str, ...]
+    slot: np.ndarray | None = None
+
+    def slots(self) -> np.ndarray:
+        return np.full(len(self.times), -1, dtype=np.int64) if self.slot is None else np.asarray(self.slot, dtype=np.int64)
 
     def __post_init__(self) -> None:
         r = len(self.times)
@@ -81,7 +87,7 @@ class LinearRows:
             return LinearRows(np.zeros(0), np.zeros((0, channels)), np.zeros(0), np.zeros(0), ())
         return LinearRows(np.concatenate([p.times for p in parts]), np.vstack([p.coefficients for p in parts]),
                           np.concatenate([p.lower for p in parts]), np.concatenate([p.upper for p in parts]),
-                          tuple(label for p in parts for label in p.labels))
+                          tuple(label for p in parts for label in p.labels), np.concatenate([p.slots() for p in parts]))
 
 
 @dataclass(frozen=True)
@@ -92,6 +98,7 @@ class ChannelTargets:
     values, lo, hi : (K, m) normalised PC targets and ranges
     gamma : (K,) acceleration bound per PC
     directions : (K, V) D, each channel's viseme in normalised PC coordinates
+    rows : the line's directions as constraints on the channels (pins, seals, edits), or None
     """
 
     start: float
@@ -104,6 +111,7 @@ class ChannelTargets:
     hi: np.ndarray
     gamma: np.ndarray
     directions: np.ndarray
+    rows: LinearRows | None = None
 
 
 def _frobenius(band: np.ndarray) -> float:
@@ -172,6 +180,8 @@ class ChannelProblem:
     accel_gamma: np.ndarray  # (rows of acceleration,) γ_j / the row's scale: the bound at the requested γ
     accel_pc: np.ndarray  # the PC of each acceleration row
     half_widths: np.ndarray  # (n_range,) of each range row
+    n_extra: int = 0  # the directions' rows, last: after the ranges, the accelerations and the sums
+    accel_time: np.ndarray | None = None  # (n_accel,) the knot each acceleration row bounds S″ at
 
     @classmethod
     def build(cls, targets: ChannelTargets, per_gap: int = 1, slots: int = SLOTS) -> "ChannelProblem":
@@ -183,7 +193,14 @@ class ChannelProblem:
         free = n - 2 * FIXED
         padded = max(free, 4)
         size = padded * slots
-        slot = choose_slots(knots, free, padded, targets.times, targets.keys, channels, slots)
+        extra = targets.rows if targets.rows is not None and len(targets.rows) else None
+        slot_times, slot_keys = targets.times, targets.keys
+        if extra is not None:  # a pinned viseme needs a slot where it is pinned, as a key's viseme has
+            slot_times = np.concatenate([targets.times, extra.times])
+            slot_keys = np.concatenate([targets.keys, extra.slots()])
+            order = np.argsort(slot_times, kind="stable")
+            slot_times, slot_keys = slot_times[order], slot_keys[order]
+        slot = choose_slots(knots, free, padded, slot_times, slot_keys, channels, slots)
         d_slot = d[:, slot]  # (K, padded, L)
 
         # ranges: target t touches points first_t … first_t + 3
@@ -208,8 +225,18 @@ class ChannelProblem:
         # Σ_l y[p, l] ≤ 1 on each free point
         sum_start, sum_values = _rows(np.arange(free), np.ones((free, 1, slots)), free, padded)
 
-        rows = BandedRows(np.concatenate([range_start, accel_start, sum_start]),
-                          np.ascontiguousarray(np.vstack([range_values, accel_values, sum_values])), size)
+        starts, values = [range_start, accel_start, sum_start], [range_values, accel_values, sum_values]
+        if extra is not None:  # row r: Σ_v A[r, v] c_v(t_r), c_v(t) = Σ_a B_a(t) X[p0 + a, v] on the slotted channels
+            e_first, e_basis = basis_rows(extra.times, knots)
+            e_p0 = e_first - FIXED
+            e_points = np.clip(e_p0[:, None] + np.arange(4), 0, padded - 1)
+            a = np.asarray(extra.coefficients, dtype=np.float64)
+            by_slot = np.take_along_axis(a[:, None, :], slot[e_points].reshape(len(a), -1)[:, None, :], axis=2)
+            e_coefficients = e_basis[:, :, None] * by_slot.reshape(len(a), 4, slots)
+            e_start, e_values = _rows(e_p0, e_coefficients, free, padded)
+            starts.append(e_start)
+            values.append(e_values)
+        rows = BandedRows(np.concatenate(starts), np.ascontiguousarray(np.vstack(values)), size)
         accel_gamma = np.repeat(targets.gamma, len(kept)) / np.tile(scale[kept], pcs)
         n_range = pcs * m
 
@@ -237,13 +264,16 @@ class ChannelProblem:
 
         # the ranges and the sums a float32 step inside: the files round each weight to float32
         middle = 0.5 * (targets.lo + targets.hi).ravel()
-        lower = np.concatenate([np.minimum(targets.lo.ravel() + FLOAT32_ROOM, middle), -accel_gamma, np.full(free, -1.0)])
-        upper = np.concatenate([np.maximum(targets.hi.ravel() - FLOAT32_ROOM, middle), accel_gamma, np.full(free, 1.0 - FLOAT32_ROOM)])
+        lower = np.concatenate([np.minimum(targets.lo.ravel() + FLOAT32_ROOM, middle), -accel_gamma, np.full(free, -1.0),
+                                np.zeros(0) if extra is None else np.asarray(extra.lower, dtype=np.float64)])
+        upper = np.concatenate([np.maximum(targets.hi.ravel() - FLOAT32_ROOM, middle), accel_gamma, np.full(free, 1.0 - FLOAT32_ROOM),
+                                np.zeros(0) if extra is None else np.asarray(extra.upper, dtype=np.float64)])
         box_lo = np.where(np.arange(size) < free * slots, 0.0, -1.0)
         box_hi = np.ones(size)
         half = np.maximum(0.5 * (targets.hi - targets.lo), 1e-3).ravel()
         return cls(targets, knots, slot, free, h_band, f, rows, lower, upper, box_lo, box_hi, n_range, accel_gamma,
-                   np.repeat(np.arange(pcs), len(kept)), half)
+                   np.repeat(np.arange(pcs), len(kept)), half, 0 if extra is None else len(extra),
+                   np.tile(knots[np.minimum(kept + 3, len(knots) - 1)], pcs))
 
     @property
     def n_free(self) -> int:

@@ -42,9 +42,27 @@ class ChannelSolution:
     knots: np.ndarray
     control: np.ndarray  # (n, V)
     trajectories: list[Trajectory]
-    gamma_scale: float  # γ_used / γ on every PC
+    gamma_scale: float  # γ_used / γ on every PC (the largest, where the directions raised it on a stretch only)
     policy: str
     solver: str
+    directions: tuple["RowResult", ...] = ()  # each direction row as shipped
+    relaxed_spans: tuple[tuple[float, float], ...] = ()  # where γ and the ranges gave way to the directions
+
+
+@dataclass(frozen=True)
+class RowResult:
+    """One direction row as solved: its value Σ_v A_v c_v(t) at its time, its bounds as asked, and what was relaxed."""
+
+    label: str
+    time: float
+    value: float
+    lower: float
+    upper: float
+    relaxed: str = ""  # "" when the row held as asked
+
+    @property
+    def held(self) -> bool:
+        return self.lower - 1e-6 <= self.value <= self.upper + 1e-6
 
 
 @dataclass(frozen=True)
@@ -54,6 +72,12 @@ class _Plan:
     policy: str
     relaxation: float
     notes: tuple[str, ...] = ()
+    accel_scale: np.ndarray | None = None  # per acceleration row, where the directions raised γ on a stretch only
+    row_widening: np.ndarray | None = None  # per direction row, added to both sides when no γ let them hold
+    spans: tuple[tuple[float, float], ...] = ()  # where the directions relaxed γ and the ranges (seconds)
+
+
+DIRECTION_STRETCH_S = 0.2  # how far from a direction γ may be raised when the direction cannot hold at γ
 
 
 def _batch(problem: ChannelProblem) -> LineBatch:
@@ -138,15 +162,75 @@ def solve_channels(line_id: str, targets: ChannelTargets, options: SolveOptions 
         if first.y is not None:
             answer, name, chosen = first, "banded", _Plan(1.0, np.zeros(problem.n_range), "none", 0.0)
     if answer is None:
-        chosen = _plan(problem, batch, options.on_infeasible, options.margin, line_id)
-        lower, upper = problem.bounds(chosen.scale * AS_SOLVED)
-        lower[: problem.n_range] -= chosen.widening
-        upper[: problem.n_range] += chosen.widening
+        chosen = (_directed_plan(problem, batch, options.margin) if problem.n_extra else None) \
+            or _plan(problem, batch, options.on_infeasible, options.margin, line_id)
+        lower, upper = _planned_bounds(problem, chosen)
         ((answer, name),) = final_qps(batch, [0], lower[None], upper[None], solver, line_id, ["viseme channels"], polish=False)
     control = problem.control_points(answer.y)
     elapsed = (time.perf_counter() - started) * 1000
     trajectories = _reports(problem, control, answer, chosen, name, elapsed)
-    return ChannelSolution(problem.knots, control, trajectories, chosen.scale, chosen.policy, name)
+    return ChannelSolution(problem.knots, control, trajectories, chosen.scale, chosen.policy, name,
+                           _row_results(problem, control, chosen), chosen.spans)
+
+
+def _planned_bounds(problem: ChannelProblem, chosen: _Plan) -> tuple[np.ndarray, np.ndarray]:
+    lower, upper = problem.bounds(chosen.scale * AS_SOLVED)
+    lower[: problem.n_range] -= chosen.widening
+    upper[: problem.n_range] += chosen.widening
+    if chosen.accel_scale is not None:
+        r, a = problem.n_range, problem.n_range + problem.n_accel
+        lower[r:a], upper[r:a] = -problem.accel_gamma * chosen.accel_scale, problem.accel_gamma * chosen.accel_scale
+    if chosen.row_widening is not None and problem.n_extra:
+        lower[-problem.n_extra:] -= chosen.row_widening
+        upper[-problem.n_extra:] += chosen.row_widening
+    return lower, upper
+
+
+def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float) -> _Plan | None:
+    """A line whose directions (pins, seals, edits) do not hold as the style asks: relax γ and the ranges on the
+    stretches around them only (``DIRECTION_STRETCH_S``), by the least the LP finds they must give; None when
+    that is not enough (the line needs its policy everywhere)."""
+    rows = problem.targets.rows
+    t = problem.targets
+    near_accel = np.zeros(problem.n_accel, dtype=bool)
+    near_range = np.zeros(problem.n_range, dtype=bool)
+    range_time = np.tile(t.times, t.values.shape[0])
+    for at in rows.times:
+        near_accel |= np.abs(problem.accel_time - at) <= DIRECTION_STRETCH_S
+        near_range |= np.abs(range_time - at) <= DIRECTION_STRETCH_S
+    lower, upper = problem.bounds(AS_SOLVED)
+    widen = np.zeros_like(lower)
+    r = problem.n_range
+    widen[:r] = np.where(near_range, problem.half_widths, 0.0)
+    widen[r : r + problem.n_accel] = np.where(near_accel, problem.accel_gamma, 0.0)
+    step = _lp(batch, lower, upper, widen)
+    if not np.isfinite(step):
+        return None
+    step = max(step, 0.0) * (1 + margin) + 1e-9
+    scale = np.where(near_accel, 1.0 + step / AS_SOLVED, 1.0)
+    spans = _spans(np.concatenate([problem.accel_time[near_accel], range_time[near_range]]))
+    where = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in spans)
+    note = (f"γ ×{1 + step / AS_SOLVED:.3g} and the ranges +{step:.3g} half-widths on {where}, for the directions",)
+    return _Plan(1.0, np.where(near_range, step * problem.half_widths, 0.0), "directions", float(step), note, scale, spans=spans)
+
+
+def _spans(times: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """The spans of the knot and key times a relaxation touched, split where they are far apart (seconds)."""
+    times = np.unique(times)
+    if not len(times):
+        return ()
+    cuts = np.flatnonzero(np.diff(times) > 2 * DIRECTION_STRETCH_S) + 1
+    return tuple((round(float(part[0]), 6), round(float(part[-1]), 6)) for part in np.split(times, cuts))
+
+
+def _row_results(problem: ChannelProblem, control: np.ndarray, chosen: _Plan) -> tuple[RowResult, ...]:
+    rows = problem.targets.rows
+    if rows is None or not len(rows):
+        return ()
+    values = np.einsum("rv,rv->r", evaluate(problem.knots, control, rows.times), rows.coefficients)
+    relaxed = chosen.notes[0] if chosen.policy == "directions" else (f"the line's policy ({chosen.policy})" if chosen.policy != "none" else "")
+    return tuple(RowResult(label, float(t), float(v), float(lo), float(hi), relaxed)
+                 for label, t, v, lo, hi in zip(rows.labels, rows.times, values, rows.lower, rows.upper))
 
 
 def _reports(problem: ChannelProblem, control: np.ndarray, answer: Answer, chosen: _Plan, solver: str,
@@ -163,7 +247,8 @@ def _reports(problem: ChannelProblem, control: np.ndarray, answer: Answer, chose
         notes = chosen.notes
         if widening[j].any():
             notes += (f"ranges widened by up to {float(widening[j].max()):.4g}",)
-        report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, t.gamma[j], t.gamma[j] * chosen.scale,
+        scale = chosen.scale if chosen.accel_scale is None else float(chosen.accel_scale[problem.accel_pc == j].max(initial=1.0))
+        report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, t.gamma[j], t.gamma[j] * scale,
                                        accel[:, j], values[j], t.values[j], t.weights, t.lo[j], t.hi[j],
                                        elapsed_ms / len(t.gamma),
                                        (float(t.directions[j].min(initial=0.0)), float(t.directions[j].max(initial=0.0))), notes)
@@ -171,4 +256,4 @@ def _reports(problem: ChannelProblem, control: np.ndarray, answer: Answer, chose
     return out
 
 
-__all__ = ["ACCEL_MARGIN", "ChannelSolution", "solve_channels"]
+__all__ = ["ACCEL_MARGIN", "ChannelSolution", "RowResult", "solve_channels"]
