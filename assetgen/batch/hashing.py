@@ -69,6 +69,10 @@ def line_hash(job: LineJob, head_hash: str, memo: dict) -> str:
              "style": memo[inputs][0], "phonemes": memo[inputs][1],
              "audio": _input_hash(job.audio, memo) if job.audio and job.audio.is_file() else str(job.audio),
              "timing": _input_hash(job.timing, memo) if job.timing and job.timing.is_file() else str(job.timing)}
+    if job.pins is not None:  # only where given: lines without directions keep their hashes
+        parts["pins"] = _input_hash(job.pins, memo) if isinstance(job.pins, Path) and job.pins.is_file() else job.pins
+    if job.edits is not None:
+        parts["edits"] = _input_hash(job.edits, memo) if job.edits.is_file() else str(job.edits)
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 

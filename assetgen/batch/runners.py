@@ -2,6 +2,7 @@
 on a Dask cluster. A worker receives the heads once and keeps them for every line it bakes."""
 from __future__ import annotations
 
+import dataclasses
 import multiprocessing
 import os
 import time
@@ -35,8 +36,15 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict
     s = job.settings
     options = ExportOptions(formats=tuple(s["formats"]), basis=s["basis"], interpolation=s["interpolation"], fps=float(s["fps"]),
                             backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
-                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=lod_ratios(job), solver=s["solver"])
+                            on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=lod_ratios(job), solver=s["solver"],
+                            intensity=float(s["intensity"]), lag_ms=float(s["lag_ms"]), seal=bool(s["seal"]),
+                            edits=None if job.edits is None else str(job.edits))
     try:
+        if job.pins is not None:  # read here, so a bad pin fails its own line only
+            from ..targets.pins import load_pins, read_pins
+
+            pins = load_pins(job.pins) if isinstance(job.pins, Path) else read_pins(job.pins, f"line '{job.id}': /pins")
+            options = dataclasses.replace(options, pins=pins)
         from ..speech.recorded import given_utterance
 
         utterance = given_utterance(job.text, job.audio, job.timing, s["language"])  # None: synthesized from the text

@@ -22,12 +22,13 @@ from ..lod.options import ratios_problem
 from ..resources import first_error, pointer, schema_text
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
-            "mp3", "lods", "solver")
+            "mp3", "lods", "solver", "intensity", "lag_ms", "seal")
 _LINE = ExportOptions()  # a script's defaults are a line's: one source
 DEFAULTS = {"language": _LINE.language, "backend": _LINE.backend, "formats": list(_LINE.formats), "fps": _LINE.fps,
             "basis": _LINE.basis, "interpolation": _LINE.interpolation, "style": _LINE.style, "rate": _LINE.rate,
             "on_infeasible": _LINE.on_infeasible, "gamma": None, "mp3": _LINE.mp3, "lods": list(_LINE.lods) or None,
-            "solver": _LINE.solver}
+            "solver": _LINE.solver,
+            "intensity": _LINE.intensity, "lag_ms": _LINE.lag_ms, "seal": _LINE.seal}
 
 
 @dataclass(frozen=True)
@@ -55,6 +56,8 @@ class LineJob:
     audio: Path | None
     timing: Path | None
     hash: str = ""
+    pins: list | Path | None = None  # the line's pins as written, or their file
+    edits: Path | None = None
     result: dict = field(default_factory=dict)
 
 
@@ -228,7 +231,11 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
             raise SchemaError(f"{script}: {where} {list(settings['lods'])}{problem}")
         audio = _inside(Path(line["audio"]), root, "audio", f"{pointer}/audio", script, options.allow_outside) if "audio" in line else None
         timing = _inside(Path(line["timing"]), root, "timing", f"{pointer}/timing", script, options.allow_outside) if "timing" in line else None
-        jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing))
+        pins = line.get("pins")
+        if isinstance(pins, str):
+            pins = _inside(Path(pins), root, "pins", f"{pointer}/pins", script, options.allow_outside)
+        edits = _inside(Path(line["edits"]), root, "edits", f"{pointer}/edits", script, options.allow_outside) if "edits" in line else None
+        jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits))
     return jobs, heads
 
 
