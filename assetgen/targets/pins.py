@@ -58,6 +58,8 @@ def read_pins(document: object, source: str) -> tuple[Pin, ...]:
     for k, item in enumerate(items):
         if item["viseme"] not in VISEMES:
             raise PinError(f"{source}: /{k}/viseme: unknown viseme {item['viseme']!r}; visemes are {', '.join(VISEMES)}")
+        if ("at" in item) == ("from" in item):
+            raise PinError(f"{source}: /{k}: give either at (a moment) or from and to (a hold)")
         start = item.get("at", item.get("from"))
         pins.append(Pin(item["viseme"], float(item["weight"]), start, item.get("to"), k))
     return tuple(pins)
