@@ -283,6 +283,21 @@ def cmd_preview(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_edits(args: argparse.Namespace) -> int:
+    from .line.edits import CaptureOptions, capture_edits
+
+    edits = capture_edits(args.baseline, args.edited, CaptureOptions(mode=args.mode), report=args.report)
+    edits.write(args.out)
+    for note in edits.notes:
+        print(f"assetgen: warning: {note}", file=sys.stderr)
+    print(f"wrote {args.out}: {len(edits.spans)} {args.mode} spans on {len({s.shape for s in edits.spans})} shapes")
+    for span in edits.spans:
+        phones = " ".join(p.ipa or "|" for p in edits.phones[span.start.phone:span.end.phone + 1])
+        print(f"  {span.shape:<24} {span.start.time:.3f}-{span.end.time:.3f} s  phones {span.start.phone}-{span.end.phone} "
+              f"({phones})  largest change {span.change:.3f}")
+    return 0
+
+
 def _head_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("head", type=Path, help=f"head file: {supported()}")
     parser.add_argument("--mesh", help="mesh name (or USD prim path) when the file holds several")
@@ -384,6 +399,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--only", default="curves,sheet,mp4", help="which outputs: curves, sheet, mp4 (default all)")
     p.add_argument("--palette", action="store_true", help="PNGs with a 256-colour palette (smaller, e.g. for docs)")
     p.set_defaults(run=cmd_preview)
+    p = sub.add_parser("edits", help="record an animator's changes to a baked line's weights, anchored to its phones")
+    p.add_argument("baseline", type=Path, help="the baked line (.glb/.gltf/.usd*, its ID.report.json beside it)")
+    p.add_argument("edited", type=Path, help="the same line re-exported from a DCC after editing (glTF or USD)")
+    p.add_argument("--out", type=Path, required=True, help="the edits file to write, e.g. LINE.edits.json")
+    p.add_argument("--mode", choices=["owned", "offset"], default="owned",
+                   help="owned: the edited values replace the solve there (default); offset: the change is added to the next solve")
+    p.add_argument("--report", type=Path, help="the baseline's report (default: ID.report.json beside it)")
+    p.set_defaults(run=cmd_edits)
     p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--name", default="mara", help="file stem (default mara)")
