@@ -109,8 +109,12 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     warnings = list(utterance.warnings)
     if options.basis == "pcs" and (options.pins or options.edits):
         warnings.append("pins and edits steer the viseme channels: the pcs basis solves without them (use --basis visemes)")
-    targets, trajectories, channels = solve_for_basis(options.basis, utterance, phoneme_map, basis, preset, line_id, rate,
-                                                      options.on_infeasible, gamma, options.solver, directions=directions)
+    solve = (options.basis, utterance, phoneme_map, basis, preset, line_id, rate, options.on_infeasible, gamma, options.solver)
+    edits_entries = []
+    if options.edits and options.basis == "visemes":
+        directions, edits_entries, notes = _with_edits(options, directions, context, utterance, rate, line_id, solve)
+        warnings += notes
+    targets, trajectories, channels = solve_for_basis(*solve, directions=directions)
     curves = line_curves(trajectories, context, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
     if options.interpolation == "linear":
         curves = resampled(curves, options.fps)
@@ -168,7 +172,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         max_deviation_m=curves.max_deviation_m, fit_deviation_m=curves.fit_deviation_m, weights_clipped=curves.clipped,
         outputs={fmt: ReportOutput.of(path) for fmt, path in outputs.items()},
         directions=tuple(direction_report(directions, channels.directions if channels else (), utterance, options.lag_ms,
-                                          channels.relaxed_spans if channels else ())),
+                                          channels.relaxed_spans if channels else ()) + edits_entries),
         intensity=options.intensity, lag_ms=options.lag_ms)
     report.write(out_dir / f"{line_id}.report.json")
     return report.to_dict()
@@ -180,3 +184,26 @@ def line_directions(options: ExportOptions, preset: ConstraintPreset, context: H
     lips = context.lips if seal_mm is not None else None
     return LineDirections(pins=options.pins, intensity=options.intensity, seal_limit_m=None if seal_mm is None else seal_mm / 1000,
                           lips=lips, fit=context.viseme_fit if lips is not None else None)
+
+
+def _with_edits(options: ExportOptions, directions: LineDirections, context: HeadContext, utterance: Utterance, rate: float,
+                line_id: str, solve: tuple) -> tuple[LineDirections, list[dict], list[str]]:
+    """The line's directions with an animator's edits (``line.edits``) as rows, put on the line's phones as timed
+    now; the spans that cannot be placed are reported, never dropped from the file. An offset span rides on the
+    solve without the edits, so that solve comes first."""
+    from ..targets.edits import edit_rows
+    from ..targets.keys import KeyOptions
+    from .edits import LineEdits, line_phones, resolve
+
+    edits = LineEdits.read(options.edits)
+    fit = context.viseme_fit
+    resolution = resolve(edits, line_phones(utterance, rate), shapes=fit.names)
+    solved = None
+    if any(span.kind == "offset" for span in resolution.spans):
+        targets, trajectories, channels = solve_for_basis(*solve, directions=directions)
+        solved = line_curves(trajectories, context, targets, CurveOptions(basis="visemes", fps=options.fps), channels).sample
+    end = animation_time(utterance.duration, rate) + KeyOptions().lead_s / rate
+    rows = edit_rows(resolution.spans, fit, fit.names, solved_weights=solved, window=(0.0, end))
+    entries = [{"kind": "edit", "label": f"edit {u.span}", "shape": u.shape, "held": False, "not_applied": u.reason}
+               for u in resolution.unresolved]
+    return dataclasses.replace(directions, edits=rows if len(rows) else None), entries, resolution.messages(f"line '{line_id}'")
