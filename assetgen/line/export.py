@@ -42,7 +42,10 @@ from .report import (
 def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, rate: float,
                  on_infeasible: str | None, gamma: float | None, solver: str):
     keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
-    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
+    from ..targets.keys import key_emphasis
+
+    emphasis = key_emphasis(utterance, phoneme_map, preset.weights) if any(p.emphasis for p in utterance.phones) else None
+    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma, emphasis=emphasis)
     options = SolveOptions(solver=solver, on_infeasible=on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
     return targets, options
 

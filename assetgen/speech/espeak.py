@@ -14,16 +14,18 @@ import os
 import pickle
 import threading
 import wave
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from xml.sax.saxutils import escape
 
 from ..errors import SpeechError
+from .markup import Markup, word_at, word_spans
 from .model import Phone, Utterance
 
 AUDIO_OUTPUT_SYNCHRONOUS = 2
 INITIALIZE_PHONEME_EVENTS = 0x0001
 INITIALIZE_DONT_EXIT = 0x8000
 EVENT_LIST_TERMINATED, EVENT_PHONEME = 0, 7
-POS_CHARACTER, CHARS_UTF8, ENDPAUSE = 1, 1, 0x1000
+POS_CHARACTER, CHARS_UTF8, SSML, ENDPAUSE = 1, 1, 0x10, 0x1000
 RATE = 1
 DEFAULT_WPM = 175
 STOP_LEAD_S = 0.040
@@ -85,7 +87,7 @@ class _Engine:
         self.lib.espeak_Info.restype = ctypes.c_char_p
         self.version = (self.lib.espeak_Info(None) or b"").decode()
         self._audio: list[bytes] = []
-        self._events: list[tuple[str, int]] = []
+        self._events: list[tuple[str, int, int]] = []  # (mnemonic, audio ms, 1-based character of its word in the text)
         self._callback = _CALLBACK(self._collect)  # kept referenced: the library calls it later
         self.lib.espeak_SetSynthCallback(self._callback)
 
@@ -101,15 +103,16 @@ class _Engine:
         i = 0
         while events[i].type != EVENT_LIST_TERMINATED:
             if events[i].type == EVENT_PHONEME:
-                self._events.append((events[i].id.string.decode("utf-8", "replace"), events[i].audio_position))
+                self._events.append((events[i].id.string.decode("utf-8", "replace"), events[i].audio_position,
+                                     events[i].text_position))
             i += 1
         return 0
 
-    def synthesize(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
+    def synthesize(self, text: str, voice: str, rate: float, ssml: bool = False) -> tuple[bytes, list[tuple[str, int, int]]]:
         with self._lock:
-            return self._in_child(text, voice, rate) if hasattr(os, "fork") else self._synthesize(text, voice, rate)
+            return self._in_child(text, voice, rate, ssml) if hasattr(os, "fork") else self._synthesize(text, voice, rate, ssml)
 
-    def _in_child(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
+    def _in_child(self, text: str, voice: str, rate: float, ssml: bool) -> tuple[bytes, list[tuple[str, int, int]]]:
         """The engine carries state from one synthesis to the next (the same text twice gives other samples), so
         each synthesis runs in a child forked from the engine as initialised, which never speaks itself: the
         same text then gives the same audio and times whatever was said before (5-12 ms more than in process, on
@@ -120,7 +123,7 @@ class _Engine:
             try:
                 os.close(read)
                 try:
-                    payload = pickle.dumps(("ok", self._synthesize(text, voice, rate)))
+                    payload = pickle.dumps(("ok", self._synthesize(text, voice, rate, ssml)))
                 except BaseException as error:  # noqa: BLE001 - every failure goes back to the parent as a message
                     payload = pickle.dumps(("error", str(error)))
                 with os.fdopen(write, "wb") as out:
@@ -138,13 +141,14 @@ class _Engine:
             raise SpeechError(value)
         return value
 
-    def _synthesize(self, text: str, voice: str, rate: float) -> tuple[bytes, list[tuple[str, int]]]:
+    def _synthesize(self, text: str, voice: str, rate: float, ssml: bool) -> tuple[bytes, list[tuple[str, int, int]]]:
         if self.lib.espeak_SetVoiceByName(voice.encode()) != 0:
             raise SpeechError(f"eSpeak NG has no voice '{voice}'; try es-419 (Latin-American Spanish) or es")
         self.lib.espeak_SetParameter(RATE, int(round(DEFAULT_WPM * rate)), 0)
         self._audio, self._events = [], []
         data = text.encode("utf-8")
-        status = self.lib.espeak_Synth(data, len(data) + 1, 0, POS_CHARACTER, 0, CHARS_UTF8 | ENDPAUSE, None, None)
+        flags = CHARS_UTF8 | ENDPAUSE | (SSML if ssml else 0)
+        status = self.lib.espeak_Synth(data, len(data) + 1, 0, POS_CHARACTER, 0, flags, None, None)
         self.lib.espeak_Synchronize()
         if status != 0:
             raise SpeechError(f"eSpeak NG could not synthesize {text[:60]!r} (status {status})")
@@ -183,17 +187,57 @@ def _wav(pcm: bytes, sample_rate: int) -> bytes:
 
 
 def synthesize(text: str, options: EspeakOptions = EspeakOptions()) -> Utterance:
-    """Audio (16-bit mono WAV) and timed phones for ``text``."""
+    """Audio (16-bit mono WAV) and timed phones for ``text``, each phone with its word of the text
+    (``markup.word_spans``)."""
+    return _utterance(text, text, word_spans(text), options, ssml=False)
+
+
+def synthesize_markup(markup: Markup, options: EspeakOptions = EspeakOptions()) -> Utterance:
+    """``synthesize`` for a line with markup: its breaks and local rates read by eSpeak NG itself, as SSML
+    (``<break time>``, ``<prosody rate>``), so audio and phones carry them alike. Emphasis is left to the face:
+    the audio is the plain reading's. The utterance's ``text`` is the line's, markup and all."""
+    document, spans = ssml(markup)
+    utterance = _utterance(markup.text, document, spans, options, ssml=True)
+    return replace(utterance, words=markup.words)
+
+
+def ssml(markup: Markup) -> tuple[str, tuple[tuple[int, int], ...]]:
+    """The SSML eSpeak NG reads for ``markup`` (its plain text escaped, breaks after a word's whole token,
+    prosody around whole tokens, so punctuation stays with its word), and where each word lies in it."""
+    plain, spans = markup.plain, markup.spans
+    before: dict[int, list[str]] = {}  # tags before the character at an offset of the plain text
+    after: dict[int, list[str]] = {}  # tags after the character before it
+    for first, last, factor in markup.rates:
+        before.setdefault(spans[first][0], []).append(f'<prosody rate="{factor * 100:.6g}%">')
+        after.setdefault(spans[last][1], []).append("</prosody>")
+    for word, seconds in markup.breaks:
+        at = spans[word][1] if word >= 0 else 0
+        after.setdefault(at, []).append(f'<break time="{round(seconds * 1000)}ms"/>')
+    out: list[str] = ["<speak>"]
+    starts, ends = [], []
+    for k in range(len(plain) + 1):
+        ends.append(sum(map(len, out)))
+        out.extend(after.get(k, ()))
+        out.extend(before.get(k, ()))
+        starts.append(sum(map(len, out)))
+        if k < len(plain):
+            out.append(escape(plain[k]))
+    out.append("</speak>")
+    return "".join(out), tuple((starts[s], ends[e]) for s, e in spans)
+
+
+def _utterance(text: str, spoken: str, spans: tuple[tuple[int, int], ...], options: EspeakOptions, ssml: bool) -> Utterance:
+    """eSpeak NG reads ``spoken`` (``text`` itself, or its SSML); ``spans``: each word's [start, end) in it."""
     if options.rate <= 0:
         raise SpeechError(f"speaking rate must be > 0, not {options.rate}")
     if not text.strip():
         raise SpeechError("no speakable text; give the line some words")
     engine = _Engine.get()
-    pcm, events = engine.synthesize(text, options.voice, options.rate)
+    pcm, events = engine.synthesize(spoken, options.voice, options.rate, ssml)
     total_s = len(pcm) / 2 / engine.sample_rate
-    raw: list[list] = []  # [ipa, start, end, stressed]
+    raw: list[list] = []  # [ipa, start, end, stressed, word]
     warnings: list[str] = []
-    for k, (mnemonic, position_ms) in enumerate(events):
+    for k, (mnemonic, position_ms, character) in enumerate(events):
         start = position_ms / 1000
         end = events[k + 1][1] / 1000 if k + 1 < len(events) else total_s
         phones = _ipa(mnemonic, options.voice.startswith("en"))
@@ -206,6 +250,7 @@ def synthesize(text: str, options: EspeakOptions = EspeakOptions()) -> Utterance
             phones = [""]
         if end <= start:
             continue
+        word = word_at(spans, character - 1) if phones != [""] else -1
         if raw and phones == [raw[-1][0]] and phones[0] not in VOWELS:  # 'j j' for ll: one long consonant
             raw[-1][2] = end
             if phones[0] == "j":
@@ -213,15 +258,15 @@ def synthesize(text: str, options: EspeakOptions = EspeakOptions()) -> Utterance
             continue
         step = (end - start) * (0.6 if len(phones) == 2 else 1.0)
         stressed = mnemonic.startswith("'")
-        raw.append([phones[0], start, start + step if len(phones) == 2 else end, stressed and phones[0][:1] in SYLLABIC])
+        raw.append([phones[0], start, start + step if len(phones) == 2 else end, stressed and phones[0][:1] in SYLLABIC, word])
         if len(phones) == 2:
-            raw.append([phones[1], start + step, end, False])
+            raw.append([phones[1], start + step, end, False, word])
     for k in range(1, len(raw)):
         if raw[k][0] in STOPS:  # the event is the burst; the closure starts earlier
             earliest = raw[k - 1][1] + 0.015
             new_start = max(raw[k][1] - STOP_LEAD_S, earliest)
             raw[k][1] = raw[k - 1][2] = new_start
-    phones = tuple(Phone(ipa, start, end, stressed) for ipa, start, end, stressed in raw if end > start)
+    phones = tuple(Phone(ipa, start, end, stressed, word_index=word) for ipa, start, end, stressed, word in raw if end > start)
     merged: list[Phone] = []
     for p in phones:  # runs of pauses become one silence
         if merged and p.ipa == "" and merged[-1].ipa == "":

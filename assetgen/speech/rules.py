@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 from ..errors import SpeechError
 from .g2p_es import VOWELS, WordPhones, syllables, transcribe
+from .markup import word_at, word_spans
 from .model import Phone, Utterance
 from .numbers_es import spell_number
 
@@ -62,23 +63,33 @@ def _is_spanish_letters(token: str) -> bool:
 
 def normalise(text: str) -> tuple[list[str], list[str]]:
     """Text → words and pause marks (',', '.'), with warnings for what was skipped."""
+    tokens, warnings = _tokens(text)
+    return [t for t, _ in tokens], warnings
+
+
+def _tokens(text: str) -> tuple[list[tuple[str, int]], list[str]]:
+    """``normalise``'s words and pause marks, each with the text word it comes from (``markup.word_spans``;
+    -1 for a mark or a token that is no word)."""
     text, warnings = _fix_mojibake(unicodedata.normalize("NFC", text))
-    tokens: list[str] = []
-    for raw in TOKEN.findall(text):
+    spans = word_spans(text)
+    tokens: list[tuple[str, int]] = []
+    for match in TOKEN.finditer(text):
+        raw = match.group()
+        owner = word_at(spans, match.start())
         low = raw.lower()
         compact = low.replace(" ", "")
         if compact in ABBREVIATIONS:
-            tokens.extend(ABBREVIATIONS[compact].split())
+            tokens.extend((t, owner) for t in ABBREVIATIONS[compact].split())
         elif raw[0].isdigit():
-            tokens.extend(spell_number(raw).split())
+            tokens.extend((t, owner) for t in spell_number(raw).split())
         elif raw in PAUSE_MS:
-            tokens.append(raw)
+            tokens.append((raw, -1))
         elif raw in "¿¡\"«»":
             continue
         elif raw[0].isalpha() and _is_spanish_letters(raw):
-            tokens.extend(part for part in low.split(".") if part)
+            tokens.extend((part, owner) for part in low.split(".") if part)
             if raw.endswith(".") and low not in ABBREVIATIONS:
-                tokens.append(".")
+                tokens.append((".", -1))
         else:
             name = unicodedata.name(raw[0], "unknown character")
             warnings.append(f"skipped {raw!r} ({name.lower()}): no Spanish pronunciation")
@@ -87,14 +98,21 @@ def normalise(text: str) -> tuple[list[str], list[str]]:
 
 def phrase_words(text: str) -> tuple[list[WordPhones | str], list[str]]:
     """Words as phonemes and pause marks, with n → m before p/b/m across words."""
-    tokens, warnings = normalise(text)
-    items: list[WordPhones | str] = [t if t in PAUSE_MS else transcribe(t) for t in tokens]
-    items = [w for w in items if isinstance(w, str) or w.phones]
+    items, _, warnings = _phrase(text)
+    return items, warnings
+
+
+def _phrase(text: str) -> tuple[list[WordPhones | str], list[int], list[str]]:
+    """``phrase_words`` with each item's text word (-1 for pause marks)."""
+    tokens, warnings = _tokens(text)
+    pairs = [(t if t in PAUSE_MS else transcribe(t), owner) for t, owner in tokens]
+    pairs = [(w, owner) for w, owner in pairs if isinstance(w, str) or w.phones]
+    items = [w for w, _ in pairs]
     for k in range(len(items) - 1):
         this, nxt = items[k], items[k + 1]
         if isinstance(this, WordPhones) and isinstance(nxt, WordPhones) and this.phones[-1] == "n" and nxt.phones[0] in ("p", "b", "m"):
             items[k] = WordPhones(this.word, this.phones[:-1] + ("m",), this.stressed)
-    return items, warnings
+    return items, [owner for _, owner in pairs], warnings
 
 
 def transcribe_text(text: str) -> str:
@@ -122,7 +140,7 @@ def synthesize(text: str, options: RulesOptions = RulesOptions()) -> Utterance:
     """
     if options.rate <= 0:
         raise SpeechError(f"speaking rate must be > 0, not {options.rate}")
-    items, warnings = phrase_words(text)
+    items, owners, warnings = _phrase(text)
     if not any(isinstance(i, WordPhones) for i in items):
         detail = f" ({'; '.join(warnings)})" if warnings else ""
         raise SpeechError(f"no speakable text in {text[:60]!r}{detail}; give the line some words")
@@ -144,7 +162,7 @@ def synthesize(text: str, options: RulesOptions = RulesOptions()) -> Utterance:
             ms = BASE_MS.get(p, 60) * (STRESS_FACTOR if stressed and p in VOWELS else 1.0)
             ms *= FINAL_FACTOR if i >= final_start else 1.0
             length = TEMPO * ms / 1000 / options.rate
-            phones.append(Phone(p, clock, clock + length, stressed=stressed, word=item.word))
+            phones.append(Phone(p, clock, clock + length, stressed=stressed, word=item.word, word_index=owners[k]))
             clock += length
     return Utterance(text=text, phones=tuple(phones), words=tuple(i.word for i in items if isinstance(i, WordPhones)),
                      backend="rules", backend_version=VERSION, warnings=tuple(warnings))

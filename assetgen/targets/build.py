@@ -9,6 +9,7 @@ are in these units; ``LineTargets.to_pc`` maps a normalised curve back to basis 
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -43,11 +44,36 @@ def normalisation(basis: Basis) -> tuple[np.ndarray, np.ndarray]:
     return rest, np.where(span > 0, span, 1.0)
 
 
+# A word's emphasis, as factors on its keys' weight and range half-width: strong articulates as the ``emphasis``
+# style does against ``normal`` (weights ×2, half-widths ×0.5); reduced goes as far the other way, toward
+# ``mumble`` (half-widths ×2), with weights halved so that its keys also yield to their neighbours; moderate and
+# none lie half-way (in log scale) between the style and those.
+EMPHASIS_FACTORS = {"strong": (2.0, 0.5), "moderate": (2 ** 0.5, 2 ** -0.5), "none": (2 ** -0.5, 2 ** 0.5), "reduced": (0.5, 2.0)}
+
+
+def emphasis_factors(levels: Sequence[str | None]) -> tuple[np.ndarray, np.ndarray]:
+    """(weight factors, half-width factors) of keys with emphasis ``levels`` (``targets.keys.key_emphasis``);
+    1 for None.
+
+    Raises
+    ------
+    ProblemError
+        For a level that is none of ``EMPHASIS_FACTORS``.
+    """
+    unknown = sorted({level for level in levels if level is not None} - set(EMPHASIS_FACTORS))
+    if unknown:
+        raise ProblemError(f"unknown emphasis level(s) {', '.join(unknown)}; levels are {', '.join(EMPHASIS_FACTORS)}")
+    pairs = [EMPHASIS_FACTORS.get(level, (1.0, 1.0)) if level is not None else (1.0, 1.0) for level in levels]
+    return np.array([w for w, _ in pairs], dtype=np.float64), np.array([h for _, h in pairs], dtype=np.float64)
+
+
 def build_targets(keys: list[tuple[str, float]], duration_s: float, basis: Basis, preset: ConstraintPreset,
-                  rate: float = 1.0, gamma: float | None = None) -> LineTargets:
+                  rate: float = 1.0, gamma: float | None = None, emphasis: Sequence[str | None] | None = None) -> LineTargets:
     """Targets for timed visemes ``keys`` = [(viseme, time_s), ...] of a line lasting ``duration_s``.
 
     ``rate`` scales time (0.5 = half speed: every time doubles). ``gamma`` overrides the preset's.
+    ``emphasis``: each key's emphasis level (``targets.keys.key_emphasis``), which scales its weight and range
+    half-width by ``EMPHASIS_FACTORS``; None, or a None level, keeps the style's.
     """
     if rate <= 0:
         raise ProblemError(f"speaking rate must be > 0, not {rate}")
@@ -61,6 +87,12 @@ def build_targets(keys: list[tuple[str, float]], duration_s: float, basis: Basis
     values = (coords - rest) / scale
     weights = np.array([preset.weights[v] for v in names])
     half = np.array([preset.half_widths[v] for v in names])
+    if emphasis is not None:
+        if len(emphasis) != len(keys):
+            raise ProblemError(f"{len(emphasis)} emphasis levels for {len(keys)} keys; give one per key")
+        if any(level is not None for level in emphasis):
+            weight_factor, half_factor = emphasis_factors(emphasis)
+            weights, half = weights * weight_factor, half * half_factor
     base_gamma = preset.gamma if gamma is None else gamma
     span = (basis.coords - rest) / scale  # every viseme on every PC: the envelope the curves stay in
     components = tuple(

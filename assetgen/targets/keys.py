@@ -100,26 +100,49 @@ def viseme_keys(utterance: Utterance, phoneme_map: PhonemeMap, weights: dict[str
 
     One key per phone at its centre, or at its closure for stops (p b t d k g m); neighbouring phones of
     the same viseme merge into one key; keys closer than ``min_gap_s`` keep the heavier viseme.
+    ``key_emphasis`` gives each key's emphasis level.
     """
-    keys: list[tuple[str, float, float]] = []  # viseme, time, phone length
+    keys = _keys(utterance, phoneme_map, weights, options)
+    return [(v, t) for v, t, _, _ in keys], utterance.duration + 2 * options.lead_s
+
+
+def key_emphasis(utterance: Utterance, phoneme_map: PhonemeMap, weights: dict[str, float] | None = None,
+                 options: KeyOptions = KeyOptions()) -> list[str | None]:
+    """The emphasis level of every key ``viseme_keys`` gives for the same arguments, in its order: the level
+    of the phones it stands for ("strong", "moderate", "reduced", "none"; None for unmarked phones). A key that
+    merged phones of several levels takes the most marked of them (``MARKEDNESS``; the first on a tie)."""
+    return [level for _, _, _, level in _keys(utterance, phoneme_map, weights, options)]
+
+
+MARKEDNESS = {None: 0, "none": 1, "moderate": 1, "reduced": 2, "strong": 2}  # how far a level moves a key from its style
+
+
+def _marked(a: str | None, b: str | None) -> str | None:
+    return b if MARKEDNESS.get(b, 0) > MARKEDNESS.get(a, 0) else a
+
+
+def _keys(utterance: Utterance, phoneme_map: PhonemeMap, weights: dict[str, float] | None,
+          options: KeyOptions) -> list[tuple[str, float, float, str | None]]:
+    """[(viseme, time_s, phone length, emphasis)] of ``viseme_keys``."""
+    keys: list[tuple[str, float, float, str | None]] = []  # viseme, time, phone length, emphasis
     for phone in utterance.phones:
         viseme = phone.viseme or phoneme_map.viseme(phone.ipa)
         length = phone.end - phone.start
         at = key_time(phone) + options.lead_s  # the rate is applied by the targets (build_targets)
         if keys and keys[-1][0] == viseme:
-            v, t, l = keys[-1]
-            keys[-1] = (v, (t * l + at * length) / max(l + length, 1e-9), l + length)
+            v, t, l, level = keys[-1]
+            keys[-1] = (v, (t * l + at * length) / max(l + length, 1e-9), l + length, _marked(level, phone.emphasis))
             continue
-        keys.append((viseme, at, length))
+        keys.append((viseme, at, length, phone.emphasis))
     weight = (weights or {}).get
-    merged: list[tuple[str, float, float]] = []
+    merged: list[tuple[str, float, float, str | None]] = []
     for key in keys:
         if merged and key[1] - merged[-1][1] < options.min_gap_s:
             if (weight(key[0], 1.0), key[2]) > (weight(merged[-1][0], 1.0), merged[-1][2]):
                 merged[-1] = key
             continue
         merged.append(key)
-    return [(v, t) for v, t, _ in merged], utterance.duration + 2 * options.lead_s
+    return merged
 
 
 def utterance_json(utterance: Utterance, phoneme_map: PhonemeMap, audio: str | None = None) -> dict:

@@ -30,6 +30,7 @@ import dataclasses
 from pathlib import Path
 
 from ...errors import TimingFileError
+from ..markup import label_words, plain_markup
 from ..model import Utterance
 from . import audacity, esps, htk, moho, papagayo, rhubarb, textgrid
 from .intervals import assemble
@@ -80,8 +81,9 @@ def read_timing(path: str | Path, format: str = "auto", mouth_shapes: str | Path
     Returns
     -------
     Utterance
-        Phones in seconds, sorted, non-overlapping, gaps filled with silence; ``words`` and ``text``
-        where the file has words (TextGrid words tier, Papagayo); ``backend`` = ``"import:FORMAT"``.
+        Phones in seconds, sorted, non-overlapping, gaps filled with silence; ``words`` and ``text``, and each
+        phone's ``word_index`` in that text, where the file has words (TextGrid words tier, Papagayo);
+        ``backend`` = ``"import:FORMAT"``.
 
     Raises
     ------
@@ -102,8 +104,8 @@ def read_timing(path: str | Path, format: str = "auto", mouth_shapes: str | Path
             chosen, parsed = other, READERS[other](source)
     else:
         parsed = READERS[chosen](source)
-    phones = assemble(source, parsed)
-    return Utterance(text=parsed.text, phones=tuple(phones), words=parsed.words, backend=f"import:{chosen}",
+    phones = label_words(tuple(assemble(source, parsed)), plain_markup(parsed.text).words)
+    return Utterance(text=parsed.text, phones=phones, words=parsed.words, backend=f"import:{chosen}",
                      backend_version=parsed.version, warnings=tuple(parsed.warnings))
 
 
