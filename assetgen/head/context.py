@@ -14,6 +14,7 @@ from ..formats.usd import avatar as usd_avatar
 from ..line.curves import VisemeFit, build_pcs_rig, recipe_shapes
 from .basis import BasisOptions, compute_basis
 from .binding import require_complete, resolve_binding
+from .lips import LipPairs, find_lips
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,12 @@ class HeadContext:
     def viseme_fit(self) -> VisemeFit:
         """What turns solved viseme channels into this head's shape weights, built once."""
         return VisemeFit.build(self.head, self.basis, self.bound)
+
+    @cached_property
+    def lips(self) -> LipPairs:
+        """The lip pairs this head's B.M.P brings together and their gap model (``head.lips.find_lips``), found
+        once; ``BindingError`` when its B.M.P closes nothing."""
+        return find_lips(self.head, self.bound)
 
     def lods(self, basis_kind: str, ratios: tuple[float, ...]) -> tuple:
         """The levels of detail of that rig (``lod.Lod``), built once per head; () for no ratios."""

@@ -11,7 +11,8 @@ from ..resources import load_json, template_path
 
 @dataclass(frozen=True)
 class ConstraintPreset:
-    """A speaking style: per-viseme weight and half-width, γ and the infeasibility policy."""
+    """A speaking style: per-viseme weight and half-width, γ, the infeasibility policy and the seal rule
+    (``seal_gap_mm``: at every /p b m/ no lip pair stays further apart, ``targets.seals``)."""
 
     name: str
     gamma: float
@@ -20,6 +21,7 @@ class ConstraintPreset:
     gamma_per_component: tuple[float, ...] = ()
     on_infeasible: str = "relax-acceleration"
     knots_per_gap: int = 1
+    seal_gap_mm: float | None = None  # the widest gap the lips may keep at a /p b m/; None: no seal rule
 
     @classmethod
     def load(cls, name_or_path: str | Path) -> "ConstraintPreset":
@@ -34,7 +36,8 @@ class ConstraintPreset:
         return cls(name=doc["name"], gamma=float(doc["gamma"]), weights={v: float(doc["visemes"][v]["weight"]) for v in VISEMES},
                    half_widths={v: float(doc["visemes"][v]["half_width"]) for v in VISEMES},
                    gamma_per_component=tuple(doc.get("gamma_per_component", ())),
-                   on_infeasible=doc.get("on_infeasible", "relax-acceleration"), knots_per_gap=int(doc.get("knots_per_gap", 1)))
+                   on_infeasible=doc.get("on_infeasible", "relax-acceleration"), knots_per_gap=int(doc.get("knots_per_gap", 1)),
+                   seal_gap_mm=None if doc.get("seal_gap_mm") is None else float(doc["seal_gap_mm"]))
 
     def gamma_for(self, component: int) -> float:
         scale = self.gamma_per_component[component] if component < len(self.gamma_per_component) else 1.0
