@@ -247,8 +247,9 @@ def test_the_rows_met_give_the_edited_weight(baked, edited, fit, phones):
         c = channels_meeting(rows, k)
         assert abs(fit.neutral[s] + fit.blend[s] @ c - edited_weight[k]) <= EDIT_TOLERANCE + 1e-6
     # the baked channels do not meet them where the weight was raised: the rows carry the edit
-    from assetgen.line.report import LineReport
     from scipy.interpolate import BSpline
+
+    from assetgen.line.report import LineReport
 
     channels = LineReport.read(baked / "line.report.json").viseme_channels
     solved = BSpline(channels.knots, channels.coefficients.T, 3)(span.times)  # (n, 14)
@@ -303,6 +304,19 @@ def test_an_anchor_in_the_lead_rest_follows_the_first_phone():
     assert anchor(0.27, phones).phone == 1 and anchor(0.35, phones).fraction == pytest.approx(2.0)
 
 
+def test_a_file_read_at_another_frame_rate_is_refused(baked, tmp_path):
+    """A DCC that plays the line's 60 time codes a second as its 24 frames stretches every key by 2.5."""
+    from pxr import Sdf
+
+    shutil.copy(baked / "line.head.usdc", tmp_path / "line.head.usdc")
+    shutil.copy(baked / "line.usda", tmp_path / "slow.usda")
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "slow.usda"))
+    layer.timeCodesPerSecond = 24
+    layer.Save()
+    with pytest.raises(Exception, match="lasts 7.1.. s, the baked line 2.8.. s; it was re-timed on the way"):
+        capture_edits(baked / "line.glb", tmp_path / "slow.usda")
+
+
 def test_the_command_writes_the_file(baked, edited, tmp_path, capsys):
     path, _ = edited
     out = tmp_path / "line.edits.json"
@@ -321,32 +335,34 @@ def blender_edit(source, target, *args):
             pytest.fail("Blender (bpy) is missing in CI: make blender-tools")
         pytest.skip("Blender (bpy) not installed: make blender-tools")
     out = subprocess.run([str(BLENDER_PYTHON), str(REPO / "tests" / "blender" / "edit_shape_key.py"), str(source), str(target),
-                          *map(str, args)], capture_output=True, text=True, timeout=300)
+                          *map(str, args)], check=False, capture_output=True, text=True, timeout=300)
     lines = [line for line in out.stdout.splitlines() if line.startswith("BLENDER_EDIT ")]
     assert lines, out.stderr[-2000:]
     return json.loads(lines[0].removeprefix("BLENDER_EDIT "))
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("sampling", [True, False], ids=["resampled", "keys-kept"])
-def test_an_edit_made_in_blender_is_captured(baked, phones, tmp_path, capsys, sampling):
-    """Blender imports the baked GLB, a shape key's F-curve is raised over one vowel, Blender exports glTF: by
-    default resampled at its 24 fps as LINEAR keys (whose interpolation between them misses the baked curve by
-    up to 0.34), or its own keys as CUBICSPLINE with its own handles. Either way one span, on that vowel."""
+@pytest.mark.parametrize("baseline,options,interpolation", [("line.glb", [], "LINEAR"), ("line.glb", ["--no-sampling"], "CUBICSPLINE"),
+                                                            ("line.usda", ["--fps", "60"], "LINEAR")],
+                         ids=["gltf-resampled", "gltf-keys-kept", "usd"])
+def test_an_edit_made_in_blender_is_captured(baked, phones, tmp_path, capsys, baseline, options, interpolation):
+    """Blender imports the baked line, a shape key's F-curve is raised over one vowel, Blender exports it again.
+    glTF: by default resampled at its 24 fps as LINEAR keys (whose interpolation between them misses the baked
+    curve by up to 0.34), or its own keys as CUBICSPLINE with its own handles; USD: a stage of its own, the
+    shapes in another order. Each time one span, on that vowel."""
     i = vowel_after_m(phones)
-    edited = tmp_path / "edited.gltf"
-    done = blender_edit(baked / "line.glb", edited, "mouth_O", phones[i]["start"] - 0.02, phones[i]["end"] + 0.02, 0.3,
-                        *([] if sampling else ["--no-sampling"]))
+    edited = tmp_path / ("edited.usda" if baseline.endswith(".usda") else "edited.gltf")
+    done = blender_edit(baked / baseline, edited, "mouth_O", phones[i]["start"] - 0.02, phones[i]["end"] + 0.02, 0.3, *options)
     assert done["keys_changed"] >= 2
     weights = read_weights(edited, ("mouth_O",))
-    assert weights.interpolation == ("LINEAR" if sampling else "CUBICSPLINE")
+    assert weights.interpolation == interpolation
     out = tmp_path / "line.edits.json"
-    assert main(["edits", str(baked / "line.glb"), str(edited), "--out", str(out)]) == 0
+    assert main(["edits", str(baked / baseline), str(edited), "--out", str(out)]) == 0
     capsys.readouterr()
     (span,) = LineEdits.read(out).spans
     assert span.shape == "mouth_O" and span.change == pytest.approx(0.3, abs=0.01)
     # raised on the vowel; the span, padded by one of Blender's keys, within a phone of it
-    baseline = read_weights(baked / "line.glb", ("mouth_O",))
-    change = span.values - baseline.at(np.array([a.time for a in span.samples]))[:, baseline.names.index("mouth_O")]
+    baked_weights = read_weights(baked / "line.glb", ("mouth_O",))
+    change = span.values - baked_weights.at(np.array([a.time for a in span.samples]))[:, baked_weights.names.index("mouth_O")]
     assert i in {a.phone for a, c in zip(span.samples, change) if c > 0.25}
     assert {a.phone for a in span.samples} <= set(range(i - 2, i + 3)) and abs(change[0]) < 0.01 and abs(change[-1]) < 0.01

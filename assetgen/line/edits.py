@@ -26,7 +26,7 @@ import numpy as np
 from ..atomic import write_text
 from ..errors import AssetgenError, SchemaError, UnsupportedFormatError
 from ..formats import GLTF_SUFFIXES, USD_SUFFIXES
-from ..resources import load_json, pointer, validate
+from ..resources import load_json, validate
 from ..targets.edits import KINDS, ResolvedSpan
 from ..targets.keys import animation_time
 from .report import LineReport
@@ -34,6 +34,9 @@ from .report import LineReport
 SCHEMA = "line_edits"  # schemas/line_edits.schema.json
 SCHEMA_VERSION = 1
 DIGITS = 6  # fractions, values and times in the file: a microsecond of a 0.1-s phone
+# an edited animation this much longer or shorter than the baked one was re-timed, not edited (Blender's glTF
+# export ends at its last whole frame, up to 1/24 s early)
+CLOCK_SLACK, CLOCK_SLACK_S = 0.05, 0.1
 
 
 class EditsError(AssetgenError):
@@ -363,14 +366,15 @@ def _target_names(mesh) -> list[str]:
 
 
 def _usd_weights(path: Path, channels: tuple[str, ...]) -> WeightKeys:
-    from pxr import Usd, UsdSkel
+    from pxr import Tf, Usd, UsdSkel
 
     if not path.is_file():
         raise EditsError(f"{path}: file not found")
     try:
         stage = Usd.Stage.Open(str(path))
-    except Exception as error:  # pxr raises Tf.ErrorException with the parser's message
-        raise EditsError(f"{path}: not a readable USD file ({str(error).strip().splitlines()[-1:]}); re-export it") from None
+    except Tf.ErrorException as error:  # the parser's own words, on its last line
+        reason = (str(error).strip().splitlines() or ["unreadable"])[-1].strip()
+        raise EditsError(f"{path}: not a readable USD file ({reason}); re-export it") from None
     found = []
     for prim in stage.Traverse():
         if not prim.IsA(UsdSkel.Animation):
@@ -486,6 +490,11 @@ def capture_edits(baseline: Path | str, edited: Path | str, options: CaptureOpti
         notes.append(f"{baseline.name} is not the file {report_path.name} describes (re-baked or edited since?); "
                      "the edits are measured against it as it is")
     notes += [f"'{n}' is not in {edited.name}; its curve is left as baked" for n in base.names if n not in edit.names]
+    lasts, baked = edit.times[-1] - edit.times[0], base.times[-1] - base.times[0]
+    if abs(lasts - baked) > max(CLOCK_SLACK * baked, CLOCK_SLACK_S):  # a frame rate taken for another: every key moved
+        raise EditsError(f"{edited}: its animation lasts {lasts:.3f} s, the baked line {baked:.3f} s; it was re-timed on "
+                         f"the way (a DCC that read the line at another frame rate): re-export it at the line's "
+                         f"{line.fps:g} fps (Blender: set the scene's frame rate to {line.fps:g} before importing a USD line)")
     inside = (edit.times >= -1e-6) & (edit.times <= line.duration + 1e-6)
     times = edit.times[inside]
     base_at = base.at(times)
