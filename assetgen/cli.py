@@ -290,7 +290,8 @@ def cmd_edits(args: argparse.Namespace) -> int:
     edits.write(args.out)
     for note in edits.notes:
         print(f"assetgen: warning: {note}", file=sys.stderr)
-    print(f"wrote {args.out}: {len(edits.spans)} {args.mode} spans on {len({s.shape for s in edits.spans})} shapes")
+    spans, shapes = len(edits.spans), len({s.shape for s in edits.spans})
+    print(f"wrote {args.out}: {spans} {args.mode} span{'s' * (spans != 1)} on {shapes} shape{'s' * (shapes != 1)}")
     for span in edits.spans:
         phones = " ".join(p.ipa or "|" for p in edits.phones[span.start.phone:span.end.phone + 1])
         print(f"  {span.shape:<24} {span.start.time:.3f}-{span.end.time:.3f} s  phones {span.start.phone}-{span.end.phone} "

@@ -322,7 +322,7 @@ def test_the_command_writes_the_file(baked, edited, tmp_path, capsys):
     out = tmp_path / "line.edits.json"
     assert main(["edits", str(baked / "line.glb"), str(path), "--out", str(out), "--mode", "offset"]) == 0
     printed = capsys.readouterr().out
-    assert f"wrote {out}: 1 offset spans on 1 shapes" in printed and "mouth_A" in printed
+    assert f"wrote {out}: 1 offset span on 1 shape" in printed and "mouth_A" in printed
     assert LineEdits.read(out).spans[0].kind == "offset"
     shutil.copy(baked / "line.glb", tmp_path / "alone.glb")
     assert main(["edits", str(tmp_path / "alone.glb"), str(path), "--out", str(out)]) == 1
