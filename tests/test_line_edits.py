@@ -188,6 +188,13 @@ def test_a_changed_phone_sequence_is_matched_by_word_and_ipa(phones, edited):
     new = new[:3] + [pause] + [replace(p, start=p.start + 0.2, end=p.end + 0.2) for p in new[3:]]
     (moved,) = resolve(edits, new).spans
     assert np.allclose(moved.times, [a.time + 0.2 for a in edits.spans[0].samples], atol=2e-6)
+    # a timing source that does not know its words (-1): matched on ipa alone
+    unknown = [replace(p, word=-1) for p in new]
+    (moved,) = resolve(edits, unknown).spans
+    assert np.allclose(moved.times, [a.time + 0.2 for a in edits.spans[0].samples], atol=2e-6)
+    # the words say the vowel moved to another word: not the same phone
+    elsewhere = [replace(p, word=p.word + 1) if k == i + 1 else p for k, p in enumerate(new)]
+    assert resolve(edits, elsewhere).unresolved[0].shape == "mouth_A"
 
 
 def test_a_vanished_phone_and_an_unknown_shape_are_kept_and_reported(baked, phones, tmp_path):

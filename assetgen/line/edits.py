@@ -543,11 +543,12 @@ def match_phones(old: Sequence[EditPhone], new: Sequence[EditPhone]) -> np.ndarr
     """(len(old),) the index in ``new`` of each of ``old``'s phones, -1 where it is gone.
 
     The same ipa sequence: phone for phone. Otherwise the two sequences are aligned (``difflib``, in order) on
-    (ipa, word) when both carry words, else on ipa alone, and a phone maps where the alignment matches it.
+    (ipa, word) when both number the words of every phone spoken, else on ipa alone (a source that does not know
+    its words gives -1), and a phone maps where the alignment matches it.
     """
     if [p.ipa for p in old] == [p.ipa for p in new]:
         return np.arange(len(old))
-    words = all(p.word is not None for p in (*old, *new))
+    words = all(p.word is not None and (p.word >= 0 or p.ipa == "") for p in (*old, *new))
     key = (lambda p: (p.ipa, p.word)) if words else (lambda p: p.ipa)
     mapping = np.full(len(old), -1)
     matcher = difflib.SequenceMatcher(None, [key(p) for p in old], [key(p) for p in new], autojunk=False)
