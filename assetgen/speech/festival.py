@@ -47,6 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import SpeechError
+from .markup import label_words, plain_markup
 from .model import Phone, Utterance
 
 _KEY = b"ft_StUfF_key"
@@ -392,7 +393,8 @@ def synthesize(text: str, options: FestivalOptions = FestivalOptions()) -> Utter
         last = phones[-1]
         phones[-1:] = [Phone("", last.start, audio_s)] if last.ipa == "" else [last, Phone("", last.end, audio_s)]
     version = str(version).split(":")[0]
-    return Utterance(text=text, phones=tuple(phones), words=tuple(str(w) for w in words), audio=audio,
+    phones = label_words(tuple(phones), plain_markup(text).words)  # a word Festival spelled out (a number) stays -1
+    return Utterance(text=text, phones=phones, words=tuple(str(w) for w in words), audio=audio,
                      sample_rate=sample_rate, backend="festival", backend_version=f"{version} ({voice})",
                      warnings=tuple(warnings))
 

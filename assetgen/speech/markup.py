@@ -395,26 +395,43 @@ def _key(word: str) -> str:
 
 
 def label_words(phones: tuple[Phone, ...], words: tuple[str, ...], lookahead: int = 3) -> tuple[Phone, ...]:
-    """Number ``phones`` that carry their word's label (a timing file's words tier) by the line's ``words``.
+    """Number ``phones`` that carry their word's label (a timing file's words tier, Festival's words) by the line's
+    ``words``.
 
     Each run of phones with one label is matched to the next word of ``words`` that spells the same (ignoring
-    case, accents and punctuation), looking at most ``lookahead`` words ahead, so a word the file lacks or adds
-    costs only itself; a run no word matches gets -1.
+    case, accents and punctuation), looking at most ``lookahead`` words ahead, so a word the labels lack or add
+    costs only itself. Runs no word matches between two matched words with one word left between them are that
+    word (a number spelled out: "12" read as "twelve"); other unmatched runs get -1.
     """
     keys = [_key(w) for w in words]
-    out: list[Phone] = []
-    next_word, previous, current = 0, None, -1
-    for phone in phones:
+    runs: list[list[int]] = []  # [first phone, last phone, word]
+    previous = None
+    for k, phone in enumerate(phones):
         if not phone.word or phone.is_silence:
-            out.append(phone)
             previous = None
             continue
-        if phone.word != previous:  # a new run
-            wanted, current = _key(phone.word), -1
-            for j in range(next_word, min(next_word + lookahead + 1, len(keys))):
-                if keys[j] and keys[j] == wanted:
-                    current, next_word = j, j + 1
-                    break
+        if phone.word == previous:
+            runs[-1][1] = k
+        else:
+            runs.append([k, k, -1])
             previous = phone.word
-        out.append(replace(phone, word_index=current) if current != phone.word_index else phone)
-    return tuple(out)
+    next_word = 0
+    for run in runs:
+        wanted = _key(phones[run[0]].word)
+        for j in range(next_word, min(next_word + lookahead + 1, len(keys))):
+            if keys[j] and keys[j] == wanted:
+                run[2], next_word = j, j + 1
+                break
+    matched = [-1] + [r[2] for r in runs if r[2] >= 0] + [len(keys)]
+    cursor = 0
+    for run in runs:  # between matched words a and b, unmatched runs are the one word between them
+        if run[2] >= 0:
+            cursor += 1
+            continue
+        before, after = matched[cursor], matched[cursor + 1]
+        if after - before == 2:
+            run[2] = before + 1
+    index = [-1] * len(phones)
+    for first, last, word in runs:
+        index[first:last + 1] = [word] * (last - first + 1)
+    return tuple(replace(p, word_index=w) if w != p.word_index else p for p, w in zip(phones, index))
