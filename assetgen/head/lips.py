@@ -6,17 +6,20 @@ too: ``gap(w) = g0 + G @ w`` exactly, in metres. The pairs come from the binding
 landmarks, so any head that binds B.M.P has them:
 
 1. Candidates: each vertex some viseme moves relative to B.M.P, with its nearest vertices in the B.M.P pose,
-   except its own neighbours on the mesh (the lips meet across the mouth's slit, not along the skin).
-2. For each candidate, its distance in each of the 15 viseme poses (the binding's recipes). The viseme that
-   holds the pair furthest apart opens it; the pair's closing direction is the vector from the lower vertex
-   to the upper one in that pose. Which one is lower comes from the jaw: the opening visemes move the lower
-   lip most, and the mean of that motion is the way the mouth opens, whatever the file's up axis or node
-   transforms. Only pairs within 60° of that way count (the lips part vertically, the corners sideways).
-3. A pair's closure is how much nearer B.M.P holds it than the viseme that opens it; the strong pairs are
-   those closed at least half as much as the most closed. The mouth's width is their midpoints' principal
-   axis; cut into ``LipOptions.slices`` equal slices, each slice keeps its pair of largest closure less
-   distance left at B.M.P (the pair that touches, among those that part most): pairs along the whole lip
-   line, so the corners, where vertices crowd, do not outnumber the middle.
+   except those a few edges from it on the mesh (the lips meet across the mouth's slit, not along the skin).
+2. Each candidate's distance in the 15 viseme poses (the binding's recipes). The viseme that holds the pair
+   furthest apart opens it, and the pair's closing direction is the vector from its lower vertex to its upper
+   one in that pose. Which one is lower comes from the jaw: the opening visemes move the lower lip most, and
+   the mean of that motion is the way the mouth opens, whatever the file's up axis or node transforms.
+3. What B.M.P leaves of the pair: its distance at B.M.P or, for lips pressed past each other, where they
+   meet on the way there from the widest pose (a pair that meets head on leaves nothing). B.M.P brings the pair together when that is within a tenth of its
+   widest distance (lips touch; the teeth, the cheeks inside and the skin around only come nearer) and the
+   pair parts within 60° of the jaw's way (up and down, not sideways at the corners). Its closure is its
+   widest distance less what B.M.P leaves; the strong pairs are closed at least half as much as the most.
+4. The mouth's width is the strong pairs' principal axis. Cut into ``LipOptions.slices`` equal slices, each
+   slice keeps the pair B.M.P leaves nearest to touching for how far apart the visemes hold it and, of
+   those as near, the one that parts most: pairs along the whole lip line, so the corners, where vertices
+   crowd, do not outnumber the middle.
 
 Comparing B.M.P with every viseme, not with Neutral alone, matters: an ARKit or VRM head rests with its lips
 closed (VRM's B.M.P is the base mesh itself), so B.M.P brings nothing together that the rest had apart, yet
@@ -36,6 +39,7 @@ from .model import HeadRig
 from .visemes import VISEMES
 
 CLOSING_VISEME = "B.M.P"
+TOUCH_TIE = 0.001  # of a pair's widest distance: pairs left this near to touching count as touching alike
 MIN_CLOSURE_M = 0.5e-3  # B.M.P "closes nothing" when no pair comes nearer than this, of what a viseme opens
 
 
@@ -48,6 +52,9 @@ class LipOptions:
     neighbours : candidates per moving vertex: its nearest vertices in the B.M.P pose. Default 12.
     strong : a pair counts when B.M.P closes it at least this fraction of the most any pair is closed.
         Default 0.5.
+    together : B.M.P brings a pair together when it holds it within this fraction of its widest distance in
+        any viseme (the lips touch; the teeth, the cheeks inside and the skin around only come nearer).
+        Default 0.1.
     min_steps : pairs closer than this many edges on the mesh are the same lip, not upper and lower.
         Default 3.
     """
@@ -55,6 +62,7 @@ class LipOptions:
     slices: int = 7
     neighbours: int = 12
     strong: float = 0.5
+    together: float = 0.1
     min_steps: int = 3
 
 
@@ -175,34 +183,45 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
         pairs = pairs[np.asarray(reach[pairs[:, 0], pairs[:, 1]]).ravel() == 0]
     if not len(pairs):
         raise nothing
-    apart = poses[:, pairs[:, 0]] - poses[:, pairs[:, 1]]  # (15, p, 3)
+    apart = poses[:, pairs[:, 0]] - poses[:, pairs[:, 1]]  # (15, p, 3): first − second
     distance = np.linalg.norm(apart, axis=2)
-    widest = np.argmax(distance, axis=0)
-    at_b = distance[VISEMES.index(CLOSING_VISEME)]
-    closure = distance.max(axis=0) - at_b
-    if closure.max() * head.meters_per_unit < MIN_CLOSURE_M:
+    apart_somewhere = distance.max(axis=0) > 0  # vertices split at a seam stay together in every pose
+    pairs, apart, distance = pairs[apart_somewhere], apart[:, apart_somewhere], distance[:, apart_somewhere]
+    if not len(pairs):
         raise nothing
-    strong = closure >= options.strong * closure.max()
-    pairs, apart, widest, at_b, closure = pairs[strong], apart[:, strong], widest[strong], at_b[strong], closure[strong]
-    # the jaw: the vertex of each pair that the opening moves more, and the mean of its motion
+    widest = np.argmax(distance, axis=0)
+    wide = distance.max(axis=0)
     columns = np.arange(len(pairs))
-    moved = poses[widest[:, None], pairs] - closing[pairs]  # (p, 2, 3)
-    first_lower = np.linalg.norm(moved[:, 0], axis=1) >= np.linalg.norm(moved[:, 1], axis=1)
-    opening = np.where(first_lower[:, None], moved[:, 0], moved[:, 1]).mean(axis=0)
+    # the jaw: of the pairs the visemes part most, the vertex the opening moves more, and the mean of its motion
+    nearer = wide - distance[VISEMES.index(CLOSING_VISEME)]
+    parting = nearer >= options.strong * nearer.max()
+    moved = poses[widest[parting, None], pairs[parting]] - closing[pairs[parting]]  # (p', 2, 3)
+    first_more = np.linalg.norm(moved[:, 0], axis=1) >= np.linalg.norm(moved[:, 1], axis=1)
+    opening = np.where(first_more[:, None], moved[:, 0], moved[:, 1]).mean(axis=0)
     if not np.linalg.norm(opening) > 0:
         raise nothing
     opening /= np.linalg.norm(opening)
-    vector = apart[widest, columns]  # first − second, where the pair is widest
-    length = np.linalg.norm(vector, axis=1)
-    direction = vector / length[:, None]
+    direction = apart[widest, columns] / wide[:, None]
     flip = direction @ opening > 0  # upper − lower points against the jaw's opening
     direction[flip] *= -1
     upper = np.where(flip, pairs[:, 1], pairs[:, 0])
     lower = np.where(flip, pairs[:, 0], pairs[:, 1])
-    vertical = -(direction @ opening) >= 0.5
-    if not vertical.any():
+    # how far B.M.P leaves them from touching: their distance at B.M.P or, for lips pressed past each other,
+    # where they meet on the way there from the widest pose (the gap along the direction is 0, the offset across
+    # it is what is left: a pair that meets head on leaves nothing)
+    at_widest = wide[:, None] * direction  # upper − lower where widest
+    at_b = closing[upper] - closing[lower]
+    gap_b = np.einsum("pk,pk->p", at_b, direction)
+    meet = np.where(gap_b < 0, wide / np.where(gap_b < 0, wide - gap_b, 1.0), 1.0)
+    left = np.linalg.norm(at_widest + meet[:, None] * (at_b - at_widest), axis=1)
+    # brought together: within a fraction of their widest (lips touch; teeth, the cheeks inside, the skin
+    # around only come nearer), and parting up and down (within 60° of the jaw's way), not sideways
+    together = (left <= options.together * wide) & (-(direction @ opening) >= 0.5)
+    closure = np.where(together, wide - left, 0.0)
+    if closure.max() * head.meters_per_unit < MIN_CLOSURE_M:
         raise nothing
-    upper, lower, direction, at_b, closure = upper[vertical], lower[vertical], direction[vertical], at_b[vertical], closure[vertical]
+    strong = closure >= options.strong * closure.max()
+    upper, lower, direction, left, closure = upper[strong], lower[strong], direction[strong], left[strong], closure[strong]
     # one pair per slice of the mouth's width
     middle = 0.5 * (closing[upper] + closing[lower])
     centre = middle.mean(axis=0)
@@ -213,8 +232,15 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
     slices = max(int(options.slices), 1)
     cuts = np.linspace(across.min(), across.max(), slices + 1)
     slice_of = np.clip(np.searchsorted(cuts, across, side="right") - 1, 0, slices - 1)
-    score = closure - at_b
-    chosen = [int(members[np.argmax(score[members])]) for s in range(slices) if len(members := np.flatnonzero(slice_of == s))]
+    # in each slice the pair B.M.P leaves nearest to touching for how far apart the visemes hold it; of pairs as
+    # near (within TOUCH_TIE of the widest), the one that parts most
+    ratio = left / (closure + left)
+    chosen = []
+    for s in range(slices):
+        members = np.flatnonzero(slice_of == s)
+        if len(members):
+            touching = members[ratio[members] <= ratio[members].min() + TOUCH_TIE]
+            chosen.append(int(touching[np.argmax(closure[touching])]))
     chosen = np.array(sorted(chosen, key=lambda c: across[c]), dtype=np.int64)
     upper, lower, direction = upper[chosen], lower[chosen], direction[chosen]
     return lip_model(head, bound, upper, lower, direction, across[chosen] * head.meters_per_unit)
