@@ -62,3 +62,11 @@ def test_english_voices_give_english_phones():
     phoneme_map = PhonemeMap.load("en-US")
     assert all(phoneme_map.viseme(p) for p in ipa)
     assert [phoneme_map.viseme(p) for p in ipa].count("B.M.P") == 6  # p b b b p m: every closure kept
+
+
+def test_every_phone_knows_its_word_of_the_text():
+    u = synthesize("Hola, ¿cómo estás? Tengo 1987 pesos.", backend="espeak")
+    spoken = [p.word_index for p in u.phones if p.ipa]
+    assert set(spoken) == set(range(6)) and spoken == sorted(spoken)
+    assert all(p.word_index == -1 for p in u.phones if not p.ipa)
+    assert len([i for i in spoken if i == 4]) > 20  # mil novecientos ochenta y siete, all of "1987"

@@ -351,3 +351,27 @@ def test_export_refuses_malformed_markup_on_one_line(tmp_path):
     assert result.stderr.count("\n") == 1 and "column 36" in result.stderr and "</emphasis" in result.stderr
     assert "Traceback" not in result.stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+@pytest.mark.slow
+def test_festival_gets_its_breaks_spliced_into_the_audio():
+    import os
+    import shutil
+
+    from assetgen.speech.direct import emphasised, retimed
+    from assetgen.speech.festival import FestivalServer
+    from assetgen.speech.festival import synthesize as festival
+
+    if shutil.which("festival") is None:
+        if os.environ.get("CI"):
+            pytest.fail("festival is not installed; CI must install it")
+        pytest.skip("festival is not installed (sudo apt-get install festival)")
+    markup = parse('Hello <break time="500ms"/> there, <prosody rate="slow">friend</prosody>.')
+    with FestivalServer(start_timeout_s=10.0) as server:
+        plain = festival(markup.plain, server.options(timeout_s=10.0))
+    marked = emphasised(retimed(plain, markup), markup)
+    assert [p.word_index for p in plain.phones if p.ipa] == sorted(p.word_index for p in plain.phones if p.ipa)
+    assert gap_after(plain, 0) < 0.1 and gap_after(marked, 0) == pytest.approx(0.5, abs=1e-3)
+    assert wav_seconds(marked.audio) == pytest.approx(wav_seconds(plain.audio) + 0.5 - gap_after(plain, 0), abs=1e-3)
+    assert abs(wav_seconds(marked.audio) - marked.duration) <= 0.01
+    assert any("festival backend speaks the line at one rate" in w for w in marked.warnings)

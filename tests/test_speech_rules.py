@@ -84,3 +84,16 @@ def test_ten_thousand_characters():
 def test_rules_only_speaks_spanish():
     with pytest.raises(SpeechError, match="Mexican Spanish only"):
         synthesize("hello", backend="rules", language="en-US")
+
+
+def test_every_phone_knows_its_word_of_the_text():
+    text = "¿Hola, Sr. Pérez? Tengo 1987 pesos — y un beso."
+    u = rules_synthesize(text)
+    words = ("¿Hola,", "Sr.", "Pérez?", "Tengo", "1987", "pesos", "y", "un", "beso.")  # "—" is no word
+    spoken = [(p.word, p.word_index) for p in u.phones if p.ipa]
+    assert {i for _, i in spoken} == set(range(len(words)))
+    assert [i for _, i in spoken] == sorted(i for _, i in spoken)
+    assert {w for w, i in spoken if i == 1} == {"señor"} and {w for w, i in spoken if i == 4} == {
+        "mil", "novecientos", "ochenta", "y", "siete"}
+    assert all(p.word_index == -1 for p in u.phones if not p.ipa)
+    assert [p.ipa for p in u.phones if p.word_index == 7] == ["u", "m"]  # n → m before the next word's b
