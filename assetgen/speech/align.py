@@ -55,6 +55,7 @@ import numpy as np
 from ..errors import AlignmentError, SpeechError
 from . import ESPEAK_VOICES
 from . import features as F
+from .markup import parse
 from .model import Phone, Utterance
 
 
@@ -370,7 +371,8 @@ def align(text: str, wav: bytes, language: str = "es-MX", where: str = "recordin
     Parameters
     ----------
     text
-        The script line the recording speaks.
+        The script line the recording speaks (its markup, if any, stripped: ``speech.markup``); each phone's
+        ``word_index`` counts its words.
     wav
         A 16-bit PCM WAV (any rate; stereo is mixed down).
     language
@@ -395,7 +397,7 @@ def align_with(text: str, wav: bytes, language: str, where: str, settings: Setti
     if rec_span is None:
         raise AlignmentError(f"{where}: the recording is silent (no frame above {SILENT_DBFS:.0f} dBFS or above its "
                              "noise floor); check it is the right take and that the microphone was live")
-    synthetic = _synthetic(text, language, where)
+    synthetic = _synthetic(parse(text).plain, language, where)  # markup is not read aloud; its phones number its words
     synth_samples = F.resample(_pcm(synthetic.audio), synthetic.sample_rate)
     synth_span = _voiced_span(synth_samples, settings.hop_s) or (0.0, len(synth_samples) / F.RATE)
     _check_length(rec_span, synth_span, text, where)
