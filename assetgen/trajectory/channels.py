@@ -25,6 +25,7 @@ the banded interior point linear in the line's length, as per PC.
 """
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -42,6 +43,7 @@ from .spline import (
 
 SLOTS = 4  # channels per control point
 TIE_BREAK = 1e-2  # μ relative to the data term
+ROW_KNOT_SPACING_S = 1 / 30  # a direction's rows add knots no closer than this (an edit has a row every frame)
 FLOAT32_ROOM = 1e-6  # how far inside the ranges and Σ ≤ 1 the channels are solved: 10 float32 steps of a weight
 
 
@@ -114,6 +116,22 @@ class ChannelTargets:
     rows: LinearRows | None = None
 
 
+def _with_row_knots(times: np.ndarray, row_times: np.ndarray, start: float, end: float) -> np.ndarray:
+    """The targets' times and the rows' times, the rows' kept only where they are at least half
+    ``ROW_KNOT_SPACING_S`` from every time kept before (and from the line's ends): knots too close together
+    make pieces of no length."""
+    kept = np.sort(np.asarray(times, dtype=np.float64))
+    half = 0.5 * ROW_KNOT_SPACING_S
+    for t in np.sort(np.asarray(row_times, dtype=np.float64)):
+        if t - start < half or end - t < half:
+            continue
+        i = np.searchsorted(kept, t)
+        near = min(abs(t - kept[i - 1]) if i > 0 else np.inf, abs(kept[i] - t) if i < len(kept) else np.inf)
+        if near >= half:
+            kept = np.insert(kept, i, t)
+    return kept
+
+
 def _frobenius(band: np.ndarray) -> float:
     return float(np.sqrt((band[0] ** 2).sum() + 2 * (band[1:] ** 2).sum()))
 
@@ -182,18 +200,22 @@ class ChannelProblem:
     half_widths: np.ndarray  # (n_range,) of each range row
     n_extra: int = 0  # the directions' rows, last: after the ranges, the accelerations and the sums
     accel_time: np.ndarray | None = None  # (n_accel,) the knot each acceleration row bounds S″ at
+    mu: float = 0.0  # the tie-breaker's weight
+    epsilon: float = 0.0  # the energy term's weight
 
     @classmethod
-    def build(cls, targets: ChannelTargets, per_gap: int = 1, slots: int = SLOTS) -> "ChannelProblem":
+    def build(cls, targets: ChannelTargets, per_gap: int = 1, slots: int = SLOTS,
+              terms: tuple[float, float] | None = None) -> "ChannelProblem":
         d = np.asarray(targets.directions, dtype=np.float64)
         pcs, channels = d.shape
         slots = min(slots, channels)
-        knots = knot_vector(targets.start, targets.end, targets.times, per_gap)
+        extra = targets.rows if targets.rows is not None and len(targets.rows) else None
+        breaks = targets.times if extra is None else _with_row_knots(targets.times, extra.times, targets.start, targets.end)
+        knots = knot_vector(targets.start, targets.end, breaks, per_gap)  # a direction's times are knots too: room to meet it
         n = len(knots) - DEGREE - 1
         free = n - 2 * FIXED
         padded = max(free, 4)
         size = padded * slots
-        extra = targets.rows if targets.rows is not None and len(targets.rows) else None
         slot_times, slot_keys = targets.times, targets.keys
         if extra is not None:  # a pinned viseme needs a slot where it is pinned, as a key's viseme has
             slot_times = np.concatenate([targets.times, extra.times])
@@ -251,9 +273,14 @@ class ChannelProblem:
         add_blocks_to_band(data, window_start, outer * (d.T @ d)[channel[:, :, None], channel[:, None, :]])
         tie = np.zeros_like(data)
         add_blocks_to_band(tie, window_start, outer * (channel[:, :, None] == channel[:, None, :]))
-        mu = TIE_BREAK * _frobenius(data) / max(_frobenius(tie), 1e-300)
+        if terms is None and extra is not None and len(breaks) > len(targets.times):
+            # the rows' knots must not re-weigh the tie-breaker and the energy term over the whole line (a pin
+            # would move the face far from it): they are weighed as on the line's own knots
+            base = ChannelProblem.build(dataclasses.replace(targets, rows=None), per_gap, slots)
+            terms = (base.mu, base.epsilon)
+        mu = TIE_BREAK * _frobenius(data) / max(_frobenius(tie), 1e-300) if terms is None else terms[0]
         energy = _channel_energy(knots, slot, free, slots)
-        epsilon = ENERGY_RATIO * _frobenius(data) / max(_frobenius(energy), 1e-300)
+        epsilon = ENERGY_RATIO * _frobenius(data) / max(_frobenius(energy), 1e-300) if terms is None else terms[1]
         h_band = 2.0 * (data + mu * tie + epsilon * energy)
         h_band[0, free * slots :] = 1.0  # padding points: unconstrained, no row touches them
 
@@ -273,7 +300,7 @@ class ChannelProblem:
         half = np.maximum(0.5 * (targets.hi - targets.lo), 1e-3).ravel()
         return cls(targets, knots, slot, free, h_band, f, rows, lower, upper, box_lo, box_hi, n_range, accel_gamma,
                    np.repeat(np.arange(pcs), len(kept)), half, 0 if extra is None else len(extra),
-                   np.tile(knots[np.minimum(kept + 3, len(knots) - 1)], pcs))
+                   np.tile(knots[np.minimum(kept + 3, len(knots) - 1)], pcs), mu, epsilon)
 
     @property
     def n_free(self) -> int:

@@ -77,7 +77,8 @@ class _Plan:
     spans: tuple[tuple[float, float], ...] = ()  # where the directions relaxed γ and the ranges (seconds)
 
 
-DIRECTION_STRETCH_S = 0.2  # how far from a direction γ may be raised when the direction cannot hold at γ
+DIRECTION_STRETCH_S = 0.15  # how far from a direction γ may be raised when the direction cannot hold at γ
+DISABLED = 10.0  # the bounds of a row the LP leaves out (a later stage's direction): beyond any weight, and mild for the LP
 
 
 def _batch(problem: ChannelProblem) -> LineBatch:
@@ -188,30 +189,59 @@ def _planned_bounds(problem: ChannelProblem, chosen: _Plan) -> tuple[np.ndarray,
 
 def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float) -> _Plan | None:
     """A line whose directions (pins, seals, edits) do not hold as the style asks: relax γ and the ranges on the
-    stretches around them only (``DIRECTION_STRETCH_S``), by the least the LP finds they must give; None when
-    that is not enough (the line needs its policy everywhere)."""
+    stretches around them only (``DIRECTION_STRETCH_S``), by the least the LP finds they must give.
+
+    In two stages, so that a pin or an edit changes the line only near it: first the seals (the rule every line
+    has), as the line would be without the rest; then, on top of that, the pins and edits. Where no γ or range
+    lets a stage's directions hold, they give way too, by the least they must. None when even that fails.
+    """
     rows = problem.targets.rows
     t = problem.targets
-    near_accel = np.zeros(problem.n_accel, dtype=bool)
-    near_range = np.zeros(problem.n_range, dtype=bool)
     range_time = np.tile(t.times, t.values.shape[0])
-    for at in rows.times:
-        near_accel |= np.abs(problem.accel_time - at) <= DIRECTION_STRETCH_S
-        near_range |= np.abs(range_time - at) <= DIRECTION_STRETCH_S
     lower, upper = problem.bounds(AS_SOLVED)
-    widen = np.zeros_like(lower)
-    r = problem.n_range
-    widen[:r] = np.where(near_range, problem.half_widths, 0.0)
-    widen[r : r + problem.n_accel] = np.where(near_accel, problem.accel_gamma, 0.0)
-    step = _lp(batch, lower, upper, widen)
-    if not np.isfinite(step):
+    first_row = len(lower) - problem.n_extra
+    seal = np.array([label.startswith("seal") for label in rows.labels], dtype=bool)
+    stages = [seal, ~seal] if seal.any() and not seal.all() else [np.ones(len(seal), dtype=bool)]
+    accel_scale, widening, row_widening = np.ones(problem.n_accel), np.zeros(problem.n_range), np.zeros(problem.n_extra)
+    spans, notes, later = [], [], np.zeros(len(seal), dtype=bool)
+    for k, stage in enumerate(stages):
+        later = np.zeros(len(seal), dtype=bool) if k + 1 == len(stages) else stages[k + 1]
+        lo, hi = lower.copy(), upper.copy()
+        r, a = problem.n_range, problem.n_range + problem.n_accel
+        lo[:r] -= widening
+        hi[:r] += widening
+        lo[r:a], hi[r:a] = -problem.accel_gamma * accel_scale * AS_SOLVED, problem.accel_gamma * accel_scale * AS_SOLVED
+        lo[first_row:] = np.where(later, -DISABLED, lo[first_row:] - row_widening)  # a later stage's rows wait
+        hi[first_row:] = np.where(later, DISABLED, hi[first_row:] + row_widening)
+        times = rows.times[stage]
+        near_accel = np.any(np.abs(problem.accel_time[:, None] - times[None, :]) <= DIRECTION_STRETCH_S, axis=1)
+        near_range = np.any(np.abs(range_time[:, None] - times[None, :]) <= DIRECTION_STRETCH_S, axis=1)
+        widen = np.zeros_like(lo)
+        widen[:r] = np.where(near_range, problem.half_widths, 0.0)
+        widen[r:a] = np.where(near_accel, problem.accel_gamma * AS_SOLVED, 0.0)
+        step, give = _lp(batch, lo, hi, widen), False
+        if not np.isfinite(step):  # no γ or range lets them hold: they give way too, by the least they must
+            widen[first_row:] = np.where(stage, 1.0, 0.0)
+            step, give = _lp(batch, lo, hi, widen), True
+            if not np.isfinite(step):
+                return None
+        if step <= 1e-6:  # held as asked, but for round-off
+            continue
+        step = step * (1 + margin) + 1e-9
+        accel_scale = np.where(near_accel, np.maximum(accel_scale, accel_scale + step), accel_scale)
+        widening = widening + np.where(near_range, step * problem.half_widths, 0.0)
+        if give:
+            row_widening = row_widening + np.where(stage, step, 0.0)
+        stage_spans = _spans(np.concatenate([problem.accel_time[near_accel], range_time[near_range]]))
+        spans += stage_spans
+        where = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in stage_spans)
+        kind = "seals" if seal[stage].all() else "directions"
+        notes.append(f"for the {kind}, γ ×{1 + step:.3g} and the ranges +{step:.3g} half-widths on {where}"
+                     + (f"; they could not hold as asked and gave way by {step:.3g}" if give else ""))
+    if not notes:
         return None
-    step = max(step, 0.0) * (1 + margin) + 1e-9
-    scale = np.where(near_accel, 1.0 + step / AS_SOLVED, 1.0)
-    spans = _spans(np.concatenate([problem.accel_time[near_accel], range_time[near_range]]))
-    where = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in spans)
-    note = (f"γ ×{1 + step / AS_SOLVED:.3g} and the ranges +{step:.3g} half-widths on {where}, for the directions",)
-    return _Plan(1.0, np.where(near_range, step * problem.half_widths, 0.0), "directions", float(step), note, scale, spans=spans)
+    return _Plan(1.0, widening, "directions", float(accel_scale.max()), ("; ".join(notes),), accel_scale,
+                 row_widening if row_widening.any() else None, tuple(spans))
 
 
 def _spans(times: np.ndarray) -> tuple[tuple[float, float], ...]:
