@@ -83,3 +83,7 @@ class PinError(AssetgenError):
 
 class MarkupError(SpeechError):
     """A line's markup (the SSML subset: speak, emphasis, break, prosody) is malformed or asks for what is not supported."""
+
+
+class EditsError(AssetgenError):
+    """Edits cannot be captured: a file without a weights animation, a baseline without its report."""

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from ..atomic import write_text
-from ..errors import AssetgenError, SchemaError, UnsupportedFormatError
-from ..formats import GLTF_SUFFIXES, USD_SUFFIXES
+from ..errors import EditsError, SchemaError
+from ..formats.weights import read_weights
 from ..resources import load_json, validate
 from ..targets.edits import KINDS, ResolvedSpan
 from ..targets.keys import animation_time
@@ -37,10 +37,6 @@ DIGITS = 6  # fractions, values and times in the file: a microsecond of a 0.1-s 
 # an edited animation this much longer or shorter than the baked one was re-timed, not edited (Blender's glTF
 # export ends at its last whole frame, up to 1/24 s early)
 CLOCK_SLACK, CLOCK_SLACK_S = 0.05, 0.1
-
-
-class EditsError(AssetgenError):
-    """Edits cannot be captured: a file without a weights animation, a baseline without its report."""
 
 
 @dataclass(frozen=True)
@@ -259,142 +255,6 @@ class LineEdits:
 
 # ---------------------------------------------------------------------------------------------------------
 # the weights animation of a glTF or USD file
-
-
-@dataclass(frozen=True, eq=False)
-class WeightKeys:
-    """A file's weights animation: per key its time and every shape's weight, played as its interpolation says.
-
-    names : the shapes, in the file's order
-    times : (T,) seconds from the animation's first frame
-    values : (T, S)
-    in_tangents, out_tangents : (T, S) per second, for CUBICSPLINE; else None
-    interpolation : "LINEAR", "STEP" or "CUBICSPLINE"
-    """
-
-    names: tuple[str, ...]
-    times: np.ndarray
-    values: np.ndarray
-    in_tangents: np.ndarray | None = None
-    out_tangents: np.ndarray | None = None
-    interpolation: str = "LINEAR"
-
-    def at(self, t: np.ndarray) -> np.ndarray:
-        """(len(t), S) weights as a player plays them (glTF 2.0 Appendix C), holding the first and last keys."""
-        t = np.clip(np.asarray(t, dtype=np.float64), self.times[0], self.times[-1])
-        if len(self.times) == 1:
-            return np.repeat(self.values[:1], len(t), axis=0)
-        k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
-        h = (self.times[k + 1] - self.times[k])[:, None]
-        s = (t[:, None] - self.times[k][:, None]) / h
-        p0, p1 = self.values[k], self.values[k + 1]
-        if self.interpolation == "STEP":
-            return np.where(s >= 1.0, p1, p0)
-        if self.interpolation == "CUBICSPLINE":
-            m0, m1 = self.out_tangents[k] * h, self.in_tangents[k + 1] * h
-            return ((2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1
-                    + (s**3 - s**2) * m1)
-        return p0 + s * (p1 - p0)
-
-
-def read_weights(path: Path | str, channels: Sequence[str] = (), mesh: str | None = None,
-                 animation: str | None = None) -> WeightKeys:
-    """The weights animation of a line file, glTF or USD.
-
-    Of several (an avatar's head, teeth and eyes; a DCC's other actions) it takes the one whose shapes hold the
-    most of ``channels``, then the animation named ``animation`` (a DCC may rename or reorder them), then the
-    mesh named ``mesh``, then the first.
-
-    Raises
-    ------
-    EditsError
-        The file holds no animation of morph-target weights / blendShapeWeights.
-    UnsupportedFormatError
-        Not a glTF or USD file.
-    """
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix in GLTF_SUFFIXES:
-        return _gltf_weights(path, tuple(channels), mesh, animation)
-    if suffix in USD_SUFFIXES:
-        return _usd_weights(path, tuple(channels))
-    raise UnsupportedFormatError(f"No weights reader for suffix '{suffix}' on file '{path}'; "
-                                 f"edits are read from {', '.join(GLTF_SUFFIXES + USD_SUFFIXES)}")
-
-
-def _gltf_weights(path: Path, channels: tuple[str, ...], mesh: str | None, animation: str | None) -> WeightKeys:
-    from ..formats.gltf.read import Document
-
-    doc = Document(path)
-    gltf = doc.gltf
-    found = []
-    for a, anim in enumerate(gltf.animations or []):
-        for c, channel in enumerate(anim.channels or []):
-            node = channel.target.node if channel.target is not None else None
-            if channel.target is None or channel.target.path != "weights" or node is None or gltf.nodes[node].mesh is None:
-                continue
-            gmesh = gltf.meshes[gltf.nodes[node].mesh]
-            names = _target_names(gmesh)
-            score = (len(set(names) & set(channels)), anim.name == animation, gmesh.name == mesh, -a, -c)
-            found.append((score, anim, channel, names))
-    if not found:
-        raise EditsError(f"{path}: no animation of morph-target weights; export it with its shape keys animated "
-                         "(Blender: Animation ▸ Shape Keys)")
-    _, anim, channel, names = max(found, key=lambda f: f[0])
-    sampler = anim.samplers[channel.sampler]
-    times = doc.accessor(sampler.input)[:, 0]
-    output = doc.accessor(sampler.output)[:, 0]
-    interpolation = sampler.interpolation or "LINEAR"
-    per_key = 3 if interpolation == "CUBICSPLINE" else 1
-    if len(output) != len(times) * len(names) * per_key or not len(times) or not np.all(np.diff(times) > 0):
-        raise EditsError(f"{path}: animation '{anim.name}' holds {len(output)} weights for {len(times)} keys × {len(names)} "
-                         f"targets{' × 3' if per_key == 3 else ''}, or its key times do not increase; re-export it")
-    if per_key == 1:
-        return WeightKeys(tuple(names), times, output.reshape(len(times), len(names)), interpolation=interpolation)
-    parts = output.reshape(len(times), 3, len(names))  # per key: in-tangents, values, out-tangents (glTF 2.0 §3.11)
-    return WeightKeys(tuple(names), times, parts[:, 1], parts[:, 0], parts[:, 2], interpolation)
-
-
-def _target_names(mesh) -> list[str]:
-    """A glTF mesh's morph target names (extras.targetNames, as ``formats.gltf.read`` takes them)."""
-    count = len(mesh.primitives[0].targets or []) if mesh.primitives else 0
-    names = next((extras["targetNames"] for extras in (mesh.extras, mesh.primitives[0].extras if mesh.primitives else None)
-                  if isinstance(extras, dict) and extras.get("targetNames")), None)
-    if not isinstance(names, list) or len(names) != count:
-        return [f"target_{i}" for i in range(count)]
-    return [str(n) for n in names]
-
-
-def _usd_weights(path: Path, channels: tuple[str, ...]) -> WeightKeys:
-    from pxr import Tf, Usd, UsdSkel
-
-    if not path.is_file():
-        raise EditsError(f"{path}: file not found")
-    try:
-        stage = Usd.Stage.Open(str(path))
-    except Tf.ErrorException as error:  # the parser's own words, on its last line
-        reason = (str(error).strip().splitlines() or ["unreadable"])[-1].strip()
-        raise EditsError(f"{path}: not a readable USD file ({reason}); re-export it") from None
-    found = []
-    for prim in stage.Traverse():
-        if not prim.IsA(UsdSkel.Animation):
-            continue
-        anim = UsdSkel.Animation(prim)
-        attr = anim.GetBlendShapeWeightsAttr()
-        names = list(anim.GetBlendShapesAttr().Get() or [])
-        samples = attr.GetTimeSamples() if attr else []
-        if names and samples:
-            found.append(((len(set(names) & set(channels)), len(samples)), names, attr, samples))
-    if not found:
-        raise EditsError(f"{path}: no SkelAnimation with blendShapeWeights time samples; export the shape keys animated")
-    _, names, attr, samples = max(found, key=lambda f: f[0])
-    values = [np.asarray(attr.Get(t), dtype=np.float64) for t in samples]
-    if any(v.shape != (len(names),) for v in values):
-        raise EditsError(f"{path}: {attr.GetPath()} holds samples of other than {len(names)} weights (its blendShapes); re-export it")
-    start = stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0
-    times = (np.asarray(samples, dtype=np.float64) - start) / stage.GetTimeCodesPerSecond()
-    held = stage.GetInterpolationType() == Usd.InterpolationTypeHeld
-    return WeightKeys(tuple(str(n) for n in names), times, np.stack(values), interpolation="STEP" if held else "LINEAR")
 
 
 # ---------------------------------------------------------------------------------------------------------
