@@ -5,8 +5,7 @@ A vertex is linear in the shape weights, so the gap between two vertices measure
 too: ``gap(w) = g0 + G @ w`` exactly, in metres. The pairs come from the binding's recipes, not from names or
 landmarks, so any head that binds B.M.P has them:
 
-1. Candidates: each vertex some viseme moves relative to B.M.P, with its nearest vertices in the B.M.P pose,
-   except those a few edges from it on the mesh (the lips meet across the mouth's slit, not along the skin).
+1. Candidates: each vertex the visemes move far from B.M.P, with the vertices near it in the B.M.P pose.
 2. Each candidate's distance in the 15 viseme poses (the binding's recipes). The viseme that holds the pair
    furthest apart opens it, and the pair's closing direction is the vector from its lower vertex to its upper
    one in that pose. Which one is lower comes from the jaw: the opening visemes move the lower lip most, and
@@ -27,11 +26,10 @@ every vowel opens what a /p b m/ must close.
 """
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import sparse
-from scipy.spatial import cKDTree
 
 from ..errors import BindingError
 from .binding import BoundVisemes
@@ -49,21 +47,16 @@ class LipOptions:
 
     slices : pairs along the mouth's width, one per equal slice of it (fewer when the lips have fewer
         vertices). Default 7.
-    neighbours : candidates per moving vertex: its nearest vertices in the B.M.P pose. Default 12.
     strong : a pair counts when B.M.P closes it at least this fraction of the most any pair is closed.
         Default 0.5.
-    together : B.M.P brings a pair together when it holds it within this fraction of its widest distance in
+    together : B.M.P brings a pair together when it leaves it within this fraction of its widest distance in
         any viseme (the lips touch; the teeth, the cheeks inside and the skin around only come nearer).
         Default 0.1.
-    min_steps : pairs closer than this many edges on the mesh are the same lip, not upper and lower.
-        Default 3.
     """
 
     slices: int = 7
-    neighbours: int = 12
     strong: float = 0.5
     together: float = 0.1
-    min_steps: int = 3
 
 
 def _frozen(array: np.ndarray, dtype) -> np.ndarray:
@@ -140,17 +133,30 @@ class LipPairs:
         return np.einsum("...pk,pk->...p", apart, self.direction) * self.meters_per_unit
 
 
-def _steps_apart(faces: np.ndarray, n: int, steps: int) -> sparse.csr_matrix:
-    """(n, n) non-zero where two vertices are at most ``steps`` edges apart on the mesh."""
-    rows = faces[:, [0, 1, 2, 1, 2, 0]].ravel()
-    cols = faces[:, [1, 2, 0, 0, 1, 2]].ravel()
-    near = sparse.csr_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n)) + sparse.eye(n, format="csr")
-    near.data[:] = 1.0
-    reach = near
-    for _ in range(steps - 1):
-        reach = reach @ near
-        reach.data[:] = 1.0
-    return reach.tocsr()
+def _near_pairs(points: np.ndarray, queries: np.ndarray, radius: float) -> np.ndarray:
+    """(p, 2) distinct vertex pairs (i < j), one of them in ``queries``, at most ``radius`` apart: a grid of
+    cells ``radius`` wide, each query against its own cell and the 26 around it (numpy only: a re-bake imports
+    no scipy)."""
+    cell = np.floor((points - points.min(axis=0)) / radius).astype(np.int64) + 1
+    dims = cell.max(axis=0) + 2
+    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    found = []
+    for dx, dy, dz in itertools.product((-1, 0, 1), repeat=3):
+        target = key[queries] + (dx * dims[1] + dy) * dims[2] + dz
+        first = np.searchsorted(sorted_key, target, side="left")
+        count = np.searchsorted(sorted_key, target, side="right") - first
+        total = int(count.sum())
+        if total:  # every query's run of the sorted keys, laid end to end
+            starts = np.repeat(first - (np.cumsum(count) - count), count)
+            found.append(np.stack([np.repeat(queries, count), order[np.arange(total) + starts]], axis=1))
+    if not found:
+        return np.zeros((0, 2), dtype=np.int64)
+    pairs = np.concatenate(found)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    pairs = pairs[np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1) <= radius]
+    return np.unique(np.sort(pairs, axis=1), axis=0)
 
 
 def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptions()) -> LipPairs:
@@ -162,7 +168,6 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
     if CLOSING_VISEME not in bound.recipes:
         raise BindingError(f"{head.label}: binding '{bound.binding.name}' binds no {CLOSING_VISEME}, so no lips are known to "
                            f"close at /p b m/; bind it (see templates/visemes/)")
-    n = len(head.points)
     poses = np.stack([head.points + bound.viseme_deltas(head, v) if v in bound.recipes else head.points for v in VISEMES])
     closing = poses[VISEMES.index(CLOSING_VISEME)]
     motion = np.linalg.norm(poses - closing, axis=2).max(axis=0)  # (N,) how far any viseme takes a vertex from B.M.P
@@ -170,28 +175,19 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
         f"{head.label}: the B.M.P of binding '{bound.binding.name}' ({', '.join(s for s, _ in bound.recipes[CLOSING_VISEME]) or 'the base mesh'}) "
         f"closes nothing the other visemes open (no two vertices come {MIN_CLOSURE_M * 1e3:g} mm nearer), so the lips a /p b m/ "
         f"seals cannot be found; give B.M.P the head's closed-lips shape, or bake without the seal rule")
-    moving = np.flatnonzero(motion > 1e-3 * max(motion.max(initial=0.0), 1e-300))
-    if not len(moving) or len(head.faces) == 0:
+    largest = float(motion.max(initial=0.0))
+    if not largest > 0 or len(head.faces) == 0:
         raise nothing
-    k = min(options.neighbours + 1, n)
-    _, near = cKDTree(closing).query(closing[moving], k=k)
-    near = np.asarray(near).reshape(len(moving), k)
-    pairs = np.sort(np.stack([np.repeat(moving, k), near.ravel()], axis=1), axis=1)
-    pairs = np.unique(pairs[pairs[:, 0] != pairs[:, 1]], axis=0)
-    if len(pairs):
-        reach = _steps_apart(head.faces, n, options.min_steps)
-        pairs = pairs[np.asarray(reach[pairs[:, 0], pairs[:, 1]]).ravel() == 0]
-    if not len(pairs):
-        raise nothing
-    apart = poses[:, pairs[:, 0]] - poses[:, pairs[:, 1]]  # (15, p, 3): first − second
-    distance = np.linalg.norm(apart, axis=2)
-    apart_somewhere = distance.max(axis=0) > 0  # vertices split at a seam stay together in every pose
-    pairs, apart, distance = pairs[apart_somewhere], apart[:, apart_somewhere], distance[:, apart_somewhere]
+    # a strong pair parts about as far as anything moves, so one of its vertices moves at least a quarter of
+    # that, and B.M.P leaves it within a tenth of it (half as much again: the upper lip may part the other way)
+    pairs = _near_pairs(closing, np.flatnonzero(motion >= 0.5 * options.strong * largest), 1.5 * options.together * largest)
+    distance = np.stack([np.linalg.norm(pose[pairs[:, 0]] - pose[pairs[:, 1]], axis=1) for pose in poses])  # (15, p)
+    apart_somewhere = distance.max(axis=0, initial=0.0) > 0  # vertices split at a seam stay together in every pose
+    pairs, distance = pairs[apart_somewhere], distance[:, apart_somewhere]
     if not len(pairs):
         raise nothing
     widest = np.argmax(distance, axis=0)
     wide = distance.max(axis=0)
-    columns = np.arange(len(pairs))
     # the jaw: of the pairs the visemes part most, the vertex the opening moves more, and the mean of its motion
     nearer = wide - distance[VISEMES.index(CLOSING_VISEME)]
     parting = nearer >= options.strong * nearer.max()
@@ -201,7 +197,7 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
     if not np.linalg.norm(opening) > 0:
         raise nothing
     opening /= np.linalg.norm(opening)
-    direction = apart[widest, columns] / wide[:, None]
+    direction = (poses[widest, pairs[:, 0]] - poses[widest, pairs[:, 1]]) / wide[:, None]  # first − second, widest
     flip = direction @ opening > 0  # upper − lower points against the jaw's opening
     direction[flip] *= -1
     upper = np.where(flip, pairs[:, 1], pairs[:, 0])
