@@ -203,7 +203,7 @@ def _solve_summary(report: dict) -> str:
         if joint["policy_applied"] == "none":
             return f"solved jointly by {solvers}; every constraint met as asked"
         if joint["policy_applied"] == "directions":
-            return f"solved jointly by {solvers}; for the directions: {joint['notes'][0]}"
+            return f"solved jointly by {solvers}; {joint['notes'][0]}"
         return f"solved jointly by {solvers}; relaxed on every PC: {joint['policy_applied']} {joint['relaxation']:.3g}{unit[joint['policy_applied']]}"
     relaxed = [f"PC {j} {s['policy_applied']} {s['relaxation']:.3g}{unit[s['policy_applied']]}" for j, s in enumerate(solves)
                if s["policy_applied"] != "none"]
