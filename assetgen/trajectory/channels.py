@@ -116,6 +116,30 @@ class ChannelTargets:
     rows: LinearRows | None = None
 
 
+def _with_required_slots(slot: np.ndarray, knots: np.ndarray, rows: LinearRows, free: int, padded: int) -> np.ndarray:
+    """Every point whose basis function is nonzero at a row's time holds the row's channel (a pinned viseme
+    must reach its weight: c_v(t) is a blend of those four points' values). The channel replaces one no row
+    there needs, the last in the point's order."""
+    needs = rows.slots()
+    if not (needs >= 0).any():
+        return slot
+    slot = slot.copy()
+    first, _ = basis_rows(rows.times[needs >= 0], knots)
+    required: dict[int, set[int]] = {}
+    for p0, channel in zip(first - FIXED, needs[needs >= 0]):
+        for point in range(p0, p0 + DEGREE + 1):
+            if 0 <= point < free:
+                required.setdefault(point, set()).add(int(channel))
+    for point, channels in required.items():
+        row = list(slot[point])
+        for channel in sorted(channels - set(row)):
+            spare = [k for k in range(len(row) - 1, -1, -1) if row[k] not in channels]
+            if spare:
+                row[spare[0]] = channel
+        slot[point] = np.sort(row)
+    return slot
+
+
 def _with_row_knots(times: np.ndarray, row_times: np.ndarray, start: float, end: float) -> np.ndarray:
     """The targets' times and the rows' times, the rows' kept only where they are at least half
     ``ROW_KNOT_SPACING_S`` from every time kept before (and from the line's ends): knots too close together
@@ -223,6 +247,8 @@ class ChannelProblem:
             order = np.argsort(slot_times, kind="stable")
             slot_times, slot_keys = slot_times[order], slot_keys[order]
         slot = choose_slots(knots, free, padded, slot_times, slot_keys, channels, slots)
+        if extra is not None:
+            slot = _with_required_slots(slot, knots, extra, free, padded)
         d_slot = d[:, slot]  # (K, padded, L)
 
         # ranges: target t touches points first_t … first_t + 3

@@ -78,6 +78,7 @@ class _Plan:
 
 
 DIRECTION_STRETCH_S = 0.15  # how far from a direction γ may be raised when the direction cannot hold at γ
+ROWS_GIVE = 0.02  # where directions must give way, they give 1/50 of what γ and the ranges give near them
 DISABLED = 10.0  # the bounds of a row the LP leaves out (a later stage's direction): beyond any weight, and mild for the LP
 
 
@@ -221,7 +222,7 @@ def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float) -> 
         widen[r:a] = np.where(near_accel, problem.accel_gamma * AS_SOLVED, 0.0)
         step, give = _lp(batch, lo, hi, widen), False
         if not np.isfinite(step):  # no γ or range lets them hold: they give way too, by the least they must
-            widen[first_row:] = np.where(stage, 1.0, 0.0)
+            widen[first_row:] = np.where(stage, ROWS_GIVE, 0.0)
             step, give = _lp(batch, lo, hi, widen), True
             if not np.isfinite(step):
                 return None
@@ -231,13 +232,13 @@ def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float) -> 
         accel_scale = np.where(near_accel, np.maximum(accel_scale, accel_scale + step), accel_scale)
         widening = widening + np.where(near_range, step * problem.half_widths, 0.0)
         if give:
-            row_widening = row_widening + np.where(stage, step, 0.0)
+            row_widening = row_widening + np.where(stage, ROWS_GIVE * step, 0.0)
         stage_spans = _spans(np.concatenate([problem.accel_time[near_accel], range_time[near_range]]))
         spans += stage_spans
         where = ", ".join(f"{a:.2f}–{b:.2f} s" for a, b in stage_spans)
         kind = "seals" if seal[stage].all() else "directions"
         notes.append(f"for the {kind}, γ ×{1 + step:.3g} and the ranges +{step:.3g} half-widths on {where}"
-                     + (f"; they could not hold as asked and gave way by {step:.3g}" if give else ""))
+                     + (f"; they could not hold as asked and gave way by {ROWS_GIVE * step:.3g}" if give else ""))
     if not notes:
         return None
     return _Plan(1.0, widening, "directions", float(accel_scale.max()), ("; ".join(notes),), accel_scale,
