@@ -375,3 +375,9 @@ def test_festival_gets_its_breaks_spliced_into_the_audio():
     assert wav_seconds(marked.audio) == pytest.approx(wav_seconds(plain.audio) + 0.5 - gap_after(plain, 0), abs=1e-3)
     assert abs(wav_seconds(marked.audio) - marked.duration) <= 0.01
     assert any("festival backend speaks the line at one rate" in w for w in marked.warnings)
+
+
+@pytest.mark.parametrize("text", ['<break time="1s"/>', "<speak> </speak>"])
+def test_markup_without_words_is_a_clear_error(text):
+    with pytest.raises(SpeechError, match="the markup holds no words"):
+        synthesize(text, "rules")

@@ -39,6 +39,8 @@ def synthesize(text: str, backend: str = "rules", language: str = "es-MX", rate:
     markup = parse(text)
     if not markup.has_markup:
         return _spoken(text, backend, language, rate)
+    if not markup.plain.strip():
+        raise SpeechError(f"no speakable text in {text[:60]!r}: the markup holds no words; give the line some words")
     from .direct import emphasised, retimed
 
     if backend == "espeak" and (markup.breaks or markup.rates):
