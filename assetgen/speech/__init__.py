@@ -34,11 +34,11 @@ def synthesize(text: str, backend: str = "rules", language: str = "es-MX", rate:
     SpeechError
         If the backend is unknown or cannot speak the text.
     """
+    if "<" not in text:  # no markup: the text as it is (``markup.parse`` would return it unchanged)
+        return _spoken(text, backend, language, rate)
     from .markup import parse
 
     markup = parse(text)
-    if not markup.has_markup:
-        return _spoken(text, backend, language, rate)
     if not markup.plain.strip():
         raise SpeechError(f"no speakable text in {text[:60]!r}: the markup holds no words; give the line some words")
     from .direct import emphasised, retimed
