@@ -1,5 +1,5 @@
 """Do the lips close at every /p b m/? The sample dialogue's lines baked in every shipped style, each GLB read
-back and its weights evaluated by the glTF spec's CUBICSPLINE formula at every bilabial key's time; the gap of
+back (``formats.weights``) and its weights played at every bilabial key's time; the gap of
 the head's lip pairs (``HeadContext.lips``) there, the widest pair's for each bilabial.
 
 Prints, per style, the bilabials sealed (gap within the style's ``seal_gap_mm``, and below 1 mm), the median
@@ -17,8 +17,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import pygltflib
 
+from assetgen.formats.weights import read_weights
 from assetgen.head.context import prepare_head
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
@@ -34,33 +34,6 @@ HEAD = REPO / "sample_heads" / "mara.glb"
 STYLES = ("normal", "emphasis", "mumble")
 
 
-def glb_weights(path: Path, times: np.ndarray) -> np.ndarray:
-    """(len(times), targets) the GLB's morph weights at ``times``, by the spec's Hermite formula (or linear)."""
-    gltf = pygltflib.GLTF2().load(str(path))
-    blob = gltf.binary_blob()
-
-    def accessor(index):  # weights and times are SCALAR float accessors
-        a = gltf.accessors[index]
-        view = gltf.bufferViews[a.bufferView]
-        return np.frombuffer(blob, np.float32, count=a.count, offset=(view.byteOffset or 0) + (a.byteOffset or 0)).astype(np.float64)
-
-    animation = gltf.animations[0]
-    channel = next(c for c in animation.channels if c.target.path == "weights")
-    sampler = animation.samplers[channel.sampler]
-    t, output = accessor(sampler.input), accessor(sampler.output)
-    times = np.clip(times, t[0], t[-1])
-    k = np.clip(np.searchsorted(t, times, side="right") - 1, 0, len(t) - 2)
-    h = (t[k + 1] - t[k])[:, None]
-    s = (times - t[k])[:, None] / h
-    if sampler.interpolation == "LINEAR":
-        v = output.reshape(len(t), -1)
-        return (1 - s) * v[k] + s * v[k + 1]
-    keys = output.reshape(len(t), 3, -1)
-    a, v, b = keys[:, 0], keys[:, 1], keys[:, 2]
-    return ((2 * s**3 - 3 * s**2 + 1) * v[k] + h * (s**3 - 2 * s**2 + s) * b[k] + (-2 * s**3 + 3 * s**2) * v[k + 1]
-            + h * (s**3 - s**2) * a[k + 1])
-
-
 def line_gaps(context, text: str, style: str, seal: bool, out: Path, line_id: str) -> np.ndarray:
     """(b,) the widest lip pair's gap at each bilabial key of one baked line, metres."""
     export_line(text, context, out, line_id, ExportOptions(formats=("glb",), style=style, seal=seal))
@@ -69,7 +42,8 @@ def line_gaps(context, text: str, style: str, seal: bool, out: Path, line_id: st
     times = bilabial_times(build_targets(keys, duration, context.basis, preset))
     if not len(times):
         return np.zeros(0)
-    return seal_gaps(glb_weights(out / f"{line_id}.glb", times), context.lips).max(axis=1)
+    keys = read_weights(out / f"{line_id}.glb", context.lips.names)  # as a player plays them (glTF's Hermite)
+    return seal_gaps(keys.at(times), context.lips, keys.names).max(axis=1)
 
 
 def summary(gaps: np.ndarray, limit_mm: float | None) -> dict:

@@ -174,7 +174,7 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
     nothing = BindingError(
         f"{head.label}: the B.M.P of binding '{bound.binding.name}' ({', '.join(s for s, _ in bound.recipes[CLOSING_VISEME]) or 'the base mesh'}) "
         f"closes nothing the other visemes open (no two vertices come {MIN_CLOSURE_M * 1e3:g} mm nearer), so the lips a /p b m/ "
-        f"seals cannot be found; give B.M.P the head's closed-lips shape, or bake without the seal rule")
+        f"seals cannot be found; give B.M.P the head's closed-lips shape, or bake without the seal rule (--no-seal)")
     largest = float(motion.max(initial=0.0))
     if not largest > 0 or len(head.faces) == 0:
         raise nothing
