@@ -121,3 +121,26 @@ def test_an_edit_follows_its_phones_and_holds_after_a_rebake(mara, edits_file, t
     for shape in ("mouth_A", "mouth_O", "mouth_BMP", "mouth_E"):
         assert np.abs(weights(glb, shape, grid[away]) - weights(plain_glb, shape, grid[away])).max() <= 0.02
     _ = line_phones, rate
+
+
+@pytest.mark.slow
+def test_an_edit_made_in_blender_survives_the_rebake(mara, tmp_path):
+    """Blender imports the baked line, a shape key's F-curve is raised over the /o/ of "Hola", Blender exports
+    glTF (its own keys kept); the edit is captured and the line re-baked at the emphasis style: the edit holds."""
+    from test_line_edits import blender_edit
+
+    from assetgen.line.edits import LineEdits
+
+    base = tmp_path / "base"
+    export_line(TEXT, mara, base, "line", ExportOptions(formats=("glb",)))
+    phones = json.loads((base / "line.report.json").read_text())["phones"]
+    o = next(i for i, p in enumerate(phones) if p["ipa"] == "o")
+    edited = tmp_path / "edited.gltf"
+    done = blender_edit(base / "line.glb", edited, "mouth_E", phones[o]["start"] - 0.02, phones[o]["end"] + 0.02, 0.3, "--no-sampling")
+    assert done["keys_changed"] >= 2
+    edits = capture_edits(base / "line.glb", edited).write(tmp_path / "line.edits.json")
+    report, glb = rebake(mara, tmp_path / "rebaked", edits, None, style="emphasis")
+    (span,) = resolve(LineEdits.read(edits), report["phones"]).spans
+    (entry,) = [d for d in report["directions"] if d["kind"] == "edit"]
+    assert entry["held"], entry
+    assert np.abs(weights(glb, "mouth_E", span.times) - span.values).max() <= 0.02
