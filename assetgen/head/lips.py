@@ -38,7 +38,7 @@ from .visemes import VISEMES
 
 CLOSING_VISEME = "B.M.P"
 TOUCH_TIE = 0.001  # of a pair's widest distance: pairs left this near to touching count as touching alike
-MIN_CLOSURE_M = 0.5e-3  # B.M.P "closes nothing" when no pair comes nearer than this, of what a viseme opens
+MIN_CLOSURE_M = 0.5e-3  # B.M.P "closes nothing" when it brings no pair this much nearer than a viseme holds it
 
 
 @dataclass(frozen=True)
@@ -78,6 +78,7 @@ class LipPairs:
         in the weights and the direction is fixed); negative gaps are lips pressed into each other
     closed : (P,) gap at the binding's B.M.P, metres: the best the head's own closure gives
     across : (P,) each pair's place along the mouth's width, metres from its middle
+    meters_per_unit : the head's, for ``measure`` on positions in its units
     """
 
     upper: np.ndarray
@@ -176,7 +177,7 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
         f"closes nothing the other visemes open (no two vertices come {MIN_CLOSURE_M * 1e3:g} mm nearer), so the lips a /p b m/ "
         f"seals cannot be found; give B.M.P the head's closed-lips shape, or bake without the seal rule (--no-seal)")
     largest = float(motion.max(initial=0.0))
-    if not largest > 0 or len(head.faces) == 0:
+    if largest * head.meters_per_unit < MIN_CLOSURE_M:  # nothing moves far enough to part anything
         raise nothing
     # a strong pair parts about as far as anything moves, so one of its vertices moves at least a quarter of
     # that, and B.M.P leaves it within a tenth of it (half as much again: the upper lip may part the other way)
