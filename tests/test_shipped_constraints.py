@@ -65,6 +65,18 @@ def spec_second_derivative(t, v, a, b):
     return np.concatenate(ends)
 
 
+def directions_widening(report: dict, times: np.ndarray) -> np.ndarray:
+    """How far (in half-widths) the directions widened the ranges at each target time: the solve's note says by
+    how much ("the ranges +X half-widths"), the directions' relaxed_spans where (within their stretch)."""
+    import re
+
+    notes = " ".join(report["solve"][0]["notes"]) if report["solve"] else ""
+    amount = sum(float(x) for x in re.findall(r"the ranges \+([0-9.e+-]+) half-widths", notes))
+    spans = [span for d in report["directions"] for span in d.get("relaxed_spans", [])]
+    inside = np.any([(times >= a - 0.2) & (times <= b + 0.2) for a, b in spans], axis=0) if spans else np.zeros(len(times), bool)
+    return np.where(inside, amount * 1.0001, 0.0)
+
+
 def check_shipped(context, out, line_id="line"):
     """Every acceptance bound of the shipped face, from the files alone (and the head the line was made for)."""
     report = json.loads((out / f"{line_id}.report.json").read_text())
@@ -94,6 +106,8 @@ def check_shipped(context, out, line_id="line"):
         if solve["policy_applied"] == "relax-ranges":
             widening = half_widths(lo, hi) * solve["relaxation"]
             lo, hi = lo - widening, hi + widening
+        near = directions_widening(report, times)  # the directions widen the ranges near themselves only
+        lo, hi = lo - near * half_widths(lo, hi), hi + near * half_widths(lo, hi)
         assert np.all(u >= lo - FLOAT32) and np.all(u <= hi + FLOAT32), (j, np.maximum(lo - u, u - hi).max())
 
     # every shape weight in [0, 1] on a dense grid; the visemes' own weights (Neutral the remainder) sum to ≤ 1

@@ -17,7 +17,7 @@ from ..formats.audio import encode_mp3, padded
 from ..formats.gltf import line as gltf_line
 from ..formats.usd import head as usd_head
 from ..formats.usd import line as usd_line
-from ..errors import ExportError
+from ..errors import BindingError, ExportError
 from ..head.context import HeadContext, prepare_head
 from ..speech import Utterance, synthesize
 from ..targets.build import build_targets, channel_targets
@@ -108,8 +108,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
     phoneme_map = PhonemeMap.load(options.language)
     rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
-    directions = line_directions(options, preset, context)
-    warnings = list(utterance.warnings)
+    directions, warnings = line_directions(options, preset, context)
+    warnings = list(utterance.warnings) + warnings
     if options.basis == "pcs" and (options.pins or options.edits):
         warnings.append("pins and edits steer the viseme channels: the pcs basis solves without them (use --basis visemes)")
     solve = (options.basis, utterance, phoneme_map, basis, preset, line_id, rate, options.on_infeasible, gamma, options.solver)
@@ -181,12 +181,20 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     return report.to_dict()
 
 
-def line_directions(options: ExportOptions, preset: ConstraintPreset, context: HeadContext) -> LineDirections:
-    """The line's pins, intensity and seal rule (the style's ``seal_gap_mm`` on the visemes basis)."""
-    seal_mm = getattr(preset, "seal_gap_mm", None) if options.seal and options.basis == "visemes" else None
-    lips = context.lips if seal_mm is not None else None
-    return LineDirections(pins=options.pins, intensity=options.intensity, seal_limit_m=None if seal_mm is None else seal_mm / 1000,
-                          lips=lips, fit=context.viseme_fit if lips is not None else None)
+def line_directions(options: ExportOptions, preset: ConstraintPreset, context: HeadContext) -> tuple[LineDirections, list[str]]:
+    """The line's pins, intensity and seal rule (the style's ``seal_gap_mm`` on the visemes basis), and why the
+    seal rule is off when the head's B.M.P closes no lips to hold."""
+    seal_mm = preset.seal_gap_mm if options.seal and options.basis == "visemes" else None
+    lips, warnings = None, []
+    if seal_mm is not None:
+        try:
+            lips = context.lips
+        except BindingError as error:  # a head without lips to close (a test mesh, a mask): the line still bakes
+            seal_mm, warnings = None, [f"no seal rule for /p b m/: {error}"]
+    directions = LineDirections(pins=options.pins, intensity=options.intensity,
+                                seal_limit_m=None if seal_mm is None else seal_mm / 1000, lips=lips,
+                                fit=context.viseme_fit if lips is not None else None)
+    return directions, warnings
 
 
 def _with_edits(options: ExportOptions, directions: LineDirections, context: HeadContext, utterance: Utterance, rate: float,

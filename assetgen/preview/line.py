@@ -16,7 +16,8 @@ from ..errors import PreviewError, SchemaError
 from ..head.context import HeadContext, HeadSpec
 from ..head.visemes import VISEMES
 from ..line.curves import CurveOptions, Curves, line_curves
-from ..line.export import solve_for_basis
+from ..line.export import line_directions, solve_for_basis
+from ..line.options import ExportOptions
 from ..line.report import LineReport
 from ..speech.model import Phone, Utterance
 from ..targets.build import LineTargets, normalisation
@@ -259,7 +260,9 @@ def animate(line: ReportLine, context: HeadContext, setting: Setting = Setting()
         preset = ConstraintPreset.load(setting.style or line.style or "normal")
         utterance = Utterance(line.text, line.phones, backend="report")
         phoneme_map = PhonemeMap("report", {p.ipa: p.viseme for p in line.phones}, line.path)
-        targets, solved, channels = solve_for_basis(line.basis, utterance, phoneme_map, basis, preset, line.id, rate=line.rate * setting.rate)
+        seal, _ = line_directions(ExportOptions(basis=line.basis), preset, context)  # the seal rule, as the bake had it
+        targets, solved, channels = solve_for_basis(line.basis, utterance, phoneme_map, basis, preset, line.id, rate=line.rate * setting.rate,
+                                                    directions=seal)
         trajectories = tuple(solved)
         key_times = line.key_times(setting.rate)
     curves = line_curves(list(trajectories), context, targets, CurveOptions(basis=line.basis, fps=fps), channels)

@@ -17,6 +17,7 @@ rounding, through the Hermite formula's second derivative over keys half a frame
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -164,8 +165,11 @@ def solve_channels(line_id: str, targets: ChannelTargets, options: SolveOptions 
         if first.y is not None:
             answer, name, chosen = first, "banded", _Plan(1.0, np.zeros(problem.n_range), "none", 0.0)
     if answer is None:
-        chosen = (_directed_plan(problem, batch, options.margin) if problem.n_extra else None) \
-            or _plan(problem, batch, options.on_infeasible, options.margin, line_id)
+        if problem.n_extra:  # the style's policy on the line as it would be without its directions; they come on top
+            base = _plan(_without_rows(problem), batch, options.on_infeasible, options.margin, line_id)
+            chosen = _directed_plan(problem, batch, options.margin, base) or base
+        else:
+            chosen = _plan(problem, batch, options.on_infeasible, options.margin, line_id)
         lower, upper = _planned_bounds(problem, chosen)
         ((answer, name),) = final_qps(batch, [0], lower[None], upper[None], solver, line_id, ["viseme channels"], polish=False)
     control = problem.control_points(answer.y)
@@ -181,20 +185,30 @@ def _planned_bounds(problem: ChannelProblem, chosen: _Plan) -> tuple[np.ndarray,
     upper[: problem.n_range] += chosen.widening
     if chosen.accel_scale is not None:
         r, a = problem.n_range, problem.n_range + problem.n_accel
-        lower[r:a], upper[r:a] = -problem.accel_gamma * chosen.accel_scale, problem.accel_gamma * chosen.accel_scale
+        lower[r:a], upper[r:a] = (-problem.accel_gamma * chosen.accel_scale * AS_SOLVED,
+                                  problem.accel_gamma * chosen.accel_scale * AS_SOLVED)
     if chosen.row_widening is not None and problem.n_extra:
         lower[-problem.n_extra:] -= chosen.row_widening
         upper[-problem.n_extra:] += chosen.row_widening
     return lower, upper
 
 
-def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float) -> _Plan | None:
+def _without_rows(problem: ChannelProblem) -> ChannelProblem:
+    """The problem with its direction rows left out (bounds no weight reaches): what the style's policy plans on."""
+    lower, upper = problem.lower.copy(), problem.upper.copy()
+    lower[len(lower) - problem.n_extra :], upper[len(upper) - problem.n_extra :] = -DISABLED, DISABLED
+    return dataclasses.replace(problem, lower=lower, upper=upper)
+
+
+def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float, base: _Plan) -> _Plan | None:
     """A line whose directions (pins, seals, edits) do not hold as the style asks: relax γ and the ranges on the
     stretches around them only (``DIRECTION_STRETCH_S``), by the least the LP finds they must give.
 
-    In two stages, so that a pin or an edit changes the line only near it: first the seals (the rule every line
-    has), as the line would be without the rest; then, on top of that, the pins and edits. Where no γ or range
-    lets a stage's directions hold, they give way too, by the least they must. None when even that fails.
+    On top of ``base``, the style's policy as the line needs it without its directions, and in two stages, so
+    that a pin or an edit changes the line only near it: first the seals (the rule every line has), as the line
+    would be without the rest; then, on top of that, the pins and edits. Where no γ or range lets a stage's
+    directions hold, they give way too, by the least they must. None when even that fails, or when they hold
+    within ``base`` alone.
     """
     rows = problem.targets.rows
     t = problem.targets
@@ -203,7 +217,8 @@ def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float) -> 
     first_row = len(lower) - problem.n_extra
     seal = np.array([label.startswith("seal") for label in rows.labels], dtype=bool)
     stages = [seal, ~seal] if seal.any() and not seal.all() else [np.ones(len(seal), dtype=bool)]
-    accel_scale, widening, row_widening = np.ones(problem.n_accel), np.zeros(problem.n_range), np.zeros(problem.n_extra)
+    accel_scale = np.full(problem.n_accel, base.scale) if base.accel_scale is None else base.accel_scale.copy()
+    widening, row_widening = base.widening.copy(), np.zeros(problem.n_extra)
     spans, notes, later = [], [], np.zeros(len(seal), dtype=bool)
     for k, stage in enumerate(stages):
         later = np.zeros(len(seal), dtype=bool) if k + 1 == len(stages) else stages[k + 1]
@@ -241,7 +256,9 @@ def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float) -> 
                      + (f"; they could not hold as asked and gave way by {ROWS_GIVE * step:.3g}" if give else ""))
     if not notes:
         return None
-    return _Plan(1.0, widening, "directions", float(accel_scale.max()), ("; ".join(notes),), accel_scale,
+    policy = base.policy if base.policy != "none" else "directions"
+    relaxation = base.relaxation if base.policy != "none" else float((widening / problem.half_widths).max(initial=0.0))
+    return _Plan(base.scale, widening, policy, relaxation, base.notes + ("; ".join(notes),), accel_scale,
                  row_widening if row_widening.any() else None, tuple(spans))
 
 
@@ -259,7 +276,7 @@ def _row_results(problem: ChannelProblem, control: np.ndarray, chosen: _Plan) ->
     if rows is None or not len(rows):
         return ()
     values = np.einsum("rv,rv->r", evaluate(problem.knots, control, rows.times), rows.coefficients)
-    relaxed = chosen.notes[0] if chosen.policy == "directions" else (f"the line's policy ({chosen.policy})" if chosen.policy != "none" else "")
+    relaxed = chosen.notes[-1] if chosen.accel_scale is not None else (f"the line's policy ({chosen.policy})" if chosen.policy != "none" else "")
     return tuple(RowResult(label, float(t), float(v), float(lo), float(hi), relaxed)
                  for label, t, v, lo, hi in zip(rows.labels, rows.times, values, rows.lower, rows.upper))
 
