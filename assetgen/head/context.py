@@ -9,6 +9,7 @@ from functools import cached_property
 from pathlib import Path
 
 from ..blas import single_threaded
+from ..errors import BindingError
 from ..formats import read_head
 from ..formats.usd import avatar as usd_avatar
 from ..line.curves import VisemeFit, build_pcs_rig, recipe_shapes
@@ -40,11 +41,21 @@ class HeadContext:
         """What turns solved viseme channels into this head's shape weights, built once."""
         return VisemeFit.build(self.head, self.basis, self.bound)
 
-    @cached_property
+    @property
     def lips(self) -> LipPairs:
         """The lip pairs this head's B.M.P brings together and their gap model (``head.lips.find_lips``), found
-        once; ``BindingError`` when its B.M.P closes nothing."""
-        return find_lips(self.head, self.bound)
+        once; ``BindingError`` when its B.M.P closes nothing (found once too: every line of the head is told)."""
+        found = self._lips
+        if isinstance(found, BindingError):
+            raise found
+        return found
+
+    @cached_property
+    def _lips(self) -> LipPairs | BindingError:
+        try:
+            return find_lips(self.head, self.bound)
+        except BindingError as error:
+            return error
 
     def lods(self, basis_kind: str, ratios: tuple[float, ...]) -> tuple:
         """The levels of detail of that rig (``lod.Lod``), built once per head; () for no ratios."""

@@ -38,6 +38,7 @@ from .visemes import VISEMES
 
 CLOSING_VISEME = "B.M.P"
 TOUCH_TIE = 0.001  # of a pair's widest distance: pairs left this near to touching count as touching alike
+MAX_CANDIDATES = 2_000_000  # vertex pairs looked at, at most (a face's lips: some thousands)
 MIN_CLOSURE_M = 0.5e-3  # B.M.P "closes nothing" when it brings no pair this much nearer than a viseme holds it
 
 
@@ -134,21 +135,25 @@ class LipPairs:
         return np.einsum("...pk,pk->...p", apart, self.direction) * self.meters_per_unit
 
 
-def _near_pairs(points: np.ndarray, queries: np.ndarray, radius: float) -> np.ndarray:
+def _near_pairs(points: np.ndarray, queries: np.ndarray, radius: float) -> np.ndarray | None:
     """(p, 2) distinct vertex pairs (i < j), one of them in ``queries``, at most ``radius`` apart: a grid of
     cells ``radius`` wide, each query against its own cell and the 26 around it (numpy only: a re-bake imports
-    no scipy)."""
+    no scipy). None when more than ``MAX_CANDIDATES`` pairs would be looked at: the mesh is collapsed (a damaged
+    file's vertices all in one place), and no lips can be told apart on it."""
     cell = np.floor((points - points.min(axis=0)) / radius).astype(np.int64) + 1
     dims = cell.max(axis=0) + 2
     key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
     order = np.argsort(key, kind="stable")
     sorted_key = key[order]
-    found = []
+    found, looked = [], 0
     for dx, dy, dz in itertools.product((-1, 0, 1), repeat=3):
         target = key[queries] + (dx * dims[1] + dy) * dims[2] + dz
         first = np.searchsorted(sorted_key, target, side="left")
         count = np.searchsorted(sorted_key, target, side="right") - first
         total = int(count.sum())
+        looked += total
+        if looked > MAX_CANDIDATES:
+            return None
         if total:  # every query's run of the sorted keys, laid end to end
             starts = np.repeat(first - (np.cumsum(count) - count), count)
             found.append(np.stack([np.repeat(queries, count), order[np.arange(total) + starts]], axis=1))
@@ -182,6 +187,8 @@ def find_lips(head: HeadRig, bound: BoundVisemes, options: LipOptions = LipOptio
     # a strong pair parts about as far as anything moves, so one of its vertices moves at least a quarter of
     # that, and B.M.P leaves it within a tenth of it (half as much again: the upper lip may part the other way)
     pairs = _near_pairs(closing, np.flatnonzero(motion >= 0.5 * options.strong * largest), 1.5 * options.together * largest)
+    if pairs is None:
+        raise nothing
     distance = np.stack([np.linalg.norm(pose[pairs[:, 0]] - pose[pairs[:, 1]], axis=1) for pose in poses])  # (15, p)
     apart_somewhere = distance.max(axis=0, initial=0.0) > 0  # vertices split at a seam stay together in every pose
     pairs, distance = pairs[apart_somewhere], distance[:, apart_somewhere]
