@@ -306,9 +306,10 @@ def word_phones(report, utterance, word):
 
 def test_strong_emphasis_opens_its_word_and_leaves_the_rest(mara, shapes, tmp_path):
     """'mamá' between its closures: the normal solve leaves its first /a/ short of A (in "Te lo juro por mi
-    madre" every vowel reaches its viseme, so no emphasis can open it more)."""
-    text, word = "Ahí está la mamá de Rosa.", 3
-    marked = 'Ahí está la <emphasis level="strong">mamá</emphasis> de Rosa.'
+    madre" every vowel reaches its viseme, so no emphasis can open it more). The emphasized line keeps the plain
+    line's γ, and its keys' ranges narrow as far as that γ allows (here most of the way)."""
+    text, word = "Dile a mamá que ya llegué.", 2
+    marked = 'Dile a <emphasis level="strong">mamá</emphasis> que ya llegué.'
     plain_report = export_line(text, mara, tmp_path / "plain", "l", ExportOptions(formats=("glb",)))
     marked_report = export_line(marked, mara, tmp_path / "marked", "l", ExportOptions(formats=("glb",)))
     report = json.loads((tmp_path / "marked" / "l.report.json").read_text())
@@ -322,6 +323,7 @@ def test_strong_emphasis_opens_its_word_and_leaves_the_rest(mara, shapes, tmp_pa
             during = (grid >= p["start"]) & (grid <= p["end"])
             gains.append(opening(emphasised)[during].max() / opening(plain)[during].max() - 1)
     assert max(gains) >= 0.10 and min(gains) >= -0.01, gains
+    assert [r["gamma_requested"] for r in marked_report["solve"]] == [r["gamma_used"] for r in plain_report["solve"]]
     outside = (grid < phones[0]["start"] - 0.15) | (grid > phones[-1]["end"] + 0.15)
     change = np.linalg.norm(emphasised - plain, axis=2).max(axis=1)
     assert change[outside].max() <= 0.02 * opening(plain).max()
@@ -381,3 +383,15 @@ def test_festival_gets_its_breaks_spliced_into_the_audio():
 def test_markup_without_words_is_a_clear_error(text):
     with pytest.raises(SpeechError, match="the markup holds no words"):
         synthesize(text, "rules")
+
+
+def test_emphasis_keeps_the_gamma_the_plain_line_needs(mara, tmp_path):
+    """A line whose plain reading needs more than the style's γ (relax-acceleration) is emphasized at that γ."""
+    text, options = "Mi abuela vivía en Oaxaca cuando era niña.", ExportOptions(formats=("glb",), rate=1.5)
+    plain = export_line(text, mara, tmp_path / "plain", "l", options)
+    marked = export_line(text.replace("abuela", '<emphasis level="strong">abuela</emphasis>'), mara, tmp_path / "marked", "l",
+                         options)
+    assert plain["solve"][0]["policy_applied"] == "relax-acceleration" and plain["solve"][0]["relaxation"] > 1.1
+    for a, b in zip(plain["solve"], marked["solve"]):  # the γ relax-acceleration found for the line, as asked
+        assert b["gamma_requested"] == pytest.approx(a["gamma_requested"] * a["relaxation"], rel=1e-6)
+    assert marked["solve"][0]["policy_applied"] in ("none", "directions")  # the seal rule may still relax its own stretches

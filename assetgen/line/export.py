@@ -42,12 +42,40 @@ from .report import (
 def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, rate: float,
                  on_infeasible: str | None, gamma: float | None, solver: str):
     keys, duration = viseme_keys(utterance, phoneme_map, preset.weights)
+    policy = on_infeasible or preset.on_infeasible
+    options = SolveOptions(solver=solver, on_infeasible=policy, knots_per_gap=preset.knots_per_gap)
+    if not any(p.emphasis for p in utterance.phones):
+        return build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma), options
+    from ..errors import InfeasibleTrajectoryError
     from ..targets.keys import key_emphasis
 
-    emphasis = key_emphasis(utterance, phoneme_map, preset.weights) if any(p.emphasis for p in utterance.phones) else None
-    targets = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma, emphasis=emphasis)
-    options = SolveOptions(solver=solver, on_infeasible=on_infeasible or preset.on_infeasible, knots_per_gap=preset.knots_per_gap)
-    return targets, options
+    emphasis = key_emphasis(utterance, phoneme_map, preset.weights)
+    if policy not in ("relax-acceleration", "relax-ranges"):  # soft, error: the line's policy meets the emphasis as asked
+        return build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma, emphasis=emphasis), options
+    # A word's emphasis is local: it must not change the rest of the line through the line's γ or its ranges. The line
+    # keeps the γ its plain reading is solved at, and an emphasized key's range narrows as far as that γ allows.
+    plain = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
+    gamma = (preset.gamma if gamma is None else gamma) * solve_channels("plain reading", channel_targets(plain, basis), options).gamma_scale
+    strict = dataclasses.replace(options, on_infeasible="error")
+
+    def emphasized(reach: float):
+        return build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma, emphasis=emphasis, emphasis_reach=reach)
+
+    def holds(reach: float) -> bool:
+        try:
+            solve_channels("emphasis", channel_targets(emphasized(reach), basis), strict)
+        except InfeasibleTrajectoryError:
+            return False
+        return True
+
+    reach = 1.0
+    if not holds(1.0):
+        low, high = 0.0, 1.0  # a reach that holds (0: the plain ranges hold, or the line's policy widens them as it does without emphasis), one that does not
+        for _ in range(6):
+            middle = 0.5 * (low + high)
+            low, high = (middle, high) if holds(middle) else (low, middle)
+        reach = low
+    return emphasized(reach), options
 
 
 def solve_utterance(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: ConstraintPreset, line_id: str,

@@ -51,9 +51,10 @@ def normalisation(basis: Basis) -> tuple[np.ndarray, np.ndarray]:
 EMPHASIS_FACTORS = {"strong": (2.0, 0.5), "moderate": (2 ** 0.5, 2 ** -0.5), "none": (2 ** -0.5, 2 ** 0.5), "reduced": (0.5, 2.0)}
 
 
-def emphasis_factors(levels: Sequence[str | None]) -> tuple[np.ndarray, np.ndarray]:
+def emphasis_factors(levels: Sequence[str | None], reach: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     """(weight factors, half-width factors) of keys with emphasis ``levels`` (``targets.keys.key_emphasis``);
-    1 for None.
+    1 for None. ``reach`` in [0, 1]: how far a narrowing half-width factor (strong, moderate) goes, from 1 (0)
+    to its ``EMPHASIS_FACTORS`` value (1); weights and widening factors are always whole.
 
     Raises
     ------
@@ -63,17 +64,22 @@ def emphasis_factors(levels: Sequence[str | None]) -> tuple[np.ndarray, np.ndarr
     unknown = sorted({level for level in levels if level is not None} - set(EMPHASIS_FACTORS))
     if unknown:
         raise ProblemError(f"unknown emphasis level(s) {', '.join(unknown)}; levels are {', '.join(EMPHASIS_FACTORS)}")
-    pairs = [EMPHASIS_FACTORS.get(level, (1.0, 1.0)) if level is not None else (1.0, 1.0) for level in levels]
-    return np.array([w for w, _ in pairs], dtype=np.float64), np.array([h for _, h in pairs], dtype=np.float64)
+    if not 0.0 <= reach <= 1.0:
+        raise ProblemError(f"emphasis reach must be between 0 and 1, not {reach}")
+    pairs = [EMPHASIS_FACTORS[level] if level is not None else (1.0, 1.0) for level in levels]
+    return (np.array([w for w, _ in pairs], dtype=np.float64),
+            np.array([1.0 + reach * (h - 1.0) if h < 1.0 else h for _, h in pairs], dtype=np.float64))
 
 
 def build_targets(keys: list[tuple[str, float]], duration_s: float, basis: Basis, preset: ConstraintPreset,
-                  rate: float = 1.0, gamma: float | None = None, emphasis: Sequence[str | None] | None = None) -> LineTargets:
+                  rate: float = 1.0, gamma: float | None = None, emphasis: Sequence[str | None] | None = None,
+                  emphasis_reach: float = 1.0) -> LineTargets:
     """Targets for timed visemes ``keys`` = [(viseme, time_s), ...] of a line lasting ``duration_s``.
 
     ``rate`` scales time (0.5 = half speed: every time doubles). ``gamma`` overrides the preset's.
     ``emphasis``: each key's emphasis level (``targets.keys.key_emphasis``), which scales its weight and range
-    half-width by ``EMPHASIS_FACTORS``; None, or a None level, keeps the style's.
+    half-width by ``EMPHASIS_FACTORS``; None, or a None level, keeps the style's. ``emphasis_reach``: how far the
+    narrowing goes (``emphasis_factors``), for a line whose γ cannot meet the whole of it.
     """
     if rate <= 0:
         raise ProblemError(f"speaking rate must be > 0, not {rate}")
@@ -91,7 +97,7 @@ def build_targets(keys: list[tuple[str, float]], duration_s: float, basis: Basis
         if len(emphasis) != len(keys):
             raise ProblemError(f"{len(emphasis)} emphasis levels for {len(keys)} keys; give one per key")
         if any(level is not None for level in emphasis):
-            weight_factor, half_factor = emphasis_factors(emphasis)
+            weight_factor, half_factor = emphasis_factors(emphasis, emphasis_reach)
             weights, half = weights * weight_factor, half * half_factor
     base_gamma = preset.gamma if gamma is None else gamma
     span = (basis.coords - rest) / scale  # every viseme on every PC: the envelope the curves stay in
