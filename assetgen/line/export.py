@@ -55,7 +55,8 @@ def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: C
     # A word's emphasis is local: it must not change the rest of the line through the line's γ or its ranges. The line
     # keeps the γ its plain reading is solved at, and an emphasized key's range narrows as far as that γ allows.
     plain = build_targets(keys, duration, basis, preset, rate=rate, gamma=gamma)
-    gamma = (preset.gamma if gamma is None else gamma) * solve_channels("plain reading", channel_targets(plain, basis), options).gamma_scale
+    probe = solve_channels("plain reading", channel_targets(plain, basis), options)
+    gamma = (preset.gamma if gamma is None else gamma) * probe.gamma_scale
     strict = dataclasses.replace(options, on_infeasible="error")
 
     def emphasized(reach: float):
@@ -68,9 +69,9 @@ def _solve_setup(utterance: Utterance, phoneme_map: PhonemeMap, basis, preset: C
             return False
         return True
 
-    reach = 1.0
-    if not holds(1.0):
-        low, high = 0.0, 1.0  # a reach that holds (0: the plain ranges hold, or the line's policy widens them as it does without emphasis), one that does not
+    reach = 0.0 if probe.policy == "relax-ranges" else 1.0  # ranges that already give way without emphasis do not narrow
+    if reach and not holds(1.0):
+        low, high = 0.0, 1.0  # a reach that holds (0: the plain reading does, at this γ), one that does not
         for _ in range(6):
             middle = 0.5 * (low + high)
             low, high = (middle, high) if holds(middle) else (low, middle)
