@@ -52,9 +52,9 @@ def _marked(utterance: Utterance, markup: Markup | None) -> Utterance:
         utterance = dataclasses.replace(utterance, phones=label_words(utterance.phones, markup.words))
     marked = untimed(utterance, markup, RECORDED)
     placed = {p.word_index for p in marked.phones}
-    missing = [first for first, last, _ in markup.emphasis if not placed & set(range(first, last + 1))]
+    missing = [(first, last) for first, last, _ in markup.emphasis if not placed & set(range(first, last + 1))]
     if missing:
-        words = ", ".join(repr(markup.words[k]) for k in missing)
+        words = ", ".join(repr(" ".join(markup.words[first:last + 1])) for first, last in missing)
         marked = dataclasses.replace(marked, warnings=marked.warnings + (
             f"<emphasis> on {words} not applied: the timing has no phones of those words (a timing file without a words "
             "tier, or other words than the line's)",))
