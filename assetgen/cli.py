@@ -15,8 +15,8 @@ from .head.basis import BasisOptions, compute_basis
 from .head.binding import require_complete, resolve_binding
 from .head.summary import basis_report, head_report
 from .line.options import BASES, FORMATS, INTERPOLATIONS, ExportOptions
-from .targets.pins import load_pins
 from .speech import BACKENDS
+from .targets.pins import load_pins
 
 LINE = ExportOptions()  # the defaults of a line's settings, shown by the flags
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from assetgen.formats.weights import read_weights
+from assetgen.formats import read_weights
 from assetgen.head.context import prepare_head
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions

@@ -15,6 +15,7 @@ The package: ``script`` (load and check a script, plan its lines), ``hashing`` (
 the digest cache), ``runners`` (this process, a worker pool, a Dask cluster), ``outputs`` (manifest, clip
 files, head layers) and ``run`` (the whole bake). May import every stage (``line``, ``head``, ``formats``).
 """
+from .job import LineJob
 from .run import bake
 from .runners import bake_line
 from .script import (
@@ -22,7 +23,6 @@ from .script import (
     MAX_LINE_CHARS,
     SETTINGS,
     BakeOptions,
-    LineJob,
     load_script,
     plan,
 )

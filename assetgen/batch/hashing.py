@@ -2,11 +2,6 @@
 audio and timing files, the version) and the digest cache that spares re-reading unchanged outputs."""
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
-if TYPE_CHECKING:
-    from .script import LineJob
-
 import hashlib
 import json
 import os
@@ -16,6 +11,7 @@ from .. import __version__
 from ..atomic import write_text
 from ..head.context import HeadSpec
 from ..resources import template_path
+from .job import LineJob
 
 
 def line_key(salt: bytes, line: object) -> str:

@@ -9,7 +9,7 @@ from pathlib import Path
 from ..atomic import write_text
 from ..formats.gltf import line as gltf_line
 from .hashing import Digests
-from .script import LineJob, lod_ratios
+from .job import LineJob, lod_ratios
 
 
 def outputs_intact(entry: dict, out: Path, digests: Digests) -> bool:

@@ -17,6 +17,7 @@ from ..formats.usd import head as usd_head
 from ..head.context import HeadContext, HeadSpec
 from ..progress import Progress
 from .hashing import Digests, head_digest, line_hash
+from .job import LineJob, lod_ratios
 from .outputs import (
     head_layer_path,
     outputs_intact,
@@ -31,7 +32,7 @@ from .runners import (
     run_on_pool,
     warm_workers,
 )
-from .script import BakeOptions, LineJob, load_script, lod_ratios, plan
+from .script import BakeOptions, load_script, plan
 
 
 @single_threaded

@@ -15,8 +15,8 @@ from ..errors import AssetgenError, BatchError
 from ..head.context import HeadContext
 from ..line.export import export_line
 from ..line.options import ExportOptions
+from .job import LineJob, lod_ratios
 from .outputs import head_layer_path, rig_key
-from .script import LineJob, lod_ratios
 
 CHUNK_LINES = 8  # lines per pool task, at most
 

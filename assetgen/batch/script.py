@@ -6,12 +6,13 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from .hashing import line_key
+from .job import LineJob
 
 if TYPE_CHECKING:
     from .hashing import Digests
 
 import json
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
@@ -45,20 +46,6 @@ class BakeOptions:
     connect_timeout: float = 20.0  # seconds to wait for that scheduler
     flat_timeline: bool = False  # also write dialogue.flat.usdc (composing 1,000 lines' clips takes ~5 s)
     mesh: str | None = None  # overrides every head's mesh (a name or USD prim path)
-
-
-@dataclass
-class LineJob:
-    id: str
-    text: str
-    head: str
-    settings: dict
-    audio: Path | None
-    timing: Path | None
-    hash: str = ""
-    pins: list | Path | None = None  # the line's pins as written, or their file
-    edits: Path | None = None
-    result: dict = field(default_factory=dict)
 
 
 # What a script may hold: far beyond any studio's (a 10-minute monologue line is about 10,000 characters), and
@@ -239,5 +226,3 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
     return jobs, heads
 
 
-def lod_ratios(job: LineJob) -> tuple[float, ...]:
-    return tuple(float(r) for r in job.settings["lods"] or ())

@@ -9,53 +9,33 @@ and ``__version__``; nothing of the later stages, nor ``validate`` (which import
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
 from importlib import import_module
 from importlib.metadata import entry_points
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import HeadImportError, UnsupportedFormatError
 from ..head.model import HeadRig
+from .suffixes import (  # the one suffix table: the package's own names
+    GLTF_LINE_FORMATS,
+    GLTF_SUFFIXES,
+    HEAD_SUFFIXES,
+    LINE_FORMATS,
+    SUFFIXES,
+    USD_LINE_FORMATS,
+    USD_SUFFIXES,
+    Suffix,
+    packed,
+)
 
+if TYPE_CHECKING:
+    from .weights import WeightKeys
 
-@dataclass(frozen=True)
-class Suffix:
-    """What a file suffix is to assetgen."""
-
-    family: str  # the package reading and writing it: "gltf", "usd" or "obj"
-    head: bool = False  # ``write_head`` writes a head to it
-    line: bool = False  # a line bakes to it (``ExportOptions.formats`` names it without the dot)
-    packed: bool = False  # one file holding what it references: a .glb's binary chunk, a .usdz package
-
-
-# Every suffix assetgen reads or writes, in the order messages list them; "/" stands for a folder of OBJ files.
-SUFFIXES = {
-    ".glb": Suffix("gltf", head=True, line=True, packed=True),
-    ".gltf": Suffix("gltf", head=True, line=True),
-    ".usd": Suffix("usd", head=True),
-    ".usda": Suffix("usd", head=True, line=True),
-    ".usdc": Suffix("usd", head=True, line=True),
-    ".usdz": Suffix("usd", line=True, packed=True),
-    ".obj": Suffix("obj"),
-    ".json": Suffix("obj"),
-    "/": Suffix("obj", head=True),
-}
-HEAD_SUFFIXES = tuple(SUFFIXES)  # what read_head reads
-USD_SUFFIXES = tuple(s for s, f in SUFFIXES.items() if f.family == "usd")
-GLTF_SUFFIXES = tuple(s for s, f in SUFFIXES.items() if f.family == "gltf")
-LINE_FORMATS = tuple(s.lstrip(".") for s, f in SUFFIXES.items() if f.line)  # ("glb", "gltf", "usda", "usdc", "usdz")
-GLTF_LINE_FORMATS = tuple(s.lstrip(".") for s in GLTF_SUFFIXES if SUFFIXES[s].line)
-USD_LINE_FORMATS = tuple(s.lstrip(".") for s in USD_SUFFIXES if SUFFIXES[s].line)
 
 # family -> the module that reads heads, and the one that writes them
 _READERS = {"gltf": "gltf.read", "usd": "usd.read", "obj": "obj"}
 _WRITERS = {"gltf": "gltf.head", "usd": "usd.head", "obj": "obj"}
-
-
-def packed(path: Path | str) -> bool:
-    """Whether ``path`` is a single-file container (.glb, .usdz) rather than a file beside its parts."""
-    entry = SUFFIXES.get(Path(path).suffix.lower())
-    return entry is not None and entry.packed
 
 
 def _module(suffix: str, modules: dict[str, str]):
@@ -105,3 +85,36 @@ def write_head(head: HeadRig, path: Path | str) -> Path:
         writable = [s for s, f in SUFFIXES.items() if f.head and s != "/"]
         raise UnsupportedFormatError(f"No head writer for suffix '{path.suffix}' on '{path}'; use {', '.join(writable)} or a folder")
     return module.write(head, path)
+
+
+def read_weights(path: Path | str, channels: Sequence[str] = (), mesh: str | None = None,
+                 animation: str | None = None) -> "WeightKeys":
+    """The weights animation of a line file, glTF or USD.
+
+    Of several (an avatar's head, teeth and eyes; a DCC's other actions) it takes the one whose shapes hold the
+    most of ``channels``, then the animation named ``animation`` (a DCC may rename or reorder them), then the
+    mesh named ``mesh``, then the first.
+
+    Raises
+    ------
+    EditsError
+        The file holds no animation of morph-target weights / blendShapeWeights.
+    UnsupportedFormatError
+        Not a glTF or USD file.
+    """
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix in GLTF_SUFFIXES:
+        from .gltf.weights import read_weights as read_gltf
+
+        return read_gltf(path, tuple(channels), mesh, animation)
+    if suffix in USD_SUFFIXES:
+        from .usd.weights import read_weights as read_usd
+
+        return read_usd(path, tuple(channels))
+    raise UnsupportedFormatError(f"No weights reader for suffix '{suffix}' on file '{path}'; "
+                                 f"edits are read from {', '.join(GLTF_SUFFIXES + USD_SUFFIXES)}")
+
+
+__all__ = ["GLTF_LINE_FORMATS", "GLTF_SUFFIXES", "HEAD_SUFFIXES", "LINE_FORMATS", "SUFFIXES", "USD_LINE_FORMATS", "USD_SUFFIXES",
+           "Suffix", "packed", "read_head", "read_weights", "supported", "write_head"]

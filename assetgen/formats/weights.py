@@ -1,15 +1,10 @@
-"""A line file's weights animation read back (glTF or USD): the keys an animator's DCC wrote, played as the
-file says (``WeightKeys.at``). What ``assetgen edits`` compares."""
+"""A line file's weights animation as read back (``formats.read_weights``, glTF or USD): the keys an animator's DCC
+wrote, played as the file says (``WeightKeys.at``). What ``assetgen edits`` compares."""
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-
-from ..errors import UnsupportedFormatError
-from . import GLTF_SUFFIXES, USD_SUFFIXES
 
 
 @dataclass(frozen=True, eq=False)
@@ -46,33 +41,3 @@ class WeightKeys:
             return ((2 * s**3 - 3 * s**2 + 1) * p0 + (s**3 - 2 * s**2 + s) * m0 + (-2 * s**3 + 3 * s**2) * p1
                     + (s**3 - s**2) * m1)
         return p0 + s * (p1 - p0)
-
-
-
-def read_weights(path: Path | str, channels: Sequence[str] = (), mesh: str | None = None,
-                 animation: str | None = None) -> WeightKeys:
-    """The weights animation of a line file, glTF or USD.
-
-    Of several (an avatar's head, teeth and eyes; a DCC's other actions) it takes the one whose shapes hold the
-    most of ``channels``, then the animation named ``animation`` (a DCC may rename or reorder them), then the
-    mesh named ``mesh``, then the first.
-
-    Raises
-    ------
-    EditsError
-        The file holds no animation of morph-target weights / blendShapeWeights.
-    UnsupportedFormatError
-        Not a glTF or USD file.
-    """
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix in GLTF_SUFFIXES:
-        from .gltf.weights import read_weights as read_gltf
-
-        return read_gltf(path, tuple(channels), mesh, animation)
-    if suffix in USD_SUFFIXES:
-        from .usd.weights import read_weights as read_usd
-
-        return read_usd(path, tuple(channels))
-    raise UnsupportedFormatError(f"No weights reader for suffix '{suffix}' on file '{path}'; "
-                                 f"edits are read from {', '.join(GLTF_SUFFIXES + USD_SUFFIXES)}")

@@ -25,7 +25,7 @@ import numpy as np
 
 from ..atomic import write_text
 from ..errors import EditsError, SchemaError
-from ..formats.weights import read_weights
+from ..formats import read_weights
 from ..resources import load_json, validate
 from ..targets.edits import KINDS, ResolvedSpan
 from ..targets.keys import animation_time

@@ -12,12 +12,12 @@ from pathlib import Path
 
 from ..atomic import write_bytes
 from ..blas import single_threaded
+from ..errors import BindingError, ExportError
 from ..formats import GLTF_LINE_FORMATS, USD_LINE_FORMATS
 from ..formats.audio import encode_mp3, padded
 from ..formats.gltf import line as gltf_line
 from ..formats.usd import head as usd_head
 from ..formats.usd import line as usd_line
-from ..errors import BindingError, ExportError
 from ..head.context import HeadContext, prepare_head
 from ..speech import Utterance, synthesize
 from ..targets.build import build_targets, channel_targets

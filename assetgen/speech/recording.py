@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import TimingFileError
-from .timing import MAX_TIMING_SECONDS
+from .timing.source import MAX_TIMING_SECONDS
 
 FFMPEG_ONLY = (".m4a", ".aac", ".mp4", ".wma")
 FFMPEG_TIMEOUT_S = 300  # an hour of AAC decodes in well under a minute

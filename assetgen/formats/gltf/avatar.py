@@ -16,7 +16,7 @@ from pathlib import Path
 import orjson
 
 from ...errors import HeadImportError
-from .. import GLTF_SUFFIXES
+from ..suffixes import GLTF_SUFFIXES
 from . import container
 from .check import check_document
 

@@ -15,7 +15,7 @@ import orjson
 
 from ...atomic import write_bytes
 from ...errors import HeadImportError
-from .. import packed
+from ..suffixes import packed
 
 MAGIC = b"glTF"
 VERSION = 2

@@ -12,7 +12,7 @@ import pygltflib
 from ... import __version__
 from ...atomic import atomic_path, write_bytes
 from ...head.model import HeadRig, vertex_normals
-from .. import packed
+from ..suffixes import packed
 from . import container
 
 

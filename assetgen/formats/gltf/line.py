@@ -12,7 +12,7 @@ import pygltflib
 from ...atomic import write_bytes
 from ...errors import OutputError
 from ...head.model import HeadRig
-from .. import packed
+from ..suffixes import packed
 from . import avatar as gltf_avatar
 from . import container
 from .head import head_part

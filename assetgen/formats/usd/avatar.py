@@ -13,7 +13,7 @@ from pathlib import Path
 
 from pxr import Usd, UsdGeom, UsdSkel
 
-from .. import USD_SUFFIXES
+from ..suffixes import USD_SUFFIXES
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,7 @@ from pxr import Sdf, UsdGeom, Vt
 from ...atomic import atomic_path
 from ...errors import OutputError
 from ...head.model import HeadRig
-from .. import packed
+from ..suffixes import packed
 from .avatar import AvatarRig
 from .layer import bind_animation, crate_upgrade_quiet, relative, spatial_audio
 
