@@ -17,6 +17,7 @@ class LineJob:
     timing: Path | None
     hash: str = ""
     pins: list | Path | None = None  # the line's pins as written, or their file
+    pins_where: str = ""  # where they were written, for messages: SCRIPT: /lines/N/pins
     edits: Path | None = None
     result: dict = field(default_factory=dict)
 

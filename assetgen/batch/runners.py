@@ -43,7 +43,7 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict
         if job.pins is not None:  # read here, so a bad pin fails its own line only
             from ..targets.pins import load_pins, read_pins
 
-            pins = load_pins(job.pins) if isinstance(job.pins, Path) else read_pins(job.pins, f"line '{job.id}': /pins")
+            pins = load_pins(job.pins) if isinstance(job.pins, Path) else read_pins(job.pins, job.pins_where or f"line '{job.id}': /pins")
             options = dataclasses.replace(options, pins=pins)
         from ..speech.recorded import given_utterance
 

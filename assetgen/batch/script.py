@@ -222,7 +222,8 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
         if isinstance(pins, str):
             pins = _inside(Path(pins), root, "pins", f"{pointer}/pins", script, options.allow_outside)
         edits = _inside(Path(line["edits"]), root, "edits", f"{pointer}/edits", script, options.allow_outside) if "edits" in line else None
-        jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits))
+        jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,
+                            pins_where=f"{script}: {pointer}/pins"))
     return jobs, heads
 
 

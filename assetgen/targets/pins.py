@@ -49,17 +49,18 @@ class Pin:
 
 def read_pins(document: object, source: str) -> tuple[Pin, ...]:
     """Pins from a parsed document (a list, or ``{"schema_version": 1, "pins": [...]}``), checked against
-    ``schemas/pins.schema.json``; ``source`` names the file (or the script field) in messages."""
+    ``schemas/pins.schema.json``. ``source`` starts every message and a JSON pointer follows it: ``"FILE: "`` for
+    a pins file, ``"SCRIPT: /lines/3/pins"`` for a script's list."""
     if error := first_error(document, "pins"):
         path, message = error
-        raise PinError(f"{source}: {pointer(path)}: {message}")
+        raise PinError(f"{source}{pointer(path) if path else ('/' if source.endswith(': ') else '')}: {message}")
     items = document["pins"] if isinstance(document, dict) else document
     pins = []
     for k, item in enumerate(items):
         if item["viseme"] not in VISEMES:
-            raise PinError(f"{source}: /{k}/viseme: unknown viseme {item['viseme']!r}; visemes are {', '.join(VISEMES)}")
+            raise PinError(f"{source}/{k}/viseme: unknown viseme {item['viseme']!r}; visemes are {', '.join(VISEMES)}")
         if ("at" in item) == ("from" in item):
-            raise PinError(f"{source}: /{k}: give either at (a moment) or from and to (a hold)")
+            raise PinError(f"{source}/{k}: give either at (a moment) or from and to (a hold)")
         start = item.get("at", item.get("from"))
         pins.append(Pin(item["viseme"], float(item["weight"]), start, item.get("to"), k))
     return tuple(pins)
@@ -74,7 +75,7 @@ def load_pins(path: Path | str) -> tuple[Pin, ...]:
         raise PinError(f"{path}: pins file not found; check the path") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
         raise PinError(f"{path}: not a JSON pins file ({error})") from None
-    return read_pins(document, str(path))
+    return read_pins(document, f"{path}: ")
 
 
 def _moment(moment: float | dict, pin: Pin, field: str, utterance: Utterance, rate: float, where: str) -> float:
