@@ -126,7 +126,7 @@ def test_a_raised_weight_is_one_span_anchored_to_its_phones(baked, phones, edite
     assert np.abs(weights.times[keys] - [a.time for a in span.samples]).max() <= 1e-6
     assert np.abs(span.values - weights.values[keys, weights.names.index("mouth_A")]).max() <= 1e-6
     assert edits.notes == () and edits.line == "line"
-    assert len(edits.phones) == len(phones) and all(p.word is None for p in edits.phones)  # the report carries no words yet
+    assert len(edits.phones) == len(phones) and [p.word for p in edits.phones] == [p["word_index"] for p in phones]  # words kept
 
 
 def test_an_unchanged_file_has_no_edits(baked):

@@ -194,7 +194,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
 
     report = LineReport(
         id=line_id, text=text, duration=targets.end - targets.start,
-        phones=tuple(ReportPhone.of(p, rate) for p in utterance_json(utterance, phoneme_map)["phones"]),
+        phones=tuple(ReportPhone.of(p, rate, spoken) for p, spoken in zip(utterance_json(utterance, phoneme_map)["phones"], utterance.phones)),
         solve=tuple(t.report for t in trajectories),
         components=tuple(ReportComponent.of(t, c) for t, c in zip(trajectories, targets.components)),
         viseme_channels=VisemeChannels.of(channels), normalisation=Normalisation(targets.rest, targets.scale),

@@ -69,6 +69,10 @@ class ReportPhone:
     stressed : bool
     viseme : str
         One of ``head.visemes.VISEMES``.
+    word_index : int
+        The word of the line's text it belongs to, from 0, markup excluded; -1 for a pause.
+    emphasis : str or None
+        Its word's markup level (strong, moderate, reduced, none), None without markup.
     """
 
     ipa: str
@@ -76,15 +80,20 @@ class ReportPhone:
     end: float
     stressed: bool
     viseme: str
+    word_index: int = -1
+    emphasis: str | None = None
 
     @classmethod
-    def of(cls, phone: dict, rate: float) -> ReportPhone:
-        """A phone of ``targets.keys.utterance_json`` (utterance clock, to the microsecond) on the animation's clock."""
+    def of(cls, phone: dict, rate: float, spoken=None) -> ReportPhone:
+        """A phone of ``targets.keys.utterance_json`` (utterance clock, to the microsecond) on the animation's clock;
+        ``spoken``: the ``speech.model.Phone`` it was made from, whose word and emphasis it keeps."""
         return cls(phone["ipa"], round(animation_time(phone["start"], rate), 6), round(animation_time(phone["end"], rate), 6),
-                   phone["stressed"], phone["viseme"])
+                   phone["stressed"], phone["viseme"], -1 if spoken is None else spoken.word_index,
+                   None if spoken is None else spoken.emphasis)
 
     def to_dict(self) -> dict:
-        return {"ipa": self.ipa, "start": self.start, "end": self.end, "stressed": self.stressed, "viseme": self.viseme}
+        return {"ipa": self.ipa, "start": self.start, "end": self.end, "stressed": self.stressed, "viseme": self.viseme,
+                "word_index": self.word_index, "emphasis": self.emphasis}
 
 
 @dataclass(frozen=True, eq=False)

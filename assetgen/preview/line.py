@@ -148,8 +148,8 @@ def read_report(path: Path | str) -> ReportLine:
     except SchemaError as error:
         raise PreviewError(f"{error}; this is not a report written by assetgen export or bake — re-export the line") from None
     # the preview re-solves from the phones as the speech backends give them: on the utterance's clock
-    phones = tuple(Phone(p.ipa, utterance_time(p.start, report.rate), utterance_time(p.end, report.rate), p.stressed, viseme=p.viseme)
-                   for p in report.phones)
+    phones = tuple(Phone(p.ipa, utterance_time(p.start, report.rate), utterance_time(p.end, report.rate), p.stressed, viseme=p.viseme,
+                         word_index=p.word_index, emphasis=p.emphasis) for p in report.phones)
     trajectories = tuple(Trajectory(c.knots, c.coefficients, solve) for c, solve in zip(report.components, report.solve))
     components = tuple(Component(*np.ascontiguousarray(c.targets.T), 0.0, 0.0, c.gamma_used) for c in report.components)
     joint = report.viseme_channels
