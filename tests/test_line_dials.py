@@ -5,14 +5,13 @@ import wave
 
 import numpy as np
 import pytest
+from conftest import REPO
 from test_shipped_constraints import read_weights
 
 from assetgen.errors import ExportError
 from assetgen.head.context import prepare_head
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
-
-from conftest import REPO
 
 TEXT = "Vamos a cenar tacos al pastor esta noche."
 OPEN = ("mouth_A", "mouth_E", "mouth_O")
@@ -32,12 +31,24 @@ def opening(glb) -> float:
     return float(values[:, [names.index(n) for n in OPEN]].sum(axis=1).max())
 
 
-def test_intensity_one_and_lag_zero_change_nothing(mara, tmp_path):
-    plain = export_line(TEXT, mara, tmp_path / "a", "l", ExportOptions(formats=("glb", "usda")))
-    dialled = export_line(TEXT, mara, tmp_path / "b", "l", ExportOptions(formats=("glb", "usda"), intensity=1.0, lag_ms=0.0))
-    for name in ("l.glb", "l.usda", "l.report.json"):
-        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes()
-    assert plain["intensity"] == 1.0 and not [d for d in dialled["directions"] if d["kind"] in ("intensity", "lag")]
+def test_intensity_one_leaves_the_targets_as_they_are(mara, tmp_path):
+    """Intensity 1 is no scaling at all (the same object, so the line's bytes are today's: tests/test_golden.py),
+    and a line without dials reports none."""
+    from assetgen.line.directions import LineDirections
+    from assetgen.speech import synthesize
+    from assetgen.targets.build import build_targets
+    from assetgen.targets.keys import PhonemeMap, viseme_keys
+    from assetgen.targets.presets import ConstraintPreset
+
+    preset = ConstraintPreset.load("normal")
+    targets = build_targets(*viseme_keys(synthesize(TEXT), PhonemeMap.load("es-MX"), preset.weights), mara.basis, preset)
+    assert LineDirections(intensity=1.0).scaled(targets) is targets
+    half = LineDirections(intensity=0.5).scaled(targets)
+    for c, h in zip(targets.components, half.components):
+        assert np.allclose(h.values, 0.5 * c.values) and np.allclose(h.hi - h.lo, c.hi - c.lo)
+    report = export_line(TEXT, mara, tmp_path, "l", ExportOptions(formats=("glb",)))
+    assert report["intensity"] == 1.0 and report["lag_ms"] == 0.0
+    assert not [d for d in report["directions"] if d["kind"] in ("intensity", "lag")]
 
 
 def test_intensity_scales_the_articulation(mara, tmp_path):

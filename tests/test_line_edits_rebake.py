@@ -4,18 +4,17 @@ holds, and the rest of the line is the re-bake without the edit."""
 import json
 
 import numpy as np
-import pytest
 import pygltflib
+import pytest
+from conftest import REPO
 from test_line_edits import TEXT
-from test_shipped_constraints import read_weights, spec_cubic
 
+from assetgen.formats import read_weights
 from assetgen.head.context import prepare_head
-from assetgen.line.edits import capture_edits, line_phones, resolve
+from assetgen.line.edits import capture_edits, resolve
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
 from assetgen.speech.recorded import given_utterance
-
-from conftest import REPO
 
 SHAPE = "mouth_A"
 
@@ -72,11 +71,9 @@ def edits_file(mara, tmp_path_factory):
 
 
 def weights(glb, shape, at):
-    import pygltflib
-
-    names = pygltflib.GLTF2().load(str(glb)).meshes[0].extras["targetNames"]
-    t, a, v, b, _ = read_weights(glb)
-    return spec_cubic(t, v, a, b, np.asarray(at, dtype=np.float64))[:, names.index(shape)]
+    """The shipped weight of ``shape`` at ``at`` (seconds), as a player plays the file's keys."""
+    keys = read_weights(glb, (shape,))
+    return keys.at(np.asarray(at, dtype=np.float64))[:, keys.names.index(shape)]
 
 
 def rebake(mara, out, edits=None, utterance=None, **options):
@@ -101,14 +98,14 @@ def test_an_edit_follows_its_phones_and_holds_after_a_rebake(mara, edits_file, t
     from assetgen.line.edits import LineEdits
 
     if case.startswith("emphasis"):
-        options, utterance, rate = dict(style="emphasis", rate=0.8), None, 0.8
+        options, utterance = dict(style="emphasis", rate=0.8), None
     else:
-        options, utterance, rate = {}, retimed_recording(tmp_path), 1.0
+        options, utterance = {}, retimed_recording(tmp_path)
     report, glb = rebake(mara, tmp_path / "edited", edits_file, utterance, **options)
     plain, plain_glb = rebake(mara, tmp_path / "plain", None, utterance, **options)
     assert [d for d in report["directions"] if d["kind"] == "edit"] and not report["warnings"]
 
-    phones = [p for p in report["phones"]]
+    phones = report["phones"]
     resolution = resolve(LineEdits.read(edits_file), phones)
     (span,) = resolution.spans
     # the span sits on the same vowel it was made on, wherever that vowel now is
@@ -120,7 +117,6 @@ def test_an_edit_follows_its_phones_and_holds_after_a_rebake(mara, edits_file, t
     away = (grid < span.times[0] - 0.2) | (grid > span.times[-1] + 0.2)
     for shape in ("mouth_A", "mouth_O", "mouth_BMP", "mouth_E"):
         assert np.abs(weights(glb, shape, grid[away]) - weights(plain_glb, shape, grid[away])).max() <= 0.02
-    _ = line_phones, rate
 
 
 @pytest.mark.slow

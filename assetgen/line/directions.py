@@ -10,14 +10,11 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from ..errors import ExportError
 from ..head.visemes import VISEMES
 from ..speech.model import Utterance
 from ..targets.build import LineTargets
 from ..targets.pins import Pin, pin_rows
 from ..trajectory.channels import LinearRows
-
-MAX_INTENSITY = 2.0
 
 
 @dataclass(frozen=True)
@@ -25,7 +22,7 @@ class LineDirections:
     """What steers one line beyond its style and rate.
 
     pins : the line's pins (``targets.pins.read_pins``)
-    intensity : each target's distance from rest × this, 0–2 (1: as solved without it)
+    intensity : each target's distance from rest × this (``ExportOptions`` checks it is 0–2; 1: as solved without it)
     seal_limit_m : the largest gap the lips may keep at a /p b m/ (the style's ``seal_gap_mm``), None for no rule
     lips, fit : the head's lip pairs and viseme fit (``HeadContext.lips``, ``.viseme_fit``), for the seal rule
     edits : rows an animator's edits resolved to on this line (``targets.edits``), or None
@@ -37,14 +34,6 @@ class LineDirections:
     lips: object | None = None
     fit: object | None = None
     edits: LinearRows | None = None
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.intensity <= MAX_INTENSITY:
-            raise ExportError(f"intensity must be between 0 and {MAX_INTENSITY:g}, not {self.intensity}; 1 is the style as it is")
-
-    @property
-    def needs_rows(self) -> bool:
-        return bool(self.pins) or self.edits is not None or (self.seal_limit_m is not None and self.lips is not None)
 
     def scaled(self, targets: LineTargets) -> LineTargets:
         """The targets with every value's distance from rest (0 in normalised units) × ``intensity``; the ranges
@@ -77,7 +66,7 @@ def direction_report(directions: LineDirections, results: tuple, utterance: Utte
     out: list[dict] = []
     words: dict[int, str] = {}
     for phone in utterance.phones:
-        if getattr(phone, "emphasis", None) and phone.word_index >= 0:
+        if phone.emphasis and phone.word_index >= 0:
             words.setdefault(phone.word_index, phone.emphasis)
     for word, level in sorted(words.items()):
         out.append({"kind": "emphasis", "word": word, "level": level, "held": True})

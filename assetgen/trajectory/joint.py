@@ -229,9 +229,8 @@ def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float, bas
         lo[r:a], hi[r:a] = -problem.accel_gamma * accel_scale * AS_SOLVED, problem.accel_gamma * accel_scale * AS_SOLVED
         lo[first_row:] = np.where(later, -DISABLED, lo[first_row:] - row_widening)  # a later stage's rows wait
         hi[first_row:] = np.where(later, DISABLED, hi[first_row:] + row_widening)
-        times = rows.times[stage]
-        near_accel = np.any(np.abs(problem.accel_time[:, None] - times[None, :]) <= DIRECTION_STRETCH_S, axis=1)
-        near_range = np.any(np.abs(range_time[:, None] - times[None, :]) <= DIRECTION_STRETCH_S, axis=1)
+        times = np.sort(rows.times[stage])
+        near_accel, near_range = _near(problem.accel_time, times), _near(range_time, times)
         widen = np.zeros_like(lo)
         widen[:r] = np.where(near_range, problem.half_widths, 0.0)
         widen[r:a] = np.where(near_accel, problem.accel_gamma * AS_SOLVED, 0.0)
@@ -260,6 +259,14 @@ def _directed_plan(problem: ChannelProblem, batch: LineBatch, margin: float, bas
     relaxation = base.relaxation if base.policy != "none" else float((widening / problem.half_widths).max(initial=0.0))
     return _Plan(base.scale, widening, policy, relaxation, base.notes + ("; ".join(notes),), accel_scale,
                  row_widening if row_widening.any() else None, tuple(spans))
+
+
+def _near(at: np.ndarray, times: np.ndarray) -> np.ndarray:
+    """Which of ``at`` lie within ``DIRECTION_STRETCH_S`` of a sorted ``times`` (by search, not an all-pairs
+    table: a long monologue has a hundred thousand rows and a thousand seals)."""
+    i = np.clip(np.searchsorted(times, at), 1, len(times) - 1) if len(times) > 1 else np.zeros(len(at), dtype=np.int64)
+    nearest = np.minimum(np.abs(at - times[i - 1]), np.abs(times[i] - at)) if len(times) > 1 else np.abs(at - times[0])
+    return nearest <= DIRECTION_STRETCH_S
 
 
 def _spans(times: np.ndarray) -> tuple[tuple[float, float], ...]:
