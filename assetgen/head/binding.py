@@ -91,23 +91,36 @@ def _affixed(wanted: str, words: dict[str, tuple[str, ...]]) -> list[str]:
             if len(have) > len(key) and any(have[i : i + len(key)] == key for i in range(len(have) - len(key) + 1))]
 
 
+class NameMatcher:
+    """A head's names looked up as the bindings match them: the exact name, then the loose key
+    (``normalize_name``), then the name's words inside a longer name (an affix match)."""
+
+    def __init__(self, names: list[str]):
+        self.exact = set(names)
+        self.loose: dict[str, list[str]] = {}
+        for name in names:
+            self.loose.setdefault(normalize_name(name), []).append(name)
+        self.words = {name: _words(name) for name in names}
+
+    def __call__(self, wanted: str) -> tuple[list[str], bool]:
+        """(the names ``wanted`` matches, whether only with affixes)."""
+        matches = [wanted] if wanted in self.exact else self.loose.get(normalize_name(wanted), [])
+        if matches:
+            return matches, False
+        return _affixed(wanted, self.words), True
+
+
 def bind(head: HeadRig, binding: VisemeBinding) -> BoundVisemes:
     """Resolve a binding's names against a head's shapes (exact name, then the loose key, then with affixes)."""
-    exact = set(head.shape_names)
-    loose: dict[str, list[str]] = {}
-    for name in head.shape_names:
-        loose.setdefault(normalize_name(name), []).append(name)
-    words = {name: _words(name) for name in head.shape_names}
+    match = NameMatcher(head.shape_names)
     recipes: dict[str, tuple[tuple[str, float], ...]] = {}
     missing: dict[str, tuple[str, ...]] = {}
     affixed = 0
     for viseme in VISEMES:
         resolved, absent = [], []
         for wanted, weight in binding.recipes[viseme].items():
-            matches = [wanted] if wanted in exact else loose.get(normalize_name(wanted), [])
-            if not matches:
-                matches = _affixed(wanted, words)
-                affixed += len(matches) == 1
+            matches, by_affix = match(wanted)
+            affixed += by_affix and len(matches) == 1
             if len(matches) == 1:
                 resolved.append((matches[0], float(weight)))
             else:
