@@ -75,6 +75,8 @@ INLINE void h_times(int W, int n, const double *h, const double *y, double *out)
 static inline double max2(double a, double b) { return a > b ? a : b; }
 static inline double max3(double a, double b, double c) { return max2(a, max2(b, c)); }
 
+#define STALL 4 /* iterations a relatively converged iterate waits for the absolute tolerance */
+
 /* One problem; returns iterations (negative when it did not converge). */
 INLINE int ipm(int W, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                const double *lower, const double *upper, const double *box_lo, const double *box_hi,
@@ -86,7 +88,7 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
     double *rb_u = gdy + m, *rb_l = rb_u + n, *sb_u = rb_l + n, *sb_l = sb_u + n, *r_d = sb_l + n, *tmp_n = r_d + n,
            *hy = tmp_n + n, *wb_u = hy + n, *wb_l = wb_u + n, *gcol = wb_l + n, *kg = gcol + n, *dy = kg + n,
            *dsbu = dy + n, *dsbl = dsbu + n, *dzbu = dsbl + n, *dzbl = dzbu + n, *asbu = dzbl + n, *asbl = asbu + n,
-           *azbu = asbl + n, *azbl = azbu + n, *band = azbl + n, *lfac = band + W * n;
+           *azbu = asbl + n, *azbl = azbu + n, *band = azbl + n, *lfac = band + W * n, *kept = lfac + W * n; /* kept: 2m + 3n, the stalled answer (below) */
     memset(asu, 0, sizeof(double) * m * 4);
     memset(asbu, 0, sizeof(double) * n * 4);
     for (int j = 0; j < n; j++) y[j] = fmin(max2(0.0, box_lo[j]), box_hi[j]);
@@ -115,7 +117,8 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
         scale_p = max3(scale_p, 1.0 + fabs(box_lo[j]), 1.0 + fabs(box_hi[j]));
         scale_d = max2(scale_d, 1.0 + fabs(f[j]));
     }
-    double count = 2.0 * (m + n) + (has_t ? 1.0 : 0.0);
+    double count = 2.0 * (m + n) + (has_t ? 1.0 : 0.0), kept_t = 0.0;
+    int kept_at = -1;
     for (int iteration = 1; iteration <= max_it; iteration++) {
         h_times(W, n, h, y, hy);
         memset(r_d, 0, sizeof(double) * n);
@@ -143,8 +146,9 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
             worst_pair = max3(worst_pair, s_u[i] * z_u[i], s_l[i] * z_l[i]);
             r_t -= eu * z_u[i] + el * z_l[i];
         }
-        double dual = fabs(r_t);
+        double dual = fabs(r_t), terms = 0.0;
         for (int j = 0; j < n; j++) {
+            terms = max3(terms, fabs(r_d[j]), fabs(hy[j]));
             r_d[j] += hy[j] + f[j] + zb_u[j] - zb_l[j];
             rb_u[j] = y[j] + sb_u[j] - box_hi[j];
             rb_l[j] = -y[j] + sb_l[j] + box_lo[j];
@@ -156,6 +160,30 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
         if (primal <= tol * scale_p && dual <= tol * scale_d && worst_pair <= tol * scale_d * scale_p) {
             *t_out = t;
             return iteration;
+        }
+        /* Where the multipliers are large (a line a hair inside its γ), rounding in Gᵀz keeps the absolute dual
+         * residual just above tol, and the iterates then drift off (measured: 1.9e-9 against 1.6e-9 from the 18th
+         * iteration on, then up to 1e-2). The first iterate that meets the tolerance relative to Hy and Gᵀz as
+         * well (kkt.py's stationarity) is kept; STALL iterations later, without the absolute one met, it is the
+         * answer. Lines that meet the absolute tolerance are answered exactly as before. */
+        double scale_r = max2(scale_d, 1.0 + terms);
+        if (kept_at < 0 && primal <= tol * scale_p && dual <= tol * scale_r && worst_pair <= tol * scale_r * scale_p) {
+            kept_at = iteration;
+            kept_t = t;
+            memcpy(kept, y, sizeof(double) * n);
+            memcpy(kept + n, zb_l, sizeof(double) * n);
+            memcpy(kept + 2 * n, zb_u, sizeof(double) * n);
+            memcpy(kept + 3 * n, z_l, sizeof(double) * m);
+            memcpy(kept + 3 * n + m, z_u, sizeof(double) * m);
+        }
+        if (kept_at > 0 && (iteration - kept_at >= STALL || iteration == max_it)) {
+            memcpy(y, kept, sizeof(double) * n);
+            memcpy(zb_l, kept + n, sizeof(double) * n);
+            memcpy(zb_u, kept + 2 * n, sizeof(double) * n);
+            memcpy(z_l, kept + 3 * n, sizeof(double) * m);
+            memcpy(z_u, kept + 3 * n + m, sizeof(double) * m);
+            *t_out = kept_t;
+            return kept_at;
         }
         double mu = gap / count;
         /* Newton matrix K = H + Gᵀ W G + W_box and its factor */
@@ -318,7 +346,7 @@ int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const lon
                           const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                           const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                           double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations) {
-    double *work = malloc(sizeof(double) * (17 * (size_t)m + 24 * (size_t)n + 2 * W * (size_t)n));
+    double *work = malloc(sizeof(double) * (19 * (size_t)m + 27 * (size_t)n + 2 * W * (size_t)n));
     if (!work) return 0;
     if (W == 4)
         solve_all(4, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
