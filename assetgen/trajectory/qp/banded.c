@@ -29,17 +29,38 @@ INLINE int cholesky(int W, int n, const double *a, double *l) {
     return 1;
 }
 
+/* cholesky() of a matrix held point by point, a[j*W + d] = A[j+d][j] (the Newton matrix is assembled so: a
+ * row's updates are then contiguous); the same operations in the same order, so the same factor, band-major. */
+INLINE int cholesky_by_point(int W, int n, const double *a, double *l) {
+    for (int j = 0; j < n; j++) {
+        int reach = j < W - 1 ? j : W - 1;
+        double s = a[(size_t)j * W];
+        for (int d = 1; d <= reach; d++) s -= l[d * n + j - d] * l[d * n + j - d];
+        if (!(s > 0.0)) return 0;
+        double root = sqrt(s);
+        l[j] = root;
+        for (int i = 1; i < W; i++) {
+            if (j + i >= n) { l[i * n + j] = 0.0; continue; }
+            double v = a[(size_t)j * W + i];
+            int top = reach < W - i - 1 ? reach : W - i - 1;
+            for (int d = 1; d <= top; d++) v -= l[(i + d) * n + j - d] * l[d * n + j - d];
+            l[i * n + j] = v / root;
+        }
+    }
+    return 1;
+}
+
 INLINE void cho_solve(int W, int n, const double *l, double *b) {
     for (int j = 0; j < n; j++) {
         double v = b[j];
-        for (int d = 1; d < W; d++)
-            if (j - d >= 0) v -= l[d * n + j - d] * b[j - d];
+        int reach = j < W - 1 ? j : W - 1; /* the terms with j − d ≥ 0, in the same order */
+        for (int d = 1; d <= reach; d++) v -= l[d * n + j - d] * b[j - d];
         b[j] = v / l[j];
     }
     for (int j = n - 1; j >= 0; j--) {
         double v = b[j];
-        for (int d = 1; d < W; d++)
-            if (j + d < n) v -= l[d * n + j] * b[j + d];
+        int reach = n - 1 - j < W - 1 ? n - 1 - j : W - 1; /* j + d < n */
+        for (int d = 1; d <= reach; d++) v -= l[d * n + j] * b[j + d];
         b[j] = v / l[j];
     }
 }
@@ -88,7 +109,10 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
     double *rb_u = gdy + m, *rb_l = rb_u + n, *sb_u = rb_l + n, *sb_l = sb_u + n, *r_d = sb_l + n, *tmp_n = r_d + n,
            *hy = tmp_n + n, *wb_u = hy + n, *wb_l = wb_u + n, *gcol = wb_l + n, *kg = gcol + n, *dy = kg + n,
            *dsbu = dy + n, *dsbl = dsbu + n, *dzbu = dsbl + n, *dzbl = dzbu + n, *asbu = dzbl + n, *asbl = asbu + n,
-           *azbu = asbl + n, *azbl = azbu + n, *band = azbl + n, *lfac = band + W * n, *kept = lfac + W * n; /* kept: 2m + 3n, the stalled answer (below) */
+           *azbu = asbl + n, *azbl = azbu + n, *band = azbl + n, *lfac = band + W * n, *kept = lfac + W * n, /* kept: 2m + 3n, the stalled answer (below) */
+           *h_points = kept + 2 * m + 3 * n; /* H point by point, as the Newton matrix is assembled */
+    for (int d = 0; d < W; d++)
+        for (int j = 0; j < n; j++) h_points[(size_t)j * W + d] = h[d * n + j];
     memset(asu, 0, sizeof(double) * m * 4);
     memset(asbu, 0, sizeof(double) * n * 4);
     for (int j = 0; j < n; j++) y[j] = fmin(max2(0.0, box_lo[j]), box_hi[j]);
@@ -187,32 +211,34 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
         }
         double mu = gap / count;
         /* Newton matrix K = H + Gᵀ W G + W_box and its factor */
-        memcpy(band, h, sizeof(double) * W * n);
+        memcpy(band, h_points, sizeof(double) * W * n);
         for (int i = 0; i < m; i++) {
             w_u[i] = z_u[i] / s_u[i];
             w_l[i] = z_l[i] / s_l[i];
-            double w = w_u[i] + w_l[i];
+            double w = w_u[i] + w_l[i], vw[W];
             const double *v = vals + W * i;
-            long c0 = start[i];
-            for (int a = 0; a < W; a++) {
-                double va = v[a] * w;
-                if (va == 0.0) continue;
-                for (int b = 0; b <= a; b++) band[(a - b) * n + c0 + b] += va * v[b];
+            int width = W; /* the rows' zero tails (a sum row is a quarter of its width) add nothing */
+            while (width > 0 && v[width - 1] == 0.0) width--;
+            for (int a = 0; a < width; a++) vw[a] = v[a] * w;
+            double *first = band + (size_t)start[i] * W;
+            for (int b = 0; b < width; b++) { /* column c0 + b, levels a − b: contiguous */
+                double *column = first + (size_t)b * (W - 1);
+                for (int a = b; a < width; a++) column[a] += vw[a] * v[b];
             }
         }
         for (int j = 0; j < n; j++) {
             wb_u[j] = zb_u[j] / sb_u[j];
             wb_l[j] = zb_l[j] / sb_l[j];
-            band[j] += wb_u[j] + wb_l[j];
+            band[(size_t)j * W] += wb_u[j] + wb_l[j];
         }
         /* near the optimum W spans many decades and the factorisation can lose definiteness to rounding:
            regularise the diagonal a little more each time (an inexact Newton step still converges) */
-        int factored = cholesky(W, n, band, lfac);
+        int factored = cholesky_by_point(W, n, band, lfac);
         double largest = 0.0;
-        for (int j = 0; j < n && !factored; j++) largest = max2(largest, band[j]);
+        for (int j = 0; j < n && !factored; j++) largest = max2(largest, band[(size_t)j * W]);
         for (double delta = 1e-14 * largest; !factored && delta < 1e-4 * largest; delta *= 100.0) {
-            for (int j = 0; j < n; j++) band[j] += delta;
-            factored = cholesky(W, n, band, lfac);
+            for (int j = 0; j < n; j++) band[(size_t)j * W] += delta;
+            factored = cholesky_by_point(W, n, band, lfac);
         }
         if (!factored) { *t_out = t; return -iteration; }
         double d_tt = 0.0;
@@ -346,7 +372,7 @@ int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const lon
                           const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                           const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                           double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations) {
-    double *work = malloc(sizeof(double) * (19 * (size_t)m + 27 * (size_t)n + 2 * W * (size_t)n));
+    double *work = malloc(sizeof(double) * (19 * (size_t)m + 27 * (size_t)n + 3 * W * (size_t)n));
     if (!work) return 0;
     if (W == 4)
         solve_all(4, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
