@@ -208,6 +208,7 @@ class _Columns:
     narrow: tuple[np.ndarray, np.ndarray, np.ndarray]
     wide: tuple[np.ndarray, np.ndarray, np.ndarray]
     largest: float  # max |M|
+    reach: np.ndarray | None = None  # (rows,) each row's longest vertex offset: ‖l @ M‖ ≤ |l| @ reach at every vertex
 
     @staticmethod
     def of(a: np.ndarray) -> "_Columns":
@@ -217,33 +218,44 @@ class _Columns:
         largest = float(np.abs(a).max(initial=0.0))
         a[np.abs(a) < 1e-9 * largest] = 0.0
         wide = tuple(np.ascontiguousarray(a[:, k::3]) for k in range(3))
-        return _Columns(tuple(w.astype(np.float32) for w in wide), wide, largest)
+        reach = np.sqrt(sum(np.square(w) for w in wide)).max(axis=1, initial=0.0)
+        return _Columns(tuple(w.astype(np.float32) for w in wide), wide, largest, reach)
 
 
-def _largest_distance(left: np.ndarray, columns: _Columns, resolution: float) -> float:
-    """Largest vertex distance of the offsets ``left @ M``, to ``resolution`` (head units).
+def _largest_distance(left: np.ndarray, columns: _Columns, resolution: float, at_least: float = 0.0) -> float:
+    """Largest vertex distance of the offsets ``left @ M``, to ``resolution`` (head units), or ``at_least`` where
+    it is no more than that.
 
-    float32 products (one per axis, squared in place, so no (T, moving·3) array is walked with a stride)
+    First a bound that costs one pass over ``left``: by the triangle inequality no vertex is farther than
+    |l| @ reach. Where that proves the answer (below half the resolution: it reports as 0; below ``at_least``)
+    the products are not needed; the fit inside the basis (round-off on every line) is proved so.
+    Else float32 products (one per axis, squared in place, so no (T, moving·3) array is walked with a stride)
     find the times and vertices that can hold the largest; it is computed there in float64. So the figure
     does not depend on how a CPU's BLAS kernel rounds float32 sums, which moved its 7th digit.
     """
     left = np.asarray(left, dtype=np.float64)
+    if columns.reach is not None and left.size:
+        bound = float((np.abs(left) @ columns.reach).max()) * (1 + 1e-9)  # the bound's own rounding
+        if bound < 0.5 * resolution:
+            return max(0.0, at_least)
+        if bound <= at_least:
+            return at_least
     narrow = np.ascontiguousarray(left, dtype=np.float32)
     square = None
     for part in columns.narrow:
         axis = narrow @ part
         square = np.square(axis, out=axis) if square is None else np.add(square, np.square(axis, out=axis), out=square)
     if square is None or square.size == 0:
-        return 0.0
+        return max(0.0, at_least)
     # a float32 sum of products is within ~terms·2⁻²³ of Σ|l||m| ≤ ‖l‖₁·max|M| of the exact one, per axis
     slack = 2.0 * np.sqrt(3.0) * 4 * left.shape[1] * 2.0**-23 * float(np.abs(left).sum(axis=1).max()) * columns.largest
     found = float(np.sqrt(square.max()))
     if found + slack < 0.5 * resolution:  # rounds to 0 whatever the exact value (e.g. a residual of round-off)
-        return 0.0
+        return max(0.0, at_least)
     floor = np.float32(max(found - slack, 0.0) ** 2)
     rows, cols = np.flatnonzero(square.max(axis=1) >= floor), np.flatnonzero(square.max(axis=0) >= floor)
     exact = sum(np.square(left[rows] @ part[:, cols]) for part in columns.wide)
-    return float(np.sqrt(exact.max()))
+    return max(float(np.sqrt(exact.max())), at_least)
 
 
 def _metres(value: float, head: HeadRig) -> float:
@@ -261,7 +273,7 @@ def _visemes(solution: ChannelSolution, head: HeadRig, fit: VisemeFit, targets: 
     b = pc_trajectory(solution.trajectories, targets, times)  # the PCs' own curves: the deviation at every key
     y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
     resolution = DISTANCE_RESOLUTION_M / head.meters_per_unit
-    deviation = _metres(max(_largest_distance(y, fit.offsets, resolution), fit.still), head)
+    deviation = _metres(_largest_distance(y, fit.offsets, resolution, fit.still), head)
     inside = _metres(_largest_distance(fit.b_base + weights @ fit.p.T - b, fit.eigenvectors, resolution), head)
     clipped = float(max(raw.max(initial=0.0) - 1.0, -raw.min(initial=0.0), 0.0))
     return Curves(tuple(fit.names), times, weights, slopes, slopes.copy(), head, deviation, clipped, inside)
