@@ -49,6 +49,9 @@ def cmd_inspect(args: argparse.Namespace) -> int:
         print("binding: no shipped binding matches these shape names; write one and pass --binding FILE")
     else:
         print(f"binding '{visemes['binding']}': missing {', '.join(visemes['missing'])}")
+    if report["expressions"]["channels"]:
+        print(f"expressions '{report['expressions']['binding']}': {len(report['expressions']['channels'])} channels bound "
+              f"({', '.join(report['expressions']['channels'])})")
     for note in report["notes"]:
         print(f"note: {note}")
     return 0
@@ -408,7 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="owned: the edited values replace the solve there (default); offset: the change is added to the next solve")
     p.add_argument("--report", type=Path, help="the baseline's report (default: ID.report.json beside it)")
     p.set_defaults(run=cmd_edits)
-    p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes")
+    p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes and 13 expression shapes")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--name", default="mara", help="file stem (default mara)")
     p.add_argument("--no-sheet", action="store_true", help="skip rendering the viseme contact sheet")

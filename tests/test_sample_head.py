@@ -1,4 +1,5 @@
-"""The procedural sample head: a sane mesh whose 15 visemes look like the mouth shapes they name."""
+"""The procedural sample head: a sane mesh whose 15 visemes look like the mouth shapes they name, and whose 13
+expression shapes close the lids, raise and knit the brows, smile and turn the eyes; its GLB turns on a neck pivot."""
 from __future__ import annotations
 
 import numpy as np
@@ -15,7 +16,12 @@ from assetgen.preview.render import (
     zoom_to_mouth,
 )
 from assetgen.sample.head import (
+    EXPRESSIONS,
+    EYE,
     EYELID,
+    LOWER_TEETH,
+    NECK_PIVOT,
+    SKIN,
     TONGUE,
     UPPER_TEETH,
     SampleHeadOptions,
@@ -64,7 +70,7 @@ def test_size_units_and_counts(head, parts):
     assert 0.2 < head.points[:, 1].max() - front[:, 1].min() < 0.24      # crown to chin, metres
     assert 0.04 < mouth_width(head, parts, "neutral") < 0.06
     assert np.abs(head.points.min(0) + head.points.max(0)).max() / 2 < 0.03   # centred near the origin
-    assert head.shape_names == NAMES
+    assert head.shape_names == NAMES + list(EXPRESSIONS)
 
 
 def test_mesh_is_sane(head):
@@ -116,7 +122,8 @@ def test_every_shape_moves_plausibly_and_smoothly(head):
 
 def test_upper_teeth_skull_and_eyes_stay_put(head, parts):
     still = (parts.part == UPPER_TEETH) | (head.points[:, 1] > 0.045)
-    for shape in head.shapes:
+    assert head.shape_names == NAMES + list(EXPRESSIONS)  # the visemes first, as before
+    for shape in head.shapes[:len(NAMES)]:
         assert not np.isin(shape.indices, np.flatnonzero(still)).any(), shape.name
 
 
@@ -186,3 +193,84 @@ def test_contact_sheet_writes_a_png_of_the_expected_size(head, parts, tmp_path):
     with Image.open(path) as sheet:
         assert sheet.format == "PNG" and sheet.size == (2 * 3 * 64, 2 * (64 + 6))
     assert [p.name for p in tmp_path.iterdir()] == ["sheet.png"]       # no temporary left behind
+
+
+def _lid_gap(head, parts, name, side):
+    """The eye's opening at its middle column: the upper lid margin's height over the lower's (metres)."""
+    p = posed(head, name)
+    lid = np.flatnonzero(parts.part == EYELID)
+    n = SampleHeadOptions().eyelid_segments
+    lid = lid[: 8 * n] if side > 0 else lid[8 * n: 16 * n]
+    return p[lid[n // 4], 1] - p[lid[3 * n // 4], 1]
+
+
+def test_a_blink_closes_its_own_eye_only(head, parts):
+    for name, side in (("eye_blink_L", 1.0), ("eye_blink_R", -1.0)):
+        assert _lid_gap(head, parts, "neutral", side) > 7 * MM
+        assert _lid_gap(head, parts, name, side) < 0.0          # the upper margin passes the lower one
+        assert _lid_gap(head, parts, name, -side) == _lid_gap(head, parts, "neutral", -side)
+        moved = head.shape(name).indices
+        assert np.all(parts.part[moved] == EYELID)
+        assert np.all(np.sign(head.points[moved, 0]) == side)   # the face's own left is +x
+    # the lid slides over the eyeball: its margin stays outside it
+    p = posed(head, "eye_blink_L")
+    eye = head.points[(parts.part == EYE) & (head.points[:, 0] > 0)]
+    centre, radius = (eye.min(0) + eye.max(0)) / 2, np.ptp(eye[:, 0]) / 2   # a sphere's box
+    lid = head.shape("eye_blink_L").indices
+    assert np.linalg.norm(p[lid] - centre, axis=1).min() > radius
+
+
+def test_brows_raise_and_knit_and_leave_the_mouth_and_eyes(head, parts):
+    for name, rise in (("brow_inner_up", 1), ("brow_outer_up_L", 1), ("brow_outer_up_R", 1), ("brow_down_L", -1),
+                       ("brow_down_R", -1)):
+        shape = head.shape(name)
+        d = shape.offsets
+        assert 3 * MM < rise * d[:, 1].max() if rise > 0 else 3 * MM < -d[:, 1].min()
+        assert np.all(np.isin(parts.part[shape.indices], (SKIN, EYELID)))
+        assert head.points[shape.indices, 1].min() > 0.0        # above the nose: no mouth, no lid margin
+    for name, side in (("brow_outer_up_L", 1), ("brow_down_R", -1)):
+        shape = head.shape(name)
+        big = np.abs(shape.offsets[:, 1]) > 1 * MM
+        assert np.all(np.sign(head.points[shape.indices[big], 0]) == side)
+
+
+def test_a_smile_lifts_its_corner_and_a_closed_mouth_stays_closed(head, parts):
+    right, left = parts.mouth_corners
+    for name, corner, other in (("smile_L", right, left), ("smile_R", left, right)):
+        d = head.shape(name).dense(len(head.points))
+        assert d[corner, 1] > 3 * MM and np.abs(d[corner, 0]) > 2 * MM
+        assert np.abs(d[other, 1]) < 0.5 * MM
+        # with the lips closed, smiling keeps them closed: both lips at every column move alike
+        closed = posed(head, "mouth_BMP") + d
+        n = len(parts.lip_edge)
+        upper, lower = closed[parts.lip_edge[1:n // 2]], closed[parts.lip_edge[n - 1:n // 2:-1]]
+        assert np.abs(upper[:, 1] - lower[:, 1]).max() < 0.5 * MM
+        assert not np.isin(head.shape(name).indices, np.flatnonzero(parts.part == LOWER_TEETH)).any()
+
+
+def test_look_shapes_turn_the_eyeballs_rigidly(head, parts):
+    eye = np.flatnonzero((parts.part == EYE) & (head.points[:, 0] > 0))
+    rest = head.points[eye]
+    for name, axis, sign in (("eyes_look_left", 0, 1), ("eyes_look_right", 0, -1), ("eyes_look_up", 1, 1), ("eyes_look_down", 1, -1)):
+        p = posed(head, name)[eye]
+        front = np.argmax(rest[:, 2])                             # the pupil's pole
+        assert sign * (p[front, axis] - rest[front, axis]) > 1.5 * MM
+        pairs = np.linalg.norm(rest[:, None] - rest[None], axis=-1)
+        assert np.abs(np.linalg.norm(p[:, None] - p[None], axis=-1) - pairs).max() < 1e-9   # rigid
+        assert np.all(np.isin(parts.part[head.shape(name).indices], (EYE,)))
+
+
+def test_the_glb_turns_on_its_neck_pivot(tmp_path):
+    import pygltflib
+
+    from assetgen.formats import read_head
+    from assetgen.sample.files import write_sample_head
+
+    written = write_sample_head(tmp_path, sheet=False)
+    assert [p.name for p in written] == ["mara.glb", "mara.binding.json", "mara.expressions.json"]
+    gltf = pygltflib.GLTF2().load(str(tmp_path / "mara.glb"))
+    pivot = gltf.nodes[gltf.scenes[0].nodes[0]]
+    assert pivot.name == "head_pivot" and np.allclose(pivot.translation, NECK_PIVOT)
+    assert gltf.nodes[pivot.children[0]].mesh == 0 and np.allclose(gltf.nodes[pivot.children[0]].translation, -NECK_PIVOT)
+    head = read_head(tmp_path / "mara.glb")
+    assert np.abs(head.points - build_sample_head().points).max() < 1e-7   # read where it was built (float32)

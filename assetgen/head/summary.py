@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from .basis import Basis
 from .binding import BoundVisemes
+from .expressions import resolve_expressions
 from .model import HeadRig
 from .visemes import VISEMES
 
@@ -13,8 +14,9 @@ def _num(value: float) -> float:
 
 
 def head_report(head: HeadRig, bound: BoundVisemes) -> dict:
-    """Counts, per-shape motion (head units and metres), units, viseme binding and reader notes."""
+    """Counts, per-shape motion (head units and metres), units, viseme and expression bindings and reader notes."""
     tolerance = head.noise_tolerance()
+    expressions = resolve_expressions(head)
     return {
         "source": str(head.source),
         "mesh": head.mesh_name,
@@ -34,6 +36,8 @@ def head_report(head: HeadRig, bound: BoundVisemes) -> dict:
             "missing": list(bound.missing),
             "missing_shapes": {v: list(names) for v, names in bound.missing.items()},
         },
+        "expressions": {"binding": expressions.binding.name if expressions.channels else None,
+                        "channels": {c: [name for name, _ in expressions.recipes[c]] for c in expressions.channels}},
         "notes": list(head.notes),
     }
 

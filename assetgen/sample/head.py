@@ -1,9 +1,14 @@
-"""A procedural sample head with a real mouth and 15 viseme blendshapes, for demos and tests.
+"""A procedural sample head with a real mouth and 15 viseme blendshapes, and the non-verbal shapes the gestures
+and emotions drive (lids that close, brows that raise and knit, a smile, eyes that look about), for demos and tests.
 
 The skin is one sheet of rings centred on the mouth, the way an artist lays edge loops around the
 lips. Cut open at the lips, the sheet rolls inward as the mouth cavity, so the lips part onto a dark
 inside with teeth and a tongue. Each viseme is a parameter vector of a small articulatory model (jaw
 hinge, lip rounding/spreading/closure, lower-lip tuck, tongue tip and back), not hand-placed deltas.
+
+The expression shapes (:data:`EXPRESSIONS`) are fields over the rest mesh too: each upper lid turns about its
+eyeball's centre down onto the lower lid, the brows and the skin over them slide up or down and in, the mouth
+corners go up, out and back with the cheek, and the eyeballs turn. The head turns about :data:`NECK_PIVOT`.
 
 Units are metres, Y up, +Z toward the viewer (glTF). Proportions follow average adult
 anthropometry: crown +0.113, eyes +0.017, nose tip -0.017, lips -0.052, chin -0.105.
@@ -37,6 +42,10 @@ _COLOURS = {"skin": (0.86, 0.66, 0.54), "lips": (0.74, 0.42, 0.42), "inner_lip":
             "teeth": (0.94, 0.92, 0.85), "tongue": (0.78, 0.38, 0.42), "sclera": (0.95, 0.94, 0.92),
             "iris": (0.33, 0.22, 0.13), "pupil": (0.04, 0.03, 0.03), "lashes": (0.16, 0.1, 0.08)}
 _KEY = {name: k for k, name in enumerate(_COLOURS)}
+NECK_PIVOT = np.array([0.0, -0.04, -0.015])   # where the skull turns on the neck (atlanto-occipital), metres
+EXPRESSIONS = ("eye_blink_L", "eye_blink_R", "brow_inner_up", "brow_outer_up_L", "brow_outer_up_R", "brow_down_L",
+               "brow_down_R", "smile_L", "smile_R", "eyes_look_left", "eyes_look_right", "eyes_look_up", "eyes_look_down")
+_GAZE_DEG = 12.0                              # how far the look shapes turn the eyes
 
 
 @dataclass(frozen=True)
@@ -501,6 +510,91 @@ def _articulate(g: _Geometry, a: Articulation) -> np.ndarray:
     return p
 
 
+def _blink(g: _Geometry, o: SampleHeadOptions, side: float) -> np.ndarray:
+    """One eye closed (``side`` +1: the face's left, +x): each upper-lid column turns about the eyeball's centre
+    until its margin passes the lower margin facing it (the lower lid rises a little to meet it); the turn fades
+    out over the lid toward the brow, so the lid folds as a lid does, and the margin slides over the eyeball."""
+    n = o.eyelid_segments
+    rings = 8   # _eyelids' fractions
+    lid = np.flatnonzero(g.part == EYELID)[(0 if side > 0 else rings * n):][: rings * n]
+    p = g.points.copy()
+    centre = _eye_centre() * [side, 1, 1]
+    q = p[lid] - centre
+    ring, column = np.repeat(np.arange(rings), n), np.tile(np.arange(n), rings)
+    alpha = 2 * np.pi * np.arange(n) / n
+    elevation = np.arctan2(q[:, 1], q[:, 2])
+    margin = elevation[:n]                              # ring 0: the lid margins
+    upper = np.sin(alpha) > 1e-9
+    facing = (n - np.arange(n)) % n                     # upper column j faces lower column n - j
+    turn = np.where(upper, margin - margin[facing] + np.radians(1.5), 0.0)   # past the lower margin: no slit shows
+    fractions = np.array([0.0, 0.04, 0.12, 0.25, 0.42, 0.62, 0.82, 1.0])
+    fade = _smooth(1 - fractions[ring] / 0.62)
+    angle = np.where(upper[column], 0.92 * turn[column] * fade, -0.08 * turn[facing][column] * fade)
+    c, s = np.cos(angle), np.sin(angle)
+    radius = 1.0 + np.where(upper[column], 0.02, 0.0) * fade   # the closing lid rides just in front of the lower
+    turned = np.stack([q[:, 0], (c * q[:, 1] - s * q[:, 2]) * radius, (s * q[:, 1] + c * q[:, 2]) * radius], -1)
+    p[lid] = centre + turned
+    return p
+
+
+def _skin_field(g: _Geometry, centre_xy, radii, delta) -> np.ndarray:
+    """Posed points: the skin outside (and the eyelid patches over it, which sample the same surface) moved by
+    ``delta`` × a smooth bump around ``centre_xy``, on the front of the face only and fading above the lid margin."""
+    p = g.points.copy()
+    x, y, z = p.T
+    skin = ((g.part == SKIN) & (g.ring >= 0)) | (g.part == EYELID)
+    bump = _g(np.hypot((x - centre_xy[0]) / radii[0], (y - centre_xy[1]) / radii[1]))
+    front = _smooth((z - 0.03) / 0.03)
+    ex, ey, _ = _eye_centre()
+    above_eye = _smooth((y - ey - 0.003) / 0.009)     # the lid margins and the eyes stay where they are
+    weight = np.where(skin, bump * front * above_eye, 0.0)
+    weight[weight < 1e-4] = 0.0                        # exactly still beyond the bump
+    return p + weight[:, None] * np.asarray(delta)
+
+
+def _smile(g: _Geometry, side: float) -> np.ndarray:
+    """One mouth corner up, out and back, the cheek above it raised; both lips at the corner move alike, so a
+    closed mouth stays closed."""
+    p = g.points.copy()
+    sheet = g.column >= 0
+    corner = np.where(sheet, _smooth(1 - np.hypot(g.u - side * _HALF_MOUTH, 1.3 * g.v) / 0.032), 0.0)
+    p += corner[:, None] * [side * 0.0035, 0.0045, -0.0025]
+    x, y, z = g.points.T
+    cheek = np.where((g.part == SKIN) & (g.ring >= 0),
+                     _g(np.hypot((x - side * 0.04) / 0.016, (y + 0.018) / 0.014)) * _smooth((z - 0.03) / 0.03), 0.0)
+    cheek[cheek < 1e-4] = 0.0
+    return p + cheek[:, None] * [0.0, 0.002, 0.0012]
+
+
+def _look(g: _Geometry, yaw_deg: float, pitch_deg: float) -> np.ndarray:
+    """Both eyeballs turned about their centres: ``yaw`` toward the face's left (+x), ``pitch`` up."""
+    p = g.points.copy()
+    yaw, pitch = np.radians(yaw_deg), np.radians(pitch_deg)
+    ry = np.array([[np.cos(yaw), 0, np.sin(yaw)], [0, 1, 0], [-np.sin(yaw), 0, np.cos(yaw)]])
+    rx = np.array([[1, 0, 0], [0, np.cos(pitch), -np.sin(pitch)], [0, np.sin(pitch), np.cos(pitch)]])
+    rotation = ry @ rx.T   # rx.T: a positive pitch turns the front pole (+z) up (+y)
+    for side in (1.0, -1.0):
+        centre = _eye_centre() * [side, 1, 1]
+        eye = np.flatnonzero((g.part == EYE) & (np.sign(g.points[:, 0]) == side))
+        p[eye] = centre + (p[eye] - centre) @ rotation.T
+    return p
+
+
+def _expressions(g: _Geometry, o: SampleHeadOptions) -> dict[str, np.ndarray]:
+    """Posed points of every shape in :data:`EXPRESSIONS`."""
+    return {
+        "eye_blink_L": _blink(g, o, 1.0), "eye_blink_R": _blink(g, o, -1.0),
+        "brow_inner_up": _skin_field(g, (0.0, 0.039), (0.02, 0.013), (0.0, 0.0055, 0.0)),
+        "brow_outer_up_L": _skin_field(g, (0.036, 0.037), (0.014, 0.012), (0.0, 0.0045, 0.0)),
+        "brow_outer_up_R": _skin_field(g, (-0.036, 0.037), (0.014, 0.012), (0.0, 0.0045, 0.0)),
+        "brow_down_L": _skin_field(g, (0.018, 0.035), (0.013, 0.011), (-0.002, -0.0035, 0.001)),
+        "brow_down_R": _skin_field(g, (-0.018, 0.035), (0.013, 0.011), (0.002, -0.0035, 0.001)),
+        "smile_L": _smile(g, 1.0), "smile_R": _smile(g, -1.0),
+        "eyes_look_left": _look(g, _GAZE_DEG, 0.0), "eyes_look_right": _look(g, -_GAZE_DEG, 0.0),
+        "eyes_look_up": _look(g, 0.0, 0.7 * _GAZE_DEG), "eyes_look_down": _look(g, 0.0, -0.7 * _GAZE_DEG),
+    }
+
+
 def sample_head_parts(options: SampleHeadOptions = SampleHeadOptions()) -> SampleHeadParts:
     """Landmarks, part labels and render colours of the head :func:`build_sample_head` returns."""
     g = _build(options)
@@ -512,7 +606,7 @@ def sample_head_parts(options: SampleHeadOptions = SampleHeadOptions()) -> Sampl
 
 
 def build_sample_head(options: SampleHeadOptions = SampleHeadOptions()) -> HeadRig:
-    """Build the procedural sample head with its 15 viseme blendshapes.
+    """Build the procedural sample head with its 15 viseme blendshapes and its 13 expression shapes.
 
     Parameters
     ----------
@@ -525,10 +619,11 @@ def build_sample_head(options: SampleHeadOptions = SampleHeadOptions()) -> HeadR
         Metres, Y up, +Z toward the viewer; about 0.22 m from crown to chin, with a 5 cm mouth and a
         neck stub. One vertex array holds skin with mouth cavity, teeth, tongue, eyes, eyelids and
         ears, wound counter-clockwise seen from outside, with unit normals, cylindrical UVs in
-        [0, 1] and the shapes of :data:`VISEMES`.
+        [0, 1] and the shapes of :data:`VISEMES`, then those of :data:`EXPRESSIONS`.
     """
     g = _build(options)
     shapes = tuple(BlendShape.from_dense(name, _articulate(g, a) - g.points) for name, a in VISEMES.items())
+    shapes += tuple(BlendShape.from_dense(name, posed - g.points) for name, posed in _expressions(g, options).items())
     p = g.points
     uvs = np.stack([0.5 + np.arctan2(p[:, 0], p[:, 2]) / (2 * np.pi), (p[:, 1] - p[:, 1].min()) / np.ptp(p[:, 1])], -1)
     return HeadRig(points=p, faces=g.faces, shapes=shapes, normals=vertex_normals(p, g.faces),
