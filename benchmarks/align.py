@@ -287,6 +287,10 @@ def long_input(minutes: float, settings: Settings) -> None:
 
 ALTERNATIVES = {
     "chosen (default)": DEFAULT,
+    "no pause channel": replace(DEFAULT, pause_weight=0.0),
+    "no rests in pauses": replace(DEFAULT, rests=False),
+    "VAD range 40 dB": replace(DEFAULT, vad_range_db=40.0),
+    "previous (none of the 3)": replace(DEFAULT, pause_weight=0.0, rests=False, vad_range_db=40.0),
     "no normalisation": replace(DEFAULT, mean_normalise=False),
     "mean only (CMN)": replace(DEFAULT, variance_normalise=False),
     "mfcc, no deltas": replace(DEFAULT, features="mfcc"),

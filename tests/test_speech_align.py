@@ -18,7 +18,8 @@ from assetgen.errors import (
     AlignmentError,
     SpeechError,  # noqa: E402
 )
-from assetgen.speech.align import DEFAULT, Alignment, align, dtw_band, multiscale_path
+from assetgen.speech.align import DEFAULT, Alignment, align
+from assetgen.speech.dtw import dtw_band, multiscale_path
 from assetgen.speech.espeak import EspeakOptions, synthesize  # noqa: E402
 from assetgen.speech.model import Phone  # noqa: E402
 
