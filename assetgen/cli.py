@@ -157,6 +157,9 @@ def cmd_phonemes(args: argparse.Namespace) -> int:
         print(f"{document['text']!r}: {document['duration']:.3f} s, {len(document['phones'])} phones ({how})")
         print("  " + " ".join(f"{p['ipa'] or '|'}" for p in document["phones"]))
         print("  " + " ".join(p["viseme"] for p in document["phones"]))
+        for k, fit in enumerate((aligned or {}).get("sentences", [])):
+            doubt = "  LOW" if fit["low_confidence"] else ""
+            print(f"  sentence {k + 1}: {fit['start']:.2f}-{fit['end']:.2f} s, confidence {fit['confidence']:.2f}{doubt}  {fit['text'][:60]!r}")
     return 0
 
 

@@ -37,7 +37,8 @@ def recorded_utterance(text: str, audio: Path | str, timing: Path | str | None =
     utterance = dataclasses.replace(aligned.utterance, audio_source=f"{path.name} ({recording.source})",
                                     warnings=tuple(recording.warnings) + tuple(aligned.utterance.warnings),
                                     alignment={"confidence": round(aligned.confidence, 4), "cost": round(aligned.cost, 4),
-                                               "low_confidence": aligned.low_confidence})
+                                               "low_confidence": aligned.low_confidence,
+                                               "sentences": [fit.as_dict() for fit in aligned.sentences]})
     return _marked(utterance, markup)
 
 
