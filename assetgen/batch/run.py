@@ -100,7 +100,8 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         job.hash = line_hash(job, head_hashes[job.head], memo)
     pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
                or previous[j.id].get("status") != "baked" or not outputs_intact(previous[j.id], out, digests)]
-    results = {j.id: previous[j.id] for j in jobs if j not in pending}  # still "baked": its outputs are current
+    waiting = {j.id for j in pending}  # ids, not jobs: a list's `in` compares every field of every job (O(N²))
+    results = {j.id: previous[j.id] for j in jobs if j.id not in waiting}  # still "baked": its outputs are current
     skipped = len(results)
     heads: dict[str, HeadContext] = {}
     head_layers: dict[str, Path] = {}
