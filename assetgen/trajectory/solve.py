@@ -26,6 +26,7 @@ from .qp.result import Status
 SOLVERS = ("auto", "banded", "clarabel", "daqp", "sqp")
 SAFETY = 2e-9  # relative: how far inside its row bounds a QP is solved
 DENSE_FALLBACK_MAX = 600  # free points: DAQP's dense matrices beyond this take seconds
+FIRST_TRY_ITERATIONS = 30  # the QP at the requested γ before any LP: a feasible one converges in 15–25
 
 
 @dataclass(frozen=True)
@@ -176,6 +177,7 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
     answers: dict[int, tuple[Answer, str]] = {}
     if options.solver in ("auto", "banded"):
         answers = _unconstrained(batch, everyone)
+        answers.update(_as_asked(batch, [j for j in everyone if j not in answers]))
     pending = [j for j in everyone if j not in answers]
     if pending:
         plans.update(plan(batch, pending, options.on_infeasible, options.margin, line_id, [members[j] for j in pending]))
@@ -188,6 +190,17 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
         for j, answer in zip(pending, final_qps(batch, pending, lower, upper, options.solver, line_id, labels)):
             answers[j] = answer
     return [(answers[j][0], plans[j], answers[j][1]) for j in everyone]
+
+
+def _as_asked(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer, str]]:
+    """The components whose QP at the requested γ the banded solver answers: one QP each, no LP. The QP and its
+    polish are the ones ``final_qps`` solves on a plan of "none" (what the LP finds for them), so the answers
+    are the same; the others (infeasible at γ, or slow to converge) are planned."""
+    if not index:
+        return {}
+    lower, upper = inside(*batch.bounds(index, batch.gamma[index]))
+    found = batch.qp(index, lower, upper, polish=True, max_iterations=FIRST_TRY_ITERATIONS)
+    return {j: (answer, "banded") for j, answer in zip(index, found) if answer.y is not None}
 
 
 def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer, str]]:
