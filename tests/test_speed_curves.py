@@ -25,3 +25,15 @@ def test_round_off_is_proved_zero_without_the_products():
     left = 1e-15 * rng.normal(size=(200, 8))
     assert _largest_distance(left, columns, 1e-9) == 0.0
     assert float((np.abs(left) @ columns.reach).max()) < 0.5e-9  # the bound alone proved it
+
+
+def test_by_stretches_of_keys_the_figure_is_the_same(monkeypatch):
+    from assetgen.line import curves
+
+    rng = np.random.default_rng(5)
+    columns = _Columns.of(rng.normal(size=(7, 3 * 60)))
+    left = rng.normal(size=(1000, 7))
+    whole = _largest_distance(left, columns, 1e-9)
+    monkeypatch.setattr(curves, "DISTANCE_ROWS", 97)  # stretches that do not divide the keys
+    assert abs(_largest_distance(left, columns, 1e-9) - whole) <= 1e-12 * whole
+    assert _largest_distance(left[:0], columns, 1e-9, 2.0) == 2.0

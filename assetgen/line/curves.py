@@ -34,6 +34,7 @@ from ..trajectory.spline import derivative, evaluate
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
 KEY_GAP = 0.5  # of a frame: the shortest distance between a frame key and a knot
 DISTANCE_RESOLUTION_M = 1e-9  # deviations are reported to the nanometre
+DISTANCE_ROWS = 2048  # keys a deviation check takes at once (a short line's all, in one product)
 
 
 @dataclass(frozen=True)
@@ -240,22 +241,29 @@ def _largest_distance(left: np.ndarray, columns: _Columns, resolution: float, at
             return max(0.0, at_least)
         if bound <= at_least:
             return at_least
-    narrow = np.ascontiguousarray(left, dtype=np.float32)
-    square = None
-    for part in columns.narrow:
-        axis = narrow @ part
-        square = np.square(axis, out=axis) if square is None else np.add(square, np.square(axis, out=axis), out=square)
-    if square is None or square.size == 0:
+    if not left.size or not columns.narrow[0].size:
         return max(0.0, at_least)
+    narrow = np.ascontiguousarray(left, dtype=np.float32)
+    # by stretches of DISTANCE_ROWS keys: a 10-minute line's (keys, vertices) squares were 0.5 GB at once
+    row_max = np.empty(len(left), dtype=np.float32)
+    col_max = np.zeros(columns.narrow[0].shape[1], dtype=np.float32)
+    for first in range(0, len(left), DISTANCE_ROWS):
+        square = None
+        for part in columns.narrow:
+            axis = narrow[first : first + DISTANCE_ROWS] @ part
+            square = np.square(axis, out=axis) if square is None else np.add(square, np.square(axis, out=axis), out=square)
+        row_max[first : first + DISTANCE_ROWS] = square.max(axis=1)
+        np.maximum(col_max, square.max(axis=0), out=col_max)
     # a float32 sum of products is within ~terms·2⁻²³ of Σ|l||m| ≤ ‖l‖₁·max|M| of the exact one, per axis
     slack = 2.0 * np.sqrt(3.0) * 4 * left.shape[1] * 2.0**-23 * float(np.abs(left).sum(axis=1).max()) * columns.largest
-    found = float(np.sqrt(square.max()))
+    found = float(np.sqrt(row_max.max()))
     if found + slack < 0.5 * resolution:  # rounds to 0 whatever the exact value (e.g. a residual of round-off)
         return max(0.0, at_least)
     floor = np.float32(max(found - slack, 0.0) ** 2)
-    rows, cols = np.flatnonzero(square.max(axis=1) >= floor), np.flatnonzero(square.max(axis=0) >= floor)
-    exact = sum(np.square(left[rows] @ part[:, cols]) for part in columns.wide)
-    return max(float(np.sqrt(exact.max())), at_least)
+    rows, cols = np.flatnonzero(row_max >= floor), np.flatnonzero(col_max >= floor)
+    exact = max(float(sum(np.square(left[rows[k : k + DISTANCE_ROWS]] @ part[:, cols]) for part in columns.wide).max())
+                for k in range(0, len(rows), DISTANCE_ROWS))
+    return max(float(np.sqrt(exact)), at_least)
 
 
 def _metres(value: float, head: HeadRig) -> float:
