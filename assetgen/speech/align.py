@@ -102,7 +102,7 @@ DEFAULT = Settings()
 SHORTEST_VOICED_S = 0.20
 SHORTEST_SHARE = 0.25  # voiced recording shorter than this share of the synthetic speech is the wrong take
 MIN_PHONE_S = 0.005
-LOW_CONFIDENCE = {"es": 0.45, "en": 0.30}  # measured: benchmarks/align.py --confidence
+LOW_CONFIDENCE = {"es": 0.45, "en": 0.28}  # measured: benchmarks/align.py --confidence
 LOW_CONFIDENCE_OTHER = 0.30
 RETRY_MARGIN = 0.15  # a sentence this close to the threshold is tried with the other voices
 VARIANTS = ("m3", "f2")  # eSpeak voice variants a doubtful sentence is also read by
@@ -305,10 +305,12 @@ def align_with(text: str, wav: bytes, language: str, where: str, settings: Setti
     mapped = _warp(bounds, rows, cols, len(b), settings.hop_s) + rec_origin
     if settings.refine:
         mapped = _refine(mapped, synthetic.phones, a, rec_origin, settings.hop_s, settings.refine == "all")
-    phones = _timed_phones(synthetic.phones, mapped, duration)
-    if settings.rests:
-        phones = rest_in_pauses(phones, pauses(recording, settings.hop_s, range_db=settings.vad_range_db))
-    fits = _sentence_fits(plain, phones, a, by_warp, rows, cols, synth_origin, synthetic.phones, settings, language)
+    take_pauses = pauses(recording, settings.hop_s, range_db=settings.vad_range_db) if settings.rests else []
+    phones = rest_in_pauses(_timed_phones(synthetic.phones, mapped, duration), take_pauses)
+    clip = _Clip(a, a_paused, by_warp, b_paused, rec_origin, synth_origin)
+    mapped, unit_confidence = _by_sentence(plain, synthetic.phones, mapped, phones, clip, settings, language)
+    phones = rest_in_pauses(_timed_phones(synthetic.phones, mapped, duration), take_pauses)
+    fits = _sentence_fits(plain, phones, unit_confidence, language)
     pace = (rec_span[1] - rec_span[0]) / max(synth_span[1] - synth_span[0], 1e-9)
     warnings = _warnings(fits, pace, where)
     confidence = min(f.confidence for f in fits)
@@ -378,25 +380,73 @@ def _timed_phones(phones: tuple[Phone, ...], bounds: np.ndarray, duration: float
 
 # --- confidence -----------------------------------------------------------------------------------------
 
-def _sentence_fits(plain: str, phones: tuple[Phone, ...], a: np.ndarray, by_warp: dict[float, np.ndarray],
-                   rows: np.ndarray, cols: np.ndarray, synth_origin: float, reading: tuple[Phone, ...],
-                   settings: Settings, language: str) -> tuple[SentenceFit, ...]:
-    """Each sentence's confidence (``_unit_confidence``) on the recording frames the path gave it."""
-    threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
+@dataclass(frozen=True)
+class _Clip:
+    """Both signals' features on their clips: the recording's, and the reading's at every warp."""
+
+    a: np.ndarray
+    a_paused: np.ndarray
+    by_warp: dict[float, np.ndarray]
+    b_paused: np.ndarray
+    rec_origin: float
+    synth_origin: float
+
+
+UNIT_PAD_S = 0.10  # the pause kept either side of a sentence when it is aligned on its own
+
+
+def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anchored: tuple[Phone, ...],
+                 clip: _Clip, settings: Settings, language: str) -> tuple[np.ndarray, list[float]]:
+    """Each sentence aligned again on its own stretch of the take, between the anchors the whole-take pass
+    gave it (its first and last phones, moved to the take's pauses): features normalised per sentence (its
+    own speaker and channel), its own frequency warp. Returns the reading's boundaries on the take and each
+    sentence's confidence (``_unit_confidence``)."""
+    out, confidences = mapped.copy(), []
     hop, centre0 = settings.hop_s, F.WINDOW_S / 2
-    n_cols = len(next(iter(by_warp.values())))
-    out = []
-    for first, last in sentence_words(plain) or [(0, 0)]:
-        spoken = [p for p in reading if first <= p.word_index <= last] or list(reading)
-        c0 = min(max(int((spoken[0].start - synth_origin - centre0) / hop), 0), n_cols - 1)
-        c1 = min(int(np.ceil((spoken[-1].end - synth_origin - centre0) / hop)) + 1, n_cols)
-        on_path = (cols >= c0) & (cols < c1)
-        r0, r1 = int(rows[on_path].min()), int(rows[on_path].max()) + 1
-        readings = [b[c0:c1] for b in by_warp.values()]
-        confidence = _unit_confidence(a[r0:r1], readings, settings)
+    n_rows, n_cols = len(clip.a), len(clip.b_paused)
+    for first, last in sentence_words(plain) or [(0, max(p.word_index for p in reading))]:
+        block = [k for k, p in enumerate(reading) if first <= p.word_index <= last]
+        timed = [p for p in anchored if first <= p.word_index <= last]
+        if not block or not timed:
+            confidences.append(0.0)
+            continue
+        k0, k1 = block[0], block[-1]
+        start, end = timed[0].start, timed[-1].end
+        r0 = max(int((start - UNIT_PAD_S - clip.rec_origin - centre0) / hop), 0)
+        r1 = min(int(np.ceil((end + UNIT_PAD_S - clip.rec_origin - centre0) / hop)) + 1, n_rows)
+        c0 = max(int((reading[k0].start - UNIT_PAD_S - clip.synth_origin - centre0) / hop), 0)
+        c1 = min(int(np.ceil((reading[k1].end + UNIT_PAD_S - clip.synth_origin - centre0) / hop)) + 1, n_cols)
+        if r1 - r0 < 4 or c1 - c0 < 4:
+            confidences.append(0.0)
+            continue
+        a = F.normalise(clip.a[r0:r1])
+        readings = [F.normalise(b[c0:c1]) for b in clip.by_warp.values()]
+        _, best = _unit_confidence(a, readings, settings)
+        # confidence on the speech alone: the pauses around it match any sentence
+        pad = int(UNIT_PAD_S / hop)
+        speech_a = a[min(pad, len(a) // 4):max(len(a) - pad, 3 * len(a) // 4)]
+        speech = [b[min(pad, len(b) // 4):max(len(b) - pad, 3 * len(b) // 4)] for b in readings]
+        confidence, _ = _unit_confidence(speech_a, speech, settings)
+        threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
         if confidence < threshold + RETRY_MARGIN and plain.strip():  # a doubt: try other voices before saying so
-            readings += _variant_readings(sentence_text(plain, first, last), language, settings)
-            confidence = _unit_confidence(a[r0:r1], readings, settings)
+            others = _variant_readings(sentence_text(plain, first, last), language, settings)
+            confidence = max(confidence, _unit_confidence(speech_a, others, settings)[0]) if others else confidence
+        confidences.append(confidence)
+        rows, cols = _path(_with_pauses(a, clip.a_paused[r0:r1], settings),
+                           _with_pauses(readings[best], clip.b_paused[c0:c1], settings), settings)
+        bounds = np.array([p.start for p in reading[k0:k1 + 1]] + [reading[k1].end]) - clip.synth_origin - c0 * hop
+        unit = _warp(bounds, rows, cols, c1 - c0, hop) + clip.rec_origin + r0 * hop
+        out[k0:k1 + 2] = np.clip(unit, start, end)
+        out[k0], out[k1 + 1] = start, end
+    return np.maximum.accumulate(out), confidences
+
+
+def _sentence_fits(plain: str, phones: tuple[Phone, ...], confidences: list[float],
+                   language: str) -> tuple[SentenceFit, ...]:
+    """Each sentence's words, time on the take and confidence."""
+    threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
+    out = []
+    for (first, last), confidence in zip(sentence_words(plain) or [(0, 0)], confidences):
         timed = [p for p in phones if first <= p.word_index <= last] or list(phones)
         out.append(SentenceFit(first, last, sentence_text(plain, first, last) if plain.strip() else "",
                                timed[0].start, timed[-1].end, confidence, confidence < threshold))
@@ -404,7 +454,7 @@ def _sentence_fits(plain: str, phones: tuple[Phone, ...], a: np.ndarray, by_warp
 
 
 def _variant_readings(text: str, language: str, settings: Settings) -> list[np.ndarray]:
-    """The sentence read by eSpeak's other voice variants, cut to their speech, at every warp."""
+    """The sentence read by eSpeak's other voice variants, cut to their speech, at every warp (normalised)."""
     voice = ESPEAK_VOICES.get(language, language.lower())
     out = []
     for variant in VARIANTS:
@@ -416,25 +466,25 @@ def _variant_readings(text: str, language: str, settings: Settings) -> list[np.n
         span = voiced_span(samples, settings.hop_s)
         if span is None:
             continue
-        clip, _ = _padded_speech(samples, *span, settings.pad_s, within=False)
-        out += [_features(clip, settings, warp) for warp in settings.warps]
+        clip, _ = _padded_speech(samples, *span, 0.0, within=False)
+        out += [F.normalise(_features(clip, settings, warp)) for warp in settings.warps]
     return out
 
 
-def _unit_confidence(a: np.ndarray, readings: list[np.ndarray], settings: Settings) -> float:
-    """2 * (1 - matched / shuffled) in 0..1, on frames averaged 2**warp_level at a time and normalised per unit
-    (its own speaker and channel): matched is the cheapest alignment of the recording's frames ``a`` to any
-    of the ``readings`` (warps of the synthetic voice), shuffled the cost of that reading reversed (the same
-    sounds in a meaningless order: a wrong sentence costs about as much)."""
-    coarse_a = _coarsen(F.normalise(a), settings.warp_level)
+def _unit_confidence(a: np.ndarray, readings: list[np.ndarray], settings: Settings) -> tuple[float, int]:
+    """2 * (1 - matched / shuffled) in 0..1 and the reading that gave it, on frames averaged 2**warp_level at a
+    time (``a`` and ``readings`` normalised per unit): matched is the cheapest alignment of the recording's
+    frames ``a`` to any of the ``readings`` (warps and voices of the synthetic reading), shuffled the cost of
+    that reading reversed (the same sounds in a meaningless order: a wrong sentence costs about as much)."""
+    coarse_a = _coarsen(a, settings.warp_level)
     fits = []
     for b in readings:
-        coarse_b = _coarsen(F.normalise(b), settings.warp_level)
+        coarse_b = _coarsen(b, settings.warp_level)
         fits.append((path_cost(coarse_a, coarse_b, *_path(coarse_a, coarse_b, settings)), len(fits), coarse_b))
-    matched, _, best = min(fits, key=lambda fit: fit[:2])
-    reversed_b = best[::-1]
+    matched, best, coarse_best = min(fits, key=lambda fit: fit[:2])
+    reversed_b = coarse_best[::-1]
     shuffled = path_cost(coarse_a, reversed_b, *_path(coarse_a, reversed_b, settings))
-    return float(np.clip(2.0 * (1.0 - matched / max(shuffled, 1e-9)), 0.0, 1.0))
+    return float(np.clip(2.0 * (1.0 - matched / max(shuffled, 1e-9)), 0.0, 1.0)), best
 
 
 def _warnings(fits: tuple[SentenceFit, ...], pace: float, where: str) -> list[str]:

@@ -61,6 +61,9 @@ def _squeezed(bounds: np.ndarray, left: int, right: int, start: float, end: floa
     """Boundaries ``left`` at ``start`` and ``right`` at ``end``; the phones that crossed them scaled into the
     speech beside the pause."""
     out = bounds.copy()
+    # the speech on each side keeps room for its phones (a pause cannot swallow the take's first or last words)
+    start = min(max(start, bounds[0] + MIN_PHONE_S * left), bounds[-1] - MIN_PHONE_S * (len(bounds) - left))
+    end = max(min(end, bounds[-1] - MIN_PHONE_S * (len(bounds) - 1 - right)), start + MIN_PHONE_S)
     # left side: boundaries first..left span [out[first], out[left]] → [out[first], start]
     first = left
     while first > 0 and out[first] > start:

@@ -14,6 +14,7 @@ SILENT_DBFS = -65.0  # a recording whose loudest frame is below this has nothing
 VAD_RANGE_DB = 30.0  # frames this far below the loud frames count as silence
 VAD_NOISE_MARGIN_DB = 12.0  # ... and so do frames within this of the noise floor
 SHORTEST_CLICK_FRAMES = 3
+FLOOR_WINDOW_S, FLOOR_HOP_S = 3.0, 0.01  # the window the noise floor is the 5th percentile of (frames of 10 ms)
 PAUSE_S = 0.15  # the shortest silence that is a pause (stop closures are shorter)
 
 
@@ -35,9 +36,20 @@ def voiced_frames(level_db: np.ndarray, range_db: float = VAD_RANGE_DB) -> np.nd
     if len(level_db) == 0 or level_db.max() < SILENT_DBFS:
         return np.zeros(len(level_db), dtype=bool)
     loud = np.percentile(level_db, 99)
-    noise = np.percentile(level_db, 5)
-    threshold = max(loud - range_db, min(noise + VAD_NOISE_MARGIN_DB, loud - 20.0), SILENT_DBFS)
+    noise = _local_floor(level_db)
+    threshold = np.maximum(np.maximum(loud - range_db, np.minimum(noise + VAD_NOISE_MARGIN_DB, loud - 20.0)), SILENT_DBFS)
     return drop_short_runs(level_db > threshold, SHORTEST_CLICK_FRAMES)
+
+
+def _local_floor(level_db: np.ndarray) -> np.ndarray:
+    """The noise floor around each frame: the 5th percentile of the levels within ``FLOOR_WINDOW_S`` (a
+    take's room tone can change: takes spliced together, a fan switching on)."""
+    from scipy.ndimage import percentile_filter
+
+    size = int(FLOOR_WINDOW_S / FLOOR_HOP_S) | 1
+    if len(level_db) <= size:
+        return np.full(len(level_db), np.percentile(level_db, 5))
+    return percentile_filter(level_db, 5, size=size, mode="nearest")
 
 
 def runs(mask: np.ndarray) -> list[tuple[int, int]]:
@@ -69,19 +81,22 @@ def pause_frames(samples: np.ndarray, hop_s: float, shortest_s: float = PAUSE_S,
     after the last voiced frame."""
     voiced = voiced_frames(frame_dbfs(samples, hop_s), range_db)
     out = np.zeros(len(voiced), dtype=bool)
-    shortest = int(round(shortest_s / hop_s))
     for s, e in runs(~voiced):
-        if e - s >= shortest or s == 0 or e == len(voiced):
+        if _silence_s(s, e, hop_s) >= shortest_s - 1e-9 or s == 0 or e == len(voiced):
             out[s:e] = True
     return out
 
 
 def pauses(samples: np.ndarray, hop_s: float, shortest_s: float = PAUSE_S,
            range_db: float = VAD_RANGE_DB) -> list[tuple[float, float]]:
-    """(start, end) in seconds of each pause between voiced frames (the silence at either end excluded).
-
-    A pause starts where the last voiced frame's window ends and ends where the next voiced frame starts."""
+    """(start, end) in seconds of each pause between voiced frames (the silence at either end excluded)."""
     voiced = voiced_frames(frame_dbfs(samples, hop_s), range_db)
-    shortest = int(round(shortest_s / hop_s))
-    return [((s - 1) * hop_s + F.WINDOW_S, e * hop_s) for s, e in runs(~voiced)
-            if s > 0 and e < len(voiced) and e - s >= shortest]
+    return [((s - 0.5) * hop_s, (e - 0.5) * hop_s + F.WINDOW_S) for s, e in runs(~voiced)
+            if s > 0 and e < len(voiced) and _silence_s(s, e, hop_s) >= shortest_s - 1e-9]
+
+
+def _silence_s(first: int, end: int, hop_s: float) -> float:
+    """How long the silence of unvoiced frames ``first..end`` lasts. The speech stops after the last voiced
+    frame's start and before the first unvoiced one's, and restarts between the ends of the last unvoiced and
+    the first voiced frames' windows: the middles of those spans are the pause's edges."""
+    return (end - first) * hop_s + F.WINDOW_S
