@@ -1,10 +1,13 @@
-"""Batch baking speed: N generated lines (~3 s each) on the sample head, GLB + USDC, rules backend.
+"""Batch baking speed: N varied real lines (the sample dialogue's sentences of 6–14 words) on the sample head,
+GLB + USDC, rules backend.
 
-Run on demand:  python benchmarks/batch.py [--lines N]
-Prints lines/s, real-time factor and peak RSS at --jobs 1 and 2, the time to re-bake one changed line, and
-the I/O floor: per line, the time the writers' library calls alone take (the GLB bytes, the USD line layer
-authored and saved by usd-core, the report JSON) on curves solved beforehand, and total / floor.
-The last line printed is a JSON object of the figures. Targets: ≥ 100 lines/s on 2 cores, ≤ 500 MB, ≤ 1 s.
+Run on demand:  python benchmarks/batch.py [--lines N] [--jobs 1,2]
+Prints, each beside its reference from the same run: lines/s, real-time factor and peak memory at --jobs 1 and
+2 and the speed-up of 2 over 1; the bake's CPU per line, marginal (the CPU of N lines less that of N/4, of every
+process of the bake, over the 3N/4 lines between) against the writers' floor: per line, the library calls alone
+(pygltflib's JSON and file write, usd-core authoring and saving the line layer) on curves solved beforehand; the
+time to re-bake one changed line. The last line printed is a JSON object of the figures.
+Targets: CPU per line ≤ 3× the floor, --jobs 2 ≥ 1.85× --jobs 1, ≤ 500 MB, one changed line ≤ 1 s.
 """
 from __future__ import annotations
 
@@ -20,13 +23,24 @@ import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
-SENTENCES = ["Buenos días, señora López; ¿ya desayunó?", "No sé si mañana llueva, pero llevaré el paraguas.",
-             "El tren de Chihuahua sale a las diez y media.", "Dile a Enrique que el perro se comió la tortilla."]
+DIALOGUE = REPO / "templates" / "text" / "dialogue_es-MX.txt"
 
 
-def script(folder: Path, n: int, changed: bool = False) -> Path:
+def sentences() -> list[str]:
+    """The sample dialogue's sentences of 6–14 words, in order."""
+    import re
+
+    lines = [line for line in DIALOGUE.read_text(encoding="utf-8").splitlines() if line and not line.startswith("#")]
+    found = [s.replace('"', "") for line in lines for s in re.split(r"(?<=[.!?])\s+", line)]
+    return [s for s in found if 6 <= len(s.split()) <= 14]
+
+
+SENTENCES = sentences()
+
+
+def script(folder: Path, n: int, changed: bool = False, name: str = "script.yaml") -> Path:
     lines = [f'  - {{id: l{k:05d}, text: "{SENTENCES[k % len(SENTENCES)]}{" ¡Ya!" if changed and k == 0 else ""}"}}' for k in range(n)]
-    path = folder / "script.yaml"
+    path = folder / name
     path.write_text("schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\nlines:\n"
                     + "\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -59,19 +73,34 @@ def _memory_mb(pids: list[int]) -> tuple[float, float]:
     return pss / 1024, rss / 1024
 
 
+def _cpu_s(pid: int) -> float:
+    """utime + stime of one process, seconds (its children not included)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
 def run(path: Path, out: Path, jobs: int) -> dict:
     os.sync()  # the previous run's gigabyte of assets is flushed first, not while this one runs
     started = time.perf_counter()
     process = subprocess.Popen([sys.executable, "-m", "assetgen", "bake", str(path), "--out", str(out), "--jobs", str(jobs), "--json"],
                                stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     peaks = [0.0, 0.0]
+    cpu: dict[int, float] = {}  # each process's CPU when last seen: rusage misses workers that are not our children
     done = threading.Event()
 
-    def sample() -> None:  # the whole tree: rusage misses workers that are not our children
+    def sample() -> None:  # the whole tree
+        tick = 0
         while not done.is_set():
-            pss, rss = _memory_mb(_tree(process.pid))
-            peaks[:] = max(peaks[0], pss), max(peaks[1], rss)
-            done.wait(0.5)  # smaps_rollup walks page tables: sampled often it slows the bake it measures
+            tree = _tree(process.pid)
+            cpu.update({p: max(cpu.get(p, 0.0), _cpu_s(p)) for p in tree})
+            if tick % 5 == 0:  # smaps_rollup walks page tables: sampled often it slows the bake it measures
+                pss, rss = _memory_mb(tree)
+                peaks[:] = max(peaks[0], pss), max(peaks[1], rss)
+            tick += 1
+            done.wait(0.1)
 
     sampler = threading.Thread(target=sample, daemon=True)
     sampler.start()
@@ -81,19 +110,17 @@ def run(path: Path, out: Path, jobs: int) -> dict:
     sampler.join()
     if process.returncode != 0:
         raise SystemExit(f"bake failed with status {process.returncode}")
-    return {"seconds": elapsed, "peak_pss_mb": peaks[0], "peak_rss_mb": peaks[1], **json.loads(output)}
+    return {"seconds": elapsed, "cpu_s": sum(cpu.values()), "peak_pss_mb": peaks[0], "peak_rss_mb": peaks[1], **json.loads(output)}
 
 
-def io_floor_ms(folder: Path, count: int = 20) -> float:
-    """Median ms per line of the writers' library calls alone, for the benchmark's sentences."""
+def library_floor_ms(folder: Path, count: int = 12) -> float:
+    """Median ms per line of the writers' library calls alone (pygltflib, usd-core), on the benchmark's sentences
+    solved beforehand (``benchmarks/export.py``'s ``library_ms``: the same GLB + USDC, arrays converted first)."""
     import statistics
 
-    import orjson
+    from export import library_ms  # benchmarks/export.py, beside this script
 
-    from assetgen.atomic import write_bytes
-    from assetgen.formats.gltf import line as gltf_line
     from assetgen.formats.usd import head as usd_head
-    from assetgen.formats.usd import line as usd_line
     from assetgen.head.context import prepare_head
     from assetgen.line.curves import CurveOptions, line_curves
     from assetgen.line.export import solve_utterance_channels
@@ -108,15 +135,9 @@ def io_floor_ms(folder: Path, count: int = 20) -> float:
     for k in range(count):
         utterance = synthesize(SENTENCES[k % len(SENTENCES)], "rules", "es-MX", 1.0)
         targets, channels = solve_utterance_channels(utterance, PhonemeMap.load("es-MX"), context.basis, preset, "f")
-        trajectories = channels.trajectories
-        curves = line_curves(trajectories, context, targets, CurveOptions(), channels)
-        report = {"components": [{"knots": t.knots.tolist(), "coefficients": t.coefficients.tolist()} for t in trajectories]}
-        started = time.perf_counter()
-        gltf_line.write_line(curves.rig, curves, "f", folder / "floor.glb")
-        usd_line.write_line(head_layer, curves.rig, curves, folder / "floor.usdc", 60.0)
-        write_bytes(folder / "floor.report.json", orjson.dumps(report))
-        times.append(time.perf_counter() - started)
-    return 1000 * statistics.median(times[2:])
+        curves = line_curves(channels.trajectories, context, targets, CurveOptions(), channels)
+        times.append(library_ms(head_layer, curves, folder))
+    return statistics.median(times)
 
 
 def main() -> None:
@@ -129,25 +150,33 @@ def main() -> None:
         folder = Path(tmp)
         shutil.copy(REPO / "sample_heads" / "mara.glb", folder / "mara.glb")
         path = script(folder, args.lines)
+        quarter = script(folder, args.lines // 4, name="quarter.yaml")
         for jobs in [int(j) for j in args.jobs.split(",")]:
             r = run(path, folder / f"out{jobs}", jobs)
+            q = run(quarter, folder / f"quarter{jobs}", jobs)
+            marginal = 1000 * (r["cpu_s"] - q["cpu_s"]) / (args.lines - args.lines // 4)
             figures[f"jobs_{jobs}"] = {"lines_per_s": args.lines / r["seconds"], "real_time_factor": r["duration"] / r["seconds"],
-                                       "peak_pss_mb": r["peak_pss_mb"], "peak_rss_mb": r["peak_rss_mb"], "seconds": r["seconds"]}
+                                       "peak_pss_mb": r["peak_pss_mb"], "peak_rss_mb": r["peak_rss_mb"], "seconds": r["seconds"],
+                                       "cpu_ms_per_line": marginal}
             f = figures[f"jobs_{jobs}"]
             print(f"--jobs {jobs}: {f['lines_per_s']:.1f} lines/s, {f['real_time_factor']:.0f}x real time, peak memory {f['peak_pss_mb']:.0f} MB "
-                  f"(PSS, all processes; largest process RSS {f['peak_rss_mb']:.0f} MB), {f['seconds']:.1f} s", flush=True)
-        if "jobs_1" not in figures:
-            print(json.dumps(figures))
-            return
-        script(folder, args.lines, changed=True)
-        r = run(path, folder / "out2", 2)
-        figures["one_changed_line_s"] = r["seconds"]
-        print(f"re-bake with one changed line: {r['seconds']:.2f} s ({r['baked']} baked, {r['skipped']} unchanged)")
-        floor = io_floor_ms(folder)
-        per_line = 1000 * figures["jobs_1"]["seconds"] / args.lines
-        figures["io_floor_ms_per_line"], figures["total_over_floor"] = floor, per_line / floor
-        print(f"I/O floor {floor:.1f} ms per line (GLB + USD line layer + report); --jobs 1 takes {per_line:.1f} ms per line: "
-              f"total / floor {per_line / floor:.1f}")
+                  f"(PSS, all processes; largest process RSS {f['peak_rss_mb']:.0f} MB), {f['seconds']:.1f} s; "
+                  f"CPU {marginal:.1f} ms per line (marginal)", flush=True)
+        if "jobs_1" in figures and "jobs_2" in figures:
+            figures["jobs_2_speedup"] = figures["jobs_1"]["seconds"] / figures["jobs_2"]["seconds"]
+            print(f"--jobs 2 against --jobs 1: {figures['jobs_2_speedup']:.2f}x", flush=True)
+        floor = library_floor_ms(folder)
+        figures["writers_floor_ms_per_line"] = floor
+        for jobs in [int(j) for j in args.jobs.split(",")]:
+            f = figures[f"jobs_{jobs}"]
+            f["cpu_over_floor"] = f["cpu_ms_per_line"] / floor
+            print(f"--jobs {jobs}: CPU per line {f['cpu_ms_per_line']:.1f} ms = {f['cpu_over_floor']:.2f}x the writers' floor of "
+                  f"{floor:.1f} ms (pygltflib + usd-core alone, same GLB + USDC)", flush=True)
+        if "jobs_2" in figures:
+            script(folder, args.lines, changed=True)
+            r = run(path, folder / "out2", 2)
+            figures["one_changed_line_s"] = r["seconds"]
+            print(f"re-bake with one changed line: {r['seconds']:.2f} s ({r['baked']} baked, {r['skipped']} unchanged)")
     print(json.dumps(figures))
 
 
