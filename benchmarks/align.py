@@ -1,6 +1,14 @@
 """Forced-alignment accuracy and speed: recordings whose true phone timing is known, aligned to their lines.
 
-Run on demand:  python benchmarks/align.py [--quick] [--compare] [--long-minutes N]
+Run on demand:  python benchmarks/align.py [--quick] [--compare] [--long-minutes N] [--people]
+
+``--people`` scores multi-sentence takes with real pauses, ours beside aeneas-ng (sentence level; set it up
+with ``bash benchmarks/peers/aeneas_env.sh``): real English voices joined with pauses of 0.5-1.2 s
+(``human_takes.standard_set``, from ``../shared/testdata/human_voices_en``) and Spanish eSpeak takes of
+several sentences by other voices with noise-filled pauses between them. Printed per aligner: sentence-start
+errors (every sentence, and sentences 2..n: aeneas's fragments tile the take, so its first starts at 0),
+and for ours phone centres inside labelled pauses of 0.3 s or more and /p b m/ centre errors (a closure
+labelled across a following stop, bobby's "PT", is compared with our /p/ and that stop together).
 
 Recordings (made at run time in a temporary directory, never committed):
 - Spanish (es-MX): eSpeak NG lines spoken by other voice variants and rates than the aligner's own
@@ -42,6 +50,7 @@ from assetgen.sample.text import dialogue, sentences
 from assetgen.speech.align import DEFAULT, Settings, align_with
 from assetgen.speech.espeak import EspeakOptions
 from assetgen.speech.espeak import synthesize as espeak
+from assetgen.speech.markup import word_spans
 from assetgen.speech.model import Phone
 
 LEAD_S, TRAIL_S = 0.4, 0.6
@@ -304,12 +313,134 @@ ALTERNATIVES = {
 }
 
 
+# --- takes of several sentences with pauses: ours beside aeneas-ng -------------------------------------
+
+@dataclass(frozen=True)
+class Spoken:
+    name: str
+    text: str
+    language: str
+    wav: bytes
+    phones: tuple[Phone, ...]
+    sentence_starts: tuple[float, ...]
+    pauses: tuple[tuple[float, float], ...]
+
+
+def spanish_paused(count: int, seed: int = 3) -> list[Spoken]:
+    """Spanish takes of 3-5 sentences, each sentence by another eSpeak voice than the aligner's, joined with
+    pauses of 0.5-1.2 s of the take's noise floor."""
+    rng = np.random.default_rng(seed)
+    bank = list(sentences())
+    out = []
+    for k in range(count):
+        n = 3 + k % 3
+        texts = [bank[(k * 5 + j) % len(bank)] for j in range(n)]
+        voice, rate = VARIANTS[k % len(VARIANTS)]
+        pieces, phones, starts, gaps, t, sr = [], [], [], [], LEAD_S, 16000
+        for j, text in enumerate(texts):
+            spoken = espeak(text, EspeakOptions(voice=voice, rate=rate))
+            x, sr = soundfile.read(io.BytesIO(spoken.audio), dtype="float64")
+            if not pieces:
+                pieces.append(np.zeros(int(round(LEAD_S * sr))))
+            speech = [p for p in spoken.phones if p.ipa]
+            x = x[:int(speech[-1].end * sr) + int(0.02 * sr)]
+            t = sum(len(piece) for piece in pieces) / sr
+            starts.append(t + speech[0].start)
+            offset = sum(len(word_spans(earlier)) for earlier in texts[:j])
+            phones += [replace(p, start=p.start + t, end=p.end + t, word_index=p.word_index + offset) for p in speech]
+            pieces.append(x)
+            gaps.append(phones[-1].end)
+            if j + 1 < n:
+                pieces.append(np.zeros(int(float(rng.uniform(0.5, 1.2)) * sr)))
+        pieces.append(np.zeros(int(TRAIL_S * sr)))
+        samples = np.concatenate(pieces)
+        samples += np.random.default_rng(k).normal(0.0, 0.002, len(samples))
+        text = " ".join(texts)  # its sentences as the aligner counts them (a bank line may hold two)
+        out.append(Spoken(f"es {voice}", text, "es-MX", _wav_bytes(samples, sr), tuple(phones),
+                          tuple(_first_phone_starts(tuple(phones), text)), tuple(zip(gaps[:-1], starts[1:]))))
+    return out
+
+
+def _first_phone_starts(phones: tuple[Phone, ...], text: str) -> list[float]:
+    from assetgen.speech.sentences import sentence_words
+
+    return [min(p.start for p in phones if p.ipa and p.word_index == first) for first, _ in sentence_words(text)]
+
+
+def _lip_errors(truth: tuple[Phone, ...], aligned: tuple[Phone, ...]) -> list[float]:
+    """Centre errors (ms) of the /p b m/ in order; a truth closure that spans a following stop of ours is
+    compared with our bilabial and that stop together."""
+    ours = [k for k, p in enumerate(aligned) if p.ipa in ("p", "b", "m")]
+    theirs = [p for p in truth if p.ipa in ("p", "b", "m")]
+    if len(ours) != len(theirs):
+        return []
+    out = []
+    for k, t in zip(ours, theirs):
+        start, end = aligned[k].start, aligned[k].end
+        after = aligned[k + 1] if k + 1 < len(aligned) else None
+        if after is not None and after.ipa in ("t", "d", "k", "g") and abs(t.end - after.end) < abs(t.end - end):
+            end = after.end
+        out.append(((start + end) - (t.start + t.end)) / 2 * 1000)
+    return out
+
+
+def people(settings: Settings) -> None:
+    import human_takes
+    import peers
+
+    takes: list[Spoken] = []
+    if human_takes.available():
+        takes += [Spoken("en people", t.text, "en-US", t.wav, t.phones, t.sentence_starts, t.pauses)
+                  for t in human_takes.standard_set()]
+    else:
+        print(f"people: {human_takes.TAKES_DIR} is absent; scoring the Spanish takes only")
+    takes += spanish_paused(8)
+    rows: dict[str, dict[str, list]] = {}
+    for take in takes:
+        group = take.name.split(" ")[0] + (" people" if "people" in take.name else " eSpeak, paused")
+        started = time.perf_counter()
+        aligned = align_with(take.text, take.wav, take.language, take.name, settings)
+        elapsed = time.perf_counter() - started
+        phones = aligned.utterance.phones
+        ours = rows.setdefault(f"ours     {group}", {"starts": [], "later": [], "inside": [], "lips": [], "s": 0.0, "t": 0.0})
+        errors = [(got - true) * 1000 for got, true in zip(_first_phone_starts(phones, take.text), take.sentence_starts)]
+        ours["starts"] += errors
+        ours["later"] += errors[1:]
+        ours["inside"].append(sum(1 for p in phones if p.ipa for a, b in take.pauses
+                                  if b - a >= 0.3 and a < (p.start + p.end) / 2 < b))
+        ours["lips"] += _lip_errors(take.phones, phones)
+        ours["s"] += elapsed
+        from assetgen.speech.sentences import sentence_text, sentence_words
+
+        texts = [sentence_text(take.text, first, last) for first, last in sentence_words(take.text)]
+        spans = peers.aeneas_sentences(take.wav, texts, take.language)
+        if spans is not None:
+            theirs = rows.setdefault(f"aeneas   {group}", {"starts": [], "later": [], "inside": [], "lips": [], "s": 0.0})
+            errors = [(begin - true) * 1000 for (begin, _), true in zip(spans, take.sentence_starts)]
+            theirs["starts"] += errors
+            theirs["later"] += errors[1:]
+            theirs["s"] += peers.last_seconds or 0.0
+    print(f"{'aligner / takes':<32} {'starts med':>10} {'max':>6} {'2..n med':>9} {'max':>6} {'in pauses':>10} "
+          f"{'lips med':>9} {'p90':>6} {'max':>6}")
+    for name, r in rows.items():
+        starts, later = np.abs(r["starts"]), np.abs(r["later"])
+        lips = np.abs(r["lips"]) if r["lips"] else None
+        lip_text = f"{np.median(lips):>9.0f} {np.percentile(lips, 90):>6.0f} {lips.max():>6.0f}" if lips is not None else f"{'-':>9} {'-':>6} {'-':>6}"
+        inside = f"{sum(r['inside']):>10d}" if r["inside"] else f"{'-':>10}"
+        print(f"{name:<32} {np.median(starts):>10.0f} {starts.max():>6.0f} {np.median(later):>9.0f} {later.max():>6.0f} "
+              f"{inside} {lip_text}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer lines, a 1-minute long input")
     parser.add_argument("--compare", action="store_true", help="also score the alternative settings")
     parser.add_argument("--long-minutes", type=float, default=None, help="length of the long input (default 10, quick 1)")
+    parser.add_argument("--people", action="store_true", help="only the takes of several sentences with pauses, beside aeneas-ng")
     args = parser.parse_args()
+    if args.people:
+        people(DEFAULT)
+        return
     if shutil.which("sox") is None:
         raise SystemExit("sox is needed for the Spanish conditions (sudo apt-get install sox libsox-fmt-all)")
     bank = list(sentences())
