@@ -3,9 +3,13 @@
 USD line layer authored and saved by usd-core alone (weights already converted), and the GLB's JSON
 encoding and file write (a line's GLB reuses the head part pygltflib serialised once per head).
 
-Run on demand:  python benchmarks/export.py
+Also the 10-minute monologue (270 sentences of the sample dialogue, ``assetgen export`` to GLB + USDC in a
+process of its own): its seconds and peak memory (the process's largest resident set), beside the same
+export's writers alone (the library calls on its curves, as above) for scale.
+
+Run on demand:  python benchmarks/export.py [--skip-monologue]
 The last line printed is a JSON object of the figures. Targets: 3-s line ≤ 20 ms; big head layer ≤ 300 ms,
-≤ 20 ms per further line.
+≤ 20 ms per further line; the monologue ≤ 6 s and ≤ 0.5 GB.
 """
 from __future__ import annotations
 
@@ -89,6 +93,23 @@ def library_ms(head_layer: Path, curves, out: Path, fps: float = 60.0) -> float:
     return timed(usd) + timed(glb)
 
 
+def monologue(out: Path) -> dict:
+    """The 10-minute monologue exported by the CLI in a child process: wall seconds and peak RSS (MB)."""
+    import resource
+    import subprocess
+    import time
+
+    from assetgen.sample.text import dialogue
+
+    before = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    started = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "assetgen", "export", dialogue(270, 0), "--head", str(REPO / "sample_heads" / "mara.glb"),
+                    "--out", str(out / "monologue"), "--id", "monologue", "--formats", "glb,usdc"], check=True, capture_output=True)
+    seconds = time.perf_counter() - started
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss  # the largest of the children so far: this one
+    return {"seconds": seconds, "peak_rss_mb": max(peak, before) / 1024}
+
+
 def main() -> None:
     figures = {}
     sample = read_head(REPO / "sample_heads" / "mara.glb")
@@ -118,6 +139,10 @@ def main() -> None:
                   f"(USD line layer alone {f['usd_line_layer_ms']:.1f} ms); the library calls alone {f['library_calls_ms']:.1f} ms "
                   f"({100 * f['library_calls_ms'] / f['line_glb_usdc_ms']:.0f}%)",
                   flush=True)
+        if "--skip-monologue" not in sys.argv:
+            figures["monologue_10min"] = m = monologue(out)
+            print(f"10-min monologue, GLB + USDC: {m['seconds']:.2f} s, peak {m['peak_rss_mb']:.0f} MB "
+                  f"(targets 6 s, 500 MB: {m['seconds'] / 6:.2f}x and {m['peak_rss_mb'] / 500:.2f}x)", flush=True)
     print(json.dumps(figures))
 
 
