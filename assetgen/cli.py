@@ -174,6 +174,20 @@ def _lod_ratios(text: str | None) -> tuple[float, ...]:
         raise LodError(f"--lods {text}: give vertex fractions separated by commas, e.g. --lods 1.0,0.5,0.25") from None
 
 
+def _gestures(text: str | None):
+    """``--gestures`` (the defaults) or ``--gestures '{"gaze": true, "seed": 3}'``."""
+    from .errors import ExportError
+    from .gestures.options import gesture_options
+
+    if text is None:
+        return None
+    try:
+        value = True if text == "" else json.loads(text)
+    except json.JSONDecodeError as error:
+        raise ExportError(f"--gestures {text}: not JSON ({error.msg}); give --gestures alone, or e.g. --gestures '{{\"gaze\": true}}'") from None
+    return gesture_options(value, "--gestures")
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from .line.export import export_line
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
@@ -181,7 +195,8 @@ def cmd_export(args: argparse.Namespace) -> int:
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
                             mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh,
                             pins=load_pins(args.pins) if args.pins else (), edits=str(args.edits) if args.edits else None,
-                            intensity=args.intensity, lag_ms=args.lag_ms, seal=not args.no_seal)
+                            intensity=args.intensity, lag_ms=args.lag_ms, seal=not args.no_seal,
+                            gestures=_gestures(args.gestures))
     from .speech.recorded import given_utterance
 
     utterance = given_utterance(args.text, args.audio, args.timing, args.lang)  # None: synthesized from the text
@@ -196,6 +211,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     print(_solve_summary(report))
     for line in _directions_summary(report):
         print(line)
+    if report.get("gestures"):
+        kinds = [g["kind"] for g in report["gestures"]["gestures"]]
+        counts = ", ".join(f"{kinds.count(k)} {label}" for k, label in (("blink", "blinks"), ("brow", "brow raises"),
+                                                                         ("nod", "nods"), ("gaze", "saccades")) if kinds.count(k))
+        turned = report["gestures"]["head"]
+        print(f"gestures: {counts or 'none'}" + (f"; the head turns at {turned}" if turned else ""))
     return 0
 
 
@@ -373,6 +394,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--intensity", type=float, default=LINE.intensity, help="each target's distance from rest × this, 0–2 (default 1)")
     p.add_argument("--lag-ms", type=float, default=LINE.lag_ms, help="the animation leads the audio by this many ms (default 0)")
     p.add_argument("--no-seal", action="store_true", help="do not hold every /p b m/ closed (the style's seal_gap_mm)")
+    p.add_argument("--gestures", nargs="?", const="", metavar="JSON",
+                   help="blinks, brows, head nods and sway under the speech; optionally {blink_rate, brows, head, gaze, seed} as JSON")
     p.set_defaults(run=cmd_export)
     p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
     p.add_argument("files", type=Path, nargs="+")

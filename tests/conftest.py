@@ -85,3 +85,15 @@ def script_folder(tmp_path: Path, script: str, heads: dict[str, Path] | None = N
     path = folder / "scene.yaml"
     path.write_text(script, encoding="utf-8")
     return path
+
+
+def sample_visemes_only(path: Path) -> Path:
+    """The committed sample head with its 15 viseme shapes only (no lids, brows, smile or eyes), written to ``path``:
+    for the levels-of-detail acceptance, which is the mouth's (the expression shapes spread the detail budget: see
+    the README's levels of detail)."""
+    import dataclasses
+
+    from assetgen.formats import read_head, write_head
+
+    head = read_head(REPO / "sample_heads" / "mara.glb")
+    return write_head(dataclasses.replace(head, shapes=tuple(s for s in head.shapes if s.name in SAMPLE_SHAPES)), path)

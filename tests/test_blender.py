@@ -42,7 +42,7 @@ def test_blender_plays_the_spec_values(tmp_path, basis, interpolation):
     t, a, v, b, kind = read_weights(tmp_path / "line.glb")
     probe = np.linspace(0.0, report["duration"], 500)
     ((names, played),) = blender_plays(tmp_path / "line.glb", probe).values()
-    assert names == report["channels"]
+    assert names[:len(report["channels"])] == report["channels"]  # the visemes' shapes first, the expressions after
     if kind == "CUBICSPLINE":
         spec = spec_cubic(t, v, a, b, probe)
     else:

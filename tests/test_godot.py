@@ -58,7 +58,7 @@ def test_godot_plays_a_linear_line_exactly_and_drops_cubic_weights(tmp_path):
     assert played["animations"] == ["line"]
     (mesh,) = played["meshes"].values()
     t, _, values, _, kind = read_weights(tmp_path / "linear" / "line.glb")
-    assert kind == "LINEAR" and mesh["names"] == report["channels"]
+    assert kind == "LINEAR" and mesh["names"][:len(report["channels"])] == report["channels"]
     expected = np.stack([np.interp(times, t, values[:, c]) for c in range(values.shape[1])], axis=1)
     assert np.abs(np.array(mesh["values"]) - expected).max() <= 1e-6
     assert expected.max() > 0.5

@@ -143,9 +143,13 @@ def test_visemes_basis_weights(tmp_path, sample, interpolation):
     sampler = doc.gltf.animations[0].samplers[0]
     assert sampler.interpolation == {"linear": "LINEAR", "cubic": "CUBICSPLINE"}[interpolation]
     times = doc.accessor(sampler.input)[:, 0]
-    keys = doc.accessor(sampler.output)[:, 0].reshape(len(times), -1, len(report["channels"]))  # (T, 1 or 3, C)
+    targets = doc.gltf.meshes[0].extras["targetNames"]
+    keys = doc.accessor(sampler.output)[:, 0].reshape(len(times), -1, len(targets))  # (T, 1 or 3, every target)
+    # the channels are the visemes' shapes, first in the mesh; its expression shapes stay at 0
+    assert targets[:len(report["channels"])] == report["channels"]
+    assert not keys[:, :, len(report["channels"]):].any()
+    keys = keys[:, :, :len(report["channels"])]
     w = keys[:, 0] if interpolation == "linear" else keys[:, 1]
-    assert report["channels"] == doc.gltf.meshes[0].extras["targetNames"]
     assert w.min() >= 0 and w.max() <= 1
     if interpolation == "cubic":  # the fitted Hermite pieces stay in [0, 1] between keys too (spec formula)
         s = np.linspace(0, 1, 9)[:, None, None]
@@ -155,7 +159,7 @@ def test_visemes_basis_weights(tmp_path, sample, interpolation):
         assert between.min() >= -1e-6 and between.max() <= 1 + 1e-6
     rig = read_head(tmp_path / "mama.glb")
     n = len(rig.points)
-    meshes = rig.points + np.tensordot(w, np.stack([sh.dense(n) for sh in rig.shapes]), axes=(1, 0))
+    meshes = rig.points + np.tensordot(w, np.stack([rig.shape(c).dense(n) for c in report["channels"]]), axes=(1, 0))
     deviation = np.linalg.norm(meshes - exact_mesh(report, basis, times), axis=2).max()
     assert deviation <= report["max_deviation_m"] + 1e-6
     # at the slow, emphatic A targets are met: the weights there are the artist's A, one-hot
@@ -218,7 +222,7 @@ def test_threejs_plays_the_exported_line(tmp_path, basis):
     times = doc.accessor(sampler.input)[:, 0]
     probe_times = np.linspace(0.1, report["duration"] - 0.1, 5)
     played = probe(tmp_path / "hola.glb", *probe_times)
-    assert list(played["morphTargetDictionary"]) == report["channels"]
+    assert list(played["morphTargetDictionary"])[:len(report["channels"])] == report["channels"]
     assert played["clips"][0]["duration"] == pytest.approx(report["duration"], abs=1e-4)
     # both bases are CUBICSPLINE by default (visemes: fitted PCHIP keys; pcs: exact keys); the spec's Hermite
     keys = doc.accessor(sampler.output)[:, 0].reshape(len(times), 3, -1)

@@ -3,7 +3,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import REPO, SAMPLE_SHAPES, tiny_head
+from conftest import REPO, SAMPLE_SHAPES, sample_visemes_only, tiny_head
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -24,8 +24,9 @@ from assetgen.sample.head import EYE, EYELID, SKIN, sample_head_parts
 
 
 @pytest.fixture(scope="module")
-def sample() -> HeadRig:
-    return read_head(REPO / "sample_heads" / "mara.glb")
+def sample(tmp_path_factory) -> HeadRig:
+    """The sample head's mouth: its 15 visemes (``conftest.sample_visemes_only``)."""
+    return read_head(sample_visemes_only(tmp_path_factory.mktemp("head") / "mara.glb"))
 
 
 @pytest.fixture(scope="module")

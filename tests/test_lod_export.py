@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import pytest
-from conftest import REPO
+from conftest import sample_visemes_only
 from pxr import Usd, UsdGeom, UsdSkel
 from validators import assert_valid_gltf, usd_errors
 
@@ -12,14 +12,19 @@ from assetgen.formats.gltf.read import Document
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
 
-HEAD = REPO / "sample_heads" / "mara.glb"
 RATIOS = (1.0, 0.5, 0.25)
 
 
 @pytest.fixture(scope="module")
-def lod_line(tmp_path_factory):
+def head_file(tmp_path_factory):
+    """The sample head's 15 visemes (``conftest.sample_visemes_only``): the levels' acceptance is the mouth's."""
+    return sample_visemes_only(tmp_path_factory.mktemp("head") / "mara.glb")
+
+
+@pytest.fixture(scope="module")
+def lod_line(tmp_path_factory, head_file):
     out = tmp_path_factory.mktemp("lods")
-    report = export_line("Hola, ¿cómo estás?", HEAD, out, "hola", ExportOptions(formats=("glb", "usdc"), lods=RATIOS))
+    report = export_line("Hola, ¿cómo estás?", head_file, out, "hola", ExportOptions(formats=("glb", "usdc"), lods=RATIOS))
     return out, report
 
 
@@ -77,12 +82,12 @@ def test_report_names_each_levels_cost_and_error(lod_line):
 
 
 @pytest.mark.slow
-def test_threejs_plays_the_full_head_of_a_lod_file(lod_line, tmp_path):
+def test_threejs_plays_the_full_head_of_a_lod_file(lod_line, head_file, tmp_path):
     """A viewer without MSFT_lod shows node 0, the full head, driven as in a file without levels."""
     from test_validate import probe
 
     out, report = lod_line
-    plain = export_line("Hola, ¿cómo estás?", HEAD, tmp_path, "hola", ExportOptions(formats=("glb",)))
+    plain = export_line("Hola, ¿cómo estás?", head_file, tmp_path, "hola", ExportOptions(formats=("glb",)))
     times = np.linspace(0.1, report["duration"] - 0.1, 5)
     with_lods, without = probe(out / "hola.glb", *times), probe(tmp_path / "hola.glb", *times)
     assert with_lods["morphTargetDictionary"] == without["morphTargetDictionary"]

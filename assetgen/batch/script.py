@@ -16,7 +16,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import __version__
-from ..errors import BatchError, SchemaError
+from ..errors import BatchError, ExportError, SchemaError
+from ..gestures.options import gesture_options
 from ..head.context import HeadSpec
 from ..line.options import ExportOptions
 from ..lod.options import ratios_problem
@@ -222,6 +223,12 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
         if isinstance(pins, str):
             pins = _inside(Path(pins), root, "pins", f"{pointer}/pins", script, options.allow_outside)
         edits = _inside(Path(line["edits"]), root, "edits", f"{pointer}/edits", script, options.allow_outside) if "edits" in line else None
+        gestures = line.get("gestures", defaults.get("gestures"))
+        if gestures not in (None, False):  # only where asked: a line without gestures keeps its settings and hash
+            try:
+                settings["gestures"] = gesture_options(gestures, f"{pointer if 'gestures' in line else '/defaults'}/gestures").to_dict()
+            except ExportError as error:
+                raise SchemaError(f"{script}: {error}") from None
         jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,
                             pins_where=f"{script}: {pointer}/pins"))
     return jobs, heads

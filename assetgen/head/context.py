@@ -15,7 +15,9 @@ from ..formats.usd import avatar as usd_avatar
 from ..line.curves import VisemeFit, build_pcs_rig, recipe_shapes
 from .basis import BasisOptions, compute_basis
 from .binding import require_complete, resolve_binding
+from .expressions import BoundExpressions, resolve_expressions
 from .lips import LipPairs, find_lips
+from .pivot import HeadPivot, find_pivot
 
 
 @dataclass(frozen=True)
@@ -40,6 +42,16 @@ class HeadContext:
     def viseme_fit(self) -> VisemeFit:
         """What turns solved viseme channels into this head's shape weights, built once."""
         return VisemeFit.build(self.head, self.basis, self.bound)
+
+    @cached_property
+    def expressions(self) -> BoundExpressions:
+        """The head's non-verbal channels (``head.expressions``), bound once."""
+        return resolve_expressions(self.head)
+
+    @cached_property
+    def pivot(self) -> HeadPivot:
+        """Where the head turns on its neck (``head.pivot``), found once."""
+        return find_pivot(self.head, self.expressions)
 
     @property
     def lips(self) -> LipPairs:

@@ -150,6 +150,16 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     curves = line_curves(trajectories, context, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
     if options.interpolation == "linear":
         curves = resampled(curves, options.fps)
+    written, gestures = curves, None
+    if options.gestures is not None:  # a layer after the solve: the lip channels' columns stay as they are
+        from ..gestures.bake import line_gestures
+        from ..gestures.layer import with_gestures
+
+        usd_avatar = bool(set(USD_LINE_FORMATS) & set(options.formats)) and context.usd_avatar(options.basis, options.lods)[0] is not None
+        gestures = line_gestures(options.gestures, context, utterance, rate, curves, line_id, options.basis, usd_avatar)
+        written = with_gestures(curves, gestures.layer)
+        warnings += gestures.warnings
+    turn = gestures.turn if gestures else None
 
     outputs: dict[str, Path] = {}
     audio = wav = None
@@ -169,8 +179,9 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     levels = tuple(level.head for level in lods) or (curves.rig,)  # level 0 first: the full rig unless the ratios skip it
     for fmt in GLTF_LINE_FORMATS:
         if fmt in options.formats:
-            outputs[fmt] = gltf_line.write_line(levels[0], curves, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
-                                                  audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None)
+            outputs[fmt] = gltf_line.write_line(levels[0], written, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
+                                                  audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None,
+                                                  head_turn=turn)
     usd_formats = [f for f in USD_LINE_FORMATS if f in options.formats]
     avatar = None
     if usd_formats:
@@ -185,8 +196,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
             head_layer = usd_head.write(levels[0], out_dir / f"{line_id}.head.usdc", lods=levels[1:])
             outputs["head"] = head_layer
         for fmt in usd_formats:
-            outputs[fmt] = usd_line.write_line(head_layer, curves.rig, curves, out_dir / f"{line_id}.{fmt}", options.fps, audio,
-                                                 avatar)
+            outputs[fmt] = usd_line.write_line(head_layer, curves.rig, written, out_dir / f"{line_id}.{fmt}", options.fps, audio,
+                                                 avatar, head_turn=turn)
     if audio:
         outputs["wav"] = audio
     if mp3:
@@ -205,7 +216,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         outputs={fmt: ReportOutput.of(path) for fmt, path in outputs.items()},
         directions=tuple(direction_report(directions, channels.directions if channels else (), utterance, options.lag_ms,
                                           channels.relaxed_spans if channels else ()) + edits_entries),
-        intensity=options.intensity, lag_ms=options.lag_ms)
+        intensity=options.intensity, lag_ms=options.lag_ms, gestures=gestures.report if gestures else None)
     report.write(out_dir / f"{line_id}.report.json")
     return report.to_dict()
 

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 from ..errors import ExportError
 from ..formats import LINE_FORMATS
+from ..gestures.options import GestureOptions
 from ..lod.options import ratios_problem
 from ..trajectory.solve import SOLVERS
 
@@ -38,6 +39,7 @@ class ExportOptions:
     intensity: float = 1.0  # each target's distance from rest × this, 0–2
     lag_ms: float = 0.0  # the animation leads the audio by this (negative: lags it)
     seal: bool = True  # every /p b m/ closes the lips (the style's seal_gap_mm)
+    gestures: GestureOptions | None = None  # blinks, brows, head and gaze under the speech; None: none (the mouth only)
 
 
 

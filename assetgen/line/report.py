@@ -318,6 +318,10 @@ class LineReport:
         Every direction applied (emphasis, pins, edits, seals, intensity, lag): what it asked, whether it held.
     intensity, lag_ms : float
         The line's dials: each target's distance from rest × intensity; the animation leads the audio by lag_ms.
+    gestures : dict or None
+        A line with gestures (``export --gestures``): ``options``, the ``shapes`` they drive, the ``head`` node or
+        joint turned (or null) and its ``pivot``, and every gesture (``kind``, ``time``, ``amount``, ...); the key
+        is absent without gestures, so such a report is byte for byte what it was.
     """
 
     PHONES_CLOCK: ClassVar[str] = "animation"
@@ -348,6 +352,7 @@ class LineReport:
     directions: tuple[dict, ...] = ()
     intensity: float = 1.0
     lag_ms: float = 0.0
+    gestures: dict | None = None
 
     def __post_init__(self) -> None:
         for name in ("phones", "solve", "components", "warnings", "channels", "lods", "directions"):
@@ -390,6 +395,7 @@ class LineReport:
             "directions": list(self.directions),
             "intensity": self.intensity,
             "lag_ms": self.lag_ms,
+            **({} if self.gestures is None else {"gestures": self.gestures}),
         }
 
     def to_json(self) -> bytes:
@@ -436,7 +442,7 @@ class LineReport:
             mesh=d["mesh"], basis=d["basis"], style=d["style"], rate=d["rate"], fps=d["fps"], channels=d["channels"],
             lods=d["lods"], max_deviation_m=d["max_deviation_m"], fit_deviation_m=d["fit_deviation_m"],
             weights_clipped=d["weights_clipped"], outputs={fmt: ReportOutput(**o) for fmt, o in d["outputs"].items()},
-            directions=tuple(d["directions"]), intensity=d["intensity"], lag_ms=d["lag_ms"]))
+            directions=tuple(d["directions"]), intensity=d["intensity"], lag_ms=d["lag_ms"], gestures=d.get("gestures")))
 
     @classmethod
     def from_json(cls, data: bytes | str, source: Path | str = "report") -> LineReport:

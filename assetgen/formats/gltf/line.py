@@ -19,7 +19,7 @@ from .head import head_part
 
 
 def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None,
-               lods: tuple[HeadRig, ...] = (), head_buffer: Path | None = None) -> Path:
+               lods: tuple[HeadRig, ...] = (), head_buffer: Path | None = None, head_turn=None) -> Path:
     """The head with one animation of morph weights, as .glb or .gltf + .bin, atomically.
 
     A glTF avatar (``head.source``) passes through whole (``gltf_avatar``): the animation drives every node
@@ -32,12 +32,16 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     levels of ``head`` (see ``head_document``). ``head_buffer`` (a .gltf only): the head's binary part goes to
     that shared file (written when it differs) and the line's own ``.bin`` holds just its animation, so the
     lines of a dialogue do not each carry a copy of the head.
+
+    ``head_turn`` (``gestures.layer.HeadTurn``): the head's rotation as LINEAR node rotation keys at the curves' key
+    times (``head_turn_channels``); None writes the weights alone, byte for byte as without it.
     """
     doc, extra_buffers, nodes = None, [], []
     if not lods and gltf_avatar.is_avatar(head.source):
         doc, blob, extra_buffers = gltf_avatar.avatar_document(head.source)
         nodes = gltf_avatar.animated_nodes(doc, curves.channels)
-    if not nodes:
+    own = not nodes
+    if own:
         head_json, head_blob = head_part((head, *lods))
         doc = {**head_json, "accessors": list(head_json["accessors"]), "bufferViews": list(head_json["bufferViews"]),
                "scenes": [dict(scene) for scene in head_json["scenes"]]}
@@ -48,7 +52,7 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     doc.setdefault("bufferViews", [])
     container.pad(blob, 16)
     head_size, head_views = len(blob), len(doc["bufferViews"])
-    _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path)
+    _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path, head_turn, own)
     container.pad(blob)
     problems = animation_problems(doc)
     if problems:  # never written: an engine would refuse it, or play it wrong
@@ -178,13 +182,68 @@ def animation_problems(doc: dict) -> list[str]:
     return problems
 
 
+def head_turn_channels(doc: dict, nodes: list[tuple[int, list[str]]], turn, times: np.ndarray,
+                       own: bool) -> list[tuple[int, str, np.ndarray]]:
+    """(node, "rotation" or "translation", (T, 4) or (T, 3) values) that turn the head by ``turn`` at ``times``.
+
+    The node: the joint ``turn.joint`` finds among the nodes' names (the head, else the neck: it turns about its own
+    origin, so its translation stays); else the root of the first animated mesh's node tree, about ``turn.pivot``
+    (its translation then moves too: c + R(t₀ − c)); a document of our own turns each level's node so. The rotation is
+    the head frame's, expressed in the node's parent frame, and applied before the node's own rest rotation. [] when
+    the node cannot be turned by TRS keys (a ``matrix`` node, a parent frame that is not a rotation) or the mesh is
+    skinned without a named joint (glTF ignores a skinned mesh's node transform)."""
+    from ...gestures.layer import quaternions
+    from ...head.pivot import local_matrix, node_world_matrices
+
+    all_nodes = doc.get("nodes", [])
+    if own:
+        targets = [index for index, _ in nodes]
+        pivot = turn.pivot
+    else:
+        found = turn.joint([str(n.get("name", "")) for n in all_nodes])
+        if found:
+            targets = [found[1]]
+            pivot = None
+        else:
+            parent = {child: i for i, node in enumerate(all_nodes) for child in node.get("children", [])}
+            root = nodes[0][0] if nodes else None
+            if root is None or "skin" in all_nodes[root]:
+                return []
+            while root in parent:
+                root = parent[root]
+            targets, pivot = [root], turn.pivot
+    world = node_world_matrices(all_nodes)
+    parent_of = {child: i for i, node in enumerate(all_nodes) for child in node.get("children", [])}
+    rotations = turn.matrices(times)  # (T, 3, 3) in the head's frame: the world's, for a head read through its nodes
+    out = []
+    for node in targets:
+        if "matrix" in all_nodes[node]:
+            return []
+        above = world[parent_of[node]] if node in parent_of else np.eye(4)
+        linear = above[:3, :3]
+        scale = np.cbrt(abs(np.linalg.det(linear)))
+        frame = linear / scale if scale > 0 else linear
+        if not np.allclose(frame @ frame.T, np.eye(3), atol=1e-6):
+            return []
+        local = np.einsum("ji,tjk,kl->til", frame, rotations, frame)  # frame⁻¹ R frame: R in the parent's axes
+        rest = local_matrix(all_nodes[node])
+        rest_rotation = rest[:3, :3] / np.linalg.norm(rest[:3, :3], axis=0)
+        out.append((node, "rotation", quaternions(local @ rest_rotation)))
+        if pivot is not None:
+            centre = (np.linalg.inv(above) @ np.append(pivot, 1.0))[:3]  # the pivot in the parent's frame
+            t0 = rest[:3, 3]
+            out.append((node, "translation", centre + np.einsum("tij,j->ti", local, t0 - centre)))
+    return out
+
+
 def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation: str, audio: dict | None,
-                   nodes: list[tuple[int, list[str]]], path: Path) -> None:
-    def accessor(values: np.ndarray, bounds: bool = False) -> int:
+                   nodes: list[tuple[int, list[str]]], path: Path, head_turn=None, own: bool = True) -> None:
+    def accessor(values: np.ndarray, bounds: bool = False, kind: str = "SCALAR") -> int:
         container.pad(blob)
         doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
         blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
-        entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": len(values), "type": "SCALAR"}
+        count = len(values) if kind == "SCALAR" else len(values) // {"VEC3": 3, "VEC4": 4}[kind]
+        entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": count, "type": kind}
         if bounds:
             entry.update(min=[float(values.min())], max=[float(values.max())])
         doc["accessors"].append(entry)
@@ -213,6 +272,11 @@ def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation:
             animation_samplers.append({"input": times, "output": accessor(output.ravel()),
                                        "interpolation": "CUBICSPLINE" if exact else "LINEAR"})
         channels.append({"sampler": samplers[key], "target": {"node": node, "path": "weights"}})
+    if head_turn is not None:
+        for node, kind, values in head_turn_channels(doc, nodes, head_turn, curves.times, own):
+            animation_samplers.append({"input": times, "output": accessor(values.astype(np.float32).ravel(), kind="VEC4" if kind == "rotation" else "VEC3"),
+                                       "interpolation": "LINEAR"})
+            channels.append({"sampler": len(animation_samplers) - 1, "target": {"node": node, "path": kind}})
     animation = {"name": name, "samplers": animation_samplers, "channels": channels}
     used = list(doc.get("extensionsUsed", []))
     extensions = dict(doc.get("extensions", {}))

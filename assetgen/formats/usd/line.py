@@ -19,7 +19,7 @@ from .layer import bind_animation, crate_upgrade_quiet, relative, spatial_audio
 
 
 def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, audio: Path | None = None,
-               avatar: AvatarRig | None = None) -> Path:
+               avatar: AvatarRig | None = None, head_turn=None) -> Path:
     """A line's layer: references the head layer and adds a SkelAnimation (blendShapeWeights time
     samples at ``fps``) bound as skel:animationSource, plus a UsdMedia.SpatialAudio for ``audio``.
 
@@ -27,6 +27,10 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
     binds the animation to each of its skeletons that carry the shapes. ``.usdz`` packs the line layer, the
     head layer (or asset, with what it references) and the audio into one package. The layer's
     ``customLayerData`` names its animation and the skeletons it drives, for ``write_dialogue``.
+
+    ``head_turn`` (``gestures.layer.HeadTurn``, on the line's own head layer only): the head's rotation about its
+    pivot c as the skeleton's one joint's transform at every frame: rotation R(t), translation c − R(t)c (the joint
+    binds every point rigidly with an identity bind transform, so the mesh turns about c).
     """
     from pxr import UsdUtils
 
@@ -57,6 +61,8 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
             attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
             for frame, row in enumerate(weights):
                 layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
+            if head_turn is not None and avatar is None:
+                _joint_turn(layer, anim, head_turn, times)
             if audio is not None:
                 spatial_audio(Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio"), relative(audio, path), 0, frames)
         problems = line_problems(layer, weights)
@@ -74,6 +80,26 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
         finally:
             layer_path.unlink(missing_ok=True)
     return path
+
+
+def _joint_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, turn, times: np.ndarray) -> None:
+    """The head layer's joint ("root") turned by ``turn`` at every frame's time: UsdSkel's joint transforms."""
+    from pxr import Gf
+
+    from ...gestures.layer import quaternions
+    from .layer import uniform
+
+    rotations = turn.matrices(times)
+    q = quaternions(rotations)  # x, y, z, w
+    translations = turn.pivot - np.einsum("tij,j->ti", rotations, turn.pivot)
+    uniform(anim, "joints", Sdf.ValueTypeNames.TokenArray, ["root"])
+    Sdf.AttributeSpec(anim, "scales", Sdf.ValueTypeNames.Half3Array).default = Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)])
+    rotation = Sdf.AttributeSpec(anim, "rotations", Sdf.ValueTypeNames.QuatfArray)
+    translation = Sdf.AttributeSpec(anim, "translations", Sdf.ValueTypeNames.Float3Array)
+    for frame in range(len(times)):
+        x, y, z, w = (float(v) for v in q[frame])
+        layer.SetTimeSample(rotation.path, float(frame), Vt.QuatfArray([Gf.Quatf(w, x, y, z)]))
+        layer.SetTimeSample(translation.path, float(frame), Vt.Vec3fArray([Gf.Vec3f(*(float(v) for v in translations[frame]))]))
 
 
 def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
