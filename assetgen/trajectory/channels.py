@@ -25,6 +25,7 @@ the banded interior point linear in the line's length, as per PC.
 """
 from __future__ import annotations
 
+import bisect
 import dataclasses
 from dataclasses import dataclass
 
@@ -144,16 +145,16 @@ def _with_row_knots(times: np.ndarray, row_times: np.ndarray, start: float, end:
     """The targets' times and the rows' times, the rows' kept only where they are at least half
     ``ROW_KNOT_SPACING_S`` from every time kept before (and from the line's ends): knots too close together
     make pieces of no length."""
-    kept = np.sort(np.asarray(times, dtype=np.float64))
+    kept = np.sort(np.asarray(times, dtype=np.float64)).tolist()  # a list: an insertion is not a copy of the array
     half = 0.5 * ROW_KNOT_SPACING_S
-    for t in np.sort(np.asarray(row_times, dtype=np.float64)):
+    for t in np.sort(np.asarray(row_times, dtype=np.float64)).tolist():
         if t - start < half or end - t < half:
             continue
-        i = np.searchsorted(kept, t)
+        i = bisect.bisect_left(kept, t)  # np.searchsorted's side
         near = min(abs(t - kept[i - 1]) if i > 0 else np.inf, abs(kept[i] - t) if i < len(kept) else np.inf)
         if near >= half:
-            kept = np.insert(kept, i, t)
-    return kept
+            kept.insert(i, t)
+    return np.array(kept, dtype=np.float64)
 
 
 def _frobenius(band: np.ndarray) -> float:
@@ -190,14 +191,19 @@ def _rows(point_first: np.ndarray, coefficients: np.ndarray, free: int, padded: 
     """Rows over points p0 … p0+A-1 (free-point indices, possibly outside the free points) with coefficients
     (R, A, L) → (first variable, (R, 4L) values) windows inside the padded points; points outside are fixed at 0."""
     r, width, slots = coefficients.shape
-    points = point_first[:, None] + np.arange(width)
-    valid = (points >= 0) & (points < free)
     new_first = np.clip(point_first, 0, padded - 4)
     values = np.zeros((r, 4, slots))
-    for a in range(width):
-        destination = points[:, a] - new_first
-        ok = valid[:, a] & (destination >= 0) & (destination < 4)
-        values[ok, destination[ok]] = coefficients[ok, a]
+    # most rows lie inside the free points: their window is theirs as it is
+    inner = (point_first >= 0) & (point_first + width <= free) & (point_first <= padded - 4)
+    values[inner, :width] = coefficients[inner]
+    edge = np.flatnonzero(~inner)
+    if len(edge):
+        points = point_first[edge, None] + np.arange(width)
+        valid = (points >= 0) & (points < free)
+        for a in range(width):
+            destination = points[:, a] - new_first[edge]
+            ok = valid[:, a] & (destination >= 0) & (destination < 4)
+            values[edge[ok], destination[ok]] = coefficients[edge[ok], a]
     return (new_first * slots).astype(np.int64), values.reshape(r, 4 * slots)
 
 
