@@ -384,6 +384,40 @@ def _lip_errors(truth: tuple[Phone, ...], aligned: tuple[Phone, ...]) -> list[fl
     return out
 
 
+def confidence_check(takes: list[Spoken], settings: Settings) -> None:
+    """Per sentence: the right takes' confidences, and those of a sentence replaced in the text by another
+    line's (the take says one thing, the script another), by language. Prints how many are flagged."""
+    from assetgen.speech.sentences import sentence_text, sentence_words
+
+    groups: dict[str, list] = {}
+    for k, take in enumerate(takes):
+        fits = align_with(take.text, take.wav, take.language, take.name, settings).sentences
+        groups.setdefault(f"{take.language} right", []).extend(f.confidence for f in fits)
+        words = sentence_words(take.text)
+        said = [sentence_text(take.text, a, b) for a, b in words]
+        other = next(t for t in takes[k + 1:] + takes[:k] if t.language == take.language and t.text != take.text)
+        others = [sentence_text(other.text, a, b) for a, b in sentence_words(other.text)]
+        swap = next((j for j in range(1, len(said)) if any(o != said[j] for o in others)), 0)
+        bank = others + (ENGLISH if take.language == "en-US" else list(sentences()))
+        replacement = next(o for o in bank if o not in said)
+        wrong = " ".join(said[:swap] + [replacement] + said[swap + 1:])
+        fits = align_with(wrong, take.wav, take.language, take.name, settings).sentences
+        groups.setdefault(f"{take.language} wrong sentence", []).append(fits[swap].confidence)
+        repeated = next((o for o in said if o != said[swap]), None)  # a sentence the take says elsewhere
+        if repeated is not None:
+            wrong = " ".join(said[:swap] + [repeated] + said[swap + 1:])
+            fits = align_with(wrong, take.wav, take.language, take.name, settings).sentences
+            groups.setdefault(f"{take.language} wrong, said elsewhere", []).append(fits[swap].confidence)
+        groups.setdefault(f"{take.language} right beside it", []).extend(f.confidence for j, f in enumerate(fits) if j != swap)
+    from assetgen.speech.align import LOW_CONFIDENCE
+
+    for name, values in groups.items():
+        values = np.array(values)
+        threshold = LOW_CONFIDENCE[name.split("-")[0]]
+        print(f"confidence {name:<24} n={len(values):>3}  {values.min():.2f}..{values.max():.2f} (median "
+              f"{np.median(values):.2f})  flagged (< {threshold:.2f}) {int((values < threshold).sum())}/{len(values)}")
+
+
 def people(settings: Settings) -> None:
     import human_takes
     import peers
@@ -420,6 +454,7 @@ def people(settings: Settings) -> None:
             theirs["starts"] += errors
             theirs["later"] += errors[1:]
             theirs["s"] += peers.last_seconds or 0.0
+    confidence_check(takes, settings)
     print(f"{'aligner / takes':<32} {'starts med':>10} {'max':>6} {'2..n med':>9} {'max':>6} {'in pauses':>10} "
           f"{'lips med':>9} {'p90':>6} {'max':>6}")
     for name, r in rows.items():

@@ -421,12 +421,11 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
             continue
         a = F.normalise(clip.a[r0:r1])
         readings = [F.normalise(b[c0:c1]) for b in clip.by_warp.values()]
-        _, best = _unit_confidence(a, readings, settings)
-        # confidence on the speech alone: the pauses around it match any sentence
+        # confidence and warp on the speech alone: the pauses around it match any sentence
         pad = int(UNIT_PAD_S / hop)
         speech_a = a[min(pad, len(a) // 4):max(len(a) - pad, 3 * len(a) // 4)]
         speech = [b[min(pad, len(b) // 4):max(len(b) - pad, 3 * len(b) // 4)] for b in readings]
-        confidence, _ = _unit_confidence(speech_a, speech, settings)
+        confidence, best = _unit_confidence(speech_a, speech, settings)
         threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
         if confidence < threshold + RETRY_MARGIN and plain.strip():  # a doubt: try other voices before saying so
             others = _variant_readings(sentence_text(plain, first, last), language, settings)

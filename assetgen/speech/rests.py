@@ -25,36 +25,43 @@ STOP_AFTER_REST_S = 0.03  # a stop after a rest keeps this much closure before i
 def rest_in_pauses(phones: tuple[Phone, ...], pauses: list[tuple[float, float]]) -> tuple[Phone, ...]:
     """``phones`` (contiguous, covering the take) with a silence phone on every rest among ``pauses``."""
     out = list(phones)
-    for start, end in pauses:
-        out = _rest(out, start, end)
-    return tuple(_closures_after_rests(_merged_silences(out)))
-
-
-def _rest(phones: list[Phone], start: float, end: float) -> list[Phone]:
     bounds = np.array([p.start for p in phones] + [phones[-1].end])
-    silent = [k for k, p in enumerate(phones) if p.is_silence and min(p.end, end) - max(p.start, start) > 0]
-    if silent:
-        j = max(silent, key=lambda k: min(phones[k].end, end) - max(phones[k].start, start))
+    for start, end in pauses:
+        out, bounds = _rest(out, bounds, start, end)
+    timed = [replace(p, start=float(s), end=float(e)) for p, s, e in zip(out, bounds[:-1], bounds[1:])]
+    return tuple(_closures_after_rests(_merged_silences(timed)))
+
+
+def _rest(phones: list[Phone], bounds: np.ndarray, start: float, end: float) -> tuple[list[Phone], np.ndarray]:
+    """One pause: the silence phone it overlaps most made to span it, or, for a rest, a new one."""
+    first = max(int(np.searchsorted(bounds, start, side="right")) - 1, 0)  # the phones overlapping the pause
+    last = min(int(np.searchsorted(bounds, end, side="left")), len(phones))
+    overlap = {k: min(bounds[k + 1], end) - max(bounds[k], start) for k in range(first, last) if phones[k].is_silence}
+    overlap = {k: o for k, o in overlap.items() if o > 0}
+    if overlap:
+        j = max(overlap, key=lambda k: (overlap[k], -k))
         left, right = j, j + 1
     elif end - start >= REST_S:
-        k = _cut(phones, bounds, start, end)
+        k = _cut(phones, bounds, start, end, first, last)
         phones = phones[:k] + [Phone("", start, end)] + phones[k:]
-        bounds = np.concatenate([bounds[:k + 1], bounds[k:]])
+        bounds = np.insert(bounds, k, bounds[k])
         left, right = k, k + 1
     else:
-        return phones
-    bounds = _squeezed(bounds, left, right, start, end)
-    return [replace(p, start=float(s), end=float(e)) for p, s, e in zip(phones, bounds[:-1], bounds[1:])]
+        return phones, bounds
+    return phones, _squeezed(bounds, left, right, start, end)
 
 
-def _cut(phones: list[Phone], bounds: np.ndarray, start: float, end: float) -> int:
+def _cut(phones: list[Phone], bounds: np.ndarray, start: float, end: float, first: int, last: int) -> int:
     """The phone boundary a new silence goes at: the one that moves least to reach the pause, between words
-    when a word boundary is about as near."""
-    inner = bounds[1:-1]
+    when a word boundary is about as near. Candidates: the boundaries of the phones overlapping the pause."""
+    candidates = np.arange(max(first, 1), min(last + 1, len(phones) - 1) + 1)
+    if len(candidates) == 0:
+        candidates = np.array([min(max(first, 1), len(phones) - 1)])
+    inner = bounds[candidates]
     moved = np.maximum(start - inner, 0.0) + np.maximum(inner - end, 0.0)
-    word_break = np.array([phones[k - 1].word_index != phones[k].word_index for k in range(1, len(phones))])
+    word_break = np.array([phones[k - 1].word_index != phones[k].word_index for k in candidates])
     centre = np.abs(inner - (start + end) / 2) * 1e-3  # among equals, nearest the pause's middle
-    return int(np.argmin(moved - WORD_BREAK_BONUS_S * word_break + centre)) + 1
+    return int(candidates[int(np.argmin(moved - WORD_BREAK_BONUS_S * word_break + centre))])
 
 
 def _squeezed(bounds: np.ndarray, left: int, right: int, start: float, end: float) -> np.ndarray:
