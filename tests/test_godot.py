@@ -21,7 +21,8 @@ pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-
 PROBE = REPO / "tests" / "godot" / "probe.gd"
 
 
-def godot_plays(glb: Path, project: Path, times: list[float]) -> dict:
+def godot_plays(glb: Path, project: Path, times: list[float], import_params: dict[str, str] | None = None) -> dict:
+    """What Godot plays at ``times``; ``import_params``: the scene importer's settings (line.glb.import's [params])."""
     godot = shutil.which("godot3-server")
     if godot is None:
         if os.environ.get("CI"):
@@ -30,6 +31,9 @@ def godot_plays(glb: Path, project: Path, times: list[float]) -> dict:
     project.mkdir()
     (project / "project.godot").write_text('config_version=4\n\n[application]\nconfig/name="probe"\n')
     shutil.copy(glb, project / "line.glb")
+    if import_params:
+        (project / "line.glb.import").write_text('[remap]\n\nimporter="scene"\n\n[params]\n\n'
+                                                 + "".join(f"{k}={v}\n" for k, v in import_params.items()))
     shutil.copy(PROBE, project / "probe.gd")
     (project / "times.json").write_text(json.dumps(times))
     # the editor imports the file; with a scene in the project it does not quit by itself: stop it once the

@@ -1,5 +1,6 @@
 # Godot 3 as a consumer: load the imported res://line.glb, play its first animation and print, for the times in
-# res://times.json, every MeshInstance's blend shape values and each weights track's key count, as JSON.
+# res://times.json, every MeshInstance's blend shape values, each track's key count and the local rotation (x, y, z,
+# w) of every node a rotation track turns, as JSON.
 extends SceneTree
 
 func _meshes(node, out):
@@ -27,7 +28,8 @@ func _init():
 	var meshes = []
 	_meshes(scene, meshes)
 	var player = _player(scene)
-	var result = {"animations": [], "keys": {}, "meshes": {}}
+	var result = {"animations": [], "keys": {}, "meshes": {}, "nodes": {}}
+	var turned = []
 	if player != null:
 		result["animations"] = Array(player.get_animation_list())
 	var animation = null
@@ -35,6 +37,11 @@ func _init():
 		animation = player.get_animation(result["animations"][0])
 		for track in range(animation.get_track_count()):
 			result["keys"][str(animation.track_get_path(track))] = animation.track_get_key_count(track)
+			if animation.track_get_type(track) == Animation.TYPE_TRANSFORM:
+				var node = player.get_node(player.root_node).get_node(animation.track_get_path(track))
+				if node != null and not turned.has(node):
+					turned.append(node)
+					result["nodes"][node.name] = []
 		player.play(result["animations"][0])
 	for mesh in meshes:
 		var names = []
@@ -49,5 +56,8 @@ func _init():
 			for name in result["meshes"][mesh.name]["names"]:
 				values.append(mesh.get("blend_shapes/" + name))
 			result["meshes"][mesh.name]["values"].append(values)
+		for node in turned:
+			var q = node.transform.basis.get_rotation_quat()
+			result["nodes"][node.name].append([q.x, q.y, q.z, q.w])
 	print("GODOT_PROBE " + to_json(result))
 	quit()

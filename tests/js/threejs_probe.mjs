@@ -5,7 +5,8 @@
 // Prints JSON: {"morphTargetDictionary": {name: index}, "clips": [{"name", "duration"}],
 // "influences": [[...] per requested time]} for the first mesh with morph targets, the influences
 // sampled by an AnimationMixer playing the first clip once (held at its last key after the end), and
-// "meshes": {mesh name: [[...] per requested time]} for every mesh with morph targets.
+// "meshes": {mesh name: [[...] per requested time]} for every mesh with morph targets, and "nodes": {name:
+// [[x, y, z, w] per requested time]}: the local rotation of every named node the first clip turns.
 // Only self-contained GLBs without textures are supported: no DOM, no image decoding.
 import { readFile } from "node:fs/promises";
 import { AnimationMixer, LoopOnce } from "three";
@@ -38,9 +39,14 @@ if (mesh === null) {
 const clips = gltf.animations.map((clip) => ({ name: clip.name, duration: clip.duration }));
 const influences = [];
 const meshes = Object.fromEntries(morphed.map((m) => [m.name, []]));
+const turned = new Set((gltf.animations[0]?.tracks ?? []).filter((t) => t.name.endsWith(".quaternion")).map((t) => t.name.slice(0, -11)));
+const rotated = [];
+gltf.scene.traverse((object) => { if (turned.has(object.name)) rotated.push(object); });
+const nodes = Object.fromEntries(rotated.map((o) => [o.name, []]));
 const record = () => {
   influences.push(Array.from(mesh.morphTargetInfluences));
   for (const m of morphed) meshes[m.name].push(Array.from(m.morphTargetInfluences));
+  for (const o of rotated) nodes[o.name].push([o.quaternion.x, o.quaternion.y, o.quaternion.z, o.quaternion.w]);
 };
 if (gltf.animations.length) {
   const mixer = new AnimationMixer(gltf.scene);
@@ -56,4 +62,4 @@ if (gltf.animations.length) {
   for (const _ of times) record();
 }
 
-process.stdout.write(JSON.stringify({ morphTargetDictionary: mesh.morphTargetDictionary, clips, influences, meshes }));
+process.stdout.write(JSON.stringify({ morphTargetDictionary: mesh.morphTargetDictionary, clips, influences, meshes, nodes }));

@@ -52,7 +52,9 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     doc.setdefault("bufferViews", [])
     container.pad(blob, 16)
     head_size, head_views = len(blob), len(doc["bufferViews"])
-    _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path, head_turn, own)
+    _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path)
+    if head_turn is not None:
+        _add_head_turn(doc, blob, curves, nodes, head_turn, own)
     container.pad(blob)
     problems = animation_problems(doc)
     if problems:  # never written: an engine would refuse it, or play it wrong
@@ -236,18 +238,34 @@ def head_turn_channels(doc: dict, nodes: list[tuple[int, list[str]]], turn, time
     return out
 
 
+def _accessor(doc: dict, blob: bytearray, values: np.ndarray, bounds: bool = False, kind: str = "SCALAR") -> int:
+    """A float32 accessor of ``values`` (flat) appended to ``doc`` and ``blob``, its view 4-byte aligned."""
+    container.pad(blob)
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
+    blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
+    count = len(values) // {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[kind]
+    entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": count, "type": kind}
+    if bounds:
+        entry.update(min=[float(values.min())], max=[float(values.max())])
+    doc["accessors"].append(entry)
+    return len(doc["accessors"]) - 1
+
+
+def _add_head_turn(doc: dict, blob: bytearray, curves, nodes: list[tuple[int, list[str]]], turn, own: bool) -> None:
+    """The head's turn as LINEAR rotation (and translation) channels of the line's animation (the first), at the
+    weights' key times (their input accessor)."""
+    animation = doc["animations"][0]
+    times = animation["samplers"][0]["input"]
+    for node, kind, values in head_turn_channels(doc, nodes, turn, curves.times, own):
+        output = _accessor(doc, blob, values.astype(np.float32).ravel(), kind="VEC4" if kind == "rotation" else "VEC3")
+        animation["samplers"].append({"input": times, "output": output, "interpolation": "LINEAR"})
+        animation["channels"].append({"sampler": len(animation["samplers"]) - 1, "target": {"node": node, "path": kind}})
+
+
 def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation: str, audio: dict | None,
-                   nodes: list[tuple[int, list[str]]], path: Path, head_turn=None, own: bool = True) -> None:
-    def accessor(values: np.ndarray, bounds: bool = False, kind: str = "SCALAR") -> int:
-        container.pad(blob)
-        doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
-        blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
-        count = len(values) if kind == "SCALAR" else len(values) // {"VEC3": 3, "VEC4": 4}[kind]
-        entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": count, "type": kind}
-        if bounds:
-            entry.update(min=[float(values.min())], max=[float(values.max())])
-        doc["accessors"].append(entry)
-        return len(doc["accessors"]) - 1
+                   nodes: list[tuple[int, list[str]]], path: Path) -> None:
+    def accessor(values: np.ndarray, bounds: bool = False) -> int:
+        return _accessor(doc, blob, values, bounds)
 
     exact = interpolation == "cubic" and curves.in_tangents is not None
     if not (np.isfinite(curves.weights).all() and np.isfinite(curves.times).all()):
@@ -272,11 +290,6 @@ def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation:
             animation_samplers.append({"input": times, "output": accessor(output.ravel()),
                                        "interpolation": "CUBICSPLINE" if exact else "LINEAR"})
         channels.append({"sampler": samplers[key], "target": {"node": node, "path": "weights"}})
-    if head_turn is not None:
-        for node, kind, values in head_turn_channels(doc, nodes, head_turn, curves.times, own):
-            animation_samplers.append({"input": times, "output": accessor(values.astype(np.float32).ravel(), kind="VEC4" if kind == "rotation" else "VEC3"),
-                                       "interpolation": "LINEAR"})
-            channels.append({"sampler": len(animation_samplers) - 1, "target": {"node": node, "path": kind}})
     animation = {"name": name, "samplers": animation_samplers, "channels": channels}
     used = list(doc.get("extensionsUsed", []))
     extensions = dict(doc.get("extensions", {}))
