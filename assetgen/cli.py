@@ -188,6 +188,27 @@ def _gestures(text: str | None):
     return gesture_options(value, "--gestures")
 
 
+def _emotion(text: str | None) -> tuple:
+    """``--emotion happy``, ``--emotion sad:0.6`` or the JSON of a script's ``emotion:`` (an object or a list)."""
+    from .errors import ExportError
+    from .gestures.emotion import emotion_settings
+
+    if text is None:
+        return ()
+    if text.lstrip()[:1] in "{[":
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError as error:
+            raise ExportError(f"--emotion {text}: not JSON ({error.msg}); give NAME[:AMOUNT] or a JSON object") from None
+    else:
+        name, _, amount = text.partition(":")
+        try:
+            value = {"name": name, **({"amount": float(amount)} if amount else {})}
+        except ValueError:
+            raise ExportError(f"--emotion {text}: the amount '{amount}' is not a number; give e.g. --emotion happy:0.6") from None
+    return emotion_settings(value, "--emotion")
+
+
 def cmd_export(args: argparse.Namespace) -> int:
     from .line.export import export_line
     options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
@@ -196,7 +217,7 @@ def cmd_export(args: argparse.Namespace) -> int:
                             mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh,
                             pins=load_pins(args.pins) if args.pins else (), edits=str(args.edits) if args.edits else None,
                             intensity=args.intensity, lag_ms=args.lag_ms, seal=not args.no_seal,
-                            gestures=_gestures(args.gestures))
+                            gestures=_gestures(args.gestures), emotion=_emotion(args.emotion))
     from .speech.recorded import given_utterance
 
     utterance = given_utterance(args.text, args.audio, args.timing, args.lang)  # None: synthesized from the text
@@ -396,6 +417,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-seal", action="store_true", help="do not hold every /p b m/ closed (the style's seal_gap_mm)")
     p.add_argument("--gestures", nargs="?", const="", metavar="JSON",
                    help="blinks, brows, head nods and sway under the speech; optionally {blink_rate, brows, head, gaze, seed} as JSON")
+    p.add_argument("--emotion", metavar="NAME[:AMOUNT]",
+                   help="an emotion over the line (happy, sad, angry, surprised or a shape of the head; amount 0–1, default 1), "
+                        "or JSON: {name, amount, from, to, attack, release} or a list of them")
     p.set_defaults(run=cmd_export)
     p = sub.add_parser("validate", help="check USD and glTF files with the real validators and our own checks")
     p.add_argument("files", type=Path, nargs="+")

@@ -107,6 +107,7 @@ def test_a_monologue_with_gestures(heads, tmp_path, kind):
     # blinks: 10–25 a minute, closing ≥ 0.9, biphasic, most at a pause or a phrase end
     grid = np.arange(after.times[0], after.times[-1], 1 / 1000)
     weights = after.at(grid)
+    assert weights.min() >= -1e-6 and weights.max() <= 1 + 1e-6  # between the keys too, by the spec's Hermite
     found = blinks_in(grid, weights[:, after.names.index(lid)])
     assert 10 <= len(found) / duration * 60 <= 25, len(found)
     assert len(found) == sum(g["kind"] == "blink" for g in report["gestures"]["gestures"])

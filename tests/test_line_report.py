@@ -61,8 +61,9 @@ def test_the_schema_and_the_model_name_the_same_fields():
     document = schema("line_report")
     jsonschema.Draft202012Validator.check_schema(document)
     fields = [f.name for f in dataclasses.fields(LineReport)]
-    assert fields[-1] == "gestures" and "gestures" in document["properties"]  # written only for a line with gestures
-    fields = fields[:-1]
+    assert fields[-2:] == ["gestures", "emotion"]  # written only for a line with gestures, or an emotion
+    assert {"gestures", "emotion"} <= set(document["properties"]) and not {"gestures", "emotion"} & set(document["required"])
+    fields = fields[:-2]
     assert document["required"] == fields[:4] + ["phones_clock"] + fields[4:]  # the file's order
     assert tuple(document["$defs"]["viseme"]["enum"]) == VISEMES
     assert document["$defs"]["component"]["properties"]["targets"]["items"]["required"] == ["time", "value", "weight", "lo", "hi"]

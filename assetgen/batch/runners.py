@@ -12,6 +12,7 @@ from typing import Callable
 
 from ..blas import BLAS_THREADS, limit_this_process
 from ..errors import AssetgenError, BatchError
+from ..gestures.emotion import emotion_settings
 from ..gestures.options import gesture_options
 from ..head.context import HeadContext
 from ..line.export import export_line
@@ -39,7 +40,8 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict
                             backend=s["backend"], language=s["language"], style=s["style"], rate=float(s["rate"]),
                             on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=lod_ratios(job), solver=s["solver"],
                             intensity=float(s["intensity"]), lag_ms=float(s["lag_ms"]), seal=bool(s["seal"]),
-                            edits=None if job.edits is None else str(job.edits), gestures=gesture_options(s.get("gestures")))
+                            edits=None if job.edits is None else str(job.edits), gestures=gesture_options(s.get("gestures")),
+                            emotion=emotion_settings(s.get("emotion")))
     try:
         if job.pins is not None:  # read here, so a bad pin fails its own line only
             from ..targets.pins import load_pins, read_pins

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import BatchError, ExportError, SchemaError
+from ..gestures.emotion import emotion_settings
 from ..gestures.options import gesture_options
 from ..head.context import HeadSpec
 from ..line.options import ExportOptions
@@ -227,6 +228,12 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
         if gestures not in (None, False):  # only where asked: a line without gestures keeps its settings and hash
             try:
                 settings["gestures"] = gesture_options(gestures, f"{pointer if 'gestures' in line else '/defaults'}/gestures").to_dict()
+            except ExportError as error:
+                raise SchemaError(f"{script}: {error}") from None
+        emotion = line.get("emotion", defaults.get("emotion"))
+        if emotion is not None:  # likewise only where asked
+            try:
+                settings["emotion"] = [e.to_dict() for e in emotion_settings(emotion, f"{pointer if 'emotion' in line else '/defaults'}/emotion")]
             except ExportError as error:
                 raise SchemaError(f"{script}: {error}") from None
         jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,

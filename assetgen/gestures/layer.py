@@ -83,13 +83,17 @@ def channel_weights(gestures: tuple[Gesture, ...], times: np.ndarray) -> dict[st
 
 
 def build_layer(gestures: tuple[Gesture, ...], bound: BoundExpressions, times: np.ndarray,
-                lip_shapes: tuple[str, ...], exact: bool) -> GestureLayer:
+                lip_shapes: tuple[str, ...], exact: bool, extra: dict | None = None) -> GestureLayer:
     """The layer at the line's keys ``times``. ``lip_shapes``: the shapes the viseme channels drive (left alone);
-    ``exact``: tangents for CUBICSPLINE keys."""
+    ``exact``: tangents for CUBICSPLINE keys; ``extra``: shape → (weight, d/dt) added on top (the emotion layer,
+    ``emotion.emotion_weights``), its shapes the viseme channels drive left out too."""
     channels = channel_weights(gestures, times)
     lips = set(lip_shapes)
     warnings = []
     shapes: dict[str, list[np.ndarray]] = {}
+    for shape, (value, rate) in (extra or {}).items():
+        if shape not in lips:  # the emotion's own note says which it left to the visemes (``bake.LineEmotion.notes``)
+            shapes[shape] = [value.copy(), rate.copy()]
     for channel in bound.channels:
         if channel not in channels:
             continue
@@ -111,7 +115,24 @@ def build_layer(gestures: tuple[Gesture, ...], bound: BoundExpressions, times: n
     tangents = np.stack([shapes[n][1] for n in names], axis=1) if names else np.zeros((len(times), 0))
     tangents = np.where((weights > 1.0) | (weights < 0.0), 0.0, tangents)  # a clipped weight is flat there
     weights = np.clip(weights, 0.0, 1.0)
-    return GestureLayer(names, times, weights, tangents if exact else None, gestures, tuple(warnings))
+    return GestureLayer(names, times, weights, bounded_tangents(times, weights, tangents) if exact else None, gestures,
+                        tuple(warnings))
+
+
+def bounded_tangents(times: np.ndarray, values: np.ndarray, tangents: np.ndarray) -> np.ndarray:
+    """The tangents limited so that every cubic Hermite piece between the keys stays in [0, 1] (glTF CUBICSPLINE,
+    as players evaluate it): a piece from p₀ to p₁ over h stays ≥ 0 when m₀ ≥ −3p₀/h and m₁ ≤ 3p₁/h, and ≤ 1 likewise
+    for 1 − p (sufficient conditions). A curve's own tangents meet them but where it starts or stops moving between
+    two keys (a smoothstep's end has a jump in its second derivative): there they flatten a little, by at most the
+    curve's own change over a key interval."""
+    if len(times) < 2:
+        return tangents
+    h = np.diff(times)[:, None]
+    after = np.vstack([h, h[-1:]])  # the piece a key starts
+    before = np.vstack([h[:1], h])  # the piece a key ends
+    low = np.maximum(-3 * values / after, -3 * (1 - values) / before)
+    high = np.minimum(3 * (1 - values) / after, 3 * values / before)
+    return np.clip(tangents, low, high)
 
 
 def with_gestures(curves, layer: GestureLayer):

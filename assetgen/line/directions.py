@@ -26,6 +26,8 @@ class LineDirections:
     seal_limit_m : the largest gap the lips may keep at a /p b m/ (the style's ``seal_gap_mm``), None for no rule
     lips, fit : the head's lip pairs and viseme fit (``HeadContext.lips``, ``.viseme_fit``), for the seal rule
     edits : rows an animator's edits resolved to on this line (``targets.edits``), or None
+    seal_offset : ``offset(times) -> (T, P)`` metres a layer outside the channels (the emotion's shapes) adds to the
+        lips' gaps: a fixed part of each seal row (``targets.seals.seal_rows``), or None
     """
 
     pins: tuple[Pin, ...] = ()
@@ -34,6 +36,7 @@ class LineDirections:
     lips: object | None = None
     fit: object | None = None
     edits: LinearRows | None = None
+    seal_offset: object | None = None
 
     def scaled(self, targets: LineTargets) -> LineTargets:
         """The targets with every value's distance from rest (0 in normalised units) × ``intensity``; the ranges
@@ -51,7 +54,7 @@ class LineDirections:
         if self.seal_limit_m is not None and self.lips is not None:
             from ..targets.seals import seal_rows
 
-            parts.append(seal_rows(targets, self.lips, self.fit, self.seal_limit_m))
+            parts.append(seal_rows(targets, self.lips, self.fit, self.seal_limit_m, self.seal_offset))
         parts.append(self.edits)
         rows = LinearRows.join(parts, len(VISEMES) - 1)
         return rows if len(rows) else None

@@ -10,6 +10,8 @@ from __future__ import annotations
 import dataclasses
 from pathlib import Path
 
+import numpy as np
+
 from ..atomic import write_bytes
 from ..blas import single_threaded
 from ..errors import BindingError, ExportError
@@ -137,8 +139,15 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         utterance = synthesize(text, options.backend, options.language, options.rate if options.backend != "rules" else 1.0)
     phoneme_map = PhonemeMap.load(options.language)
     rate = options.rate if utterance.backend == "rules" else 1.0  # engines already spoke at the rate; recordings are as recorded
-    directions, warnings = line_directions(options, preset, context)
-    warnings = list(utterance.warnings) + warnings
+    emotion = None
+    if options.emotion and options.basis == "visemes":  # before the solve: the seal rule takes it as an offset
+        from ..gestures.bake import line_emotion
+        from ..targets.keys import KeyOptions
+
+        end = animation_time(utterance.duration, rate) + KeyOptions().lead_s / rate
+        emotion = line_emotion(options.emotion, context, utterance, rate, end, line_id)
+    directions, warnings = line_directions(options, preset, context, emotion)
+    warnings = list(utterance.warnings) + warnings + (emotion.notes() if emotion is not None else [])
     if options.basis == "pcs" and (options.pins or options.edits):
         warnings.append("pins and edits steer the viseme channels: the pcs basis solves without them (use --basis visemes)")
     solve = (options.basis, utterance, phoneme_map, basis, preset, line_id, rate, options.on_infeasible, gamma, options.solver)
@@ -148,15 +157,24 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         warnings += notes
     targets, trajectories, channels = solve_for_basis(*solve, directions=directions)
     curves = line_curves(trajectories, context, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
+    if emotion is not None and directions.seal_limit_m is not None:  # the seal wins where the visemes cannot close under it
+        emotion = _sealed(emotion, context, directions, targets, curves)
+        if emotion.notches:  # solve again with the layer as it gives way there, so the visemes need not give way for it
+            directions = dataclasses.replace(directions, seal_offset=emotion.seal_offset(context.lips))
+            targets, trajectories, channels = solve_for_basis(*solve, directions=directions)
+            curves = line_curves(trajectories, context, targets, CurveOptions(basis=options.basis, fps=options.fps), channels)
+            emotion = _sealed(emotion, context, directions, targets, curves)
     if options.interpolation == "linear":
         curves = resampled(curves, options.fps)
     written, gestures = curves, None
-    if options.gestures is not None:  # a layer after the solve: the lip channels' columns stay as they are
+    if options.emotion and options.basis == "pcs":
+        warnings.append("emotion: the pcs basis drives PC shapes, not the head's own: the emotion is left out (use --basis visemes)")
+    if options.gestures is not None or emotion is not None:  # a layer after the solve: the lip channels' columns stay
         from ..gestures.bake import line_gestures
         from ..gestures.layer import with_gestures
 
         usd_avatar = bool(set(USD_LINE_FORMATS) & set(options.formats)) and context.usd_avatar(options.basis, options.lods)[0] is not None
-        gestures = line_gestures(options.gestures, context, utterance, rate, curves, line_id, options.basis, usd_avatar)
+        gestures = line_gestures(options.gestures, context, utterance, rate, curves, line_id, options.basis, usd_avatar, emotion)
         written = with_gestures(curves, gestures.layer)
         warnings += gestures.warnings
     turn = gestures.turn if gestures else None
@@ -216,14 +234,27 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         outputs={fmt: ReportOutput.of(path) for fmt, path in outputs.items()},
         directions=tuple(direction_report(directions, channels.directions if channels else (), utterance, options.lag_ms,
                                           channels.relaxed_spans if channels else ()) + edits_entries),
-        intensity=options.intensity, lag_ms=options.lag_ms, gestures=gestures.report if gestures else None)
+        intensity=options.intensity, lag_ms=options.lag_ms, gestures=gestures.report if gestures else None,
+        emotion=emotion.report() if emotion is not None else None)
     report.write(out_dir / f"{line_id}.report.json")
     return report.to_dict()
 
 
-def line_directions(options: ExportOptions, preset: ConstraintPreset, context: HeadContext) -> tuple[LineDirections, list[str]]:
+def _sealed(emotion, context: HeadContext, directions: LineDirections, targets, curves):
+    """The emotion layer giving way at the closures the solved visemes do not seal under it (``LineEmotion.sealed``)."""
+    from ..targets.seals import bilabial_times
+
+    seals = bilabial_times(targets)
+    lips = context.lips
+    gaps = lips.gaps(curves.sample(seals), curves.channels) if len(seals) else np.zeros((0, len(lips)))
+    return emotion.sealed(lips, directions.seal_limit_m, seals, gaps)
+
+
+def line_directions(options: ExportOptions, preset: ConstraintPreset, context: HeadContext,
+                    emotion=None) -> tuple[LineDirections, list[str]]:
     """The line's pins, intensity and seal rule (the style's ``seal_gap_mm`` on the visemes basis), and why the
-    seal rule is off when the head's B.M.P closes no lips to hold."""
+    seal rule is off when the head's B.M.P closes no lips to hold. ``emotion`` (``gestures.bake.LineEmotion``): its
+    shapes' share of the lips' gaps is a fixed offset of the seal rows."""
     seal_mm = preset.seal_gap_mm if options.seal and options.basis == "visemes" else None
     lips, warnings = None, []
     if seal_mm is not None:
@@ -233,7 +264,8 @@ def line_directions(options: ExportOptions, preset: ConstraintPreset, context: H
             seal_mm, warnings = None, [f"no seal rule for /p b m/: {error}"]
     directions = LineDirections(pins=options.pins, intensity=options.intensity,
                                 seal_limit_m=None if seal_mm is None else seal_mm / 1000, lips=lips,
-                                fit=context.viseme_fit if lips is not None else None)
+                                fit=context.viseme_fit if lips is not None else None,
+                                seal_offset=emotion.seal_offset(lips) if emotion is not None and lips is not None else None)
     return directions, warnings
 
 

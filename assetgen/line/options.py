@@ -40,6 +40,7 @@ class ExportOptions:
     lag_ms: float = 0.0  # the animation leads the audio by this (negative: lags it)
     seal: bool = True  # every /p b m/ closes the lips (the style's seal_gap_mm)
     gestures: GestureOptions | None = None  # blinks, brows, head and gaze under the speech; None: none (the mouth only)
+    emotion: tuple = ()  # gestures.emotion.EmotionSetting: an additive layer on the expression shapes, the mouth winning
 
 
 

@@ -322,6 +322,9 @@ class LineReport:
         A line with gestures (``export --gestures``): ``options``, the ``shapes`` they drive, the ``head`` node or
         joint turned (or null) and its ``pivot``, and every gesture (``kind``, ``time``, ``amount``, ...); the key
         is absent without gestures, so such a report is byte for byte what it was.
+    emotion : dict or None
+        A line with an emotion layer: its ``spans`` on the line's clock, the ``shapes`` they move and how the seal
+        rule takes them (``seal``: "offset"); absent without one.
     """
 
     PHONES_CLOCK: ClassVar[str] = "animation"
@@ -353,6 +356,7 @@ class LineReport:
     intensity: float = 1.0
     lag_ms: float = 0.0
     gestures: dict | None = None
+    emotion: dict | None = None
 
     def __post_init__(self) -> None:
         for name in ("phones", "solve", "components", "warnings", "channels", "lods", "directions"):
@@ -396,6 +400,7 @@ class LineReport:
             "intensity": self.intensity,
             "lag_ms": self.lag_ms,
             **({} if self.gestures is None else {"gestures": self.gestures}),
+            **({} if self.emotion is None else {"emotion": self.emotion}),
         }
 
     def to_json(self) -> bytes:
@@ -442,7 +447,7 @@ class LineReport:
             mesh=d["mesh"], basis=d["basis"], style=d["style"], rate=d["rate"], fps=d["fps"], channels=d["channels"],
             lods=d["lods"], max_deviation_m=d["max_deviation_m"], fit_deviation_m=d["fit_deviation_m"],
             weights_clipped=d["weights_clipped"], outputs={fmt: ReportOutput(**o) for fmt, o in d["outputs"].items()},
-            directions=tuple(d["directions"]), intensity=d["intensity"], lag_ms=d["lag_ms"], gestures=d.get("gestures")))
+            directions=tuple(d["directions"]), intensity=d["intensity"], lag_ms=d["lag_ms"], gestures=d.get("gestures"), emotion=d.get("emotion")))
 
     @classmethod
     def from_json(cls, data: bytes | str, source: Path | str = "report") -> LineReport:

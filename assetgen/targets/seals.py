@@ -55,7 +55,7 @@ def channel_gaps(lips: LipPairs, fit) -> tuple[np.ndarray, np.ndarray]:
     return G @ np.asarray(fit.blend), lips.g0 + G @ np.asarray(fit.neutral)
 
 
-def seal_rows(keys_or_targets, lips: LipPairs, fit, limit_m: float) -> LinearRows:
+def seal_rows(keys_or_targets, lips: LipPairs, fit, limit_m: float, offset=None) -> LinearRows:
     """One row per bilabial key and lip pair: ``gap ≤ limit_m`` at the key's time, in metres.
 
     Parameters
@@ -68,6 +68,10 @@ def seal_rows(keys_or_targets, lips: LipPairs, fit, limit_m: float) -> LinearRow
         The head's channels → shape weights (``HeadContext.viseme_fit``).
     limit_m : float
         The widest gap a sealed pair may keep (the style's ``seal_gap_mm`` / 1000).
+    offset : callable or None
+        ``offset(times) -> (len(times), P)`` metres: what a layer outside the channels adds to each pair's gap at
+        those times (the emotion layer's shapes, ``G_e @ e(t)``), a fixed part of the row: the channels close
+        the rest.
 
     Returns
     -------
@@ -85,7 +89,7 @@ def seal_rows(keys_or_targets, lips: LipPairs, fit, limit_m: float) -> LinearRow
         times=np.repeat(times, pairs),
         coefficients=np.tile(A, (len(times), 1)),
         lower=np.tile(deepest - PRESS_ROOM_M - base, len(times)),
-        upper=np.tile(limit_m - base, len(times)),
+        upper=(np.tile(limit_m - base, (len(times), 1)) - (offset(times) if offset is not None else 0.0)).ravel(),
         labels=tuple(f"seal {t:.3f} s pair {p}" for t in times for p in range(pairs)),
     )
 
