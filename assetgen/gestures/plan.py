@@ -61,7 +61,15 @@ class Gesture:
         if self.kind != "sway":
             out.update(attack=round(self.attack, 6), hold=round(self.hold, 6), release=round(self.release, 6))
         out["why"] = self.why
+        if self.params:  # the sway's frequencies and phases, a saccade's target: what a reader needs to replay it
+            out["params"] = [float(v) for v in self.params]
         return out
+
+    @classmethod
+    def from_dict(cls, entry: dict) -> "Gesture":
+        """A gesture as a report lists it (``to_dict``): what ``preview`` replays (a sway lasts the line)."""
+        return cls(entry["kind"], entry["time"], entry["amount"], entry.get("attack", 0.0), entry.get("hold", 0.0),
+                   entry.get("release", 0.0), entry.get("why", ""), tuple(entry.get("params", ())))
 
 
 def line_seed(line_id: str, seed: int) -> int:

@@ -115,6 +115,14 @@ class ReportLine:
     outputs: dict[str, Path]
     style: str | None = None
     solved_channels: ChannelSolution | None = None  # the visemes basis: the joint solve's channels
+    gestures: dict | None = None  # the report's gestures (``export --gestures``), or None
+    emotion: dict | None = None  # the report's emotion layer, or None
+
+    @property
+    def non_verbal_shapes(self) -> tuple[str, ...]:
+        """The shapes the line's gestures and emotion drive beyond its lip channels, in first-use order."""
+        names = list((self.gestures or {}).get("shapes", ())) + list((self.emotion or {}).get("shapes", ()))
+        return tuple(n for n in dict.fromkeys(names) if n not in self.channels)
 
     @property
     def audio(self) -> Path | None:
@@ -159,7 +167,7 @@ def read_report(path: Path | str) -> ReportLine:
                       style=report.style, trajectories=trajectories, components=components, rest=report.normalisation.rest,
                       scale=report.normalisation.scale, basis=report.basis, channels=report.channels,
                       outputs={fmt: path.parent / o.path for fmt, o in report.outputs.items()},
-                      solved_channels=None if report.basis == "pcs" else solved)
+                      solved_channels=None if report.basis == "pcs" else solved, gestures=report.gestures, emotion=report.emotion)
 
 
 def find_report(folder: Path) -> Path:
@@ -226,11 +234,14 @@ class Animation:
     trajectories: tuple[Trajectory, ...]
     curves: Curves
     deltas: np.ndarray  # (C, N, 3) the channels' shapes, dense
+    non_verbal: object | None = None  # ``preview.gestures.NonVerbal``: the gestures and emotion as the file plays them
 
     def points(self, t) -> np.ndarray:
-        """(len(t), N, 3) posed vertices at times ``t`` (seconds)."""
-        weights = self.curves.sample(np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration_s))
-        return self.curves.rig.points[None] + np.tensordot(weights, self.deltas, axes=(1, 0))
+        """(len(t), N, 3) posed vertices at times ``t`` (seconds), with the line's gestures and emotion when it has
+        them (as exported): their shapes weighted as the file plays them, and the head turned about its pivot."""
+        t = np.clip(np.atleast_1d(np.asarray(t, dtype=float)), 0.0, self.duration_s)
+        points = self.curves.rig.points[None] + np.tensordot(self.curves.sample(t), self.deltas, axes=(1, 0))
+        return points if self.non_verbal is None else self.non_verbal.pose(points, t)
 
 
 def _identify(line: ReportLine, context: HeadContext) -> tuple[str, ...]:
@@ -268,4 +279,10 @@ def animate(line: ReportLine, context: HeadContext, setting: Setting = Setting()
     curves = line_curves(list(trajectories), context, targets, CurveOptions(basis=line.basis, fps=fps), channels)
     n = len(curves.rig.points)
     deltas = np.stack([curves.rig.shape(name).dense(n) for name in curves.channels]) if curves.channels else np.zeros((0, n, 3))
-    return Animation(setting.label(line.style), targets.end - targets.start, key_times, targets, trajectories, curves, deltas)
+    non_verbal = None
+    if setting.style is None and (line.gestures or line.emotion):  # as exported: the file's gestures (a re-solve has none)
+        from .gestures import non_verbal as read_non_verbal
+
+        non_verbal = read_non_verbal(line, context.head)
+    return Animation(setting.label(line.style), targets.end - targets.start, key_times, targets, trajectories, curves, deltas,
+                     non_verbal)

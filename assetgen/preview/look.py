@@ -34,6 +34,9 @@ class FaceLook:
         World box from under the nose to below the chin: the mouth large.
     turned_frame : Frame
         The same box moved toward the cheek a three-quarter view shows, so the turned face fills it.
+    eyes_frame : Frame or None
+        World box around what the head's blink and brow shapes move (``head.expressions``): the eyes and brows
+        close up; None for a head without them.
     """
 
     face_colors: np.ndarray | None
@@ -41,6 +44,7 @@ class FaceLook:
     face_frame: Frame
     mouth_frame: Frame
     turned_frame: Frame
+    eyes_frame: Frame | None = None
 
     def frame(self, view: str, close: bool = True) -> Frame:
         """The box for ``view``: the mouth close-up (``close``) or the whole face."""
@@ -63,8 +67,28 @@ def _box(centre, half) -> Frame:
     return tuple(map(tuple, (c - h, c + h)))
 
 
-def face_look(head: HeadRig, bound: BoundVisemes) -> FaceLook:
-    """Find the mouth and chin from the shapes ``bound``'s recipes use, and frame them."""
+def eyes_box(head: HeadRig, expressions) -> Frame | None:
+    """A front box around the vertices the blink and brow channels move (``expressions``: ``BoundExpressions``),
+    square, with a tenth's margin; None when the head binds neither."""
+    from ..head.expressions import BLINKS, BROWS_DOWN, BROWS_UP
+
+    names = {s for c in BLINKS + BROWS_UP + BROWS_DOWN if c in expressions.recipes for s, _ in expressions.recipes[c]}
+    if not names:
+        return None
+    n = len(head.points)
+    motion = np.max([np.linalg.norm(head.shape(s).dense(n), axis=1) for s in names], axis=0)
+    if not motion.max() > 0:
+        return None
+    moved = head.points[motion > MOVING * motion.max()]
+    lo, hi = moved.min(0), moved.max(0)
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
+    side = 1.1 * max(half[0], half[1])
+    return _box(centre, [side, side, max(half[2], 1e-6)])
+
+
+def face_look(head: HeadRig, bound: BoundVisemes, expressions=None) -> FaceLook:
+    """Find the mouth and chin from the shapes ``bound``'s recipes use, and frame them; with ``expressions`` (the
+    head's ``BoundExpressions``) the eyes and brows too."""
     n = len(head.points)
     names = sorted({s for recipe in bound.recipes.values() for s, _ in recipe})
     motion = np.max([np.linalg.norm(head.shape(s).dense(n), axis=1) for s in names], axis=0) if names else np.zeros(n)
@@ -72,7 +96,7 @@ def face_look(head: HeadRig, bound: BoundVisemes) -> FaceLook:
     if not motion.max() > 0:  # nothing moves: frame the front of the head
         lo, hi = points.min(0), points.max(0)
         box = (tuple(lo), tuple(hi))
-        return FaceLook(_sample_colours(head), (lo + hi) / 2, box, box, box)
+        return FaceLook(_sample_colours(head), (lo + hi) / 2, box, box, box, eyes_box(head, expressions) if expressions else None)
     region = points[motion > MOVING * motion.max()]
     lips = region[region[:, 2] > region[:, 2].max() - FRONT * np.ptp(points[:, 2])]
     mouth = lips.mean(0)
@@ -86,4 +110,4 @@ def face_look(head: HeadRig, bound: BoundVisemes) -> FaceLook:
     close = _box([mouth[0], (top + bottom) / 2, mouth[2]], [0.7 * drop, (top - bottom) / 2, depth])
     # three_quarter shows the -x side (render.VIEW_YAW_DEG)
     turned = _box([mouth[0] - 0.3 * drop, (top + bottom) / 2, mouth[2]], [0.7 * drop, (top - bottom) / 2, depth])
-    return FaceLook(_sample_colours(head), mouth, face, close, turned)
+    return FaceLook(_sample_colours(head), mouth, face, close, turned, eyes_box(head, expressions) if expressions else None)

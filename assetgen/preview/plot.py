@@ -57,6 +57,40 @@ def _channels_panel(ax, joint, t: np.ndarray, spans: np.ndarray) -> None:
     ax.grid(alpha=0.25)
 
 
+def _non_verbal_panel(ax, line: ReportLine, t: np.ndarray, spans: np.ndarray) -> None:
+    """The gestures' and emotion's shapes as the file plays them, and the head's turn (degrees, dashed, right axis)."""
+    from .gestures import read_track, replay_turn
+
+    _bands(ax, spans)
+    names, keys, columns = read_track(line)
+    if names:
+        weights = keys.at(t)[:, columns]
+        for k, name in enumerate(names):
+            w = weights[:, k]
+            if w.max() < 0.02:
+                continue
+            ax.plot(t, w, color=f"C{k % 10}", lw=1.0, zorder=3, label=name)
+    ax.set_ylim(-0.02, 1.1)
+    ax.set_ylabel("gestures,\nemotion", fontsize=8, rotation=0, ha="right", va="center")
+    ax.tick_params(labelsize=6.5, labelbottom=False)
+    ax.grid(alpha=0.25)
+    turn = replay_turn(line)
+    if turn is not None:
+        angles = turn.angles(t)
+        twin = ax.twinx()
+        for k, (axis, style) in enumerate((("pitch", "--"), ("yaw", ":"), ("roll", "-."))):
+            twin.plot(t, angles[:, k], color="#444444", lw=0.8, ls=style, label=f"head {axis} (°)", zorder=2)
+        bound = max(1.0, float(np.abs(angles).max()) * 1.2)
+        twin.set_ylim(-bound, bound)
+        twin.tick_params(labelsize=6.5)
+        twin.set_ylabel("°", fontsize=8, rotation=0)
+        handles = ax.get_legend_handles_labels()[0] + twin.get_legend_handles_labels()[0]
+    else:
+        handles = ax.get_legend_handles_labels()[0]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.03, 1.0), fontsize=6, frameon=False, borderaxespad=0.0,
+              handlelength=1.5)
+
+
 def write_curves_plot(line: ReportLine, path: Path | str, options: PlotOptions = PlotOptions()) -> Path:
     """Write the curves plot PNG (atomically) and return its path.
 
@@ -80,12 +114,16 @@ def write_curves_plot(line: ReportLine, path: Path | str, options: PlotOptions =
     # visemes basis adds the channels the file plays, between the PCs and the accelerations
     joint = line.solved_channels
     extra = [] if joint is None else [1.8]
+    lively = bool(line.gestures or line.emotion)  # the non-verbal channels get their own panel, after the mouth's
+    extra += [1.6] if lively else []
     grid = fig.add_gridspec(k + 2 + len(extra), 1, height_ratios=[0.5] + [1.0] * k + extra + [2.2], hspace=0.1, left=0.06,
                             right=0.9, top=0.95, bottom=0.05)
     phones_ax = fig.add_subplot(grid[0])
     accel_ax = fig.add_subplot(grid[k + 1 + len(extra)], sharex=phones_ax)
     if joint is not None:
         _channels_panel(fig.add_subplot(grid[k + 1], sharex=phones_ax), joint, t, spans)
+    if lively:
+        _non_verbal_panel(fig.add_subplot(grid[k + len(extra)], sharex=phones_ax), line, t, spans)
     colours = [f"C{j}" for j in range(k)]
     for j, (trajectory, component) in enumerate(zip(line.trajectories, line.components)):
         ax = fig.add_subplot(grid[1 + j], sharex=phones_ax)

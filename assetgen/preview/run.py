@@ -122,7 +122,7 @@ def preview_line(line: ReportLine, head: Path | HeadSpec, out_dir: Path, options
     if not {"sheet", "mp4"} & set(options.outputs):
         return PreviewResult(line.id, tuple(paths), (), tuple(seconds))
     context = load_head(line, head, heads)
-    look = face_look(context.head, context.bound)
+    look = face_look(context.head, context.bound, context.expressions if (line.gestures or line.emotion) else None)
     lap("head")
     if "sheet" in options.outputs:
         animations = [animate(line, context, setting) for setting in options.settings]

@@ -1,8 +1,8 @@
 """A contact sheet like the paper's Fig. 6: the face at each phone's target time, one row per setting.
 
-Each cell shows a front close-up of the mouth above a three-quarter view, labelled with the phone and
-its viseme; each row is headed by its setting (as exported, another style, another speaking rate) and
-what its solve did.
+Each cell shows a front close-up of the mouth above a three-quarter view (and, for a line with gestures or an
+emotion, a close-up of the eyes and brows below), labelled with the phone and its viseme; each row is headed by
+its setting (as exported, another style, another speaking rate) and what its solve did.
 """
 from __future__ import annotations
 
@@ -18,6 +18,7 @@ from .look import FaceLook
 from .render import ShadedOptions, _font, render_shaded
 
 VIEWS = ("front", "three_quarter")
+EYES = "eyes"  # the third picture of a line with gestures: the eyes and brows, from the front
 SHEET_BACKGROUND = (238, 238, 234)
 
 
@@ -32,6 +33,7 @@ class SheetLayout:
     rows: int
     columns: int
     cell: int
+    views: tuple[str, ...] = VIEWS
 
     @property
     def header(self) -> int:
@@ -43,7 +45,7 @@ class SheetLayout:
 
     @property
     def row_height(self) -> int:
-        return self.header + self.label + len(VIEWS) * self.cell
+        return self.header + self.label + len(self.views) * self.cell
 
     @property
     def size(self) -> tuple[int, int]:
@@ -53,7 +55,7 @@ class SheetLayout:
     def picture(self, row: int, column: int, view: str) -> tuple[int, int, int, int]:
         """(left, top, right, bottom) of one picture, as PIL's ``crop`` takes it."""
         left = column * self.cell
-        top = row * self.row_height + self.header + self.label + VIEWS.index(view) * self.cell
+        top = row * self.row_height + self.header + self.label + self.views.index(view) * self.cell
         return left, top, left + self.cell, top + self.cell
 
 
@@ -102,12 +104,15 @@ def write_contact_sheet(line: ReportLine, animations: list[Animation], faces: np
     (Path, SheetLayout)
         The PNG and where each picture is on it.
     """
-    layout = SheetLayout(len(animations), max(len(line.phones), 1), cell)
+    eyes = look.eyes_frame is not None and any(a.non_verbal is not None for a in animations)
+    layout = SheetLayout(len(animations), max(len(line.phones), 1), cell, VIEWS + ((EYES,) if eyes else ()))
     sheet = Image.new("RGB", layout.size, SHEET_BACKGROUND)
     draw = ImageDraw.Draw(sheet)
     header_font, phone_font = label_font(max(10, layout.header * 3 // 5)), label_font(max(9, layout.label * 2 // 3))
     options = {view: ShadedOptions(width=cell, height=cell, view=view, frame=look.frame(view), supersample=supersample)
                for view in VIEWS}
+    if eyes:
+        options[EYES] = ShadedOptions(width=cell, height=cell, view="front", frame=look.eyes_frame, supersample=supersample)
     for row, animation in enumerate(animations):
         top = row * layout.row_height
         draw.rectangle([0, top, layout.size[0], top + layout.header - 1], fill=(52, 56, 64))
@@ -116,7 +121,7 @@ def write_contact_sheet(line: ReportLine, animations: list[Animation], faces: np
         for column, (phone, points) in enumerate(zip(line.phones, posed)):
             left = column * cell
             draw.text((left + 4, top + layout.header + 1), f"{phone.ipa or '|'}  {phone.viseme}", fill=(20, 20, 20), font=phone_font)
-            for view in VIEWS:
+            for view in layout.views:
                 picture = render_shaded(points, faces, options[view], look.face_colors)
                 sheet.paste(Image.fromarray(picture), layout.picture(row, column, view)[:2])
             draw.line([(left, top + layout.header), (left, top + layout.row_height)], fill=(150, 150, 150))
