@@ -82,11 +82,13 @@ def daqp_per_pc(duration_s: float, components: list):
 
 
 def median_ms(fn, repeats: int) -> float:
+    """Median CPU ms of ``fn`` (one BLAS thread: its wall time on an idle core). CPU, not wall: on cores other
+    work shares, a wall clock measures the neighbours."""
     samples = []
     for _ in range(repeats):
-        started = time.perf_counter()
+        started = time.process_time()
         fn()
-        samples.append((time.perf_counter() - started) * 1000)
+        samples.append((time.process_time() - started) * 1000)
     return statistics.median(samples)
 
 
