@@ -299,7 +299,11 @@ ALTERNATIVES = {
     "no pause channel": replace(DEFAULT, pause_weight=0.0),
     "no rests in pauses": replace(DEFAULT, rests=False),
     "VAD range 40 dB": replace(DEFAULT, vad_range_db=40.0),
-    "previous (none of the 3)": replace(DEFAULT, pause_weight=0.0, rests=False, vad_range_db=40.0),
+    "no per-sentence pass": replace(DEFAULT, by_sentence=False),
+    "whole-take pass alone": replace(DEFAULT, pause_weight=0.0, rests=False, by_sentence=False, vad_range_db=40.0),
+    "+ pause channel": replace(DEFAULT, rests=False, by_sentence=False, vad_range_db=40.0),
+    "+ rests": replace(DEFAULT, by_sentence=False, vad_range_db=40.0),
+    "+ VAD range 30 dB": replace(DEFAULT, by_sentence=False),
     "no normalisation": replace(DEFAULT, mean_normalise=False),
     "mean only (CMN)": replace(DEFAULT, variance_normalise=False),
     "mfcc, no deltas": replace(DEFAULT, features="mfcc"),
@@ -418,7 +422,7 @@ def confidence_check(takes: list[Spoken], settings: Settings) -> None:
               f"{np.median(values):.2f})  flagged (< {threshold:.2f}) {int((values < threshold).sum())}/{len(values)}")
 
 
-def people(settings: Settings) -> None:
+def people(settings: Settings, confidences: bool = True) -> None:
     import human_takes
     import peers
 
@@ -454,7 +458,8 @@ def people(settings: Settings) -> None:
             theirs["starts"] += errors
             theirs["later"] += errors[1:]
             theirs["s"] += peers.last_seconds or 0.0
-    confidence_check(takes, settings)
+    if confidences:
+        confidence_check(takes, settings)
     print(f"{'aligner / takes':<32} {'starts med':>10} {'max':>6} {'2..n med':>9} {'max':>6} {'in pauses':>10} "
           f"{'lips med':>9} {'p90':>6} {'max':>6}")
     for name, r in rows.items():
@@ -474,6 +479,11 @@ def main() -> None:
     parser.add_argument("--people", action="store_true", help="only the takes of several sentences with pauses, beside aeneas-ng")
     args = parser.parse_args()
     if args.people:
+        if args.compare:
+            for name in ("whole-take pass alone", "+ pause channel", "+ rests", "+ VAD range 30 dB"):
+                print(f"--- {name}")
+                people(ALTERNATIVES[name], confidences=False)
+            print("--- + per-sentence pass (the default)")
         people(DEFAULT)
         return
     if shutil.which("sox") is None:

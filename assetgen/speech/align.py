@@ -18,14 +18,29 @@ Method (figures from ``benchmarks/align.py``; see its docstring for the takes an
    coarser path, so time and memory are linear in length.
 6. Every synthetic phone boundary is carried across the path; silence is added from 0 to the first phone
    and from the last to the end of the take.
-7. The mouth rests where the take pauses (``rests``): each pause the reading also pauses at, and any pause
-   of 0.25 s or more, becomes a silence phone, and the phones that reached into it are squeezed beside it.
+7. Each sentence is aligned again on its own stretch of the take, between the anchors the first pass gave
+   it (its first and last phones, moved to the take's pauses by step 8), with features normalised per
+   sentence and its own warp: one speaker's channel or voice no longer skews another's, and a sentence the
+   first pass crushed against a pause gets its time back.
+8. The mouth rests where the take pauses (``rests``): each pause the reading also pauses at, and any pause
+   of 0.25 s or more, becomes a silence phone, and the phones that reached into it are squeezed beside it;
+   a stop after a rest keeps 30 ms of closure before its burst (at rest the lips are already together).
 
-Confidence, per sentence and for the line: the alignment's cost over the cost of aligning the same
-recording frames to the sentence's synthetic frames reversed (the same sounds in a meaningless order),
-both on 80 ms frames, mapped to 2 * (1 - ratio) in 0..1. A sentence below ``LOW_CONFIDENCE`` is named in
-a warning with its time on the take, so a reviewer hears the doubtful one; so is a take whose speech lasts
-over 2.5 times eSpeak's reading of the line. A mismatch is a warning, never an error.
+What each step buys (``benchmarks/align.py --people``, real English voices joined with pauses: sentence
+starts median / max, phones centred in labelled pauses): the first pass alone 40 / 486 ms and 37 phones; with
+the pause channel 14 / 65 ms and 18; with rests 10 / 25 ms and 6; per-sentence alignment and the noise floor
+followed through the take 8 / 26 ms and 0, /p b m/ centres 13 / 27 ms (median / p90). On single Spanish lines
+by other eSpeak voices the figures are as before (median 4 ms, p90 14 ms over every condition).
+
+Confidence, per sentence and for the line: on the sentence's speech (its stretch without the pauses around
+it), the cheapest alignment over the warps, against the cost of aligning the same recording frames to that
+reading reversed (the same sounds in a meaningless order), both on 80 ms frames, mapped to 2 * (1 - ratio)
+in 0..1; a doubtful sentence is also tried with two more eSpeak voices. Measured per sentence: Spanish right
+0.60..1.00, another line's sentence 0.00..0.31; English people right 0.38..0.64, another line's sentence
+0.10..0.14, a sentence the take says elsewhere 0.13..0.43 (6 of 8 flagged). A sentence below
+``LOW_CONFIDENCE`` is named in a warning with its time on the take, so a reviewer hears the doubtful one; so
+is a take whose speech lasts over 2.5 times eSpeak's reading of the line. A mismatch is a warning, never an
+error.
 
 The same line and recording always align the same way: eSpeak's reading is the same whatever was
 synthesized before (``espeak`` synthesizes in a child forked from the untouched engine).
@@ -95,6 +110,7 @@ class Settings:
     warp_level: int = 3  # the warp is chosen on frames averaged 2**warp_level at a time
     pause_weight: float = 3.0  # the pause channel's value inside pauses (0: no channel)
     rests: bool = True  # phones moved out of the take's pauses
+    by_sentence: bool = True  # each sentence aligned again on its own stretch of the take
     vad_range_db: float = VAD_RANGE_DB  # frames this far below the take's loud frames are silence
 
 
@@ -129,7 +145,21 @@ def _read_wav(wav: bytes, where: str) -> tuple[np.ndarray, int]:
 
 def _features(samples: np.ndarray, settings: Settings, warp: float = 1.0) -> np.ndarray:
     """The per-frame feature vectors both signals are compared by."""
-    log_mel = F.log_mel(samples, settings.hop_s, settings.n_mels, warp)
+    return _from_log_mel(F.log_mel(samples, settings.hop_s, settings.n_mels, warp), settings)
+
+
+def _features_by_warp(samples: np.ndarray, settings: Settings) -> dict[float, np.ndarray]:
+    """``_features`` at every warp of ``settings`` (the spectra computed once), kept as float32: a 10-minute
+    reading's five warps are 35 MB so, not 70."""
+    banks = F.log_mel_warps(samples, settings.hop_s, settings.n_mels, settings.warps)
+    out = {}
+    for warp in settings.warps:
+        out[warp] = _from_log_mel(banks.pop(0), settings).astype(np.float32)
+    return out
+
+
+def _from_log_mel(log_mel: np.ndarray, settings: Settings) -> np.ndarray:
+    log_mel = log_mel.astype(np.float64)
     if settings.features == "logmel":
         out = log_mel
     else:
@@ -295,7 +325,7 @@ def align_with(text: str, wav: bytes, language: str, where: str, settings: Setti
     a_paused = pause_frames(rec_clip, settings.hop_s, range_db=settings.vad_range_db)
     b_paused = _reading_pauses(synthetic.phones, synth_origin, F.frame_count(len(synth_clip), settings.hop_s),
                                settings.hop_s)
-    by_warp = {warp: _features(synth_clip, settings, warp) for warp in settings.warps}
+    by_warp = _features_by_warp(synth_clip, settings)
     warp = _best_warp(_with_pauses(a, a_paused, settings), by_warp, b_paused, settings)
     b = by_warp[warp]
     rows, cols = _path(_with_pauses(a, a_paused, settings), _with_pauses(b, b_paused, settings), settings)
@@ -307,9 +337,10 @@ def align_with(text: str, wav: bytes, language: str, where: str, settings: Setti
         mapped = _refine(mapped, synthetic.phones, a, rec_origin, settings.hop_s, settings.refine == "all")
     take_pauses = pauses(recording, settings.hop_s, range_db=settings.vad_range_db) if settings.rests else []
     phones = rest_in_pauses(_timed_phones(synthetic.phones, mapped, duration), take_pauses)
-    clip = _Clip(a, a_paused, by_warp, b_paused, rec_origin, synth_origin)
-    mapped, unit_confidence = _by_sentence(plain, synthetic.phones, mapped, phones, clip, settings, language)
-    phones = rest_in_pauses(_timed_phones(synthetic.phones, mapped, duration), take_pauses)
+    clip = _Clip(a, a_paused, by_warp, warp, b_paused, rec_origin, synth_origin)
+    refined, unit_confidence = _by_sentence(plain, synthetic.phones, mapped, phones, clip, settings, language)
+    if settings.by_sentence:
+        phones = rest_in_pauses(_timed_phones(synthetic.phones, refined, duration), take_pauses)
     fits = _sentence_fits(plain, phones, unit_confidence, language)
     pace = (rec_span[1] - rec_span[0]) / max(synth_span[1] - synth_span[0], 1e-9)
     warnings = _warnings(fits, pace, where)
@@ -387,6 +418,7 @@ class _Clip:
     a: np.ndarray
     a_paused: np.ndarray
     by_warp: dict[float, np.ndarray]
+    warp: float  # the whole take's
     b_paused: np.ndarray
     rec_origin: float
     synth_origin: float
@@ -403,6 +435,7 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
     sentence's confidence (``_unit_confidence``)."""
     out, confidences = mapped.copy(), []
     hop, centre0 = settings.hop_s, F.WINDOW_S / 2
+    threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
     n_rows, n_cols = len(clip.a), len(clip.b_paused)
     for first, last in sentence_words(plain) or [(0, max(p.word_index for p in reading))]:
         block = [k for k, p in enumerate(reading) if first <= p.word_index <= last]
@@ -420,19 +453,24 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
             confidences.append(0.0)
             continue
         a = F.normalise(clip.a[r0:r1])
-        readings = [F.normalise(b[c0:c1]) for b in clip.by_warp.values()]
-        # confidence and warp on the speech alone: the pauses around it match any sentence
         pad = int(UNIT_PAD_S / hop)
-        speech_a = a[min(pad, len(a) // 4):max(len(a) - pad, 3 * len(a) // 4)]
-        speech = [b[min(pad, len(b) // 4):max(len(b) - pad, 3 * len(b) // 4)] for b in readings]
-        confidence, best = _unit_confidence(speech_a, speech, settings)
-        threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
-        if confidence < threshold + RETRY_MARGIN and plain.strip():  # a doubt: try other voices before saying so
+
+        def speech(x: np.ndarray) -> np.ndarray:  # confidence on the speech alone: pauses match any sentence
+            return x[min(pad, len(x) // 4):max(len(x) - pad, 3 * len(x) // 4)]
+
+        # the whole take's warp first; every warp, then other voices, only for a doubtful sentence
+        b = F.normalise(clip.by_warp[clip.warp][c0:c1])
+        confidence, _ = _unit_confidence(speech(a), [speech(b)], settings)
+        if confidence < threshold + RETRY_MARGIN:
+            readings = [F.normalise(x[c0:c1]) for x in clip.by_warp.values()]
+            confidence, best = _unit_confidence(speech(a), [speech(x) for x in readings], settings)
+            b = readings[best]
+        if confidence < threshold + RETRY_MARGIN and plain.strip():
             others = _variant_readings(sentence_text(plain, first, last), language, settings)
-            confidence = max(confidence, _unit_confidence(speech_a, others, settings)[0]) if others else confidence
+            confidence = max(confidence, _unit_confidence(speech(a), others, settings)[0]) if others else confidence
         confidences.append(confidence)
         rows, cols = _path(_with_pauses(a, clip.a_paused[r0:r1], settings),
-                           _with_pauses(readings[best], clip.b_paused[c0:c1], settings), settings)
+                           _with_pauses(b, clip.b_paused[c0:c1], settings), settings)
         bounds = np.array([p.start for p in reading[k0:k1 + 1]] + [reading[k1].end]) - clip.synth_origin - c0 * hop
         unit = _warp(bounds, rows, cols, c1 - c0, hop) + clip.rec_origin + r0 * hop
         out[k0:k1 + 2] = np.clip(unit, start, end)
@@ -466,7 +504,7 @@ def _variant_readings(text: str, language: str, settings: Settings) -> list[np.n
         if span is None:
             continue
         clip, _ = _padded_speech(samples, *span, 0.0, within=False)
-        out += [F.normalise(_features(clip, settings, warp)) for warp in settings.warps]
+        out += [F.normalise(x) for x in _features_by_warp(clip, settings).values()]
     return out
 
 

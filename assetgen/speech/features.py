@@ -72,13 +72,20 @@ CHUNK_FRAMES = 2048  # spectra are made this many frames at a time, so long reco
 
 def log_mel(samples: np.ndarray, hop_s: float, n_mels: int = N_MELS, warp: float = 1.0) -> np.ndarray:
     """Log mel energies (dB) per frame, floored FLOOR_DB below the loudest band of the utterance."""
-    filters = _mel_filters(n_mels, warp).T
+    return log_mel_warps(samples, hop_s, n_mels, (warp,))[0].astype(np.float64)
+
+
+def log_mel_warps(samples: np.ndarray, hop_s: float, n_mels: int, warps: tuple[float, ...]) -> list[np.ndarray]:
+    """``log_mel`` at each of ``warps``, the spectra computed once (float32: a decibel needs no more digits, and
+    a 10-minute take's five warps stay small)."""
+    filters = [_mel_filters(n_mels, warp).T for warp in warps]
     n = frame_count(len(samples), hop_s)
-    db = np.empty((n, n_mels))
+    out = [np.empty((n, n_mels), dtype=np.float32) for _ in warps]
     for first in range(0, n, CHUNK_FRAMES):
-        energies = power_spectrum(samples, hop_s, first, CHUNK_FRAMES) @ filters
-        db[first:first + len(energies)] = 10.0 * np.log10(np.maximum(energies, 1e-20))
-    return np.maximum(db, db.max(initial=-200.0) - FLOOR_DB)
+        spectra = power_spectrum(samples, hop_s, first, CHUNK_FRAMES)
+        for db, bank in zip(out, filters):
+            db[first:first + len(spectra)] = 10.0 * np.log10(np.maximum(spectra @ bank, 1e-20))
+    return [np.maximum(db, db.max(initial=-200.0) - FLOOR_DB) for db in out]
 
 
 def mfcc(log_mel_db: np.ndarray, n_coefficients: int = 13) -> np.ndarray:
