@@ -227,3 +227,44 @@ def test_a_head_of_our_own_turns_its_node_about_the_pivot(tmp_path):
     kinds = {(c.target.node, c.target.path) for c in gltf.animations[0].channels}
     assert {(0, "weights"), (0, "rotation"), (0, "translation")} <= kinds
     assert_valid_gltf(tmp_path / "out" / "t.glb")
+
+
+def test_a_dialogue_of_lines_with_and_without_gestures_plays_on_its_timeline(tmp_path):
+    """The lines of one head share one blendShapes list and all key its joint (a line without gestures keys it
+    still), so the timeline's value clips play every line's shapes and the gestures' head turn."""
+    from conftest import script_folder
+    from pxr import Usd, UsdSkel
+
+    from assetgen.batch.run import bake
+
+    script = script_folder(tmp_path, """schema_version: 1
+heads: {mara: mara.glb}
+defaults: {formats: [glb, usdc]}
+lines:
+  - {id: a, text: "Hola, ¿cómo estás? Ya llegué a la casa.", gestures: true}
+  - {id: b, text: "Mamá me mima mucho."}
+  - {id: c, text: "¿Me pasas la sal, por favor?", emotion: {name: happy}}
+""")
+    out = tmp_path / "out"
+    bake(script, out)
+    assert usd_errors(out / "dialogue.usda") == []
+    stages = {k: Usd.Stage.Open(str(out / "lines" / k / f"{k}.usdc")) for k in "abc"}  # kept open: their prims live with them
+    lists = {k: list(stage.GetPrimAtPath("/Head/Skel/Anim").GetAttribute("blendShapes").Get()) for k, stage in stages.items()}
+    assert lists["a"] == lists["b"] == lists["c"] and "eye_blink_L" in lists["a"]
+    stage = Usd.Stage.Open(str(out / "dialogue.usda"))
+    timeline = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Timeline/mara/Skel")))
+    line = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stages["a"].GetPrimAtPath("/Head/Skel")))
+    turned = 0.0
+    for frame in range(0, 120, 10):  # line a opens the timeline
+        a, b = np.array(timeline.ComputeJointSkelTransforms(frame)[0]), np.array(line.ComputeJointSkelTransforms(frame)[0])
+        assert np.abs(a - b).max() < 1e-9
+        turned = max(turned, np.abs(a[:3, :3] - np.eye(3)).max())
+    assert turned > 1e-3
+    # without gestures in the script, its lines are as they were: the lip channels only, no joint keys
+    (tmp_path / "p").mkdir()
+    plain = script_folder(tmp_path / "p", "schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {formats: [usdc]}\n"
+                          "lines:\n  - {id: b, text: \"Mamá me mima mucho.\"}\n")
+    bake(plain, tmp_path / "p" / "out")
+    lone = Usd.Stage.Open(str(tmp_path / "p" / "out" / "lines" / "b" / "b.usdc"))
+    anim = lone.GetPrimAtPath("/Head/Skel/Anim")
+    assert len(anim.GetAttribute("blendShapes").Get()) == 15 and not anim.GetAttribute("rotations").HasAuthoredValue()

@@ -238,6 +238,10 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
                 raise SchemaError(f"{script}: {error}") from None
         jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,
                             pins_where=f"{script}: {pointer}/pins"))
+    lively = {job.head for job in jobs if "gestures" in job.settings or "emotion" in job.settings}
+    for job in jobs:  # a head's USD lines share one blendShapes list when some of them carry gestures (its timeline clips them)
+        if job.head in lively and "gestures" not in job.settings and "emotion" not in job.settings:
+            job.settings["usd_all_shapes"] = True
     return jobs, heads
 
 

@@ -213,9 +213,15 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         if head_layer is None:
             head_layer = usd_head.write(levels[0], out_dir / f"{line_id}.head.usdc", lods=levels[1:])
             outputs["head"] = head_layer
+        every = options.basis == "visemes" and (options.usd_all_shapes or gestures is not None)
+        usd_turn = turn
+        if every and turn is None and avatar is None:  # the head's joint keyed still: a timeline's lines all key it
+            from ..gestures.layer import HeadTurn
+
+            usd_turn = HeadTurn.build((), float(curves.times[-1]), head.up_axis, context.pivot.point, None)
         for fmt in usd_formats:
-            outputs[fmt] = usd_line.write_line(head_layer, curves.rig, written, out_dir / f"{line_id}.{fmt}", options.fps, audio,
-                                                 avatar, head_turn=turn)
+            outputs[fmt] = usd_line.write_line(head_layer, curves.rig, _every_shape(written, curves.channels) if every else written,
+                                                 out_dir / f"{line_id}.{fmt}", options.fps, audio, avatar, head_turn=usd_turn)
     if audio:
         outputs["wav"] = audio
     if mp3:
@@ -238,6 +244,29 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         emotion=emotion.report() if emotion is not None else None)
     report.write(out_dir / f"{line_id}.report.json")
     return report.to_dict()
+
+
+def _every_shape(written, lips: tuple[str, ...]):
+    """``written`` (the line's curves, with its gestures' shapes after ``lips``, its channels) with every shape of the
+    rig as a channel: the channels first, then all the others in the rig's order, 0 where nothing drives them. One
+    blendShapes list for every line of a head, with gestures or an emotion or neither (a dialogue's timeline clips
+    them all)."""
+    names = tuple(lips) + tuple(n for n in written.rig.shape_names if n not in lips)
+    if names == tuple(written.channels):
+        return written
+    column = {name: k for k, name in enumerate(written.channels)}
+
+    def spread(a):
+        if a is None:
+            return None
+        out = np.zeros((len(written.times), len(names)))
+        for k, name in enumerate(names):
+            if name in column:
+                out[:, k] = a[:, column[name]]
+        return out
+
+    return dataclasses.replace(written, channels=names, weights=spread(written.weights), in_tangents=spread(written.in_tangents),
+                               out_tangents=spread(written.out_tangents))
 
 
 def _sealed(emotion, context: HeadContext, directions: LineDirections, targets, curves):

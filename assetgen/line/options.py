@@ -41,6 +41,8 @@ class ExportOptions:
     seal: bool = True  # every /p b m/ closes the lips (the style's seal_gap_mm)
     gestures: GestureOptions | None = None  # blinks, brows, head and gaze under the speech; None: none (the mouth only)
     emotion: tuple = ()  # gestures.emotion.EmotionSetting: an additive layer on the expression shapes, the mouth winning
+    usd_all_shapes: bool = False  # the USD line's SkelAnimation names every shape of the head (0 where undriven), as a line
+    # with gestures or an emotion always does: a dialogue's timeline needs one list for all the lines of a head
 
 
 
