@@ -26,11 +26,11 @@ Method (figures from ``benchmarks/align.py``; see its docstring for the takes an
    of 0.25 s or more, becomes a silence phone, and the phones that reached into it are squeezed beside it;
    a stop after a rest keeps 30 ms of closure before its burst (at rest the lips are already together).
 
-What each step buys (``benchmarks/align.py --people``, real English voices joined with pauses: sentence
-starts median / max, phones centred in labelled pauses): the first pass alone 40 / 486 ms and 37 phones; with
-the pause channel 14 / 65 ms and 18; with rests 10 / 25 ms and 6; per-sentence alignment and the noise floor
-followed through the take 8 / 26 ms and 0, /p b m/ centres 13 / 27 ms (median / p90). On single Spanish lines
-by other eSpeak voices the figures are as before (median 4 ms, p90 14 ms over every condition).
+What each step buys (``benchmarks/align.py --people --compare``: real English voices joined with pauses of
+0.5-1.2 s; sentence starts 2..n median / max, phones centred in labelled pauses of 0.3 s or more, /p b m/
+centres median / p90): the whole-take pass alone 41 / 385 ms, 46 phones, 16 / 228 ms; with the pause channel
+37 / 322 ms, 39, 16 / 196 ms; with rests 8 / 26 ms, 0, 17 / 96 ms; with the per-sentence pass 8 / 26 ms, 0,
+12 / 25 ms. Spanish eSpeak takes with pauses: 4 / 45 ms before, 2 / 29 ms after, no phone in a pause.
 
 Confidence, per sentence and for the line: on the sentence's speech (its stretch without the pauses around
 it), the cheapest alignment over the warps, against the cost of aligning the same recording frames to that
