@@ -4,7 +4,8 @@
 
 The figures asserted are the acceptance bounds: sentence starts within 50 ms median and 150 ms worst, no
 phone centred in a labelled pause of 0.3 s or more, /p b m/ centres within 20 ms median and 40 ms p90; the
-right takes are not flagged and a sentence of another take is, by sentence.
+right takes are not flagged and a sentence of another take is, by sentence. Beside them, Spanish takes of
+several sentences by other eSpeak voices with noise-filled pauses (benchmarks/align.py's ``spanish_paused``).
 """
 from __future__ import annotations
 
@@ -77,3 +78,13 @@ def test_a_sentence_of_another_take_is_flagged_by_sentence(takes):
     assert flagged == [1]
     assert alignment.low_confidence
     assert any("sentence 2 ('Please bring me a cup" in w and "take.wav" in w for w in alignment.utterance.warnings)
+
+
+def test_spanish_takes_of_several_sentences_rest_in_their_pauses():
+    for take in bench.spanish_paused(3):
+        alignment = align(take.text, take.wav, "es-MX", where=take.name)
+        phones = alignment.utterance.phones
+        starts = bench._first_phone_starts(phones, take.text)
+        assert np.abs(np.subtract(starts, take.sentence_starts)).max() <= 0.05
+        assert not [p for p in phones if p.ipa for a, b in take.pauses if a < (p.start + p.end) / 2 < b]
+        assert not alignment.low_confidence and len(alignment.sentences) == len(take.sentence_starts)
