@@ -49,9 +49,12 @@ def vroid_rig() -> HeadRig:
     return HeadRig(points=points, faces=head.faces, shapes=blend, normals=vertex_normals(points, head.faces), mesh_name="Face")
 
 
-def write_avatar(rig: HeadRig, path: Path, neck: str, head: str, root: str | None = None, twist_deg: float = 0.0) -> Path:
+def write_avatar(rig: HeadRig, path: Path, neck: str, head: str, root: str | None = None, twist_deg: float = 0.0,
+                 skinned: bool = False) -> Path:
     """``rig`` as a GLB whose mesh node hangs under ``[root →] neck → head`` joints (plain nodes, no skin), placed
-    back so the mesh reads where it is; ``twist_deg``: the neck's rest rotation about y, undone by the head's."""
+    back so the mesh reads where it is; ``twist_deg``: the neck's rest rotation about y, undone by the head's.
+    ``skinned``: as Ready Player Me ships it instead: the mesh node at the scene's root, skinned to the two joints
+    with every vertex on the head joint (inverse bind matrices from their rest), so turning the joint turns it."""
     gltf, builder = gltf_head.head_document(rig)
     twist, untwist = _quaternion([0, 1, 0], twist_deg), _quaternion([0, 1, 0], -twist_deg)
     # the head joint's origin in the neck's (twisted) frame, so that in the world it sits at NECK + HEAD_JOINT
@@ -65,4 +68,26 @@ def write_avatar(rig: HeadRig, path: Path, neck: str, head: str, root: str | Non
         gltf.nodes.append(pygltflib.Node(name=root, children=[top]))
         top = len(gltf.nodes) - 1
     gltf.scenes[0].nodes = [top]
+    if skinned:
+        import struct
+
+        mesh_node, head_node, neck_node = 0, len(gltf.nodes) - (3 if root else 2), len(gltf.nodes) - (2 if root else 1)
+        gltf.nodes[head_node].children = []
+        gltf.nodes[mesh_node].translation = None
+        gltf.scenes[0].nodes = [top, mesh_node]
+        n = len(rig.points)
+
+        def raw(data: bytes, component: int, count: int, kind: str) -> int:
+            gltf.accessors.append(pygltflib.Accessor(bufferView=builder.view(data), componentType=component, count=count, type=kind))
+            return len(gltf.accessors) - 1
+
+        primitive = gltf.meshes[0].primitives[0]
+        primitive.attributes.JOINTS_0 = raw(np.tile(np.array([1, 0, 0, 0], np.uint16), n).tobytes(), pygltflib.UNSIGNED_SHORT, n, pygltflib.VEC4)
+        primitive.attributes.WEIGHTS_0 = raw(np.tile(np.array([1, 0, 0, 0], np.float32), n).tobytes(), pygltflib.FLOAT, n, pygltflib.VEC4)
+        from assetgen.head.pivot import node_world_matrices
+
+        worlds = node_world_matrices([pygltflib.gltf_asdict(node) for node in gltf.nodes])
+        inverse = b"".join(struct.pack("<16f", *np.linalg.inv(worlds[j]).T.ravel()) for j in (neck_node, head_node))
+        gltf.skins.append(pygltflib.Skin(joints=[neck_node, head_node], inverseBindMatrices=raw(inverse, pygltflib.FLOAT, 2, pygltflib.MAT4)))
+        gltf.nodes[mesh_node].skin = 0
     return gltf_head.save(gltf, builder, path)

@@ -35,6 +35,8 @@ def _avatar_file(kind: str, folder: str):
     path = Path(folder) / f"{kind}.glb"
     if kind == "arkit":
         return write_avatar(arkit_rig(), path, neck="Neck", head="Head", root="Armature")
+    if kind == "skinned":
+        return write_avatar(arkit_rig(), path, neck="Neck", head="Head", root="Armature", skinned=True)
     return write_avatar(vroid_rig(), path, neck="J_Bip_C_Neck", head="J_Bip_C_Head", twist_deg=10.0)
 
 
@@ -43,7 +45,8 @@ def heads(tmp_path_factory):
     folder = str(tmp_path_factory.mktemp("heads"))
     return {"sample": (prepare_head(REPO / "sample_heads" / "mara.glb"), "eye_blink_L", "head_pivot", NECK_PIVOT),
             "arkit": (prepare_head(_avatar_file("arkit", folder)), "eyeBlinkLeft", "Head", NECK + HEAD_JOINT),
-            "vroid": (prepare_head(_avatar_file("vroid", folder)), "Fcl_EYE_Close_L", "J_Bip_C_Head", NECK + HEAD_JOINT)}
+            "vroid": (prepare_head(_avatar_file("vroid", folder)), "Fcl_EYE_Close_L", "J_Bip_C_Head", NECK + HEAD_JOINT),
+            "skinned": (prepare_head(_avatar_file("skinned", folder)), "eyeBlinkLeft", "Head", NECK + HEAD_JOINT)}
 
 
 def blinks_in(times: np.ndarray, weight: np.ndarray) -> list[dict]:
@@ -83,7 +86,7 @@ def _node_rotations(path, node_name):
     return data(sampler.input, 1)[:, 0].astype(np.float64), data(sampler.output, 4).astype(np.float64), paths, gltf
 
 
-@pytest.mark.parametrize("kind", ["sample", "arkit", "vroid"])
+@pytest.mark.parametrize("kind", ["sample", "arkit", "vroid", "skinned"])
 def test_a_monologue_with_gestures(heads, tmp_path, kind):
     context, lid, joint, pivot = heads[kind]
     plain, lively = tmp_path / "plain", tmp_path / "lively"

@@ -114,13 +114,15 @@ class LineGestures:
 
 
 def line_gestures(options: GestureOptions | None, context, utterance: Utterance, rate: float, curves, line_id: str,
-                  basis: str, usd_avatar: bool = False, emotion: LineEmotion | None = None) -> LineGestures:
+                  basis: str, usd_avatar: bool = False, emotion: LineEmotion | None = None, own_document: bool = False) -> LineGestures:
     """Plan and build a line's gestures on ``context``'s head (``head.context.HeadContext``) at ``curves``' keys.
 
     ``rate``: the time scale the curves were solved at (the phones go on the animation's clock as the mouth's did).
     ``basis`` "pcs" drives the ±PC rig, which has no expression shapes: only the head turns. ``usd_avatar``: the
     line's USD files animate a USD avatar in place, whose skeleton is the user's: the head is turned in the glTF only.
     ``options`` None: the emotion layer alone. ``emotion``: added onto the same shapes (``line_emotion``).
+    ``own_document``: the glTF is a document of our own (levels of detail, the pcs rig, a head that is no glTF), whose
+    node 0 turns about the pivot: the report's ``head`` is then "root", whatever joint the head's file has.
     """
     end_s = float(curves.times[-1])
     gestures = plan_gestures(animation_phones(utterance, rate), utterance.words, end_s, line_id, options) if options else ()
@@ -146,7 +148,7 @@ def line_gestures(options: GestureOptions | None, context, utterance: Utterance,
     report = None
     if options is not None:
         report = {"options": options.to_dict(), "shapes": list(layer.shapes),
-                  "head": (pivot.node or "root") if turn is not None else None,
+                  "head": (("root" if own_document else pivot.node) or "root") if turn is not None else None,
                   "pivot": [round(float(v), 9) for v in np.asarray(pivot.point)],
                   "gestures": [g.to_dict() for g in gestures]}
     return LineGestures(layer, turn, report, tuple(warnings))

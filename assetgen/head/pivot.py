@@ -28,19 +28,19 @@ def local_matrix(node: dict) -> np.ndarray:
     """A glTF node's local matrix (4×4) from its ``matrix`` (column-major) or its TRS (glTF 2.0 §5.25)."""
     if node.get("matrix"):
         return np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T
-    x, y, z, w = node.get("rotation", (0.0, 0.0, 0.0, 1.0))
+    x, y, z, w = node.get("rotation") or (0.0, 0.0, 0.0, 1.0)
     rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
     matrix = np.eye(4)
-    matrix[:3, :3] = rotation * np.asarray(node.get("scale", (1.0, 1.0, 1.0)), dtype=np.float64)
-    matrix[:3, 3] = node.get("translation", (0.0, 0.0, 0.0))
+    matrix[:3, :3] = rotation * np.asarray(node.get("scale") or (1.0, 1.0, 1.0), dtype=np.float64)
+    matrix[:3, 3] = node.get("translation") or (0.0, 0.0, 0.0)
     return matrix
 
 
 def node_world_matrices(nodes: list[dict]) -> list[np.ndarray]:
     """Each glTF node's world matrix (4×4), parents first; a node in no tree is its own root."""
-    parent = {child: i for i, node in enumerate(nodes) for child in node.get("children", [])}
+    parent = {child: i for i, node in enumerate(nodes) for child in node.get("children") or []}
     world: dict[int, np.ndarray] = {}
 
     def of(i: int, depth: int = 0) -> np.ndarray:

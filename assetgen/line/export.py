@@ -17,6 +17,7 @@ from ..blas import single_threaded
 from ..errors import BindingError, ExportError
 from ..formats import GLTF_LINE_FORMATS, USD_LINE_FORMATS
 from ..formats.audio import encode_mp3, padded
+from ..formats.gltf import avatar as gltf_avatar
 from ..formats.gltf import line as gltf_line
 from ..formats.usd import head as usd_head
 from ..formats.usd import line as usd_line
@@ -174,7 +175,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         from ..gestures.layer import with_gestures
 
         usd_avatar = bool(set(USD_LINE_FORMATS) & set(options.formats)) and context.usd_avatar(options.basis, options.lods)[0] is not None
-        gestures = line_gestures(options.gestures, context, utterance, rate, curves, line_id, options.basis, usd_avatar, emotion)
+        own = bool(options.lods) or options.basis == "pcs" or not gltf_avatar.is_avatar(head.source)
+        gestures = line_gestures(options.gestures, context, utterance, rate, curves, line_id, options.basis, usd_avatar, emotion, own)
         written = with_gestures(curves, gestures.layer)
         warnings += gestures.warnings
     turn = gestures.turn if gestures else None
