@@ -300,6 +300,7 @@ ALTERNATIVES = {
     "no rests in pauses": replace(DEFAULT, rests=False),
     "VAD range 40 dB": replace(DEFAULT, vad_range_db=40.0),
     "no per-sentence pass": replace(DEFAULT, by_sentence=False),
+    "no other voices": replace(DEFAULT, variants=()),
     "whole-take pass alone": replace(DEFAULT, pause_weight=0.0, rests=False, by_sentence=False, vad_range_db=40.0),
     "+ pause channel": replace(DEFAULT, rests=False, by_sentence=False, vad_range_db=40.0),
     "+ rests": replace(DEFAULT, by_sentence=False, vad_range_db=40.0),
@@ -422,9 +423,8 @@ def confidence_check(takes: list[Spoken], settings: Settings) -> None:
               f"{np.median(values):.2f})  flagged (< {threshold:.2f}) {int((values < threshold).sum())}/{len(values)}")
 
 
-def people(settings: Settings, confidences: bool = True) -> None:
+def takes_for_people() -> list[Spoken]:
     import human_takes
-    import peers
 
     takes: list[Spoken] = []
     if human_takes.available():
@@ -432,7 +432,13 @@ def people(settings: Settings, confidences: bool = True) -> None:
                   for t in human_takes.standard_set()]
     else:
         print(f"people: {human_takes.TAKES_DIR} is absent; scoring the Spanish takes only")
-    takes += spanish_paused(8)
+    return takes + spanish_paused(8)
+
+
+def people(settings: Settings, confidences: bool = True) -> None:
+    import peers
+
+    takes = takes_for_people()
     rows: dict[str, dict[str, list]] = {}
     for take in takes:
         group = take.name.split(" ")[0] + (" people" if "people" in take.name else " eSpeak, paused")
@@ -483,6 +489,8 @@ def main() -> None:
             for name in ("whole-take pass alone", "+ pause channel", "+ rests", "+ VAD range 30 dB"):
                 print(f"--- {name}")
                 people(ALTERNATIVES[name], confidences=False)
+            print("--- confidence without other voices")
+            confidence_check(takes_for_people(), ALTERNATIVES["no other voices"])
             print("--- + per-sentence pass (the default)")
         people(DEFAULT)
         return

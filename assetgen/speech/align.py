@@ -111,6 +111,7 @@ class Settings:
     pause_weight: float = 3.0  # the pause channel's value inside pauses (0: no channel)
     rests: bool = True  # phones moved out of the take's pauses
     by_sentence: bool = True  # each sentence aligned again on its own stretch of the take
+    variants: tuple[str, ...] = ("m3", "f2")  # eSpeak voice variants a doubtful sentence is also read by
     vad_range_db: float = VAD_RANGE_DB  # frames this far below the take's loud frames are silence
 
 
@@ -121,7 +122,6 @@ MIN_PHONE_S = 0.005
 LOW_CONFIDENCE = {"es": 0.45, "en": 0.28}  # measured: benchmarks/align.py --confidence
 LOW_CONFIDENCE_OTHER = 0.30
 RETRY_MARGIN = 0.15  # a sentence this close to the threshold is tried with the other voices
-VARIANTS = ("m3", "f2")  # eSpeak voice variants a doubtful sentence is also read by
 SLOWEST_PACE = 2.5  # a take with this many times eSpeak's speaking time holds more than its line (or long pauses)
 
 
@@ -494,7 +494,7 @@ def _variant_readings(text: str, language: str, settings: Settings) -> list[np.n
     """The sentence read by eSpeak's other voice variants, cut to their speech, at every warp (normalised)."""
     voice = ESPEAK_VOICES.get(language, language.lower())
     out = []
-    for variant in VARIANTS:
+    for variant in settings.variants:
         try:
             reading = _reading(text, f"{voice}+{variant}")
         except SpeechError:
