@@ -91,3 +91,25 @@ def write_avatar(rig: HeadRig, path: Path, neck: str, head: str, root: str | Non
         gltf.skins.append(pygltflib.Skin(joints=[neck_node, head_node], inverseBindMatrices=raw(inverse, pygltflib.FLOAT, 2, pygltflib.MAT4)))
         gltf.nodes[mesh_node].skin = 0
     return gltf_head.save(gltf, builder, path)
+
+
+def usd_avatar_with_head(folder: Path) -> Path:
+    """``usd_avatar.usd_avatar`` with a neck and a head joint (``root/neck``, ``root/neck/head`` at NECK and
+    NECK + HEAD_JOINT) and its Head mesh bound to the head joint; its own Idle animation (the jaw bobbing) kept."""
+    from pxr import Gf, Usd, UsdSkel, Vt
+    from usd_avatar import usd_avatar
+
+    path = usd_avatar(folder)
+    stage = Usd.Stage.Open(str(path))
+    skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath("/Avatar/Rig"))
+    skeleton.GetJointsAttr().Set(["root", "root/jaw", "root/neck", "root/neck/head"])
+
+    def at(v):
+        return Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(*map(float, v)))
+
+    skeleton.GetRestTransformsAttr().Set(Vt.Matrix4dArray([Gf.Matrix4d(1.0), Gf.Matrix4d(1.0), at(NECK), at(HEAD_JOINT)]))
+    skeleton.GetBindTransformsAttr().Set(Vt.Matrix4dArray([Gf.Matrix4d(1.0), Gf.Matrix4d(1.0), at(NECK), at(NECK + HEAD_JOINT)]))
+    head = UsdSkel.BindingAPI(stage.GetPrimAtPath("/Avatar/Geo/Head"))
+    head.GetJointIndicesPrimvar().Set(Vt.IntArray([3]))
+    stage.GetRootLayer().Save()
+    return path

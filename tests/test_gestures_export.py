@@ -271,3 +271,63 @@ lines:
     lone = Usd.Stage.Open(str(tmp_path / "p" / "out" / "lines" / "b" / "b.usdc"))
     anim = lone.GetPrimAtPath("/Head/Skel/Anim")
     assert len(anim.GetAttribute("blendShapes").Get()) == 15 and not anim.GetAttribute("rotations").HasAuthoredValue()
+
+
+def test_a_usd_avatar_turns_its_head_joint_and_keeps_its_own_animation(tmp_path):
+    """The line's SkelAnimation takes the avatar's joints plus its head joint: the jaw still bobs as the avatar's Idle
+    has it, and the head joint turns as the gestures plan, about its own origin."""
+    from gesture_heads import usd_avatar_with_head
+    from pxr import Usd, UsdSkel
+
+    from assetgen.gestures.layer import HeadTurn
+    from assetgen.gestures.plan import Gesture
+
+    avatar = usd_avatar_with_head(tmp_path / "assets")
+    report = export_line(dialogue(2), avatar, tmp_path / "out", "line", ExportOptions(formats=("usda",), gestures=GestureOptions(),
+                                                                                     seal=False))
+    assert usd_errors(tmp_path / "out" / "line.usda") == []
+    assert not any("keep the head still" in w for w in report["warnings"])
+    stage = Usd.Stage.Open(str(tmp_path / "out" / "line.usda"))
+    query = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Head/Rig")))
+    export_line(dialogue(2), avatar, tmp_path / "plain", "line", ExportOptions(formats=("usda",), seal=False))
+    plain = Usd.Stage.Open(str(tmp_path / "plain" / "line.usda"))  # the body as a line without gestures plays it
+    idle = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(plain.GetPrimAtPath("/Head/Rig")))
+    plan = tuple(Gesture.from_dict(g) for g in report["gestures"]["gestures"])
+    turn = HeadTurn.build(plan, report["duration"], "Y", np.zeros(3), None)
+    turned = 0.0
+    for frame in range(0, int(report["duration"] * 60), 9):
+        line, body = np.array(query.ComputeJointSkelTransforms(frame)), np.array(idle.ComputeJointSkelTransforms(frame))
+        assert np.abs(line[:3] - body[:3]).max() < 1e-6  # the root, the jaw and the neck as the avatar animates them
+        head = line[3]
+        assert np.abs(head[3, :3] - (NECK + HEAD_JOINT)).max() < 1e-6  # turns about its own origin
+        expected = turn.matrices(np.array([frame / 60]))[0]
+        assert np.abs(head[:3, :3].T - expected).max() < 1e-5  # row vectors in USD
+        turned = max(turned, np.abs(expected - np.eye(3)).max())
+    assert turned > 1e-3
+
+
+def test_a_usd_avatar_dialogue_with_gestures_validates_and_turns_on_its_timeline(tmp_path):
+    from conftest import script_folder
+    from gesture_heads import usd_avatar_with_head
+    from pxr import Usd, UsdSkel
+
+    from assetgen.batch.run import bake
+
+    script = script_folder(tmp_path, """schema_version: 1
+heads: {ava: {path: assets/avatar.usda, mesh: /Avatar/Geo/Head}}
+defaults: {formats: [usdc], seal: false}
+lines:
+  - {id: a, text: "Hola, ¿cómo estás? Ya llegué a la casa.", gestures: true}
+  - {id: b, text: "Mamá me mima mucho."}
+""", heads={})
+    usd_avatar_with_head(script.parent / "assets")
+    out = tmp_path / "out"
+    manifest = bake(script, out)
+    assert [e["status"] for e in manifest["lines"]] == ["baked", "baked"]
+    assert usd_errors(out / "dialogue.usda") == []
+    stage = Usd.Stage.Open(str(out / "dialogue.usda"))
+    timeline = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(stage.GetPrimAtPath("/Timeline/ava/Rig")))
+    line_stage = Usd.Stage.Open(str(out / "lines" / "a" / "a.usdc"))
+    line = UsdSkel.Cache().GetSkelQuery(UsdSkel.Skeleton(line_stage.GetPrimAtPath("/Head/Rig")))
+    for frame in range(0, 120, 13):
+        assert np.abs(np.array(timeline.ComputeJointSkelTransforms(frame)) - np.array(line.ComputeJointSkelTransforms(frame))).max() < 1e-6

@@ -119,7 +119,7 @@ def line_gestures(options: GestureOptions | None, context, utterance: Utterance,
 
     ``rate``: the time scale the curves were solved at (the phones go on the animation's clock as the mouth's did).
     ``basis`` "pcs" drives the ±PC rig, which has no expression shapes: only the head turns. ``usd_avatar``: the
-    line's USD files animate a USD avatar in place, whose skeleton is the user's: the head is turned in the glTF only.
+    line's USD files animate a USD avatar in place (its head joint turns there: ``formats.usd.line``).
     ``options`` None: the emotion layer alone. ``emotion``: added onto the same shapes (``line_emotion``).
     ``own_document``: the glTF is a document of our own (levels of detail, the pcs rig, a head that is no glTF), whose
     node 0 turns about the pivot: the report's ``head`` is then "root", whatever joint the head's file has.
@@ -143,8 +143,6 @@ def line_gestures(options: GestureOptions | None, context, utterance: Utterance,
     pivot = context.pivot
     if options is not None and options.head:
         turn = HeadTurn.build(gestures, end_s, context.head.up_axis, pivot.point, bound.joint)
-        if usd_avatar:
-            warnings.append("gestures: the USD avatar's skeleton is the user's; its head is turned in the glTF files only")
     report = None
     if options is not None:
         report = {"options": options.to_dict(), "shapes": list(layer.shapes),

@@ -217,10 +217,13 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
             outputs["head"] = head_layer
         every = options.basis == "visemes" and (options.usd_all_shapes or gestures is not None)
         usd_turn = turn
-        if every and turn is None and avatar is None:  # the head's joint keyed still: a timeline's lines all key it
+        if avatar and turn is not None and usd_line.head_joint(avatar, turn) is None:
+            warnings.append(f"gestures: {avatar.asset.name}'s skeletons have no head or neck joint the expression bindings "
+                            "name; its USD lines keep the head still (the glTF's turns)")
+        if every and turn is None:  # the head's joint keyed still: a timeline's lines all key it
             from ..gestures.layer import HeadTurn
 
-            usd_turn = HeadTurn.build((), float(curves.times[-1]), head.up_axis, context.pivot.point, None)
+            usd_turn = HeadTurn.build((), float(curves.times[-1]), head.up_axis, context.pivot.point, context.expressions.joint)
         for fmt in usd_formats:
             outputs[fmt] = usd_line.write_line(head_layer, curves.rig, _every_shape(written, curves.channels) if every else written,
                                                  out_dir / f"{line_id}.{fmt}", options.fps, audio, avatar, head_turn=usd_turn)

@@ -116,7 +116,8 @@ def _timeline(layer: Sdf.Layer, where: str, lines: list[DialogueLine], firsts: d
         if joints is not None and joints.default:  # not time samples, so not a clip's: the joints and their still scales
             uniform(anim, "joints", Sdf.ValueTypeNames.TokenArray, list(joints.default))
             scales = firsts[speaker].GetAttributeAtPath(f"/Head/{animation}.scales")
-            Sdf.AttributeSpec(anim, "scales", Sdf.ValueTypeNames.Half3Array).default = scales.default
+            if scales is not None and scales.default is not None:  # an avatar's lines key them at every frame instead
+                Sdf.AttributeSpec(anim, "scales", Sdf.ValueTypeNames.Half3Array).default = scales.default
         if data.get("assetgen:joints"):  # as in the line: the avatar's own joint animation under the clips' weights
             anim.referenceList.Prepend(Sdf.Reference(relative(asset, where), data["assetgen:joints"]))
         times = []

@@ -28,9 +28,10 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
     head layer (or asset, with what it references) and the audio into one package. The layer's
     ``customLayerData`` names its animation and the skeletons it drives, for ``write_dialogue``.
 
-    ``head_turn`` (``gestures.layer.HeadTurn``, on the line's own head layer only): the head's rotation about its
-    pivot c as the skeleton's one joint's transform at every frame: rotation R(t), translation c − R(t)c (the joint
-    binds every point rigidly with an identity bind transform, so the mesh turns about c).
+    ``head_turn`` (``gestures.layer.HeadTurn``): on the line's own head layer, the head's rotation about its pivot c
+    as the skeleton's one joint's transform at every frame: rotation R(t), translation c − R(t)c (the joint binds
+    every point rigidly with an identity bind transform, so the mesh turns about c). On a USD avatar, its head (or
+    neck) joint turns (``_avatar_turn``), merged with the avatar's own joint animation.
     """
     from pxr import UsdUtils
 
@@ -63,6 +64,8 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
                 layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
             if head_turn is not None and avatar is None:
                 _joint_turn(layer, anim, head_turn, times)
+            elif head_turn is not None:
+                _avatar_turn(layer, anim, avatar, head_turn, times, fps)
             if audio is not None:
                 spatial_audio(Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio"), relative(audio, path), 0, frames)
         problems = line_problems(layer, weights)
@@ -100,6 +103,84 @@ def _joint_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, turn, times: np.ndarray) -
         x, y, z, w = (float(v) for v in q[frame])
         layer.SetTimeSample(rotation.path, float(frame), Vt.QuatfArray([Gf.Quatf(w, x, y, z)]))
         layer.SetTimeSample(translation.path, float(frame), Vt.Vec3fArray([Gf.Vec3f(*(float(v) for v in translations[frame]))]))
+
+
+def head_joint(avatar: AvatarRig, turn) -> tuple[str, str] | None:
+    """(skeleton path in the asset, joint token) of the avatar's joint that turns its head: the first skeleton's
+    joint whose last path element the expression bindings name (``turn.joint``); None without one."""
+    from pxr import Usd, UsdSkel
+
+    stage = Usd.Stage.Open(str(avatar.asset))
+    for relative_path in avatar.skeletons:
+        path = f"{avatar.prim}/{relative_path}"
+        joints = list(UsdSkel.Skeleton(stage.GetPrimAtPath(path)).GetJointsAttr().Get() or [])
+        found = turn.joint([str(j).rsplit("/", 1)[-1] for j in joints])
+        if found:
+            return path, str(joints[found[1]])
+    return None
+
+
+def _avatar_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, avatar: AvatarRig, turn, times: np.ndarray, fps: float) -> None:
+    """The avatar's head joint turned by ``turn`` at every frame, its own joint animation kept: the line's
+    SkelAnimation takes the joints of the avatar's (``avatar.joints``, referenced) plus the head joint, and at every
+    frame their transforms as the avatar's animation has them there (the head joint's rest where it has none), the
+    head joint's rotation × the turn expressed in its parent's rest frame."""
+    from pxr import Gf, Usd, UsdSkel
+
+    from ...gestures.layer import quaternions
+    from .layer import uniform
+
+    found = head_joint(avatar, turn)
+    if found is None:
+        return
+    skeleton_path, head = found
+    stage = Usd.Stage.Open(str(avatar.asset))
+    skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton_path))
+    joints = [str(j) for j in skeleton.GetJointsAttr().Get()]
+    rest = list(skeleton.GetRestTransformsAttr().Get())
+    topology = UsdSkel.Topology(joints)
+    world = [None] * len(joints)  # each joint's rest transform in skeleton space (row vectors: p · local · parent)
+    for i in range(len(joints)):
+        parent = topology.GetParent(i)
+        world[i] = rest[i] * world[parent] if parent >= 0 else rest[i]
+    index = joints.index(head)
+    parent = topology.GetParent(index)
+    frame = np.array(world[parent].ExtractRotationMatrix()).T if parent >= 0 else np.eye(3)  # column vectors
+    frame = frame / np.cbrt(abs(np.linalg.det(frame)))
+    body = UsdSkel.Animation(stage.GetPrimAtPath(avatar.joints)) if avatar.joints else None
+    order = [str(j) for j in body.GetJointsAttr().Get()] if body else []
+    names = order + ([head] if head not in order else [])
+    still = Gf.Transform(rest[index])
+    seconds_per_code = 1.0 / stage.GetTimeCodesPerSecond()
+    uniform(anim, "joints", Sdf.ValueTypeNames.TokenArray, names)
+    attrs = {name: Sdf.AttributeSpec(anim, name, kind) for name, kind in (
+        ("translations", Sdf.ValueTypeNames.Float3Array), ("rotations", Sdf.ValueTypeNames.QuatfArray),
+        ("scales", Sdf.ValueTypeNames.Half3Array))}
+    turns = np.einsum("ji,tjk,kl->til", frame, turn.matrices(times), frame)  # the turn in the parent's axes
+    for k, t in enumerate(times):
+        code = Usd.TimeCode(float(t - times[0]) / seconds_per_code)
+        translations = list(body.GetTranslationsAttr().Get(code) or []) if body else []
+        rotations = list(body.GetRotationsAttr().Get(code) or []) if body else []
+        scales = list(body.GetScalesAttr().Get(code) or []) if body else []
+        if head not in order:
+            translations.append(Gf.Vec3f(still.GetTranslation()))
+            rotations.append(Gf.Quatf(still.GetRotation().GetQuat()))
+            scales.append(Gf.Vec3h(still.GetScale()))
+        q = rotations[names.index(head)]
+        x, y, z, w = quaternions(turns[k] @ _matrix(q.GetImaginary(), q.GetReal())[None])[0]
+        rotations[names.index(head)] = Gf.Quatf(float(w), float(x), float(y), float(z))
+        layer.SetTimeSample(attrs["translations"].path, float(k), Vt.Vec3fArray(translations))
+        layer.SetTimeSample(attrs["rotations"].path, float(k), Vt.QuatfArray(rotations))
+        layer.SetTimeSample(attrs["scales"].path, float(k), Vt.Vec3hArray(scales))
+
+
+def _matrix(imaginary, real) -> np.ndarray:
+    """The rotation (column vectors) of a unit quaternion."""
+    x, y, z = imaginary
+    w = real
+    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
