@@ -286,6 +286,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 1 if any(r.errors for r in reports) else 0
 
 
+def _pairs(given: list[str] | None, flag: str, form: str) -> tuple[tuple[str, str], ...]:
+    from .errors import BatchError
+
+    out = []
+    for item in given or ():
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise BatchError(f"{flag} {item}: write {form}")
+        out.append((name.strip(), value.strip()))
+    return tuple(out)
+
+
 def cmd_bake(args: argparse.Namespace) -> int:
     from .batch import BakeOptions, bake
     from .errors import SchemaError
@@ -296,7 +308,9 @@ def cmd_bake(args: argparse.Namespace) -> int:
         manifest = bake(args.script, args.out, BakeOptions(jobs=args.jobs, force=args.force, formats=formats,
                                                            allow_outside=args.allow_outside, scheduler=args.scheduler,
                                                            lods=_lod_ratios(args.lods) or None, solver=args.solver,
-                                                           flat_timeline=args.flat_timeline, mesh=args.mesh),
+                                                           flat_timeline=args.flat_timeline, mesh=args.mesh,
+                                                           heads=_pairs(args.head, "--head", "NAME=PATH"),
+                                                           columns=_pairs(args.column, "--column", "FIELD=HEADER")),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
@@ -375,7 +389,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print JSON with the curves (knots, coefficients)")
     p.set_defaults(run=cmd_solve)
     p = sub.add_parser("bake", help="bake every line of a dialogue script (re-bakes only what changed)")
-    p.add_argument("script", type=Path, help="dialogue script .yaml/.json (schemas/dialogue.schema.json)")
+    p.add_argument("script", type=Path, help="dialogue script .yaml/.json (schemas/dialogue.schema.json) or a loc table .csv/.tsv")
+    p.add_argument("--head", action="append", metavar="NAME=PATH", help="a head for a loc table's speakers (repeatable); overrides a script's head of that name")
+    p.add_argument("--column", action="append", metavar="FIELD=HEADER", help="a loc table's column for a field when its header is another (repeatable), e.g. --column id=LineID")
     p.add_argument("--out", type=Path, default=Path("out"), help="output folder (default: out)")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="worker processes (default: the cores)")
     p.add_argument("--lods", metavar="R,R,...", help="levels of detail for every line, e.g. 1.0,0.5,0.25")

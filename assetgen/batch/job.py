@@ -20,6 +20,7 @@ class LineJob:
     pins_where: str = ""  # where they were written, for messages: SCRIPT: /lines/N/pins
     edits: Path | None = None
     result: dict = field(default_factory=dict)
+    rejected: str = ""  # why a loc table's row cannot bake (it fails alone, with this message)
 
 
 

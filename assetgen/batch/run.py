@@ -32,7 +32,7 @@ from .runners import (
     run_on_pool,
     warm_workers,
 )
-from .script import BakeOptions, load_script, plan
+from .script import BakeOptions, load_dialogue, plan
 
 
 @single_threaded
@@ -43,8 +43,8 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
     if options.jobs > 1 and not options.scheduler and (options.force or not (out / "manifest.json").is_file()):
         warm_workers()  # a first bake: the workers' parent imports the pipeline while this one reads the script
     digests = Digests(out)
-    document = load_script(script, digests)
-    jobs, head_paths = plan(script, document, options)
+    document, rows = load_dialogue(script, digests, options)
+    jobs, head_paths = plan(script, document, options, rows)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as error:
@@ -93,16 +93,19 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             previous = {e["id"]: e for e in json.loads(manifest_path.read_text())["lines"]}
         except (ValueError, KeyError):
             previous = {}
-    used = sorted({j.head for j in jobs})
+    rejected = {j.id: failed_entry(j, j.rejected, 0.0) for j in jobs if j.rejected}  # a table's rows that cannot bake
+    used = sorted({j.head for j in jobs if not j.rejected})
     head_hashes = {name: head_digest(head_paths[name]) for name in used}
     memo: dict = {}
     for job in jobs:
-        job.hash = line_hash(job, head_hashes[job.head], memo)
-    pending = [j for j in jobs if options.force or previous.get(j.id, {}).get("hash") != j.hash
-               or previous[j.id].get("status") != "baked" or not outputs_intact(previous[j.id], out, digests)]
-    waiting = {j.id for j in pending}  # ids, not jobs: a list's `in` compares every field of every job (O(N²))
+        if not job.rejected:
+            job.hash = line_hash(job, head_hashes[job.head], memo)
+    pending = [j for j in jobs if not j.rejected and (options.force or previous.get(j.id, {}).get("hash") != j.hash
+               or previous[j.id].get("status") != "baked" or not outputs_intact(previous[j.id], out, digests))]
+    waiting = {j.id for j in pending} | set(rejected)  # ids, not jobs: a list's `in` compares every field of every job (O(N²))
     results = {j.id: previous[j.id] for j in jobs if j.id not in waiting}  # still "baked": its outputs are current
-    skipped = len(results)
+    results.update(rejected)
+    skipped = len(results) - len(rejected)
     heads: dict[str, HeadContext] = {}
     head_layers: dict[str, Path] = {}
     for name in sorted({j.head for j in pending}):
@@ -123,7 +126,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                 usd_head.write(rigs[0], layer, lods=rigs[1:])
                 digests.made(layer, made_of)
             head_layers[key] = layer
-    progress.start(len(pending), len(jobs))
+    progress.start(len(pending), len(jobs) - len(rejected))
 
     last_write = [time.perf_counter()]
 

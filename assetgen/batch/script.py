@@ -10,6 +10,7 @@ from .job import LineJob
 
 if TYPE_CHECKING:
     from .hashing import Digests
+    from .table import Row
 
 import json
 from dataclasses import dataclass
@@ -48,6 +49,8 @@ class BakeOptions:
     connect_timeout: float = 20.0  # seconds to wait for that scheduler
     flat_timeline: bool = False  # also write dialogue.flat.usdc (composing 1,000 lines' clips takes ~5 s)
     mesh: str | None = None  # overrides every head's mesh (a name or USD prim path)
+    heads: tuple[tuple[str, str], ...] = ()  # --head NAME=PATH: heads given on the command line (a table's, or overriding a script's)
+    columns: tuple[tuple[str, str], ...] = ()  # --column FIELD=HEADER: a loc table's column map
 
 
 # What a script may hold: far beyond any studio's (a 10-minute monologue line is about 10,000 characters), and
@@ -139,6 +142,25 @@ def _expanded_size(document: object, path: Path) -> int:
     return size(document, 0)
 
 
+def load_dialogue(path: Path, digests: "Digests | None", options: BakeOptions) -> tuple[dict, "list[Row] | None"]:
+    """A script (YAML/JSON) or a loc table (CSV/TSV), as a script document and, for a table, its rows. A
+    script's ``lines:`` may name a table beside it: its lines are the table's, its heads and defaults the
+    script's."""
+    from .table import is_table, read_rows, table_script
+
+    heads, columns = dict(options.heads), dict(options.columns)
+    if is_table(path):
+        return table_script(path, heads, columns)
+    document = load_script(path, digests)
+    if isinstance(document.get("lines"), str):
+        table = _inside(Path(document["lines"]), path.parent, "table", "/lines", path, options.allow_outside)
+        if not is_table(table):
+            raise SchemaError(f"{path}: /lines: {document['lines']} is not a .csv or .tsv table; give a list of lines or a table")
+        named, rows = table_script(table, heads, columns, script=document)
+        return {**document, "lines": named["lines"]}, rows
+    return document, None
+
+
 def _validate_script(document: object, path: Path, digests: "Digests | None") -> None:
     lines = document.get("lines") if isinstance(document, dict) else None
     if not isinstance(lines, list):
@@ -190,54 +212,41 @@ def _head_spec(name: str, entry: str | dict, root: Path, script: Path, options: 
     return HeadSpec(path, options.mesh or entry.get("mesh"), binding)
 
 
-def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJob], dict[str, HeadSpec]]:
-    """Lines with their settings resolved, and the heads they use (paths checked)."""
+def plan(script: Path, document: dict, options: BakeOptions,
+         rows: "list[Row] | None" = None) -> tuple[list[LineJob], dict[str, HeadSpec]]:
+    """Lines with their settings resolved, and the heads they use (paths checked).
+
+    ``rows``: the table rows the lines came from (``table.read_rows``), when the script is a loc table. A row's
+    problem then fails that row alone (a ``LineJob`` with ``rejected`` set), named by its row and column."""
     root = script.parent
-    heads = {name: _head_spec(name, entry, root, script, options) for name, entry in document["heads"].items()}
+    given = dict(options.heads)
+    heads = {name: _head_spec(name, entry, root, script, options) for name, entry in document["heads"].items() if name not in given}
+    heads.update({name: HeadSpec(Path(path).resolve(), options.mesh, None) for name, path in options.heads})
     defaults = {**DEFAULTS, **document.get("defaults", {})}
-    seen: dict[str, int] = {}
+    seen: dict[str, str] = {}
     jobs = []
-    for index, line in enumerate(document["lines"]):
-        pointer = f"/lines/{index}"
-        if line["id"] in seen:
-            raise SchemaError(f"{script}: {pointer}/id: '{line['id']}' is already used by /lines/{seen[line['id']]}; ids must be unique")
-        seen[line["id"]] = index
-        settings = {k: line.get(k, defaults.get(k)) for k in SETTINGS}
-        head = line.get("speaker") or settings["head"] or (next(iter(heads)) if len(heads) == 1 else None)
-        if head not in heads:
-            raise SchemaError(f"{script}: {pointer}: head/speaker '{head}' is not one of the script's heads ({', '.join(heads)})")
-        if options.formats:
-            settings["formats"] = list(options.formats)
-        if options.solver:
-            settings["solver"] = options.solver
-        if options.lods:
-            settings["lods"] = list(options.lods)
-        if not settings["fps"] <= MAX_FPS:  # frames are arrays: a billion a second would fill the memory
-            where = f"{pointer}/fps" if "fps" in line else "/defaults/fps"
-            raise SchemaError(f"{script}: {where}: {settings['fps']} frames a second; at most {MAX_FPS:g}")
-        if settings["lods"] and (problem := ratios_problem(settings["lods"])):
-            where = "--lods" if options.lods else f"{pointer}/lods" if "lods" in line else "/defaults/lods"
-            raise SchemaError(f"{script}: {where} {list(settings['lods'])}{problem}")
-        audio = _inside(Path(line["audio"]), root, "audio", f"{pointer}/audio", script, options.allow_outside) if "audio" in line else None
-        timing = _inside(Path(line["timing"]), root, "timing", f"{pointer}/timing", script, options.allow_outside) if "timing" in line else None
-        pins = line.get("pins")
-        if isinstance(pins, str):
-            pins = _inside(Path(pins), root, "pins", f"{pointer}/pins", script, options.allow_outside)
-        edits = _inside(Path(line["edits"]), root, "edits", f"{pointer}/edits", script, options.allow_outside) if "edits" in line else None
-        gestures = line.get("gestures", defaults.get("gestures"))
-        if gestures not in (None, False):  # only where asked: a line without gestures keeps its settings and hash
-            try:
-                settings["gestures"] = gesture_options(gestures, f"{pointer if 'gestures' in line else '/defaults'}/gestures").to_dict()
-            except ExportError as error:
-                raise SchemaError(f"{script}: {error}") from None
-        emotion = line.get("emotion", defaults.get("emotion"))
-        if emotion is not None:  # likewise only where asked
-            try:
-                settings["emotion"] = [e.to_dict() for e in emotion_settings(emotion, f"{pointer if 'emotion' in line else '/defaults'}/emotion")]
-            except ExportError as error:
-                raise SchemaError(f"{script}: {error}") from None
-        jobs.append(LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,
-                            pins_where=f"{script}: {pointer}/pins"))
+    lines = document["lines"]
+    for index, line in enumerate(lines):
+        row = rows[index] if rows is not None else None
+
+        def at(field: str | None = None, index: int = index, row: "Row | None" = row) -> str:
+            if row is None:
+                return f"/lines/{index}" + (f"/{field}" if field else "")
+            header = row.headers.get(field or "", field)
+            return f"row {row.number}" + (f", column '{header}'" if field else f" (id {row.line.get('id', '?')})")
+
+        if row is not None and row.problem:
+            jobs.append(_rejected(row, f"{script}: {row.problem}"))
+            continue
+        try:
+            if line["id"] in seen:
+                raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {seen[line['id']]}; ids must be unique")
+            seen[line["id"]] = at()
+            jobs.append(_plan_line(script, line, heads, defaults, options, at))
+        except (SchemaError, BatchError) as error:
+            if row is None:
+                raise
+            jobs.append(_rejected(row, str(error)))
     lively = {job.head for job in jobs if "gestures" in job.settings or "emotion" in job.settings}
     for job in jobs:  # a head's USD lines share one blendShapes list when some of them carry gestures (its timeline clips them)
         if job.head in lively and "gestures" not in job.settings and "emotion" not in job.settings:
@@ -245,3 +254,50 @@ def plan(script: Path, document: dict, options: BakeOptions) -> tuple[list[LineJ
     return jobs, heads
 
 
+def _rejected(row: "Row", message: str) -> LineJob:
+    """A table row that cannot bake, as a job that fails with ``message``; one without an id is named by its row."""
+    name = row.line.get("id") if isinstance(row.line.get("id"), str) and row.line.get("id") else f"row-{row.number}"
+    return LineJob(name, str(row.line.get("text", "")), "", {}, None, None, rejected=message)
+
+
+def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: dict, options: BakeOptions, at) -> LineJob:
+    """One line's job: its settings after defaults and the overrides, its head and the files it brings."""
+    root = script.parent
+    settings = {k: line.get(k, defaults.get(k)) for k in SETTINGS}
+    head = line.get("speaker") or settings["head"] or (next(iter(heads)) if len(heads) == 1 else None)
+    if head not in heads:
+        raise SchemaError(f"{script}: {at('speaker') if 'speaker' in line else at()}: head/speaker '{head}' is not one of the "
+                          f"heads ({', '.join(heads)}); add it to heads: or pass --head {head}=PATH")
+    if options.formats:
+        settings["formats"] = list(options.formats)
+    if options.solver:
+        settings["solver"] = options.solver
+    if options.lods:
+        settings["lods"] = list(options.lods)
+    if not settings["fps"] <= MAX_FPS:  # frames are arrays: a billion a second would fill the memory
+        where = at("fps") if "fps" in line else "/defaults/fps"
+        raise SchemaError(f"{script}: {where}: {settings['fps']} frames a second; at most {MAX_FPS:g}")
+    if settings["lods"] and (problem := ratios_problem(settings["lods"])):
+        where = "--lods" if options.lods else at("lods") if "lods" in line else "/defaults/lods"
+        raise SchemaError(f"{script}: {where} {list(settings['lods'])}{problem}")
+    allow = options.allow_outside
+    audio = _inside(Path(line["audio"]), root, "audio", at("audio"), script, allow) if "audio" in line else None
+    timing = _inside(Path(line["timing"]), root, "timing", at("timing"), script, allow) if "timing" in line else None
+    pins = line.get("pins")
+    if isinstance(pins, str):
+        pins = _inside(Path(pins), root, "pins", at("pins"), script, allow)
+    edits = _inside(Path(line["edits"]), root, "edits", at("edits"), script, allow) if "edits" in line else None
+    gestures = line.get("gestures", defaults.get("gestures"))
+    if gestures not in (None, False):  # only where asked: a line without gestures keeps its settings and hash
+        try:
+            settings["gestures"] = gesture_options(gestures, at("gestures") if "gestures" in line else "/defaults/gestures").to_dict()
+        except ExportError as error:
+            raise SchemaError(f"{script}: {error}") from None
+    emotion = line.get("emotion", defaults.get("emotion"))
+    if emotion is not None:  # likewise only where asked
+        try:
+            settings["emotion"] = [e.to_dict() for e in emotion_settings(emotion, at("emotion") if "emotion" in line else "/defaults/emotion")]
+        except ExportError as error:
+            raise SchemaError(f"{script}: {error}") from None
+    return LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,
+                   pins_where=f"{script}: {at('pins')}")

@@ -1,0 +1,230 @@
+"""Localization string tables as dialogue scripts: a CSV or TSV with one row per line, read as spreadsheets
+export them (UTF-8 with or without a BOM, quoted commas and newlines, CRLF).
+
+Columns are found by header name, in any order and case (spaces, ``-`` and ``_`` ignored): ``COLUMNS`` lists
+the names each field answers to. Other headers are mapped by a ``columns:`` entry in the table's side file
+(``TABLE.yaml`` or ``heads.yaml`` beside it: ``heads:``, and optionally ``defaults:`` and ``columns:``) or by
+``--column FIELD=HEADER``; headers that map to nothing (notes, context, character limits) are kept out of the
+bake. Heads come from that side file or ``--head NAME=PATH``.
+
+A row that cannot be a line (no id, a rate that is no number, a schema error) fails alone, named by its row as
+the spreadsheet numbers it (the header is row 1) and its column; the other rows bake.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import SchemaError
+
+TABLE_SUFFIXES = (".csv", ".tsv")
+# our field → the headers that mean it (normalised: lower case, no spaces, "-" or "_")
+COLUMNS = {
+    "id": ("id", "lineid", "line", "key", "stringid", "voiceid", "void", "dialogueid", "name"),
+    "speaker": ("speaker", "head", "character", "actor", "voice"),
+    "text": ("text", "dialogue", "string", "sourcetext", "line text", "linetext", "subtitle"),
+    "audio": ("audio", "audiofile", "wav", "file", "filename", "vofile", "take", "recording"),
+    "timing": ("timing", "timingfile", "textgrid", "phonemes"),
+    "style": ("style", "delivery"),
+    "rate": ("rate", "speed", "tempo"),
+    "language": ("language", "lang", "locale"),
+    "intensity": ("intensity",),
+    "lag_ms": ("lagms", "lag"),
+    "seal": ("seal",),
+    "gestures": ("gestures",),
+    "emotion": ("emotion", "mood"),
+    "pins": ("pins", "pinsfile"),
+    "edits": ("edits", "editsfile"),
+}
+NUMBERS = {"rate": "a speaking rate such as 1.2 (1 = as written)", "intensity": "a number from 0 to 2 (1 = as solved)",
+           "lag_ms": "milliseconds such as 40 (the animation leads the audio by that)"}
+BOOLEANS = {"seal", "gestures"}
+TRUE, FALSE = {"true", "yes", "y", "1", "on", "x"}, {"false", "no", "n", "0", "off"}
+MAX_TABLE_BYTES = 64 * 2**20
+
+
+@dataclass(frozen=True)
+class Row:
+    """One data row: its number as the spreadsheet shows it, the line it makes, and which header gave each field."""
+
+    number: int
+    line: dict
+    headers: dict[str, str]  # field → header
+    problem: str = ""  # why it cannot bake ("" when it can)
+
+
+def is_table(path: Path) -> bool:
+    return Path(path).suffix.lower() in TABLE_SUFFIXES
+
+
+def _normal(header: str) -> str:
+    return re.sub(r"[\s_\-]+", "", header.strip().lower())
+
+
+def read_rows(path: Path, columns: dict[str, str] | None = None) -> list[Row]:
+    """The table's rows as lines (fields as the script format has them), each with its problem if any.
+
+    Raises
+    ------
+    SchemaError
+        ``TABLE: ...`` when the file cannot be read, has no header, or lacks an id or a text column.
+    """
+    path = Path(path)
+    try:
+        if path.stat().st_size > MAX_TABLE_BYTES:
+            raise SchemaError(f"{path}: the table is over {MAX_TABLE_BYTES // 2**20} MB; split it into several")
+        text = path.read_bytes().decode("utf-8-sig")  # spreadsheets write a BOM, or not
+    except OSError as error:
+        raise SchemaError(f"{path}: cannot read the table ({error.strerror or error})") from None
+    except UnicodeDecodeError as error:
+        raise SchemaError(f"{path}: byte {error.start} is not UTF-8; export the sheet as CSV UTF-8") from None
+    delimiter = "\t" if path.suffix.lower() == ".tsv" else _delimiter(text)
+    records = list(csv.reader(io.StringIO(text, newline=""), delimiter=delimiter))
+    while records and not any(cell.strip() for cell in records[0]):
+        records.pop(0)
+    if not records:
+        raise SchemaError(f"{path}: the table is empty; its first row names the columns (id, speaker, text, audio, ...)")
+    header = records[0]
+    field_of = _fields(header, columns or {}, path)
+    rows = []
+    for k, record in enumerate(records[1:], start=2):
+        if not any(cell.strip() for cell in record):
+            continue  # spreadsheets end with empty rows
+        rows.append(_row(k, record, header, field_of))
+    return rows
+
+
+def _delimiter(text: str) -> str:
+    """Comma, or semicolon (what spreadsheets write where the comma is the decimal mark)."""
+    first = text.split("\n", 1)[0]
+    return ";" if first.count(";") > first.count(",") else ","
+
+
+def _fields(header: list[str], columns: dict[str, str], path: Path) -> dict[int, str]:
+    """Column index → our field, by the column map first, then by the usual names."""
+    by_name = {_normal(h): k for k, h in enumerate(header)}
+    out: dict[int, str] = {}
+    for field, name in columns.items():
+        if field not in COLUMNS:
+            raise SchemaError(f"{path}: the column map names '{field}'; a line's fields are {', '.join(COLUMNS)}")
+        if _normal(name) not in by_name:
+            raise SchemaError(f"{path}: the column map's {field}: '{name}' is not a header of the table "
+                              f"(its headers: {', '.join(h for h in header if h.strip())})")
+        out[by_name[_normal(name)]] = field
+    for field, names in COLUMNS.items():
+        if field in out.values():
+            continue
+        found = next((by_name[_normal(n)] for n in names if _normal(n) in by_name and by_name[_normal(n)] not in out), None)
+        if found is not None:
+            out[found] = field
+    for needed in ("id", "text"):
+        if needed not in out.values():
+            raise SchemaError(f"{path}: no {needed} column (headers: {', '.join(h for h in header if h.strip())}); name one "
+                              f"'{needed}', or map yours: --column {needed}=HEADER (or columns: in the table's YAML)")
+    return out
+
+
+def _row(number: int, record: list[str], header: list[str], field_of: dict[int, str]) -> Row:
+    line: dict = {}
+    headers: dict[str, str] = {}
+    for k, field in field_of.items():
+        cell = record[k].strip() if k < len(record) else ""
+        if not cell:
+            continue
+        headers[field] = header[k].strip()
+        try:
+            line[field] = _value(field, cell)
+        except ValueError as error:
+            return Row(number, line, headers, f"row {number}, column '{header[k].strip()}' ({cell[:40]!r}): {error}")
+    if "id" not in line:
+        return Row(number, line, headers, f"row {number}: no id; give the row an id (letters, digits, _ . -)")
+    if "text" not in line:
+        return Row(number, line, headers, f"row {number} (id {line['id']}): no text; write the line's text")
+    return Row(number, line, headers)
+
+
+def _value(field: str, cell: str):
+    if field in NUMBERS:
+        try:
+            return float(cell.replace(",", ".")) if cell.count(",") == 1 and "." not in cell else float(cell)
+        except ValueError:
+            raise ValueError(f"not a number; write {NUMBERS[field]}") from None
+    if field in BOOLEANS:
+        if cell.lower() in TRUE:
+            return True
+        if cell.lower() in FALSE:
+            return False
+        raise ValueError("write yes or no")
+    if field == "emotion":  # "happy", "happy 0.6" or "happy:0.6"
+        parts = re.split(r"[\s:=]+", cell, maxsplit=1)
+        if len(parts) == 1:
+            return {"name": parts[0]}
+        try:
+            return {"name": parts[0], "amount": float(parts[1])}
+        except ValueError:
+            raise ValueError("write an emotion as NAME or NAME AMOUNT, e.g. happy 0.6") from None
+    return cell
+
+
+def side_file(path: Path) -> Path | None:
+    """The YAML beside a table that names its heads: ``TABLE.yaml`` (or .yml), else ``heads.yaml``."""
+    path = Path(path)
+    for candidate in (path.with_suffix(".yaml"), path.with_suffix(".yml"), path.parent / "heads.yaml"):
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def table_script(path: Path, heads: dict[str, str] | None = None, columns: dict[str, str] | None = None,
+                 script: dict | None = None) -> tuple[dict, list[Row]]:
+    """A loc table as a script document (a line per row; the heads and defaults of ``script``, the YAML script
+    that names the table, else of the table's side file) and its rows; rows whose line breaks the script
+    schema get that problem, named by row and column. ``heads``: --head NAME=PATH (they need no side file)."""
+    from ..resources import first_error
+
+    path = Path(path)
+    found = side_file(path) if script is None else None
+    side = _side(found) if found is not None else {key: script[key] for key in ("heads", "defaults") if key in script} if script else {}
+    columns = {**side.get("columns", {}), **(columns or {})}
+    rows = read_rows(path, columns)
+    given_heads = {**side.get("heads", {})}
+    if not given_heads and not heads:
+        raise SchemaError(f"{path}: no heads for the table; pass --head NAME=PATH, or write {path.with_suffix('.yaml').name} "
+                          "beside it with heads: {NAME: head.glb}")
+    document = {"schema_version": 1, "heads": given_heads or {name: str(p) for name, p in (heads or {}).items()},
+                **({"defaults": side["defaults"]} if "defaults" in side else {}), "lines": [r.line for r in rows]}
+    if error := first_error({**document, "lines": []}, "dialogue"):
+        where = found if found is not None else path
+        raise SchemaError(f"{where}: /{'/'.join(map(str, error[0]))}: {' '.join(error[1].split())[:300]}")
+    good = [k for k, r in enumerate(rows) if not r.problem]
+    while good:  # one validation for the rows together, again without each row the schema rejects
+        error = first_error({**document, "lines": [rows[k].line for k in good]}, "dialogue")
+        if not error:
+            break
+        where = error[0]
+        k = good[where[1]]
+        field = where[2] if len(where) > 2 else None
+        row = rows[k]
+        column = f", column '{row.headers.get(field, field)}'" if field else ""
+        rows[k] = Row(row.number, row.line, row.headers,
+                      f"row {row.number}{column}: {' '.join(error[1].split())[:300]}")
+        good.remove(k)
+    document["lines"] = [r.line for r in rows]
+    return document, rows
+
+
+def _side(path: Path) -> dict:
+    import yaml
+
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
+        raise SchemaError(f"{path}: cannot read the table's YAML ({' '.join(str(error).split())[:200]})") from None
+    if not isinstance(document, dict) or set(document) - {"heads", "defaults", "columns"}:
+        raise SchemaError(f"{path}: a table's YAML holds heads:, and optionally defaults: and columns:")
+    if not isinstance(document.get("columns", {}), dict):
+        raise SchemaError(f"{path}: columns: maps a field to a header, e.g. columns: {{id: LineID, text: English}}")
+    return document
