@@ -331,6 +331,26 @@ def cmd_bake(args: argparse.Namespace) -> int:
     return 3 if summary["failed"] else 0
 
 
+def cmd_audit(args: argparse.Namespace) -> int:
+    from .batch.audit import audit
+
+    checks, orphans = audit(args.table, args.audio_dir, dict(_pairs(args.column, "--column", "FIELD=HEADER")), args.lang)
+    problems = [c for c in checks if c.status != "ok"]
+    if args.json:
+        _print_json({"lines": [c.as_dict() for c in checks], "orphans": orphans,
+                     "summary": {"rows": len(checks), "ok": len(checks) - len(problems), "problems": len(problems),
+                                 "orphans": len(orphans)}})
+    else:
+        for c in problems:
+            seconds = f" ({c.seconds:.1f} s of speech, the text reads in {c.expected:.1f} s)" if c.seconds and c.expected else ""
+            print(f"  {c.status:<10} row {c.row} {c.id}: {c.take or ''}{seconds} {c.note}".rstrip())
+        for name in orphans:
+            print(f"  {'orphan':<10} {name}: no row names this take")
+        print(f"{len(checks) - len(problems)} of {len(checks)} takes ok, {len(problems)} to check, {len(orphans)} orphan takes "
+              f"in {args.audio_dir}")
+    return 3 if problems or orphans else 0
+
+
 def cmd_preview(args: argparse.Namespace) -> int:
     from .preview import PreviewOptions, Setting, preview
 
@@ -406,6 +426,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(run=cmd_bake)
+    p = sub.add_parser("audit", help="check a delivered VO folder against a loc table: missing, orphan, silent, too long or short takes")
+    p.add_argument("table", type=Path, help="the loc table .csv/.tsv")
+    p.add_argument("--audio-dir", type=Path, required=True, help="the folder the takes were delivered in")
+    p.add_argument("--column", action="append", metavar="FIELD=HEADER", help="a column for a field when its header is another (repeatable)")
+    p.add_argument("--lang", default=LINE.language, help="the lines' language when the table has no language column")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(run=cmd_audit)
     p = sub.add_parser("export", help="bake one line of dialogue to glTF/GLB and USD with audio and a report")
     p.add_argument("text", help="the line of dialogue")
     p.add_argument("--head", type=Path, required=True, help="head file (see inspect)")

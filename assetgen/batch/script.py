@@ -13,6 +13,7 @@ if TYPE_CHECKING:
     from .table import Row
 
 import json
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -224,6 +225,7 @@ def plan(script: Path, document: dict, options: BakeOptions,
     heads.update({name: HeadSpec(Path(path).resolve(), options.mesh, None) for name, path in options.heads})
     defaults = {**DEFAULTS, **document.get("defaults", {})}
     seen: dict[str, str] = {}
+    counts = Counter(line.get("id") for line in document["lines"] if isinstance(line, dict))
     jobs = []
     lines = document["lines"]
     for index, line in enumerate(lines):
@@ -236,17 +238,17 @@ def plan(script: Path, document: dict, options: BakeOptions,
             return f"row {row.number}" + (f", column '{header}'" if field else f" (id {row.line.get('id', '?')})")
 
         if row is not None and row.problem:
-            jobs.append(_rejected(row, f"{script}: {row.problem}"))
+            jobs.append(_rejected(row, f"{script}: {row.problem}", counts))
             continue
         try:
             if line["id"] in seen:
                 raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {seen[line['id']]}; ids must be unique")
-            seen[line["id"]] = at()
+            seen[line["id"]] = at() if row is None else f"row {row.number}"
             jobs.append(_plan_line(script, line, heads, defaults, options, at))
         except (SchemaError, BatchError) as error:
             if row is None:
                 raise
-            jobs.append(_rejected(row, str(error)))
+            jobs.append(_rejected(row, str(error), counts))
     lively = {job.head for job in jobs if "gestures" in job.settings or "emotion" in job.settings}
     for job in jobs:  # a head's USD lines share one blendShapes list when some of them carry gestures (its timeline clips them)
         if job.head in lively and "gestures" not in job.settings and "emotion" not in job.settings:
@@ -254,9 +256,12 @@ def plan(script: Path, document: dict, options: BakeOptions,
     return jobs, heads
 
 
-def _rejected(row: "Row", message: str) -> LineJob:
-    """A table row that cannot bake, as a job that fails with ``message``; one without an id is named by its row."""
-    name = row.line.get("id") if isinstance(row.line.get("id"), str) and row.line.get("id") else f"row-{row.number}"
+def _rejected(row: "Row", message: str, counts: dict) -> LineJob:
+    """A table row that cannot bake, as a job that fails with ``message``: named by its id when no other row has
+    it, else by its row (``row-N``), so the manifest keeps one entry per row."""
+    name = row.line.get("id")
+    if not isinstance(name, str) or not name or counts.get(name, 0) > 1:
+        name = f"row-{row.number}"
     return LineJob(name, str(row.line.get("text", "")), "", {}, None, None, rejected=message)
 
 

@@ -1,0 +1,113 @@
+"""Loc tables as scripts (assetgen.batch.table): spreadsheets' CSV and TSV baked row by row."""
+from __future__ import annotations
+
+import shutil
+
+import pytest
+from conftest import REPO
+
+from assetgen.batch import BakeOptions, bake
+from assetgen.errors import SchemaError
+from assetgen.sample.text import sentences
+
+HEAD = REPO / "sample_heads" / "mara.glb"
+GLB = BakeOptions(formats=("glb",))
+
+
+def _cell(text: str, delimiter: str = ",") -> str:
+    return '"' + text.replace('"', '""') + '"' if any(c in text for c in f'{delimiter}"\n\r') else text
+
+
+def _table(folder, rows, header=("Line ID", "Speaker", "Text", "Notes"), name="loc.csv", bom=True, delimiter=","):
+    """A table as a spreadsheet exports it: a BOM, CRLF line ends, cells quoted where they must be."""
+    folder.mkdir(exist_ok=True)
+    body = "\r\n".join(delimiter.join(_cell(c, delimiter) for c in row) for row in [header, *rows]) + "\r\n"
+    path = folder / name
+    path.write_bytes(("\ufeff" if bom else "").encode() + body.encode("utf-8"))
+    return path
+
+
+def _heads_yaml(folder, extra=""):
+    shutil.copy(HEAD, folder / "mara.glb")
+    (folder / "loc.yaml").write_text("heads: {mara: mara.glb}\n" + extra, encoding="utf-8")
+
+
+def test_a_spreadsheets_50_rows_bake_49_lines_and_the_bad_row_fails_alone(tmp_path):
+    bank = list(sentences())
+    rows = [(f"vo_{k:03d}", "mara", bank[k % len(bank)] + (", ¿verdad?" if k % 7 == 0 else ""), f"note, {k}") for k in range(50)]
+    rows[3] = ("vo_003", "mara", 'Dijo: "ven"\ny se fue, sin más.', "quoted quote and a newline")
+    rows[17] = ("vo_017", "mara", "Esta fila está mal.", "bad rate below")
+    header = ("Line ID", "Speaker", "Text", "Notes", "Rate")
+    rows = [(*r, "fast" if k == 17 else ("1.2" if k % 10 == 0 else "")) for k, r in enumerate(rows)]
+    table = _table(tmp_path / "vo", rows, header)
+    _heads_yaml(tmp_path / "vo")
+    manifest = bake(table, tmp_path / "out", GLB)
+    assert manifest["run"]["baked"] == 49 and manifest["run"]["failed"] == 1 and manifest["run"]["total"] == 50
+    failed = [e for e in manifest["lines"] if e["status"] == "failed"]
+    assert [e["id"] for e in failed] == ["vo_017"]
+    assert "loc.csv: row 19, column 'Rate' ('fast'): not a number" in failed[0]["error"]
+    baked = {e["id"]: e for e in manifest["lines"]}
+    assert (tmp_path / "out" / baked["vo_003"]["outputs"]["glb"]["path"]).is_file()
+    import json
+    (report_path,) = (tmp_path / "out").rglob("vo_003.report.json")
+    report = json.loads(report_path.read_text())
+    assert report["text"] == 'Dijo: "ven"\ny se fue, sin más.'
+    # a changed row re-bakes alone
+    rows[5] = (rows[5][0], "mara", "Un texto nuevo para esta fila.", "", "")
+    _table(tmp_path / "vo", rows, header)
+    again = bake(table, tmp_path / "out", GLB)
+    assert again["run"]["baked"] == 1 and again["run"]["skipped"] == 48 and again["run"]["failed"] == 1
+
+
+def test_other_headers_map_by_the_tables_yaml_or_the_command_line(tmp_path):
+    rows = [("a1", "Hola, ¿cómo estás?", "mara"), ("a2", "Muy bien, gracias.", "mara")]
+    table = _table(tmp_path / "t", rows, header=("StringKey", "English", "Who"), bom=False)
+    _heads_yaml(tmp_path / "t", "columns: {id: StringKey, text: English, speaker: Who}\n")
+    assert bake(table, tmp_path / "out", GLB)["run"]["baked"] == 2
+    (tmp_path / "t" / "loc.yaml").write_text("heads: {mara: mara.glb}\n", encoding="utf-8")
+    options = BakeOptions(formats=("glb",), columns=(("id", "StringKey"), ("text", "English"), ("speaker", "Who")))
+    assert bake(table, tmp_path / "out2", options)["run"]["baked"] == 2
+
+
+def test_a_tsv_with_heads_from_the_command_line_and_a_semicolon_csv(tmp_path):
+    rows = [("b1", "mara", "Buenos días"), ("b2", "mara", "Hasta luego")]
+    tsv = _table(tmp_path / "tsv", rows, header=("id", "speaker", "text"), name="lines.tsv", delimiter="\t")
+    options = BakeOptions(formats=("glb",), heads=(("mara", str(HEAD)),))
+    assert bake(tsv, tmp_path / "out", options)["run"]["baked"] == 2
+    semi = _table(tmp_path / "semi", [("c1", "mara", "Hola; adiós", "1,5")], header=("id", "speaker", "text", "rate"), delimiter=";")
+    manifest = bake(semi, tmp_path / "out2", options)
+    assert manifest["run"]["baked"] == 1
+
+
+def test_a_script_names_its_table(tmp_path):
+    folder = tmp_path / "s"
+    _table(folder, [("d1", "mara", "Una línea de la tabla.")], header=("id", "speaker", "text"))
+    shutil.copy(HEAD, folder / "mara.glb")
+    script = folder / "scene.yaml"
+    script.write_text("schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {formats: [glb]}\nlines: loc.csv\n", encoding="utf-8")
+    manifest = bake(script, tmp_path / "out")
+    assert manifest["run"]["baked"] == 1 and manifest["lines"][0]["id"] == "d1"
+
+
+def test_a_table_without_an_id_column_or_heads_says_what_to_do(tmp_path):
+    table = _table(tmp_path / "x", [("mara", "Hola")], header=("speaker", "text"))
+    _heads_yaml(tmp_path / "x")
+    with pytest.raises(SchemaError, match=r"loc.csv: no id column \(headers: speaker, text\); .*--column id=HEADER"):
+        bake(table, tmp_path / "out")
+    lonely = _table(tmp_path / "y", [("e1", "mara", "Hola")], header=("id", "speaker", "text"))
+    with pytest.raises(SchemaError, match=r"no heads for the table; pass --head NAME=PATH, or write loc.yaml"):
+        bake(lonely, tmp_path / "out")
+    (tmp_path / "y" / "bad.csv").write_bytes(b"id,text\r\ne1,caf\xe9\r\n")
+    with pytest.raises(SchemaError, match=r"bad.csv: byte 15 is not UTF-8; export the sheet as CSV UTF-8"):
+        bake(tmp_path / "y" / "bad.csv", tmp_path / "out", BakeOptions(heads=(("mara", str(HEAD)),)))
+
+
+def test_a_row_with_an_unknown_speaker_or_a_duplicate_id_fails_alone(tmp_path):
+    rows = [("f1", "mara", "Hola"), ("f1", "mara", "Otra vez"), ("f2", "nadie", "¿Quién?"), ("f3", "mara", "Adiós")]
+    table = _table(tmp_path / "z", rows, header=("id", "speaker", "text"))
+    _heads_yaml(tmp_path / "z")
+    manifest = bake(table, tmp_path / "out", GLB)
+    assert manifest["run"]["baked"] == 2 and manifest["run"]["failed"] == 2
+    errors = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
+    assert "row 3, column 'id': 'f1' is already used by row 2" in " ".join(errors.values())
+    assert "row 4, column 'speaker': head/speaker 'nadie' is not one of the heads (mara)" in errors["f2"]
