@@ -320,14 +320,18 @@ def cmd_bake(args: argparse.Namespace) -> int:
         for entry in manifest["lines"]:
             if entry["status"] == "failed":
                 print(f"assetgen: failed {entry['id']}: {entry['error']}", file=sys.stderr)
+    from .review.marks import MARKS_FILE, summary_json, summary_lines
+
     if args.json:
-        _print_json(summary)
+        _print_json({**summary, **({"review": summary_json(args.out, manifest)} if (args.out / MARKS_FILE).exists() else {})})
     elif not args.quiet:
         print(f"{summary['baked']} baked, {summary['skipped']} unchanged, {summary['failed']} failed of {summary['total']} "
               f"lines ({summary['duration']:.1f} s of dialogue); manifest: {Path(args.out) / 'manifest.json'}")
         for entry in manifest["lines"]:
             if entry["status"] == "failed":
                 print(f"  failed {entry['id']}: {entry['error']}")
+        for line in summary_lines(args.out, manifest):  # a reviewer's marks (assetgen review), stale where re-baked since
+            print(line)
     return 3 if summary["failed"] else 0
 
 
@@ -362,6 +366,27 @@ def cmd_preview(args: argparse.Namespace) -> int:
             print(f"assetgen: warning: {warning}", file=sys.stderr)
         for path in result.paths:
             print(f"wrote {path}")
+    return 0
+
+
+def cmd_review(args: argparse.Namespace) -> int:
+    from .review import ServeOptions, serve_review, write_review
+
+    page = write_review(args.bake)
+    for note in page.notes:
+        print(f"assetgen: warning: {note}", file=sys.stderr)
+    print(f"wrote {page.path}: {page.lines} lines, worst first")
+    if not args.serve:
+        print(f"open it in a browser for the list and the marks; the 3D player needs: assetgen review {args.bake} --serve")
+        return 0
+    server = serve_review(args.bake, ServeOptions(port=args.port))
+    print(f"serving {args.bake} at {server.url} (127.0.0.1 only; Ctrl-C stops)", flush=True)
+    try:
+        server.serve_forever()
+    except KeyboardInterrupt:
+        print("stopped")
+    finally:
+        server.server_close()
     return 0
 
 
@@ -504,6 +529,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="owned: the edited values replace the solve there (default); offset: the change is added to the next solve")
     p.add_argument("--report", type=Path, help="the baseline's report (default: ID.report.json beside it)")
     p.set_defaults(run=cmd_edits)
+    p = sub.add_parser("review", help="a review page for a bake: every line worst first, a 3D player with audio, marks")
+    p.add_argument("bake", type=Path, help="a bake folder (assetgen bake SCRIPT --out DIR)")
+    p.add_argument("--serve", action="store_true", help="serve the bake folder on 127.0.0.1 and print the page's address")
+    p.add_argument("--port", type=int, help="the server's port (default 8765, or a free one when it is taken; 0: any free port)")
+    p.set_defaults(run=cmd_review)
     p = sub.add_parser("sample-head", help="build the procedural sample head with its 15 visemes and 13 expression shapes")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--name", default="mara", help="file stem (default mara)")

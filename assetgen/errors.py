@@ -87,3 +87,7 @@ class MarkupError(SpeechError):
 
 class EditsError(AssetgenError):
     """Edits cannot be captured: a file without a weights animation, a baseline without its report."""
+
+
+class ReviewError(AssetgenError):
+    """A review page cannot be made or served: a folder that is not a bake, a damaged manifest or marks file."""

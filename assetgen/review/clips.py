@@ -1,0 +1,88 @@
+"""Which clip file plays each line: the animations of a bake's ``heads/*.glb``, named by line id, and the audio
+each clip's ``extras.audio`` references. Only the GLB's JSON chunk is read, so a clip file of a thousand lines
+costs a few milliseconds."""
+from __future__ import annotations
+
+import json
+import posixpath
+import struct
+from urllib.parse import unquote
+from dataclasses import dataclass
+from pathlib import Path
+
+GLB_MAGIC = 0x46546C67  # "glTF"
+JSON_CHUNK = 0x4E4F534A  # "JSON"
+
+
+@dataclass(frozen=True)
+class Clip:
+    """Where a line plays: its clip file and its audio, as paths relative to the bake folder (POSIX)."""
+
+    file: str
+    speaker: str
+    audio: str | None
+    audio_start_s: float
+
+
+def glb_json(path: Path) -> dict:
+    """The JSON chunk of a GLB file.
+
+    Raises
+    ------
+    ValueError
+        When the file is not a GLB or its JSON chunk is cut or malformed (the message says which).
+    """
+    with open(path, "rb") as file:
+        header = file.read(20)
+        if len(header) < 20:
+            raise ValueError("shorter than a GLB header")
+        magic, _version, _length, chunk_length, chunk_type = struct.unpack("<5I", header)
+        if magic != GLB_MAGIC or chunk_type != JSON_CHUNK:
+            raise ValueError("not a GLB file (no glTF header and JSON chunk)")
+        text = file.read(chunk_length)
+    if len(text) < chunk_length:
+        raise ValueError("its JSON chunk is cut short")
+    try:
+        document = json.loads(text)
+    except (UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(f"its JSON chunk does not parse ({error})") from None
+    if not isinstance(document, dict):
+        raise ValueError("its JSON chunk is not an object")
+    return document
+
+
+def clip_index(bake: Path) -> tuple[dict[str, Clip], list[str]]:
+    """Every line id that a clip file of ``bake/heads/`` animates, with the notes on files that could not be read.
+
+    The speaker is the clip file's head name (``heads/mara.glb`` and ``heads/mara.pcs.glb`` are ``mara``). An
+    audio URI that leaves the bake folder, or is absolute, is not followed (the line plays silent).
+    """
+    clips: dict[str, Clip] = {}
+    notes: list[str] = []
+    heads = bake / "heads"
+    for path in sorted(heads.glob("*.glb")) if heads.is_dir() else []:
+        relative = f"heads/{path.name}"
+        try:
+            animations = glb_json(path).get("animations") or []
+        except (OSError, ValueError) as error:
+            notes.append(f"{path}: {error}; its lines have no player — re-bake with --force to rewrite it")
+            continue
+        for animation in animations if isinstance(animations, list) else []:
+            name = animation.get("name") if isinstance(animation, dict) else None
+            if not isinstance(name, str) or name in clips:
+                continue
+            audio = (animation.get("extras") or {}).get("audio") if isinstance(animation.get("extras"), dict) else None
+            uri, start = None, 0.0
+            if isinstance(audio, dict) and isinstance(audio.get("uri"), str):
+                uri = _inside("heads", audio["uri"])
+                start = float(audio.get("startTime") or 0.0) if isinstance(audio.get("startTime"), (int, float)) else 0.0
+            clips[name] = Clip(relative, path.name.split(".")[0], uri, start)
+    return clips, notes
+
+
+def _inside(folder: str, uri: str) -> str | None:
+    """``uri`` (relative to ``folder`` of the bake) as a bake-relative path, or None when it leaves the bake."""
+    if "://" in uri or uri.startswith(("/", "\\")) or ":" in uri.split("/")[0]:
+        return None
+    joined = posixpath.normpath(posixpath.join(folder, unquote(uri)))
+    return None if joined == ".." or joined.startswith("../") else joined
