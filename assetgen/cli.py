@@ -217,7 +217,7 @@ def cmd_export(args: argparse.Namespace) -> int:
                             mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh,
                             pins=load_pins(args.pins) if args.pins else (), edits=str(args.edits) if args.edits else None,
                             intensity=args.intensity, lag_ms=args.lag_ms, seal=not args.no_seal,
-                            gestures=_gestures(args.gestures), emotion=_emotion(args.emotion))
+                            gestures=_gestures(args.gestures), emotion=_emotion(args.emotion), captions=_captions(args.captions))
     from .speech.recorded import given_utterance
 
     utterance = given_utterance(args.text, args.audio, args.timing, args.lang)  # None: synthesized from the text
@@ -298,6 +298,15 @@ def _pairs(given: list[str] | None, flag: str, form: str) -> tuple[tuple[str, st
     return tuple(out)
 
 
+def _captions(given: str | None) -> tuple[str, ...]:
+    from .errors import ExportError
+
+    kinds = tuple(dict.fromkeys(k.strip() for k in (given or "").split(",") if k.strip()))
+    if unknown := [k for k in kinds if k not in ("srt", "vtt")]:
+        raise ExportError(f"--captions {given}: unknown format(s) {', '.join(unknown)}; choose srt, vtt or srt,vtt")
+    return kinds
+
+
 def cmd_bake(args: argparse.Namespace) -> int:
     from .batch import BakeOptions, bake
     from .errors import SchemaError
@@ -310,7 +319,8 @@ def cmd_bake(args: argparse.Namespace) -> int:
                                                            lods=_lod_ratios(args.lods) or None, solver=args.solver,
                                                            flat_timeline=args.flat_timeline, mesh=args.mesh,
                                                            heads=_pairs(args.head, "--head", "NAME=PATH"),
-                                                           columns=_pairs(args.column, "--column", "FIELD=HEADER")),
+                                                           columns=_pairs(args.column, "--column", "FIELD=HEADER"),
+                                                           captions=_captions(args.captions)),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
@@ -446,6 +456,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--mesh", help="every head's face mesh (name or USD prim path; per head: heads: {NAME: {path: ..., mesh: ...}})")
     p.add_argument("--solver", choices=SOLVER_CHOICES, help="override every line's trajectory solver (default auto)")
     p.add_argument("--allow-outside", action="store_true", help="allow heads, audio and timing outside the script's folder")
+    p.add_argument("--captions", metavar="srt,vtt", help="also write every line's captions and dialogue.srt / dialogue.vtt on the scene's timeline")
     p.add_argument("--flat-timeline", action="store_true",
                    help="also write dialogue.flat.usdc: the timeline with its value clips baked, for viewers without clips (Blender)")
     p.add_argument("--quiet", action="store_true")
@@ -474,6 +485,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--binding", type=Path, help="viseme binding JSON (default: auto-detect)")
     p.add_argument("--mesh", help="the head's mesh when its file holds several (default: the largest that binds the visemes)")
     p.add_argument("--mp3", action="store_true", help="also write ID.mp3 for glTF's KHR_audio_emitter (when there is audio)")
+    p.add_argument("--captions", metavar="srt,vtt", help="also write ID.srt and/or ID.vtt, timed from the phones")
     p.add_argument("--audio", type=Path, metavar="REC", help="the line's recording (WAV/FLAC/OGG/MP3): aligned to TEXT unless --timing")
     p.add_argument("--timing", type=Path, help="the recording's timing file (TextGrid, labels, Rhubarb, ...)")
     p.add_argument("--lods", metavar="R,R,...", help="levels of detail as vertex fractions, e.g. 1.0,0.5,0.25")

@@ -57,3 +57,30 @@ def write_manifest(path: Path, jobs: list[LineJob], results: dict[str, dict]) ->
     entries = ",\n  ".join(json.dumps(e, ensure_ascii=False) for e in lines)
     write_text(path, f'{{"lines": [\n  {entries}\n ],\n "summary": {json.dumps(manifest["summary"])}}}\n')
     return manifest
+
+
+def write_dialogue_captions(out: Path, manifest: dict, by_id: dict[str, LineJob], digests: Digests) -> None:
+    """``dialogue.srt`` / ``dialogue.vtt``: every baked line's cues on the scene's timeline, where each line starts
+    when the one before it ends (script order, as ``dialogue.usda`` plays them); rewritten only when a line's
+    captions or timing changed."""
+
+    from ..line.captions import read_cues, shifted, srt, vtt
+
+    baked = [e for e in manifest["lines"] if e["status"] == "baked"]
+    for kind, writer in (("srt", srt), ("vtt", vtt)):
+        lines = [e for e in baked if kind in e["outputs"]]
+        target = out / f"dialogue.{kind}"
+        if not lines:
+            continue
+        starts, start = [], 0.0
+        for entry in baked:  # a line lasts its whole frames, as the USD timeline counts it
+            starts.append((entry, start))
+            fps = float(by_id[entry["id"]].settings["fps"])
+            start += round((entry["duration"] or 0.0) * fps) / fps
+        key = hashlib.sha256(repr([(e["id"], at, e["outputs"][kind]["sha256"]) for e, at in starts if kind in e["outputs"]])
+                             .encode()).hexdigest()
+        if digests.current(target, key):
+            continue
+        cues = [c for e, at in starts if kind in e["outputs"] for c in shifted(read_cues(out / e["outputs"][kind]["path"]), at)]
+        write_text(target, writer(cues))
+        digests.made(target, key)

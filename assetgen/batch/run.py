@@ -20,6 +20,7 @@ from .hashing import Digests, head_digest, line_hash
 from .job import LineJob, lod_ratios
 from .outputs import (
     head_layer_path,
+    write_dialogue_captions,
     outputs_intact,
     rig_key,
     write_head_clips,
@@ -173,6 +174,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         if options.flat_timeline and not digests.current(flat, key):
             usd_dialogue.write_flat_dialogue(dialogue, flat)
             digests.made(flat, key)
+    write_dialogue_captions(out, manifest, by_id, digests)
     write_head_clips(out, manifest, by_id, digests)
     digests.save()
     failed = manifest["summary"]["failed"]

@@ -41,7 +41,8 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict
                             on_infeasible=s["on_infeasible"], mp3=bool(s["mp3"]), lods=lod_ratios(job), solver=s["solver"],
                             intensity=float(s["intensity"]), lag_ms=float(s["lag_ms"]), seal=bool(s["seal"]),
                             edits=None if job.edits is None else str(job.edits), gestures=gesture_options(s.get("gestures")),
-                            emotion=emotion_settings(s.get("emotion")), usd_all_shapes=bool(s.get("usd_all_shapes")))
+                            emotion=emotion_settings(s.get("emotion")), usd_all_shapes=bool(s.get("usd_all_shapes")),
+                            captions=tuple(s.get("captions") or ()))
     try:
         if job.pins is not None:  # read here, so a bad pin fails its own line only
             from ..targets.pins import load_pins, read_pins

@@ -52,6 +52,7 @@ class BakeOptions:
     mesh: str | None = None  # overrides every head's mesh (a name or USD prim path)
     heads: tuple[tuple[str, str], ...] = ()  # --head NAME=PATH: heads given on the command line (a table's, or overriding a script's)
     columns: tuple[tuple[str, str], ...] = ()  # --column FIELD=HEADER: a loc table's column map
+    captions: tuple[str, ...] = ()  # --captions srt,vtt: every line's captions, and dialogue.srt / .vtt
 
 
 # What a script may hold: far beyond any studio's (a 10-minute monologue line is about 10,000 characters), and
@@ -292,6 +293,9 @@ def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: d
     if isinstance(pins, str):
         pins = _inside(Path(pins), root, "pins", at("pins"), script, allow)
     edits = _inside(Path(line["edits"]), root, "edits", at("edits"), script, allow) if "edits" in line else None
+    captions = list(options.captions) if options.captions else line.get("captions", defaults.get("captions"))
+    if captions:  # only where asked: a line without captions keeps its settings and hash
+        settings["captions"] = list(captions)
     gestures = line.get("gestures", defaults.get("gestures"))
     if gestures not in (None, False):  # only where asked: a line without gestures keeps its settings and hash
         try:

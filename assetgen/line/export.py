@@ -232,9 +232,14 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     if mp3:
         outputs["mp3"] = mp3
 
+    phones = tuple(ReportPhone.of(p, rate, spoken) for p, spoken in zip(utterance_json(utterance, phoneme_map)["phones"], utterance.phones))
+    if options.captions:  # timed from the phones the mouth plays, on the animation's clock
+        from .captions import cues, timed_words, write_captions
+
+        outputs.update(write_captions(cues(timed_words(text, phones)), out_dir, line_id, options.captions))
     report = LineReport(
         id=line_id, text=text, duration=targets.end - targets.start,
-        phones=tuple(ReportPhone.of(p, rate, spoken) for p, spoken in zip(utterance_json(utterance, phoneme_map)["phones"], utterance.phones)),
+        phones=phones,
         solve=tuple(t.report for t in trajectories),
         components=tuple(ReportComponent.of(t, c) for t, c in zip(trajectories, targets.components)),
         viseme_channels=VisemeChannels.of(channels), normalisation=Normalisation(targets.rest, targets.scale),

@@ -34,6 +34,7 @@ class ExportOptions:
     solver: str = "auto"  # the trajectory QP solver (trajectory.solve.SOLVERS)
     lods: tuple[float, ...] = ()  # vertex fractions of the levels of detail, e.g. (1.0, 0.5, 0.25); () = the head only
     mp3: bool = False  # also write ID.mp3 for glTF's KHR_audio_emitter (it takes MP3 only)
+    captions: tuple[str, ...] = ()  # also write ID.srt and/or ID.vtt (line.captions)
     pins: tuple = ()  # targets.pins.Pin: at a moment of the line, a viseme has a weight
     edits: str | None = None  # an edits file (``assetgen edits``): an animator's changes, kept as constraints
     intensity: float = 1.0  # each target's distance from rest × this, 0–2
@@ -64,3 +65,5 @@ def check_options(options: ExportOptions) -> None:
         raise ExportError(f"lag_ms must be between -1000 and 1000, not {options.lag_ms}; animators lead the audio by a frame or two")
     if options.lods and (problem := ratios_problem(options.lods)):
         raise ExportError(f"lods {list(options.lods)}{problem}")
+    if unknown := [c for c in options.captions if c not in ("srt", "vtt")]:
+        raise ExportError(f"captions: unknown format(s) {', '.join(unknown)}; choose srt, vtt or both (srt,vtt)")
