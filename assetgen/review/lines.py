@@ -70,7 +70,7 @@ class ReviewLine:
     def worst_key(self) -> tuple:
         """Sort key, worst first: failed lines; then a low-confidence alignment; then a relaxed solve; then more
         warnings; then lower alignment confidence (an unaligned line counts as 1); then the id."""
-        return (self.status != "baked", not self.low_confidence, not self.relaxed, -len(self.warnings),
+        return (self.status == "baked", not self.low_confidence, not self.relaxed, -len(self.warnings),
                 1.0 if self.confidence is None else self.confidence, self.id)
 
 

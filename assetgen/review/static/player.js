@@ -258,8 +258,7 @@ function drawCurves() {
   if (!line || !curves || !player.duration) {
     g.fillStyle = "#9aa0ab";
     g.fillText(line && line.clip ? "no shape weights in this clip" : "no clip to plot", PAD.left, h / 2);
-    plotContext.drawImage(base, 0, 0);
-    return;
+    return drawPlayhead();
   }
   const x = (t) => PAD.left + (t / player.duration) * (w - PAD.left - PAD.right);
   const y = (v) => h - PAD.bottom - v * (h - PAD.top - PAD.bottom);
@@ -297,13 +296,13 @@ function drawCurves() {
     g.fillText(label, legendX + 10, 18);
     legendX += width + 4;
   });
-  plotContext.setTransform(1, 0, 0, 1, 0, 0);
-  plotContext.drawImage(base, 0, 0);
+  drawPlayhead();
 }
 
 function drawPlayhead() {
   if (!base.width) return;
   plotContext.setTransform(1, 0, 0, 1, 0, 0);
+  plotContext.clearRect(0, 0, plot.width, plot.height);
   plotContext.drawImage(base, 0, 0);
   if (!player.duration) return;
   const scale = window.devicePixelRatio || 1;
