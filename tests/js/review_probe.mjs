@@ -7,7 +7,7 @@
 // time, morph influences, each read in an animation frame after the player posed the head), pauses, flags the
 // line with a note and waits for the page to say it saved. Writes OUT_DIR/review.png (the page as it loaded)
 // and OUT_DIR/review-flagged.png. Prints JSON: {"errors": [console errors, page errors, failed requests],
-// "coverage", "samples": [{wall, time, audioTime, influences, names, ...}], "saveState", "mark"}.
+// "coverage", "samples": [{wall (the page's clock, s), time, audioTime, influences, names, ...}], "saveState", "mark"}.
 import { chromium } from "playwright-core";
 
 const [url, lineId, outDir, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
@@ -44,9 +44,7 @@ try {
                              { timeout: 30000 });
   const samples = [];
   for (let i = 0; i < 5; i++) {
-    const started = Date.now();
-    const sample = await page.evaluate(() => window.reviewPlayer.sample());
-    samples.push({ wall: started / 1000, ...sample });
+    samples.push(await page.evaluate(() => window.reviewPlayer.sample()));
     await page.waitForTimeout(180);
   }
   await page.click("#play");  // pause

@@ -357,7 +357,7 @@ window.addEventListener("resize", drawCurves);
 window.reviewPlayer = {
   /** The player's state read in the next animation frame, after the player posed the head for it. */
   sample: () => new Promise((resolve) => requestAnimationFrame(() => resolve({
-    line: player.line && player.line.id, playing: player.playing, time: player.time, duration: player.duration, fps: player.fps,
+    wall: performance.now() / 1000, line: player.line && player.line.id, playing: player.playing, time: player.time, duration: player.duration, fps: player.fps,
     audioTime: player.line && player.line.audio ? audio.currentTime + (player.line.audio_start || 0) : null,
     audioPaused: audio.paused, usesAudio: player.usesAudio,
     mesh: player.face ? player.face.name : null,

@@ -1,0 +1,120 @@
+"""The review page in a real browser: Debian's headless Chromium, driven by playwright-core (tests/js), loads a
+small bake's page from ``assetgen review --serve`` with no console errors, shows the head, plays line 2 with its
+morph influences at the file's values for the player's time and its audio on the same clock, and saves a flag."""
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import pytest
+from review_bake import bake_script
+
+from assetgen.cli import main
+from assetgen.review import ServeOptions, serve_review, write_review
+
+pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-fast` leaves it out
+
+JS = Path(__file__).resolve().parent / "js"
+SCREENSHOTS = os.environ.get("ASSETGEN_REVIEW_SCREENSHOTS")  # keep the page's screenshots here, to look at them
+
+
+def need_browser() -> tuple[str, str]:
+    """node and Chromium; skipped when missing, a failure in CI."""
+    node, chromium = shutil.which("node"), shutil.which("chromium")
+    if node is None or chromium is None or not (JS / "node_modules" / "playwright-core").is_dir():
+        if os.environ.get("CI"):
+            pytest.fail("CI must install Debian's chromium and tests/js (npm ci --prefix tests/js): one is missing")
+        pytest.skip("needs node, Debian's chromium and playwright-core (apt-get install chromium; npm ci --prefix tests/js)")
+    return node, chromium
+
+
+def clip_weights(path: Path, name: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """The named clip's weights as pygltflib reads them: target names, key times (T,) and per key its in-tangents,
+    values and out-tangents (T, 3, S) for CUBICSPLINE."""
+    gltf = pygltflib.GLTF2().load(str(path))
+    blob = gltf.binary_blob()
+
+    def accessor(index: int) -> np.ndarray:
+        a = gltf.accessors[index]
+        view = gltf.bufferViews[a.bufferView]
+        width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[a.type]
+        assert a.componentType == pygltflib.FLOAT and not view.byteStride
+        start = (view.byteOffset or 0) + (a.byteOffset or 0)
+        return np.frombuffer(blob, dtype="<f4", count=a.count * width, offset=start).reshape(a.count, width)
+
+    animation = next(a for a in gltf.animations if a.name == name)
+    [channel] = [c for c in animation.channels if c.target.path == "weights"]
+    sampler = animation.samplers[channel.sampler]
+    assert sampler.interpolation == "CUBICSPLINE"
+    mesh = gltf.meshes[gltf.nodes[channel.target.node].mesh]
+    names = mesh.extras["targetNames"]
+    times = accessor(sampler.input)[:, 0].astype(np.float64)
+    keys = accessor(sampler.output)[:, 0].astype(np.float64).reshape(len(times), 3, len(names))
+    return names, times, keys
+
+
+def sample(times: np.ndarray, keys: np.ndarray, t: float) -> np.ndarray:
+    """glTF 2.0 Appendix C: the cubic Hermite spline between the keys around t."""
+    t = min(max(t, times[0]), times[-1])
+    k = min(max(int(np.searchsorted(times, t, side="right")) - 1, 0), len(times) - 2)
+    h = times[k + 1] - times[k]
+    s = (t - times[k]) / h
+    return ((2 * s**3 - 3 * s**2 + 1) * keys[k, 1] + (s**3 - 2 * s**2 + s) * h * keys[k, 2]
+            + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * h * keys[k + 1, 0])
+
+
+def test_the_review_page_plays_line_2_in_sync_and_saves_a_flag(tmp_path):
+    node, chromium = need_browser()
+    takes = tmp_path / "rec"
+    takes.mkdir()
+    assert main(["phonemes", "Buenos días. ¿Ya abrieron?", "--backend", "espeak", "--wav", str(takes / "l002.wav")]) == 0
+    bake = bake_script(tmp_path, ['{id: l001, text: "Hola, ¿cómo estás?"}',
+                                  '{id: l002, text: "Buenos días. ¿Ya abrieron?", audio: rec/l002.wav}',
+                                  '{id: l003, text: "mmm... no sé", style: mumble, backend: rules}'], backend="espeak")
+    write_review(bake)
+    server = serve_review(bake, ServeOptions(port=0))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    shots = Path(SCREENSHOTS) if SCREENSHOTS else tmp_path
+    shots.mkdir(parents=True, exist_ok=True)
+    try:
+        run = subprocess.run([node, str(JS / "review_probe.mjs"), server.url, "l002", str(shots), chromium],
+                             capture_output=True, text=True, timeout=240)
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(5)
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+
+    assert result["errors"] == []  # no console errors, page errors or failed requests
+    assert result["coverage"] > 0.05  # the 3D view shows the head, not its background alone
+    assert (shots / "review.png").stat().st_size > 10_000
+
+    names, times, keys = clip_weights(bake / "heads" / "mara.glb", "l002")
+    samples = result["samples"]
+    assert len(samples) == 5 and all(s["line"] == "l002" and s["playing"] and s["usesAudio"] for s in samples)
+    for s in samples:
+        order = sorted(s["names"], key=s["names"].get)
+        assert order == names
+        expected = sample(times, keys, s["time"])
+        assert np.max(np.abs(np.array(s["influences"]) - expected)) < 1e-4, s["time"]  # float32 keys, three.js's interpolant
+        assert abs(s["audioTime"] - s["time"]) <= 1 / s["fps"]  # the audio's and the animation's clocks, within a frame
+    influences = np.array([s["influences"] for s in samples])
+    assert np.max(np.ptp(influences, axis=0)) > 0.3  # the mouth moves while it plays
+    clip_elapsed, wall_elapsed = samples[-1]["time"] - samples[0]["time"], samples[-1]["wall"] - samples[0]["wall"]
+    assert abs(clip_elapsed - wall_elapsed) < 0.1 and clip_elapsed > 0.4  # played in real time (the page's clock), not frozen or racing
+
+    assert result["saveState"].startswith("saved to review.json") and "flagged" in result["mark"]
+    marks = json.loads((bake / "review.json").read_text())["marks"]
+    manifest = json.loads((bake / "manifest.json").read_text())
+    assert marks["l002"]["status"] == "flagged" and marks["l002"]["note"] == "jaw opens late on the second sentence"
+    assert marks["l002"]["hash"] == next(e["hash"] for e in manifest["lines"] if e["id"] == "l002")
+    assert set(marks) == {"l002"}
+
