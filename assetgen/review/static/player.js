@@ -68,7 +68,9 @@ async function show(line) {
   const loading = (player.loading = loadFile(line.clip));
   let gltf;
   try {
+    if (!player.gltf) message(`loading ${decodeURI(line.clip.replace(/^\.\.\//, ""))}…`);
     gltf = await loading;
+    message("");
   } catch (error) {
     unload();
     message(`${decodeURI(line.clip)} could not be loaded: ${error.message || error}`);

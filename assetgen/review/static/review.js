@@ -254,6 +254,12 @@
 
   window.reviewApp = { data, state, served, select, selected: () => byId.get(state.selected) || null, setMark };
 
+  if (served) {  // the player is a module: browsers load those over HTTP only, so from file:// it is not asked for
+    const script = document.createElement("script");
+    script.type = "module";
+    script.src = "static/player.js";
+    document.body.append(script);
+  }
   if (served) {  // the marks as the server has them now (the page embeds those of when it was written)
     fetch("../review.json", { cache: "no-store" }).then((r) => (r.ok ? r.json() : null)).then((document) => {
       if (document && document.marks) { state.marks = document.marks; renderTable(); renderMark(); }
