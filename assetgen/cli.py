@@ -211,8 +211,14 @@ def _emotion(text: str | None) -> tuple:
 
 def cmd_export(args: argparse.Namespace) -> int:
     from .line.export import export_line
-    options = ExportOptions(formats=tuple(f.strip() for f in args.formats.split(",") if f.strip()), basis=args.basis,
-                            interpolation=args.interpolation, fps=args.fps, backend=args.backend, language=args.lang,
+    from .line.targets import resolved
+
+    given = {"formats": tuple(f.strip() for f in args.formats.split(",") if f.strip()) if args.formats is not None else None,
+             "interpolation": args.interpolation, "fps": args.fps, "gltf_compression": args.gltf_compression, "textures": args.textures}
+    chosen = resolved(args.target, given, {field: getattr(LINE, field) for field in given})  # explicit flags over the preset
+    options = ExportOptions(formats=tuple(chosen["formats"]), basis=args.basis, interpolation=chosen["interpolation"],
+                            fps=chosen["fps"], gltf_compression=chosen["gltf_compression"], textures=chosen["textures"],
+                            backend=args.backend, language=args.lang,
                             style=args.style, rate=args.rate, binding=str(args.binding) if args.binding else None,
                             mp3=args.mp3, lods=_lod_ratios(args.lods), solver=args.solver, mesh=args.mesh,
                             pins=load_pins(args.pins) if args.pins else (), edits=str(args.edits) if args.edits else None,
@@ -307,6 +313,18 @@ def _captions(given: str | None) -> tuple[str, ...]:
     return kinds
 
 
+def _consumer_flags(p: argparse.ArgumentParser, whose: str) -> None:
+    """--target, --gltf-compression and --textures: what the file's consumer opens (line.targets)."""
+    from .line.options import GLTF_COMPRESSIONS, TEXTURES
+    from .line.targets import TARGETS
+
+    p.add_argument("--target", choices=tuple(TARGETS), help=f"{whose}consumer preset: formats, interpolation, fps, compression and textures "
+                   "for it (explicit flags win)")
+    p.add_argument("--gltf-compression", choices=GLTF_COMPRESSIONS, help=f"{whose}avatar's meshopt + quantized data: keep (default) "
+                   "or none (decoded into float buffers)")
+    p.add_argument("--textures", choices=TEXTURES, help=f"{whose}avatar's WebP textures: keep (default) or png")
+
+
 def cmd_bake(args: argparse.Namespace) -> int:
     from .batch import BakeOptions, bake
     from .errors import SchemaError
@@ -320,7 +338,8 @@ def cmd_bake(args: argparse.Namespace) -> int:
                                                            flat_timeline=args.flat_timeline, mesh=args.mesh,
                                                            heads=_pairs(args.head, "--head", "NAME=PATH"),
                                                            columns=_pairs(args.column, "--column", "FIELD=HEADER"),
-                                                           captions=_captions(args.captions)),
+                                                           captions=_captions(args.captions), target=args.target,
+                                                           gltf_compression=args.gltf_compression, textures=args.textures),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
@@ -457,6 +476,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--solver", choices=SOLVER_CHOICES, help="override every line's trajectory solver (default auto)")
     p.add_argument("--allow-outside", action="store_true", help="allow heads, audio and timing outside the script's folder")
     p.add_argument("--captions", metavar="srt,vtt", help="also write every line's captions and dialogue.srt / dialogue.vtt on the scene's timeline")
+    _consumer_flags(p, "every line's ")
     p.add_argument("--flat-timeline", action="store_true",
                    help="also write dialogue.flat.usdc: the timeline with its value clips baked, for viewers without clips (Blender)")
     p.add_argument("--quiet", action="store_true")
@@ -474,10 +494,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--head", type=Path, required=True, help="head file (see inspect)")
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.add_argument("--id", default="line", help="file stem (default: line)")
-    p.add_argument("--formats", default=",".join(LINE.formats), help=f"comma list of {', '.join(FORMATS)} (default {','.join(LINE.formats)})")
+    p.add_argument("--formats", help=f"comma list of {', '.join(FORMATS)} (default {','.join(LINE.formats)}, or the --target's)")
     p.add_argument("--basis", choices=BASES, default=LINE.basis)
-    p.add_argument("--interpolation", choices=INTERPOLATIONS, default=LINE.interpolation)
-    p.add_argument("--fps", type=float, default=LINE.fps)
+    p.add_argument("--interpolation", choices=INTERPOLATIONS, help=f"glTF weight keys (default {LINE.interpolation}, or the --target's)")
+    p.add_argument("--fps", type=float, help=f"frames a second (default {LINE.fps:g}, or the --target's)")
+    _consumer_flags(p, "the ")
     p.add_argument("--backend", choices=BACKENDS, default=LINE.backend)
     p.add_argument("--lang", default=LINE.language)
     p.add_argument("--style", default=LINE.style, help="constraint style: normal, emphasis, mumble or a preset file")

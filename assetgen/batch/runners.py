@@ -42,7 +42,8 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict
                             intensity=float(s["intensity"]), lag_ms=float(s["lag_ms"]), seal=bool(s["seal"]),
                             edits=None if job.edits is None else str(job.edits), gestures=gesture_options(s.get("gestures")),
                             emotion=emotion_settings(s.get("emotion")), usd_all_shapes=bool(s.get("usd_all_shapes")),
-                            captions=tuple(s.get("captions") or ()))
+                            captions=tuple(s.get("captions") or ()), gltf_compression=s.get("gltf_compression", "keep"),
+                            textures=s.get("textures", "keep"))
     try:
         if job.pins is not None:  # read here, so a bad pin fails its own line only
             from ..targets.pins import load_pins, read_pins

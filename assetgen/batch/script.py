@@ -23,17 +23,19 @@ from ..gestures.emotion import emotion_settings
 from ..gestures.options import gesture_options
 from ..head.context import HeadSpec
 from ..line.options import ExportOptions
+from ..line.targets import target
 from ..lod.options import ratios_problem
 from ..resources import first_error, pointer, schema_text
 
 SETTINGS = ("head", "language", "backend", "formats", "fps", "basis", "interpolation", "style", "rate", "on_infeasible", "gamma",
-            "mp3", "lods", "solver", "intensity", "lag_ms", "seal")
+            "mp3", "lods", "solver", "intensity", "lag_ms", "seal", "gltf_compression", "textures")
 _LINE = ExportOptions()  # a script's defaults are a line's: one source
 DEFAULTS = {"language": _LINE.language, "backend": _LINE.backend, "formats": list(_LINE.formats), "fps": _LINE.fps,
             "basis": _LINE.basis, "interpolation": _LINE.interpolation, "style": _LINE.style, "rate": _LINE.rate,
             "on_infeasible": _LINE.on_infeasible, "gamma": None, "mp3": _LINE.mp3, "lods": list(_LINE.lods) or None,
             "solver": _LINE.solver,
-            "intensity": _LINE.intensity, "lag_ms": _LINE.lag_ms, "seal": _LINE.seal}
+            "intensity": _LINE.intensity, "lag_ms": _LINE.lag_ms, "seal": _LINE.seal,
+            "gltf_compression": _LINE.gltf_compression, "textures": _LINE.textures}
 
 
 @dataclass(frozen=True)
@@ -53,6 +55,9 @@ class BakeOptions:
     heads: tuple[tuple[str, str], ...] = ()  # --head NAME=PATH: heads given on the command line (a table's, or overriding a script's)
     columns: tuple[tuple[str, str], ...] = ()  # --column FIELD=HEADER: a loc table's column map
     captions: tuple[str, ...] = ()  # --captions srt,vtt: every line's captions, and dialogue.srt / .vtt
+    target: str | None = None  # --target: every line's consumer preset (line.targets), under the flags beside it
+    gltf_compression: str | None = None  # overrides every line's (keep, none)
+    textures: str | None = None  # overrides every line's (keep, png)
 
 
 # What a script may hold: far beyond any studio's (a 10-minute monologue line is about 10,000 characters), and
@@ -224,7 +229,9 @@ def plan(script: Path, document: dict, options: BakeOptions,
     given = dict(options.heads)
     heads = {name: _head_spec(name, entry, root, script, options) for name, entry in document["heads"].items() if name not in given}
     heads.update({name: HeadSpec(Path(path).resolve(), options.mesh, None) for name, path in options.heads})
-    defaults = {**DEFAULTS, **document.get("defaults", {})}
+    given_defaults = document.get("defaults", {})
+    preset = target(given_defaults["target"], "/defaults/target").settings() if "target" in given_defaults else {}
+    defaults = {**DEFAULTS, **preset, **given_defaults}  # a preset under the settings given beside it
     seen: dict[str, str] = {}
     counts = Counter(line.get("id") for line in document["lines"] if isinstance(line, dict))
     jobs = []
@@ -270,6 +277,18 @@ def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: d
     """One line's job: its settings after defaults and the overrides, its head and the files it brings."""
     root = script.parent
     settings = {k: line.get(k, defaults.get(k)) for k in SETTINGS}
+    try:  # a line's target over the defaults, under its own settings; --target over the script, under the flags
+        if "target" in line:
+            settings.update({k: v for k, v in target(line["target"], at("target")).settings().items() if k not in line})
+        if options.target:
+            settings.update(target(options.target).settings())
+    except ExportError as error:
+        raise SchemaError(f"{script}: {error}") from None
+    for field, value in (("gltf_compression", options.gltf_compression), ("textures", options.textures)):
+        if value:
+            settings[field] = value
+        if settings[field] == "keep":  # only where asked: a line that keeps its avatar as it came keeps its hash
+            del settings[field]
     head = line.get("speaker") or settings["head"] or (next(iter(heads)) if len(heads) == 1 else None)
     if head not in heads:
         raise SchemaError(f"{script}: {at('speaker') if 'speaker' in line else at()}: head/speaker '{head}' is not one of the "

@@ -201,7 +201,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         if fmt in options.formats:
             outputs[fmt] = gltf_line.write_line(levels[0], written, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
                                                   audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None,
-                                                  head_turn=turn)
+                                                  head_turn=turn, compression=options.gltf_compression, textures=options.textures)
     usd_formats = [f for f in USD_LINE_FORMATS if f in options.formats]
     avatar = None
     if usd_formats:

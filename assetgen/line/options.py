@@ -13,6 +13,8 @@ from ..trajectory.solve import SOLVERS
 FORMATS = LINE_FORMATS  # what a line can be written as (formats.SUFFIXES)
 BASES = ("visemes", "pcs")
 INTERPOLATIONS = ("cubic", "linear")
+GLTF_COMPRESSIONS = ("keep", "none")  # an avatar's meshopt + quantized data: as it came, or plain float buffers
+TEXTURES = ("keep", "png")  # an avatar's WebP textures: as they came, or PNG
 
 
 
@@ -42,6 +44,8 @@ class ExportOptions:
     seal: bool = True  # every /p b m/ closes the lips (the style's seal_gap_mm)
     gestures: GestureOptions | None = None  # blinks, brows, head and gaze under the speech; None: none (the mouth only)
     emotion: tuple = ()  # gestures.emotion.EmotionSetting: an additive layer on the expression shapes, the mouth winning
+    gltf_compression: str = "keep"  # "none": an avatar's EXT_meshopt_compression / KHR_mesh_quantization decoded (formats.gltf.decompress)
+    textures: str = "keep"  # "png": an avatar's WebP textures as PNG (formats.gltf.textures)
     usd_all_shapes: bool = False  # the USD line's SkelAnimation names every shape of the head (0 where undriven), as a line
     # with gestures or an emotion always does: a dialogue's timeline needs one list for all the lines of a head
 
@@ -55,6 +59,10 @@ def check_options(options: ExportOptions) -> None:
         raise ExportError(f"basis must be visemes or pcs, not {options.basis!r}")
     if options.interpolation not in INTERPOLATIONS:
         raise ExportError(f"interpolation must be cubic or linear, not {options.interpolation!r}")
+    if options.gltf_compression not in GLTF_COMPRESSIONS:
+        raise ExportError(f"gltf_compression must be keep or none, not {options.gltf_compression!r}")
+    if options.textures not in TEXTURES:
+        raise ExportError(f"textures must be keep or png, not {options.textures!r}")
     if options.solver not in SOLVERS:
         raise ExportError(f"solver must be one of {', '.join(SOLVERS)}, not {options.solver!r}")
     if not options.fps > 0:

@@ -44,16 +44,21 @@ def _read_uri(path: Path, uri: str, what: str) -> bytes:
                               "keep it beside the file") from None
 
 
-def avatar_document(path: Path) -> tuple[dict, bytearray, list[dict]]:
+def avatar_document(path: Path, compression: str = "keep", textures: str = "keep") -> tuple[dict, bytearray, list[dict]]:
     """(document without ``buffers``, the merged binary chunk, the buffers after it) of the avatar at ``path``:
-    a fresh copy each call (the caller adds its animation), read once per file version."""
+    a fresh copy each call (the caller adds its animation), read once per file version and settings.
+
+    ``compression="none"`` decodes EXT_meshopt_compression and dequantizes KHR_mesh_quantization
+    (``decompress``); ``textures="png"`` turns WebP images into PNG (``textures``). "keep" leaves them as they are."""
     path = Path(path)
     stat = path.stat()
-    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size)
+    key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, compression, textures)
     if key not in _CACHE:
         if len(_CACHE) >= 4:
             _CACHE.pop(next(iter(_CACHE)))
         doc, blob, extra = _merged(path)
+        if compression == "none" or textures == "png":
+            doc, blob, extra = _converted(path, doc, blob, extra, compression, textures)
         _CACHE[key] = (orjson.dumps(doc), blob, orjson.dumps(extra))  # a fresh copy is one C parse, not a deepcopy
     doc, blob, extra = _CACHE[key]
     return orjson.loads(doc), bytearray(blob), orjson.loads(extra)
@@ -99,6 +104,20 @@ def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
         image.setdefault("mimeType", IMAGE_TYPES.get(Path(uri).suffix.lower(), "image/png"))
     doc.pop("buffers", None)
     return doc, bytes(merged), extra
+
+
+def _converted(path: Path, doc: dict, blob: bytes, extra: list[dict], compression: str,
+               textures: str) -> tuple[dict, bytes, list[dict]]:
+    from . import decompress
+    from . import textures as gltf_textures
+
+    replaced = gltf_textures.png_textures(doc, blob, str(path)) if textures == "png" else {}
+    if compression == "none" and decompress.is_compressed(doc):
+        doc, out, extra = decompress.decompressed(doc, blob, extra, str(path), replaced)
+        return doc, bytes(out), extra
+    out = bytearray(blob)
+    gltf_textures.replace_views(doc, out, replaced)
+    return doc, bytes(out), extra
 
 
 def _repoint(view: dict, where: dict[int, int], kept: dict[int, int]) -> None:

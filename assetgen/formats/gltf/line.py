@@ -19,7 +19,8 @@ from .head import head_part
 
 
 def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None,
-               lods: tuple[HeadRig, ...] = (), head_buffer: Path | None = None, head_turn=None) -> Path:
+               lods: tuple[HeadRig, ...] = (), head_buffer: Path | None = None, head_turn=None,
+               compression: str = "keep", textures: str = "keep") -> Path:
     """The head with one animation of morph weights, as .glb or .gltf + .bin, atomically.
 
     A glTF avatar (``head.source``) passes through whole (``gltf_avatar``): the animation drives every node
@@ -35,10 +36,13 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
 
     ``head_turn`` (``gestures.layer.HeadTurn``): the head's rotation as LINEAR node rotation keys at the curves' key
     times (``head_turn_channels``); None writes the weights alone, byte for byte as without it.
+
+    ``compression`` / ``textures`` ("keep", or "none" / "png"): an avatar's meshopt and quantized data decoded into
+    float buffers, its WebP textures as PNG (``avatar.avatar_document``).
     """
     doc, extra_buffers, nodes = None, [], []
     if not lods and gltf_avatar.is_avatar(head.source):
-        doc, blob, extra_buffers = gltf_avatar.avatar_document(head.source)
+        doc, blob, extra_buffers = gltf_avatar.avatar_document(head.source, compression, textures)
         nodes = gltf_avatar.animated_nodes(doc, curves.channels)
     own = not nodes
     if own:
