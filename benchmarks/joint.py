@@ -6,8 +6,8 @@ the policies that fired, the interior point's iterations and the worst KKT resid
 per-PC solve of the same lines (the ``pcs`` basis) for scale.
 
 Run on demand:  python benchmarks/joint.py [--repeats N] [--skip-10min]
-The last line printed is a JSON object of the figures. Targets: ≤ 10 ms per 3-s line, linear in length
-(≤ 200 ms for a 60-s monologue).
+The last line printed is a JSON object of the figures; times are CPU ms (one BLAS thread). Targets: ≤ 10 ms
+per 3-s line, linear in length (≤ 200 ms for a 60-s monologue); ≤ 4 ms for the solve of a short line.
 """
 from __future__ import annotations
 
@@ -64,11 +64,13 @@ def main() -> None:
             seconds = speech / count
             entry = {"lines": count, "speech_s": round(seconds, 2), "joint_ms_per_line": round(statistics.median(joint_ms), 2),
                      "joint_ms_per_speech_s": round(statistics.median(joint_ms) / seconds, 3),
-                     "per_pc_ms_per_line": round(statistics.median(per_pc_ms), 2), "policies": dict(policies),
+                     "per_pc_ms_per_line": round(statistics.median(per_pc_ms), 2),
+                     "joint_over_per_pc": round(statistics.median(joint_ms) / statistics.median(per_pc_ms), 3), "policies": dict(policies),
                      "iterations": max(iterations, default=0), "worst_kkt": worst}
             figures[f"{style}_{label}"] = entry
             print(f"{style:>8} {label:>5}: joint {entry['joint_ms_per_line']:9.2f} ms/line ({seconds:6.1f} s of speech, "
-                  f"{entry['joint_ms_per_speech_s']:.2f} ms per s); per PC {entry['per_pc_ms_per_line']:8.2f} ms; policies {dict(policies)}, "
+                  f"{entry['joint_ms_per_speech_s']:.2f} ms per s); per PC {entry['per_pc_ms_per_line']:8.2f} ms "
+                  f"(joint {entry['joint_over_per_pc']:.2f}×); policies {dict(policies)}, "
                   f"≤ {entry['iterations']} iterations, worst KKT {worst:.1e}", flush=True)
     print(json.dumps(figures))
 
