@@ -1,6 +1,7 @@
 """The review page in a real browser: Debian's headless Chromium, driven by playwright-core (tests/js), loads a
 small bake's page from ``assetgen review --serve`` with no console errors, shows the head, plays line 2 with its
-morph influences at the file's values for the player's time and its audio on the same clock, and saves a flag."""
+morph influences at the file's values for the player's time and its audio on the same clock, and saves a flag;
+opened as a file, its list and marks work and the marks save as a download."""
 from __future__ import annotations
 
 import json
@@ -16,7 +17,8 @@ import pytest
 from review_bake import bake_script
 
 from assetgen.cli import main
-from assetgen.review import ServeOptions, serve_review, write_review
+from assetgen.review import ServeOptions, read_marks, serve_review, write_review
+from assetgen.review.lines import read_manifest
 
 pytestmark = pytest.mark.slow  # a real consumer in its own process: `make test-fast` leaves it out
 
@@ -118,3 +120,23 @@ def test_the_review_page_plays_line_2_in_sync_and_saves_a_flag(tmp_path):
     assert marks["l002"]["hash"] == next(e["hash"] for e in manifest["lines"] if e["id"] == "l002")
     assert set(marks) == {"l002"}
 
+
+
+def test_opened_as_a_file_the_list_and_marks_work_and_save_as_a_download(tmp_path):
+    node, chromium = need_browser()
+    bake = bake_script(tmp_path, ['{id: l001, text: "Hola."}', '{id: l002, text: "Adiós."}'])
+    page = write_review(bake).path
+    run = subprocess.run([node, str(JS / "review_file_probe.mjs"), page.as_uri(), "l002", str(tmp_path), chromium],
+                         capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    assert result["errors"] == []  # the player module is not even asked for from file://
+    assert "--serve" in result["playerMessage"]
+    assert result["saveState"].startswith("review.json written")
+    saved = json.loads(result["download"])
+    manifest = json.loads((bake / "manifest.json").read_text())
+    assert saved["schema_version"] == 1 and saved["marks"]["l002"]["status"] == "flagged"
+    assert saved["marks"]["l002"]["note"] == "too fast"
+    assert saved["marks"]["l002"]["hash"] == next(e["hash"] for e in manifest["lines"] if e["id"] == "l002")
+    (bake / "review.json").write_text(result["download"], encoding="utf-8")  # put beside the bake, the next bake reports it
+    assert [(m.id, m.status, m.stale) for m in read_marks(bake, read_manifest(bake))] == [("l002", "flagged", False)]

@@ -309,9 +309,13 @@ function drawPlayhead() {
   if (!player.duration) return;
   const scale = window.devicePixelRatio || 1;
   const px = (PAD.left + (player.time / player.duration) * (plot.clientWidth - PAD.left - PAD.right)) * scale;
-  plotContext.strokeStyle = "#ff6b6b";
-  plotContext.lineWidth = scale;
+  plotContext.strokeStyle = "#ff5252";
+  plotContext.fillStyle = "#ff5252";
+  plotContext.lineWidth = 2 * scale;
   plotContext.beginPath(); plotContext.moveTo(px, PAD.top * scale); plotContext.lineTo(px, plot.height - PAD.bottom * scale); plotContext.stroke();
+  plotContext.beginPath();  // a marker above the plot, where the curves are thickest
+  plotContext.moveTo(px - 5 * scale, (PAD.top - 8) * scale); plotContext.lineTo(px + 5 * scale, (PAD.top - 8) * scale);
+  plotContext.lineTo(px, PAD.top * scale); plotContext.fill();
 }
 
 function seekFromPlot(event) {

@@ -1,0 +1,31 @@
+// The review page opened as a file (no server), in headless Chromium: the list and marks work, the player says it
+// needs --serve, and "Save review.json…" downloads the marks (the File System Access API's dialog cannot be
+// driven headless, so it is taken away to exercise the download every other browser gets).
+//
+//   node tests/js/review_file_probe.mjs FILE_URL LINE_ID OUT_DIR [CHROMIUM]
+//
+// Prints JSON: {"errors", "playerMessage", "saveState", "download": the saved file's text}.
+import { readFile } from "node:fs/promises";
+import { chromium } from "playwright-core";
+
+const [url, lineId, outDir, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
+const browser = await chromium.launch({ executablePath, args: ["--no-sandbox"] });
+const errors = [];
+try {
+  const page = await browser.newPage({ acceptDownloads: true, viewport: { width: 1400, height: 1000 } });
+  page.on("console", (message) => { if (message.type() === "error") errors.push(`console: ${message.text()}`); });
+  page.on("pageerror", (error) => errors.push(`page: ${error.message}`));
+  await page.goto(url, { waitUntil: "load" });
+  await page.evaluate(() => { delete window.showSaveFilePicker; });
+  await page.click(`#lines tbody tr[data-id="${lineId}"]`);
+  await page.fill("#note", "too fast");
+  await page.click("#flag");
+  const playerMessage = await page.textContent("#player-message");
+  const [download] = await Promise.all([page.waitForEvent("download"), page.click("#save-file")]);
+  await download.saveAs(`${outDir}/review.json`);
+  await page.waitForFunction(() => /review\.json written/.test(document.getElementById("save-state").textContent));
+  const saveState = await page.textContent("#save-state");
+  process.stdout.write(JSON.stringify({ errors, playerMessage, saveState, download: await readFile(`${outDir}/review.json`, "utf8") }));
+} finally {
+  await browser.close();
+}
