@@ -36,9 +36,9 @@ def need_browser() -> tuple[str, str]:
     return node, chromium
 
 
-def clip_weights(path: Path, name: str) -> tuple[list[str], np.ndarray, np.ndarray]:
-    """The named clip's weights as pygltflib reads them: target names, key times (T,) and per key its in-tangents,
-    values and out-tangents (T, 3, S) for CUBICSPLINE."""
+def clip_weights(path: Path, name: str, node: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """The named clip's weights of the named node as pygltflib reads them: target names, key times (T,) and per key
+    its in-tangents, values and out-tangents (T, 3, S) for CUBICSPLINE."""
     gltf = pygltflib.GLTF2().load(str(path))
     blob = gltf.binary_blob()
 
@@ -51,7 +51,7 @@ def clip_weights(path: Path, name: str) -> tuple[list[str], np.ndarray, np.ndarr
         return np.frombuffer(blob, dtype="<f4", count=a.count * width, offset=start).reshape(a.count, width)
 
     animation = next(a for a in gltf.animations if a.name == name)
-    [channel] = [c for c in animation.channels if c.target.path == "weights"]
+    [channel] = [c for c in animation.channels if c.target.path == "weights" and gltf.nodes[c.target.node].name == node]
     sampler = animation.samplers[channel.sampler]
     assert sampler.interpolation == "CUBICSPLINE"
     mesh = gltf.meshes[gltf.nodes[channel.target.node].mesh]
@@ -71,6 +71,31 @@ def sample(times: np.ndarray, keys: np.ndarray, t: float) -> np.ndarray:
             + (-2 * s**3 + 3 * s**2) * keys[k + 1, 1] + (s**3 - s**2) * h * keys[k + 1, 0])
 
 
+def assert_influences_are_the_files(clip_file: Path, line_id: str, samples: list[dict]) -> None:
+    """Each sample's morph influences are the clip's weights at the sample's time (float32 keys, three.js's own
+    interpolant: 1e-4)."""
+    names, times, keys = clip_weights(clip_file, line_id, samples[0]["mesh"])
+    for s in samples:
+        assert sorted(s["names"], key=s["names"].get) == names
+        assert np.max(np.abs(np.array(s["influences"]) - sample(times, keys, s["time"]))) < 1e-4, s["time"]
+
+
+def run_probe(node: str, chromium: str, bake: Path, line_id: str, shots: Path) -> dict:
+    """The page of ``bake`` served, driven by review_probe.mjs on ``line_id``."""
+    server = serve_review(bake, ServeOptions(port=0))
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        run = subprocess.run([node, str(JS / "review_probe.mjs"), server.url, line_id, str(shots), chromium],
+                             capture_output=True, text=True, timeout=240)
+    finally:
+        server.shutdown()
+        server.server_close()
+        thread.join(5)
+    assert run.returncode == 0, run.stderr
+    return json.loads(run.stdout)
+
+
 def test_the_review_page_plays_line_2_in_sync_and_saves_a_flag(tmp_path):
     node, chromium = need_browser()
     takes = tmp_path / "rec"
@@ -80,33 +105,18 @@ def test_the_review_page_plays_line_2_in_sync_and_saves_a_flag(tmp_path):
                                   '{id: l002, text: "Buenos días. ¿Ya abrieron?", audio: rec/l002.wav}',
                                   '{id: l003, text: "mmm... no sé", style: mumble, backend: rules}'], backend="espeak")
     write_review(bake)
-    server = serve_review(bake, ServeOptions(port=0))
-    thread = threading.Thread(target=server.serve_forever, daemon=True)
-    thread.start()
     shots = Path(SCREENSHOTS) if SCREENSHOTS else tmp_path
     shots.mkdir(parents=True, exist_ok=True)
-    try:
-        run = subprocess.run([node, str(JS / "review_probe.mjs"), server.url, "l002", str(shots), chromium],
-                             capture_output=True, text=True, timeout=240)
-    finally:
-        server.shutdown()
-        server.server_close()
-        thread.join(5)
-    assert run.returncode == 0, run.stderr
-    result = json.loads(run.stdout)
+    result = run_probe(node, chromium, bake, "l002", shots)
 
     assert result["errors"] == []  # no console errors, page errors or failed requests
     assert result["coverage"] > 0.05  # the 3D view shows the head, not its background alone
     assert (shots / "review.png").stat().st_size > 10_000
 
-    names, times, keys = clip_weights(bake / "heads" / "mara.glb", "l002")
     samples = result["samples"]
     assert len(samples) == 5 and all(s["line"] == "l002" and s["playing"] and s["usesAudio"] for s in samples)
+    assert_influences_are_the_files(bake / "heads" / "mara.glb", "l002", samples)
     for s in samples:
-        order = sorted(s["names"], key=s["names"].get)
-        assert order == names
-        expected = sample(times, keys, s["time"])
-        assert np.max(np.abs(np.array(s["influences"]) - expected)) < 1e-4, s["time"]  # float32 keys, three.js's interpolant
         assert abs(s["audioTime"] - s["time"]) <= 1 / s["fps"]  # the audio's and the animation's clocks, within a frame
     influences = np.array([s["influences"] for s in samples])
     assert np.max(np.ptp(influences, axis=0)) > 0.3  # the mouth moves while it plays
@@ -140,3 +150,25 @@ def test_opened_as_a_file_the_list_and_marks_work_and_save_as_a_download(tmp_pat
     assert saved["marks"]["l002"]["hash"] == next(e["hash"] for e in manifest["lines"] if e["id"] == "l002")
     (bake / "review.json").write_text(result["download"], encoding="utf-8")  # put beside the bake, the next bake reports it
     assert [(m.id, m.status, m.stale) for m in read_marks(bake, read_manifest(bake))] == [("l002", "flagged", False)]
+
+
+def test_a_meshopt_compressed_avatars_clip_file_plays(tmp_path):
+    """Clip files keep a web avatar's compression (EXT_meshopt_compression, KHR_mesh_quantization): the vendored
+    meshopt decoder opens them, and the face mesh (of three carrying the targets) plays the file's values."""
+    from test_formats_avatars import _textured_avatar
+
+    node, chromium = need_browser()
+    _textured_avatar(tmp_path, compressed=True)
+    (tmp_path / "scene.yaml").write_text("schema_version: 1\nheads: {ana: avatar.glb}\n"
+                                         "defaults: {head: ana, language: es-MX, backend: rules, formats: [glb], fps: 60}\n"
+                                         "lines:\n  - {id: a1, text: 'Hola, mamá.'}\n  - {id: a2, text: 'Buenos días.'}\n")
+    assert main(["bake", str(tmp_path / "scene.yaml"), "--out", str(tmp_path / "bake"), "--jobs", "1", "--quiet"]) == 0
+    bake = tmp_path / "bake"
+    assert "EXT_meshopt_compression" in pygltflib.GLTF2().load(str(bake / "heads" / "ana.glb")).extensionsRequired
+    write_review(bake)
+    result = run_probe(node, chromium, bake, "a2", tmp_path)
+    assert result["errors"] == []
+    samples = result["samples"]
+    assert all(s["line"] == "a2" and s["mesh"] == "Wolf3D_Head" and not s["usesAudio"] for s in samples)
+    assert_influences_are_the_files(bake / "heads" / "ana.glb", "a2", samples)
+    assert json.loads((bake / "review.json").read_text())["marks"]["a2"]["status"] == "flagged"

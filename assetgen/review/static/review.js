@@ -78,8 +78,8 @@
         `<td class="num">${line.rank}</td><td>${esc(line.id)}</td><td>${esc(line.speaker || "–")}</td>` +
         `<td class="text">${esc(line.text)}</td><td class="num">${fmt(line.duration, 2)}</td>` +
         `<td class="num${line.low_confidence ? " low" : ""}">${confidence}</td>` +
-        `<td${line.relaxed.length ? ' class="warn"' : ""}>${line.relaxed.map(esc).join("<br>")}</td>` +
-        `<td class="${line.error ? "failed" : line.warnings.length ? "warn" : ""}">${warnings}</td><td>${markCell}</td></tr>`;
+        `<td class="relaxed${line.relaxed.length ? " warn" : ""}">${line.relaxed.map(esc).join("<br>")}</td>` +
+        `<td class="warnings ${line.error ? "failed" : line.warnings.length ? "warn" : ""}">${warnings}</td><td>${markCell}</td></tr>`;
     });
     document.querySelector("#lines tbody").innerHTML = rows.join("");
     $("shown").textContent = `${lines.length} of ${data.lines.length} lines`;
