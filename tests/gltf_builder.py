@@ -1,4 +1,5 @@
-"""Hand-built glTF files for reader tests: quantized, meshopt-compressed, several meshes, skinned."""
+"""Hand-built glTF files for reader tests: quantized, meshopt-compressed, several meshes, skinned; and
+``compressed_avatar``, an avatar with the traits of a gltfpack'd web avatar (Rocketbox from VALID, VRoid)."""
 from __future__ import annotations
 
 import struct
@@ -15,7 +16,7 @@ class Doc:
         self.blob = bytearray()
         self.fallback_needed = False
 
-    def view(self, data: bytes, stride: int | None = None, meshopt_count: int | None = None) -> int:
+    def view(self, data: bytes, stride: int | None = None, meshopt_count: int | None = None, meshopt_filter: str | None = None) -> int:
         self.blob.extend(b"\0" * (-len(self.blob) % 4))
         if meshopt_count is None:
             view = pygltflib.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), byteStride=stride)
@@ -26,7 +27,8 @@ class Doc:
             view = pygltflib.BufferView(buffer=1, byteOffset=0, byteLength=len(data), byteStride=stride,
                                         extensions={"EXT_meshopt_compression": {"buffer": 0, "byteOffset": len(self.blob),
                                                                                 "byteLength": len(packed), "byteStride": rows.shape[1],
-                                                                                "count": meshopt_count, "mode": "ATTRIBUTES"}})
+                                                                                "count": meshopt_count, "mode": "ATTRIBUTES",
+                                                                                **({"filter": meshopt_filter} if meshopt_filter else {})}})
             self.blob.extend(packed)
             self.fallback_needed = True
         self.gltf.bufferViews.append(view)
@@ -35,7 +37,7 @@ class Doc:
     def accessor(self, values: np.ndarray, kind: str, normalized: bool = False, meshopt_rows: bool = False) -> int:
         values = np.ascontiguousarray(values)
         component = {np.dtype(np.float32): 5126, np.dtype(np.uint32): 5125, np.dtype(np.int16): 5122,
-                     np.dtype(np.int8): 5120, np.dtype(np.uint16): 5123}[values.dtype]
+                     np.dtype(np.int8): 5120, np.dtype(np.uint16): 5123, np.dtype(np.uint8): 5121}[values.dtype]
         stride = None
         data = values.tobytes()
         if values.ndim == 2 and values.shape[1] * values.itemsize % 4:  # vertex attributes are 4-byte aligned
@@ -94,3 +96,92 @@ def write_glb(gltf: pygltflib.GLTF2, blob: bytes, path: Path) -> Path:
     chunks = struct.pack("<II", len(text), 0x4E4F534A) + text + struct.pack("<II", len(blob), 0x004E4942) + blob
     Path(path).write_bytes(struct.pack("<III", 0x46546C67, 2, 12 + len(chunks)) + chunks)
     return path
+
+
+ROCKETBOX_TARGETS = [f"h_expressions.{n}_h" for n in ("AE_AA", "AO_a", "Ax_E", "TD_I", "UH_OO", "UW_U", "FV", "S", "SH_CH",
+                                                      "MPB_Up", "MPB_Down", "KG", "LeyeClose", "ReyeClose")]
+
+
+def webp_image(size: int = 8) -> bytes:
+    """A small RGBA WebP (lossless: its pixels come back exactly) with a gradient, so a conversion that lost or
+    swapped channels shows."""
+    import io
+
+    from PIL import Image
+
+    pixels = np.zeros((size, size, 4), np.uint8)
+    pixels[..., 0] = np.linspace(0, 255, size)[None, :]
+    pixels[..., 1] = np.linspace(0, 255, size)[:, None]
+    pixels[..., 2], pixels[..., 3] = 90, 230
+    out = io.BytesIO()
+    Image.fromarray(pixels, "RGBA").save(out, format="WEBP", lossless=True)
+    return out.getvalue()
+
+
+def compressed_avatar(path: Path, names: list[str] = ROCKETBOX_TARGETS) -> Path:
+    """A small avatar as gltfpack writes a web avatar (``gltfpack -cc -tw``: Rocketbox from VALID, VRoid): every vertex
+    stream in EXT_meshopt_compression views, KHR_mesh_quantization for the positions (int16 normalized, dequantized by
+    the node's scale), the normals (int8, meshopt's OCTAHEDRAL filter), the UVs (uint16 normalized) and the morph
+    targets (int16 normalized), weights uint8 normalized, a skin of two joints, and a WebP base colour texture through
+    EXT_texture_webp (required, no fallback image). Two meshes share the viseme targets: the skinned head (``Head``)
+    and the teeth (``Teeth``, unskinned, its positions quantized); two materials. Built here because the real Rocketbox
+    file is not available to the tests."""
+    from conftest import tiny_head
+
+    doc = Doc()
+    gltf = doc.gltf
+    head, teeth = tiny_head(names, n_points=150, seed=11), tiny_head(names[:8], n_points=40, seed=12)
+    gltf.nodes.append(pygltflib.Node(name="Bip01", children=[1], translation=[0.0, 0.0, 0.0]))
+    gltf.nodes.append(pygltflib.Node(name="Bip01 Head", translation=[0.0, 0.05, 0.0]))
+    for name, rig, skinned in (("Head", head, True), ("Teeth", teeth, False)):
+        n = len(rig.points)
+        scale = 0.25  # quantized positions: int16 normalized, dequantized by the node's scale
+        q_points = np.round(rig.points / scale * 32767).astype(np.int16)
+        attrs = pygltflib.Attributes(POSITION=doc.accessor(q_points, "VEC3", normalized=True, meshopt_rows=True))
+        gltf.accessors[-1].min, gltf.accessors[-1].max = q_points.min(0).tolist(), q_points.max(0).tolist()  # the stored integers
+        normals = np.column_stack([rig.normals, np.zeros(n)]).astype(np.float32)
+        encoded = meshopt.encode_filter_oct(normals, 4, 8)  # n rows of 4 bytes: int8 x, y, z and w
+        view = doc.view(np.asarray(encoded).tobytes(), 4, meshopt_count=n, meshopt_filter="OCTAHEDRAL")
+        gltf.accessors.append(pygltflib.Accessor(bufferView=view, componentType=5120, normalized=True, count=n, type="VEC3"))
+        attrs.NORMAL = len(gltf.accessors) - 1
+        attrs.TEXCOORD_0 = doc.accessor(np.round(rig.uvs * 65535).astype(np.uint16), "VEC2", normalized=True, meshopt_rows=True)
+        if skinned:
+            joints = np.zeros((n, 4), np.uint8)
+            joints[:, 1] = 1
+            attrs.JOINTS_0 = doc.accessor(joints, "VEC4", meshopt_rows=True)
+            weights = np.zeros((n, 4), np.uint8)
+            weights[:, 0] = 200  # every vertex on both joints (a joint listed with weight 0 is a validator warning)
+            weights[:, 1] = 255 - weights[:, 0]
+            attrs.WEIGHTS_0 = doc.accessor(weights, "VEC4", normalized=True, meshopt_rows=True)
+        index = doc.accessor(rig.faces.reshape(-1).astype(np.uint32), "SCALAR")
+        targets = []
+        for shape in rig.shapes:
+            q = np.round(shape.dense(n) / scale * 32767).astype(np.int16)
+            accessor = doc.accessor(q, "VEC3", normalized=True, meshopt_rows=True)
+            gltf.accessors[-1].min, gltf.accessors[-1].max = q.min(0).tolist(), q.max(0).tolist()
+            targets.append(pygltflib.Attributes(POSITION=accessor))
+        gltf.meshes.append(pygltflib.Mesh(name=name, primitives=[pygltflib.Primitive(
+            attributes=attrs, indices=index, targets=targets, material=len(gltf.meshes))],
+            extras={"targetNames": [s.name for s in rig.shapes]}, weights=[0.0] * len(rig.shapes)))
+        node = pygltflib.Node(name=name, mesh=len(gltf.meshes) - 1, scale=[scale] * 3)
+        if skinned:
+            ibm = np.tile(np.eye(4, dtype=np.float32), (2, 1, 1))  # column-major: ibm[j, 3, :3] is a translation
+            ibm[:, :3, :3] *= scale  # glTF ignores a skinned mesh's node transform: the dequantizing scale is here
+            ibm[1, 3, 1] = -0.05  # and the head joint's rest offset undone
+            view = doc.view(ibm.tobytes())
+            gltf.accessors.append(pygltflib.Accessor(bufferView=view, componentType=5126, count=2, type="MAT4"))
+            gltf.skins.append(pygltflib.Skin(name="Armature", joints=[0, 1], skeleton=0, inverseBindMatrices=len(gltf.accessors) - 1))
+            node.skin = 0
+            node.scale = None
+        gltf.nodes.append(node)
+    gltf.images.append(pygltflib.Image(mimeType="image/webp", bufferView=doc.view(webp_image())))
+    gltf.samplers.append(pygltflib.Sampler())
+    gltf.textures.append(pygltflib.Texture(sampler=0, extensions={"EXT_texture_webp": {"source": 0}}))
+    gltf.materials.append(pygltflib.Material(name="Head_skin", pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
+        baseColorTexture=pygltflib.TextureInfo(index=0))))
+    gltf.materials.append(pygltflib.Material(name="Teeth_enamel", pbrMetallicRoughness=pygltflib.PbrMetallicRoughness(
+        baseColorFactor=[0.95, 0.93, 0.88, 1.0])))
+    doc.save(path, required=["EXT_texture_webp"])
+    gltf.scenes = [pygltflib.Scene(nodes=[0, 2, 3])]  # the skeleton's root, the head, the teeth
+    gltf.scene = 0
+    return write_glb(gltf, bytes(doc.blob), path)
