@@ -123,6 +123,16 @@ def test_the_review_page_plays_line_2_in_sync_and_saves_a_flag(tmp_path):
     clip_elapsed, wall_elapsed = samples[-1]["time"] - samples[0]["time"], samples[-1]["wall"] - samples[0]["wall"]
     assert abs(clip_elapsed - wall_elapsed) < 0.1 and clip_elapsed > 0.4  # played in real time (the page's clock), not frozen or racing
 
+    fps = samples[0]["fps"]
+    frame = round(result["paused"]["time"] * fps)
+    assert result["stepped"]["time"] == pytest.approx((frame + 2) / fps, abs=1e-9) and not result["stepped"]["playing"]
+    assert result["steppedBack"]["time"] == pytest.approx((frame + 1) / fps, abs=1e-9)
+    assert result["scrubbed"]["time"] == pytest.approx(0.5) and result["scrubbed"]["audioTime"] == pytest.approx(0.5, abs=1e-3)
+    assert_influences_are_the_files(bake / "heads" / "mara.glb", "l002", [result[k] for k in ("stepped", "steppedBack", "scrubbed")])
+    looped = result["looped"]
+    assert looped["playing"] and 0.2 < looped["time"] < 0.6  # 0.1 s to the end, then 0.4 s from the start again
+    assert abs(looped["audioTime"] - looped["time"]) <= 1 / fps
+
     assert result["saveState"].startswith("saved to review.json") and "flagged" in result["mark"]
     marks = json.loads((bake / "review.json").read_text())["marks"]
     manifest = json.loads((bake / "manifest.json").read_text())

@@ -4,10 +4,12 @@
 //
 // Loads URL (the page `assetgen review BAKE --serve` prints), waits for the player, reads the 3D view's pixels,
 // picks LINE_ID in the list, presses play and samples the player five times while it plays (clip time, audio
-// time, morph influences, each read in an animation frame after the player posed the head), pauses, flags the
-// line with a note and waits for the page to say it saved. Writes OUT_DIR/review.png (the page as it loaded)
+// time, morph influences, each read in an animation frame after the player posed the head), pauses, steps two
+// frames on and one back, scrubs to 0.5 s, loops across the clip's end (sampling each), flags the line with a
+// note and waits for the page to say it saved. Writes OUT_DIR/review.png (the page as it loaded)
 // and OUT_DIR/review-flagged.png. Prints JSON: {"errors": [console errors, page errors, failed requests],
-// "coverage", "samples": [{wall (the page's clock, s), time, audioTime, influences, names, ...}], "saveState", "mark"}.
+// "coverage", "samples": [{wall (the page's clock, s), time, audioTime, influences, names, ...}], "paused", "stepped",
+// "steppedBack", "scrubbed", "looped" (one sample each), "saveState", "mark"}.
 import { chromium } from "playwright-core";
 
 const [url, lineId, outDir, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
@@ -48,6 +50,21 @@ try {
     await page.waitForTimeout(180);
   }
   await page.click("#play");  // pause
+  const paused = await page.evaluate(() => window.reviewPlayer.sample());
+  await page.click("#next-frame");
+  await page.click("#next-frame");
+  const stepped = await page.evaluate(() => window.reviewPlayer.sample());
+  await page.click("#prev-frame");
+  const steppedBack = await page.evaluate(() => window.reviewPlayer.sample());
+  await page.$eval("#scrub", (el) => { el.value = "0.5"; el.dispatchEvent(new Event("input")); });
+  const scrubbed = await page.evaluate(() => window.reviewPlayer.sample());
+  await page.check("#loop");  // play across the end: it starts again
+  await page.$eval("#scrub", (el, t) => { el.value = String(t); el.dispatchEvent(new Event("input")); }, paused.duration - 0.1);
+  await page.click("#play");
+  await page.waitForTimeout(500);
+  const looped = await page.evaluate(() => window.reviewPlayer.sample());
+  await page.click("#play");  // pause
+  await page.uncheck("#loop");
   await page.fill("#note", "jaw opens late on the second sentence");
   await page.click("#flag");
   await page.waitForFunction(() => /saved to review\.json/.test(document.getElementById("save-state").textContent), null,
@@ -55,7 +72,7 @@ try {
   const saveState = await page.textContent("#save-state");
   const mark = await page.textContent(`#lines tbody tr[data-id="${lineId}"] td:last-child`);
   await page.screenshot({ path: `${outDir}/review-flagged.png` });
-  process.stdout.write(JSON.stringify({ errors, coverage, samples, saveState, mark }));
+  process.stdout.write(JSON.stringify({ errors, coverage, samples, paused, stepped, steppedBack, scrubbed, looped, saveState, mark }));
 } finally {
   await browser.close();
 }
