@@ -57,7 +57,7 @@ from ..errors import AlignmentError, SpeechError
 from . import ESPEAK_VOICES
 from . import features as F
 from .dtw import diagonal_band, dtw_band, halve, multiscale_path, path_cost
-from .markup import parse
+from .markup import parse, word_spans
 from .model import Phone, Utterance
 from .rests import rest_in_pauses
 from .sentences import sentence_text, sentence_words
@@ -437,14 +437,17 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
     hop, centre0 = settings.hop_s, F.WINDOW_S / 2
     threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
     n_rows, n_cols = len(clip.a), len(clip.b_paused)
+    spans = word_spans(plain)
+    read_words = np.array([p.word_index for p in reading])
+    timed_words = np.array([p.word_index for p in anchored])
     for first, last in sentence_words(plain) or [(0, max(p.word_index for p in reading))]:
-        block = [k for k, p in enumerate(reading) if first <= p.word_index <= last]
-        timed = [p for p in anchored if first <= p.word_index <= last]
-        if not block or not timed:
+        block = np.flatnonzero((read_words >= first) & (read_words <= last))
+        timed = np.flatnonzero((timed_words >= first) & (timed_words <= last))
+        if not len(block) or not len(timed):
             confidences.append(0.0)
             continue
-        k0, k1 = block[0], block[-1]
-        start, end = timed[0].start, timed[-1].end
+        k0, k1 = int(block[0]), int(block[-1])
+        start, end = anchored[timed[0]].start, anchored[timed[-1]].end
         r0 = max(int((start - UNIT_PAD_S - clip.rec_origin - centre0) / hop), 0)
         r1 = min(int(np.ceil((end + UNIT_PAD_S - clip.rec_origin - centre0) / hop)) + 1, n_rows)
         c0 = max(int((reading[k0].start - UNIT_PAD_S - clip.synth_origin - centre0) / hop), 0)
@@ -466,7 +469,7 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
             confidence, best = _unit_confidence(speech(a), [speech(x) for x in readings], settings)
             b = readings[best]
         if confidence < threshold + RETRY_MARGIN and plain.strip():
-            others = _variant_readings(sentence_text(plain, first, last), language, settings)
+            others = _variant_readings(sentence_text(plain, first, last, spans), language, settings)
             confidence = max(confidence, _unit_confidence(speech(a), others, settings)[0]) if others else confidence
         confidences.append(confidence)
         rows, cols = _path(_with_pauses(a, clip.a_paused[r0:r1], settings),
@@ -483,10 +486,13 @@ def _sentence_fits(plain: str, phones: tuple[Phone, ...], confidences: list[floa
     """Each sentence's words, time on the take and confidence."""
     threshold = LOW_CONFIDENCE.get(language.split("-")[0].lower(), LOW_CONFIDENCE_OTHER)
     out = []
+    spans = word_spans(plain)
+    words = np.array([p.word_index for p in phones])
     for (first, last), confidence in zip(sentence_words(plain) or [(0, 0)], confidences):
-        timed = [p for p in phones if first <= p.word_index <= last] or list(phones)
-        out.append(SentenceFit(first, last, sentence_text(plain, first, last) if plain.strip() else "",
-                               timed[0].start, timed[-1].end, confidence, confidence < threshold))
+        timed = np.flatnonzero((words >= first) & (words <= last))
+        start, end = (phones[timed[0]].start, phones[timed[-1]].end) if len(timed) else (phones[0].start, phones[-1].end)
+        out.append(SentenceFit(first, last, sentence_text(plain, first, last, spans) if plain.strip() else "",
+                               start, end, confidence, confidence < threshold))
     return tuple(out)
 
 

@@ -24,7 +24,7 @@ def sentence_words(plain: str) -> list[tuple[int, int]]:
     return out
 
 
-def sentence_text(plain: str, first: int, last: int) -> str:
-    """The words ``first..last`` of ``plain`` as written."""
-    spans = word_spans(plain)
+def sentence_text(plain: str, first: int, last: int, spans: tuple[tuple[int, int], ...] | None = None) -> str:
+    """The words ``first..last`` of ``plain`` as written (``spans``: its ``word_spans``, when already known)."""
+    spans = word_spans(plain) if spans is None else spans
     return plain[spans[first][0]:spans[last][1]]
