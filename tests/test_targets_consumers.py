@@ -85,7 +85,7 @@ def test_blender_imports_the_blender_bake_whole_and_plays_the_spec(tmp_path):
         got = played["meshes"][mesh.name]
         assert got["names"] == mesh.extras["targetNames"]  # every shape key, in the file's order
         assert [m["name"] for m in got["materials"]] == [source.materials[mesh.primitives[0].material].name]
-        assert np.abs(np.array(got["values"]) - expected[mesh.name]).max() <= 1e-3
+        assert np.abs(np.array(got["values"]) - expected[mesh.name]).max() <= 2e-5  # measured 4e-6: its own handles, a key a frame
         assert expected[mesh.name].max() > 0.3
     assert played["meshes"]["Head"]["materials"][0]["image"] == [8, 8]  # the PNG the WebP became
 
@@ -127,7 +127,7 @@ def test_babylon_plays_the_web_bake_compressed_as_it_came(tmp_path):
     expected = spec_weights(line, times)
     assert set(played["meshes"]) == {"Head", "Teeth"}
     for name, values in expected.items():
-        assert np.abs(np.array(played["meshes"][name]["values"]) - values).max() <= 1e-5
+        assert np.abs(np.array(played["meshes"][name]["values"]) - values).max() <= 1e-6  # measured 1.3e-8
     assert sorted(played["materials"]) == ["Head_skin", "Teeth_enamel"]
     assert [(t["ready"], t["width"], t["height"]) for t in image_textures(played)] == [(True, 8, 8)]  # the WebP, decoded
 
