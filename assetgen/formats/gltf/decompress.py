@@ -64,7 +64,7 @@ def decompressed(doc: dict, blob: bytes, extra_buffers: list[dict], label: str =
         if "name" in accessor:
             new["name"] = accessor["name"]
         doc["accessors"][index] = new
-    doc, out = _repack(doc, data + extra, [{"byteLength": len(b)} for b in extra])
+    doc, out = _repack(doc, data + extra, [{"byteLength": len(b), "target": 34962} for b in extra])  # ARRAY_BUFFER: vertex data
     for key in ("extensionsUsed", "extensionsRequired"):
         kept = [e for e in doc.get(key, []) if e not in (*MESHOPT, QUANTIZATION)]
         if kept:
