@@ -90,3 +90,29 @@ def test_an_unknown_target_in_a_script_is_named(tmp_path):
     script = script_folder(tmp_path, "schema_version: 1\nheads: {mara: mara.glb}\nlines:\n  - {id: a, text: 'Hola.', target: maya}\n")
     with pytest.raises(SchemaError, match=r"/lines/0/target"):
         load_script(script)
+
+
+def test_decoded_and_kept_gltf_lines_of_one_head_share_no_bytes(tmp_path):
+    """A .gltf line keeps the head's binary part in heads/NAME.bin; a line of the same head decoded for Blender holds
+    other bytes, in heads/NAME.none-png.bin, so neither overwrites the other's."""
+    from gltf_builder import compressed_avatar
+    from validators import assert_valid_gltf
+
+    from assetgen.batch import bake
+    from assetgen.formats.gltf.read import Document
+
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    compressed_avatar(folder / "rb.glb")
+    (folder / "scene.yaml").write_text("schema_version: 1\nheads: {rb: rb.glb}\ndefaults: {head: rb, formats: [gltf]}\nlines:\n"
+                                       "  - {id: a, text: 'Hola.'}\n  - {id: b, text: 'Hola, mamá.', target: blender, formats: [gltf]}\n")
+    out = tmp_path / "out"
+    bake(folder / "scene.yaml", out)
+    assert sorted(p.name for p in (out / "heads").glob("*.bin")) == ["rb.bin", "rb.none-png.bin"]
+    for line in ("a", "b"):
+        path = out / "lines" / line / f"{line}.gltf"
+        assert_valid_gltf(path)
+        document = Document(path)
+        for index in range(len(document.gltf.accessors)):
+            document.accessor(index)  # every accessor decodes, from the buffer it names
+    assert "EXT_meshopt_compression" not in (out / "lines" / "b" / "b.gltf").read_text()

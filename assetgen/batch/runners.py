@@ -32,6 +32,14 @@ def _init_pool_worker(heads: dict[str, HeadContext]) -> None:
     _POOL_HEADS.update(heads)
 
 
+def _head_buffer(out: Path, job: LineJob) -> Path:
+    """``heads/NAME.bin``, the head's binary part its ``.gltf`` lines share; ``NAME.none-png.bin`` for lines whose
+    avatar is decoded or its textures converted (``--gltf-compression``, ``--textures``), which hold other bytes."""
+    path = head_layer_path(out, job).with_suffix(".bin")
+    kinds = (job.settings.get("gltf_compression", "keep"), job.settings.get("textures", "keep"))
+    return path if kinds == ("keep", "keep") else path.with_name(f"{path.stem}.{'-'.join(kinds)}.bin")
+
+
 def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict[str, HeadContext]) -> dict:
     """Bake one line in this process with its head from ``heads``; never raises for user errors."""
     started = time.perf_counter()
@@ -55,7 +63,7 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict
         utterance = given_utterance(job.text, job.audio, job.timing, s["language"])  # None: synthesized from the text
         report = export_line(job.text, heads[job.head], out / "lines" / job.id, job.id, options,
                              head_layer=head_layers.get(rig_key(job)), utterance=utterance, gamma=s["gamma"],
-                             head_buffer=head_layer_path(out, job).with_suffix(".bin"))
+                             head_buffer=_head_buffer(out, job))
         relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()}
         solve = {"max_abs_accel": max(r["max_abs_accel"] for r in report["solve"]),
                  "policies": sorted({r["policy_applied"] for r in report["solve"]})}
