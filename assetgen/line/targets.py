@@ -12,9 +12,10 @@ What each consumer needs, and where it was measured (``tests/test_targets_consum
   Blender reads.
 - ``godot3`` (Godot 3.2's importer): LINEAR weights (it drops CUBICSPLINE weight tracks: 0 keys), no meshopt or
   quantization (it knows neither), PNG (its WebP import fails with ERR_FILE_CORRUPT).
-- ``unreal`` (Unreal Engine 5's glTF importer, Interchange): not run here. Its documented glTF support lists neither
-  EXT_meshopt_compression nor EXT_texture_webp, and it resamples animation curves at its own rate: plain float
-  buffers, PNG, LINEAR keys at 60 fps (LINEAR between frames is what a resampling importer reproduces).
+- ``unreal`` (Unreal Engine 5's glTF importer, Interchange): not run here, a best guess. It is not known to read
+  EXT_meshopt_compression or EXT_texture_webp, and it turns animation curves into its own keys at its import rate:
+  plain float buffers and PNG (core glTF, which any importer reads), LINEAR keys at 60 fps (what a resampling
+  importer reproduces between frames).
 - ``usdview``: USD (usdc) only; time samples at 60 fps (USD interpolates them linearly). Checked with
   ``pxr.UsdValidation``.
 """
