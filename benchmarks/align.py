@@ -408,6 +408,10 @@ def confidence_check(takes: list[Spoken], settings: Settings) -> None:
         wrong = " ".join(said[:swap] + [replacement] + said[swap + 1:])
         fits = align_with(wrong, take.wav, take.language, take.name, settings).sentences
         groups.setdefault(f"{take.language} wrong sentence", []).append(fits[swap].confidence)
+        if swap + 1 < len(said) and said[swap + 1] != said[swap]:  # two sentences in the wrong order
+            order = said[:swap] + [said[swap + 1], said[swap]] + said[swap + 2:]
+            fits = align_with(" ".join(order), take.wav, take.language, take.name, settings).sentences
+            groups.setdefault(f"{take.language} swapped pair", []).extend([fits[swap].confidence, fits[swap + 1].confidence])
         repeated = next((o for o in said if o != said[swap]), None)  # a sentence the take says elsewhere
         if repeated is not None:
             wrong = " ".join(said[:swap] + [repeated] + said[swap + 1:])

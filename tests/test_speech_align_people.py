@@ -80,6 +80,13 @@ def test_a_sentence_of_another_take_is_flagged_by_sentence(takes):
     assert any("sentence 2 ('Please bring me a cup" in w and "take.wav" in w for w in alignment.utterance.warnings)
 
 
+def test_two_sentences_in_the_wrong_order_are_both_flagged(takes):
+    take = next(t for t in takes if t.order[:3] == (2, 0, 1))
+    said = [s if s.endswith(".") else s + "." for s in take.text.split(". ")]
+    alignment = align(" ".join([said[0], said[2], said[1]]), take.wav, "en-US", where="take.wav")
+    assert [fit.low_confidence for fit in alignment.sentences] == [False, True, True]
+
+
 def test_spanish_takes_of_several_sentences_rest_in_their_pauses():
     for take in bench.spanish_paused(3):
         alignment = align(take.text, take.wav, "es-MX", where=take.name)

@@ -35,9 +35,11 @@ centres median / p90): the whole-take pass alone 41 / 385 ms, 46 phones, 16 / 22
 Confidence, per sentence and for the line: on the sentence's speech (its stretch without the pauses around
 it), the cheapest alignment over the warps, against the cost of aligning the same recording frames to that
 reading reversed (the same sounds in a meaningless order), both on 80 ms frames, mapped to 2 * (1 - ratio)
-in 0..1; a doubtful sentence is also tried with two more eSpeak voices. Measured per sentence: Spanish right
-0.60..1.00, another line's sentence 0.00..0.31; English people right 0.38..0.64, another line's sentence
-0.10..0.14, a sentence the take says elsewhere 0.13..0.43 (6 of 8 flagged). A sentence below
+in 0..1; a doubtful sentence is also tried with two more eSpeak voices, and against its neighbours'
+readings (0 when one of them fits its speech better: the take says them in another order). Measured per sentence: Spanish right
+0.60..1.00, another line's sentence 0.00..0.29, two sentences swapped 0.00..0.34 (16 of 16 flagged);
+English people right 0.38..0.64, another line's sentence 0.00..0.13, two swapped 0.00..0.18 (16 of 16), a
+sentence replaced by one the take says elsewhere 0.00..0.43 (5 of 8 flagged). A sentence below
 ``LOW_CONFIDENCE`` is named in a warning with its time on the take, so a reviewer hears the doubtful one; so
 is a take whose speech lasts over 2.5 times eSpeak's reading of the line. A mismatch is a warning, never an
 error.
@@ -122,6 +124,7 @@ MIN_PHONE_S = 0.005
 LOW_CONFIDENCE = {"es": 0.45, "en": 0.28}  # measured: benchmarks/align.py --confidence
 LOW_CONFIDENCE_OTHER = 0.30
 RETRY_MARGIN = 0.15  # a sentence this close to the threshold is tried with the other voices
+RIVAL_MARGIN, RIVALS, RIVAL_SCALE = 0.2, 2, 10.0  # ... this close, against its neighbours' readings (2 either side): 0 when one fits better
 SLOWEST_PACE = 2.5  # a take with this many times eSpeak's speaking time holds more than its line (or long pauses)
 
 
@@ -440,7 +443,10 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
     spans = word_spans(plain)
     read_words = np.array([p.word_index for p in reading])
     timed_words = np.array([p.word_index for p in anchored])
-    for first, last in sentence_words(plain) or [(0, max(p.word_index for p in reading))]:
+    sentences = sentence_words(plain) or [(0, max(p.word_index for p in reading))]
+    texts = [sentence_text(plain, first, last, spans) if plain.strip() else "" for first, last in sentences]
+    own_columns = [_reading_columns(reading, read_words, first, last, clip, hop) for first, last in sentences]
+    for index, (first, last) in enumerate(sentences):
         block = np.flatnonzero((read_words >= first) & (read_words <= last))
         timed = np.flatnonzero((timed_words >= first) & (timed_words <= last))
         if not len(block) or not len(timed):
@@ -469,8 +475,15 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
             confidence, best = _unit_confidence(speech(a), [speech(x) for x in readings], settings)
             b = readings[best]
         if confidence < threshold + RETRY_MARGIN and plain.strip():
-            others = _variant_readings(sentence_text(plain, first, last, spans), language, settings)
+            others = _variant_readings(texts[index], language, settings)
             confidence = max(confidence, _unit_confidence(speech(a), others, settings)[0]) if others else confidence
+        if confidence < threshold + RIVAL_MARGIN:  # does a neighbouring sentence's reading fit this speech better?
+            rivals = [F.normalise(clip.by_warp[clip.warp][c[0]:c[1]]) for j, c in enumerate(own_columns)
+                      if 0 < abs(j - index) <= RIVALS and c is not None and texts[j] != texts[index]]
+            if rivals:
+                own = _matched_cost(speech(a), speech(b), settings)
+                rival = min(_matched_cost(speech(a), r, settings) for r in rivals)
+                confidence = min(confidence, float(np.clip(RIVAL_SCALE * (1.0 - own / max(rival, 1e-9)), 0.0, 1.0)))
         confidences.append(confidence)
         rows, cols = _path(_with_pauses(a, clip.a_paused[r0:r1], settings),
                            _with_pauses(b, clip.b_paused[c0:c1], settings), settings)
@@ -479,6 +492,24 @@ def _by_sentence(plain: str, reading: tuple[Phone, ...], mapped: np.ndarray, anc
         out[k0:k1 + 2] = np.clip(unit, start, end)
         out[k0], out[k1 + 1] = start, end
     return np.maximum.accumulate(out), confidences
+
+
+def _reading_columns(reading: tuple[Phone, ...], words: np.ndarray, first: int, last: int, clip: _Clip,
+                     hop: float) -> tuple[int, int] | None:
+    """The synthetic frames of the sentence's speech (words ``first..last``), or None when it has no phones."""
+    block = np.flatnonzero((words >= first) & (words <= last))
+    if not len(block):
+        return None
+    centre0, n = F.WINDOW_S / 2, len(clip.b_paused)
+    c0 = min(max(int((reading[block[0]].start - clip.synth_origin - centre0) / hop), 0), n - 1)
+    c1 = max(min(int(np.ceil((reading[block[-1]].end - clip.synth_origin - centre0) / hop)) + 1, n), c0 + 1)
+    return c0, c1
+
+
+def _matched_cost(a: np.ndarray, b: np.ndarray, settings: Settings) -> float:
+    """The alignment cost of two normalised frame sequences, on frames averaged 2**warp_level at a time."""
+    coarse_a, coarse_b = _coarsen(a, settings.warp_level), _coarsen(b, settings.warp_level)
+    return path_cost(coarse_a, coarse_b, *_path(coarse_a, coarse_b, settings))
 
 
 def _sentence_fits(plain: str, phones: tuple[Phone, ...], confidences: list[float],
