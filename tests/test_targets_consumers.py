@@ -3,7 +3,7 @@ quantized, WebP, skinned, two meshes sharing the targets; built in code, as the 
 here) baked with ``assetgen bake --target``: Blender 5 imports the ``blender`` bake with every mesh, material and shape
 key and plays the spec's values (and refuses the compressed file), Godot 3 imports the ``godot3`` bake and plays its
 LINEAR values, Babylon.js plays the ``web`` bake compressed as it came, ``usdview``'s USD passes pxr.UsdValidation,
-and every glTF passes the Khronos validator. Unreal cannot run here: its bake is checked by the validator only."""
+three.js (in Chromium, with its meshopt decoder) plays it too, and every glTF passes the Khronos validator. Unreal cannot run here: its bake is checked by the validator only."""
 import json
 import os
 import subprocess
@@ -15,8 +15,9 @@ import pygltflib
 import pytest
 from conftest import REPO
 from gltf_builder import compressed_avatar
-from test_babylon import babylon_plays, image_textures, spec_weights
+from test_babylon import CHROMIUM, babylon_plays, image_textures, spec_weights
 from test_godot import godot_plays
+from test_validate import JS, need_js_package
 from validators import assert_valid_gltf, usd_errors
 
 pytestmark = pytest.mark.slow  # real consumers in their own processes
@@ -130,6 +131,32 @@ def test_babylon_plays_the_web_bake_compressed_as_it_came(tmp_path):
         assert np.abs(np.array(played["meshes"][name]["values"]) - values).max() <= 1e-6  # measured 1.3e-8
     assert sorted(played["materials"]) == ["Head_skin", "Teeth_enamel"]
     assert [(t["ready"], t["width"], t["height"]) for t in image_textures(played)] == [(True, 8, 8)]  # the WebP, decoded
+
+
+def threejs_browser_plays(path: Path, times) -> dict:
+    """What three.js's GLTFLoader plays in headless Chromium (tests/js/threejs_browser_probe.mjs)."""
+    node = need_js_package("three")
+    if not Path(CHROMIUM).exists():
+        if os.environ.get("CI"):
+            pytest.fail("chromium is missing in CI: apt-get install chromium")
+        pytest.skip("chromium not installed (apt-get install chromium)")
+    run = subprocess.run([node, str(JS / "threejs_browser_probe.mjs"), str(path), *(f"{t:.9f}" for t in times), "--chromium", CHROMIUM],
+                         capture_output=True, text=True, timeout=240)
+    assert run.stdout, run.stderr[-2000:]
+    result = json.loads(run.stdout)
+    assert not result["errors"], result["errors"]
+    return result
+
+
+def test_threejs_plays_the_web_bake_compressed_as_it_came(tmp_path):
+    out = bake_for(tmp_path, "web")
+    line = out / "lines" / "hola" / "hola.glb"
+    times = np.linspace(0.0, _duration(out), 41)
+    played = threejs_browser_plays(line, times)
+    assert played["clips"] == ["hola"] and sorted(played["materials"]) == ["Head_skin", "Teeth_enamel"]
+    assert played["textures"] == [[8, 8]]  # the WebP, decoded by the browser
+    for name, values in spec_weights(line, times).items():
+        assert np.abs(np.array(played["meshes"][name]["values"]) - values).max() <= 1e-6
 
 
 def test_babylon_plays_the_blender_bake_too(tmp_path):
