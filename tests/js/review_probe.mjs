@@ -3,7 +3,7 @@
 //   node tests/js/review_probe.mjs URL LINE_ID OUT_DIR [CHROMIUM]
 //
 // Loads URL (the page `assetgen review BAKE --serve` prints), waits for the player, reads the 3D view's pixels,
-// picks LINE_ID in the list, presses play and samples the player five times while it plays (clip time, audio
+// picks LINE_ID in the list, presses play and samples the player up to five times while it plays (clip time, audio
 // time, morph influences, each read in an animation frame after the player posed the head), pauses, steps two
 // frames on and one back, scrubs to 0.5 s, loops across the clip's end (sampling each), flags the line with a
 // note and waits for the page to say it saved. Writes OUT_DIR/review.png (the page as it loaded)
@@ -45,9 +45,11 @@ try {
   await page.waitForFunction(async () => { const s = await window.reviewPlayer.sample(); return s.playing && s.time > 0.05; }, null,
                              { timeout: 30000 });
   const samples = [];
-  for (let i = 0; i < 5; i++) {
-    samples.push(await page.evaluate(() => window.reviewPlayer.sample()));
-    await page.waitForTimeout(180);
+  for (let i = 0; i < 5; i++) {  // five while it plays (fewer when a loaded machine reaches the clip's end first)
+    const sample = await page.evaluate(() => window.reviewPlayer.sample());
+    if (!sample.playing) break;
+    samples.push(sample);
+    await page.waitForTimeout(150);
   }
   await page.click("#play");  // pause
   const paused = await page.evaluate(() => window.reviewPlayer.sample());

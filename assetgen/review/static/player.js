@@ -151,6 +151,7 @@ function now() {
 
 function apply(t) {  // pose the head at clip time t, exactly as a three.js player of the file does
   player.time = Math.min(Math.max(0, t), player.duration);
+  player.appliedAt = performance.now();
   if (player.action) {
     player.action.reset().play();  // a clamped LoopOnce action stays paused at its end; each time starts afresh
     player.mixer.setTime(player.time);
@@ -361,9 +362,10 @@ window.addEventListener("resize", drawCurves);
 
 // what a test (or a curious reviewer in the console) can ask the player
 window.reviewPlayer = {
-  /** The player's state read in the next animation frame, after the player posed the head for it. */
+  /** The player's state read in the next animation frame, after the player posed the head for it: ``time`` (the
+   * clip time it posed, at ``posedAt`` on the page's clock) and ``audioTime`` (the audio's clock now, at ``wall``). */
   sample: () => new Promise((resolve) => requestAnimationFrame(() => resolve({
-    wall: performance.now() / 1000, line: player.line && player.line.id, playing: player.playing, time: player.time, duration: player.duration, fps: player.fps,
+    wall: performance.now() / 1000, posedAt: player.appliedAt / 1000, line: player.line && player.line.id, playing: player.playing, time: player.time, duration: player.duration, fps: player.fps,
     audioTime: player.line && player.line.audio ? audio.currentTime + (player.line.audio_start || 0) : null,
     audioPaused: audio.paused, usesAudio: player.usesAudio,
     mesh: player.face ? player.face.name : null,
