@@ -124,3 +124,16 @@ def test_clip_files_give_each_line_its_speaker_and_audio_inside_the_bake(tmp_pat
     assert clips["b"].audio is None and clips["c"].audio is None
     assert clips["d"].speaker == "ana" and clips["d"].audio == "lines/d/d take.wav" and clips["d"].audio_start_s == 0.25
     assert len(notes) == 1 and "broken.glb: not a GLB file" in notes[0]
+
+
+def test_a_bake_of_gltf_lines_plays_each_lines_own_file(tmp_path):
+    """No clip file is written for .gltf lines: the line's own glTF plays, its speaker the shared head it uses."""
+    bake = write_bake(tmp_path, {"a": {}})
+    manifest = json.loads((bake / "manifest.json").read_text())
+    manifest["lines"][0]["outputs"] = {"gltf": {"path": "lines/a/a.gltf", "sha256": ""}}
+    (bake / "manifest.json").write_text(json.dumps(manifest))
+    (bake / "lines" / "a" / "a.gltf").write_text(json.dumps({
+        "asset": {"version": "2.0"}, "buffers": [{"uri": "../../heads/mara.bin"}, {"uri": "a.bin"}],
+        "animations": [{"name": "a", "extras": {"audio": {"uri": "a.wav", "startTime": 0.0}}}]}))
+    [line], _ = read_lines(bake)
+    assert (line.clip, line.speaker, line.audio) == ("lines/a/a.gltf", "mara", "lines/a/a.wav")

@@ -19,7 +19,7 @@ class Clip:
     """Where a line plays: its clip file and its audio, as paths relative to the bake folder (POSIX)."""
 
     file: str
-    speaker: str
+    speaker: str | None
     audio: str | None
     audio_start_s: float
 
@@ -78,6 +78,34 @@ def clip_index(bake: Path) -> tuple[dict[str, Clip], list[str]]:
                 start = float(audio.get("startTime") or 0.0) if isinstance(audio.get("startTime"), (int, float)) else 0.0
             clips[name] = Clip(relative, path.name.split(".")[0], uri, start)
     return clips, notes
+
+
+def line_file_clip(bake: Path, line_id: str, outputs: dict) -> Clip | None:
+    """Where a bake wrote no clip file (``.gltf`` lines only), the line's own glTF: its animation, its audio, and
+    the speaker from the shared ``heads/NAME.bin`` its buffer 0 is. None when the line has no glTF or GLB."""
+    for fmt in ("gltf", "glb"):
+        path = (outputs.get(fmt) or {}).get("path") if isinstance(outputs.get(fmt), dict) else None
+        relative = _inside("", path) if isinstance(path, str) else None
+        if relative is None:
+            continue
+        try:
+            file = bake / relative
+            document = glb_json(file) if fmt == "glb" else json.loads(file.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, ValueError):
+            return None
+        folder = posixpath.dirname(relative)
+        animations = [a for a in document.get("animations") or [] if isinstance(a, dict)]
+        animation = next((a for a in animations if a.get("name") == line_id), animations[0] if len(animations) == 1 else None)
+        if animation is None:
+            return None
+        audio = (animation.get("extras") or {}).get("audio") if isinstance(animation.get("extras"), dict) else None
+        uri = _inside(folder, audio["uri"]) if isinstance(audio, dict) and isinstance(audio.get("uri"), str) else None
+        start = audio.get("startTime") if isinstance(audio, dict) and isinstance(audio.get("startTime"), (int, float)) else 0.0
+        buffers = document.get("buffers") or [{}]
+        shared = _inside(folder, buffers[0].get("uri", "")) if isinstance(buffers[0], dict) and isinstance(buffers[0].get("uri"), str) else None
+        speaker = posixpath.basename(shared).split(".")[0] if shared and shared.startswith("heads/") else None
+        return Clip(relative, speaker, uri, float(start))
+    return None
 
 
 def _inside(folder: str, uri: str) -> str | None:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import ReviewError
-from .clips import Clip, clip_index
+from .clips import Clip, clip_index, line_file_clip
 
 # what each relaxation policy's number measures (as `assetgen export` prints it)
 UNITS = {"relax-acceleration": "× γ", "relax-ranges": " half-widths", "soft": " total slack"}
@@ -108,7 +108,9 @@ def read_lines(bake: Path) -> tuple[list[ReviewLine], list[str]]:
     """
     manifest = read_manifest(bake)
     clips, notes = clip_index(bake)
-    lines = [_line(bake, entry, clips.get(entry["id"])) for entry in manifest["lines"]]
+    lines = [_line(bake, entry, clips.get(entry["id"]) or (line_file_clip(bake, entry["id"], entry.get("outputs") or {})
+                                                          if entry.get("status") == "baked" else None))
+             for entry in manifest["lines"]]
     return sorted(lines, key=ReviewLine.worst_key), notes
 
 

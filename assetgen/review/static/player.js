@@ -62,7 +62,7 @@ async function show(line) {
   message("");
   if (!line.clip) {
     unload();
-    message(line.status === "baked" ? "This line has no glTF clip (bake it with glb among its formats)." : `This line failed: ${line.error || ""}`);
+    message(line.status === "baked" ? "This line has no glTF file to play (bake it with glb or gltf among its formats)." : `This line failed: ${line.error || ""}`);
     return drawCurves();
   }
   const loading = (player.loading = loadFile(line.clip));
@@ -77,7 +77,8 @@ async function show(line) {
     return drawCurves();
   }
   if (player.loading !== loading || player.line !== line) return;  // another line was picked meanwhile
-  const clip = gltf.animations.find((a) => a.name === line.id);
+  // a clip file names each clip by its line; a line's own glTF (a bake of .gltf lines) may hold just one
+  const clip = gltf.animations.find((a) => a.name === line.id) || (gltf.animations.length === 1 ? gltf.animations[0] : null);
   if (!clip) {
     unload();
     message(`${decodeURI(line.clip)} holds no clip named ${line.id}; re-bake the script`);
