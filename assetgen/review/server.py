@@ -37,7 +37,7 @@ class ServeOptions:
 
 class ReviewServer(ThreadingHTTPServer):
     daemon_threads = True
-    allow_reuse_address = False  # a second server on a busy port must fail, not share it
+    allow_reuse_address = True  # restart at once after Ctrl-C (Linux still refuses a second server on a busy port)
 
     def __init__(self, bake: Path, port: int):
         self.bake = bake.resolve()
