@@ -69,7 +69,7 @@
     const lines = visible();
     const rows = lines.map((line) => {
       const mark = markOf(line);
-      const markCell = mark ? `<span class="badge ${mark.status}">${mark.status}</span>` +
+      const markCell = mark ? `<span class="badge ${esc(mark.status)}">${esc(mark.status)}</span>` +
         (stale(line, mark) ? '<span class="badge stale" title="the line was re-baked since it was marked">stale</span>' : "") +
         (mark.note ? ` <span class="small">${esc(mark.note)}</span>` : "") : "";
       const warnings = line.error ? `failed: ${esc(line.error)}` : line.warnings.map(esc).join("<br>");
@@ -244,6 +244,10 @@
     const item = event.target.closest("[data-sentence]");
     const line = byId.get(state.selected);
     if (item && line) window.dispatchEvent(new CustomEvent("review:seek", { detail: line.sentences[item.dataset.sentence].start + line.audio_start }));
+  });
+  document.addEventListener("click", (event) => {  // a clicked button lets go of the focus: space plays, not clicks it again
+    const button = event.target.closest("button");
+    if (button) button.blur();
   });
   document.addEventListener("keydown", (event) => {
     if (event.target.closest("input, textarea, select") || event.ctrlKey || event.metaKey || event.altKey) return;
