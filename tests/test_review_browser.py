@@ -160,8 +160,10 @@ def test_opened_as_a_file_the_list_and_marks_work_and_save_as_a_download(tmp_pat
     assert saved["schema_version"] == 1 and saved["marks"]["l002"]["status"] == "flagged"
     assert saved["marks"]["l002"]["note"] == "too fast"
     assert saved["marks"]["l002"]["hash"] == next(e["hash"] for e in manifest["lines"] if e["id"] == "l002")
+    assert result["keyed"] == "l001" and saved["marks"]["l001"]["status"] == "approved"  # ↑ then A
     (bake / "review.json").write_text(result["download"], encoding="utf-8")  # put beside the bake, the next bake reports it
-    assert [(m.id, m.status, m.stale) for m in read_marks(bake, read_manifest(bake))] == [("l002", "flagged", False)]
+    assert [(m.id, m.status, m.stale) for m in read_marks(bake, read_manifest(bake))] == [("l001", "approved", False),
+                                                                                         ("l002", "flagged", False)]
 
 
 def test_a_meshopt_compressed_avatars_clip_file_plays(tmp_path):

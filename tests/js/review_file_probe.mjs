@@ -4,7 +4,9 @@
 //
 //   node tests/js/review_file_probe.mjs FILE_URL LINE_ID OUT_DIR [CHROMIUM]
 //
-// Prints JSON: {"errors", "playerMessage", "saveState", "download": the saved file's text}.
+// It flags LINE_ID with a note, then with the keys approves the line above it (↑, A).
+// Prints JSON: {"errors", "keyed": the line the keys approved, "playerMessage", "saveState", "download": the saved
+// file's text}.
 import { readFile } from "node:fs/promises";
 import { chromium } from "playwright-core";
 
@@ -20,12 +22,15 @@ try {
   await page.click(`#lines tbody tr[data-id="${lineId}"]`);
   await page.fill("#note", "too fast");
   await page.click("#flag");
+  await page.keyboard.press("ArrowUp");  // the keys: the line above, approved
+  await page.keyboard.press("a");
+  const keyed = await page.evaluate(() => window.reviewApp.selected().id);
   const playerMessage = await page.textContent("#player-message");
   const [download] = await Promise.all([page.waitForEvent("download"), page.click("#save-file")]);
   await download.saveAs(`${outDir}/review.json`);
   await page.waitForFunction(() => /review\.json written/.test(document.getElementById("save-state").textContent));
   const saveState = await page.textContent("#save-state");
-  process.stdout.write(JSON.stringify({ errors, playerMessage, saveState, download: await readFile(`${outDir}/review.json`, "utf8") }));
+  process.stdout.write(JSON.stringify({ errors, keyed, playerMessage, saveState, download: await readFile(`${outDir}/review.json`, "utf8") }));
 } finally {
   await browser.close();
 }
