@@ -146,17 +146,20 @@ def test_the_review_page_plays_line_2_in_sync_and_saves_a_flag(tmp_path):
 
 def test_opened_as_a_file_the_list_and_marks_work_and_save_as_a_download(tmp_path):
     node, chromium = need_browser()
-    bake = bake_script(tmp_path, ['{id: l001, text: "Hola."}', '{id: l002, text: "Adiós."}'])
+    bake = bake_script(tmp_path, ['{id: l001, text: "Hola."}', '{id: l002, text: "Adiós."}', '{id: l003, text: "Buenos días, mamá."}'])
     page = write_review(bake).path
     run = subprocess.run([node, str(JS / "review_file_probe.mjs"), page.as_uri(), "l002", str(tmp_path), chromium],
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     assert result["errors"] == []  # the player module is not even asked for from file://
+    manifest = json.loads((bake / "manifest.json").read_text())
+    durations = {e["id"]: e["duration"] for e in manifest["lines"]}
+    assert result["byDuration"] == sorted(durations, key=durations.get) == result["byDurationDown"][::-1]
+    assert result["filtered"] == ["l002"]
     assert "--serve" in result["playerMessage"]
     assert result["saveState"].startswith("review.json written")
     saved = json.loads(result["download"])
-    manifest = json.loads((bake / "manifest.json").read_text())
     assert saved["schema_version"] == 1 and saved["marks"]["l002"]["status"] == "flagged"
     assert saved["marks"]["l002"]["note"] == "too fast"
     assert saved["marks"]["l002"]["hash"] == next(e["hash"] for e in manifest["lines"] if e["id"] == "l002")

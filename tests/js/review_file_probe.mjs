@@ -4,8 +4,9 @@
 //
 //   node tests/js/review_file_probe.mjs FILE_URL LINE_ID OUT_DIR [CHROMIUM]
 //
-// It flags LINE_ID with a note, then with the keys approves the line above it (↑, A).
-// Prints JSON: {"errors", "keyed": the line the keys approved, "playerMessage", "saveState", "download": the saved
+// It sorts the list by duration both ways and filters it by "adiós", flags LINE_ID with a note, then with the keys
+// approves the line above it (↑, A).
+// Prints JSON: {"errors", "byDuration", "byDurationDown", "filtered" (the rows' ids), "keyed": the line the keys approved, "playerMessage", "saveState", "download": the saved
 // file's text}.
 import { readFile } from "node:fs/promises";
 import { chromium } from "playwright-core";
@@ -19,6 +20,15 @@ try {
   page.on("pageerror", (error) => errors.push(`page: ${error.message}`));
   await page.goto(url, { waitUntil: "load" });
   await page.evaluate(() => { delete window.showSaveFilePicker; });
+  const rows = () => page.$$eval("#lines tbody tr", (trs) => trs.map((tr) => tr.dataset.id));
+  await page.click('th[data-key="duration"]');  // sort by duration, then the other way
+  const byDuration = await rows();
+  await page.click('th[data-key="duration"]');
+  const byDurationDown = await rows();
+  await page.click('th[data-key="rank"]');
+  await page.fill("#search", "adiós");
+  const filtered = await rows();
+  await page.fill("#search", "");
   await page.click(`#lines tbody tr[data-id="${lineId}"]`);
   await page.fill("#note", "too fast");
   await page.click("#flag");
@@ -30,7 +40,7 @@ try {
   await download.saveAs(`${outDir}/review.json`);
   await page.waitForFunction(() => /review\.json written/.test(document.getElementById("save-state").textContent));
   const saveState = await page.textContent("#save-state");
-  process.stdout.write(JSON.stringify({ errors, keyed, playerMessage, saveState, download: await readFile(`${outDir}/review.json`, "utf8") }));
+  process.stdout.write(JSON.stringify({ errors, byDuration, byDurationDown, filtered, keyed, playerMessage, saveState, download: await readFile(`${outDir}/review.json`, "utf8") }));
 } finally {
   await browser.close();
 }
