@@ -86,8 +86,8 @@ HEAD_CACHE = ".assetgen-cache"
 
 def _prepared(spec: HeadSpec, digest: str, out: Path, force: bool) -> HeadContext:
     """The head read, bound and reduced, kept in the output folder by its digest (file, mesh, binding) and the
-    assetgen version, so a re-bake of one line does not read and reduce the head again (reading a GLB's JSON
-    with pygltflib alone takes 1.4 s for the sample head). ``--force`` prepares it afresh."""
+    assetgen version, so a re-bake of one line does not read and reduce the head again (0.13-0.25 s for the
+    sample head, more for a large avatar). ``--force`` prepares it afresh."""
     import pickle
 
     from ..atomic import write_bytes
