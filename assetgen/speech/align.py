@@ -37,8 +37,8 @@ it), the cheapest alignment over the warps, against the cost of aligning the sam
 reading reversed (the same sounds in a meaningless order), both on 80 ms frames, mapped to 2 * (1 - ratio)
 in 0..1; a doubtful sentence is also tried with two more eSpeak voices, and against its neighbours'
 readings (0 when one of them fits its speech better: the take says them in another order). Measured per sentence: Spanish right
-0.60..1.00, another line's sentence 0.00..0.29, two sentences swapped 0.00..0.34 (16 of 16 flagged);
-English people right 0.38..0.64, another line's sentence 0.00..0.13, two swapped 0.00..0.18 (16 of 16), a
+0.71..1.00, another line's sentence 0.00..0.29, two sentences swapped 0.00..0.34 (16 of 16 flagged);
+English people right 0.38..0.64, another line's sentence 0.00..0.13, two swapped 0.00..0.19 (16 of 16), a
 sentence replaced by one the take says elsewhere 0.00..0.43 (5 of 8 flagged). A sentence below
 ``LOW_CONFIDENCE`` is named in a warning with its time on the take, so a reviewer hears the doubtful one; so
 is a take whose speech lasts over 2.5 times eSpeak's reading of the line. A mismatch is a warning, never an
