@@ -81,35 +81,11 @@ def _take_lock(lock: Path, out: Path) -> None:
 
 
 
-HEAD_CACHE = ".assetgen-cache"
-
-
-def _prepared(spec: HeadSpec, digest: str, out: Path, force: bool) -> HeadContext:
-    """The head read, bound and reduced, kept in the output folder by its digest (file, mesh, binding) and the
-    assetgen version, so a re-bake of one line does not read and reduce the head again (0.13-0.25 s for the
-    sample head, more for a large avatar). ``--force`` prepares it afresh."""
-    import pickle
-
-    from ..atomic import write_bytes
-
-    cached = out / HEAD_CACHE / f"{hashlib.sha256(f'{__version__}:{digest}'.encode()).hexdigest()[:32]}.head.pickle"
-    if cached.is_file() and not force:
-        try:
-            context = pickle.loads(cached.read_bytes())
-            if isinstance(context, HeadContext):
-                return context
-        except Exception:  # written by another version of the code: prepare it again
-            pass
-    context = spec.prepare()
-    write_bytes(cached, pickle.dumps(context, protocol=pickle.HIGHEST_PROTOCOL))
-    return context
-
-
 def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, HeadSpec],
           progress: Progress, digests: "Digests") -> dict:
     manifest_path = out / "manifest.json"
     # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
-    for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*"), *out.glob(f"{HEAD_CACHE}/.*")]:
+    for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*")]:
         if leftover.is_file() and leftover.name not in (".assetgen-bake.lock", ".assetgen-digests.json"):
             leftover.unlink(missing_ok=True)
     previous = {}
@@ -135,7 +111,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     head_layers: dict[str, Path] = {}
     for name in sorted({j.head for j in pending}):
         try:
-            heads[name] = _prepared(head_paths[name], head_hashes[name], out, options.force)
+            heads[name] = head_paths[name].prepare()
         except AssetgenError as error:  # that head's lines fail with the reason; the other heads' lines bake
             for job in [j for j in pending if j.head == name]:
                 results[job.id] = failed_entry(job, f"{script}: /heads/{name}: {error}", 0.0)
