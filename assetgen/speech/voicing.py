@@ -1,6 +1,6 @@
 """Where a take speaks and where it pauses: frame levels against the take's own noise floor.
 
-A frame is voiced when it is louder than both the noise floor (its 5th percentile) allows and the loud
+A frame is voiced when it is louder than both the noise floor (the 5th percentile of the 3 s around it) allows and the loud
 frames' range (its 99th percentile) allows; runs of voiced frames shorter than 30 ms are clicks. A pause is a
 run of unvoiced frames of at least ``PAUSE_S`` inside the speech: shorter gaps are the closures of stops.
 """
@@ -13,8 +13,8 @@ from . import features as F
 SILENT_DBFS = -65.0  # a recording whose loudest frame is below this has nothing to align
 VAD_RANGE_DB = 30.0  # frames this far below the loud frames count as silence
 VAD_NOISE_MARGIN_DB = 12.0  # ... and so do frames within this of the noise floor
-SHORTEST_CLICK_FRAMES = 3
-FLOOR_WINDOW_S, FLOOR_HOP_S = 3.0, 0.01  # the window the noise floor is the 5th percentile of (frames of 10 ms)
+SHORTEST_SPEECH_S = 0.03  # voiced runs shorter than this are clicks
+FLOOR_WINDOW_S = 3.0  # the window the noise floor is the 5th percentile of
 PAUSE_S = 0.15  # the shortest silence that is a pause (stop closures are shorter)
 
 
@@ -31,22 +31,22 @@ def frame_dbfs(samples: np.ndarray, hop_s: float) -> np.ndarray:
     return 10.0 * np.log10(np.maximum(out, 1e-12))
 
 
-def voiced_frames(level_db: np.ndarray, range_db: float = VAD_RANGE_DB) -> np.ndarray:
+def voiced_frames(level_db: np.ndarray, hop_s: float, range_db: float = VAD_RANGE_DB) -> np.ndarray:
     """Which frames hold speech: louder than both the noise floor and the loud frames' range allow."""
     if len(level_db) == 0 or level_db.max() < SILENT_DBFS:
         return np.zeros(len(level_db), dtype=bool)
     loud = np.percentile(level_db, 99)
-    noise = _local_floor(level_db)
+    noise = _local_floor(level_db, hop_s)
     threshold = np.maximum(np.maximum(loud - range_db, np.minimum(noise + VAD_NOISE_MARGIN_DB, loud - 20.0)), SILENT_DBFS)
-    return drop_short_runs(level_db > threshold, SHORTEST_CLICK_FRAMES)
+    return drop_short_runs(level_db > threshold, max(1, int(round(SHORTEST_SPEECH_S / hop_s))))
 
 
-def _local_floor(level_db: np.ndarray) -> np.ndarray:
+def _local_floor(level_db: np.ndarray, hop_s: float) -> np.ndarray:
     """The noise floor around each frame: the 5th percentile of the levels within ``FLOOR_WINDOW_S`` (a
     take's room tone can change: takes spliced together, a fan switching on)."""
     from scipy.ndimage import percentile_filter
 
-    size = int(FLOOR_WINDOW_S / FLOOR_HOP_S) | 1
+    size = int(FLOOR_WINDOW_S / hop_s) | 1
     if len(level_db) <= size:
         return np.full(len(level_db), np.percentile(level_db, 5))
     return percentile_filter(level_db, 5, size=size, mode="nearest")
@@ -69,7 +69,7 @@ def drop_short_runs(mask: np.ndarray, shortest: int) -> np.ndarray:
 
 def voiced_span(samples: np.ndarray, hop_s: float, range_db: float = VAD_RANGE_DB) -> tuple[float, float] | None:
     """(start, end) in seconds of the speech in ``samples``, from the first to the last voiced frame."""
-    voiced = np.flatnonzero(voiced_frames(frame_dbfs(samples, hop_s), range_db))
+    voiced = np.flatnonzero(voiced_frames(frame_dbfs(samples, hop_s), hop_s, range_db))
     if len(voiced) == 0:
         return None
     return voiced[0] * hop_s, voiced[-1] * hop_s + F.WINDOW_S
@@ -79,7 +79,7 @@ def pause_frames(samples: np.ndarray, hop_s: float, shortest_s: float = PAUSE_S,
                  range_db: float = VAD_RANGE_DB) -> np.ndarray:
     """Frames inside a pause: unvoiced runs of at least ``shortest_s``, and the silence before the first and
     after the last voiced frame."""
-    voiced = voiced_frames(frame_dbfs(samples, hop_s), range_db)
+    voiced = voiced_frames(frame_dbfs(samples, hop_s), hop_s, range_db)
     out = np.zeros(len(voiced), dtype=bool)
     for s, e in runs(~voiced):
         if _silence_s(s, e, hop_s) >= shortest_s - 1e-9 or s == 0 or e == len(voiced):
@@ -90,7 +90,7 @@ def pause_frames(samples: np.ndarray, hop_s: float, shortest_s: float = PAUSE_S,
 def pauses(samples: np.ndarray, hop_s: float, shortest_s: float = PAUSE_S,
            range_db: float = VAD_RANGE_DB) -> list[tuple[float, float]]:
     """(start, end) in seconds of each pause between voiced frames (the silence at either end excluded)."""
-    voiced = voiced_frames(frame_dbfs(samples, hop_s), range_db)
+    voiced = voiced_frames(frame_dbfs(samples, hop_s), hop_s, range_db)
     return [((s - 0.5) * hop_s, (e - 0.5) * hop_s + F.WINDOW_S) for s, e in runs(~voiced)
             if s > 0 and e < len(voiced) and _silence_s(s, e, hop_s) >= shortest_s - 1e-9]
 
