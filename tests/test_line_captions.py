@@ -85,8 +85,9 @@ def test_every_word_is_in_one_cue_that_fits_in_order(spec):
     made = cues(words)
     assert " ".join(" ".join(c.lines) for c in made).split() == [w.text for w in words]
     assert all(a.end <= b.start + 1e-9 and a.start < a.end for a, b in zip(made, made[1:]))
-    for c in made:
-        assert len(c.lines) <= MAX_LINES or len(c.lines[0].split()) == 1 or any(len(w.text) > MAX_LINE_CHARS for w in words)
+    for c in made:  # words here are shorter than a line, so every cue fits
+        assert len(c.lines) <= MAX_LINES and all(len(line) <= MAX_LINE_CHARS for line in c.lines)
+        assert c.end - c.start <= MAX_CUE_S + 1e-9 or len(c.lines[0].split()) == 1
 
 
 def test_a_bake_writes_the_dialogue_captions_on_its_timeline(tmp_path):
