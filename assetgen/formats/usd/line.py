@@ -5,6 +5,9 @@ fast check every layer passes before it is saved.
 from __future__ import annotations
 
 import os
+from collections import deque
+from functools import lru_cache
+from itertools import count, repeat
 from pathlib import Path
 
 import numpy as np
@@ -33,56 +36,100 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
     every point rigidly with an identity bind transform, so the mesh turns about c). On a USD avatar, its head (or
     neck) joint turns (``_avatar_turn``), merged with the avatar's own joint animation.
     """
-    from pxr import UsdUtils
-
     path = Path(path)
     packaged = packed(path)
     layer_path = path.with_name(f".{path.stem}.line.usdc") if packaged else path
     frames = int(round((curves.times[-1] - curves.times[0]) * fps))
     times = curves.times[0] + np.arange(frames + 1) / fps
     weights = np.clip(curves.sample(times), 0.0, 1.0).astype(np.float32)
-    animation, skeletons = (avatar.animation, avatar.skeletons) if avatar else ("Skel/Anim", ("Skel",))
-    # authored on the layer itself: a stage would compose the referenced head for every line (2× slower)
-    with atomic_path(layer_path) as temp:
-        layer = Sdf.Layer.CreateNew(str(temp))
-        with Sdf.ChangeBlock():
-            layer.pseudoRoot.SetInfo("upAxis", UsdGeom.Tokens.y if rig.up_axis == "Y" else UsdGeom.Tokens.z)
-            layer.pseudoRoot.SetInfo("metersPerUnit", rig.meters_per_unit)
-            layer.timeCodesPerSecond = layer.framesPerSecond = fps
-            layer.startTimeCode, layer.endTimeCode = 0, frames
-            layer.customLayerData = {"assetgen:animation": animation, "assetgen:skeletons": Vt.StringArray(list(skeletons)),
-                                     **({"assetgen:joints": avatar.joints} if avatar and avatar.joints else {})}
-            root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
-            reference = relative(head_layer, path)
-            root.referenceList.Prepend(Sdf.Reference(reference, avatar.prim) if avatar else Sdf.Reference(reference))
-            layer.defaultPrim = "Head"
-            anim = bind_animation(layer, root.path, animation, skeletons, list(curves.channels))
-            if avatar and avatar.joints:  # the body keeps its own joint animation; the weights are the line's
-                anim.referenceList.Prepend(Sdf.Reference(reference, avatar.joints))
-            attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
-            for frame, row in enumerate(weights):
-                layer.SetTimeSample(attr.path, float(frame), Vt.FloatArray.FromNumpy(row))
-            if head_turn is not None and avatar is None:
-                _joint_turn(layer, anim, head_turn, times)
-            elif head_turn is not None:
-                _avatar_turn(layer, anim, avatar, head_turn, times, fps)
-            if audio is not None:
-                spatial_audio(Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio"), relative(audio, path), 0, frames)
-        problems = line_problems(layer, weights)
-        if problems:  # never written: a consumer would play it wrong or not at all
-            raise OutputError(f"{path}: the line's USD would be invalid ({'; '.join(problems)}); nothing was written")
-        with crate_upgrade_quiet():
-            layer.Save()
-        del layer
+    # authored in memory and written once: a layer created on disk is written empty first, then saved again
+    # (and on the layer, not a stage, which would compose the referenced head for every line)
+    layer = Sdf.Layer.CreateAnonymous(layer_path.suffix)
+    layer.TransferContent(_animated_head(layer_path.suffix, relative(head_layer, path), rig.up_axis, rig.meters_per_unit,
+                                         fps, avatar, tuple(curves.channels)))
+    root = layer.GetPrimAtPath("/Head")
+    anim = layer.GetPrimAtPath(root.path.AppendPath(avatar.animation if avatar else "Skel/Anim"))
+    with Sdf.ChangeBlock():
+        layer.endTimeCode = frames
+        _weights(layer, anim, weights)
+        if head_turn is not None and avatar is None:
+            _joint_turn(layer, anim, head_turn, times)
+        elif head_turn is not None:
+            _avatar_turn(layer, anim, avatar, head_turn, times, fps)
+        if audio is not None:
+            spatial_audio(Sdf.PrimSpec(root, "Audio", Sdf.SpecifierDef, "SpatialAudio"), relative(audio, path), 0, frames)
+    problems = line_problems(layer, weights, os.path.dirname(os.path.abspath(path)))
+    if problems:  # never written: a consumer would play it wrong or not at all
+        raise OutputError(f"{path}: the line's USD would be invalid ({'; '.join(problems)}); nothing was written")
+    _export(layer, layer_path)
+    del layer
     if packaged:
-        try:
-            with atomic_path(path) as temp:
-                if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(temp)):
-                    raise OutputError(f"{path}: usd-core could not package the line; check the folder is writable")
-                _clear_zip_times(temp)
-        finally:
-            layer_path.unlink(missing_ok=True)
+        _package(layer_path, path)
     return path
+
+
+@lru_cache(maxsize=16)
+def _animated_head(suffix: str, reference: str, up_axis: str, meters_per_unit: float, fps: float,
+                   avatar: AvatarRig | None, channels: tuple[str, ...]) -> Sdf.Layer:
+    """What a line layer holds but its length and samples: its metadata and its ``over`` of the head (at
+    ``reference``) with the SkelAnimation bound. Authored once and copied into each line's layer: the lines of
+    a head share all of it, and the copy costs a third of authoring it again. Never changed once made."""
+    layer = Sdf.Layer.CreateAnonymous(suffix)
+    animation, skeletons = (avatar.animation, avatar.skeletons) if avatar else ("Skel/Anim", ("Skel",))
+    with Sdf.ChangeBlock():
+        layer.pseudoRoot.SetInfo("upAxis", UsdGeom.Tokens.y if up_axis == "Y" else UsdGeom.Tokens.z)
+        layer.pseudoRoot.SetInfo("metersPerUnit", meters_per_unit)
+        layer.timeCodesPerSecond = layer.framesPerSecond = fps
+        layer.startTimeCode, layer.endTimeCode = 0, 0  # each line's its own; set here, they keep their place in the file
+        layer.customLayerData = {"assetgen:animation": animation, "assetgen:skeletons": Vt.StringArray(list(skeletons)),
+                                 **({"assetgen:joints": avatar.joints} if avatar and avatar.joints else {})}
+        root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
+        root.referenceList.Prepend(Sdf.Reference(reference, avatar.prim) if avatar else Sdf.Reference(reference))
+        layer.defaultPrim = "Head"
+        anim = bind_animation(layer, root.path, animation, skeletons, list(channels))
+        if avatar and avatar.joints:  # the body keeps its own joint animation; the weights are the line's
+            anim.referenceList.Prepend(Sdf.Reference(reference, avatar.joints))
+    return layer
+
+
+def _weights(layer: Sdf.Layer, anim: Sdf.PrimSpec, weights: np.ndarray) -> None:
+    """blendShapeWeights: one time sample per frame (row of ``weights``), at frames 0, 1, 2, …"""
+    attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
+    time_samples(layer, attr.path, map(Vt.FloatArray.FromNumpy, weights))
+
+
+def time_samples(layer: Sdf.Layer, path: Sdf.Path, values) -> None:
+    """Set ``values`` as the time samples of the attribute at ``path``, at frames 0, 1, 2, …"""
+    # Sdf takes one sample a call: mapped rather than looped, with no Python statement run per sample
+    deque(map(layer.SetTimeSample, repeat(path), count(0.0), values), maxlen=0)
+
+
+def _export(layer: Sdf.Layer, target: Path) -> None:
+    """Write the layer to ``target`` once, atomically."""
+    from pxr import Tf
+
+    with atomic_path(target) as temp, crate_upgrade_quiet():
+        try:
+            written = layer.Export(str(temp))
+        except Tf.ErrorException as error:  # usd-core's own words, on its last line
+            reason = (str(error).strip().splitlines() or ["unknown error"])[-1].strip()
+            raise OutputError(f"{target}: writing failed ({reason}); free space or choose another output folder, "
+                              "then run again") from None
+        if not written:
+            raise OutputError(f"{target}: usd-core could not write the line; check the folder is writable")
+
+
+def _package(layer_path: Path, path: Path) -> None:
+    """The .usdz of the line layer at ``layer_path`` (removed after) with what it references, at ``path``."""
+    from pxr import UsdUtils
+
+    try:
+        with atomic_path(path) as temp:
+            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(temp)):
+                raise OutputError(f"{path}: usd-core could not package the line; check the folder is writable")
+            _clear_zip_times(temp)
+    finally:
+        layer_path.unlink(missing_ok=True)
 
 
 def _joint_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, turn, times: np.ndarray) -> None:
@@ -99,10 +146,11 @@ def _joint_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, turn, times: np.ndarray) -
     Sdf.AttributeSpec(anim, "scales", Sdf.ValueTypeNames.Half3Array).default = Vt.Vec3hArray([Gf.Vec3h(1, 1, 1)])
     rotation = Sdf.AttributeSpec(anim, "rotations", Sdf.ValueTypeNames.QuatfArray)
     translation = Sdf.AttributeSpec(anim, "translations", Sdf.ValueTypeNames.Float3Array)
-    for frame in range(len(times)):
-        x, y, z, w = (float(v) for v in q[frame])
-        layer.SetTimeSample(rotation.path, float(frame), Vt.QuatfArray([Gf.Quatf(w, x, y, z)]))
-        layer.SetTimeSample(translation.path, float(frame), Vt.Vec3fArray([Gf.Vec3f(*(float(v) for v in translations[frame]))]))
+    # one joint: each frame's value an array of one; GfQuatf lies in memory as x, y, z, w, as q does
+    rotations_f = q.astype(np.float32).reshape(len(times), 1, 4)
+    translations_f = translations.astype(np.float32).reshape(len(times), 1, 3)
+    for attr, kind, rows in ((rotation, Vt.QuatfArray, rotations_f), (translation, Vt.Vec3fArray, translations_f)):
+        time_samples(layer, attr.path, map(kind.FromNumpy, rows))
 
 
 def head_joint(avatar: AvatarRig, turn) -> tuple[str, str] | None:
@@ -183,10 +231,11 @@ def _matrix(imaginary, real) -> np.ndarray:
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
+def line_problems(layer: Sdf.Layer, weights: np.ndarray, folder: str) -> list[str]:
     """What would make a line layer play wrong, checked on the layer alone (no composition, well under 1 ms):
     the weights finite and in [0, 1], one per shape; the layer's animation holding one name per channel and a
-    sample per frame of them, as long as the names; the referenced head there."""
+    sample per frame of them, as long as the names; the referenced head there, relative to ``folder`` (the
+    layer's, which an in-memory layer does not know)."""
     # Apart from validate's USD rules on purpose: those open and compose a stage and read every sample back
     # through Usd attributes, some 20 times slower (3-4 ms a line against 0.15-0.2 ms); this reads the weights
     # still in memory and the layer's specs, which every line of a bake can afford.
@@ -206,7 +255,8 @@ def line_problems(layer: Sdf.Layer, weights: np.ndarray) -> list[str]:
         if (held := len(layer.QueryTimeSample(attr, time))) != channels:
             problems.append(f"blendShapeWeights at time {time:g} holds {held} values, not {channels}")
     for reference in layer.GetPrimAtPath("/Head").referenceList.prependedItems:
-        if not os.path.isfile(os.path.join(os.path.dirname(layer.realPath), reference.assetPath)):
+        # joined as usd-core anchors it, by name: the folder need not exist yet (the layer is still in memory)
+        if not os.path.isfile(os.path.normpath(os.path.join(folder, reference.assetPath))):
             problems.append(f"the head it references, {reference.assetPath}, is missing")
     return problems
 
