@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .problem import ENERGY_RATIO, FIXED
-from .qp.banded import BandedRows
+from .qp.banded import BandedRows, assemble_channels, channel_linear
 from .spline import (
     DEGREE,
     add_blocks_to_band,
@@ -255,15 +255,10 @@ class ChannelProblem:
         slot = choose_slots(knots, free, padded, slot_times, slot_keys, channels, slots)
         if extra is not None:
             slot = _with_required_slots(slot, knots, extra, free, padded)
-        d_slot = d[:, slot]  # (K, padded, L)
-
         # ranges: target t touches points first_t … first_t + 3
         first, basis = basis_rows(targets.times, knots)
         p0 = first - FIXED
         m = len(first)
-        points = np.clip(p0[:, None] + np.arange(4), 0, padded - 1)  # (m, 4)
-        range_coefficients = basis[None, :, :, None] * d_slot[:, points]  # (K, m, 4, L)
-        range_start, range_values = _rows(np.tile(p0, pcs), range_coefficients.reshape(pcs * m, 4, slots), free, padded)
 
         # accelerations: S″ coefficient r = Σ_a d_a X[r + a], free point r + a − FIXED
         d2 = np.stack(second_derivative_diagonals(knots), axis=1)  # (n - 2, 3)
@@ -272,14 +267,11 @@ class ChannelProblem:
         scale = np.abs(np.where(on_free, d2, 0.0)).max(axis=1)
         kept = np.flatnonzero(scale > 0)
         a0 = kept - FIXED
-        apoints = np.clip(a0[:, None] + np.arange(3), 0, padded - 1)
-        accel_coefficients = (d2[kept] / scale[kept, None])[None, :, :, None] * d_slot[:, apoints]  # (K, r, 3, L)
-        accel_start, accel_values = _rows(np.tile(a0, pcs), accel_coefficients.reshape(pcs * len(kept), 3, slots), free, padded)
-
-        # Σ_l y[p, l] ≤ 1 on each free point
-        sum_start, sum_values = _rows(np.arange(free), np.ones((free, 1, slots)), free, padded)
-
-        starts, values = [range_start, accel_start, sum_start], [range_values, accel_values, sum_values]
+        accel = d2[kept] / scale[kept, None]
+        scalar_energy = np.ascontiguousarray(energy_band(knots)[:, FIXED:])  # from the first free point on
+        layout = (d, slot, free, padded, p0, basis, targets.weights, a0, accel, scalar_energy)
+        assembled = assemble_channels(*layout)
+        starts, values, data, tie, energy = assembled if assembled is not None else _assemble(*layout)
         if extra is not None:  # row r: Σ_v A[r, v] c_v(t_r), c_v(t) = Σ_a B_a(t) X[p0 + a, v] on the slotted channels
             e_first, e_basis = basis_rows(extra.times, knots)
             e_p0 = e_first - FIXED
@@ -294,32 +286,20 @@ class ChannelProblem:
         accel_gamma = np.repeat(targets.gamma, len(kept)) / np.tile(scale[kept], pcs)
         n_range = pcs * m
 
-        # H = 2 (data + μ tie + ε energy), f from the data and the tie-breaker. Per target, the basis at every
-        # slot of its window (c_t) and the slots' channels (s_t): the data term's block is w_t c cᵀ ∘ (DᵀD)[s, s],
-        # the tie-breaker's w_t c cᵀ ∘ [s = s′] (a channel meets only itself)
-        window_start, window = _rows(p0, np.repeat(basis[:, :, None], slots, axis=2), free, padded)
-        window_points = window_start[:, None] // slots + np.arange(4)
-        channel = slot[window_points].reshape(m, 4 * slots)  # (m, 4L)
-        outer = targets.weights[:, None, None] * window[:, :, None] * window[:, None, :]
-        data = np.zeros((4 * slots, size))
-        add_blocks_to_band(data, window_start, outer * (d.T @ d)[channel[:, :, None], channel[:, None, :]])
-        tie = np.zeros_like(data)
-        add_blocks_to_band(tie, window_start, outer * (channel[:, :, None] == channel[:, None, :]))
+        # H = 2 (data + μ tie + ε energy), f from the data and the tie-breaker
         if terms is None and extra is not None and len(breaks) > len(targets.times):
             # the rows' knots must not re-weigh the tie-breaker and the energy term over the whole line (a pin
             # would move the face far from it): they are weighed as on the line's own knots
             base = ChannelProblem.build(dataclasses.replace(targets, rows=None), per_gap, slots)
             terms = (base.mu, base.epsilon)
         mu = TIE_BREAK * _frobenius(data) / max(_frobenius(tie), 1e-300) if terms is None else terms[0]
-        energy = _channel_energy(knots, slot, free, slots)
         epsilon = ENERGY_RATIO * _frobenius(data) / max(_frobenius(energy), 1e-300) if terms is None else terms[1]
         h_band = 2.0 * (data + mu * tie + epsilon * energy)
         h_band[0, free * slots :] = 1.0  # padding points: unconstrained, no row touches them
 
-        pulled = (d.T @ targets.values)[channel, np.arange(m)[:, None]]  # (m, 4L): Σ_j V_jt D_j at each slot's channel
-        own = (channel == targets.keys[:, None]) & (targets.keys[:, None] >= 0)
-        linear = -2.0 * targets.weights[:, None] * window * (pulled + mu * own)
-        f = np.bincount((window_start[:, None] + np.arange(4 * slots)).ravel(), weights=linear.ravel(), minlength=size)
+        f = channel_linear(*layout[:7], targets.keys, targets.values, mu)
+        if f is None:
+            f = _linear(*layout[:7], targets.keys, targets.values, mu)
 
         # the ranges and the sums a float32 step inside: the files round each weight to float32
         middle = 0.5 * (targets.lo + targets.hi).ravel()
@@ -383,10 +363,56 @@ class ChannelProblem:
         return self.hessian_sparse().toarray()
 
 
-def _channel_energy(knots: np.ndarray, slot: np.ndarray, free: int, slots: int) -> np.ndarray:
-    """Σ_v ∫ c_v″² in the slot variables: the scalar R between points i and i + d wherever two slots hold the
-    same channel."""
-    scalar = energy_band(knots)  # (4, n), global points
+def _assemble(d: np.ndarray, slot: np.ndarray, free: int, padded: int, p0: np.ndarray, basis: np.ndarray, weights: np.ndarray,
+              a0: np.ndarray, accel: np.ndarray, scalar: np.ndarray) -> tuple[list, list, np.ndarray, np.ndarray, np.ndarray]:
+    """The rows (ranges, accelerations, sums) as (starts, values) lists and the data, tie-breaker and energy bands,
+    by numpy (``qp.banded.assemble_channels`` without the compiled library)."""
+    pcs = d.shape[0]
+    slots = slot.shape[1]
+    m = len(p0)
+    d_slot = d[:, slot]  # (K, padded, L)
+    points = np.clip(p0[:, None] + np.arange(4), 0, padded - 1)  # (m, 4)
+    range_coefficients = basis[None, :, :, None] * d_slot[:, points]  # (K, m, 4, L)
+    range_start, range_values = _rows(np.tile(p0, pcs), range_coefficients.reshape(pcs * m, 4, slots), free, padded)
+    apoints = np.clip(a0[:, None] + np.arange(3), 0, padded - 1)
+    accel_coefficients = accel[None, :, :, None] * d_slot[:, apoints]  # (K, r, 3, L)
+    accel_start, accel_values = _rows(np.tile(a0, pcs), accel_coefficients.reshape(pcs * len(a0), 3, slots), free, padded)
+    sum_start, sum_values = _rows(np.arange(free), np.ones((free, 1, slots)), free, padded)  # Σ_l y[p, l] ≤ 1
+    # per target, the basis at every slot of its window (c_t) and the slots' channels (s_t): the data term's
+    # block is w_t c cᵀ ∘ (DᵀD)[s, s], the tie-breaker's w_t c cᵀ ∘ [s = s′] (a channel meets only itself)
+    window_start, window, channel = _windows(slot, free, padded, p0, basis)
+    outer = weights[:, None, None] * window[:, :, None] * window[:, None, :]
+    data = np.zeros((4 * slots, padded * slots))
+    add_blocks_to_band(data, window_start, outer * (d.T @ d)[channel[:, :, None], channel[:, None, :]])
+    tie = np.zeros_like(data)
+    add_blocks_to_band(tie, window_start, outer * (channel[:, :, None] == channel[:, None, :]))
+    energy = _channel_energy(scalar, slot, free, slots)
+    return [range_start, accel_start, sum_start], [range_values, accel_values, sum_values], data, tie, energy
+
+
+def _windows(slot: np.ndarray, free: int, padded: int, p0: np.ndarray, basis: np.ndarray):
+    """Each target's window: its first variable, the basis at every slot (0 on fixed points), the slots' channels."""
+    slots = slot.shape[1]
+    window_start, window = _rows(p0, np.repeat(basis[:, :, None], slots, axis=2), free, padded)
+    window_points = window_start[:, None] // slots + np.arange(4)
+    return window_start, window, slot[window_points].reshape(len(p0), 4 * slots)
+
+
+def _linear(d: np.ndarray, slot: np.ndarray, free: int, padded: int, p0: np.ndarray, basis: np.ndarray, weights: np.ndarray,
+            keys: np.ndarray, values: np.ndarray, mu: float) -> np.ndarray:
+    """f of the data term and the tie-breaker, by numpy (``qp.banded.channel_linear`` without the library)."""
+    window_start, window, channel = _windows(slot, free, padded, p0, basis)
+    m = len(p0)
+    pulled = (d.T @ values)[channel, np.arange(m)[:, None]]  # (m, 4L): Σ_j V_jt D_j at each slot's channel
+    own = (channel == keys[:, None]) & (keys[:, None] >= 0)
+    linear = -2.0 * weights[:, None] * window * (pulled + mu * own)
+    return np.bincount((window_start[:, None] + np.arange(window.shape[1])).ravel(), weights=linear.ravel(),
+                       minlength=padded * slot.shape[1])
+
+
+def _channel_energy(scalar: np.ndarray, slot: np.ndarray, free: int, slots: int) -> np.ndarray:
+    """Σ_v ∫ c_v″² in the slot variables: the scalar R (4, ·) from the first free point on, between points i and
+    i + d wherever two slots hold the same channel."""
     padded = slot.shape[0]
     band = np.zeros((4 * slots, padded * slots))
     a, b = np.meshgrid(np.arange(slots), np.arange(slots), indexing="ij")
@@ -397,5 +423,5 @@ def _channel_energy(knots: np.ndarray, slot: np.ndarray, free: int, slots: int) 
         same = slot[i + d][:, pb] == slot[i][:, pa]  # (i, pairs)
         rows = d * slots + pb - pa
         columns = i[:, None] * slots + pa[None, :]
-        band[rows[None, :], columns] += np.where(same, scalar[d, i + FIXED][:, None], 0.0)
+        band[rows[None, :], columns] += np.where(same, scalar[d, i][:, None], 0.0)
     return band

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .kkt import TOLERANCE, KKTResiduals, residuals
+from .kkt import TOLERANCE, KKTResiduals, banded_residuals
 from .problem import Component, LineMatrices
 from .qp.banded import BandedResult, available, band_times, polish, solve_banded
 
@@ -126,9 +126,8 @@ class LineBatch:
     def checks(self, index: list[int], lower: np.ndarray, upper: np.ndarray, answer) -> list[KKTResiduals]:
         """The KKT residuals of the answers (rows of ``answer``, multipliers in the scaled problem's units) of
         components ``index`` at row bounds ``lower``, ``upper``."""
-        z = [self.scale * v for v in (answer.z_lower, answer.z_upper, answer.zb_lower, answer.zb_upper)]
-        return residuals(self.h_times, self.matrices.rows, self.f[index], lower, upper, self.box_lo[index], self.box_hi[index],
-                              answer.y, *z)
+        return banded_residuals(self.matrices.h_band, self.matrices.rows, self.f[index], lower, upper, self.box_lo[index],
+                                self.box_hi[index], answer.y, answer.z_lower, answer.z_upper, answer.zb_lower, answer.zb_upper, self.scale)
 
     def lp(self, index: list[int], lower: np.ndarray, upper: np.ndarray, widen: np.ndarray) -> np.ndarray:
         """The smallest t with  lower − widen·t ≤ G y ≤ upper + widen·t  and the box, per component

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .qp.banded import BandedRows
+from .qp.banded import BandedRows, band_times, kkt_residuals
 
 TOLERANCE = 1e-7
 
@@ -56,3 +56,14 @@ def residuals(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l
     complementarity = np.abs(np.maximum(multipliers, 0.0) * slack).max(axis=1, initial=0.0) / (largest * bound)
     stationarity = np.abs(gradient).max(axis=1) / scale
     return [KKTResiduals(float(a), float(b), float(c), float(d)) for a, b, c, d in zip(violation, dual, complementarity, stationarity)]
+
+
+def banded_residuals(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u,
+                     sigma: float = 1.0) -> list[KKTResiduals]:
+    """``residuals`` with H in lower band storage and the multipliers times ``sigma``: compiled where the library
+    is built (a line's checks were a tenth of its solve in numpy's small calls), else by numpy."""
+    table = kkt_residuals(h_band, rows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u, sigma)
+    if table is None:
+        z = [sigma * np.asarray(v) for v in (z_l, z_u, zb_l, zb_u)]
+        return residuals(lambda x: band_times(h_band, x), rows, f, lower, upper, box_lo, box_hi, y, *z)
+    return [KKTResiduals(float(a), float(b), float(c), float(d)) for a, b, c, d in table]

@@ -29,27 +29,6 @@ INLINE int cholesky(int W, int n, const double *a, double *l) {
     return 1;
 }
 
-/* cholesky() of a matrix held point by point, a[j*W + d] = A[j+d][j] (the Newton matrix is assembled so: a
- * row's updates are then contiguous); the same operations in the same order, so the same factor, band-major. */
-INLINE int cholesky_by_point(int W, int n, const double *a, double *l) {
-    for (int j = 0; j < n; j++) {
-        int reach = j < W - 1 ? j : W - 1;
-        double s = a[(size_t)j * W];
-        for (int d = 1; d <= reach; d++) s -= l[d * n + j - d] * l[d * n + j - d];
-        if (!(s > 0.0)) return 0;
-        double root = sqrt(s);
-        l[j] = root;
-        for (int i = 1; i < W; i++) {
-            if (j + i >= n) { l[i * n + j] = 0.0; continue; }
-            double v = a[(size_t)j * W + i];
-            int top = reach < W - i - 1 ? reach : W - i - 1;
-            for (int d = 1; d <= top; d++) v -= l[(i + d) * n + j - d] * l[d * n + j - d];
-            l[i * n + j] = v / root;
-        }
-    }
-    return 1;
-}
-
 INLINE void cho_solve(int W, int n, const double *l, double *b) {
     for (int j = 0; j < n; j++) {
         double v = b[j];
@@ -62,6 +41,78 @@ INLINE void cho_solve(int W, int n, const double *l, double *b) {
         int reach = n - 1 - j < W - 1 ? n - 1 - j : W - 1; /* j + d < n */
         for (int d = 1; d <= reach; d++) v -= l[d * n + j] * b[j + d];
         b[j] = v / l[j];
+    }
+}
+
+/* cholesky() of a matrix held point by point, a[j*W + d] = A[j+d][j], into a factor held the same way,
+ * l[j*W + d] = L[j+d][j] (the Newton matrix is assembled so: a row's updates are then contiguous). Each entry
+ * takes the same operations in the same order as in cholesky(), so the same factor; the earlier columns are
+ * walked one at a time, so the updates of a column's entries are independent and contiguous. */
+INLINE int cholesky_points(int W, int n, const double *a, double *l) {
+    for (int j = 0; j < n; j++) {
+        int reach = j < W - 1 ? j : W - 1;
+        double v[W];
+        for (int i = 0; i < W; i++) v[i] = a[(size_t)j * W + i];
+        for (int d = 1; d <= reach; d++) {
+            const double *column = l + (size_t)(j - d) * W; /* L[j - d + k][j - d] */
+            double c = column[d];
+            v[0] -= c * c;
+            for (int i = 1; i < W - d; i++) v[i] -= column[i + d] * c;
+        }
+        if (!(v[0] > 0.0)) return 0;
+        double root = sqrt(v[0]);
+        double *out = l + (size_t)j * W;
+        out[0] = root;
+        for (int i = 1; i < W; i++) out[i] = j + i < n ? v[i] / root : 0.0;
+    }
+    return 1;
+}
+
+/* cho_solve() on a factor of cholesky_points(), the same operations in the same order */
+INLINE void cho_solve_points(int W, int n, const double *l, double *b) {
+    for (int j = 0; j < n; j++) {
+        double v = b[j];
+        int reach = j < W - 1 ? j : W - 1;
+        for (int d = 1; d <= reach; d++) v -= l[(size_t)(j - d) * W + d] * b[j - d];
+        b[j] = v / l[(size_t)j * W];
+    }
+    for (int j = n - 1; j >= 0; j--) {
+        double v = b[j];
+        int reach = n - 1 - j < W - 1 ? n - 1 - j : W - 1;
+        const double *column = l + (size_t)j * W;
+        for (int d = 1; d <= reach; d++) v -= column[d] * b[j + d];
+        b[j] = v / column[0];
+    }
+}
+
+/* A row's values past its last nonzero add nothing to v·x or to o += v s (x + 0 is x, bit for bit), so the
+ * row passes stop there: an acceleration row is 3 points of 4, a sum row 1. Widths 4, 12 and 16 unroll. */
+INLINE double row_dot(int W, int width, const double *v, const double *x) {
+    double sum = 0.0;
+#define ROW_DOT(K) for (int a = 0; a < (K); a++) sum += v[a] * x[a]
+    if (width == W) ROW_DOT(W);
+    else if (W == 16 && width == 12) ROW_DOT(12);
+    else if (W == 16 && width == 4) ROW_DOT(4);
+    else ROW_DOT(width);
+#undef ROW_DOT
+    return sum;
+}
+
+INLINE void row_add(int W, int width, const double *v, double s, double *o) {
+#define ROW_ADD(K) for (int a = 0; a < (K); a++) o[a] += v[a] * s
+    if (width == W) ROW_ADD(W);
+    else if (W == 16 && width == 12) ROW_ADD(12);
+    else if (W == 16 && width == 4) ROW_ADD(4);
+    else ROW_ADD(width);
+#undef ROW_ADD
+}
+
+static void row_widths(int W, int m, const double *vals, int *width) {
+    for (int i = 0; i < m; i++) {
+        const double *v = vals + (size_t)W * i;
+        int w = W;
+        while (w > 0 && v[w - 1] == 0.0) w--;
+        width[i] = w;
     }
 }
 
@@ -99,7 +150,7 @@ static inline double max3(double a, double b, double c) { return max2(a, max2(b,
 #define STALL 4 /* iterations a relatively converged iterate waits for the absolute tolerance */
 
 /* One problem; returns iterations (negative when it did not converge). */
-INLINE int ipm(int W, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+INLINE int ipm(int W, int n, int m, const double *h, const long *start, const double *vals, const int *width, const double *f,
                const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                double *y, double *t_out, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
@@ -147,13 +198,9 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
         h_times(W, n, h, y, hy);
         memset(r_d, 0, sizeof(double) * n);
         for (int i = 0; i < m; i++) { /* G y and Gᵀ(z_u − z_l) in one pass */
-            const double *v = vals + W * i, *x = y + start[i];
-            double sum = 0.0;
-            for (int a = 0; a < W; a++) sum += v[a] * x[a];
-            gy[i] = sum;
-            double dz = z_u[i] - z_l[i];
-            double *o = r_d + start[i];
-            for (int a = 0; a < W; a++) o[a] += v[a] * dz;
+            const double *v = vals + W * i;
+            gy[i] = row_dot(W, width[i], v, y + start[i]);
+            row_add(W, width[i], v, z_u[i] - z_l[i], r_d + start[i]);
         }
         double primal = 0.0, gap = 0.0, worst_pair = 0.0, r_t = has_t ? cost - z_t : 0.0, r_pt = has_t ? -t + s_t : 0.0;
         if (has_t) {
@@ -217,13 +264,11 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
             w_l[i] = z_l[i] / s_l[i];
             double w = w_u[i] + w_l[i], vw[W];
             const double *v = vals + W * i;
-            int width = W; /* the rows' zero tails (a sum row is a quarter of its width) add nothing */
-            while (width > 0 && v[width - 1] == 0.0) width--;
-            for (int a = 0; a < width; a++) vw[a] = v[a] * w;
+            for (int a = 0; a < width[i]; a++) vw[a] = v[a] * w;
             double *first = band + (size_t)start[i] * W;
-            for (int b = 0; b < width; b++) { /* column c0 + b, levels a − b: contiguous */
+            for (int b = 0; b < width[i]; b++) { /* column c0 + b, levels a − b: contiguous */
                 double *column = first + (size_t)b * (W - 1);
-                for (int a = b; a < width; a++) column[a] += vw[a] * v[b];
+                for (int a = b; a < width[i]; a++) column[a] += vw[a] * v[b];
             }
         }
         for (int j = 0; j < n; j++) {
@@ -233,12 +278,12 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
         }
         /* near the optimum W spans many decades and the factorisation can lose definiteness to rounding:
            regularise the diagonal a little more each time (an inexact Newton step still converges) */
-        int factored = cholesky_by_point(W, n, band, lfac);
+        int factored = cholesky_points(W, n, band, lfac);
         double largest = 0.0;
         for (int j = 0; j < n && !factored; j++) largest = max2(largest, band[(size_t)j * W]);
         for (double delta = 1e-14 * largest; !factored && delta < 1e-4 * largest; delta *= 100.0) {
             for (int j = 0; j < n; j++) band[(size_t)j * W] += delta;
-            factored = cholesky_by_point(W, n, band, lfac);
+            factored = cholesky_points(W, n, band, lfac);
         }
         if (!factored) { *t_out = t; return -iteration; }
         double d_tt = 0.0;
@@ -249,7 +294,7 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
             }
             gt_times(W, n, m, start, vals, tmp_m, gcol);
             memcpy(kg, gcol, sizeof(double) * n);
-            cho_solve(W, n, lfac, kg);
+            cho_solve_points(W, n, lfac, kg);
             d_tt += z_t / s_t;
             for (int j = 0; j < n; j++) d_tt -= gcol[j] * kg[j];
         }
@@ -263,9 +308,7 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
                 dzu[i] = (-cu + z_u[i] * r_u[i]) / s_u[i];
                 dzl[i] = (-cl + z_l[i] * r_l[i]) / s_l[i];
                 double dv = dzu[i] - dzl[i];
-                const double *v = vals + W * i;
-                double *o = tmp_n + start[i];
-                for (int a = 0; a < W; a++) o[a] += v[a] * dv;
+                row_add(W, width[i], vals + W * i, dv, tmp_n + start[i]);
             }
             double rhs_t = -r_t, v_t = 0.0;
             if (has_t) {
@@ -281,7 +324,7 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
                 dzbl[j] = (-cbl + zb_l[j] * rb_l[j]) / sb_l[j];
                 dy[j] = -r_d[j] - tmp_n[j] - (dzbu[j] - dzbl[j]);
             }
-            cho_solve(W, n, lfac, dy);
+            cho_solve_points(W, n, lfac, dy);
             dt = 0.0;
             if (has_t) {
                 double gdot = 0.0;
@@ -296,9 +339,7 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
             /* ds, dz and the longest step that keeps s, z > 0, in one pass over the rows and one over the box */
             alpha = 1.0;
             for (int i = 0; i < m; i++) {
-                const double *v = vals + W * i, *x = dy + start[i];
-                double g = 0.0;
-                for (int q = 0; q < W; q++) g += v[q] * x[q];
+                double g = row_dot(W, width[i], vals + W * i, dy + start[i]);
                 double eu = has_t ? e_u[i] : 0.0, el = has_t ? e_l[i] : 0.0;
                 double a = -r_u[i] - g + eu * dt, b = -r_l[i] + g + el * dt;
                 double c = dzu[i] + w_u[i] * (g - eu * dt), d = dzl[i] + w_l[i] * (-g - el * dt); /* dz = v + W (a·dy + b dt) */
@@ -354,12 +395,12 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
     return -max_it;
 }
 
-INLINE void solve_all(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+INLINE void solve_all(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const int *width, const double *f,
                       const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                       const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                       double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations, double *work) {
     for (int k = 0; k < p; k++)
-        iterations[k] = ipm(W, n, m, h, start, vals, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
+        iterations[k] = ipm(W, n, m, h, start, vals, width, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
                             box_lo + (size_t)k * n, box_hi + (size_t)k * n, has_t ? e_l + (size_t)k * m : NULL,
                             has_t ? e_u + (size_t)k * m : NULL, has_t, cost, tol, max_it, y + (size_t)k * n, t + k,
                             z_l + (size_t)k * m, z_u + (size_t)k * m, zb_l + (size_t)k * n, zb_u + (size_t)k * n, work);
@@ -373,14 +414,17 @@ int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const lon
                           const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                           double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations) {
     double *work = malloc(sizeof(double) * (19 * (size_t)m + 27 * (size_t)n + 3 * W * (size_t)n));
-    if (!work) return 0;
+    int *width = malloc(sizeof(int) * ((size_t)m + 1));
+    if (!work || !width) { free(work); free(width); return 0; }
+    row_widths(W, m, vals, width);
     if (W == 4)
-        solve_all(4, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
+        solve_all(4, p, n, m, h, start, vals, width, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
     else if (W == 16)
-        solve_all(16, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
+        solve_all(16, p, n, m, h, start, vals, width, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
     else
-        solve_all(W, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
+        solve_all(W, p, n, m, h, start, vals, width, f, lower, upper, box_lo, box_hi, e_l, e_u, has_t, cost, tol, max_it, y, t, z_l, z_u, zb_l, zb_u, iterations, work);
     free(work);
+    free(width);
     return 1;
 }
 
@@ -520,5 +564,183 @@ int assetgen_banded_polish(int W, int p, int n, int m, const double *h, const lo
     else
         polish_all(W, p, n, m, h, start, vals, f, lower, upper, box_lo, box_hi, side, sideb, rounds, y, z_l, z_u, zb_l, zb_u, ok, work, gy);
     free(work);
+    return 1;
+}
+
+/* The viseme channels' QP (channels.py), assembled point by point: the same rows and bands as the numpy
+ * assembly, without its (targets × 16 × 16) temporaries. L slots a point, K PCs, V channels; d is (K, V),
+ * slot (padded, L). A row over points p0 … p0 + A − 1 lands in the window of 4 points from
+ * clip(p0, 0, padded − 4); the points outside the free ones are fixed at 0 and left out. */
+INLINE long window_first(long p0, int padded) { return p0 < 0 ? 0 : (p0 > padded - 4 ? padded - 4 : p0); }
+
+/* One row per PC: coefficient (a, l) = c[a] · d[j, slot[p0 + a, l]] for a < A. */
+static void channel_rows(int K, int V, int L, int points, int padded, const double *d, const long *slot, int count,
+                         int A, const long *p0, const double *c, long *start, double *vals) {
+    int width = 4 * L;
+    for (int j = 0; j < K; j++)
+        for (int t = 0; t < count; t++) {
+            long row = (long)j * count + t, first = window_first(p0[t], padded);
+            double *out = vals + row * width;
+            memset(out, 0, sizeof(double) * width);
+            start[row] = first * L;
+            for (int a = 0; a < A; a++) {
+                long point = p0[t] + a, at = point - first;
+                if (point < 0 || point >= points || at < 0 || at >= 4) continue;
+                for (int l = 0; l < L; l++) out[at * L + l] = c[t * A + a] * d[j * V + slot[point * L + l]];
+            }
+        }
+}
+
+/* Each target's window: the basis at every slot (0 where the point is fixed) and the slots' channels. */
+static void target_window(int L, int points, int padded, const long *slot, long p0, const double *basis, double *window,
+                          long *channel) {
+    long first = window_first(p0, padded);
+    for (int a = 0; a < 4; a++)
+        for (int l = 0; l < L; l++) {
+            window[a * L + l] = 0.0;
+            channel[a * L + l] = slot[(first + a) * L + l];
+        }
+    for (int a = 0; a < 4; a++) {
+        long point = p0 + a, at = point - first;
+        if (point < 0 || point >= points || at < 0 || at >= 4) continue;
+        for (int l = 0; l < L; l++) window[at * L + l] = basis[a];
+    }
+}
+
+/* data += w c cᵀ ∘ (DᵀD)[s, s′] and tie += w c cᵀ ∘ [s = s′] over each target's window, lower band storage,
+ * each entry's terms added in the numpy assembly's order (the answers are reproduced bit for bit) */
+static void channel_terms(int V, int L, int m, int points, int padded, const double *gram, const long *slot,
+                          const long *p0, const double *basis, const double *weights, double *data, double *tie) {
+    int width = 4 * L;
+    long size = (long)padded * L;
+    double window[width];
+    long channel[width];
+    for (int t = 0; t < m; t++) {
+        target_window(L, points, padded, slot, p0[t], basis + 4 * t, window, channel);
+        long first = window_first(p0[t], padded) * L;
+        for (int a = 0; a < width; a++) {
+            if (first + a >= size) break;
+            for (int b = 0; b <= a; b++) {
+                double outer = weights[t] * window[a] * window[b];
+                long at = (long)(a - b) * size + first + b;
+                data[at] += outer * gram[channel[a] * V + channel[b]];
+                tie[at] += channel[a] == channel[b] ? outer : 0.0;
+            }
+        }
+    }
+}
+
+/* Σ_v ∫ c_v″²: the scalar energy band R (4, n, from the first free point on) between points i and i + e wherever
+ * two slots hold one channel */
+static void channel_energy(int L, int points, int padded, int n, const long *slot, const double *energy, double *band) {
+    long size = (long)padded * L;
+    for (int e = 0; e < 4; e++)
+        for (int i = 0; i + e < points; i++)
+            for (int a = 0; a < L; a++)
+                for (int b = e ? 0 : a; b < L; b++)
+                    if (slot[(i + e) * L + b] == slot[i * L + a])
+                        band[(long)(e * L + b - a) * size + (long)i * L + a] += energy[e * n + i];
+}
+
+int assetgen_channel_assemble(int K, int V, int L, int m, int r, int points, int padded, int n, const double *d,
+                              const double *gram, const long *slot, const long *p0, const double *basis, const double *weights, const long *a0,
+                              const double *accel, const double *energy, long *start, double *vals, double *data, double *tie,
+                              double *energy_band) {
+    int width = 4 * L;
+    channel_rows(K, V, L, points, padded, d, slot, m, 4, p0, basis, start, vals);
+    long done = (long)K * m;
+    channel_rows(K, V, L, points, padded, d, slot, r, 3, a0, accel, start + done, vals + done * width);
+    done += (long)K * r;
+    for (long p = 0; p < points; p++) { /* Σ_l y[p, l] ≤ 1 */
+        long first = window_first(p, padded);
+        double *out = vals + (done + p) * width;
+        memset(out, 0, sizeof(double) * width);
+        start[done + p] = first * L;
+        for (int l = 0; l < L; l++) out[(p - first) * L + l] = 1.0;
+    }
+    channel_terms(V, L, m, points, padded, gram, slot, p0, basis, weights, data, tie);
+    channel_energy(L, points, padded, n, slot, energy, energy_band);
+    return 1;
+}
+
+/* f = −2 w_t c ((DᵀV)[s, t] + μ [s = the key's channel]) over each target's window; pulled = DᵀV (V, m) */
+int assetgen_channel_linear(int L, int m, int points, int padded, const double *pulled, const long *slot,
+                            const long *p0, const double *basis, const double *weights, const long *keys, double mu,
+                            double *f) {
+    int width = 4 * L;
+    double window[width];
+    long channel[width];
+    for (int t = 0; t < m; t++) {
+        target_window(L, points, padded, slot, p0[t], basis + 4 * t, window, channel);
+        long first = window_first(p0[t], padded) * L;
+        for (int q = 0; q < width; q++) {
+            double own = keys[t] >= 0 && channel[q] == keys[t] ? 1.0 : 0.0;
+            f[first + q] += -2.0 * weights[t] * window[q] * (pulled[channel[q] * m + t] + mu * own);
+        }
+    }
+    return 1;
+}
+
+/* The relative KKT residuals of kkt.py (primal, dual, complementarity, stationarity) of P answers to problems
+ * sharing H (lower band storage, the answers' units) and G; the multipliers are multiplied by ``sigma`` first
+ * (the solver's are in the units of H / sigma). out: (P, 4). */
+static void kkt_one(int W, int n, int m, const double *h, const long *start, const double *vals, const int *width,
+                    const double *f, const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                    const double *y, const double *z_l, const double *z_u, const double *zb_l, const double *zb_u,
+                    double sigma, double *gy, double *grad, double *hy, double *out) {
+    double bound = 0.0, violation = 0.0, largest = 0.0, smallest = 0.0;
+    for (int i = 0; i < m; i++) {
+        gy[i] = row_dot(W, width[i], vals + (size_t)W * i, y + start[i]);
+        bound = max3(bound, fabs(lower[i]), fabs(upper[i]));
+        violation = max3(violation, (lower[i] - gy[i]) / (1.0 + fabs(lower[i])), (gy[i] - upper[i]) / (1.0 + fabs(upper[i])));
+        largest = max3(largest, fabs(sigma * z_l[i]), fabs(sigma * z_u[i]));
+        smallest = fmin(smallest, fmin(sigma * z_l[i], sigma * z_u[i]));
+    }
+    for (int j = 0; j < n; j++) {
+        bound = max3(bound, fabs(box_lo[j]), fabs(box_hi[j]));
+        violation = max3(violation, (box_lo[j] - y[j]) / (1.0 + fabs(box_lo[j])), (y[j] - box_hi[j]) / (1.0 + fabs(box_hi[j])));
+        largest = max3(largest, fabs(sigma * zb_l[j]), fabs(sigma * zb_u[j]));
+        smallest = fmin(smallest, fmin(sigma * zb_l[j], sigma * zb_u[j]));
+    }
+    bound += 1.0;
+    largest += 1.0;
+    double pairs = 0.0; /* max |max(z, 0) · slack| */
+    for (int i = 0; i < m; i++)
+        pairs = max3(pairs, fabs(max2(sigma * z_l[i], 0.0) * (gy[i] - lower[i])), fabs(max2(sigma * z_u[i], 0.0) * (upper[i] - gy[i])));
+    for (int j = 0; j < n; j++)
+        pairs = max3(pairs, fabs(max2(sigma * zb_l[j], 0.0) * (y[j] - box_lo[j])), fabs(max2(sigma * zb_u[j], 0.0) * (box_hi[j] - y[j])));
+    h_times(W, n, h, y, hy);
+    memset(grad, 0, sizeof(double) * n);
+    for (int i = 0; i < m; i++) row_add(W, width[i], vals + (size_t)W * i, sigma * z_u[i] - sigma * z_l[i], grad + start[i]);
+    double terms = 0.0, worst = 0.0;
+    for (int j = 0; j < n; j++) {
+        terms = max3(terms, fabs(hy[j]), max2(fabs(f[j]), fabs(grad[j])));
+        worst = max2(worst, fabs(hy[j] + f[j] + grad[j] + sigma * zb_u[j] - sigma * zb_l[j]));
+    }
+    out[0] = violation;
+    out[1] = max2(-smallest, 0.0) / largest;
+    out[2] = pairs / (largest * bound);
+    out[3] = worst / (1.0 + terms);
+    int broken = 0; /* a NaN anywhere fails every check, as numpy's max would carry it */
+    for (int i = 0; i < m; i++) broken |= isnan(gy[i]) || isnan(z_l[i]) || isnan(z_u[i]);
+    for (int j = 0; j < n; j++) broken |= isnan(y[j]) || isnan(zb_l[j]) || isnan(zb_u[j]) || isnan(hy[j]) || isnan(f[j]);
+    if (broken)
+        for (int k = 0; k < 4; k++) out[k] = NAN;
+}
+
+int assetgen_banded_kkt(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+                        const double *lower, const double *upper, const double *box_lo, const double *box_hi,
+                        const double *y, const double *z_l, const double *z_u, const double *zb_l, const double *zb_u,
+                        double sigma, double *out) {
+    double *work = malloc(sizeof(double) * ((size_t)m + 2 * (size_t)n + 1));
+    int *width = malloc(sizeof(int) * ((size_t)m + 1));
+    if (!work || !width) { free(work); free(width); return 0; }
+    row_widths(W, m, vals, width);
+    for (int k = 0; k < p; k++)
+        kkt_one(W, n, m, h, start, vals, width, f + (size_t)k * n, lower + (size_t)k * m, upper + (size_t)k * m,
+                box_lo + (size_t)k * n, box_hi + (size_t)k * n, y + (size_t)k * n, z_l + (size_t)k * m, z_u + (size_t)k * m,
+                zb_l + (size_t)k * n, zb_u + (size_t)k * n, sigma, work, work + m, work + m + n, out + 4 * (size_t)k);
+    free(work);
+    free(width);
     return 1;
 }

@@ -130,6 +130,12 @@ def _library():
             lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int] + [pointer] * 6
             lib.assetgen_banded_factor_solve.restype = ctypes.c_int
             lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer]
+            lib.assetgen_banded_kkt.restype = ctypes.c_int
+            lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
+            lib.assetgen_channel_assemble.restype = ctypes.c_int
+            lib.assetgen_channel_assemble.argtypes = [ctypes.c_int] * 8 + [pointer] * 14
+            lib.assetgen_channel_linear.restype = ctypes.c_int
+            lib.assetgen_channel_linear.argtypes = [ctypes.c_int] * 4 + [pointer] * 6 + [ctypes.c_double, pointer]
         _LIB.append(lib)
     return _LIB[0]
 
@@ -184,6 +190,23 @@ def polish(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi
     return BandedResult(y, result.t, z_l, z_u, zb_l, zb_u, ok > 0, result.iterations)
 
 
+def kkt_residuals(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u,
+                  sigma: float = 1.0) -> np.ndarray | None:
+    """(P, 4) the relative KKT residuals of ``kkt.residuals`` (primal, dual, complementarity, stationarity) of P
+    answers, the multipliers times ``sigma``, compiled; None without the library."""
+    lib = _library()
+    if lib is None or h_band.shape[0] != rows.values.shape[1]:
+        return None
+    arrays = [np.ascontiguousarray(np.atleast_2d(v), dtype=np.float64) for v in (f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u)]
+    p, n = arrays[0].shape
+    out = np.empty((p, 4))
+    inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
+              np.ascontiguousarray(rows.values, dtype=np.float64)]
+    if not lib.assetgen_banded_kkt(rows.values.shape[1], p, n, arrays[1].shape[1], *_pointers(*inputs, *arrays), float(sigma), *_pointers(out)):
+        raise MemoryError("the banded solver could not allocate its workspace")
+    return out
+
+
 def unconstrained(h_band: np.ndarray, f: np.ndarray) -> np.ndarray | None:
     """y = -H⁻¹ f for f (P, n), by one banded Cholesky factorisation; None if H is not positive definite."""
     lib = _library()
@@ -200,3 +223,49 @@ def unconstrained(h_band: np.ndarray, f: np.ndarray) -> np.ndarray | None:
     if not lib.assetgen_banded_factor_solve(h_band.shape[0], h_band.shape[1], h.ctypes.data, y.shape[0], y.ctypes.data):
         return None
     return y
+
+
+def _pointers(*arrays: np.ndarray) -> list[int]:
+    return [a.__array_interface__["data"][0] for a in arrays]
+
+
+def _window_inputs(slot, p0, basis, weights) -> list[np.ndarray]:
+    return [np.ascontiguousarray(slot, dtype=np.int64), np.ascontiguousarray(p0, dtype=np.int64),
+            np.ascontiguousarray(basis, dtype=np.float64), np.ascontiguousarray(weights, dtype=np.float64)]
+
+
+def assemble_channels(d: np.ndarray, slot: np.ndarray, free: int, padded: int, p0: np.ndarray, basis: np.ndarray,
+                      weights: np.ndarray, a0: np.ndarray, accel: np.ndarray, scalar: np.ndarray):
+    """The viseme channels' rows and bands (``scalar``: the energy band from the first free point on), compiled
+    (``channels._assemble`` is the numpy form, and the answer without the library): ([starts], [values], data,
+    tie, energy), bit for bit the numpy form's; None without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    d = np.ascontiguousarray(d, dtype=np.float64)
+    (pcs, channels), slots, m, r = d.shape, slot.shape[1], len(p0), len(a0)
+    gram = np.ascontiguousarray(d.T @ d)  # as numpy multiplies it (the order of its sums is the library's)
+    slot, p0, basis, weights = _window_inputs(slot, p0, basis, weights)
+    a0, accel, scalar = (np.ascontiguousarray(a0, dtype=np.int64), np.ascontiguousarray(accel, dtype=np.float64),
+                         np.ascontiguousarray(scalar, dtype=np.float64))
+    count = pcs * (m + r) + free
+    start, values = np.empty(count, dtype=np.int64), np.empty((count, 4 * slots))
+    data, tie, energy = (np.zeros((4 * slots, padded * slots)) for _ in range(3))
+    lib.assetgen_channel_assemble(pcs, channels, slots, m, r, free, padded, scalar.shape[1],
+                                  *_pointers(d, gram, slot, p0, basis, weights, a0, accel, scalar, start, values, data, tie, energy))
+    return [start], [values], data, tie, energy
+
+
+def channel_linear(d: np.ndarray, slot: np.ndarray, free: int, padded: int, p0: np.ndarray, basis: np.ndarray,
+                   weights: np.ndarray, keys: np.ndarray, values: np.ndarray, mu: float) -> np.ndarray | None:
+    """f of the viseme channels' data term and tie-breaker, compiled (``channels._linear``, bit for bit); None
+    without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    pulled = np.ascontiguousarray(np.asarray(d, dtype=np.float64).T @ values)  # (V, m), as numpy multiplies it
+    f = np.zeros(padded * slot.shape[1])
+    lib.assetgen_channel_linear(slot.shape[1], len(p0), free, padded,
+                                *_pointers(pulled, *_window_inputs(slot, p0, basis, weights), np.ascontiguousarray(keys, dtype=np.int64)),
+                                float(mu), *_pointers(f))
+    return f

@@ -1,0 +1,66 @@
+"""The compiled parts of the joint solve against their numpy forms: the same problem, the same checks."""
+import numpy as np
+import pytest
+
+from assetgen.trajectory import channels
+from assetgen.trajectory.channels import ChannelProblem, ChannelTargets, LinearRows
+from assetgen.trajectory.qp import banded
+
+
+def targets(seed: int, keys: int = 24, pcs: int = 8, visemes: int = 14, with_rows: bool = False) -> ChannelTargets:
+    rng = np.random.default_rng(seed)
+    duration = keys / 10
+    times = np.sort((np.arange(keys) + 0.5 + rng.uniform(-0.3, 0.3, keys)) * duration / keys)
+    chosen = rng.integers(-1, visemes, keys)
+    d = rng.normal(size=(pcs, visemes))
+    values = d[:, np.maximum(chosen, 0)] * (chosen >= 0)
+    rows = None
+    if with_rows:
+        at = np.sort(rng.uniform(0.2, duration - 0.2, 3))
+        rows = LinearRows(at, rng.uniform(0, 1, (3, visemes)), np.zeros(3), np.full(3, 0.5), ("pin 0", "seal 1", "edit 2"),
+                          np.array([2, -1, 5]))
+    return ChannelTargets(0.0, duration, times, rng.uniform(0.5, 2.0, keys), chosen, values, values - 0.3, values + 0.3,
+                          np.full(pcs, 40.0), d, rows)
+
+
+def numpy_only(monkeypatch):
+    monkeypatch.setattr(channels, "assemble_channels", lambda *args: None)
+    monkeypatch.setattr(channels, "channel_linear", lambda *args: None)
+
+
+@pytest.mark.skipif(not banded.available(), reason="the compiled solver is not built")
+@pytest.mark.parametrize("seed", range(6))
+@pytest.mark.parametrize("per_gap", [1, 2])
+def test_compiled_assembly_is_the_numpy_one(monkeypatch, seed, per_gap):
+    t = targets(seed, keys=3 + 7 * seed, with_rows=seed % 2 == 1)
+    compiled = ChannelProblem.build(t, per_gap)
+    numpy_only(monkeypatch)
+    reference = ChannelProblem.build(t, per_gap)
+    np.testing.assert_array_equal(compiled.rows.start, reference.rows.start)
+    np.testing.assert_array_equal(compiled.rows.values, reference.rows.values)
+    for name in ("h_band", "f", "lower", "upper"):
+        a, b = getattr(compiled, name), getattr(reference, name)
+        np.testing.assert_array_equal(a, b, err_msg=name)  # bit for bit: the answers of some lines move 1e-6 with the last bit of H
+    assert compiled.mu == reference.mu
+    assert compiled.epsilon == reference.epsilon
+
+
+@pytest.mark.skipif(not banded.available(), reason="the compiled solver is not built")
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_kkt_residuals_are_numpys(seed):
+    from assetgen.trajectory.kkt import banded_residuals, residuals
+
+    problem = ChannelProblem.build(targets(seed, keys=5 + 6 * seed))
+    rng = np.random.default_rng(seed)
+    n, r = len(problem.f), len(problem.lower)
+    y = rng.uniform(-0.1, 1.1, (2, n))
+    z = [rng.uniform(-0.5, 2.0, (2, size)) for size in (r, r, n, n)]
+    bounds = (problem.f[None].repeat(2, 0), problem.lower[None].repeat(2, 0), problem.upper[None].repeat(2, 0),
+              problem.box_lo[None].repeat(2, 0), problem.box_hi[None].repeat(2, 0))
+    compiled = banded_residuals(problem.h_band, problem.rows, *bounds, y, *z, sigma=3.0)
+    reference = residuals(lambda x: banded.band_times(problem.h_band, x), problem.rows, *bounds, y, *(3.0 * v for v in z))
+    for a, b in zip(compiled, reference):
+        np.testing.assert_allclose([a.primal, a.dual, a.complementarity, a.stationarity],
+                                   [b.primal, b.dual, b.complementarity, b.stationarity], rtol=1e-12, atol=1e-300)
+    y[1, 3] = np.nan
+    assert np.isnan(banded_residuals(problem.h_band, problem.rows, *bounds, y, *z)[1].worst())
