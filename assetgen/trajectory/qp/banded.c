@@ -107,6 +107,24 @@ INLINE void row_add(int W, int width, const double *v, double s, double *o) {
 #undef ROW_ADD
 }
 
+/* band += w v vᵀ for a row of ``width`` values at the band's point ``first`` (held point by point) */
+INLINE void row_outer(int W, int width, const double *v, double w, double *first) {
+#define ROW_OUTER(K)                                                                             \
+    do {                                                                                         \
+        double vw[K];                                                                            \
+        for (int a = 0; a < (K); a++) vw[a] = v[a] * w;                                          \
+        for (int b = 0; b < (K); b++) { /* column c0 + b, levels a − b: contiguous */            \
+            double *column = first + (size_t)b * (W - 1);                                        \
+            for (int a = b; a < (K); a++) column[a] += vw[a] * v[b];                             \
+        }                                                                                        \
+    } while (0)
+    if (width == W) ROW_OUTER(W);
+    else if (W == 16 && width == 12) ROW_OUTER(12);
+    else if (W == 16 && width == 4) ROW_OUTER(4);
+    else ROW_OUTER(width);
+#undef ROW_OUTER
+}
+
 static void row_widths(int W, int m, const double *vals, int *width) {
     for (int i = 0; i < m; i++) {
         const double *v = vals + (size_t)W * i;
@@ -114,6 +132,13 @@ static void row_widths(int W, int m, const double *vals, int *width) {
         while (w > 0 && v[w - 1] == 0.0) w--;
         width[i] = w;
     }
+}
+
+/* The longest step x + alpha dx keeps x > 0. Both tests are made and one branch taken, rarely: dx < 0 alone
+ * holds on about half the rows, a branch the processor cannot guess. */
+INLINE double shorter(double alpha, double dx, double minus_x) {
+    if ((dx < 0.0) & (minus_x > alpha * dx)) alpha = minus_x / dx;
+    return alpha;
 }
 
 INLINE void g_times(int W, int m, const long *start, const double *vals, const double *y, double *out) {
@@ -262,14 +287,7 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
         for (int i = 0; i < m; i++) {
             w_u[i] = z_u[i] / s_u[i];
             w_l[i] = z_l[i] / s_l[i];
-            double w = w_u[i] + w_l[i], vw[W];
-            const double *v = vals + W * i;
-            for (int a = 0; a < width[i]; a++) vw[a] = v[a] * w;
-            double *first = band + (size_t)start[i] * W;
-            for (int b = 0; b < width[i]; b++) { /* column c0 + b, levels a − b: contiguous */
-                double *column = first + (size_t)b * (W - 1);
-                for (int a = b; a < width[i]; a++) column[a] += vw[a] * v[b];
-            }
+            row_outer(W, width[i], vals + W * i, w_u[i] + w_l[i], band + (size_t)start[i] * W);
         }
         for (int j = 0; j < n; j++) {
             wb_u[j] = zb_u[j] / sb_u[j];
@@ -344,19 +362,19 @@ INLINE int ipm(int W, int n, int m, const double *h, const long *start, const do
                 double a = -r_u[i] - g + eu * dt, b = -r_l[i] + g + el * dt;
                 double c = dzu[i] + w_u[i] * (g - eu * dt), d = dzl[i] + w_l[i] * (-g - el * dt); /* dz = v + W (a·dy + b dt) */
                 dsu[i] = a; dsl[i] = b; dzu[i] = c; dzl[i] = d;
-                if (a < 0.0 && -s_u[i] > alpha * a) alpha = -s_u[i] / a;
-                if (b < 0.0 && -s_l[i] > alpha * b) alpha = -s_l[i] / b;
-                if (c < 0.0 && -z_u[i] > alpha * c) alpha = -z_u[i] / c;
-                if (d < 0.0 && -z_l[i] > alpha * d) alpha = -z_l[i] / d;
+                alpha = shorter(alpha, a, -s_u[i]);
+                alpha = shorter(alpha, b, -s_l[i]);
+                alpha = shorter(alpha, c, -z_u[i]);
+                alpha = shorter(alpha, d, -z_l[i]);
             }
             for (int j = 0; j < n; j++) {
                 double a = -rb_u[j] - dy[j], b = -rb_l[j] + dy[j];
                 double c = dzbu[j] + wb_u[j] * dy[j], d = dzbl[j] - wb_l[j] * dy[j];
                 dsbu[j] = a; dsbl[j] = b; dzbu[j] = c; dzbl[j] = d;
-                if (a < 0.0 && -sb_u[j] > alpha * a) alpha = -sb_u[j] / a;
-                if (b < 0.0 && -sb_l[j] > alpha * b) alpha = -sb_l[j] / b;
-                if (c < 0.0 && -zb_u[j] > alpha * c) alpha = -zb_u[j] / c;
-                if (d < 0.0 && -zb_l[j] > alpha * d) alpha = -zb_l[j] / d;
+                alpha = shorter(alpha, a, -sb_u[j]);
+                alpha = shorter(alpha, b, -sb_l[j]);
+                alpha = shorter(alpha, c, -zb_u[j]);
+                alpha = shorter(alpha, d, -zb_l[j]);
             }
             if (has_t) {
                 if (dst < 0.0 && -s_t / dst < alpha) alpha = -s_t / dst;
