@@ -5,8 +5,10 @@ In a checkout they sit beside the package; a wheel carries them inside it as ``a
 from __future__ import annotations
 
 import json
+import os
 from functools import lru_cache
 from pathlib import Path
+from types import MappingProxyType
 
 from .errors import SchemaError
 
@@ -89,3 +91,32 @@ def load_json(path: Path, schema_name: str) -> dict:
 
 
 _VALID: set[tuple[str, str]] = set()
+
+
+def load_json_once(path: Path, schema_name: str):
+    """``load_json`` read again only when the file changes (another size, mtime or inode): the shipped styles and
+    phoneme maps every line of a bake loads cost a read, a parse and a stat each time otherwise. The document
+    is shared, so it is frozen (mappings read-only, lists as tuples); callers copy what they keep."""
+    where = os.path.abspath(path)
+    try:
+        stat = os.stat(where)
+    except OSError:  # load_json names the file and the reason
+        return load_json(path, schema_name)
+    stamp = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
+    key = (where, schema_name)
+    held = _DOCUMENTS.get(key)
+    if held is None or held[0] != stamp:  # one entry a file: a changed file replaces its old document
+        held = _DOCUMENTS[key] = (stamp, _frozen(load_json(path, schema_name)))
+    return held[1]
+
+
+_DOCUMENTS: dict[tuple[str, str], tuple[tuple[int, int, int], object]] = {}
+
+
+def _frozen(value):
+    """A JSON document that cannot be changed in place: objects as read-only mappings, arrays as tuples."""
+    if isinstance(value, dict):
+        return MappingProxyType({k: _frozen(v) for k, v in value.items()})
+    if isinstance(value, list):
+        return tuple(_frozen(v) for v in value)
+    return value

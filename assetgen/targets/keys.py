@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import SpeechError
-from ..resources import load_json, template_path
+from ..resources import load_json_once, template_path
 from ..speech.model import Phone, Utterance
 
 STOPS = frozenset("p b t d k g m".split())  # lips or tongue close first: the target is the closure
@@ -33,7 +33,7 @@ class PhonemeMap:
             if not path.is_file():
                 shipped = sorted(p.stem for p in path.parent.glob("*.json"))
                 raise SpeechError(f"no phoneme map for language '{language_or_path}'; shipped: {', '.join(shipped)}")
-        document = load_json(path, "phoneme_map")
+        document = load_json_once(path, "phoneme_map")  # every line of a bake loads its map
         return cls(document["language"], dict(document["visemes"]), path)
 
     def viseme(self, ipa: str) -> str:

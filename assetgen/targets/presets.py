@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import ProblemError
 from ..head.visemes import VISEMES
-from ..resources import load_json, template_path
+from ..resources import load_json_once, template_path
 
 
 @dataclass(frozen=True)
@@ -32,7 +32,7 @@ class ConstraintPreset:
             if not path.is_file():
                 shipped = sorted(p.stem for p in path.parent.glob("*.json"))
                 raise ProblemError(f"no constraint style '{name_or_path}'; shipped styles: {', '.join(shipped)}, or pass a preset file")
-        doc = load_json(path, "constraints")
+        doc = load_json_once(path, "constraints")  # every line of a bake loads its style
         return cls(name=doc["name"], gamma=float(doc["gamma"]), weights={v: float(doc["visemes"][v]["weight"]) for v in VISEMES},
                    half_widths={v: float(doc["visemes"][v]["half_width"]) for v in VISEMES},
                    gamma_per_component=tuple(doc.get("gamma_per_component", ())),
