@@ -64,3 +64,40 @@ def test_compiled_kkt_residuals_are_numpys(seed):
                                    [b.primal, b.dual, b.complementarity, b.stationarity], rtol=1e-12, atol=1e-300)
     y[1, 3] = np.nan
     assert np.isnan(banded_residuals(problem.h_band, problem.rows, *bounds, y, *z)[1].worst())
+
+
+@pytest.mark.skipif(not banded.available(), reason="the compiled solver is not built")
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_band_sums_are_numpys(monkeypatch, seed):
+    from assetgen.trajectory import spline
+
+    rng = np.random.default_rng(seed)
+    knots = spline.knot_vector(0.0, 3.0, np.sort(rng.uniform(0.1, 2.9, 5 + 7 * seed)), 1 + seed % 2)
+    compiled = spline.energy_band(knots)
+    rows = (rng.integers(-2, len(knots) - 4, 40), rng.normal(size=(40, 4)), rng.uniform(0, 2, 40))
+    band = np.zeros((4, len(knots) - 4))
+    spline.add_to_band(band, *rows)
+    monkeypatch.setattr(spline, "add_to_band_compiled", lambda *args: False)
+    np.testing.assert_array_equal(compiled, spline.energy_band(knots))
+    reference = np.zeros_like(band)
+    spline.add_to_band(reference, *rows)
+    np.testing.assert_array_equal(band, reference)
+
+
+@pytest.mark.skipif(not banded.available(), reason="the compiled solver is not built")
+@pytest.mark.parametrize("seed", range(30))
+def test_compiled_slots_are_numpys(monkeypatch, seed):
+    from assetgen.trajectory import spline
+
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 40))
+    times = np.sort(rng.uniform(0.05, 3.95, m))
+    if seed % 3 == 0:  # keys at the middles of basis functions, and repeated visemes: ties to break
+        times = np.unique(np.round(times, 1))
+    keys = rng.integers(-1, 4 if seed % 2 else 14, len(times))
+    knots = spline.knot_vector(0.0, 4.0, times, 1 + seed % 3)
+    free = len(knots) - 4 - 6
+    padded = max(free, 4)
+    compiled = channels.choose_slots(knots, free, padded, times, keys, 14, 4)
+    monkeypatch.setattr(channels, "choose_slots_compiled", lambda *args: None)
+    np.testing.assert_array_equal(compiled, channels.choose_slots(knots, free, padded, times, keys, 14, 4))

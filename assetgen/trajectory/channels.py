@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .problem import ENERGY_RATIO, FIXED
-from .qp.banded import BandedRows, assemble_channels, channel_linear
+from .qp.banded import BandedRows, assemble_channels, channel_linear, choose_slots_compiled
 from .spline import (
     DEGREE,
     add_blocks_to_band,
@@ -168,6 +168,9 @@ def choose_slots(knots: np.ndarray, free: int, padded: int, times: np.ndarray, k
     spoken = np.flatnonzero(keys >= 0)
     i = np.arange(padded) + FIXED
     middle = 0.5 * (knots[np.minimum(i, len(knots) - 1)] + knots[np.minimum(i + DEGREE + 1, len(knots) - 1)])
+    compiled = choose_slots_compiled(middle, times[spoken], keys[spoken], channels, slots)
+    if compiled is not None:
+        return compiled
     order = np.zeros((padded, 0), dtype=np.int64)
     if len(spoken):
         window = 2 * slots

@@ -12,6 +12,8 @@ import functools
 
 import numpy as np
 
+from .qp.banded import add_to_band_compiled
+
 DEGREE = 3
 
 
@@ -101,7 +103,9 @@ def _pairs(width: int) -> tuple[np.ndarray, np.ndarray]:
 
 def add_to_band(band: np.ndarray, rows_first: np.ndarray, rows_values: np.ndarray, weights: np.ndarray) -> None:
     """band += Rᵀ diag(weights) R for rows R given as (first column, consecutive values): lower band
-    storage, band[d, j] = M[j + d, j]."""
+    storage, band[d, j] = M[j + d, j]. Compiled where the library is built (the same sums in the same order)."""
+    if add_to_band_compiled(band, rows_first, rows_values, weights):
+        return
     width = rows_values.shape[1]
     n = band.shape[1]
     a, b = _pairs(width)  # the pairs a ≥ b of each row's outer product

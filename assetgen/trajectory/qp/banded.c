@@ -762,3 +762,76 @@ int assetgen_banded_kkt(int W, int p, int n, int m, const double *h, const long 
     free(width);
     return 1;
 }
+
+/* band += Rᵀ diag(weights) R for rows of ``width`` values at columns first[r] …, lower band storage (levels,
+ * n): spline.add_to_band's numpy form bit for bit, whose sums per entry run in the rows' order from 0 and are
+ * then added to the band. */
+int assetgen_add_to_band(int levels, int n, int count, int width, const long *first, const double *values,
+                         const double *weights, double *band) {
+    double *sum = calloc((size_t)levels * n, sizeof(double));
+    if (!sum) return 0;
+    for (int r = 0; r < count; r++) {
+        const double *v = values + (size_t)r * width;
+        for (int a = 0; a < width; a++)
+            for (int b = 0; b <= a; b++) {
+                long column = first[r] + b;
+                if (first[r] + a >= n || column < 0 || a - b >= levels) continue;
+                sum[(size_t)(a - b) * n + column] += weights[r] * v[a] * v[b];
+            }
+    }
+    for (size_t k = 0; k < (size_t)levels * n; k++) band[k] += sum[k];
+    free(sum);
+    return 1;
+}
+
+/* channels.choose_slots compiled (the same choice, an integer one): each point's ``slots`` channels are the
+ * distinct visemes of the 2·window spoken keys around the middle of its basis function, nearest first (ties
+ * in the keys' order), then the other channels in order; sorted. middle: (padded,); times, keys: the spoken
+ * keys' (count,). */
+int assetgen_choose_slots(int padded, int count, int channels, int slots, const double *middle, const double *times,
+                          const long *keys, long *out) {
+    int window = 2 * slots, width = 2 * window;
+    long near[width], chosen[slots];
+    double distance[width];
+    for (int p = 0; p < padded; p++) {
+        int found = 0;
+        if (count > 0) {
+            long low = 0, high = count; /* the first key at or after the middle (numpy's searchsorted, side left) */
+            while (low < high) {
+                long mid = low + (high - low) / 2;
+                if (times[mid] < middle[p]) low = mid + 1; else high = mid;
+            }
+            for (int q = 0; q < width; q++) {
+                long k = low - window + q;
+                near[q] = k < 0 ? 0 : (k > count - 1 ? count - 1 : k);
+                distance[q] = fabs(times[near[q]] - middle[p]);
+            }
+            for (int q = 1; q < width; q++) { /* a stable sort by distance */
+                long key = near[q];
+                double at = distance[q];
+                int r = q - 1;
+                for (; r >= 0 && distance[r] > at; r--) { distance[r + 1] = distance[r]; near[r + 1] = near[r]; }
+                distance[r + 1] = at;
+                near[r + 1] = key;
+            }
+            for (int q = 0; q < width && found < slots; q++) {
+                long channel = keys[near[q]], seen = 0;
+                for (int s = 0; s < found; s++) seen |= chosen[s] == channel;
+                if (!seen) chosen[found++] = channel;
+            }
+        }
+        for (long channel = 0; channel < channels && found < slots; channel++) {
+            long seen = 0;
+            for (int s = 0; s < found; s++) seen |= chosen[s] == channel;
+            if (!seen) chosen[found++] = channel;
+        }
+        for (int q = 1; q < found; q++) { /* ascending */
+            long key = chosen[q];
+            int r = q - 1;
+            for (; r >= 0 && chosen[r] > key; r--) chosen[r + 1] = chosen[r];
+            chosen[r + 1] = key;
+        }
+        for (int s = 0; s < slots; s++) out[(size_t)p * slots + s] = chosen[s];
+    }
+    return 1;
+}

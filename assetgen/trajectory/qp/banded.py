@@ -130,6 +130,10 @@ def _library():
             lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int] + [pointer] * 6
             lib.assetgen_banded_factor_solve.restype = ctypes.c_int
             lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer]
+            lib.assetgen_choose_slots.restype = ctypes.c_int
+            lib.assetgen_choose_slots.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
+            lib.assetgen_add_to_band.restype = ctypes.c_int
+            lib.assetgen_add_to_band.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
             lib.assetgen_banded_kkt.restype = ctypes.c_int
             lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
             lib.assetgen_channel_assemble.restype = ctypes.c_int
@@ -269,3 +273,29 @@ def channel_linear(d: np.ndarray, slot: np.ndarray, free: int, padded: int, p0: 
                                 *_pointers(pulled, *_window_inputs(slot, p0, basis, weights), np.ascontiguousarray(keys, dtype=np.int64)),
                                 float(mu), *_pointers(f))
     return f
+
+
+def add_to_band_compiled(band: np.ndarray, rows_first: np.ndarray, rows_values: np.ndarray, weights: np.ndarray) -> bool:
+    """``spline.add_to_band`` compiled, bit for bit; False (band untouched) without the library."""
+    lib = _library()
+    if lib is None or not (band.flags.c_contiguous and band.dtype == np.float64):
+        return False
+    first = np.ascontiguousarray(rows_first, dtype=np.int64)
+    values = np.ascontiguousarray(rows_values, dtype=np.float64)
+    w = np.ascontiguousarray(np.broadcast_to(weights, first.shape), dtype=np.float64)
+    if not lib.assetgen_add_to_band(band.shape[0], band.shape[1], len(first), values.shape[1], *_pointers(first, values, w, band)):
+        raise MemoryError("the banded solver could not allocate its workspace")
+    return True
+
+
+def choose_slots_compiled(middle: np.ndarray, times: np.ndarray, keys: np.ndarray, channels: int, slots: int) -> np.ndarray | None:
+    """``channels.choose_slots`` compiled from each point's middle and the spoken keys' times and channels; None
+    without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    middle, times = (np.ascontiguousarray(v, dtype=np.float64) for v in (middle, times))
+    keys = np.ascontiguousarray(keys, dtype=np.int64)
+    out = np.empty((len(middle), slots), dtype=np.int64)
+    lib.assetgen_choose_slots(len(middle), len(times), channels, slots, *_pointers(middle, times, keys, out))
+    return out
