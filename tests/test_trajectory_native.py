@@ -78,6 +78,7 @@ def test_compiled_band_sums_are_numpys(monkeypatch, seed):
     band = np.zeros((4, len(knots) - 4))
     spline.add_to_band(band, *rows)
     monkeypatch.setattr(spline, "add_to_band_compiled", lambda *args: False)
+    monkeypatch.setattr(spline, "energy_band_compiled", lambda *args: None)
     np.testing.assert_array_equal(compiled, spline.energy_band(knots))
     reference = np.zeros_like(band)
     spline.add_to_band(reference, *rows)
@@ -101,3 +102,22 @@ def test_compiled_slots_are_numpys(monkeypatch, seed):
     compiled = channels.choose_slots(knots, free, padded, times, keys, 14, 4)
     monkeypatch.setattr(channels, "choose_slots_compiled", lambda *args: None)
     np.testing.assert_array_equal(compiled, channels.choose_slots(knots, free, padded, times, keys, 14, 4))
+
+
+@pytest.mark.skipif(not banded.available(), reason="the compiled solver is not built")
+@pytest.mark.parametrize("seed", [1, 4])
+def test_without_the_library_the_same_problem_and_a_checked_answer(monkeypatch, seed):
+    """A machine without a C compiler builds the same QP by numpy, bit for bit, and Clarabel answers it."""
+    from assetgen.trajectory.joint import solve_channels
+    from assetgen.trajectory.kkt import TOLERANCE
+
+    t = targets(seed, keys=12)
+    compiled = ChannelProblem.build(t)
+    monkeypatch.setattr(banded, "_LIB", [None])
+    reference = ChannelProblem.build(t)
+    for name in ("h_band", "f", "lower", "upper", "slot", "knots"):
+        np.testing.assert_array_equal(getattr(compiled, name), getattr(reference, name), err_msg=name)
+    np.testing.assert_array_equal(compiled.rows.values, reference.rows.values)
+    solution = solve_channels("p", t)
+    assert solution.solver == "clarabel"
+    assert all(max(dict(tr.report.kkt).values()) <= TOLERANCE for tr in solution.trajectories)

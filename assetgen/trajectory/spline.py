@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from .qp.banded import add_to_band_compiled
+from .qp.banded import add_to_band_compiled, energy_band_compiled
 
 DEGREE = 3
 
@@ -129,7 +129,11 @@ def add_blocks_to_band(band: np.ndarray, first: np.ndarray, blocks: np.ndarray) 
 
 def energy_band(knots: np.ndarray) -> np.ndarray:
     """(4, n) lower band of R with ∫ S″(t)² dt = Xᵀ R X: D2ᵀ G D2 with G the Gram matrix of the hat
-    functions on ``knots[2:-2]`` (tridiagonal: h/3 diagonal, h/6 off-diagonal)."""
+    functions on ``knots[2:-2]`` (tridiagonal: h/3 diagonal, h/6 off-diagonal). Compiled where the library is
+    built (the same operations in the same order)."""
+    compiled = energy_band_compiled(knots)
+    if compiled is not None:
+        return compiled
     n = len(knots) - DEGREE - 1
     h = np.diff(np.unique(knots[2:-2]))
     g_diag = np.concatenate([h, [0.0]]) / 3 + np.concatenate([[0.0], h]) / 3  # (n-2,)

@@ -835,3 +835,41 @@ int assetgen_choose_slots(int padded, int count, int channels, int slots, const 
     }
     return 1;
 }
+
+/* spline.energy_band compiled, bit for bit: R = D2ᵀ G D2 (4, n) of the clamped cubic knots (n + 4 of them), G
+ * the hat functions' Gram matrix, added as numpy adds it (four passes, each summed apart, then added). */
+int assetgen_energy_band(int n, const double *knots, double *band) {
+    if (n < 3) return 1;
+    double *work = malloc(sizeof(double) * (10 * (size_t)n + 8)); /* h, d2 (3), g, pair (4), off */
+    long *first = malloc(sizeof(long) * ((size_t)n + 1));
+    if (!work || !first) { free(work); free(first); return 0; }
+    double *h = work, *d2 = h + n, *g = d2 + 3 * (size_t)n, *pair = g + n, *off = pair + 4 * (size_t)n - 4;
+    int distinct = 0; /* the gaps between the distinct knots of knots[2 : n + 2] */
+    double last = knots[2];
+    for (int k = 3; k < n + 2; k++)
+        if (knots[k] != last) { h[distinct++] = knots[k] - last; last = knots[k]; }
+    for (int j = 0; j < n - 2; j++) { /* second_derivative_diagonals */
+        double s1 = 3.0 / (knots[j + 4] - knots[j + 1]), s1n = 3.0 / (knots[j + 5] - knots[j + 2]);
+        double s2 = 2.0 / (knots[j + 4] - knots[j + 2]);
+        d2[3 * j] = s2 * s1;
+        d2[3 * j + 1] = -s2 * (s1 + s1n);
+        d2[3 * j + 2] = s2 * s1n;
+        g[j] = (j < distinct ? h[j] : 0.0) / 3 + (j >= 1 && j - 1 < distinct ? h[j - 1] : 0.0) / 3;
+        first[j] = j;
+    }
+    for (int j = 0; j < n - 3; j++) {
+        pair[4 * j] = d2[3 * j];
+        pair[4 * j + 1] = d2[3 * j + 1] + d2[3 * j + 3];
+        pair[4 * j + 2] = d2[3 * j + 2] + d2[3 * j + 4];
+        pair[4 * j + 3] = d2[3 * j + 5];
+        off[j] = h[j] / 6;
+    }
+    int ok = assetgen_add_to_band(4, n, n - 2, 3, first, d2, g, band);
+    ok = ok && assetgen_add_to_band(4, n, n - 3, 4, first, pair, off, band);
+    for (int j = 0; j < n - 3; j++) off[j] = -off[j];
+    ok = ok && assetgen_add_to_band(4, n, n - 3, 3, first, d2, off, band);
+    ok = ok && assetgen_add_to_band(4, n, n - 3, 3, first + 1, d2 + 3, off, band);
+    free(work);
+    free(first);
+    return ok;
+}

@@ -132,6 +132,8 @@ def _library():
             lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer]
             lib.assetgen_choose_slots.restype = ctypes.c_int
             lib.assetgen_choose_slots.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
+            lib.assetgen_energy_band.restype = ctypes.c_int
+            lib.assetgen_energy_band.argtypes = [ctypes.c_int, pointer, pointer]
             lib.assetgen_add_to_band.restype = ctypes.c_int
             lib.assetgen_add_to_band.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
             lib.assetgen_banded_kkt.restype = ctypes.c_int
@@ -299,3 +301,15 @@ def choose_slots_compiled(middle: np.ndarray, times: np.ndarray, keys: np.ndarra
     out = np.empty((len(middle), slots), dtype=np.int64)
     lib.assetgen_choose_slots(len(middle), len(times), channels, slots, *_pointers(middle, times, keys, out))
     return out
+
+
+def energy_band_compiled(knots: np.ndarray) -> np.ndarray | None:
+    """``spline.energy_band`` compiled, bit for bit; None without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    knots = np.ascontiguousarray(knots, dtype=np.float64)
+    band = np.zeros((4, len(knots) - 4))
+    if not lib.assetgen_energy_band(band.shape[1], *_pointers(knots, band)):
+        raise MemoryError("the banded solver could not allocate its workspace")
+    return band
