@@ -243,12 +243,13 @@ def line_problems(layer: Sdf.Layer, weights: np.ndarray, folder: str) -> list[st
     frames, channels = weights.shape
     if not np.all(np.isfinite(weights)) or weights.min(initial=0) < 0 or weights.max(initial=0) > 1:
         problems.append("blendShapeWeights are not all finite weights in [0, 1]")
-    anim = layer.GetPrimAtPath(Sdf.Path("/Head").AppendPath(layer.customLayerData["assetgen:animation"]))
-    shapes = anim.attributes["blendShapes"].default if anim and "blendShapes" in anim.attributes else None
+    anim = Sdf.Path("/Head").AppendPath(layer.customLayerData["assetgen:animation"])
+    names = layer.GetAttributeAtPath(anim.AppendProperty("blendShapes"))
+    shapes = names.default if names else None
     if shapes is None or len(shapes) != channels:
         problems.append(f"the SkelAnimation's blendShapes hold {0 if shapes is None else len(shapes)} names for {channels} channels")
-    attr = anim.attributes["blendShapeWeights"].path if anim and "blendShapeWeights" in anim.attributes else None
-    samples = layer.ListTimeSamplesForPath(attr) if attr else []
+    attr = anim.AppendProperty("blendShapeWeights")
+    samples = layer.ListTimeSamplesForPath(attr) if layer.GetAttributeAtPath(attr) else []
     if len(samples) != frames:
         problems.append(f"blendShapeWeights has {len(samples)} time samples for {frames} frames")
     for time in samples[:1] + samples[-1:]:

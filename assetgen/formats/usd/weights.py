@@ -32,7 +32,8 @@ def read_weights(path: Path, channels: tuple[str, ...]) -> WeightKeys:
     if not found:
         raise EditsError(f"{path}: no SkelAnimation with blendShapeWeights time samples; export the shape keys animated")
     _, names, attr, samples = max(found, key=lambda f: f[0])
-    values = [np.asarray(attr.Get(t), dtype=np.float64) for t in samples]
+    query = Usd.AttributeQuery(attr)  # resolves where the value comes from once, not again at every sample
+    values = [np.asarray(v, dtype=np.float64) for v in map(query.Get, samples)]
     if any(v.shape != (len(names),) for v in values):
         raise EditsError(f"{path}: {attr.GetPath()} holds samples of other than {len(names)} weights (its blendShapes); re-export it")
     start = stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0
