@@ -235,6 +235,7 @@ class ChannelProblem:
     accel_time: np.ndarray | None = None  # (n_accel,) the knot each acceleration row bounds S″ at
     mu: float = 0.0  # the tie-breaker's weight
     epsilon: float = 0.0  # the energy term's weight
+    target_basis: tuple[np.ndarray, np.ndarray] | None = None  # ``basis_rows`` at the targets' times, for the reports
 
     @classmethod
     def build(cls, targets: ChannelTargets, per_gap: int = 1, slots: int = SLOTS,
@@ -315,7 +316,7 @@ class ChannelProblem:
         half = np.maximum(0.5 * (targets.hi - targets.lo), 1e-3).ravel()
         return cls(targets, knots, slot, free, h_band, f, rows, lower, upper, box_lo, box_hi, n_range, accel_gamma,
                    np.repeat(np.arange(pcs), len(kept)), half, 0 if extra is None else len(extra),
-                   np.tile(knots[np.minimum(kept + 3, len(knots) - 1)], pcs), mu, epsilon)
+                   np.tile(knots[np.minimum(kept + 3, len(knots) - 1)], pcs), mu, epsilon, (first, basis))
 
     @property
     def n_free(self) -> int:

@@ -27,8 +27,9 @@ from ..errors import InfeasibleTrajectoryError
 from .channels import ChannelProblem, ChannelTargets
 from .ipm import Answer, LineBatch
 from .policies import elastic_slacks, highs_lp
+from .qp.result import Status
 from .solve import SolveOptions, SolveReport, Trajectory, final_qps, inside
-from .spline import evaluate, second_derivative_diagonals
+from .spline import basis_rows, evaluate, evaluate_rows, second_derivative_diagonals
 
 ACCEL_MARGIN = 1e-4  # relative: how far inside γ_used the acceleration rows are solved
 AS_SOLVED = 1 - ACCEL_MARGIN  # the scale of γ every QP and LP of a plan is posed at, so a plan fits the final QP
@@ -293,20 +294,28 @@ def _reports(problem: ChannelProblem, control: np.ndarray, answer: Answer, chose
     """Each PC's projection u_j = D_j c and its report (the joint KKT residuals on every PC)."""
     t = problem.targets
     u = control @ t.directions.T  # (n, K) control points of each PC's curve
-    values = evaluate(problem.knots, u, t.times).T  # (K, m)
+    at_targets = problem.target_basis or basis_rows(t.times, problem.knots)
+    values = evaluate_rows(*at_targets, u).T  # (K, m)
     d0, d1, d2 = second_derivative_diagonals(problem.knots)
     accel = d0[:, None] * u[:-2] + d1[:, None] * u[1:-1] + d2[:, None] * u[2:]
     widening = chosen.widening.reshape(t.values.shape)
+    largest_accel = np.abs(accel).max(axis=0)
+    errors = values - t.values
+    violations = np.maximum(t.lo - values, values - t.hi).max(axis=1, initial=0.0)
+    envelopes = zip(t.directions.min(axis=1, initial=0.0).tolist(), t.directions.max(axis=1, initial=0.0).tolist())
+    kkt = tuple(answer.kkt.to_json().items())
     out = []
-    for j in range(len(t.gamma)):
+    for j, envelope in enumerate(envelopes):
         notes = chosen.notes
         if widening[j].any():
             notes += (f"ranges widened by up to {float(widening[j].max()):.4g}",)
         scale = chosen.scale if chosen.accel_scale is None else float(chosen.accel_scale[problem.accel_pc == j].max(initial=1.0))
-        report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, t.gamma[j], t.gamma[j] * scale,
-                                       accel[:, j], values[j], t.values[j], t.weights, t.lo[j], t.hi[j],
-                                       elapsed_ms / len(t.gamma),
-                                       (float(t.directions[j].min(initial=0.0)), float(t.directions[j].max(initial=0.0))), notes)
+        report = SolveReport(status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=chosen.policy,
+                             relaxation=float(chosen.relaxation), gamma_requested=float(t.gamma[j]),
+                             gamma_used=float(t.gamma[j] * scale), max_abs_accel=float(largest_accel[j]),
+                             max_range_violation=max(float(violations[j]), 0.0), target_errors=tuple(errors[j].tolist()),
+                             objective=float(np.sum(t.weights * errors[j] ** 2)), solve_ms=elapsed_ms / len(t.gamma),
+                             envelope=envelope, kkt=kkt, notes=notes)
         out.append(Trajectory(problem.knots, u[:, j].copy(), report))
     return out
 

@@ -68,9 +68,13 @@ def design_matrix(t: np.ndarray, knots: np.ndarray) -> np.ndarray:
 
 def evaluate(knots: np.ndarray, coefficients: np.ndarray, t: np.ndarray, degree: int = DEGREE) -> np.ndarray:
     """S(t) of the B-spline (``coefficients`` (n,) or (n, k) for k splines on one knot vector)."""
-    first, values = basis_rows(t, knots, degree)
+    return evaluate_rows(*basis_rows(t, knots, degree), coefficients)
+
+
+def evaluate_rows(first: np.ndarray, values: np.ndarray, coefficients: np.ndarray) -> np.ndarray:
+    """``evaluate`` at times whose ``basis_rows`` are known already."""
     coefficients = np.asarray(coefficients)
-    picked = coefficients[first[:, None] + np.arange(degree + 1)]  # (len(t), 4) or (len(t), 4, k)
+    picked = coefficients[first[:, None] + np.arange(values.shape[1])]  # (len(t), 4) or (len(t), 4, k)
     return np.einsum("ta,ta...->t...", values, picked)
 
 
