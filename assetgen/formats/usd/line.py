@@ -156,16 +156,34 @@ def _joint_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, turn, times: np.ndarray) -
 def head_joint(avatar: AvatarRig, turn) -> tuple[str, str] | None:
     """(skeleton path in the asset, joint token) of the avatar's joint that turns its head: the first skeleton's
     joint whose last path element the expression bindings name (``turn.joint``); None without one."""
+    for path, (joints, _) in _skeletons(avatar, _stamp(avatar.asset))[0]:
+        found = turn.joint([j.rsplit("/", 1)[-1] for j in joints])
+        if found:
+            return path, joints[found[1]]
+    return None
+
+
+def _stamp(path: Path) -> tuple[int, int, int]:
+    """What tells another version of a file: its size, mtime and inode."""
+    stat = os.stat(path)
+    return stat.st_size, stat.st_mtime_ns, stat.st_ino
+
+
+@lru_cache(maxsize=8)
+def _skeletons(avatar: AvatarRig, stamp: tuple[int, int, int]) -> tuple[tuple, float]:
+    """((skeleton path in the asset, (joint tokens, rest transforms)) for each of the avatar's skeletons, the
+    asset's timeCodesPerSecond): read once per version of the asset (``stamp``), where each line with a head turn
+    opened and composed it three times. Shared: never changed."""
     from pxr import Usd, UsdSkel
 
     stage = Usd.Stage.Open(str(avatar.asset))
+    found = []
     for relative_path in avatar.skeletons:
         path = f"{avatar.prim}/{relative_path}"
-        joints = list(UsdSkel.Skeleton(stage.GetPrimAtPath(path)).GetJointsAttr().Get() or [])
-        found = turn.joint([str(j).rsplit("/", 1)[-1] for j in joints])
-        if found:
-            return path, str(joints[found[1]])
-    return None
+        skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(path))
+        joints = tuple(str(j) for j in skeleton.GetJointsAttr().Get() or ())
+        found.append((path, (joints, tuple(skeleton.GetRestTransformsAttr().Get() or ()))))
+    return tuple(found), stage.GetTimeCodesPerSecond()
 
 
 def _avatar_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, avatar: AvatarRig, turn, times: np.ndarray, fps: float) -> None:
@@ -182,11 +200,9 @@ def _avatar_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, avatar: AvatarRig, turn, 
     if found is None:
         return
     skeleton_path, head = found
-    stage = Usd.Stage.Open(str(avatar.asset))
-    skeleton = UsdSkel.Skeleton(stage.GetPrimAtPath(skeleton_path))
-    joints = [str(j) for j in skeleton.GetJointsAttr().Get()]
-    rest = list(skeleton.GetRestTransformsAttr().Get())
-    topology = UsdSkel.Topology(joints)
+    skeletons, codes_per_second = _skeletons(avatar, _stamp(avatar.asset))
+    joints, rest = dict(skeletons)[skeleton_path]
+    topology = UsdSkel.Topology(list(joints))
     world = [None] * len(joints)  # each joint's rest transform in skeleton space (row vectors: p · local · parent)
     for i in range(len(joints)):
         parent = topology.GetParent(i)
@@ -195,21 +211,22 @@ def _avatar_turn(layer: Sdf.Layer, anim: Sdf.PrimSpec, avatar: AvatarRig, turn, 
     parent = topology.GetParent(index)
     frame = np.array(world[parent].ExtractRotationMatrix()).T if parent >= 0 else np.eye(3)  # column vectors
     frame = frame / np.cbrt(abs(np.linalg.det(frame)))
+    stage = Usd.Stage.Open(str(avatar.asset)) if avatar.joints else None  # the body's own animation, at every frame
     body = UsdSkel.Animation(stage.GetPrimAtPath(avatar.joints)) if avatar.joints else None
     order = [str(j) for j in body.GetJointsAttr().Get()] if body else []
     names = order + ([head] if head not in order else [])
     still = Gf.Transform(rest[index])
-    seconds_per_code = 1.0 / stage.GetTimeCodesPerSecond()
+    seconds_per_code = 1.0 / codes_per_second
     uniform(anim, "joints", Sdf.ValueTypeNames.TokenArray, names)
     attrs = {name: Sdf.AttributeSpec(anim, name, kind) for name, kind in (
         ("translations", Sdf.ValueTypeNames.Float3Array), ("rotations", Sdf.ValueTypeNames.QuatfArray),
         ("scales", Sdf.ValueTypeNames.Half3Array))}
     turns = np.einsum("ji,tjk,kl->til", frame, turn.matrices(times), frame)  # the turn in the parent's axes
+    # each attribute's value source resolved once, not again at every frame
+    queries = [Usd.AttributeQuery(a) for a in (body.GetTranslationsAttr(), body.GetRotationsAttr(), body.GetScalesAttr())] if body else []
     for k, t in enumerate(times):
         code = Usd.TimeCode(float(t - times[0]) / seconds_per_code)
-        translations = list(body.GetTranslationsAttr().Get(code) or []) if body else []
-        rotations = list(body.GetRotationsAttr().Get(code) or []) if body else []
-        scales = list(body.GetScalesAttr().Get(code) or []) if body else []
+        translations, rotations, scales = ([list(q.Get(code) or []) for q in queries] if body else ([], [], []))
         if head not in order:
             translations.append(Gf.Vec3f(still.GetTranslation()))
             rotations.append(Gf.Quatf(still.GetRotation().GetQuat()))
