@@ -325,6 +325,16 @@ def _consumer_flags(p: argparse.ArgumentParser, whose: str) -> None:
     p.add_argument("--textures", choices=TEXTURES, help=f"{whose}avatar's WebP textures: keep (default) or png")
 
 
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"'{text}' is not a whole number of 1 or more")
+    return value
+
+
 def cmd_bake(args: argparse.Namespace) -> int:
     from .batch import BakeOptions, bake
     from .errors import SchemaError
@@ -339,7 +349,8 @@ def cmd_bake(args: argparse.Namespace) -> int:
                                                            heads=_pairs(args.head, "--head", "NAME=PATH"),
                                                            columns=_pairs(args.column, "--column", "FIELD=HEADER"),
                                                            captions=_captions(args.captions), target=args.target,
-                                                           gltf_compression=args.gltf_compression, textures=args.textures),
+                                                           gltf_compression=args.gltf_compression, textures=args.textures,
+                                                           standalone=args.standalone, clips_per_file=args.clips_per_file),
                         for_terminal(args.quiet or args.json))
     except SchemaError as error:
         print(f"assetgen: error: {error}", file=sys.stderr)
@@ -479,6 +490,10 @@ def build_parser() -> argparse.ArgumentParser:
     _consumer_flags(p, "every line's ")
     p.add_argument("--flat-timeline", action="store_true",
                    help="also write dialogue.flat.usdc: the timeline with its value clips baked, for viewers without clips (Blender)")
+    p.add_argument("--standalone", action="store_true",
+                   help="line glTF files that carry the whole head (default: they share heads/NAME.bin; the clip files always carry it)")
+    p.add_argument("--clips-per-file", type=_positive_int, default=500, metavar="N",
+                   help="at most N lines a clip file (heads/NAME.glb, NAME.2.glb, ...; default 500)")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(run=cmd_bake)

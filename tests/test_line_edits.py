@@ -282,8 +282,8 @@ def test_offset_rows_ride_on_the_solve(baked, edited, fit, phones):
 def test_an_edit_in_usd_is_captured_too(baked, phones, tmp_path):
     i = vowel_after_m(phones)
     shutil.copy(baked / "line.usda", tmp_path / "line.usda")
-    shutil.copy(baked / "line.report.json", tmp_path / "line.report.json")
-    shutil.copy(baked / "line.head.usdc", tmp_path / "line.head.usdc")
+    for name in ("line.report.json", "line.curves.npz", "line.head.usdc"):
+        shutil.copy(baked / name, tmp_path / name)
     frames = edit_usd(tmp_path / "line.usda", tmp_path / "edited.usda", "mouth_O", phones[i]["start"], phones[i]["end"], 0.4)
     assert frames >= 2
     for baseline in (tmp_path / "line.usda", baked / "line.glb"):  # against the USD, or the GLB of the same bake

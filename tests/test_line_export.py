@@ -48,7 +48,7 @@ def pcs_line(tmp_path_factory):
 
 def test_every_output_passes_the_validators(pcs_line):
     out, report = pcs_line
-    assert set(report["outputs"]) == {"glb", "gltf", "head", "usda", "usdc", "usdz", "wav", "mp3"}
+    assert set(report["outputs"]) == {"glb", "gltf", "head", "usda", "usdc", "usdz", "wav", "mp3", "curves"}
     for name in ("hola.glb", "hola.gltf"):
         gltf_report = assert_valid_gltf(out / name)
         assert gltf_report["info"]["animationCount"] == 1

@@ -33,7 +33,10 @@ def exported(request, tmp_path_factory):
 
 
 def edited(tmp_path, exported, edit):
-    document = json.loads(exported[0].read_text(encoding="utf-8"))
+    """The report with ``edit`` applied, written as x.report.json; its arrays inline (as the file held them before
+    ID.curves.npz, a form it still reads) so that the edits reach them."""
+    document = LineReport.read(exported[0]).to_dict()
+    del document["outputs"]["curves"]
     edit(document)
     path = tmp_path / "x.report.json"
     path.write_text(json.dumps(document), encoding="utf-8")  # json writes NaN where orjson would not
@@ -44,9 +47,33 @@ def test_a_report_reads_back_to_the_same_bytes(exported):
     path, returned = exported
     report = LineReport.read(path)
     assert report.to_json() == path.read_bytes()
-    assert LineReport.from_json(report.to_json()).to_json() == path.read_bytes()
-    assert returned == json.loads(path.read_bytes())  # export_line returns the document it wrote
+    assert LineReport.from_json(report.to_json(), path).to_json() == path.read_bytes()
+    assert returned == report.to_dict()  # export_line returns the document, its arrays inline
+    written = json.loads(path.read_bytes())
+    assert "components" not in written and written == {k: v for k, v in returned.items() if k not in ("components", "viseme_channels")}
     assert report.components[0].targets.shape[1] == 5 and len(report.solve) == len(report.components)
+    assert len(path.read_bytes()) < 20_000  # what a reader looks at; the arrays are in hola.curves.npz
+
+
+def test_the_arrays_file_is_the_same_bytes_for_the_same_line(exported, tmp_path):
+    path, returned = exported
+    again = export_line("Hola, mamá.", HEAD, tmp_path, "hola", ExportOptions(**(VISEMES_LINE if returned["basis"] == "visemes" else PCS_LINE)))
+    assert (tmp_path / "hola.curves.npz").read_bytes() == path.with_name("hola.curves.npz").read_bytes()
+    assert again["outputs"]["curves"] == returned["outputs"]["curves"]
+    with np.load(path.with_name("hola.curves.npz")) as arrays:  # numpy reads it as it is
+        assert arrays["coefficients"].shape[0] == len(returned["components"])
+        assert np.array_equal(arrays["knots"], returned["components"][0]["knots"])
+
+
+def test_a_report_without_its_arrays_file_names_it(exported, tmp_path):
+    path, _ = exported
+    alone = tmp_path / "hola.report.json"
+    alone.write_bytes(path.read_bytes())
+    with pytest.raises(SchemaError, match=r"hola\.report\.json: /outputs/curves: hola\.curves\.npz is not beside it; copy it"):
+        LineReport.read(alone)
+    (tmp_path / "hola.curves.npz").write_bytes(b"PK\x03\x04 damaged")
+    with pytest.raises(SchemaError, match=r"/outputs/curves: .*hola\.curves\.npz cannot be read"):
+        LineReport.read(alone)
 
 
 def test_every_field_round_trips_avatars_alignments_and_warnings_included(exported):
@@ -54,7 +81,7 @@ def test_every_field_round_trips_avatars_alignments_and_warnings_included(export
     document |= {"audio_source": "take.flac (FLAC PCM_24, 48000 Hz, 1 channel)", "warnings": ["the take clips at 1.2 s"],
                  "alignment": {"confidence": 0.97, "cost": 1.9108, "low_confidence": False},
                  "usd_avatar": {"asset": "avatar.usda", "prim": "/Avatar", "meshes": ["Geo/Head"], "skeletons": ["Rig"]}}
-    assert LineReport.from_dict(document).to_json() == orjson.dumps(document) + b"\n"
+    assert LineReport.from_dict(document, exported[0]).to_json() == orjson.dumps(document) + b"\n"
 
 
 def test_the_schema_and_the_model_name_the_same_fields():
@@ -63,7 +90,7 @@ def test_the_schema_and_the_model_name_the_same_fields():
     fields = [f.name for f in dataclasses.fields(LineReport)]
     assert fields[-2:] == ["gestures", "emotion"]  # written only for a line with gestures, or an emotion
     assert {"gestures", "emotion"} <= set(document["properties"]) and not {"gestures", "emotion"} & set(document["required"])
-    fields = fields[:-2]
+    fields = [f for f in fields[:-2] if f not in ("components", "viseme_channels")]  # or in outputs.curves
     assert document["required"] == fields[:4] + ["phones_clock"] + fields[4:]  # the file's order
     assert tuple(document["$defs"]["viseme"]["enum"]) == VISEMES
     assert document["$defs"]["component"]["properties"]["targets"]["items"]["required"] == ["time", "value", "weight", "lo", "hi"]

@@ -12,6 +12,7 @@ from PIL import Image
 from assetgen.cli import main
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
+from assetgen.line.report import LineReport
 from assetgen.preview import PreviewError, PreviewOptions, Setting, preview
 from assetgen.preview.line import animate, head_path, load_head, read_report
 from assetgen.preview.render import (
@@ -127,7 +128,8 @@ def test_a_line_without_audio_gives_a_silent_mp4_and_a_warning(silent_line, tmp_
 
 
 def broken_report(tmp_path, silent_line, edit):
-    document = json.loads(silent_line.read_text(encoding="utf-8"))
+    document = LineReport.read(silent_line).to_dict()  # its arrays inline, where the edits reach them
+    del document["outputs"]["curves"]
     edit(document)
     path = tmp_path / "line" / "x.report.json"
     path.parent.mkdir()

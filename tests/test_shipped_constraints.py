@@ -14,6 +14,7 @@ from assetgen.head.context import prepare_head
 from assetgen.head.visemes import NEUTRAL, VISEMES
 from assetgen.line.export import export_line
 from assetgen.line.options import ExportOptions
+from assetgen.line.report import LineReport
 from assetgen.sample.text import dialogue
 from assetgen.trajectory.policies import half_widths
 
@@ -79,7 +80,7 @@ def directions_widening(report: dict, times: np.ndarray) -> np.ndarray:
 
 def check_shipped(context, out, line_id="line"):
     """Every acceptance bound of the shipped face, from the files alone (and the head the line was made for)."""
-    report = json.loads((out / f"{line_id}.report.json").read_text())
+    report = LineReport.read(out / f"{line_id}.report.json").to_dict()  # with the arrays of its curves file
     head, basis, bound = context.head, context.basis, context.bound
     t, a, v, b, interpolation = read_weights(out / f"{line_id}.glb")
     assert interpolation == "CUBICSPLINE"

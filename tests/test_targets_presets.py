@@ -18,11 +18,11 @@ BASE = {"formats": ["glb", "usdc"], "interpolation": "cubic", "fps": 60.0, "gltf
 
 def test_each_preset_sets_what_its_consumer_needs():
     assert set(TARGETS) == {"web", "blender", "godot3", "unreal", "usdview"}
-    assert target("web").settings() == {"formats": ["glb"], "interpolation": "cubic", "fps": 60.0, "gltf_compression": "keep", "textures": "keep"}
-    assert target("blender").settings() == {"formats": ["glb"], "interpolation": "cubic", "fps": 60.0, "gltf_compression": "none", "textures": "png"}
-    assert target("godot3").settings() == {"formats": ["glb"], "interpolation": "linear", "fps": 60.0, "gltf_compression": "none", "textures": "png"}
+    assert target("web").settings() == {"formats": ["glb"], "interpolation": "cubic", "fps": 60.0, "gltf_compression": "keep", "textures": "keep", "standalone": True}
+    assert target("blender").settings() == {"formats": ["glb"], "interpolation": "cubic", "fps": 60.0, "gltf_compression": "none", "textures": "png", "standalone": True}
+    assert target("godot3").settings() == {"formats": ["glb"], "interpolation": "linear", "fps": 60.0, "gltf_compression": "none", "textures": "png", "standalone": True}
     assert target("unreal").settings()["gltf_compression"] == "none" and target("unreal").settings()["interpolation"] == "linear"
-    assert target("usdview").settings()["formats"] == ["usdc"]
+    assert target("usdview").settings()["formats"] == ["usdc"] and not target("usdview").standalone
     for preset in TARGETS.values():  # every preset is a line's settings
         ExportOptions(formats=preset.formats, interpolation=preset.interpolation, fps=preset.fps,
                       gltf_compression=preset.gltf_compression, textures=preset.textures)
@@ -44,7 +44,7 @@ def _cli(*args):
 def test_export_target_and_flags(tmp_path):
     run = _cli("--out", str(tmp_path / "g"), "--target", "godot3")
     assert run.returncode == 0, run.stderr
-    assert sorted(p.name for p in (tmp_path / "g").iterdir()) == ["line.glb", "line.report.json"]  # GLB only
+    assert sorted(p.name for p in (tmp_path / "g").iterdir()) == ["line.curves.npz", "line.glb", "line.report.json"]  # GLB only
     assert pygltflib.GLTF2().load(str(tmp_path / "g" / "line.glb")).animations[0].samplers[0].interpolation == "LINEAR"
     run = _cli("--out", str(tmp_path / "c"), "--target", "godot3", "--interpolation", "cubic", "--formats", "glb,usda")
     assert run.returncode == 0, run.stderr
@@ -105,7 +105,7 @@ def test_decoded_and_kept_gltf_lines_of_one_head_share_no_bytes(tmp_path):
     folder.mkdir()
     compressed_avatar(folder / "rb.glb")
     (folder / "scene.yaml").write_text("schema_version: 1\nheads: {rb: rb.glb}\ndefaults: {head: rb, formats: [gltf]}\nlines:\n"
-                                       "  - {id: a, text: 'Hola.'}\n  - {id: b, text: 'Hola, mamá.', target: blender, formats: [gltf]}\n")
+                                       "  - {id: a, text: 'Hola.'}\n  - {id: b, text: 'Hola, mamá.', target: blender, formats: [gltf], standalone: false}\n")
     out = tmp_path / "out"
     bake(folder / "scene.yaml", out)
     assert sorted(p.name for p in (out / "heads").glob("*.bin")) == ["rb.bin", "rb.none-png.bin"]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections import Counter
 from pathlib import Path
 
 from ..atomic import write_text
@@ -17,20 +18,46 @@ def outputs_intact(entry: dict, out: Path, digests: Digests) -> bool:
 
 
 
-def write_head_clips(out: Path, manifest: dict, by_id: dict, digests) -> None:
-    """``heads/NAME.glb``: each head (per basis and levels) with every baked line as a named clip, rewritten only
-    when one of its lines changed."""
-    groups: dict[Path, list[tuple[str, Path, str]]] = {}
+def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, per_file: int = 500) -> list[Path]:
+    """Each head's clip files, every baked line a named clip: ``heads/NAME.glb`` (per basis and levels), a scene's
+    lines in ``heads/SCENE/NAME.glb``, and past ``per_file`` lines ``NAME.2.glb``, ``NAME.3.glb``... in script
+    order, so no file grows with the whole script. A file is rewritten only when one of its lines changed; clip
+    files an earlier bake made that no line now fills are removed. Returns the clip files."""
+    groups: dict[tuple[Path, str | None, Path], list[tuple[str, Path, str]]] = {}
     for entry in manifest["lines"]:
         if entry["status"] == "baked" and "glb" in entry["outputs"]:
             job = by_id[entry["id"]]
             glb = entry["outputs"]["glb"]
-            groups.setdefault(head_layer_path(out, job).with_suffix(".glb"), []).append((job.id, out / glb["path"], glb["sha256"]))
-    for path, lines in sorted(groups.items()):
+            key = (head_layer_path(out, job).with_suffix(""), job.scene, head_stem(out, job))
+            groups.setdefault(key, []).append((job.id, out / glb["path"], glb["sha256"]))
+    kinds = Counter((layer, scene) for layer, scene, _ in groups)
+    files: dict[Path, list[tuple[str, Path, str]]] = {}
+    for (layer, scene, stem), lines in groups.items():
+        # NAME.glb whether its avatar came decoded or not; NAME.none-png.glb only beside lines that kept theirs
+        name = stem.name if kinds[layer, scene] > 1 else layer.name
+        folder = layer.parent / scene if scene else layer.parent
+        for k in range(0, len(lines), per_file):
+            files[folder / f"{name}{f'.{k // per_file + 1}' if k else ''}.glb"] = lines[k : k + per_file]
+    for path, lines in sorted(files.items()):
         key = hashlib.sha256(repr([(i, h) for i, _, h in lines]).encode()).hexdigest()
         if not digests.current(path, key):
             gltf_line.write_clips(path, [(i, p) for i, p, _ in lines])
             digests.made(path, key)
+    names = sorted(str(p.relative_to(out)) for p in files)
+    for stale in set(digests.known.get("clip-files", ())) - set(names):  # the script lost lines, scenes or a head
+        (out / stale).unlink(missing_ok=True)
+        digests.known.pop(f"made:{stale}", None)
+    digests.known["clip-files"] = names
+    return sorted(files)
+
+
+def head_stem(out: Path, job: LineJob) -> Path:
+    """``heads/NAME[.pcs][.lod…][.none-png]``: where a head's shared glTF buffer (``.bin``) and clip files (``.glb``)
+    lie; lines whose avatar is decoded or its textures converted (``--gltf-compression``, ``--textures``) hold other
+    bytes, so they have their own."""
+    path = head_layer_path(out, job)
+    kinds = (job.settings.get("gltf_compression", "keep"), job.settings.get("textures", "keep"))
+    return path.with_suffix("") if kinds == ("keep", "keep") else path.with_name(f"{path.stem}.{'-'.join(kinds)}")
 
 
 

@@ -175,7 +175,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             usd_dialogue.write_flat_dialogue(dialogue, flat)
             digests.made(flat, key)
     write_dialogue_captions(out, manifest, by_id, digests)
-    write_head_clips(out, manifest, by_id, digests)
+    write_head_clips(out, manifest, by_id, digests, options.clips_per_file)
     digests.save()
     failed = manifest["summary"]["failed"]
     failed_now = sum(e["status"] == "failed" for e in results.values())  # every failed line was tried this run

@@ -18,7 +18,7 @@ from ..head.context import HeadContext
 from ..line.export import export_line
 from ..line.options import ExportOptions
 from .job import LineJob, lod_ratios
-from .outputs import head_layer_path, rig_key
+from .outputs import head_stem, rig_key
 
 CHUNK_LINES = 8  # lines per pool task, at most
 
@@ -32,12 +32,13 @@ def _init_pool_worker(heads: dict[str, HeadContext]) -> None:
     _POOL_HEADS.update(heads)
 
 
-def _head_buffer(out: Path, job: LineJob) -> Path:
-    """``heads/NAME.bin``, the head's binary part its ``.gltf`` lines share; ``NAME.none-png.bin`` for lines whose
-    avatar is decoded or its textures converted (``--gltf-compression``, ``--textures``), which hold other bytes."""
-    path = head_layer_path(out, job).with_suffix(".bin")
-    kinds = (job.settings.get("gltf_compression", "keep"), job.settings.get("textures", "keep"))
-    return path if kinds == ("keep", "keep") else path.with_name(f"{path.stem}.{'-'.join(kinds)}.bin")
+def _head_buffer(out: Path, job: LineJob) -> Path | None:
+    """``heads/NAME.bin`` (``outputs.head_stem``), the head's binary part its glTF lines share; None for a line baked
+    ``standalone``."""
+    if job.settings.get("standalone"):
+        return None
+    stem = head_stem(out, job)
+    return stem.with_name(stem.name + ".bin")
 
 
 def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict[str, HeadContext]) -> dict:
@@ -64,7 +65,8 @@ def bake_line(job: LineJob, out: Path, head_layers: dict[str, Path], heads: dict
         report = export_line(job.text, heads[job.head], out / "lines" / job.id, job.id, options,
                              head_layer=head_layers.get(rig_key(job)), utterance=utterance, gamma=s["gamma"],
                              head_buffer=_head_buffer(out, job))
-        relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()}
+        relative = {fmt: {"path": f"lines/{job.id}/{o['path']}", "sha256": o["sha256"]} for fmt, o in report["outputs"].items()
+                    if fmt != "curves"}  # the report's own arrays: beside it, like the report
         solve = {"max_abs_accel": max(r["max_abs_accel"] for r in report["solve"]),
                  "policies": sorted({r["policy_applied"] for r in report["solve"]})}
         entry = {"id": job.id, "status": "baked", "hash": job.hash, "outputs": relative, "duration": report["duration"],

@@ -58,6 +58,8 @@ class BakeOptions:
     target: str | None = None  # --target: every line's consumer preset (line.targets), under the flags beside it
     gltf_compression: str | None = None  # overrides every line's (keep, none)
     textures: str | None = None  # overrides every line's (keep, png)
+    standalone: bool = False  # --standalone: line glTF files that carry the whole head, not heads/NAME.bin
+    clips_per_file: int = 500  # --clips-per-file: a clip file's most lines (heads/NAME.glb, NAME.2.glb, ...)
 
 
 # What a script may hold: far beyond any studio's (a 10-minute monologue line is about 10,000 characters), and
@@ -312,6 +314,16 @@ def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: d
     if isinstance(pins, str):
         pins = _inside(Path(pins), root, "pins", at("pins"), script, allow)
     edits = _inside(Path(line["edits"]), root, "edits", at("edits"), script, allow) if "edits" in line else None
+    # the flag, else --target's preset, the line's own setting, its target's, the defaults'; kept only where true,
+    # so a line that shares the head keeps its hash
+    if options.standalone:
+        settings["standalone"] = True
+    elif not options.target and "standalone" in line:
+        settings["standalone"] = line["standalone"]
+    elif "standalone" not in settings:
+        settings["standalone"] = bool(defaults.get("standalone"))
+    if not settings["standalone"]:
+        del settings["standalone"]
     captions = list(options.captions) if options.captions else line.get("captions", defaults.get("captions"))
     if captions:  # only where asked: a line without captions keeps its settings and hash
         settings["captions"] = list(captions)
@@ -328,4 +340,4 @@ def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: d
         except ExportError as error:
             raise SchemaError(f"{script}: {error}") from None
     return LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,
-                   pins_where=f"{script}: {at('pins')}")
+                   pins_where=f"{script}: {at('pins')}", scene=line.get("scene"))

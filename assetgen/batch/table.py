@@ -38,6 +38,7 @@ COLUMNS = {
     "emotion": ("emotion", "mood"),
     "pins": ("pins", "pinsfile"),
     "edits": ("edits", "editsfile"),
+    "scene": ("scene", "chapter", "level", "mission", "quest"),
 }
 NUMBERS = {"rate": "a speaking rate such as 1.2 (1 = as written)", "intensity": "a number from 0 to 2 (1 = as solved)",
            "lag_ms": "milliseconds such as 40 (the animation leads the audio by that)"}

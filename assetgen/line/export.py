@@ -28,6 +28,8 @@ from ..targets.keys import PhonemeMap, animation_time, utterance_json, viseme_ke
 from ..targets.presets import ConstraintPreset
 from ..trajectory.joint import solve_channels
 from ..trajectory.solve import SolveOptions, solve_line
+from .arrays import SUFFIX as CURVES_SUFFIX
+from .arrays import arrays_of, write_arrays
 from .curves import CurveOptions, line_curves, resampled
 from .directions import LineDirections, direction_report
 from .options import ExportOptions, check_options
@@ -129,7 +131,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     ``head_layer``: an existing USD head layer to reference (a batch writes one per head); else the line
     writes ``OUT/ID.head.usdc``. ``utterance``: phones (and audio) from elsewhere, e.g. a recording's
     timing file; else the text is synthesized. ``gamma`` overrides the style's acceleration bound.
-    ``head_buffer``: the ``.gltf`` keeps the head's binary part in that shared file (a batch: one per head).
+    ``head_buffer``: the glTF lines keep the head's binary part in that shared file (a batch: one per head).
     """
     check_options(options)
     out_dir = Path(out_dir)
@@ -200,7 +202,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
     for fmt in GLTF_LINE_FORMATS:
         if fmt in options.formats:
             outputs[fmt] = gltf_line.write_line(levels[0], written, line_id, out_dir / f"{line_id}.{fmt}", options.interpolation,
-                                                  audio_ref, lods=levels[1:], head_buffer=head_buffer if fmt == "gltf" else None,
+                                                  audio_ref, lods=levels[1:], head_buffer=head_buffer,
                                                   head_turn=turn, compression=options.gltf_compression, textures=options.textures)
     usd_formats = [f for f in USD_LINE_FORMATS if f in options.formats]
     avatar = None
@@ -237,12 +239,14 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
         from .captions import cues, timed_words, write_captions
 
         outputs.update(write_captions(cues(timed_words(text, phones)), out_dir, line_id, options.captions))
+    components = tuple(ReportComponent.of(t, c) for t, c in zip(trajectories, targets.components))
+    joint = VisemeChannels.of(channels)
+    outputs["curves"] = write_arrays(out_dir / f"{line_id}{CURVES_SUFFIX}", arrays_of(components, joint))  # the bulk, not the JSON
     report = LineReport(
         id=line_id, text=text, duration=targets.end - targets.start,
         phones=phones,
         solve=tuple(t.report for t in trajectories),
-        components=tuple(ReportComponent.of(t, c) for t, c in zip(trajectories, targets.components)),
-        viseme_channels=VisemeChannels.of(channels), normalisation=Normalisation(targets.rest, targets.scale),
+        components=components, viseme_channels=joint, normalisation=Normalisation(targets.rest, targets.scale),
         audio_source=utterance.audio_source, alignment=utterance.alignment, warnings=tuple(warnings),
         usd_avatar=ReportAvatar.of(avatar), mesh=head.mesh_name, basis=options.basis, style=options.style, rate=rate,
         fps=options.fps, channels=tuple(curves.channels), lods=tuple(level.report.to_dict() for level in lods),

@@ -3,6 +3,8 @@
 The report holds everything needed to re-evaluate the line's curves with scipy (per PC the B-spline's knots
 and coefficients and the targets it was solved for, the normalisation back to PC coordinates, the joint
 solve's viseme channels), with the phones, the solve reports, the levels of detail and the files written.
+An export writes the arrays to ``ID.curves.npz`` beside it (``line.arrays``, named by ``outputs.curves``);
+the model reads them back, and ``to_dict`` holds them inline.
 ``LineReport.to_json`` writes it; ``LineReport.read`` checks a file against
 ``schemas/line_report.schema.json`` before building the model, so a bad field is named by its JSON pointer.
 The JSON is a file format users read: its keys, in their order, are the dataclasses' fields.
@@ -404,9 +406,12 @@ class LineReport:
         }
 
     def to_json(self) -> bytes:
-        """The bytes of ``ID.report.json``: compact JSON and a newline."""
-        # orjson: a report's 3,000 floats took json 2 ms, a tenth of the line
-        return orjson.dumps(self.to_dict()) + b"\n"
+        """The bytes of ``ID.report.json``: compact JSON and a newline; without ``components`` and
+        ``viseme_channels`` when ``outputs`` has their ``curves`` file (``line.arrays``)."""
+        document = self.to_dict()
+        if "curves" in self.outputs:
+            del document["components"], document["viseme_channels"]
+        return orjson.dumps(document) + b"\n"  # orjson: json took 2 ms for a report's 3,000 floats
 
     def write(self, path: Path | str) -> Path:
         """Write ``to_json`` to ``path`` atomically."""
@@ -434,13 +439,27 @@ class LineReport:
                 raise SchemaError(f"{source}: {where}{problem}") from None
 
         d = document
-        joint, avatar = d["viseme_channels"], d["usd_avatar"]
+        if "components" in d:
+            components = tuple(part(f"/components/{j}", lambda c=c: ReportComponent.from_dict(c)) for j, c in enumerate(d["components"]))
+            joint = d.get("viseme_channels")
+            if "viseme_channels" not in d:
+                raise SchemaError(f"{source}: /viseme_channels: is missing")
+            channels = None if joint is None else part("/viseme_channels", lambda: VisemeChannels.from_dict(joint))
+        elif "curves" in d["outputs"]:  # the arrays beside the report
+            from .arrays import components_of, read_arrays
+
+            file = Path(source).parent / d["outputs"]["curves"]["path"]
+            parts, joint = components_of(read_arrays(file, source), source)
+            components = tuple(part(f"/outputs/curves: component {j}: ", lambda c=c: ReportComponent(**c)) for j, c in enumerate(parts))
+            channels = None if joint is None else part("/outputs/curves: viseme channels: ", lambda: VisemeChannels(**joint))
+        else:
+            raise SchemaError(f"{source}: /components: is missing (and no outputs.curves file holds them)")
+        avatar = d["usd_avatar"]
         return part("", lambda: cls(
             id=d["id"], text=d["text"], duration=d["duration"],
             phones=tuple(ReportPhone(**p) for p in d["phones"]),
             solve=tuple(_solve_report(s) for s in d["solve"]),
-            components=tuple(part(f"/components/{j}", lambda c=c: ReportComponent.from_dict(c)) for j, c in enumerate(d["components"])),
-            viseme_channels=None if joint is None else part("/viseme_channels", lambda: VisemeChannels.from_dict(joint)),
+            components=components, viseme_channels=channels,
             normalisation=part("/normalisation", lambda: Normalisation(**d["normalisation"])),
             audio_source=d["audio_source"], alignment=d["alignment"], warnings=d["warnings"],
             usd_avatar=None if avatar is None else ReportAvatar(**avatar),

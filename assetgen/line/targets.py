@@ -18,6 +18,8 @@ What each consumer needs, and where it was measured (``tests/test_targets_consum
   importer reproduces between frames).
 - ``usdview``: USD (usdc) only; time samples at 60 fps (USD interpolates them linearly). Checked with
   ``pxr.UsdValidation``.
+The glTF presets bake standalone line files (the head in each): Babylon.js refuses a buffer URI with ``..`` (a bake's
+shared ``../../heads/NAME.bin``), and an engine or a DCC imports a line by copying the one file into its project.
 """
 from __future__ import annotations
 
@@ -35,6 +37,7 @@ class Target:
     fps: float
     gltf_compression: str
     textures: str
+    standalone: bool  # a bake's line glTF files carry the head: the consumer opens a line alone
 
     def settings(self) -> dict:
         """As a script's settings (formats a list)."""
@@ -44,11 +47,11 @@ class Target:
 
 
 TARGETS: dict[str, Target] = {
-    "web": Target(("glb",), "cubic", 60.0, "keep", "keep"),
-    "blender": Target(("glb",), "cubic", 60.0, "none", "png"),
-    "godot3": Target(("glb",), "linear", 60.0, "none", "png"),
-    "unreal": Target(("glb",), "linear", 60.0, "none", "png"),
-    "usdview": Target(("usdc",), "cubic", 60.0, "keep", "keep"),
+    "web": Target(("glb",), "cubic", 60.0, "keep", "keep", True),
+    "blender": Target(("glb",), "cubic", 60.0, "none", "png", True),
+    "godot3": Target(("glb",), "linear", 60.0, "none", "png", True),
+    "unreal": Target(("glb",), "linear", 60.0, "none", "png", True),
+    "usdview": Target(("usdc",), "cubic", 60.0, "keep", "keep", False),
 }
 FIELDS = tuple(Target.__dataclass_fields__)  # what a preset sets
 
@@ -65,4 +68,5 @@ def resolved(name: str | None, given: dict, base: dict) -> dict:
     """The preset's settings (``FIELDS``) with ``given`` (explicit, not None) over them, over ``base`` (the defaults
     below the preset): {field: value}."""
     preset = target(name).settings() if name else {}
-    return {field: given[field] if given.get(field) is not None else preset.get(field, base.get(field)) for field in FIELDS}
+    return {field: given[field] if given.get(field) is not None else preset.get(field, base.get(field)) for field in FIELDS
+            if field in given or field in base or field in preset}

@@ -54,14 +54,15 @@ def glb_json(path: Path) -> dict:
 def clip_index(bake: Path) -> tuple[dict[str, Clip], list[str]]:
     """Every line id that a clip file of ``bake/heads/`` animates, with the notes on files that could not be read.
 
-    The speaker is the clip file's head name (``heads/mara.glb`` and ``heads/mara.pcs.glb`` are ``mara``). An
-    audio URI that leaves the bake folder, or is absolute, is not followed (the line plays silent).
+    The speaker is the clip file's head name (``heads/mara.glb``, ``heads/mara.pcs.glb``, ``heads/mara.2.glb`` and a
+    scene's ``heads/intro/mara.glb`` are ``mara``). An audio URI that leaves the bake folder, or is absolute, is not
+    followed (the line plays silent).
     """
     clips: dict[str, Clip] = {}
     notes: list[str] = []
     heads = bake / "heads"
-    for path in sorted(heads.glob("*.glb")) if heads.is_dir() else []:
-        relative = f"heads/{path.name}"
+    for path in sorted([*heads.glob("*.glb"), *heads.glob("*/*.glb")]) if heads.is_dir() else []:
+        relative = path.relative_to(bake).as_posix()
         try:
             animations = glb_json(path).get("animations") or []
         except (OSError, ValueError) as error:
@@ -74,7 +75,7 @@ def clip_index(bake: Path) -> tuple[dict[str, Clip], list[str]]:
             audio = (animation.get("extras") or {}).get("audio") if isinstance(animation.get("extras"), dict) else None
             uri, start = None, 0.0
             if isinstance(audio, dict) and isinstance(audio.get("uri"), str):
-                uri = _inside("heads", audio["uri"])
+                uri = _inside(posixpath.dirname(relative), audio["uri"])
                 start = float(audio.get("startTime") or 0.0) if isinstance(audio.get("startTime"), (int, float)) else 0.0
             clips[name] = Clip(relative, path.name.split(".")[0], uri, start)
     return clips, notes

@@ -26,6 +26,8 @@ if (!file) {
 }
 const here = path.dirname(fileURLToPath(import.meta.url));
 const ORIGIN = "http://assetgen.test";
+// the file where it lies, under /fs/: the buffers it references by URI (a bake's heads/NAME.bin) resolve beside it
+const FILE_URL = `/fs${path.resolve(file).split(path.sep).map(encodeURIComponent).join("/")}`;
 
 const PAGE = `<!doctype html><html><body><canvas id="c" width="256" height="256"></canvas>
 <script type="importmap">{"imports": {"@babylonjs/core/": "/node_modules/@babylonjs/core/",
@@ -42,7 +44,7 @@ MeshoptCompression.Configuration = { decoder: { url: "${ORIGIN}/meshopt_decoder.
 window.probe = async (times) => {
   const engine = new Engine(document.getElementById("c"), true, { preserveDrawingBuffer: true });
   const scene = new Scene(engine);
-  const result = await SceneLoader.ImportMeshAsync("", "${ORIGIN}/", "file.glb", scene);
+  const result = await SceneLoader.ImportMeshAsync("", "${ORIGIN}${FILE_URL.slice(0, FILE_URL.lastIndexOf("/") + 1)}", "${FILE_URL.slice(FILE_URL.lastIndexOf("/") + 1)}", scene);
   scene.createDefaultCameraOrLight(true, true, true);
   await scene.whenReadyAsync();
   const groups = scene.animationGroups;
@@ -91,7 +93,14 @@ try {
   await page.route(`${ORIGIN}/**`, async (route) => {
     const url = new URL(route.request().url());
     if (url.pathname === "/") return route.fulfill({ contentType: "text/html", body: PAGE });
-    if (url.pathname === "/file.glb") return route.fulfill({ contentType: "model/gltf-binary", body: bytes });
+    if (url.pathname === FILE_URL) return route.fulfill({ contentType: "model/gltf-binary", body: bytes });
+    if (url.pathname.startsWith("/fs/")) {
+      try {
+        return route.fulfill({ contentType: "application/octet-stream", body: await readFile(decodeURIComponent(url.pathname.slice(3))) });
+      } catch {
+        return route.fulfill({ status: 404, body: "" });
+      }
+    }
     if (url.pathname === "/meshopt_decoder.js") return route.fulfill({ contentType: "text/javascript", body: decoder });
     if (url.pathname.startsWith("/node_modules/")) {
       try {

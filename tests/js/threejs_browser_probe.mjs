@@ -24,6 +24,8 @@ if (!file) {
 }
 const here = path.dirname(fileURLToPath(import.meta.url));
 const ORIGIN = "http://assetgen.test";
+// the file where it lies, under /fs/: the buffers it references by URI (a bake's heads/NAME.bin) resolve beside it
+const FILE_URL = `/fs${path.resolve(file).split(path.sep).map(encodeURIComponent).join("/")}`;
 
 const PAGE = `<!doctype html><html><body>
 <script type="importmap">{"imports": {"three": "/node_modules/three/build/three.module.js",
@@ -34,7 +36,7 @@ import { GLTFLoader } from "three/addons/loaders/GLTFLoader.js";
 import { MeshoptDecoder } from "three/addons/libs/meshopt_decoder.module.js";
 window.probe = async (times) => {
   const loader = new GLTFLoader().setMeshoptDecoder(MeshoptDecoder);
-  const gltf = await loader.loadAsync("${ORIGIN}/file.glb");
+  const gltf = await loader.loadAsync("${ORIGIN}${FILE_URL}");
   const morphed = [];
   const materials = new Set();
   const textures = [];
@@ -78,7 +80,14 @@ try {
   await page.route(`${ORIGIN}/**`, async (route) => {
     const url = new URL(route.request().url());
     if (url.pathname === "/") return route.fulfill({ contentType: "text/html", body: PAGE });
-    if (url.pathname === "/file.glb") return route.fulfill({ contentType: "model/gltf-binary", body: bytes });
+    if (url.pathname === FILE_URL) return route.fulfill({ contentType: "model/gltf-binary", body: bytes });
+    if (url.pathname.startsWith("/fs/")) {
+      try {
+        return route.fulfill({ contentType: "application/octet-stream", body: await readFile(decodeURIComponent(url.pathname.slice(3))) });
+      } catch {
+        return route.fulfill({ status: 404, body: "" });
+      }
+    }
     if (url.pathname.startsWith("/node_modules/three/")) {
       try {
         return route.fulfill({ contentType: "text/javascript", body: await readFile(path.join(here, decodeURIComponent(url.pathname))) });

@@ -7,9 +7,12 @@
 // sampled by an AnimationMixer playing the first clip once (held at its last key after the end), and
 // "meshes": {mesh name: [[...] per requested time]} for every mesh with morph targets, and "nodes": {name:
 // [[x, y, z, w] per requested time]}: the local rotation of every named node the first clip turns.
-// Only self-contained GLBs without textures are supported: no DOM, no image decoding.
+// GLBs without textures only: no DOM, no image decoding. Buffers by URI (a bake's shared heads/NAME.bin) are read
+// from beside the file.
+import { readFileSync } from "node:fs";
 import { readFile } from "node:fs/promises";
-import { AnimationMixer, LoopOnce } from "three";
+import { dirname } from "node:path";
+import { AnimationMixer, LoadingManager, LoopOnce } from "three";
 import { GLTFLoader } from "three/examples/jsm/loaders/GLTFLoader.js";
 
 const [file, ...times] = process.argv.slice(2);
@@ -18,10 +21,16 @@ if (!file) {
   process.exit(2);
 }
 globalThis.self ??= globalThis; // GLTFLoader reads self.URL for image blobs only
+globalThis.ProgressEvent ??= class extends Event { // FileLoader reports progress as the browser does
+  constructor(type, init = {}) { super(type); Object.assign(this, init); }
+};
 
 const bytes = await readFile(file);
 const data = bytes.buffer.slice(bytes.byteOffset, bytes.byteOffset + bytes.byteLength);
-const gltf = await new Promise((resolve, reject) => new GLTFLoader().parse(data, "", resolve, reject));
+const manager = new LoadingManager();
+// node's fetch reads no file: URLs, but data: ones
+manager.setURLModifier((url) => url.startsWith("data:") ? url : `data:application/octet-stream;base64,${readFileSync(decodeURIComponent(url)).toString("base64")}`);
+const gltf = await new Promise((resolve, reject) => new GLTFLoader(manager).parse(data, `${dirname(file)}/`, resolve, reject));
 
 let mesh = null;
 const morphed = [];

@@ -5,8 +5,10 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from urllib.parse import quote, unquote
 
 import numpy as np
+import orjson
 import pygltflib
 
 from ...atomic import write_bytes
@@ -30,9 +32,9 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     all values, then all out-tangents, in units per second. ``audio`` = {"uri", "mimeType"[, "mp3"]} adds the
     sidecar to MSFT_audio_emitter and the animation's extras, and an MP3 sidecar to KHR_audio_emitter (both
     in extensionsUsed only: Babylon refuses files that require an unratified extension). ``lods``: lighter
-    levels of ``head`` (see ``head_document``). ``head_buffer`` (a .gltf only): the head's binary part goes to
-    that shared file (written when it differs) and the line's own ``.bin`` holds just its animation, so the
-    lines of a dialogue do not each carry a copy of the head.
+    levels of ``head`` (see ``head_document``). ``head_buffer``: the head's binary part goes to that shared file
+    (written when it differs) and the line's own binary part (a .glb's BIN chunk, a .gltf's ``.bin``) holds just
+    its animation, so the lines of a dialogue do not each carry a copy of the head.
 
     ``head_turn`` (``gestures.layer.HeadTurn``): the head's rotation as LINEAR node rotation keys at the curves' key
     times (``head_turn_channels``); None writes the weights alone, byte for byte as without it.
@@ -64,29 +66,52 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     if problems:  # never written: an engine would refuse it, or play it wrong
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
     path = Path(path)
-    if head_buffer is None or packed(path):
+    if head_buffer is None:
         return container.write(doc, bytes(blob), path, extra_buffers)
     return _save_shared(doc, bytes(blob), head_size, head_views, path, Path(head_buffer), extra_buffers)
 
 
 def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: Path, head_buffer: Path,
                  extra_buffers: list[dict]) -> Path:
-    """A .gltf whose buffer 0 is the shared head file and whose last buffer, ``ID.bin``, is the animation."""
+    """The line's file with the head's bytes in the shared ``head_buffer``: a .gltf's buffer 0 is that file and its
+    last, ``ID.bin``, the animation; a .glb's buffer 0 is its BIN chunk, the animation (glTF 2.0 §4.4.3.3: the
+    chunk is the first buffer), and the head its last buffer, by URI."""
     head, own = blob[:head_size], blob[head_size:]
     try:
-        current = head_buffer.read_bytes() == head
+        current = head_buffer.stat().st_size == len(head) and head_buffer.read_bytes() == head
     except OSError:
         current = False
     if not current:  # every line of the head writes the same bytes: the first writes them, the rest only read
         write_bytes(head_buffer, head)
-    index = 1 + len(extra_buffers)
+    shared = {"byteLength": len(head), "uri": quote(Path(os.path.relpath(head_buffer, path.parent)).as_posix())}
+    animation = 0 if packed(path) else 1 + len(extra_buffers)
     for view in doc["bufferViews"][head_views:]:
-        view["buffer"], view["byteOffset"] = index, view["byteOffset"] - head_size
+        view["buffer"], view["byteOffset"] = animation, view["byteOffset"] - head_size
+    if packed(path):
+        doc = {**doc, "bufferViews": [_moved(view, 0, 1 + len(extra_buffers)) for view in doc["bufferViews"][:head_views]]
+               + doc["bufferViews"][head_views:]}
+        doc = {**doc, "buffers": [{"byteLength": len(own)}] + list(extra_buffers) + [shared]}
+        return write_bytes(path, container.glb(orjson.dumps(doc), own))
     bin_path = container.sidecar(path)
     write_bytes(bin_path, own)
-    shared = Path(os.path.relpath(head_buffer, path.parent)).as_posix()
-    doc = {**doc, "buffers": [{"byteLength": len(head), "uri": shared}] + list(extra_buffers) + [{"byteLength": len(own), "uri": bin_path.name}]}
+    doc = {**doc, "buffers": [shared] + list(extra_buffers) + [{"byteLength": len(own), "uri": bin_path.name}]}
     return write_bytes(path, container.gltf_text(doc))
+
+
+def _moved(view: dict, old: int, new: int, shift: int = 0) -> dict:
+    """A copy of a buffer view (the head's are shared between lines) reading buffer ``new`` ``shift`` bytes further on
+    where it read buffer ``old``, its meshopt source too (EXT_meshopt_compression names the buffer of the compressed
+    bytes)."""
+    def moved(holder: dict) -> dict:
+        if holder.get("buffer") != old:
+            return dict(holder)
+        return {**holder, "buffer": new, **({"byteOffset": holder.get("byteOffset", 0) + shift} if shift else {})}
+
+    view = moved(view)
+    meshopt = (view.get("extensions") or {}).get("EXT_meshopt_compression")
+    if meshopt:
+        view["extensions"] = {**view["extensions"], "EXT_meshopt_compression": moved(meshopt)}
+    return view
 
 
 def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
@@ -99,9 +124,7 @@ def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
     animations = []
     for line_id, line_path in lines:
         if doc is None:
-            doc, line_blob = container.read(line_path, line_path.read_bytes())
-            blob = bytearray(line_blob or b"")
-            extra_buffers = doc.get("buffers", [])[1:]
+            doc, blob, extra_buffers = _inlined(line_path)
             for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):  # one line's sound: per clip below instead
                 doc.get("extensions", {}).pop(key, None)
                 for scene in doc.get("scenes", []):
@@ -128,6 +151,28 @@ def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
     if problems:
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
     return container.write(doc, bytes(blob), path, extra_buffers)
+
+
+def _inlined(line_path: Path) -> tuple[dict, bytearray, list[dict]]:
+    """A line GLB as one self-contained document: (JSON, the shared head buffer it references then its BIN chunk,
+    the avatar's extra buffers): the bytes a standalone line holds, in the same places."""
+    doc, chunk = container.read(line_path, line_path.read_bytes())
+    buffers = doc.get("buffers", [])
+    shared = [i for i, b in enumerate(buffers) if i > 0 and "uri" in b]  # ours, the last: the extras keep theirs
+    if not shared:
+        return doc, bytearray(chunk or b""), buffers[1:]
+    index = shared[-1]
+    try:
+        blob = bytearray((line_path.parent / unquote(buffers[index]["uri"])).read_bytes())
+    except OSError as error:
+        raise OutputError(f"{line_path}: its head buffer {buffers[index]['uri']} cannot be read ({error.strerror}); "
+                          "bake again with --force") from None
+    container.pad(blob, 16)  # as write_line pads the head before the animation
+    base = len(blob)
+    blob.extend(chunk or b"")
+    doc["bufferViews"] = [_moved(_moved(view, 0, 0, base), index, 0) for view in doc["bufferViews"]]
+    del buffers[index]
+    return doc, blob, buffers[1:]
 
 
 def _copy_animation(line_path: Path, doc: dict, blob: bytearray) -> tuple[dict, list[dict]]:

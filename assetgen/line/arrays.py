@@ -1,0 +1,94 @@
+"""A report's bulky arrays in ``ID.curves.npz`` beside it: per PC the B-spline's knots, coefficients and targets,
+and the viseme channels, as float64 (``numpy.load`` reads it). The JSON report keeps what a reader looks at; these
+arrays were three quarters of it.
+
+Written as a stored (uncompressed) zip with fixed entry times, so equal curves give equal bytes on any machine
+(``numpy.savez`` stamps the clock's time; zlib's output differs between its builds).
+"""
+from __future__ import annotations
+
+import io
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..atomic import write_bytes
+from ..errors import SchemaError
+
+SUFFIX = ".curves.npz"
+_STAMP = (1980, 1, 1, 0, 0, 0)  # the zip format's first date: no clock in the bytes
+
+
+def arrays_of(components, channels) -> dict[str, np.ndarray]:
+    """The arrays of ``components`` (``report.ReportComponent``) and ``channels`` (``report.VisemeChannels`` or None),
+    each stored once: ``knots``, ``coefficients`` and ``targets`` stacked when every PC has the same shapes (a line's
+    PCs share its knot vector), else ``knots_J``... per PC; the channels' knots only where they differ."""
+    arrays = {"gamma_used": np.array([c.gamma_used for c in components], dtype=float)}
+    for name in ("knots", "coefficients", "targets"):
+        parts = [getattr(c, name) for c in components]
+        if name == "knots" and all(np.array_equal(p, parts[0]) for p in parts):
+            arrays["knots"] = parts[0]
+        elif name != "knots" and len({p.shape for p in parts}) == 1:
+            arrays[name] = np.stack(parts)
+        else:
+            arrays.update({f"{name}_{j}": p for j, p in enumerate(parts)})
+    if channels is not None:
+        if not np.array_equal(channels.knots, arrays.get("knots")):
+            arrays["channels_knots"] = channels.knots
+        arrays.update(channels_coefficients=channels.coefficients, channels_visemes=np.array(channels.visemes),
+                      channels_policy=np.array(channels.policy), channels_gamma_scale=np.array(channels.gamma_scale),
+                      channels_note=np.array(channels.note))
+    return arrays
+
+
+def write_arrays(path: Path, arrays: dict[str, np.ndarray]) -> Path:
+    """``arrays`` as an .npz at ``path``, atomically, the same bytes for the same arrays."""
+    buffer = io.BytesIO()
+    with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as archive:
+        for name, array in arrays.items():
+            data = io.BytesIO()
+            array = np.asarray(array)
+            np.lib.format.write_array(data, array.astype("<f8") if array.dtype.kind == "f" else array, allow_pickle=False)
+            entry = zipfile.ZipInfo(f"{name}.npy", date_time=_STAMP)
+            entry.create_system = 3  # the same header on every platform (Windows would write 0)
+            entry.external_attr = 0o644 << 16
+            archive.writestr(entry, data.getvalue())
+    return write_bytes(path, buffer.getvalue())
+
+
+def read_arrays(path: Path, report: Path | str) -> dict[str, np.ndarray]:
+    """The arrays of ``path``; ``SchemaError`` naming it (and the report that points to it) when it is missing,
+    damaged or not ours."""
+    try:
+        with np.load(path, allow_pickle=False) as archive:
+            return {name: archive[name] for name in archive.files}
+    except FileNotFoundError:
+        raise SchemaError(f"{report}: /outputs/curves: {path.name} is not beside it; copy it with the report, or "
+                          "export the line again") from None
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as error:
+        raise SchemaError(f"{report}: /outputs/curves: {path} cannot be read ({error}); export the line again") from None
+
+
+def components_of(arrays: dict[str, np.ndarray], where: Path | str) -> tuple[list[dict], dict | None]:
+    """(per PC {knots, coefficients, gamma_used, targets}, the channels' {knots, visemes, coefficients, policy,
+    gamma_scale, note} or None) from ``read_arrays``, as the report's JSON once held them (targets as rows)."""
+    try:
+        gamma = arrays["gamma_used"]
+
+        def part(name: str, j: int) -> np.ndarray:
+            whole = arrays.get(name)
+            if whole is None:
+                return arrays[f"{name}_{j}"]
+            return whole if name == "knots" else whole[j]
+
+        components = [{"knots": part("knots", j), "coefficients": part("coefficients", j), "gamma_used": float(gamma[j]),
+                       "targets": part("targets", j)} for j in range(len(gamma))]
+        channels = None
+        if "channels_coefficients" in arrays:
+            channels = {"knots": arrays.get("channels_knots", arrays.get("knots")), "visemes": [str(v) for v in arrays["channels_visemes"]],
+                        "coefficients": arrays["channels_coefficients"], "policy": str(arrays["channels_policy"]),
+                        "gamma_scale": float(arrays["channels_gamma_scale"]), "note": str(arrays["channels_note"])}
+    except (KeyError, IndexError, TypeError) as error:
+        raise SchemaError(f"{where}: /outputs/curves: the file lacks {error}; export the line again") from None
+    return components, channels

@@ -1,0 +1,131 @@
+"""A bake's files scale with its lines: each line's GLB holds its animation and references the head's shared
+buffer once, clip files hold at most --clips-per-file lines (a scene's in its own folder), and a changed line
+rewrites only its clip file."""
+import json
+import shutil
+import struct
+import subprocess
+
+import numpy as np
+import pytest
+from conftest import REPO
+from validators import assert_valid_gltf
+
+from assetgen.batch import BakeOptions, bake
+from assetgen.review.clips import clip_index
+
+TEXTS = ["Hola, mamá.", "¿Me pasas la sal?", "Vamos al mercado mañana.", "Papá compró pan.", "Buenas noches."]
+
+
+def script(folder, texts=TEXTS, scenes=None, extra=""):
+    folder.mkdir(exist_ok=True)
+    shutil.copy(REPO / "sample_heads" / "mara.glb", folder / "mara.glb")
+    lines = []
+    for k, text in enumerate(texts):
+        scene = f", scene: {scenes[k]}" if scenes and scenes[k] else ""
+        lines.append(f"  - {{id: l{k}, text: '{text}'{scene}}}")
+    path = folder / "script.yaml"
+    path.write_text("schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {head: mara, formats: [glb]" + extra + "}\nlines:\n"
+                    + "\n".join(lines) + "\n", encoding="utf-8")
+    return path
+
+
+def glb_parts(path):
+    data = path.read_bytes()
+    size = struct.unpack_from("<I", data, 12)[0]
+    document = json.loads(data[20 : 20 + size])
+    return document, len(data) - (28 + size)
+
+
+def weights(path, times):
+    """What three.js plays (tests/js/threejs_probe.mjs), its buffers by URI read beside the file."""
+    node = shutil.which("node")
+    run = subprocess.run([node, str(REPO / "tests" / "js" / "threejs_probe.mjs"), str(path), *map(str, times)],
+                         capture_output=True, text=True, check=True)
+    return np.array(json.loads(run.stdout)["influences"])
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory):
+    root = tmp_path_factory.mktemp("layout")
+    out = root / "out"
+    bake(script(root / "scene"), out, BakeOptions(clips_per_file=2))
+    alone = root / "alone"
+    bake(script(root / "scene"), alone, BakeOptions(standalone=True, clips_per_file=2))
+    return out, alone
+
+
+def test_a_line_glb_holds_its_animation_and_references_the_head_once(shared):
+    out, alone = shared
+    head = out / "heads" / "mara.bin"
+    document, chunk = glb_parts(out / "lines" / "l1" / "l1.glb")
+    assert document["buffers"][0] == {"byteLength": chunk - 8} or document["buffers"][0]["byteLength"] <= chunk
+    assert document["buffers"][-1] == {"byteLength": head.stat().st_size, "uri": "../../heads/mara.bin"}
+    views = document["bufferViews"]
+    animated = {document["accessors"][s[k]]["bufferView"] for s in document["animations"][0]["samplers"] for k in ("input", "output")}
+    assert {views[v]["buffer"] for v in animated} == {0} and {v["buffer"] for i, v in enumerate(views) if i not in animated} == {1}
+    line, whole = (out / "lines" / "l1" / "l1.glb").stat().st_size, (alone / "lines" / "l1" / "l1.glb").stat().st_size
+    assert line < 0.15 * whole  # the head is most of a standalone line
+    assert_valid_gltf(out / "lines" / "l1" / "l1.glb")
+    times = [0.1, 0.4, 0.8]
+    assert np.allclose(weights(out / "lines" / "l1" / "l1.glb", times), weights(alone / "lines" / "l1" / "l1.glb", times), atol=1e-7)
+
+
+def test_clip_files_are_chunked_self_contained_and_play_every_line(shared):
+    out, alone = shared
+    files = sorted(p.name for p in (out / "heads").glob("*.glb"))
+    assert files == ["mara.2.glb", "mara.3.glb", "mara.glb"]
+    clips, notes = clip_index(out)
+    assert not notes and sorted(clips) == [f"l{k}" for k in range(5)]
+    assert [clips[f"l{k}"].file for k in range(5)] == ["heads/mara.glb"] * 2 + ["heads/mara.2.glb"] * 2 + ["heads/mara.3.glb"]
+    for name in files:
+        document, _ = glb_parts(out / "heads" / name)
+        assert [b for b in document["buffers"] if "uri" in b] == []  # an engine imports the one file
+        assert_valid_gltf(out / "heads" / name)
+    # the same clips as a standalone bake's
+    assert (out / "heads" / "mara.2.glb").read_bytes() == (alone / "heads" / "mara.2.glb").read_bytes()
+
+
+def test_a_changed_line_rewrites_only_its_clip_file_and_stale_ones_go(tmp_path):
+    out = tmp_path / "out"
+    folder = tmp_path / "scene"
+    bake(script(folder), out, BakeOptions(clips_per_file=2))
+    before = {p.name: p.read_bytes() for p in (out / "heads").glob("*.glb")}
+    changed = list(TEXTS)
+    changed[4] = "Buenas noches, papá."
+    run = bake(script(folder, changed), out, BakeOptions(clips_per_file=2))
+    assert run["run"]["baked"] == 1
+    after = {p.name: p.read_bytes() for p in (out / "heads").glob("*.glb")}
+    assert [n for n in sorted(after) if after[n] != before[n]] == ["mara.3.glb"]
+    bake(script(folder, TEXTS[:3]), out, BakeOptions(clips_per_file=2))  # two lines fewer: mara.3.glb holds none
+    assert sorted(p.name for p in (out / "heads").glob("*.glb")) == ["mara.2.glb", "mara.glb"]
+
+
+def test_a_scene_has_its_own_clip_files(tmp_path):
+    out = tmp_path / "out"
+    bake(script(tmp_path / "scene", scenes=["intro", "intro", None, "market", None]), out)
+    clips, _ = clip_index(out)
+    assert {k: c.file for k, c in clips.items()} == {"l0": "heads/intro/mara.glb", "l1": "heads/intro/mara.glb", "l2": "heads/mara.glb",
+                                                  "l3": "heads/market/mara.glb", "l4": "heads/mara.glb"}
+    assert {c.speaker for c in clips.values()} == {"mara"}
+    assert_valid_gltf(out / "heads" / "intro" / "mara.glb")
+
+
+def test_a_standalone_line_or_a_bad_scene_from_the_script(tmp_path):
+    from assetgen.errors import SchemaError
+
+    out = tmp_path / "out"
+    bake(script(tmp_path / "scene", extra=", standalone: true"), out)
+    document, _ = glb_parts(out / "lines" / "l0" / "l0.glb")
+    assert [b for b in document["buffers"] if "uri" in b] == [] and not (out / "heads" / "mara.bin").exists()
+    with pytest.raises(SchemaError, match=r"/lines/0/scene"):
+        bake(script(tmp_path / "bad", scenes=["../up", None, None, None, None]), tmp_path / "bad-out")
+
+
+def test_a_line_report_is_small_its_arrays_beside_it(shared):
+    out, _ = shared
+    folder = out / "lines" / "l2"
+    assert (folder / "l2.report.json").stat().st_size < 20_000
+    assert (folder / "l2.curves.npz").is_file()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert set(manifest["lines"][2]["outputs"]) == {"glb"}  # the arrays go with the report, not the manifest
