@@ -1,12 +1,13 @@
 """Batch baking speed: N varied real lines (the sample dialogue's sentences of 6–14 words) on the sample head,
 GLB + USDC, rules backend.
 
-Run on demand:  python benchmarks/batch.py [--lines N] [--jobs 1,2]
+Run on demand:  python benchmarks/batch.py [--lines N] [--jobs 1,2] [--disk]
 Prints, each beside its reference from the same run: lines/s, real-time factor and peak memory at --jobs 1 and
 2 and the speed-up of 2 over 1; the bake's CPU per line, marginal (the CPU of N lines less that of N/4, of every
 process of the bake, over the 3N/4 lines between) against the writers' floor: per line, the library calls alone
 (pygltflib's JSON and file write, usd-core authoring and saving the line layer) on curves solved beforehand; the
-time to re-bake one changed line. The last line printed is a JSON object of the figures.
+time to re-bake one changed line; with --disk, the bake folder's disk use per line (by kind: line GLB, USD, report, its
+arrays, clip files, the head's files) at the last --jobs. The last line printed is a JSON object of the figures.
 Targets: CPU per line ≤ 3× the floor, --jobs 2 ≥ 1.85× --jobs 1, ≤ 500 MB, one changed line ≤ 1 s.
 """
 from __future__ import annotations
@@ -113,6 +114,20 @@ def run(path: Path, out: Path, jobs: int) -> dict:
     return {"seconds": elapsed, "cpu_s": sum(cpu.values()), "peak_pss_mb": peaks[0], "peak_rss_mb": peaks[1], **json.loads(output)}
 
 
+def disk(out: Path, lines: int) -> dict:
+    """Bytes on disk (allocated blocks, as ``du`` counts them) of a bake folder, per line and by kind."""
+    kinds: dict[str, int] = {}
+    for path in out.rglob("*"):
+        if path.is_file():
+            name = path.name
+            kind = ("clip files" if path.suffix == ".glb" else "head files") if "heads" in path.parts else \
+                ".".join(name.split(".")[1:]) if "lines" in path.parts else "bake files"
+            kinds[kind] = kinds.get(kind, 0) + path.stat().st_blocks * 512
+    total = sum(kinds.values())
+    return {"total_mb": total / 2**20, "per_line_kb": total / 1024 / lines,
+            "per_line_kb_by_kind": {k: v / 1024 / lines for k, v in sorted(kinds.items())}}
+
+
 def library_floor_ms(folder: Path, count: int = 12) -> float:
     """Median ms per line of the writers' library calls alone (pygltflib, usd-core), on the benchmark's sentences
     solved beforehand (``benchmarks/export.py``'s ``library_ms``: the same GLB + USDC, arrays converted first)."""
@@ -144,6 +159,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lines", type=int, default=1000)
     parser.add_argument("--jobs", default="1,2", help="the --jobs values to bake at, e.g. 2")
+    parser.add_argument("--disk", action="store_true", help="also print the bake folder's disk use, per line and by kind")
     args = parser.parse_args()
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -162,6 +178,11 @@ def main() -> None:
             print(f"--jobs {jobs}: {f['lines_per_s']:.1f} lines/s, {f['real_time_factor']:.0f}x real time, peak memory {f['peak_pss_mb']:.0f} MB "
                   f"(PSS, all processes; largest process RSS {f['peak_rss_mb']:.0f} MB), {f['seconds']:.1f} s; "
                   f"CPU {marginal:.1f} ms per line (marginal)", flush=True)
+        if args.disk:
+            used = disk(folder / f"out{jobs}", args.lines)
+            figures["disk"] = used
+            print(f"disk: {used['total_mb']:.0f} MB for {args.lines} lines, {used['per_line_kb']:.1f} kB a line ("
+                  + ", ".join(f"{k} {v:.1f}" for k, v in used["per_line_kb_by_kind"].items()) + ")", flush=True)
         if "jobs_1" in figures and "jobs_2" in figures:
             figures["jobs_2_speedup"] = figures["jobs_1"]["seconds"] / figures["jobs_2"]["seconds"]
             print(f"--jobs 2 against --jobs 1: {figures['jobs_2_speedup']:.2f}x", flush=True)
