@@ -129,3 +129,15 @@ def test_a_line_report_is_small_its_arrays_beside_it(shared):
     assert (folder / "l2.curves.npz").is_file()
     manifest = json.loads((out / "manifest.json").read_text())
     assert set(manifest["lines"][2]["outputs"]) == {"glb"}  # the arrays go with the report, not the manifest
+
+
+def test_a_table_names_scenes_and_a_bad_row_fails_alone_beside_usd_lines(tmp_path):
+    shutil.copy(REPO / "sample_heads" / "mara.glb", tmp_path / "mara.glb")
+    table = tmp_path / "loc.csv"
+    table.write_text("id,text,scene\r\nl1,\"Hola, mamá.\",../up\r\nl2,Papá compró pan.,intro\r\n", encoding="utf-8-sig")
+    manifest = bake(table, tmp_path / "out", BakeOptions(heads=(("mara", str(tmp_path / "mara.glb")),), formats=("glb", "usdc")))
+    failed = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
+    assert list(failed) == ["l1"] and "row 2, column 'scene'" in failed["l1"]
+    clips, _ = clip_index(tmp_path / "out")
+    assert {k: c.file for k, c in clips.items()} == {"l2": "heads/intro/mara.glb"}
+    assert (tmp_path / "out" / "dialogue.usda").is_file()

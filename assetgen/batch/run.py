@@ -164,7 +164,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
                                          out / e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
                  for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
     if usd_lines:
-        fps = max(float(j.settings["fps"]) for j in jobs)
+        fps = max(float(j.settings["fps"]) for j in jobs if not j.rejected)
         # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
         key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
         dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
