@@ -7,7 +7,8 @@ per-PC solve of the same lines (the ``pcs`` basis) for scale.
 
 Run on demand:  python benchmarks/joint.py [--repeats N] [--skip-10min]
 The last line printed is a JSON object of the figures; times are CPU ms (one BLAS thread). Targets: ≤ 10 ms
-per 3-s line, linear in length (≤ 200 ms for a 60-s monologue); ≤ 4 ms for the solve of a short line.
+per 3-s line, linear in length (≤ 200 ms for a 60-s monologue); ≤ 4 ms for the solve of a short line. Each is
+printed beside its figure, and is in the JSON as ``joint_over_target`` and ``joint_per_speech_s_over_60s``.
 """
 from __future__ import annotations
 
@@ -72,7 +73,25 @@ def main() -> None:
                   f"{entry['joint_ms_per_speech_s']:.2f} ms per s); per PC {entry['per_pc_ms_per_line']:8.2f} ms "
                   f"(joint {entry['joint_over_per_pc']:.2f}×); policies {dict(policies)}, "
                   f"≤ {entry['iterations']} iterations, worst KKT {worst:.1e}", flush=True)
+    targets(figures)
     print(json.dumps(figures))
+
+
+TARGETS_MS = {"3s": 10.0, "60s": 200.0}  # per line, this machine (2 cores)
+
+
+def targets(figures: dict) -> None:
+    """Each figure beside its target: ms per line against TARGETS_MS, and the 10-min line's ms per second of speech
+    over the 60-s line's (1.0 = linear in length). Added to ``figures`` as ``*_over_target`` and ``*_over_60s``."""
+    for key, entry in figures.items():
+        style, label = key.rsplit("_", 1)
+        if label in TARGETS_MS:
+            entry["joint_over_target"] = round(entry["joint_ms_per_line"] / TARGETS_MS[label], 3)
+            print(f"{style:>8} {label:>5}: joint {entry['joint_ms_per_line']:.2f} ms against ≤ {TARGETS_MS[label]:g} ms "
+                  f"({entry['joint_over_target']:.2f} of it)")
+        elif label == "10min" and f"{style}_60s" in figures:
+            entry["joint_per_speech_s_over_60s"] = round(entry["joint_ms_per_speech_s"] / figures[f"{style}_60s"]["joint_ms_per_speech_s"], 3)
+            print(f"{style:>8} {label:>5}: {entry['joint_per_speech_s_over_60s']:.2f}× the 60-s line's ms per s of speech (1 = linear)")
 
 
 if __name__ == "__main__":
