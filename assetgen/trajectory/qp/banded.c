@@ -118,6 +118,7 @@ INLINE void row_outer(int W, int width, const double *v, double w, double *first
             for (int a = b; a < (K); a++) column[a] += vw[a] * v[b];                             \
         }                                                                                        \
     } while (0)
+    if (width <= 0) return; /* a row on fixed points only */
     if (width == W) ROW_OUTER(W);
     else if (W == 16 && width == 12) ROW_OUTER(12);
     else if (W == 16 && width == 4) ROW_OUTER(4);
