@@ -24,12 +24,16 @@ def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, p
     order, so no file grows with the whole script. A file is rewritten only when one of its lines changed; clip
     files an earlier bake made that no line now fills are removed. Returns the clip files."""
     groups: dict[tuple[Path, str | None, Path], list[tuple[str, Path, str]]] = {}
+    stems: dict[tuple, tuple[Path, Path]] = {}  # per head, basis, levels and kinds: 10,000 lines share a few
     for entry in manifest["lines"]:
         if entry["status"] == "baked" and "glb" in entry["outputs"]:
             job = by_id[entry["id"]]
             glb = entry["outputs"]["glb"]
-            key = (head_layer_path(out, job).with_suffix(""), job.scene, head_stem(out, job))
-            groups.setdefault(key, []).append((job.id, out / glb["path"], glb["sha256"]))
+            rig = (rig_key(job), job.settings.get("gltf_compression"), job.settings.get("textures"))
+            if rig not in stems:
+                stems[rig] = (head_layer_path(out, job).with_suffix(""), head_stem(out, job))
+            layer, stem = stems[rig]
+            groups.setdefault((layer, job.scene, stem), []).append((job.id, out / glb["path"], glb["sha256"]))
     kinds = Counter((layer, scene) for layer, scene, _ in groups)
     files: dict[Path, list[tuple[str, Path, str]]] = {}
     for (layer, scene, stem), lines in groups.items():

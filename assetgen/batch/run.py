@@ -51,16 +51,18 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
     except OSError as error:
         raise BatchError(f"{out}: cannot create the output folder ({error.strerror}); choose another --out") from None
     lock = out / ".assetgen-bake.lock"
-    _take_lock(lock, out)
+    killed = _take_lock(lock, out)
     try:
-        return _bake(script, out, options, jobs, head_paths, progress or Progress(), digests)
+        return _bake(script, out, options, jobs, head_paths, progress or Progress(), digests, killed)
     finally:
         lock.unlink(missing_ok=True)
 
 
 
-def _take_lock(lock: Path, out: Path) -> None:
-    """One bake per output folder; a lock left by a killed bake (its process is gone) is taken over."""
+def _take_lock(lock: Path, out: Path) -> bool:
+    """One bake per output folder; a lock left by a killed bake (its process is gone) is taken over. Returns
+    whether it was: that bake may have left temporaries."""
+    stale = False
     for _ in range(2):
         try:
             fd = os.open(lock, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
@@ -70,24 +72,25 @@ def _take_lock(lock: Path, out: Path) -> None:
                 os.kill(owner, 0)
             except (ValueError, ProcessLookupError, FileNotFoundError):
                 lock.unlink(missing_ok=True)  # stale: its bake was killed
+                stale = True
                 continue
             except PermissionError:
                 pass
             raise BatchError(f"{out}: another bake (process {owner}) is writing here; wait for it to finish") from None
         os.write(fd, str(os.getpid()).encode())
         os.close(fd)
-        return
+        return stale
     raise BatchError(f"{out}: cannot take the bake lock {lock}")
 
 
 
 def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], head_paths: dict[str, HeadSpec],
-          progress: Progress, digests: "Digests") -> dict:
+          progress: Progress, digests: "Digests", killed: bool = False) -> dict:
     manifest_path = out / "manifest.json"
-    # temporaries of a killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
-    for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("lines/*/.*")]:
-        if leftover.is_file() and leftover.name not in (".assetgen-bake.lock", ".assetgen-digests.json"):
-            leftover.unlink(missing_ok=True)
+    if killed:  # temporaries of the killed bake (atomic writes go to hidden files first); we hold the lock, so none is live
+        for leftover in [*out.glob(".*.*"), *out.glob("heads/.*"), *out.glob("heads/*/.*"), *out.glob("lines/*/.*")]:
+            if leftover.is_file() and leftover.name not in (".assetgen-bake.lock", ".assetgen-digests.json"):
+                leftover.unlink(missing_ok=True)
     previous = {}
     if manifest_path.is_file():
         try:
