@@ -49,7 +49,9 @@ def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, p
             digests.made(path, key)
     names = sorted(str(p.relative_to(out)) for p in files)
     for stale in set(digests.known.get("clip-files", ())) - set(names):  # the script lost lines, scenes or a head
-        (out / stale).unlink(missing_ok=True)
+        parts = Path(stale).parts
+        if len(parts) in (2, 3) and parts[0] == "heads" and stale.endswith(".glb") and ".." not in parts:  # ours only
+            (out / stale).unlink(missing_ok=True)
         digests.known.pop(f"made:{stale}", None)
     digests.known["clip-files"] = names
     return sorted(files)
