@@ -336,6 +336,10 @@ def _positive_int(text: str) -> int:
 
 
 def cmd_bake(args: argparse.Namespace) -> int:
+    from .workers import first_bake, warm_workers
+
+    if first_bake(args.jobs, args.force, args.scheduler, args.out):
+        warm_workers()  # before the pipeline's imports here: the workers' parent imports it meanwhile
     from .batch import BakeOptions, bake
     from .errors import SchemaError
     from .progress import for_terminal

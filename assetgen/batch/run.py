@@ -16,13 +16,14 @@ from ..formats.usd import dialogue as usd_dialogue
 from ..formats.usd import head as usd_head
 from ..head.context import HeadContext, HeadSpec
 from ..progress import Progress
+from ..workers import first_bake, warm_workers
 from .hashing import Digests, head_digest, line_hash
 from .job import LineJob, lod_ratios
 from .outputs import (
     head_layer_path,
-    write_dialogue_captions,
     outputs_intact,
     rig_key,
+    write_dialogue_captions,
     write_head_clips,
     write_manifest,
 )
@@ -31,7 +32,6 @@ from .runners import (
     failed_entry,
     run_on_dask,
     run_on_pool,
-    warm_workers,
 )
 from .script import BakeOptions, load_dialogue, plan
 
@@ -41,8 +41,8 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
          progress: Progress | None = None) -> dict:
     """Bake every line of ``script`` into ``out``; returns the manifest (also ``out/manifest.json``)."""
     script, out = Path(script), Path(out)
-    if options.jobs > 1 and not options.scheduler and (options.force or not (out / "manifest.json").is_file()):
-        warm_workers()  # a first bake: the workers' parent imports the pipeline while this one reads the script
+    if first_bake(options.jobs, options.force, options.scheduler, out):
+        warm_workers()  # the workers' parent imports the pipeline while this one reads the script (the CLI did already)
     digests = Digests(out)
     document, rows = load_dialogue(script, digests, options)
     jobs, head_paths = plan(script, document, options, rows)

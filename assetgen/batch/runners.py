@@ -3,7 +3,6 @@ on a Dask cluster. A worker receives the heads once and keeps them for every lin
 from __future__ import annotations
 
 import dataclasses
-import multiprocessing
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -17,6 +16,7 @@ from ..gestures.options import gesture_options
 from ..head.context import HeadContext
 from ..line.export import export_line
 from ..line.options import ExportOptions
+from ..workers import pool_context, restore, warm_workers
 from .job import LineJob, lod_ratios
 from .outputs import head_stem, rig_key
 
@@ -84,45 +84,13 @@ def failed_entry(job: LineJob, message: str, seconds: float) -> dict:
             "error": message, "seconds": seconds}
 
 
-def _pool_context():
-    """Workers fork from a server that imported the pipeline once ("forkserver"), or start afresh ("spawn"
-    where there is no forkserver). Never a plain fork of this process: its BLAS thread pool is not safe
-    to reuse in a child."""
-    return multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
-
-
-def warm_workers() -> None:
-    """Start the fork server now, with one BLAS thread and the pipeline imported (about a second), so
-    the pool's workers start at once when the lines are ready. Two workers that each kept 2 BLAS threads
-    oversubscribed the cores and were slower than one."""
-    if _pool_context().get_start_method() != "forkserver":
-        return
-    from multiprocessing import forkserver
-
-    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
-    os.environ.update({k: "1" for k in BLAS_THREADS})
-    try:
-        multiprocessing.set_forkserver_preload(["assetgen.line.export"])
-        forkserver.ensure_running()
-    finally:
-        _restore(saved)
-
-
-def _restore(saved: dict[str, str | None]) -> None:
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value
-
-
 def run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
                  heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
     warm_workers()  # a no-op when ``bake`` started it already
     saved = {k: os.environ.get(k) for k in BLAS_THREADS}
     os.environ.update({k: "1" for k in BLAS_THREADS})  # for spawned workers
     try:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(), initializer=_init_pool_worker,
+        with ProcessPoolExecutor(max_workers=workers, mp_context=pool_context(), initializer=_init_pool_worker,
                                  initargs=(heads,)) as pool:
             # a few lines per task: one round trip per line cost the parent as much CPU as a worker
             size = max(1, min(CHUNK_LINES, len(pending) // (4 * workers)))
@@ -133,7 +101,7 @@ def run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: di
                     done += 1
                     record(entry, done)
     finally:
-        _restore(saved)
+        restore(saved)
 
 
 def _bake_lines(jobs: list[LineJob], out: Path, head_layers: dict[str, Path]) -> list[dict]:

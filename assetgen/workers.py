@@ -1,0 +1,49 @@
+"""The bake's worker processes, started before the pipeline is imported: the fork server imports it (about a
+second) while this process imports it too and reads the script, so the workers are ready when the lines are.
+Imports nothing of the pipeline itself."""
+from __future__ import annotations
+
+import multiprocessing
+import os
+from pathlib import Path
+
+from .blas import BLAS_THREADS
+
+
+def pool_context():
+    """Workers fork from a server that imported the pipeline once ("forkserver"), or start afresh ("spawn"
+    where there is no forkserver). Never a plain fork of this process: its BLAS thread pool is not safe
+    to reuse in a child."""
+    return multiprocessing.get_context("forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn")
+
+
+def first_bake(jobs: int, force: bool, scheduler: str | None, out: Path | str) -> bool:
+    """Whether a bake will likely use the pool: several jobs on this machine, and every line to bake (a
+    re-bake of a few lines bakes them in this process)."""
+    return jobs > 1 and not scheduler and (force or not (Path(out) / "manifest.json").is_file())
+
+
+def warm_workers() -> None:
+    """Start the fork server now, with one BLAS thread and the pipeline imported, so the pool's workers start at
+    once when the lines are ready. Two workers that each kept 2 BLAS threads oversubscribed the cores and were
+    slower than one. A no-op when it runs already."""
+    if pool_context().get_start_method() != "forkserver":
+        return
+    from multiprocessing import forkserver
+
+    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
+    os.environ.update({k: "1" for k in BLAS_THREADS})
+    try:
+        multiprocessing.set_forkserver_preload(["assetgen.line.export"])
+        forkserver.ensure_running()
+    finally:
+        restore(saved)
+
+
+def restore(saved: dict[str, str | None]) -> None:
+    """The environment variables as ``saved`` held them (None: unset)."""
+    for key, value in saved.items():
+        if value is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = value
