@@ -130,7 +130,8 @@ def disk(out: Path, lines: int) -> dict:
 
 def library_floor_ms(folder: Path, count: int = 12) -> float:
     """Median ms per line of the writers' library calls alone (pygltflib, usd-core), on the benchmark's sentences
-    solved beforehand (``benchmarks/export.py``'s ``library_ms``: the same GLB + USDC, arrays converted first)."""
+    solved beforehand (``benchmarks/export.py``'s ``library_ms``: the same GLB as the bake's, with the head shared where
+    the tree shares it, + the USDC written once, arrays converted first)."""
     import statistics
 
     from export import library_ms  # benchmarks/export.py, beside this script
@@ -151,7 +152,7 @@ def library_floor_ms(folder: Path, count: int = 12) -> float:
         utterance = synthesize(SENTENCES[k % len(SENTENCES)], "rules", "es-MX", 1.0)
         targets, channels = solve_utterance_channels(utterance, PhonemeMap.load("es-MX"), context.basis, preset, "f")
         curves = line_curves(channels.trajectories, context, targets, CurveOptions(), channels)
-        times.append(library_ms(head_layer, curves, folder))
+        times.append(library_ms(head_layer, curves, folder, shared_head=True))  # the GLB a bake writes
     return statistics.median(times)
 
 

@@ -66,18 +66,21 @@ def timed(fn, repeats=7) -> float:
     return median_ms(fn, repeats)
 
 
-def library_ms(head_layer: Path, curves, out: Path, fps: float = 60.0) -> float:
-    """ms of the library calls alone for one line: usd-core authoring + saving the line layer, and the
-    GLB's JSON encoding + write, with every array converted beforehand."""
+def library_ms(head_layer: Path, curves, out: Path, fps: float = 60.0, shared_head: bool = False) -> float:
+    """ms of the library calls alone for one line: usd-core authoring the line layer and writing it once, and the
+    GLB's JSON encoding + write, with every array converted beforehand. ``shared_head``: the GLB a bake writes (its
+    animation, the head by reference to a shared buffer, where the tree's writer does that); else a standalone one."""
     from pxr import Sdf, Vt
+
+    from assetgen.formats.gltf import container
 
     frames = int(round((curves.times[-1] - curves.times[0]) * fps))
     rows = [Vt.FloatArray.FromNumpy(r) for r in np.clip(curves.sample(curves.times[0] + np.arange(frames + 1) / fps), 0, 1).astype(np.float32)]
-    gltf_line.write_line(curves.rig, curves, "bench", out / "probe.glb")
-    head_json, blob = gltf_format.head_part((curves.rig,))
+    probe = gltf_line.write_line(curves.rig, curves, "bench", out / "probe.glb", head_buffer=out / "probe.bin" if shared_head else None)
+    document, chunk = container.read(probe, probe.read_bytes())  # the very file the writer made: its JSON and bytes
 
     def usd():  # the calls write_line makes, on the layer, with the weights already Vt arrays
-        layer = Sdf.Layer.CreateNew(str(out / "floor.usdc"))
+        layer = Sdf.Layer.CreateAnonymous(".usdc")
         with Sdf.ChangeBlock():
             root = Sdf.PrimSpec(layer, "Head", Sdf.SpecifierOver)
             root.referenceList.Prepend(Sdf.Reference(str(head_layer)))
@@ -85,10 +88,10 @@ def library_ms(head_layer: Path, curves, out: Path, fps: float = 60.0) -> float:
             attr = Sdf.AttributeSpec(anim, "blendShapeWeights", Sdf.ValueTypeNames.FloatArray)
             for frame, row in enumerate(rows):
                 layer.SetTimeSample(attr.path, float(frame), row)
-        layer.Save()
+        layer.Export(str(out / "floor.usdc"))
 
     def glb():
-        (out / "floor.glb").write_bytes(json.dumps(head_json, separators=(",", ":")).encode() + blob)
+        (out / "floor.glb").write_bytes(container.glb(json.dumps(document, separators=(",", ":")).encode(), chunk))
 
     return timed(usd) + timed(glb)
 
