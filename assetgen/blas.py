@@ -10,10 +10,27 @@ import functools
 import os
 import sys
 import threading
+from contextlib import contextmanager
 
 from threadpoolctl import threadpool_limits
 
 BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")  # read by child processes at start
+
+
+@contextmanager
+def one_thread_environment():
+    """BLAS_THREADS at one in the environment inside it, as they were after: a BLAS loaded, or a process started,
+    meanwhile reads them."""
+    saved = {name: os.environ.get(name) for name in BLAS_THREADS}
+    os.environ.update({name: "1" for name in BLAS_THREADS})
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
 
 
 def one_blas_thread():
@@ -33,19 +50,12 @@ def single_threaded(function):
     def wrapper(*args, **kwargs):
         if getattr(_limited, "on", False):
             return function(*args, **kwargs)
-        saved = {name: os.environ.get(name) for name in BLAS_THREADS}
-        os.environ.update({name: "1" for name in BLAS_THREADS})
         _limited.on = True
         try:
-            with one_blas_thread():
+            with one_thread_environment(), one_blas_thread():
                 return function(*args, **kwargs)
         finally:
             _limited.on = False
-            for name, value in saved.items():
-                if value is None:
-                    os.environ.pop(name, None)
-                else:
-                    os.environ[name] = value
     return wrapper
 
 

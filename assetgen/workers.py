@@ -4,10 +4,9 @@ Imports nothing of the pipeline itself."""
 from __future__ import annotations
 
 import multiprocessing
-import os
 from pathlib import Path
 
-from .blas import BLAS_THREADS
+from .blas import one_thread_environment
 
 
 def pool_context():
@@ -31,19 +30,6 @@ def warm_workers() -> None:
         return
     from multiprocessing import forkserver
 
-    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
-    os.environ.update({k: "1" for k in BLAS_THREADS})
-    try:
+    with one_thread_environment():
         multiprocessing.set_forkserver_preload(["assetgen.line.export"])
         forkserver.ensure_running()
-    finally:
-        restore(saved)
-
-
-def restore(saved: dict[str, str | None]) -> None:
-    """The environment variables as ``saved`` held them (None: unset)."""
-    for key, value in saved.items():
-        if value is None:
-            os.environ.pop(key, None)
-        else:
-            os.environ[key] = value

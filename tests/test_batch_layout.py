@@ -31,6 +31,7 @@ def script(folder, texts=TEXTS, scenes=None, extra=""):
 
 
 def glb_parts(path):
+    """(JSON, the BIN chunk's length) of a GLB."""
     data = path.read_bytes()
     size = struct.unpack_from("<I", data, 12)[0]
     document = json.loads(data[20 : 20 + size])
@@ -59,7 +60,7 @@ def test_a_line_glb_holds_its_animation_and_references_the_head_once(shared):
     out, alone = shared
     head = out / "heads" / "mara.bin"
     document, chunk = glb_parts(out / "lines" / "l1" / "l1.glb")
-    assert document["buffers"][0] == {"byteLength": chunk - 8} or document["buffers"][0]["byteLength"] <= chunk
+    assert document["buffers"][0] == {"byteLength": chunk}  # the BIN chunk: the animation alone
     assert document["buffers"][-1] == {"byteLength": head.stat().st_size, "uri": "../../heads/mara.bin"}
     views = document["bufferViews"]
     animated = {document["accessors"][s[k]]["bufferView"] for s in document["animations"][0]["samplers"] for k in ("input", "output")}

@@ -1,10 +1,11 @@
 """Bake a whole dialogue script: every line to its folder, heads once, re-baking only what changed.
 
-Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), ``heads/NAME.glb`` (the head
-with every line as a named clip, for engines), ``heads/NAME.bin`` (the head's binary part, shared by every line's
-``.gltf``), ``dialogue.usda`` and, asked for, ``dialogue.flat.usdc`` (its timeline with
-the value clips baked into time samples), ``lines/ID/ID.glb``
-(and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json``, and ``manifest.json``. Each
+Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), the clip files ``heads/NAME.glb``,
+``NAME.2.glb``... and ``heads/SCENE/NAME.glb`` (the head with up to 500 lines as named clips, for engines),
+``heads/NAME.bin`` (the head's binary part, shared by every line's glTF unless it is baked standalone),
+``dialogue.usda`` and, asked for, ``dialogue.flat.usdc`` (its timeline with the value clips baked into time
+samples), ``lines/ID/ID.glb`` (and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json`` with its
+arrays in ``ID.curves.npz``, and ``manifest.json``. Each
 line is keyed by a content hash of everything that shapes it (its fields after defaults, the head file,
 the style preset, the phoneme map, any audio and timing files, the assetgen version): an unchanged line
 is skipped. Every file is written atomically and the manifest at least once a second, so an interrupted bake

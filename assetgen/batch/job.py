@@ -21,7 +21,7 @@ class LineJob:
     edits: Path | None = None
     result: dict = field(default_factory=dict)
     rejected: str = ""  # why a loc table's row cannot bake (it fails alone, with this message)
-    scene: str | None = None  # which clip file of its head holds it (heads/NAME.SCENE.glb); not part of its bake
+    scene: str | None = None  # which clip file of its head holds it (heads/SCENE/NAME.glb); not part of its bake
 
 
 

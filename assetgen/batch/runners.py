@@ -3,20 +3,19 @@ on a Dask cluster. A worker receives the heads once and keeps them for every lin
 from __future__ import annotations
 
 import dataclasses
-import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Callable
 
-from ..blas import BLAS_THREADS, limit_this_process
+from ..blas import limit_this_process, one_thread_environment
 from ..errors import AssetgenError, BatchError
 from ..gestures.emotion import emotion_settings
 from ..gestures.options import gesture_options
 from ..head.context import HeadContext
 from ..line.export import export_line
 from ..line.options import ExportOptions
-from ..workers import pool_context, restore, warm_workers
+from ..workers import pool_context, warm_workers
 from .job import LineJob, lod_ratios
 from .outputs import head_stem, rig_key
 
@@ -87,9 +86,7 @@ def failed_entry(job: LineJob, message: str, seconds: float) -> dict:
 def run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: dict[str, Path],
                  heads: dict[str, HeadContext], record: Callable[[dict, int], None]) -> None:
     warm_workers()  # a no-op when ``bake`` started it already
-    saved = {k: os.environ.get(k) for k in BLAS_THREADS}
-    os.environ.update({k: "1" for k in BLAS_THREADS})  # for spawned workers
-    try:
+    with one_thread_environment():  # for spawned workers
         with ProcessPoolExecutor(max_workers=workers, mp_context=pool_context(), initializer=_init_pool_worker,
                                  initargs=(heads,)) as pool:
             # a few lines per task: one round trip per line cost the parent as much CPU as a worker
@@ -100,8 +97,6 @@ def run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: di
                 for entry in future.result():
                     done += 1
                     record(entry, done)
-    finally:
-        restore(saved)
 
 
 def _bake_lines(jobs: list[LineJob], out: Path, head_layers: dict[str, Path]) -> list[dict]:

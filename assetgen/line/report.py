@@ -439,11 +439,11 @@ class LineReport:
                 raise SchemaError(f"{source}: {where}{problem}") from None
 
         d = document
-        if "components" in d:
-            components = tuple(part(f"/components/{j}", lambda c=c: ReportComponent.from_dict(c)) for j, c in enumerate(d["components"]))
-            joint = d.get("viseme_channels")
+        if "components" in d:  # a report that holds its arrays inline
             if "viseme_channels" not in d:
                 raise SchemaError(f"{source}: /viseme_channels: is missing")
+            components = tuple(part(f"/components/{j}", lambda c=c: ReportComponent.from_dict(c)) for j, c in enumerate(d["components"]))
+            joint = d["viseme_channels"]
             channels = None if joint is None else part("/viseme_channels", lambda: VisemeChannels.from_dict(joint))
         elif "curves" in d["outputs"]:  # the arrays beside the report
             from .arrays import components_of, read_arrays

@@ -8,7 +8,6 @@ from pathlib import Path
 from urllib.parse import quote, unquote
 
 import numpy as np
-import orjson
 import pygltflib
 
 from ...atomic import write_bytes
@@ -77,7 +76,7 @@ def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: 
     last, ``ID.bin``, the animation; a .glb's buffer 0 is its BIN chunk, the animation (glTF 2.0 §4.4.3.3: the
     chunk is the first buffer), and the head its last buffer, by URI."""
     head, own = blob[:head_size], blob[head_size:]
-    try:
+    try:  # a megabyte read back from the page cache (0.2 ms) is cheaper than hashing it
         current = head_buffer.stat().st_size == len(head) and head_buffer.read_bytes() == head
     except OSError:
         current = False
@@ -87,11 +86,10 @@ def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: 
     animation = 0 if packed(path) else 1 + len(extra_buffers)
     for view in doc["bufferViews"][head_views:]:
         view["buffer"], view["byteOffset"] = animation, view["byteOffset"] - head_size
-    if packed(path):
+    if packed(path):  # the chunk, the avatar's extra buffers, then the head by URI
         doc = {**doc, "bufferViews": [_moved(view, 0, 1 + len(extra_buffers)) for view in doc["bufferViews"][:head_views]]
                + doc["bufferViews"][head_views:]}
-        doc = {**doc, "buffers": [{"byteLength": len(own)}] + list(extra_buffers) + [shared]}
-        return write_bytes(path, container.glb(orjson.dumps(doc), own))
+        return container.write(doc, own, path, [*extra_buffers, shared])
     bin_path = container.sidecar(path)
     write_bytes(bin_path, own)
     doc = {**doc, "buffers": [shared] + list(extra_buffers) + [{"byteLength": len(own), "uri": bin_path.name}]}
