@@ -5,7 +5,6 @@ file's tangents; it decodes meshopt, quantized data and WebP itself, so a web av
 ``spec_weights`` samples a file's weights animation by hand (pygltflib, glTF 2.0 Appendix C), for every consumer test."""
 import json
 import os
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -63,12 +62,18 @@ def spec_weights(path: Path, times) -> dict[str, np.ndarray]:
 def babylon_plays(path: Path, times) -> dict:
     """What Babylon.js plays (tests/js/babylon_probe.mjs): {"meshes": {name: {"names", "values"}}, "materials",
     "textures", "animations", "errors"}."""
-    node = need_js_package("@babylonjs/loaders")
+    return browser_plays("babylon_probe.mjs", "@babylonjs/loaders", path, times)
+
+
+def browser_plays(probe: str, package: str, path: Path, times) -> dict:
+    """What a probe of tests/js (needing the npm ``package``) printed for ``path`` played in headless Chromium at
+    ``times``, with no page or console errors."""
+    node = need_js_package(package)
     if not Path(CHROMIUM).exists():
         if os.environ.get("CI"):
             pytest.fail("chromium is missing in CI: apt-get install chromium")
         pytest.skip("chromium not installed (apt-get install chromium)")
-    run = subprocess.run([node, str(JS / "babylon_probe.mjs"), str(path), *(f"{t:.9f}" for t in times), "--chromium", CHROMIUM],
+    run = subprocess.run([node, str(JS / probe), str(path), *(f"{t:.9f}" for t in times), "--chromium", CHROMIUM],
                          capture_output=True, text=True, timeout=240)
     assert run.stdout, run.stderr[-2000:]
     result = json.loads(run.stdout)

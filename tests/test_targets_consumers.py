@@ -15,9 +15,8 @@ import pygltflib
 import pytest
 from conftest import REPO
 from gltf_builder import compressed_avatar
-from test_babylon import CHROMIUM, babylon_plays, image_textures, spec_weights
+from test_babylon import babylon_plays, browser_plays, image_textures, spec_weights
 from test_godot import godot_plays
-from test_validate import JS, need_js_package
 from validators import assert_valid_gltf, usd_errors
 
 pytestmark = pytest.mark.slow  # real consumers in their own processes
@@ -135,17 +134,7 @@ def test_babylon_plays_the_web_bake_compressed_as_it_came(tmp_path):
 
 def threejs_browser_plays(path: Path, times) -> dict:
     """What three.js's GLTFLoader plays in headless Chromium (tests/js/threejs_browser_probe.mjs)."""
-    node = need_js_package("three")
-    if not Path(CHROMIUM).exists():
-        if os.environ.get("CI"):
-            pytest.fail("chromium is missing in CI: apt-get install chromium")
-        pytest.skip("chromium not installed (apt-get install chromium)")
-    run = subprocess.run([node, str(JS / "threejs_browser_probe.mjs"), str(path), *(f"{t:.9f}" for t in times), "--chromium", CHROMIUM],
-                         capture_output=True, text=True, timeout=240)
-    assert run.stdout, run.stderr[-2000:]
-    result = json.loads(run.stdout)
-    assert not result["errors"], result["errors"]
-    return result
+    return browser_plays("threejs_browser_probe.mjs", "three", path, times)
 
 
 def test_threejs_plays_the_web_bake_compressed_as_it_came(tmp_path):

@@ -14,6 +14,7 @@ import { readFile } from "node:fs/promises";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
+import { fromDisk, fsUrl } from "./disk_routes.mjs";
 
 const args = process.argv.slice(2);
 let executablePath = "/usr/bin/chromium";
@@ -26,8 +27,7 @@ if (!file) {
 }
 const here = path.dirname(fileURLToPath(import.meta.url));
 const ORIGIN = "http://assetgen.test";
-// the file where it lies, under /fs/: the buffers it references by URI (a bake's heads/NAME.bin) resolve beside it
-const FILE_URL = `/fs${path.resolve(file).split(path.sep).map(encodeURIComponent).join("/")}`;
+const FILE_URL = fsUrl(file); // where it lies: the buffers it references by URI resolve beside it
 
 const PAGE = `<!doctype html><html><body><canvas id="c" width="256" height="256"></canvas>
 <script type="importmap">{"imports": {"@babylonjs/core/": "/node_modules/@babylonjs/core/",
@@ -93,23 +93,8 @@ try {
   await page.route(`${ORIGIN}/**`, async (route) => {
     const url = new URL(route.request().url());
     if (url.pathname === "/") return route.fulfill({ contentType: "text/html", body: PAGE });
-    if (url.pathname === FILE_URL) return route.fulfill({ contentType: "model/gltf-binary", body: bytes });
-    if (url.pathname.startsWith("/fs/")) {
-      try {
-        return route.fulfill({ contentType: "application/octet-stream", body: await readFile(decodeURIComponent(url.pathname.slice(3))) });
-      } catch {
-        return route.fulfill({ status: 404, body: "" });
-      }
-    }
     if (url.pathname === "/meshopt_decoder.js") return route.fulfill({ contentType: "text/javascript", body: decoder });
-    if (url.pathname.startsWith("/node_modules/")) {
-      try {
-        const body = await readFile(path.join(here, decodeURIComponent(url.pathname)));
-        return route.fulfill({ contentType: "text/javascript", body });
-      } catch {
-        return route.fulfill({ status: 404, body: "" });
-      }
-    }
+    if (await fromDisk(route, url.pathname, here)) return;
     return route.fulfill({ status: 404, body: "" });
   });
   await page.goto(`${ORIGIN}/`, { waitUntil: "load" });

@@ -4,14 +4,15 @@
 //
 //   node tests/js/threejs_browser_probe.mjs FILE.glb t1 t2 ... [--chromium PATH]
 //
-// The page is served from memory (page.route): three from tests/js/node_modules through an import map, and the file.
+// The page is served by page.route: the page from memory, three from tests/js/node_modules through an import map and the
+// file where it lies (disk_routes.mjs).
 // The first clip plays once in an AnimationMixer, set to each time in turn. Prints JSON: {"errors": [page and console
 // errors], "clips": [names], "meshes": {mesh name: {"names": [morph target names], "values": [[influences] per time]}},
 // "materials": [names], "textures": [[width, height] of each material's map]}.
-import { readFile } from "node:fs/promises";
 import path from "node:path";
 import { fileURLToPath } from "node:url";
 import { chromium } from "playwright-core";
+import { fromDisk, fsUrl } from "./disk_routes.mjs";
 
 const args = process.argv.slice(2);
 let executablePath = "/usr/bin/chromium";
@@ -24,8 +25,7 @@ if (!file) {
 }
 const here = path.dirname(fileURLToPath(import.meta.url));
 const ORIGIN = "http://assetgen.test";
-// the file where it lies, under /fs/: the buffers it references by URI (a bake's heads/NAME.bin) resolve beside it
-const FILE_URL = `/fs${path.resolve(file).split(path.sep).map(encodeURIComponent).join("/")}`;
+const FILE_URL = fsUrl(file); // where it lies: the buffers it references by URI resolve beside it
 
 const PAGE = `<!doctype html><html><body>
 <script type="importmap">{"imports": {"three": "/node_modules/three/build/three.module.js",
@@ -70,7 +70,6 @@ window.probe = async (times) => {
 window.probeReady = true;
 </script></body></html>`;
 
-const bytes = await readFile(file);
 const browser = await chromium.launch({ executablePath, args: ["--no-sandbox"] });
 const errors = [];
 try {
@@ -80,21 +79,7 @@ try {
   await page.route(`${ORIGIN}/**`, async (route) => {
     const url = new URL(route.request().url());
     if (url.pathname === "/") return route.fulfill({ contentType: "text/html", body: PAGE });
-    if (url.pathname === FILE_URL) return route.fulfill({ contentType: "model/gltf-binary", body: bytes });
-    if (url.pathname.startsWith("/fs/")) {
-      try {
-        return route.fulfill({ contentType: "application/octet-stream", body: await readFile(decodeURIComponent(url.pathname.slice(3))) });
-      } catch {
-        return route.fulfill({ status: 404, body: "" });
-      }
-    }
-    if (url.pathname.startsWith("/node_modules/three/")) {
-      try {
-        return route.fulfill({ contentType: "text/javascript", body: await readFile(path.join(here, decodeURIComponent(url.pathname))) });
-      } catch {
-        return route.fulfill({ status: 404, body: "" });
-      }
-    }
+    if (await fromDisk(route, url.pathname, here)) return;
     return route.fulfill({ status: 404, body: "" });
   });
   await page.goto(`${ORIGIN}/`, { waitUntil: "load" });
