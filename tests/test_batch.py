@@ -310,3 +310,58 @@ def test_quiet_bake_still_says_why_a_line_failed_and_takes_a_solver(scene, tmp_p
     assert "failed c003" in result.stderr and "gritando" in result.stderr and "Traceback" not in result.stderr
     report = json.loads((tmp_path / "out" / "lines" / "c002" / "c002.report.json").read_text())
     assert {s["solver"] for s in report["solve"]} <= {"clarabel", "banded"} and "clarabel" in {s["solver"] for s in report["solve"]}
+
+
+def test_an_unchanged_bake_reads_no_input_again_until_it_changes(scene, tmp_path, monkeypatch):
+    """The head, the presets and the takes are remembered by their size and mtime, like the outputs: ten thousand
+    takes are not read on every re-bake; one touched is read again, and a changed one re-bakes its lines."""
+    from pathlib import Path
+
+    from assetgen.batch import hashing
+
+    out = tmp_path / "out"
+    bake(scene, out)
+    read = []
+    real = hashing.file_hash
+    monkeypatch.setattr(hashing, "file_hash", lambda path: read.append(Path(path).name) or real(path))
+    assert bake(scene, out)["run"]["baked"] == 0 and read == [], read
+    head = scene.parent / "mara.glb"
+    stamp = head.stat()
+    os.utime(head, ns=(stamp.st_atime_ns, stamp.st_mtime_ns + 10**9))  # touched, the same bytes: read, nothing re-bakes
+    assert bake(scene, out)["run"]["baked"] == 0 and read == ["mara.glb"]
+    known = json.loads((out / ".assetgen-digests.json").read_text())
+    assert [k for k in known if k.startswith("in:") and k.endswith("mara.glb")] == [f"in:{head}"]
+    shutil.copy(REPO / "sample_heads" / "mara.glb", head)  # stands for a new head of the same size
+    with open(head, "r+b") as f:
+        f.seek(-1, os.SEEK_END)
+        last = f.read(1)
+        f.seek(-1, os.SEEK_END)
+        f.write(b" " if last != b" " else b"\0")
+    os.utime(head, ns=(stamp.st_atime_ns, stamp.st_mtime_ns + 2 * 10**9))
+    assert bake(scene, out)["run"]["baked"] == 20
+
+
+def test_a_changed_line_rewrites_the_timeline_and_keeps_the_variants(scene, tmp_path):
+    """``dialogue.usda`` holds the timeline, its sublayer ``dialogue.lines.usda`` the ``line`` variants: a line's
+    new text moves the timeline only; a new line adds its variant."""
+    from pxr import Usd
+
+    out = tmp_path / "out"
+    bake(scene, out)
+    variants, dialogue = out / "dialogue.lines.usda", out / "dialogue.usda"
+    before = (variants.stat().st_mtime_ns, variants.read_bytes(), dialogue.read_bytes())
+    end = Usd.Stage.Open(str(dialogue)).GetEndTimeCode()
+    scene.write_text(scene.read_text(encoding="utf-8").replace("Un café de olla, por favor.",
+                                                               "Un café de olla muy caliente y sin azúcar, por favor."), encoding="utf-8")
+    assert bake(scene, out)["run"]["baked"] == 1
+    assert (variants.stat().st_mtime_ns, variants.read_bytes()) == before[:2] and dialogue.read_bytes() != before[2]
+    stage = Usd.Stage.Open(str(dialogue))
+    assert stage.GetEndTimeCode() > end
+    assert len(stage.GetDefaultPrim().GetVariantSets().GetVariantSet("line").GetVariantNames()) == 20
+    text = scene.read_text(encoding="utf-8").rstrip("\n") + '\n  - {id: c021, text: "Hasta mañana."}\n'
+    scene.write_text(text, encoding="utf-8")
+    assert bake(scene, out)["run"]["baked"] == 1
+    del stage  # its layers leave the registry: the next stage reads the files anew
+    stage = Usd.Stage.Open(str(dialogue))
+    names = stage.GetDefaultPrim().GetVariantSets().GetVariantSet("line").GetVariantNames()
+    assert len(names) == 21 and names[-1] == "c021"

@@ -7,8 +7,10 @@ import json
 import os
 from pathlib import Path
 
+import orjson
+
 from .. import __version__
-from ..atomic import write_text
+from ..atomic import write_bytes
 from ..head.context import HeadSpec
 from ..resources import template_path
 from .job import LineJob
@@ -37,38 +39,42 @@ def file_hash(path: Path) -> str:
 
 
 
-def _input_hash(path: Path, memo: dict) -> str:
-    """An input's digest, read once per bake: a thousand lines share a few presets and maps."""
+def _input_hash(path: Path, memo: dict, digests: "Digests | None" = None) -> str:
+    """An input's digest, read once per bake (a thousand lines share a few presets and maps), and with the output
+    folder's ``digests`` only when its size or mtime changed since the last bake (ten thousand takes are gigabytes)."""
     if path not in memo:
-        memo[path] = file_hash(path)
+        memo[path] = digests.input_sha256(path) if digests is not None else file_hash(path)
     return memo[path]
 
 
 
-def head_digest(spec: HeadSpec) -> str:
+def head_digest(spec: HeadSpec, digests: "Digests | None" = None) -> str:
     """What a head's lines depend on: the file, the mesh asked for, the binding file."""
-    parts = [file_hash(spec.path), spec.mesh or "", file_hash(spec.binding) if spec.binding else ""]
+    memo: dict = {}
+    parts = [_input_hash(spec.path, memo, digests), spec.mesh or "",
+             _input_hash(spec.binding, memo, digests) if spec.binding else ""]
     return hashlib.sha256(":".join(parts).encode()).hexdigest()[:32]
 
 
 
-def line_hash(job: LineJob, head_hash: str, memo: dict) -> str:
+def line_hash(job: LineJob, head_hash: str, memo: dict, digests: "Digests | None" = None) -> str:
     s = job.settings
     inputs = (s["style"], s["language"])
     if inputs not in memo:  # a thousand lines share a few presets and maps
         style = Path(s["style"])
         style_file = style if style.suffix else template_path("constraints", f"{s['style']}.json")
         phonemes = template_path("phonemes", f"{s['language']}.json")
-        memo[inputs] = (_input_hash(style_file, memo) if style_file.is_file() else str(style),
-                        _input_hash(phonemes, memo) if phonemes.is_file() else "")
+        memo[inputs] = (_input_hash(style_file, memo, digests) if style_file.is_file() else str(style),
+                        _input_hash(phonemes, memo, digests) if phonemes.is_file() else "")
     parts = {"version": __version__, "id": job.id, "text": job.text, "head": head_hash, "settings": s,
              "style": memo[inputs][0], "phonemes": memo[inputs][1],
-             "audio": _input_hash(job.audio, memo) if job.audio and job.audio.is_file() else str(job.audio),
-             "timing": _input_hash(job.timing, memo) if job.timing and job.timing.is_file() else str(job.timing)}
+             "audio": _input_hash(job.audio, memo, digests) if job.audio and job.audio.is_file() else str(job.audio),
+             "timing": _input_hash(job.timing, memo, digests) if job.timing and job.timing.is_file() else str(job.timing)}
     if job.pins is not None:  # only where given: lines without directions keep their hashes
-        parts["pins"] = _input_hash(job.pins, memo) if isinstance(job.pins, Path) and job.pins.is_file() else job.pins
+        parts["pins"] = (_input_hash(job.pins, memo, digests) if isinstance(job.pins, Path) and job.pins.is_file()
+                         else job.pins)
     if job.edits is not None:
-        parts["edits"] = _input_hash(job.edits, memo) if job.edits.is_file() else str(job.edits)
+        parts["edits"] = _input_hash(job.edits, memo, digests) if job.edits.is_file() else str(job.edits)
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
@@ -79,23 +85,45 @@ class Digests:
 
     def __init__(self, out: Path):
         self.path = out / ".assetgen-digests.json"
+        self.root = os.path.join(str(out), "")  # the folder, with its separator
         try:
-            self.known = json.loads(self.path.read_text())
+            self.known = orjson.loads(self.path.read_bytes())
         except (OSError, ValueError):
             self.known = {}
+        if not isinstance(self.known, dict):
+            self.known = {}
+        self.inputs_seen: set[str] = set()
+
+    def input_sha256(self, path: Path) -> str:
+        """The digest of an input file (a take, a timing or pins file, a head, a preset), remembered by its absolute
+        path and (size, mtime) like the outputs'; a folder (an OBJ head) is hashed each time, as its own stamp does
+        not change with its files'."""
+        key = "in:" + os.path.abspath(path)
+        self.inputs_seen.add(key)
+        try:
+            stat = os.stat(path)
+        except OSError:
+            return file_hash(Path(path))  # names why
+        if not os.path.isfile(path):
+            return file_hash(Path(path))
+        stamp = [stat.st_size, stat.st_mtime_ns]
+        if self.known.get(key, [None])[:2] != stamp:
+            self.known[key] = [*stamp, file_hash(Path(path))]
+        return self.known[key][2]
 
     def sha256(self, path: Path | str, known: str | None = None) -> str | None:
         """The digest of a file (a path, or one relative to the output folder, as the manifest gives it);
         ``known``: just computed by its writer, so only its stamp is taken."""
         key = path if isinstance(path, str) else str(path.relative_to(self.path.parent))
-        full = os.path.join(self.path.parent, key)
+        full = self.root + key  # ten thousand lines' outputs: no Path objects
         try:
-            stat = os.stat(full)  # a thousand lines' outputs: no Path objects
+            stat = os.stat(full)
         except OSError:
             return None
-        stamp = [stat.st_size, stat.st_mtime_ns]
-        if known is not None or self.known.get(key, [None])[:2] != stamp:
-            self.known[key] = [*stamp, known or file_hash(Path(full))]
+        mark = self.known.get(key)
+        if known is None and mark is not None and mark[0] == stat.st_size and mark[1] == stat.st_mtime_ns:
+            return mark[2]
+        self.known[key] = [stat.st_size, stat.st_mtime_ns, known or file_hash(Path(full))]
         return self.known[key][2]
 
     def current(self, path: Path, key: str) -> bool:
@@ -106,7 +134,11 @@ class Digests:
 
     def made(self, path: Path, key: str) -> None:
         """``path`` was just written for ``key``."""
-        self.known[f"made:{path.relative_to(self.path.parent)}"] = [key, file_hash(path)]
+        name = str(path.relative_to(self.path.parent))
+        self.known[f"made:{name}"] = [key, self.sha256(name, known=file_hash(path))]  # and its stamp: not read next time
 
     def save(self) -> None:
-        write_text(self.path, json.dumps(self.known, sort_keys=True))
+        """Written atomically, the inputs no line of this bake used left out."""
+        for key in [k for k in self.known if k.startswith("in:") and k not in self.inputs_seen]:
+            del self.known[key]
+        write_bytes(self.path, orjson.dumps(self.known, option=orjson.OPT_SORT_KEYS))

@@ -3,11 +3,12 @@ USD head layer paths, and the check that a finished line's outputs are still int
 from __future__ import annotations
 
 import hashlib
-import json
 from collections import Counter
 from pathlib import Path
 
-from ..atomic import write_text
+import orjson
+
+from ..atomic import write_bytes, write_text
 from ..formats.gltf import line as gltf_line
 from .hashing import Digests
 from .job import LineJob, lod_ratios
@@ -23,7 +24,7 @@ def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, p
     lines in ``heads/SCENE/NAME.glb``, and past ``per_file`` lines ``NAME.2.glb``, ``NAME.3.glb``... in script
     order, so no file grows with the whole script. A file is rewritten only when one of its lines changed; clip
     files an earlier bake made that no line now fills are removed. Returns the clip files."""
-    groups: dict[tuple[Path, str | None, Path], list[tuple[str, Path, str]]] = {}
+    groups: dict[tuple[Path, str | None, Path], list[tuple[str, str, str]]] = {}  # (id, path in out, sha256)
     stems: dict[tuple, tuple[Path, Path]] = {}  # per head, basis, levels and kinds: 10,000 lines share a few
     for entry in manifest["lines"]:
         if entry["status"] == "baked" and "glb" in entry["outputs"]:
@@ -33,9 +34,9 @@ def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, p
             if rig not in stems:
                 stems[rig] = (head_layer_path(out, job).with_suffix(""), head_stem(out, job))
             layer, stem = stems[rig]
-            groups.setdefault((layer, job.scene, stem), []).append((job.id, out / glb["path"], glb["sha256"]))
+            groups.setdefault((layer, job.scene, stem), []).append((job.id, glb["path"], glb["sha256"]))
     kinds = Counter((layer, scene) for layer, scene, _ in groups)
-    files: dict[Path, list[tuple[str, Path, str]]] = {}
+    files: dict[Path, list[tuple[str, str, str]]] = {}
     for (layer, scene, stem), lines in groups.items():
         # NAME.glb whether its avatar came decoded or not; NAME.none-png.glb only beside lines that kept theirs
         name = stem.name if kinds[layer, scene] > 1 else layer.name
@@ -45,7 +46,7 @@ def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, p
     for path, lines in sorted(files.items()):
         key = hashlib.sha256(repr([(i, h) for i, _, h in lines]).encode()).hexdigest()
         if not digests.current(path, key):
-            gltf_line.write_clips(path, [(i, p) for i, p, _ in lines])
+            gltf_line.write_clips(path, [(i, out / p) for i, p, _ in lines])
             digests.made(path, key)
     names = sorted(str(p.relative_to(out)) for p in files)
     for stale in set(digests.known.get("clip-files", ())) - set(names):  # the script lost lines, scenes or a head
@@ -86,9 +87,10 @@ def write_manifest(path: Path, jobs: list[LineJob], results: dict[str, dict]) ->
     counts = {s: sum(e["status"] == s for e in lines) for s in ("baked", "failed")}
     manifest = {"lines": lines, "summary": {**counts, "total": len(jobs),
                                             "duration": sum(e["duration"] or 0.0 for e in lines)}}
-    # one line per line of dialogue: readable and diffable, and the C encoder (indent= is pure Python)
-    entries = ",\n  ".join(json.dumps(e, ensure_ascii=False) for e in lines)
-    write_text(path, f'{{"lines": [\n  {entries}\n ],\n "summary": {json.dumps(manifest["summary"])}}}\n')
+    # one line per line of dialogue: readable and diffable; orjson (a tenth of json's time at 10,000 lines)
+    entries = b",\n  ".join(orjson.dumps(e, option=orjson.OPT_SERIALIZE_NUMPY) for e in lines)
+    summary = orjson.dumps(manifest["summary"], option=orjson.OPT_SERIALIZE_NUMPY)
+    write_bytes(path, b'{"lines": [\n  ' + entries + b'\n ],\n "summary": ' + summary + b"}\n")
     return manifest
 
 

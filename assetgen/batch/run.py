@@ -3,10 +3,11 @@ one bake at a time per output folder (a lock file)."""
 from __future__ import annotations
 
 import hashlib
-import json
 import os
 import time
 from pathlib import Path
+
+import orjson
 
 from .. import __version__
 from ..blas import single_threaded
@@ -59,6 +60,39 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
 
 
 
+def _write_dialogue(out: Path, manifest: dict, by_id: dict[str, LineJob], jobs: list[LineJob], digests: Digests,
+                    flat_timeline: bool) -> None:
+    """``dialogue.usda`` over the baked USD lines, rewritten only when a line's timing, audio or file changed; its
+    variant sublayer only when the lines themselves did (which ones, their files' units)."""
+    # absolute strings: relating 10,000 relative Paths asks the working folder and builds a string 10,000 times
+    where = str(out.absolute()) + os.sep
+    entries = [e for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
+    if not entries:
+        return
+    usd_lines = [usd_dialogue.DialogueLine(e["id"], where + e["outputs"]["usdc"]["path"], by_id[e["id"]].head, e["duration"],
+                                         float(by_id[e["id"]].settings["fps"]),
+                                         where + e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
+                 for e in entries]
+    fps = max(float(j.settings["fps"]) for j in jobs if not j.rejected)
+    # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
+    key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
+    firsts = {}  # each speaker's first line tells the units
+    for e in entries:
+        firsts.setdefault(by_id[e["id"]].head, e["outputs"]["usdc"]["sha256"])
+    lines_key = hashlib.sha256(repr(([(e["id"], e["outputs"]["usdc"]["path"]) for e in entries], firsts)).encode()).hexdigest()
+    dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
+    sublayer = usd_dialogue.lines_layer_path(dialogue)
+    variants = not digests.current(sublayer, lines_key)
+    if variants or not digests.current(dialogue, key):
+        usd_dialogue.write_dialogue(dialogue, usd_lines, fps, variants=variants)
+        digests.made(dialogue, key)
+        if variants:
+            digests.made(sublayer, lines_key)
+    if flat_timeline and not digests.current(flat, key):
+        usd_dialogue.write_flat_dialogue(dialogue, flat)
+        digests.made(flat, key)
+
+
 def _take_lock(lock: Path, out: Path) -> bool:
     """One bake per output folder; a lock left by a killed bake (its process is gone) is taken over. Returns
     whether it was: that bake may have left temporaries."""
@@ -94,16 +128,16 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     previous = {}
     if manifest_path.is_file():
         try:
-            previous = {e["id"]: e for e in json.loads(manifest_path.read_text())["lines"]}
-        except (ValueError, KeyError):
+            previous = {e["id"]: e for e in orjson.loads(manifest_path.read_bytes())["lines"]}
+        except (ValueError, KeyError, TypeError):
             previous = {}
     rejected = {j.id: failed_entry(j, j.rejected, 0.0) for j in jobs if j.rejected}  # a table's rows that cannot bake
     used = sorted({j.head for j in jobs if not j.rejected})
-    head_hashes = {name: head_digest(head_paths[name]) for name in used}
+    head_hashes = {name: head_digest(head_paths[name], digests) for name in used}
     memo: dict = {}
     for job in jobs:
         if not job.rejected:
-            job.hash = line_hash(job, head_hashes[job.head], memo)
+            job.hash = line_hash(job, head_hashes[job.head], memo, digests)
     pending = [j for j in jobs if not j.rejected and (options.force or previous.get(j.id, {}).get("hash") != j.hash
                or previous[j.id].get("status") != "baked" or not outputs_intact(previous[j.id], out, digests))]
     waiting = {j.id for j in pending} | set(rejected)  # ids, not jobs: a list's `in` compares every field of every job (O(N²))
@@ -162,21 +196,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         for output in results[job.id]["outputs"].values():
             digests.sha256(output["path"], known=output["sha256"])
     by_id = {j.id: j for j in jobs}
-    usd_lines = [usd_dialogue.DialogueLine(e["id"], out / e["outputs"]["usdc"]["path"], by_id[e["id"]].head,
-                                         e["duration"], float(by_id[e["id"]].settings["fps"]),
-                                         out / e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
-                 for e in manifest["lines"] if e["status"] == "baked" and "usdc" in e["outputs"]]
-    if usd_lines:
-        fps = max(float(j.settings["fps"]) for j in jobs if not j.rejected)
-        # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
-        key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
-        dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
-        if not digests.current(dialogue, key):
-            usd_dialogue.write_dialogue(dialogue, usd_lines, fps)
-            digests.made(dialogue, key)
-        if options.flat_timeline and not digests.current(flat, key):
-            usd_dialogue.write_flat_dialogue(dialogue, flat)
-            digests.made(flat, key)
+    _write_dialogue(out, manifest, by_id, jobs, digests, options.flat_timeline)
     write_dialogue_captions(out, manifest, by_id, digests)
     write_head_clips(out, manifest, by_id, digests, options.clips_per_file)
     digests.save()

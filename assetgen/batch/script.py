@@ -155,7 +155,7 @@ def load_dialogue(path: Path, digests: "Digests | None", options: BakeOptions) -
     """A script (YAML/JSON) or a loc table (CSV/TSV), as a script document and, for a table, its rows. A
     script's ``lines:`` may name a table beside it: its lines are the table's, its heads and defaults the
     script's."""
-    from .table import is_table, read_rows, table_script
+    from .table import is_table, table_script
 
     heads, columns = dict(options.heads), dict(options.columns)
     if is_table(path):

@@ -22,22 +22,29 @@ class DialogueLine:
     audio."""
 
     id: str
-    layer: Path
+    layer: Path | str
     head: str
     seconds: float  # the line's duration
     fps: float  # its layer's time codes per second
-    audio: Path | None = None
+    audio: Path | str | None = None
 
     @property
     def frames(self) -> int:
         return int(round(self.seconds * self.fps))  # the line layer's end time code, as ``write_line`` sets it
 
 
-def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
+def lines_layer_path(path: Path) -> Path:
+    """Where ``write_dialogue`` puts the ``/Dialogue`` variant set: ``NAME.lines.usda`` beside ``NAME.usda``."""
+    return Path(path).with_name(Path(path).stem + ".lines.usda")
+
+
+def write_dialogue(path: Path, lines: list[DialogueLine], fps: float, variants: bool = True) -> Path:
     """An aggregate stage over every baked line, in script order.
 
     - ``/Dialogue``: a ``line`` variant set whose variants reference each line's layer, so a DCC switches
-      lines from one file (it plays from time 0).
+      lines from one file (it plays from time 0). It lies in a sublayer (``lines_layer_path``), which only the
+      lines' ids and files shape: ``variants=False`` keeps the one written before (a line's new timing does not
+      rewrite ten thousand variants).
     - ``/Timeline/<head>``: each speaker's head, beside ``/Dialogue``, playing all its lines back to back
       through value clips on its SkelAnimation (the line layers are the clips), with one SpatialAudio per
       line offset to where that line starts. A speaker rests between its lines: a clip holds its last
@@ -50,29 +57,45 @@ def write_dialogue(path: Path, lines: list[DialogueLine], fps: float) -> Path:
     for line in lines:
         if line.head not in firsts:
             firsts[line.head] = Sdf.Layer.FindOrOpen(str(line.layer))
+    sublayer = lines_layer_path(path)
+    if variants:
+        with atomic_path(sublayer) as temp:
+            layer = Sdf.Layer.CreateNew(str(temp))
+            with Sdf.ChangeBlock():
+                _units(layer, lines, firsts)
+                root = Sdf.PrimSpec(layer, "Dialogue", Sdf.SpecifierDef, "SkelRoot")
+                layer.defaultPrim = "Dialogue"
+                variant_set = Sdf.VariantSetSpec(root, "line")
+                for line in lines:
+                    Sdf.VariantSpec(variant_set, line.id).primSpec.referenceList.Prepend(
+                        Sdf.Reference(relative(line.layer, where), "/Head"))
+                root.variantSetNameList.Prepend("line")
+                if lines:
+                    root.variantSelections["line"] = lines[0].id
+            layer.Save()
+            del layer
     # authored on the layer, never through a stage: a stage composes the selected line, its head and
     # every clip layer (a thousand lines took 0.4 s; this takes 0.03 s)
     with atomic_path(path) as temp:
         layer = Sdf.Layer.CreateNew(str(temp))
         with Sdf.ChangeBlock():
             layer.timeCodesPerSecond = layer.framesPerSecond = fps
-            if lines:  # the lines' own units and up axis (one head per script in practice)
-                first = firsts[lines[0].head].pseudoRoot
-                layer.pseudoRoot.SetInfo("upAxis", first.GetInfo("upAxis") or UsdGeom.Tokens.y)
-                layer.pseudoRoot.SetInfo("metersPerUnit", first.GetInfo("metersPerUnit") or 1.0)
-            root = Sdf.PrimSpec(layer, "Dialogue", Sdf.SpecifierDef, "SkelRoot")
+            _units(layer, lines, firsts)
+            layer.subLayerPaths.append(relative(sublayer, where))
             layer.defaultPrim = "Dialogue"
-            variants = Sdf.VariantSetSpec(root, "line")
-            for line in lines:
-                Sdf.VariantSpec(variants, line.id).primSpec.referenceList.Prepend(Sdf.Reference(relative(line.layer, where), "/Head"))
-            root.variantSetNameList.Prepend("line")
-            if lines:
-                root.variantSelections["line"] = lines[0].id
             end = _timeline(layer, where, lines, firsts, fps)
             layer.startTimeCode, layer.endTimeCode = 0, end
         layer.Save()
         del layer
     return path
+
+
+def _units(layer: Sdf.Layer, lines: list[DialogueLine], firsts: dict) -> None:
+    """The lines' own units and up axis (one head per script in practice)."""
+    if lines:
+        first = firsts[lines[0].head].pseudoRoot
+        layer.pseudoRoot.SetInfo("upAxis", first.GetInfo("upAxis") or UsdGeom.Tokens.y)
+        layer.pseudoRoot.SetInfo("metersPerUnit", first.GetInfo("metersPerUnit") or 1.0)
 
 
 def write_flat_dialogue(dialogue: Path, path: Path) -> Path:
