@@ -365,3 +365,39 @@ def test_a_changed_line_rewrites_the_timeline_and_keeps_the_variants(scene, tmp_
     stage = Usd.Stage.Open(str(dialogue))
     names = stage.GetDefaultPrim().GetVariantSets().GetVariantSet("line").GetVariantNames()
     assert len(names) == 21 and names[-1] == "c021"
+
+
+def test_line_hashes_are_the_same_with_or_without_remembered_stamps(tmp_path):
+    """A line's hash (which review marks keep) reads its files the same way whether the output folder remembers
+    their stamps or not: present, missing, a folder where a file belongs, pins given inline or as a file."""
+    from assetgen.batch.hashing import Digests, head_digest, line_hash
+    from assetgen.batch.job import LineJob
+    from assetgen.batch.script import DEFAULTS
+    from assetgen.head.context import HeadSpec
+
+    (tmp_path / "take.wav").write_bytes(b"RIFF1234")
+    (tmp_path / "pins.json").write_text("[]")
+    (tmp_path / "folder").mkdir()
+    jobs = [LineJob("a", "Hola.", "mara", dict(DEFAULTS), tmp_path / "take.wav", None),
+            LineJob("b", "Hola.", "mara", dict(DEFAULTS), tmp_path / "missing.wav", tmp_path / "folder"),
+            LineJob("c", "Hola.", "mara", dict(DEFAULTS), None, None, pins=[{"at": 1}]),
+            LineJob("d", "Hola.", "mara", dict(DEFAULTS), None, None, pins=tmp_path / "pins.json", edits=tmp_path / "nope.json"),
+            LineJob("e", "Hola.", "mara", dict(DEFAULTS), None, None, pins=tmp_path / "nopins.json", edits=tmp_path / "pins.json")]
+    heads = [HeadSpec(REPO / "sample_heads" / "mara.glb", None, None), HeadSpec(tmp_path / "folder", None, None),
+             HeadSpec(tmp_path / "nohead.glb", None, None)]
+    (tmp_path / "out").mkdir()
+
+    def hashes(digests):
+        memo: dict = {}
+        return [line_hash(j, "h", memo, digests) for j in jobs] + [head_digest(h, digests) for h in heads]
+
+    plain = hashes(None)
+    assert len(set(plain)) == len(plain)
+    digests = Digests(tmp_path / "out")
+    assert hashes(digests) == plain
+    digests.save()
+    assert hashes(Digests(tmp_path / "out")) == plain  # from the stamps
+    (tmp_path / "take.wav").write_bytes(b"RIFF5678")  # same size; its new mtime has it read again
+    stamp = (tmp_path / "take.wav").stat()
+    os.utime(tmp_path / "take.wav", ns=(stamp.st_atime_ns, stamp.st_mtime_ns + 10**9))
+    assert hashes(Digests(tmp_path / "out"))[0] != plain[0]

@@ -6,6 +6,7 @@ import hashlib
 import json
 import os
 from pathlib import Path
+from stat import S_ISDIR, S_ISREG
 
 import orjson
 
@@ -39,12 +40,17 @@ def file_hash(path: Path) -> str:
 
 
 
-def _input_hash(path: Path, memo: dict, digests: "Digests | None" = None) -> str:
+def _input_hash(path: Path, memo: dict, digests: "Digests | None" = None, otherwise: str | None = None) -> str:
     """An input's digest, read once per bake (a thousand lines share a few presets and maps), and with the output
-    folder's ``digests`` only when its size or mtime changed since the last bake (ten thousand takes are gigabytes)."""
+    folder's ``digests`` only when its size or mtime changed since the last bake (ten thousand takes are gigabytes).
+    ``otherwise``: what stands for it when it is not a file (else a mark naming why)."""
     if path not in memo:
-        memo[path] = digests.input_sha256(path) if digests is not None else file_hash(path)
-    return memo[path]
+        if digests is not None:
+            memo[path] = digests.input_sha256(path, folders=otherwise is None)
+        else:
+            memo[path] = file_hash(path) if otherwise is None or os.path.isfile(path) else None
+    found = memo[path]
+    return found if found is not None else otherwise if otherwise is not None else file_hash(path)
 
 
 
@@ -68,13 +74,13 @@ def line_hash(job: LineJob, head_hash: str, memo: dict, digests: "Digests | None
                         _input_hash(phonemes, memo, digests) if phonemes.is_file() else "")
     parts = {"version": __version__, "id": job.id, "text": job.text, "head": head_hash, "settings": s,
              "style": memo[inputs][0], "phonemes": memo[inputs][1],
-             "audio": _input_hash(job.audio, memo, digests) if job.audio and job.audio.is_file() else str(job.audio),
-             "timing": _input_hash(job.timing, memo, digests) if job.timing and job.timing.is_file() else str(job.timing)}
+             "audio": _input_hash(job.audio, memo, digests, str(job.audio)) if job.audio else str(job.audio),
+             "timing": _input_hash(job.timing, memo, digests, str(job.timing)) if job.timing else str(job.timing)}
     if job.pins is not None:  # only where given: lines without directions keep their hashes
-        parts["pins"] = (_input_hash(job.pins, memo, digests) if isinstance(job.pins, Path) and job.pins.is_file()
-                         else job.pins)
+        pins = job.pins
+        parts["pins"] = _input_hash(pins, memo, digests, pins) if isinstance(pins, Path) else pins
     if job.edits is not None:
-        parts["edits"] = _input_hash(job.edits, memo, digests) if job.edits.is_file() else str(job.edits)
+        parts["edits"] = _input_hash(job.edits, memo, digests, str(job.edits))
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:32]
 
 
@@ -94,22 +100,22 @@ class Digests:
             self.known = {}
         self.inputs_seen: set[str] = set()
 
-    def input_sha256(self, path: Path) -> str:
+    def input_sha256(self, path: Path, folders: bool = True) -> str | None:
         """The digest of an input file (a take, a timing or pins file, a head, a preset), remembered by its absolute
-        path and (size, mtime) like the outputs'; a folder (an OBJ head) is hashed each time, as its own stamp does
-        not change with its files'."""
-        key = "in:" + os.path.abspath(path)
-        self.inputs_seen.add(key)
+        path and (size, mtime) like the outputs'; None when it is not a file. A folder (an OBJ head; ``folders``) is
+        hashed each time, as its own stamp does not change with its files'."""
         try:
             stat = os.stat(path)
         except OSError:
-            return file_hash(Path(path))  # names why
-        if not os.path.isfile(path):
-            return file_hash(Path(path))
-        stamp = [stat.st_size, stat.st_mtime_ns]
-        if self.known.get(key, [None])[:2] != stamp:
-            self.known[key] = [*stamp, file_hash(Path(path))]
-        return self.known[key][2]
+            return None
+        if not S_ISREG(stat.st_mode):
+            return file_hash(Path(path)) if folders and S_ISDIR(stat.st_mode) else None
+        key = "in:" + os.path.abspath(path)
+        self.inputs_seen.add(key)
+        mark = self.known.get(key)
+        if mark is None or mark[0] != stat.st_size or mark[1] != stat.st_mtime_ns:
+            mark = self.known[key] = [stat.st_size, stat.st_mtime_ns, file_hash(Path(path))]
+        return mark[2]
 
     def sha256(self, path: Path | str, known: str | None = None) -> str | None:
         """The digest of a file (a path, or one relative to the output folder, as the manifest gives it);

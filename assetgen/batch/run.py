@@ -74,11 +74,12 @@ def _write_dialogue(out: Path, manifest: dict, by_id: dict[str, LineJob], jobs: 
                                          where + e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
                  for e in entries]
     fps = max(float(j.settings["fps"]) for j in jobs if not j.rejected)
-    # the same lines, timings and audio as last time, and the file untouched: nothing to rewrite
-    key = hashlib.sha256(repr((fps, usd_lines)).encode()).hexdigest()
-    firsts = {}  # each speaker's first line tells the units
+    firsts = {}  # each speaker's first line tells the units, channels and joints
     for e in entries:
         firsts.setdefault(by_id[e["id"]].head, e["outputs"]["usdc"]["sha256"])
+    # the same lines, frames and audio as last time, and the file untouched: nothing to rewrite (a line re-baked
+    # to the same length moves nothing on the timeline)
+    key = hashlib.sha256(repr((fps, firsts, [(d.id, d.layer, d.head, d.frames, d.fps, d.audio) for d in usd_lines])).encode()).hexdigest()
     lines_key = hashlib.sha256(repr(([(e["id"], e["outputs"]["usdc"]["path"]) for e in entries], firsts)).encode()).hexdigest()
     dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
     sublayer = usd_dialogue.lines_layer_path(dialogue)

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from importlib import import_module
-from importlib.metadata import entry_points
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -41,6 +40,9 @@ _WRITERS = {"gltf": "gltf.head", "usd": "usd.head", "obj": "obj"}
 def _module(suffix: str, modules: dict[str, str]):
     if suffix in SUFFIXES:
         return import_module(f"{__name__}.{modules[SUFFIXES[suffix].family]}")
+    # plug-ins only: importlib.metadata is 50 ms of imports a bake need not pay
+    from importlib.metadata import entry_points
+
     for entry in entry_points(group="assetgen.formats"):
         if entry.name.lower() == suffix:
             return entry.load()

@@ -10,7 +10,6 @@ import codecs
 import re
 import tempfile
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 
 from ...errors import TimingFileError
@@ -201,6 +200,8 @@ def read(source: Source) -> Parsed:
                               "phones need an interval tier; align the recording again")
         phones = next((t for t in intervals if _tier_key(t.name) in PHONE_TIERS), intervals[0])
     words_tier = next((t for t in intervals if t is not phones and _tier_key(t.name) in WORD_TIERS), None)
+    from importlib import metadata  # here: 50 ms of imports that only a TextGrid needs
+
     parsed = Parsed(phones.entries, version=f"{VERSION} (praatio {metadata.version('praatio')})")
     if words_tier is not None:
         spoken = [w for w in words_tier.entries if w.ipa]  # ipa holds the label unless it is a silence label
