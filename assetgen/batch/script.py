@@ -234,6 +234,7 @@ def plan(script: Path, document: dict, options: BakeOptions,
     given_defaults = document.get("defaults", {})
     preset = target(given_defaults["target"], "/defaults/target").settings() if "target" in given_defaults else {}
     defaults = {**DEFAULTS, **preset, **given_defaults}  # a preset under the settings given beside it
+    base = {k: defaults.get(k) for k in SETTINGS}  # every line's settings before its own: once, not per line
     seen: dict[str, str] = {}
     counts = Counter(line.get("id") for line in document["lines"] if isinstance(line, dict))
     jobs = []
@@ -254,7 +255,7 @@ def plan(script: Path, document: dict, options: BakeOptions,
             if line["id"] in seen:
                 raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {seen[line['id']]}; ids must be unique")
             seen[line["id"]] = at() if row is None else f"row {row.number}"
-            jobs.append(_plan_line(script, line, heads, defaults, options, at))
+            jobs.append(_plan_line(script, line, heads, defaults, base, options, at))
         except (SchemaError, BatchError) as error:
             if row is None:
                 raise
@@ -275,10 +276,14 @@ def _rejected(row: "Row", message: str, counts: dict) -> LineJob:
     return LineJob(name, str(row.line.get("text", "")), "", {}, None, None, rejected=message)
 
 
-def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: dict, options: BakeOptions, at) -> LineJob:
+def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: dict, base: dict, options: BakeOptions,
+               at) -> LineJob:
     """One line's job: its settings after defaults and the overrides, its head and the files it brings."""
     root = script.parent
-    settings = {k: line.get(k, defaults.get(k)) for k in SETTINGS}
+    settings = dict(base)  # every setting in its order, the line's own over the defaults'
+    for key in line:
+        if key in base:
+            settings[key] = line[key]
     try:  # a line's target over the defaults, under its own settings; --target over the script, under the flags
         if "target" in line:
             settings.update({k: v for k, v in target(line["target"], at("target")).settings().items() if k not in line})
