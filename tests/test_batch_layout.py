@@ -142,3 +142,39 @@ def test_a_table_names_scenes_and_a_bad_row_fails_alone_beside_usd_lines(tmp_pat
     clips, _ = clip_index(tmp_path / "out")
     assert {k: c.file for k, c in clips.items()} == {"l2": "heads/intro/mara.glb"}
     assert (tmp_path / "out" / "dialogue.usda").is_file()
+
+
+def test_a_changed_line_patches_its_clip_file_into_the_bytes_a_fresh_one_holds(tmp_path, monkeypatch):
+    """A re-bake copies the unchanged clips from the clip file itself (not from 500 line files): the changed line
+    in the middle, longer than before and with more channels than its neighbours (gestures), a line with audio
+    after it; the same bytes as a clip file written from every line."""
+    from conftest import require_module
+
+    from assetgen.formats.gltf import line as gltf_line
+
+    require_module("espeakng_loader", "pip install 'assetgen[speech]'")
+    folder, out = tmp_path / "scene", tmp_path / "out"
+    texts = list(TEXTS)
+    path = script(folder, texts)
+    text = path.read_text(encoding="utf-8").replace("{id: l3, text: 'Papá compró pan.'}", "{id: l3, text: 'Papá compró pan.', backend: espeak}")
+    path.write_text(text.replace("{id: l2, text: 'Vamos al mercado mañana.'}", "{id: l2, text: 'Vamos al mercado mañana.', gestures: true}"),
+                    encoding="utf-8")
+    bake(path, out)
+    calls = []
+    real = gltf_line.write_clips
+    monkeypatch.setattr(gltf_line, "write_clips", lambda p, lines, changed=None: calls.append(changed) or real(p, lines, changed))
+    path.write_text(path.read_text(encoding="utf-8").replace("'Vamos al mercado mañana.'", "'Vamos al mercado el lunes por la tarde.'"),
+                    encoding="utf-8")
+    assert bake(path, out)["run"]["baked"] == 1 and calls == [{"l2"}]
+    clips = out / "heads" / "mara.glb"
+    document, _ = glb_parts(clips)
+    assert [a["name"] for a in document["animations"]][:5] == ["l0", "l1", "l2", "l3", "l4"]
+    assert document["animations"][3]["extras"]["audio"]["uri"] == "../lines/l3/l3.wav"
+    assert len(document["animations"][2]["channels"]) > len(document["animations"][1]["channels"])  # the head turns too
+    fresh = real(out / "heads" / "fresh.glb", [(f"l{k}", out / "lines" / f"l{k}" / f"l{k}.glb") for k in range(5)])
+    assert clips.read_bytes() == fresh.read_bytes()
+    assert_valid_gltf(clips)
+    path.write_text(path.read_text(encoding="utf-8").replace("'Hola, mamá.'", "'Hola, mamá querida.'"), encoding="utf-8")
+    assert bake(path, out)["run"]["baked"] == 1 and calls[-1] == {"l0"}  # the first line: the head from its file, the rest copied
+    fresh = real(out / "heads" / "fresh.glb", [(f"l{k}", out / "lines" / f"l{k}" / f"l{k}.glb") for k in range(5)])
+    assert clips.read_bytes() == fresh.read_bytes()

@@ -19,11 +19,14 @@ def outputs_intact(entry: dict, out: Path, digests: Digests) -> bool:
 
 
 
-def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, per_file: int = 500) -> list[Path]:
+def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, per_file: int = 500,
+                     previous: dict[str, dict] | None = None) -> list[Path]:
     """Each head's clip files, every baked line a named clip: ``heads/NAME.glb`` (per basis and levels), a scene's
     lines in ``heads/SCENE/NAME.glb``, and past ``per_file`` lines ``NAME.2.glb``, ``NAME.3.glb``... in script
-    order, so no file grows with the whole script. A file is rewritten only when one of its lines changed; clip
-    files an earlier bake made that no line now fills are removed. Returns the clip files."""
+    order, so no file grows with the whole script. A file is rewritten only when one of its lines changed (or the
+    head's shared binary part), and when it still holds the same lines as the ``previous`` manifest's, from its own
+    clips but the changed lines'; clip files an earlier bake made that no line now fills are removed. Returns the
+    clip files."""
     groups: dict[tuple[Path, str | None, Path], list[tuple[str, str, str]]] = {}  # (id, path in out, sha256)
     stems: dict[tuple, tuple[Path, Path]] = {}  # per head, basis, levels and kinds: 10,000 lines share a few
     for entry in manifest["lines"]:
@@ -37,17 +40,27 @@ def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, p
             groups.setdefault((layer, job.scene, stem), []).append((job.id, glb["path"], glb["sha256"]))
     kinds = Counter((layer, scene) for layer, scene, _ in groups)
     files: dict[Path, list[tuple[str, str, str]]] = {}
+    shared_bins: dict[Path, Path] = {}  # each clip file's shared head part, where its lines' glTF files share one
     for (layer, scene, stem), lines in groups.items():
         # NAME.glb whether its avatar came decoded or not; NAME.none-png.glb only beside lines that kept theirs
         name = stem.name if kinds[layer, scene] > 1 else layer.name
         folder = layer.parent / scene if scene else layer.parent
         for k in range(0, len(lines), per_file):
-            files[folder / f"{name}{f'.{k // per_file + 1}' if k else ''}.glb"] = lines[k : k + per_file]
+            path = folder / f"{name}{f'.{k // per_file + 1}' if k else ''}.glb"
+            files[path], shared_bins[path] = lines[k : k + per_file], stem.with_name(stem.name + ".bin")
     for path, lines in sorted(files.items()):
-        key = hashlib.sha256(repr([(i, h) for i, _, h in lines]).encode()).hexdigest()
-        if not digests.current(path, key):
-            gltf_line.write_clips(path, [(i, out / p) for i, p, _ in lines])
-            digests.made(path, key)
+        # the line files and the head's part they share (a clip file copies it: a new texture changes no line file)
+        shared = digests.sha256(str(shared_bins[path].relative_to(out)))  # None for lines baked standalone
+        key = hashlib.sha256(repr((shared, [(i, h) for i, _, h in lines])).encode()).hexdigest()
+        if digests.current(path, key):
+            continue
+        changed = None
+        if previous:  # the file holds these very lines as the last bake wrote them, untouched: copy its own clips
+            before = [(i, previous.get(i, {}).get("outputs", {}).get("glb", {}).get("sha256")) for i, _, _ in lines]
+            if digests.current(path, hashlib.sha256(repr((shared, before)).encode()).hexdigest()):
+                changed = {i for (i, _, h), (_, was) in zip(lines, before) if h != was}
+        gltf_line.write_clips(path, [(i, out / p) for i, p, _ in lines], changed)
+        digests.made(path, key)
     names = sorted(str(p.relative_to(out)) for p in files)
     for stale in set(digests.known.get("clip-files", ())) - set(names):  # the script lost lines, scenes or a head
         parts = Path(stale).parts

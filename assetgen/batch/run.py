@@ -199,7 +199,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     by_id = {j.id: j for j in jobs}
     _write_dialogue(out, manifest, by_id, jobs, digests, options.flat_timeline)
     write_dialogue_captions(out, manifest, by_id, digests)
-    write_head_clips(out, manifest, by_id, digests, options.clips_per_file)
+    write_head_clips(out, manifest, by_id, digests, options.clips_per_file, previous)
     digests.save()
     failed = manifest["summary"]["failed"]
     failed_now = sum(e["status"] == "failed" for e in results.values())  # every failed line was tried this run

@@ -4,6 +4,7 @@ fast check every animation passes before it is written."""
 from __future__ import annotations
 
 import os
+import struct
 from pathlib import Path
 from urllib.parse import quote, unquote
 
@@ -112,16 +113,27 @@ def _moved(view: dict, old: int, new: int, shift: int = 0) -> dict:
     return view
 
 
-def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
+def write_clips(path: Path, lines: list[tuple[str, Path]], changed: set[str] | None = None) -> Path:
     """One GLB of the head with every line as a named animation (clip), how engines import dialogue: the
     first line's file (the avatar and its clip), plus each other line's weights animation, renamed to its id.
     The lines were written for the same head, basis and levels, so their documents agree node for node; each
-    clip's audio, if any, is referenced from ``extras.audio`` relative to ``path``."""
+    clip's audio, if any, is referenced from ``extras.audio`` relative to ``path``.
+
+    ``changed``: ``path`` already holds these very lines, and only the clips of these ids differ: the others are
+    copied from it instead of from 500 line files. The bytes are the same either way."""
     path = Path(path)
+    source = _clip_source(path, [i for i, _ in lines]) if changed is not None else None
     doc, blob = None, bytearray()
     animations = []
-    for line_id, line_path in lines:
-        if doc is None:
+    for k, (line_id, line_path) in enumerate(lines):
+        reuse = source is not None and line_id not in changed
+        if doc is None and reuse:
+            doc, blob, extra_buffers = _first_part(*source, len(lines))
+            base = doc["animations"][0]
+            samplers = base["samplers"]
+        elif reuse:
+            base, samplers = _copy_clip(*source, k, doc, blob)
+        elif doc is None:
             doc, blob, extra_buffers = _inlined(line_path)
             for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):  # one line's sound: per clip below instead
                 doc.get("extensions", {}).pop(key, None)
@@ -134,21 +146,74 @@ def write_clips(path: Path, lines: list[tuple[str, Path]]) -> Path:
             base, samplers = _copy_animation(line_path, doc, blob)
         clip = {"name": line_id, "samplers": samplers, "channels": base["channels"]}
         audio = (base.get("extras") or {}).get("audio")
-        if audio:
+        if reuse:  # copied from the clip file: its audio is already relative to it
+            clip.update({key: base[key] for key in ("extras",) if key in base})
+        elif audio:
             relative = os.path.relpath(line_path.parent / audio["uri"], path.parent)
             clip["extras"] = {"audio": {**audio, "uri": Path(relative).as_posix()}}
         animations.append(clip)
     if not doc.get("extensions"):
         doc.pop("extensions", None)
-    if not doc["extensionsUsed"]:
-        doc.pop("extensionsUsed")
+    if not doc.get("extensionsUsed"):
+        doc.pop("extensionsUsed", None)
     doc["animations"] = animations + doc["animations"][1:]  # the avatar's own animations after the clips
     doc.pop("buffers", None)
     container.pad(blob)
     problems = animation_problems(doc)
     if problems:
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
-    return container.write(doc, bytes(blob), path, extra_buffers)
+    return container.write(doc, blob, path, extra_buffers)
+
+
+def _clip_source(path: Path, ids: list[str]) -> tuple[dict, bytes] | None:
+    """(JSON, BIN chunk) of the clip file at ``path`` when it holds clips of these ids in this order, to copy the
+    unchanged ones from; None when it cannot serve (unreadable, other lines): then every line's file is read."""
+    try:
+        with open(path, "rb") as f:
+            old, offset = container.read_json_chunk(f)  # a GLB assetgen wrote: its BIN chunk follows the JSON
+            f.seek(offset)
+            chunk = memoryview(f.read())[: old["buffers"][0]["byteLength"]]  # a view: 25 MB are not copied twice
+    except (OSError, ValueError, KeyError, IndexError, TypeError, struct.error):
+        return None
+    names = [a.get("name") for a in old.get("animations", [])[: len(ids)]]
+    return (old, chunk) if offset and ids and names == ids else None
+
+
+def _first_part(old: dict, chunk: bytes, count: int) -> tuple[dict, bytearray, list[dict]]:
+    """A clip file of ``count`` lines cut back to its first line's part, as ``write_clips`` begins it: the head,
+    that line's clip and the avatar's own animations; (JSON, bytes, the avatar's extra buffers)."""
+    animations = old["animations"]
+    appended = [i for a in animations[1:count] for sampler in a["samplers"] for i in (sampler["input"], sampler["output"])]
+    accessors = min(appended) if appended else len(old["accessors"])  # the copies begin where the first line's end
+    views = min((old["accessors"][i]["bufferView"] for i in appended), default=len(old["bufferViews"]))
+    start = old["bufferViews"][views]["byteOffset"] if views < len(old["bufferViews"]) else len(chunk)
+    doc = {**old, "accessors": old["accessors"][:accessors], "bufferViews": old["bufferViews"][:views],
+           "animations": [animations[0]] + animations[count:]}
+    extra_buffers = doc.pop("buffers", [])[1:]
+    return doc, bytearray(chunk[:start]), extra_buffers
+
+
+def _copy_clip(old: dict, chunk: bytes, k: int, doc: dict, blob: bytearray) -> tuple[dict, list[dict]]:
+    """Clip ``k`` of an old clip file, its accessors' data appended to ``doc`` and ``blob`` as ``_copy_animation``
+    appends a line's: the same order, the same padding, so the same bytes."""
+    base = old["animations"][k]
+    copied: dict[int, int] = {}
+
+    def copy(index: int) -> int:
+        if index not in copied:
+            accessor = dict(old["accessors"][index])
+            view = old["bufferViews"][accessor["bufferView"]]
+            offset = view.get("byteOffset", 0)
+            container.pad(blob)
+            doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": view["byteLength"]})
+            blob.extend(chunk[offset : offset + view["byteLength"]])
+            accessor["bufferView"] = len(doc["bufferViews"]) - 1
+            doc["accessors"].append(accessor)
+            copied[index] = len(doc["accessors"]) - 1
+        return copied[index]
+
+    samplers = [{**sampler, "input": copy(sampler["input"]), "output": copy(sampler["output"])} for sampler in base["samplers"]]
+    return base, samplers
 
 
 def _inlined(line_path: Path) -> tuple[dict, bytearray, list[dict]]:
