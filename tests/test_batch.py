@@ -355,6 +355,9 @@ def test_a_changed_line_rewrites_the_timeline_and_keeps_the_variants(scene, tmp_
                                                                "Un café de olla muy caliente y sin azúcar, por favor."), encoding="utf-8")
     assert bake(scene, out)["run"]["baked"] == 1
     assert (variants.stat().st_mtime_ns, variants.read_bytes()) == before[:2] and dialogue.read_bytes() != before[2]
+    first = scene.read_text(encoding="utf-8").split("\n  - ")[1]  # the first line tells the timeline its channels
+    scene.write_text(scene.read_text(encoding="utf-8").replace(first, first.replace("}", ", rate: 1.2}", 1)), encoding="utf-8")
+    assert bake(scene, out)["run"]["baked"] == 1 and variants.stat().st_mtime_ns == before[0]
     stage = Usd.Stage.Open(str(dialogue))
     assert stage.GetEndTimeCode() > end
     assert len(stage.GetDefaultPrim().GetVariantSets().GetVariantSet("line").GetVariantNames()) == 20

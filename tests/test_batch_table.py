@@ -111,3 +111,26 @@ def test_a_row_with_an_unknown_speaker_or_a_duplicate_id_fails_alone(tmp_path):
     errors = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
     assert "row 3, column 'id': 'f1' is already used by row 2" in " ".join(errors.values())
     assert "row 4, column 'speaker': head/speaker 'nadie' is not one of the heads (mara)" in errors["f2"]
+
+
+def test_rows_that_passed_the_schema_are_not_validated_again(tmp_path, monkeypatch):
+    """As a script's lines: a table's rows are validated once per output folder; a re-bake validates the edited row
+    and the one the schema rejected (rate 50: at most 10), which fails again, alone."""
+    from assetgen import resources
+
+    validated = []  # the rows each validation saw
+    real = resources.first_error
+    monkeypatch.setattr(resources, "first_error", lambda document, name: validated.append(len(document["lines"])) or real(document, name))
+    header = ("Line ID", "Speaker", "Text", "Rate")
+    rows = [(f"vo_{k}", "mara", text, "50" if k == 2 else "") for k, text in enumerate(["Hola.", "Buenos días.", "¿Qué tal?", "Adiós."])]
+    table = _table(tmp_path / "vo", rows, header)
+    _heads_yaml(tmp_path / "vo")
+    first = bake(table, tmp_path / "out", GLB)
+    assert first["run"]["baked"] == 3 and [e["id"] for e in first["lines"] if e["status"] == "failed"] == ["vo_2"]
+    assert validated == [0, 4, 3]  # the heads and defaults; the rows; the rows but the rejected one
+    validated.clear()
+    rows[1] = ("vo_1", "mara", "Buenas noches.", "")
+    _table(tmp_path / "vo", rows, header)
+    again = bake(table, tmp_path / "out", GLB)
+    assert validated == [0, 2, 1] and again["run"]["baked"] == 1 and again["run"]["failed"] == 1
+    assert "row 4, column 'Rate'" in next(e["error"] for e in again["lines"] if e["id"] == "vo_2")

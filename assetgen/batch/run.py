@@ -61,7 +61,7 @@ def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions
 
 
 def _write_dialogue(out: Path, manifest: dict, by_id: dict[str, LineJob], jobs: list[LineJob], digests: Digests,
-                    flat_timeline: bool) -> None:
+                    flat_timeline: bool, head_hashes: dict[str, str]) -> None:
     """``dialogue.usda`` over the baked USD lines, rewritten only when a line's timing, audio or file changed; its
     variant sublayer only when the lines themselves did (which ones, their files' units)."""
     # absolute strings: relating 10,000 relative Paths asks the working folder and builds a string 10,000 times
@@ -74,13 +74,15 @@ def _write_dialogue(out: Path, manifest: dict, by_id: dict[str, LineJob], jobs: 
                                          where + e["outputs"]["wav"]["path"] if "wav" in e["outputs"] else None)
                  for e in entries]
     fps = max(float(j.settings["fps"]) for j in jobs if not j.rejected)
-    firsts = {}  # each speaker's first line tells the units, channels and joints
+    firsts = {}  # each speaker's first line tells the timeline its channels and joints
     for e in entries:
         firsts.setdefault(by_id[e["id"]].head, e["outputs"]["usdc"]["sha256"])
     # the same lines, frames and audio as last time, and the file untouched: nothing to rewrite (a line re-baked
     # to the same length moves nothing on the timeline)
     key = hashlib.sha256(repr((fps, firsts, [(d.id, d.layer, d.head, d.frames, d.fps, d.audio) for d in usd_lines])).encode()).hexdigest()
-    lines_key = hashlib.sha256(repr(([(e["id"], e["outputs"]["usdc"]["path"]) for e in entries], firsts)).encode()).hexdigest()
+    # the variants: which lines, their files, and the units of each speaker's head (not a first line's animation)
+    units = sorted({(by_id[e["id"]].head, head_hashes.get(by_id[e["id"]].head)) for e in entries})
+    lines_key = hashlib.sha256(repr(([(e["id"], e["outputs"]["usdc"]["path"]) for e in entries], units)).encode()).hexdigest()
     dialogue, flat = out / "dialogue.usda", out / "dialogue.flat.usdc"
     sublayer = usd_dialogue.lines_layer_path(dialogue)
     variants = not digests.current(sublayer, lines_key)
@@ -197,7 +199,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
         for output in results[job.id]["outputs"].values():
             digests.sha256(output["path"], known=output["sha256"])
     by_id = {j.id: j for j in jobs}
-    _write_dialogue(out, manifest, by_id, jobs, digests, options.flat_timeline)
+    _write_dialogue(out, manifest, by_id, jobs, digests, options.flat_timeline, head_hashes)
     write_dialogue_captions(out, manifest, by_id, digests)
     write_head_clips(out, manifest, by_id, digests, options.clips_per_file, previous)
     digests.save()

@@ -159,13 +159,13 @@ def load_dialogue(path: Path, digests: "Digests | None", options: BakeOptions) -
 
     heads, columns = dict(options.heads), dict(options.columns)
     if is_table(path):
-        return table_script(path, heads, columns)
+        return table_script(path, heads, columns, digests=digests)
     document = load_script(path, digests)
     if isinstance(document.get("lines"), str):
         table = _inside(Path(document["lines"]), path.parent, "table", "/lines", path, options.allow_outside)
         if not is_table(table):
             raise SchemaError(f"{path}: /lines: {document['lines']} is not a .csv or .tsv table; give a list of lines or a table")
-        named, rows = table_script(table, heads, columns, script=document)
+        named, rows = table_script(table, heads, columns, script=document, digests=digests)
         return {**document, "lines": named["lines"]}, rows
     return document, None
 
@@ -183,8 +183,7 @@ def _validate_script(document: object, path: Path, digests: "Digests | None") ->
         if isinstance(text, str) and len(text) > MAX_LINE_CHARS:
             raise SchemaError(f"{path}: /lines/{k}/text: {len(text):,} characters; a line holds at most {MAX_LINE_CHARS:,} "
                               "(about 20 minutes of speech): split it into several lines")
-    salt = f"{__version__}\0{schema_text('dialogue')}\0".encode()
-    keys = [line_key(salt, line) for line in lines]
+    keys = valid_line_keys(lines)
     known = set(digests.known.get("valid-lines", ())) if digests is not None else set()
     todo = [k for k, key in enumerate(keys) if key not in known]
     # the lines are independent items of one array: the rest of the script with the new lines only
@@ -195,6 +194,13 @@ def _validate_script(document: object, path: Path, digests: "Digests | None") ->
         raise SchemaError(f"{path}: {pointer(where)}: {_shortened(error[1])}")
     if digests is not None:
         digests.known["valid-lines"] = sorted(set(keys) - {""})  # saved with the bake's other digests
+
+
+def valid_line_keys(lines: list) -> list[str]:
+    """Each line's key in an output folder's record of lines that passed the schema (``valid-lines``): its fields,
+    the assetgen version and the schema; "" for a line that cannot be keyed."""
+    salt = f"{__version__}\0{schema_text('dialogue')}\0".encode()
+    return [line_key(salt, line) for line in lines]
 
 
 def _shortened(message: str, limit: int = 300) -> str:

@@ -17,8 +17,12 @@ import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ..errors import SchemaError
+
+if TYPE_CHECKING:
+    from .hashing import Digests
 
 TABLE_SUFFIXES = (".csv", ".tsv")
 # our field → the headers that mean it (normalised: lower case, no spaces, "-" or "_")
@@ -180,11 +184,13 @@ def side_file(path: Path) -> Path | None:
 
 
 def table_script(path: Path, heads: dict[str, str] | None = None, columns: dict[str, str] | None = None,
-                 script: dict | None = None) -> tuple[dict, list[Row]]:
+                 script: dict | None = None, digests: "Digests | None" = None) -> tuple[dict, list[Row]]:
     """A loc table as a script document (a line per row; the heads and defaults of ``script``, the YAML script
     that names the table, else of the table's side file) and its rows; rows whose line breaks the script
-    schema get that problem, named by row and column. ``heads``: --head NAME=PATH (they need no side file)."""
+    schema get that problem, named by row and column. ``heads``: --head NAME=PATH (they need no side file).
+    ``digests``: an output folder's, whose rows that passed the schema before are not validated again."""
     from ..resources import first_error
+    from .script import valid_line_keys
 
     path = Path(path)
     found = side_file(path) if script is None else None
@@ -200,7 +206,9 @@ def table_script(path: Path, heads: dict[str, str] | None = None, columns: dict[
     if error := first_error({**document, "lines": []}, "dialogue"):
         where = found if found is not None else path
         raise SchemaError(f"{where}: /{'/'.join(map(str, error[0]))}: {' '.join(error[1].split())[:300]}")
-    good = [k for k, r in enumerate(rows) if not r.problem]
+    keys = valid_line_keys([r.line for r in rows])
+    known = set(digests.known.get("valid-lines", ())) if digests is not None else set()
+    good = [k for k, r in enumerate(rows) if not r.problem and keys[k] not in known]
     while good:  # one validation for the rows together, again without each row the schema rejects
         error = first_error({**document, "lines": [rows[k].line for k in good]}, "dialogue")
         if not error:
@@ -213,6 +221,8 @@ def table_script(path: Path, heads: dict[str, str] | None = None, columns: dict[
         rows[k] = Row(row.number, row.line, row.headers,
                       f"row {row.number}{column}: {' '.join(error[1].split())[:300]}")
         good.remove(k)
+    if digests is not None:  # saved with the bake's other digests
+        digests.known["valid-lines"] = sorted({key for key, r in zip(keys, rows) if key and not r.problem})
     document["lines"] = [r.line for r in rows]
     return document, rows
 
