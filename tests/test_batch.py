@@ -404,3 +404,15 @@ def test_line_hashes_are_the_same_with_or_without_remembered_stamps(tmp_path):
     stamp = (tmp_path / "take.wav").stat()
     os.utime(tmp_path / "take.wav", ns=(stamp.st_atime_ns, stamp.st_mtime_ns + 10**9))
     assert hashes(Digests(tmp_path / "out"))[0] != plain[0]
+
+
+def test_gestures_on_one_line_re_bake_only_it_when_no_line_is_usd(scene, tmp_path):
+    """A head's USD lines share one blendShapes list once one of them carries gestures (the timeline clips them),
+    so they all re-bake; its glTF-only lines do not: each GLB names every morph target already."""
+    text = scene.read_text(encoding="utf-8").replace("formats: [glb, usdc]", "formats: [glb]")
+    assert "formats: [glb]" in text
+    scene.write_text(text, encoding="utf-8")
+    out = tmp_path / "out"
+    bake(scene, out)
+    scene.write_text(text.replace("{id: c005,", "{id: c005, gestures: true,", 1), encoding="utf-8")
+    assert bake(scene, out)["run"]["baked"] == 1

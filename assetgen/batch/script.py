@@ -19,6 +19,7 @@ from pathlib import Path
 
 from .. import __version__
 from ..errors import BatchError, ExportError, SchemaError
+from ..formats.suffixes import USD_LINE_FORMATS
 from ..gestures.emotion import emotion_settings
 from ..gestures.options import gesture_options
 from ..head.context import HeadSpec
@@ -266,10 +267,13 @@ def plan(script: Path, document: dict, options: BakeOptions,
             if row is None:
                 raise
             jobs.append(_rejected(row, str(error), counts))
-    lively = {job.head for job in jobs if "gestures" in job.settings or "emotion" in job.settings}
+    def usd(job: LineJob) -> bool:
+        return any(f in USD_LINE_FORMATS for f in job.settings.get("formats") or ())
+
+    lively = {job.head for job in jobs if usd(job) and ("gestures" in job.settings or "emotion" in job.settings)}
     for job in jobs:  # a head's USD lines share one blendShapes list when some of them carry gestures (its timeline clips them)
-        if job.head in lively and "gestures" not in job.settings and "emotion" not in job.settings:
-            job.settings["usd_all_shapes"] = True
+        if job.head in lively and usd(job) and "gestures" not in job.settings and "emotion" not in job.settings:
+            job.settings["usd_all_shapes"] = True  # only there: a glTF line keeps its hash when another line gets gestures
     return jobs, heads
 
 
