@@ -36,6 +36,9 @@ from .runners import (
 )
 from .script import BakeOptions, load_dialogue, plan
 
+MANIFEST_EVERY_S = 1.0  # a killed bake loses at most this much of its lines' records (their files are kept)
+MANIFEST_SHARE = 0.02  # of the parent's time: at 10,000 lines a rewrite costs 50 ms, and the workers need the cores
+
 
 @single_threaded
 def bake(script: Path | str, out: Path | str, options: BakeOptions = BakeOptions(),
@@ -169,14 +172,16 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             head_layers[key] = layer
     progress.start(len(pending), len(jobs) - len(rejected))
 
-    last_write = [time.perf_counter()]
+    next_write = [time.perf_counter() + MANIFEST_EVERY_S]
 
     def record(entry: dict, done: int) -> None:
         results[entry["id"]] = entry
         progress.line(done, entry)
-        if time.perf_counter() - last_write[0] > 1.0:  # at most once a second: rewriting it per line is O(N²)
+        now = time.perf_counter()
+        if now > next_write[0]:  # every second, not per line (that is O(N²)), and at most 2% of this process's time
             write_manifest(manifest_path, jobs, results)
-            last_write[0] = time.perf_counter()
+            spent = time.perf_counter() - now
+            next_write[0] = now + max(MANIFEST_EVERY_S, spent / MANIFEST_SHARE)
 
     try:
         if options.scheduler:
