@@ -11,6 +11,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import orjson
+
 from ..errors import ReviewError
 from .clips import Clip, clip_index, line_file_clip
 
@@ -121,7 +123,7 @@ def _line(bake: Path, entry: dict, clip: Clip | None) -> ReviewLine:
     if entry.get("status") == "baked":
         path = bake / "lines" / line_id / f"{line_id}.report.json"
         try:
-            report = json.loads(path.read_text(encoding="utf-8"))
+            report = orjson.loads(path.read_bytes())  # 10,000 reports: json took most of the page's time
             if not isinstance(report, dict):
                 raise ValueError("not a JSON object")
         except (OSError, UnicodeDecodeError, ValueError) as error:
