@@ -1,7 +1,7 @@
 """Batch baking speed: N varied real lines (the sample dialogue's sentences of 6–14 words) on the sample head,
 GLB + USDC, rules backend.
 
-Run on demand:  python benchmarks/batch.py [--lines N] [--jobs 1,2] [--disk]
+Run on demand:  python benchmarks/batch.py [--lines N] [--jobs 1,2] [--disk] [--table]
 Prints, each beside its reference from the same run: lines/s, real-time factor and peak memory at --jobs 1 and
 2 and the speed-up of 2 over 1; the bake's CPU per line, marginal (the CPU of N lines less that of N/4, of every
 process of the bake, over the 3N/4 lines between) against the writers' floor: per line, the library calls alone
@@ -40,8 +40,19 @@ SENTENCES = sentences()
 
 
 def script(folder: Path, n: int, changed: bool = False, name: str = "script.yaml") -> Path:
-    lines = [f'  - {{id: l{k:05d}, text: "{SENTENCES[k % len(SENTENCES)]}{" ¡Ya!" if changed and k == 0 else ""}"}}' for k in range(n)]
+    """A YAML script of n lines (line 0 edited when ``changed``), or with a .csv ``name`` a loc table and the YAML
+    beside it that names its head."""
+    texts = [f'{SENTENCES[k % len(SENTENCES)]}{" ¡Ya!" if changed and k == 0 else ""}' for k in range(n)]
     path = folder / name
+    if path.suffix == ".csv":
+        import csv
+
+        with open(path, "w", newline="", encoding="utf-8") as f:
+            writer = csv.writer(f)
+            writer.writerows([("id", "speaker", "text"), *((f"l{k:05d}", "mara", t) for k, t in enumerate(texts))])
+        path.with_suffix(".yaml").write_text("heads: {mara: mara.glb}\ndefaults: {formats: [glb, usdc]}\n", encoding="utf-8")
+        return path
+    lines = [f'  - {{id: l{k:05d}, text: "{t}"}}' for k, t in enumerate(texts)]
     path.write_text("schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\nlines:\n"
                     + "\n".join(lines) + "\n", encoding="utf-8")
     return path
@@ -161,13 +172,16 @@ def main() -> None:
     parser.add_argument("--lines", type=int, default=1000)
     parser.add_argument("--jobs", default="1,2", help="the --jobs values to bake at, e.g. 2")
     parser.add_argument("--disk", action="store_true", help="also print the bake folder's disk use, per line and by kind")
+    parser.add_argument("--table", action="store_true", help="bake a loc table (CSV, and the YAML beside it naming the head), "
+                        "not a YAML script")
     args = parser.parse_args()
     figures = {}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
         shutil.copy(REPO / "sample_heads" / "mara.glb", folder / "mara.glb")
-        path = script(folder, args.lines)
-        quarter = script(folder, args.lines // 4, name="quarter.yaml")
+        kind = "csv" if args.table else "yaml"
+        path = script(folder, args.lines, name=f"script.{kind}")
+        quarter = script(folder, args.lines // 4, name=f"quarter.{kind}")
         for jobs in [int(j) for j in args.jobs.split(",")]:
             r = run(path, folder / f"out{jobs}", jobs)
             q = run(quarter, folder / f"quarter{jobs}", jobs)
@@ -195,7 +209,7 @@ def main() -> None:
             print(f"--jobs {jobs}: CPU per line {f['cpu_ms_per_line']:.1f} ms = {f['cpu_over_floor']:.2f}x the writers' floor of "
                   f"{floor:.1f} ms (pygltflib + usd-core alone, same GLB + USDC)", flush=True)
         if "jobs_2" in figures:
-            script(folder, args.lines, changed=True)
+            script(folder, args.lines, changed=True, name=f"script.{kind}")
             r = run(path, folder / "out2", 2)
             figures["one_changed_line_s"] = r["seconds"]
             print(f"re-bake with one changed line: {r['seconds']:.2f} s ({r['baked']} baked, {r['skipped']} unchanged)")
