@@ -96,9 +96,9 @@ def load_script(path: Path, digests: "Digests | None" = None) -> dict:
     yaml_file = path.suffix.lower() in (".yaml", ".yml")
     try:
         if yaml_file:
-            import yaml
+            from .yaml_load import load as load_yaml
 
-            document = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml: 10× faster
+            document = load_yaml(text)  # the safe loader's objects, in a third of its time
         else:
             document = json.loads(text)
     except RecursionError:
