@@ -8,6 +8,10 @@ from pathlib import Path
 
 from .blas import one_thread_environment
 
+# what a worker's first line would import (0.1 s of its first 0.2): imported once, in the server it forks from
+PRELOAD = ("assetgen.line.export", "assetgen.speech.recorded", "assetgen.speech.rules", "assetgen.targets.seals",
+           "pxr.UsdUtils", "numpy.ma")
+
 
 def pool_context():
     """Workers fork from a server that imported the pipeline once ("forkserver"), or start afresh ("spawn"
@@ -31,5 +35,5 @@ def warm_workers() -> None:
     from multiprocessing import forkserver
 
     with one_thread_environment():
-        multiprocessing.set_forkserver_preload(["assetgen.line.export"])
+        multiprocessing.set_forkserver_preload(list(PRELOAD))
         forkserver.ensure_running()

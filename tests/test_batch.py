@@ -416,3 +416,17 @@ def test_gestures_on_one_line_re_bake_only_it_when_no_line_is_usd(scene, tmp_pat
     bake(scene, out)
     scene.write_text(text.replace("{id: c005,", "{id: c005, gestures: true,", 1), encoding="utf-8")
     assert bake(scene, out)["run"]["baked"] == 1
+
+
+def test_the_fork_server_preloads_what_a_line_imports(scene, tmp_path):
+    """A pool worker forks from a server that imported ``workers.PRELOAD``: its first line imports nothing more of
+    the package or of usd-core (each import there was paid again by every worker)."""
+    probe = ("import sys, json, importlib; from pathlib import Path; from assetgen.workers import PRELOAD\n"
+             "[importlib.import_module(m) for m in PRELOAD]\n"
+             "from assetgen.batch.script import BakeOptions, load_dialogue, plan; from assetgen.batch.runners import bake_line\n"
+             "script = Path(sys.argv[1]); document, rows = load_dialogue(script, None, BakeOptions())\n"
+             "jobs, heads = plan(script, document, BakeOptions(), rows); context = {n: h.prepare() for n, h in heads.items()}\n"
+             "before = set(sys.modules); entry = bake_line(jobs[0], Path(sys.argv[2]), {}, context)\n"
+             "print(json.dumps([entry['status'], sorted(m for m in set(sys.modules) - before if m.split('.')[0] in ('assetgen', 'pxr'))]))")
+    result = subprocess.run([sys.executable, "-c", probe, str(scene), str(tmp_path / "out")], capture_output=True, text=True, check=True)
+    assert json.loads(result.stdout.splitlines()[-1]) == ["baked", []]
