@@ -194,12 +194,12 @@ def _validate_script(document: object, path: Path, digests: "Digests | None") ->
             where = ["lines", todo[where[1]], *where[2:]]
         raise SchemaError(f"{path}: {pointer(where)}: {_shortened(error[1])}")
     if digests is not None:
-        digests.known["valid-lines"] = sorted(set(keys) - {""})  # saved with the bake's other digests
+        digests.known["valid-lines"] = sorted(set(keys))  # saved with the bake's other digests
 
 
 def valid_line_keys(lines: list) -> list[str]:
     """Each line's key in an output folder's record of lines that passed the schema (``valid-lines``): its fields,
-    the assetgen version and the schema; "" for a line that cannot be keyed."""
+    the assetgen version and the schema."""
     salt = f"{__version__}\0{schema_text('dialogue')}\0".encode()
     return [line_key(salt, line) for line in lines]
 
@@ -242,7 +242,7 @@ def plan(script: Path, document: dict, options: BakeOptions,
     preset = target(given_defaults["target"], "/defaults/target").settings() if "target" in given_defaults else {}
     defaults = {**DEFAULTS, **preset, **given_defaults}  # a preset under the settings given beside it
     base = {k: defaults.get(k) for k in SETTINGS}  # every line's settings before its own: once, not per line
-    seen: dict[str, str] = {}
+    seen: dict[str, int] = {}  # each id's first line or row, by index
     counts = Counter(line.get("id") for line in document["lines"] if isinstance(line, dict))
     jobs = []
     lines = document["lines"]
@@ -260,9 +260,11 @@ def plan(script: Path, document: dict, options: BakeOptions,
             continue
         try:
             if line["id"] in seen:
-                raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {seen[line['id']]}; ids must be unique")
-            seen[line["id"]] = at() if row is None else f"row {row.number}"
-            jobs.append(_plan_line(script, line, heads, defaults, base, options, at))
+                first = seen[line["id"]]
+                where = f"/lines/{first}" if rows is None else f"row {rows[first].number}"
+                raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {where}; ids must be unique")
+            seen[line["id"]] = index
+            jobs.append(_plan_line(script, root, line, heads, defaults, base, options, at))
         except (SchemaError, BatchError) as error:
             if row is None:
                 raise
@@ -286,10 +288,10 @@ def _rejected(row: "Row", message: str, counts: dict) -> LineJob:
     return LineJob(name, str(row.line.get("text", "")), "", {}, None, None, rejected=message)
 
 
-def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: dict, base: dict, options: BakeOptions,
-               at) -> LineJob:
-    """One line's job: its settings after defaults and the overrides, its head and the files it brings."""
-    root = script.parent
+def _plan_line(script: Path, root: Path, line: dict, heads: dict[str, HeadSpec], defaults: dict, base: dict,
+               options: BakeOptions, at) -> LineJob:
+    """One line's job: its settings after defaults and the overrides, its head and the files it brings (``root``:
+    the script's folder)."""
     settings = dict(base)  # every setting in its order, the line's own over the defaults'
     for key in line:
         if key in base:
@@ -355,4 +357,4 @@ def _plan_line(script: Path, line: dict, heads: dict[str, HeadSpec], defaults: d
         except ExportError as error:
             raise SchemaError(f"{script}: {error}") from None
     return LineJob(line["id"], line["text"], head, settings, audio, timing, pins=pins, edits=edits,
-                   pins_where=f"{script}: {at('pins')}", scene=line.get("scene"))
+                   pins_where=f"{script}: {at('pins')}" if pins is not None else "", scene=line.get("scene"))

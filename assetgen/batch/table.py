@@ -222,7 +222,7 @@ def table_script(path: Path, heads: dict[str, str] | None = None, columns: dict[
                       f"row {row.number}{column}: {' '.join(error[1].split())[:300]}")
         good.remove(k)
     if digests is not None:  # saved with the bake's other digests
-        digests.known["valid-lines"] = sorted({key for key, r in zip(keys, rows) if key and not r.problem})
+        digests.known["valid-lines"] = sorted({key for key, r in zip(keys, rows) if not r.problem})
     document["lines"] = [r.line for r in rows]
     return document, rows
 
