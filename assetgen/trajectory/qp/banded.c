@@ -48,39 +48,58 @@ INLINE void cho_solve(int W, int n, const double *l, double *b) {
  * l[j*W + d] = L[j+d][j] (the Newton matrix is assembled so: a row's updates are then contiguous). Each entry
  * takes the same operations in the same order as in cholesky(), so the same factor; the earlier columns are
  * walked one at a time, so the updates of a column's entries are independent and contiguous. */
+/* column j's updates by the reach earlier columns (the interior columns take the full reach, their loops unrolled) */
+INLINE void column_updates(int W, int reach, int j, const double *a, const double *l, double *v) {
+    _Pragma("GCC unroll 16") for (int i = 0; i < W; i++) v[i] = a[(size_t)j * W + i];
+    _Pragma("GCC unroll 16") for (int d = 1; d <= reach; d++) {
+        const double *column = l + (size_t)(j - d) * W; /* L[j - d + k][j - d] */
+        double c = column[d];
+        v[0] -= c * c;
+        _Pragma("GCC unroll 16") for (int i = 1; i < W - d; i++) v[i] -= column[i + d] * c;
+    }
+}
+
 INLINE int cholesky_points(int W, int n, const double *a, double *l) {
     for (int j = 0; j < n; j++) {
-        int reach = j < W - 1 ? j : W - 1;
         double v[W];
-        for (int i = 0; i < W; i++) v[i] = a[(size_t)j * W + i];
-        for (int d = 1; d <= reach; d++) {
-            const double *column = l + (size_t)(j - d) * W; /* L[j - d + k][j - d] */
-            double c = column[d];
-            v[0] -= c * c;
-            for (int i = 1; i < W - d; i++) v[i] -= column[i + d] * c;
-        }
+        int interior = j >= W - 1 && j + W <= n;
+        if (interior) column_updates(W, W - 1, j, a, l, v);
+        else column_updates(W, j < W - 1 ? j : W - 1, j, a, l, v);
         if (!(v[0] > 0.0)) return 0;
         double root = sqrt(v[0]);
         double *out = l + (size_t)j * W;
         out[0] = root;
-        for (int i = 1; i < W; i++) out[i] = j + i < n ? v[i] / root : 0.0;
+        if (interior) {
+            _Pragma("GCC unroll 16") for (int i = 1; i < W; i++) out[i] = v[i] / root;
+        } else
+            for (int i = 1; i < W; i++) out[i] = j + i < n ? v[i] / root : 0.0;
     }
     return 1;
 }
 
 /* cho_solve() on a factor of cholesky_points(), the same operations in the same order */
 INLINE void cho_solve_points(int W, int n, const double *l, double *b) {
-    for (int j = 0; j < n; j++) {
+    int head = n < W - 1 ? n : W - 1; /* the first columns reach back fewer than W − 1 */
+    for (int j = 0; j < head; j++) {
         double v = b[j];
-        int reach = j < W - 1 ? j : W - 1;
-        for (int d = 1; d <= reach; d++) v -= l[(size_t)(j - d) * W + d] * b[j - d];
+        for (int d = 1; d <= j; d++) v -= l[(size_t)(j - d) * W + d] * b[j - d];
         b[j] = v / l[(size_t)j * W];
     }
-    for (int j = n - 1; j >= 0; j--) {
+    for (int j = head; j < n; j++) {
         double v = b[j];
-        int reach = n - 1 - j < W - 1 ? n - 1 - j : W - 1;
+        _Pragma("GCC unroll 16") for (int d = 1; d <= W - 1; d++) v -= l[(size_t)(j - d) * W + d] * b[j - d];
+        b[j] = v / l[(size_t)j * W];
+    }
+    for (int j = n - 1; j >= n - head; j--) {
+        double v = b[j];
         const double *column = l + (size_t)j * W;
-        for (int d = 1; d <= reach; d++) v -= column[d] * b[j + d];
+        for (int d = 1; d <= n - 1 - j; d++) v -= column[d] * b[j + d];
+        b[j] = v / column[0];
+    }
+    for (int j = n - head - 1; j >= 0; j--) {
+        double v = b[j];
+        const double *column = l + (size_t)j * W;
+        _Pragma("GCC unroll 16") for (int d = 1; d <= W - 1; d++) v -= column[d] * b[j + d];
         b[j] = v / column[0];
     }
 }
@@ -93,6 +112,7 @@ INLINE double row_dot(int W, int width, const double *v, const double *x) {
     if (width == W) ROW_DOT(W);
     else if (W == 16 && width == 12) ROW_DOT(12);
     else if (W == 16 && width == 4) ROW_DOT(4);
+    else if (W == 4 && width == 3) ROW_DOT(3);
     else ROW_DOT(width);
 #undef ROW_DOT
     return sum;
@@ -103,6 +123,7 @@ INLINE void row_add(int W, int width, const double *v, double s, double *o) {
     if (width == W) ROW_ADD(W);
     else if (W == 16 && width == 12) ROW_ADD(12);
     else if (W == 16 && width == 4) ROW_ADD(4);
+    else if (W == 4 && width == 3) ROW_ADD(3);
     else ROW_ADD(width);
 #undef ROW_ADD
 }
@@ -112,16 +133,17 @@ INLINE void row_outer(int W, int width, const double *v, double w, double *first
 #define ROW_OUTER(K)                                                                             \
     do {                                                                                         \
         double vw[K];                                                                            \
-        for (int a = 0; a < (K); a++) vw[a] = v[a] * w;                                          \
-        for (int b = 0; b < (K); b++) { /* column c0 + b, levels a − b: contiguous */            \
+        _Pragma("GCC unroll 16") for (int a = 0; a < (K); a++) vw[a] = v[a] * w;                 \
+        _Pragma("GCC unroll 16") for (int b = 0; b < (K); b++) { /* column c0 + b, levels a − b */ \
             double *column = first + (size_t)b * (W - 1);                                        \
-            for (int a = b; a < (K); a++) column[a] += vw[a] * v[b];                             \
+            _Pragma("GCC unroll 16") for (int a = b; a < (K); a++) column[a] += vw[a] * v[b];    \
         }                                                                                        \
     } while (0)
     if (width <= 0) return; /* a row on fixed points only */
     if (width == W) ROW_OUTER(W);
     else if (W == 16 && width == 12) ROW_OUTER(12);
     else if (W == 16 && width == 4) ROW_OUTER(4);
+    else if (W == 4 && width == 3) ROW_OUTER(3);
     else ROW_OUTER(width);
 #undef ROW_OUTER
 }
@@ -469,6 +491,9 @@ INLINE int polish(int W, int n, int m, const double *h, const long *start, const
                   double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
     double *gy = work, *mu = gy + m, *target = mu + m, *tmp_m = target + m;
     double *rhs = tmp_m + m, *mub = rhs + n, *targetb = mub + n, *band = targetb + n, *lfac = band + W * n;  /* 4m + 3n + 8n */
+    long *active = (long *)(lfac + W * n), count = 0; /* the rows held (m more): the others add nothing below */
+    for (int i = 0; i < m; i++)
+        if (side[i]) active[count++] = i;
     double scale = 0.0;
     for (int j = 0; j < n; j++) scale = max2(scale, fabs(h[j]));
     double rho = 1e7 * max2(scale, 1e-300);
@@ -490,15 +515,26 @@ INLINE int polish(int W, int n, int m, const double *h, const long *start, const
     for (int j = 0; j < n; j++)
         if (sideb[j]) band[j] += rho;
     if (!cholesky(W, n, band, lfac)) return 0;
+    /* Gᵀ(μ − ρ b) and G y over the held rows only: a free row's term is v · 0 = ±0, which leaves every sum as
+     * it is (a sum from +0 is never −0), so the answer is the one of the passes over all the rows */
     for (int step = 0; step < 16; step++) {
-        for (int i = 0; i < m; i++) tmp_m[i] = side[i] ? mu[i] - rho * target[i] : 0.0;
-        gt_times(W, n, m, start, vals, tmp_m, rhs);
+        memset(rhs, 0, sizeof(double) * n);
+        for (long k = 0; k < count; k++) {
+            long i = active[k];
+            const double *v = vals + W * i;
+            double *o = rhs + start[i], z = mu[i] - rho * target[i];
+            for (int a = 0; a < W; a++) o[a] += v[a] * z;
+        }
         for (int j = 0; j < n; j++) rhs[j] = -f[j] - rhs[j] - (sideb[j] ? mub[j] - rho * targetb[j] : 0.0);
         cho_solve(W, n, lfac, rhs);
         memcpy(y, rhs, sizeof(double) * n);
-        g_times(W, m, start, vals, y, gy);
-        for (int i = 0; i < m; i++)
-            if (side[i]) mu[i] += rho * (gy[i] - target[i]);
+        for (long k = 0; k < count; k++) {
+            long i = active[k];
+            const double *v = vals + W * i, *x = y + start[i];
+            double sum = 0.0;
+            for (int a = 0; a < W; a++) sum += v[a] * x[a];
+            mu[i] += rho * (sum - target[i]);
+        }
         for (int j = 0; j < n; j++)
             if (sideb[j]) mub[j] += rho * (y[j] - targetb[j]);
     }
@@ -572,7 +608,7 @@ int assetgen_banded_polish(int W, int p, int n, int m, const double *h, const lo
                            const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                            signed char *side, signed char *sideb, int rounds,
                            double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, int *ok) {
-    size_t used = 4 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n;
+    size_t used = 5 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n; /* polish(): 4m + 3n + 2Wn, its rows held m */
     double *work = malloc(sizeof(double) * (used + (size_t)m));
     if (!work) return 0;
     double *gy = work + used;
