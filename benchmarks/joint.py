@@ -73,14 +73,14 @@ def main() -> None:
                   f"{entry['joint_ms_per_speech_s']:.2f} ms per s); per PC {entry['per_pc_ms_per_line']:8.2f} ms "
                   f"(joint {entry['joint_over_per_pc']:.2f}×); policies {dict(policies)}, "
                   f"≤ {entry['iterations']} iterations, worst KKT {worst:.1e}", flush=True)
-    targets(figures)
+    beside_targets(figures)
     print(json.dumps(figures))
 
 
 TARGETS_MS = {"3s": 10.0, "60s": 200.0}  # per line, this machine (2 cores)
 
 
-def targets(figures: dict) -> None:
+def beside_targets(figures: dict) -> None:
     """Each figure beside its target: ms per line against TARGETS_MS, and the 10-min line's ms per second of speech
     over the 60-s line's (1.0 = linear in length). Added to ``figures`` as ``*_over_target`` and ``*_over_60s``."""
     for key, entry in figures.items():
