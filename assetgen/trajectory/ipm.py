@@ -11,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .kkt import TOLERANCE, KKTResiduals, banded_residuals
-from .problem import Component, LineMatrices
+from .problem import FIXED, Component, LineMatrices
 from .qp.banded import BandedResult, available, band_times, polish, solve_banded
 
 POLISH_ROUNDS = 8  # active-set corrections tried when the first guess is not the optimum's
@@ -40,12 +40,14 @@ class LineBatch:
     @classmethod
     def build(cls, matrices: LineMatrices, components: list[Component]) -> "LineBatch":
         k, padded = matrices.n_free, matrices.rows.n
-        x0 = np.stack([matrices.fixed_points(c) for c in components])
+        x0 = np.zeros((len(components), matrices.size))  # ``fixed_points`` of each
+        x0[:, :FIXED] = np.array([c.rest_start for c in components], dtype=np.float64)[:, None]
+        x0[:, -FIXED:] = np.array([c.rest_end for c in components], dtype=np.float64)[:, None]
         f = np.zeros((len(components), padded))
-        f[:, :k] = np.stack([matrices.linear_term(c, x) for c, x in zip(components, x0)])
+        f[:, :k] = matrices.linear_terms(np.stack([c.values for c in components]), x0)
+        box = np.array([c.box() for c in components], dtype=np.float64)
         box_lo, box_hi = np.full((len(components), padded), -1.0), np.full((len(components), padded), 1.0)
-        for i, c in enumerate(components):
-            box_lo[i, :k], box_hi[i, :k] = c.box()
+        box_lo[:, :k], box_hi[:, :k] = box[:, :1], box[:, 1:]
         return cls(matrices, components, x0, f, box_lo, box_hi, np.array([c.gamma for c in components], dtype=np.float64))
 
     @property

@@ -187,6 +187,17 @@ class LineMatrices:
         grad += self.epsilon * band_times(self.energy_band, x0)
         return 2.0 * grad[FIXED:-FIXED]
 
+    def linear_terms(self, values: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """``linear_term`` of P components at once: ``values`` (P, m) their targets, ``x0`` (P, n) their fixed points.
+        Each row's sums run as in ``linear_term`` (one bincount, each bin a single row's, in the same order)."""
+        p, n = x0.shape
+        residual = self.weights * (self.values_at_targets(x0) - values)  # (P, m)
+        columns = (self.eval_first[:, None] + np.arange(4)).ravel()
+        index = (np.arange(p)[:, None] * n + columns[None, :]).ravel()
+        grad = np.bincount(index, weights=(residual[:, :, None] * self.eval_values).ravel(), minlength=p * n).reshape(p, n)
+        grad += self.epsilon * band_times(self.energy_band, x0)
+        return 2.0 * grad[:, FIXED:-FIXED]
+
     def control_points(self, x0: np.ndarray, y: np.ndarray) -> np.ndarray:
         x = x0.copy()
         x[FIXED:-FIXED] = y

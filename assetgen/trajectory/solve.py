@@ -165,8 +165,8 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
         batch = LineBatch.build(matrices, [components[i] for i in members])
         answers = _solve_group(batch, members, options, line_id)
         elapsed = (time.perf_counter() - started) * 1000 / len(members)
-        for j, i in enumerate(members):
-            out[i] = _trajectory(batch, j, *answers[j], elapsed)
+        for j, trajectory in enumerate(_trajectories(batch, answers, elapsed)):
+            out[members[j]] = trajectory
     return out
 
 
@@ -176,8 +176,10 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
     plans = {j: Plan(float(batch.gamma[j]), c.lo, c.hi, "none", 0.0) for j, c in enumerate(batch.components)}
     answers: dict[int, tuple[Answer, str]] = {}
     if options.solver in ("auto", "banded"):
-        answers = _unconstrained(batch, everyone)
-        answers.update(_as_asked(batch, [j for j in everyone if j not in answers]))
+        lower, upper = batch.bounds(everyone, batch.gamma)  # at the requested γ, for both (each row is its component's own)
+        answers = _unconstrained(batch, everyone, lower, upper)
+        rest = [j for j in everyone if j not in answers]
+        answers.update(_as_asked(batch, rest, lower[rest], upper[rest]))
     pending = [j for j in everyone if j not in answers]
     if pending:
         plans.update(plan(batch, pending, options.on_infeasible, options.margin, line_id, [members[j] for j in pending]))
@@ -192,23 +194,24 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
     return [(answers[j][0], plans[j], answers[j][1]) for j in everyone]
 
 
-def _as_asked(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer, str]]:
-    """The components whose QP at the requested γ the banded solver answers: one QP each, no LP. The QP and its
-    polish are the ones ``final_qps`` solves on a plan of "none" (what the LP finds for them), so the answers
-    are the same; the others (infeasible at γ, or slow to converge) are planned."""
+def _as_asked(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.ndarray) -> dict[int, tuple[Answer, str]]:
+    """The components whose QP at the requested γ (the rows' bounds ``lower``, ``upper`` of ``index``) the banded
+    solver answers: one QP each, no LP. The QP and its polish are the ones ``final_qps`` solves on a plan of
+    "none" (what the LP finds for them), so the answers are the same; the others (infeasible at γ, or slow to
+    converge) are planned."""
     if not index:
         return {}
-    lower, upper = inside(*batch.bounds(index, batch.gamma[index]))
+    lower, upper = inside(lower, upper)
     found = batch.qp(index, lower, upper, polish=True, max_iterations=FIRST_TRY_ITERATIONS)
     return {j: (answer, "banded") for j, answer in zip(index, found) if answer.y is not None}
 
 
-def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer, str]]:
-    """The components whose unconstrained optimum meets every constraint: their answer, KKT-checked."""
+def _unconstrained(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.ndarray) -> dict[int, tuple[Answer, str]]:
+    """The components whose unconstrained optimum meets every constraint (the rows' bounds ``lower``, ``upper`` at
+    their requested γ): their answer, KKT-checked."""
     y = unconstrained(batch.matrices.h_band, batch.f[index])
     if y is None:
         return {}
-    lower, upper = batch.bounds(index, batch.gamma[index])
     gy = batch.matrices.rows.times(y)
     slack = 1e-12 * (1.0 + np.abs(np.concatenate([lower, upper], axis=1)).max(axis=1, keepdims=True))
     inside = ((gy >= lower - slack) & (gy <= upper + slack)).all(axis=1) & \
@@ -291,13 +294,21 @@ def _soft_plan(batch: LineBatch, j: int, base: Plan, where: str) -> Plan:
     return Plan(base.gamma_used, c.lo - slack, c.hi + slack, "soft", float(slack.sum()))
 
 
-def _trajectory(batch: LineBatch, j: int, answer: Answer, chosen: Plan, solver: str, elapsed_ms: float) -> Trajectory:
-    m, c = batch.matrices, batch.components[j]
-    x = m.control_points(batch.x0[j], answer.y)
-    report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, c.gamma, chosen.gamma_used,
-                                   m.accelerations(x), m.values_at_targets(x), c.values, c.weights, c.lo, c.hi, elapsed_ms,
-                                   tuple(float(v) for v in c.box()), chosen.notes)
-    return Trajectory(m.knots, x, report)
+def _trajectories(batch: LineBatch, answers: list[tuple[Answer, Plan, str]], elapsed_ms: float) -> list[Trajectory]:
+    """Each component's curve and report; the curves' accelerations and values at the targets in one pass for
+    the group (each row is its own curve's: the same numbers as one at a time)."""
+    m = batch.matrices
+    x = batch.x0.copy()
+    x[:, FIXED:-FIXED] = np.stack([answer.y for answer, _, _ in answers])
+    accelerations, values = m.accelerations(x), m.values_at_targets(x)
+    out = []
+    for j, (answer, chosen, solver) in enumerate(answers):
+        c = batch.components[j]
+        report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, c.gamma, chosen.gamma_used,
+                                       accelerations[j], values[j], c.values, c.weights, c.lo, c.hi, elapsed_ms,
+                                       tuple(float(v) for v in c.box()), chosen.notes)
+        out.append(Trajectory(m.knots, x[j], report))
+    return out
 
 
 __all__ = ["FIXED", "SOLVERS", "SolveOptions", "SolveReport", "Trajectory", "check_component", "solve_line"]
