@@ -121,3 +121,37 @@ def test_without_the_library_the_same_problem_and_a_checked_answer(monkeypatch, 
     solution = solve_channels("p", t)
     assert solution.solver == "clarabel"
     assert all(max(dict(tr.report.kkt).values()) <= TOLERANCE for tr in solution.trajectories)
+
+
+@pytest.mark.skipif(not banded.available(), reason="the compiled solver is not built")
+@pytest.mark.parametrize("seed", range(12))
+def test_compiled_knots_and_basis_are_numpys(monkeypatch, seed):
+    """knot_vector and basis_rows compiled, bit for bit: knots that float32 can hold and knots it cannot, repeated
+    times, times at the knots and the ends, degree 3 and 2."""
+    from assetgen.trajectory import spline
+
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(1, 60))
+    duration = [3.0, 60.0, 1e-5, 2.0][seed % 4]  # 1e-5: knots closer than float32's steps keep their float64 values
+    start = [0.0, 1.5, -2.0][seed % 3]
+    times = np.sort(start + rng.uniform(0.01, 0.99, m) * duration)
+    if seed % 5 == 0:
+        times = np.concatenate([times, times[:3]])  # repeated times: one break each
+    per_gap = seed % 4
+    knots = spline.knot_vector(start, start + duration, times, per_gap)
+    at = np.concatenate([rng.uniform(start, start + duration, 50), knots, [start, start + duration]])
+    on = {3: knots, 2: knots[1:-1]}  # degree 2: a derivative's knots
+    compiled = [spline.basis_rows(at, on[degree], degree) for degree in (3, 2)]
+    monkeypatch.setattr(spline, "knot_vector_compiled", lambda *args: None)
+    monkeypatch.setattr(spline, "basis_rows_compiled", lambda *args: None)
+    np.testing.assert_array_equal(knots, spline.knot_vector(start, start + duration, times, per_gap))
+    for degree, (first, values) in zip((3, 2), compiled):
+        reference = spline.basis_rows(at, on[degree], degree)
+        np.testing.assert_array_equal(first, reference[0])
+        np.testing.assert_array_equal(values, reference[1])
+        assert first.dtype == reference[0].dtype and values.shape == reference[1].shape
+
+
+def test_knots_of_times_that_are_not_finite_are_numpys():
+    assert banded.knot_vector_compiled(0.0, 1.0, np.array([0.5, np.nan]), 1) is None
+    assert banded.knot_vector_compiled(0.0, np.inf, np.array([0.5]), 1) is None

@@ -231,3 +231,32 @@ def test_the_envelope_bounds_the_curve_between_targets():
     low, high = c.box()
     assert (low, high) == pytest.approx((-1.6, 1.6))  # the visemes' span, widened by 30% of it on each side
     assert curve.min() >= low - TOL and curve.max() <= high + TOL
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_groups_passes_are_each_components_own_bit_for_bit(seed):
+    """f, the fixed points and the box built for a group at once, and the residuals of unconstrained optima, are the
+    numbers of one component at a time and of the general residuals at zero multipliers."""
+    from assetgen.trajectory.kkt import residuals, residuals_without_multipliers
+
+    rng = np.random.default_rng(seed)
+    times, values, w, lo, hi = problem(seed, 5 + 4 * seed, weights=np.random.default_rng(seed).uniform(0.5, 2.0, 5 + 4 * seed))
+    components = [component(times, rng.uniform(-1, 1, len(times)), w, lo, hi, 30.0, rest=tuple(rng.uniform(-0.5, 0.5, 2)),
+                            envelope=(-1.0 - k, 2.0 + k) if k % 2 else None) for k in range(4)]
+    matrices = LineMatrices.build(0.0, 2.0, times, w)
+    batch = LineBatch.build(matrices, components)
+    k = matrices.n_free
+    for j, c in enumerate(components):
+        x0 = matrices.fixed_points(c)
+        np.testing.assert_array_equal(batch.x0[j], x0)
+        np.testing.assert_array_equal(batch.f[j, :k], matrices.linear_term(c, x0))
+        assert (batch.box_lo[j, 0], batch.box_hi[j, 0]) == c.box()
+    lower, upper = batch.bounds(list(range(4)), batch.gamma)
+    y = rng.uniform(-1.5, 1.5, batch.f.shape)  # some rows and box sides broken
+    zero_r, zero_n = np.zeros_like(lower), np.zeros_like(y)
+    gy = matrices.rows.times(y)
+    expected = residuals(batch.h_times, matrices.rows, batch.f, lower, upper, batch.box_lo, batch.box_hi, y, zero_r, zero_r, zero_n, zero_n)
+    found = residuals_without_multipliers(batch.h_times, batch.f, lower, upper, batch.box_lo, batch.box_hi, y, gy)
+    for a, b in zip(found, expected):
+        assert [a.primal, a.dual, a.complementarity, a.stationarity] == [b.primal, b.dual, b.complementarity, b.stationarity]
+        assert np.signbit([a.dual, a.complementarity]).tolist() == np.signbit([b.dual, b.complementarity]).tolist()

@@ -58,6 +58,20 @@ def residuals(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l
     return [KKTResiduals(float(a), float(b), float(c), float(d)) for a, b, c, d in zip(violation, dual, complementarity, stationarity)]
 
 
+def residuals_without_multipliers(h_times, f, lower, upper, box_lo, box_hi, y, gy) -> list[KKTResiduals]:
+    """``residuals`` of P answers whose multipliers are all 0 (an unconstrained optimum), ``gy`` = G y given: the
+    same numbers, bit for bit, without the passes over the multipliers (their terms are 0: no dual or
+    complementarity residual, Gᵀz = 0 in the stationarity)."""
+    violation = np.maximum.reduce([((lower - gy) / (1.0 + np.abs(lower))).max(axis=1, initial=0.0),
+                                   ((gy - upper) / (1.0 + np.abs(upper))).max(axis=1, initial=0.0),
+                                   ((box_lo - y) / (1.0 + np.abs(box_lo))).max(axis=1, initial=0.0),
+                                   ((y - box_hi) / (1.0 + np.abs(box_hi))).max(axis=1, initial=0.0)])
+    hy = h_times(y)
+    scale = 1.0 + np.maximum(np.abs(hy).max(axis=1), np.abs(f).max(axis=1))
+    stationarity = np.abs(hy + f).max(axis=1) / scale
+    return [KKTResiduals(float(a), 0.0, 0.0, float(d)) for a, d in zip(violation, stationarity)]
+
+
 def banded_residuals(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l, z_u, zb_l, zb_u,
                      sigma: float = 1.0) -> list[KKTResiduals]:
     """``residuals`` with H in lower band storage and the multipliers times ``sigma``: compiled where the library

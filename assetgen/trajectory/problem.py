@@ -140,11 +140,14 @@ class LineMatrices:
             h_band[0, k:] = 1.0
         new_first = np.clip(row_first, 0, padded - 4)
         shift = new_first - row_first
-        shifted = np.zeros_like(row_values)
-        for a in range(4):
-            source = a + shift
-            ok = (source >= 0) & (source < 4)
-            shifted[ok, a] = row_values[np.flatnonzero(ok), source[ok]]
+        shifted = row_values.copy()  # the rows inside the free points keep their window
+        moved = np.flatnonzero(shift)
+        if len(moved):
+            shifted[moved] = 0.0
+            for a in range(4):
+                source = a + shift[moved]
+                ok = (source >= 0) & (source < 4)
+                shifted[moved[ok], a] = row_values[moved[ok], source[ok]]
         rows = BandedRows(new_first.astype(np.int64), np.ascontiguousarray(shifted), padded)
         return cls(knots, first, values, np.asarray(weights, dtype=np.float64), data, energy, float(epsilon), h_band, rows,
                    scale[kept], kept, diagonals)

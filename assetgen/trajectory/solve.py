@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InfeasibleTrajectoryError, ProblemError
 from .ipm import POLISHED, Answer, LineBatch
-from .kkt import residuals
+from .kkt import residuals_without_multipliers
 from .policies import POLICIES, Plan, elastic_slacks, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
 from .qp.backends import BACKENDS
@@ -220,10 +220,9 @@ def _unconstrained(batch: LineBatch, index: list[int], lower: np.ndarray, upper:
     held = [int(j) for j in np.flatnonzero(inside)]
     if not held:  # the usual case on real lines: every PC meets a constraint
         return out
-    zero_r, zero_n = np.zeros_like(lower[held]), np.zeros_like(y[held])
-    checks = residuals(batch.h_times, batch.matrices.rows, batch.f[[index[j] for j in held]], lower[held], upper[held],
-                            batch.box_lo[[index[j] for j in held]], batch.box_hi[[index[j] for j in held]], y[held],
-                            zero_r, zero_r, zero_n, zero_n)
+    chosen = [index[j] for j in held]
+    checks = residuals_without_multipliers(batch.h_times, batch.f[chosen], lower[held], upper[held], batch.box_lo[chosen],
+                                           batch.box_hi[chosen], y[held], batch.matrices.rows.times(y[held]))
     for j, check in zip(held, checks):
         if check.ok():
             out[index[j]] = (Answer(y[j, : batch.matrices.n_free], check, "unconstrained optimum is feasible"), "banded")

@@ -12,7 +12,7 @@ import functools
 
 import numpy as np
 
-from .qp.banded import add_to_band_compiled, energy_band_compiled
+from .qp.banded import add_to_band_compiled, basis_rows_compiled, energy_band_compiled, knot_vector_compiled
 
 DEGREE = 3
 
@@ -23,6 +23,9 @@ def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -
     Gaps include [start, t_1] and [t_m, end]. One extra knot per gap (midpoints) needs about 1.2× the
     continuous-limit acceleration; none needs 1.8×, four 1.04× (measured on speech-like lines).
     """
+    compiled = knot_vector_compiled(start, end, times, per_gap)
+    if compiled is not None:  # compiled where the library is built (the same operations)
+        return compiled
     breaks = np.unique(np.concatenate([[start], np.asarray(times, dtype=np.float64), [end]]))
     fractions = np.arange(1, per_gap + 1) / (per_gap + 1)
     extra = breaks[:-1, None] + np.diff(breaks)[:, None] * fractions[None, :]
@@ -39,6 +42,9 @@ def knot_vector(start: float, end: float, times: np.ndarray, per_gap: int = 1) -
 def basis_rows(t: np.ndarray, knots: np.ndarray, degree: int = DEGREE) -> tuple[np.ndarray, np.ndarray]:
     """The basis at each t as (first index j0, the degree + 1 values of B_j0 … B_j0+degree): the banded
     form of the design matrix, O(len(t)) memory whatever the line's length."""
+    compiled = basis_rows_compiled(t, knots, degree)
+    if compiled is not None:  # compiled where the library is built (the same operations in the same order)
+        return compiled
     t = np.asarray(t, dtype=np.float64)
     n = len(knots) - degree - 1
     # the knot interval of each t: knots[i] <= t < knots[i+1], the last one closed

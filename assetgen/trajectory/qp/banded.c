@@ -910,3 +910,84 @@ int assetgen_energy_band(int n, const double *knots, double *band) {
     free(first);
     return ok;
 }
+
+/* spline.basis_rows compiled, bit for bit: each t's knot interval (numpy's searchsorted, side right, clipped to
+ * [degree, n − 1]) and the degree + 1 basis values by The NURBS Book's A2.2, the same operations in the same
+ * order. first: (m,), values: (m, degree + 1). */
+int assetgen_basis_rows(int count, const double *knots, int degree, int m, const double *t, long *first, double *values) {
+    int n = count - degree - 1, width = degree + 1;
+    double left[width], right[width];
+    for (int k = 0; k < m; k++) {
+        double x = t[k];
+        long low = 0, high = count; /* the first knot above x: NaN sorts last, as numpy has it */
+        while (low < high) {
+            long mid = low + (high - low) / 2;
+            if (x < knots[mid]) high = mid; else low = mid + 1;
+        }
+        long i = low - 1;
+        i = i < degree ? degree : (i > n - 1 ? n - 1 : i);
+        for (int j = 0; j < width; j++) {
+            left[j] = x - knots[i + 1 - j];
+            right[j] = knots[i + j] - x;
+        }
+        double *v = values + (size_t)k * width;
+        v[0] = 1.0;
+        for (int j = 1; j < width; j++) v[j] = 0.0;
+        for (int j = 1; j <= degree; j++) {
+            double saved = 0.0;
+            for (int r = 0; r < j; r++) {
+                double temp = v[r] / (right[r + 1] + left[j - r]);
+                v[r] = saved + right[r + 1] * temp;
+                saved = left[j - r] * temp;
+            }
+            v[j] = saved;
+        }
+        first[k] = i - degree;
+    }
+    return 1;
+}
+
+static int ascending(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* spline.knot_vector compiled, bit for bit, for finite times: the distinct breaks (start, the times, end), per_gap
+ * knots evenly inside every gap, sorted, rounded to float32 where that keeps them increasing, the ends 4 times.
+ * knots: room for 8 + (m + 2)(per_gap + 1); returns how many were written (0: out of memory, −1: a time not
+ * finite). */
+int assetgen_knot_vector(double start, double end, int m, const double *times, int per_gap, double *knots) {
+    int finite = isfinite(start) && isfinite(end);
+    for (int k = 0; k < m; k++) finite &= isfinite(times[k]) != 0;
+    if (!finite) return -1; /* numpy's order of NaN and inf is the numpy form's to keep */
+    double *breaks = malloc(sizeof(double) * ((size_t)m + 2) * ((size_t)per_gap + 2));
+    if (!breaks) return 0;
+    breaks[0] = start;
+    memcpy(breaks + 1, times, sizeof(double) * m);
+    breaks[m + 1] = end;
+    qsort(breaks, (size_t)m + 2, sizeof(double), ascending);
+    int b = 0; /* np.unique: the sorted values, each once */
+    for (int k = 0; k < m + 2; k++)
+        if (k == 0 || breaks[k] != breaks[b - 1]) breaks[b++] = breaks[k];
+    double *inner = breaks + b;
+    int count = 0;
+    for (int k = 1; k < b - 1; k++) inner[count++] = breaks[k];
+    for (int k = 0; k + 1 < b; k++) {
+        double gap = breaks[k + 1] - breaks[k];
+        for (int q = 1; q <= per_gap; q++) inner[count++] = breaks[k] + gap * ((double)q / (double)(per_gap + 1));
+    }
+    qsort(inner, (size_t)count, sizeof(double), ascending);
+    int rounded = 1; /* every step of start, the rounded knots, end positive */
+    double last = start;
+    for (int k = 0; k < count; k++) {
+        double r = (double)(float)inner[k];
+        rounded &= r - last > 0.0;
+        last = r;
+    }
+    rounded &= end - last > 0.0;
+    for (int k = 0; k < 4; k++) knots[k] = start;
+    for (int k = 0; k < count; k++) knots[4 + k] = rounded ? (double)(float)inner[k] : inner[k];
+    for (int k = 0; k < 4; k++) knots[4 + count + k] = end;
+    free(breaks);
+    return count + 8;
+}

@@ -140,6 +140,10 @@ def _library():
             lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
             lib.assetgen_channel_assemble.restype = ctypes.c_int
             lib.assetgen_channel_assemble.argtypes = [ctypes.c_int] * 8 + [pointer] * 14
+            lib.assetgen_basis_rows.restype = ctypes.c_int
+            lib.assetgen_basis_rows.argtypes = [ctypes.c_int, pointer, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer]
+            lib.assetgen_knot_vector.restype = ctypes.c_int
+            lib.assetgen_knot_vector.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_int, pointer, ctypes.c_int, pointer]
             lib.assetgen_channel_linear.restype = ctypes.c_int
             lib.assetgen_channel_linear.argtypes = [ctypes.c_int] * 4 + [pointer] * 6 + [ctypes.c_double, pointer]
         _LIB.append(lib)
@@ -313,3 +317,28 @@ def energy_band_compiled(knots: np.ndarray) -> np.ndarray | None:
     if not lib.assetgen_energy_band(band.shape[1], *_pointers(knots, band)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return band
+
+
+def basis_rows_compiled(t: np.ndarray, knots: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``spline.basis_rows`` compiled, bit for bit; None without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    knots = np.ascontiguousarray(knots, dtype=np.float64)
+    first, values = np.empty(len(t), dtype=np.int64), np.empty((len(t), degree + 1))
+    lib.assetgen_basis_rows(len(knots), knots.ctypes.data, degree, len(t), t.ctypes.data, first.ctypes.data, values.ctypes.data)
+    return first, values
+
+
+def knot_vector_compiled(start: float, end: float, times: np.ndarray, per_gap: int) -> np.ndarray | None:
+    """``spline.knot_vector`` compiled, bit for bit; None without the library or for a time that is not finite."""
+    lib = _library()
+    if lib is None:
+        return None
+    times = np.ascontiguousarray(times, dtype=np.float64)
+    knots = np.empty(8 + (len(times) + 2) * (per_gap + 1))
+    count = lib.assetgen_knot_vector(float(start), float(end), len(times), times.ctypes.data, int(per_gap), knots.ctypes.data)
+    if count == 0:
+        raise MemoryError("the banded solver could not allocate its workspace")
+    return knots[:count].copy() if count > 0 else None
