@@ -260,3 +260,12 @@ def test_a_groups_passes_are_each_components_own_bit_for_bit(seed):
     for a, b in zip(found, expected):
         assert [a.primal, a.dual, a.complementarity, a.stationarity] == [b.primal, b.dual, b.complementarity, b.stationarity]
         assert np.signbit([a.dual, a.complementarity]).tolist() == np.signbit([b.dual, b.complementarity]).tolist()
+
+
+@pytest.mark.parametrize("m", [1, 7, 8, 9, 29, 130, 300])
+def test_row_sums_of_a_table_are_each_rows_own(m):
+    """The joint reports sum each PC's weighted squared errors as one table's rows: each row as np.sum sums it alone."""
+    rng = np.random.default_rng(m)
+    w, errors = rng.uniform(0, 2, m), rng.normal(size=(8, m))
+    table = np.sum(w * errors**2, axis=1)
+    assert [float(v) for v in table] == [float(np.sum(w * row**2)) for row in errors]

@@ -296,8 +296,9 @@ class ChannelProblem:
             # would move the face far from it): they are weighed as on the line's own knots
             base = ChannelProblem.build(dataclasses.replace(targets, rows=None), per_gap, slots)
             terms = (base.mu, base.epsilon)
-        mu = TIE_BREAK * _frobenius(data) / max(_frobenius(tie), 1e-300) if terms is None else terms[0]
-        epsilon = ENERGY_RATIO * _frobenius(data) / max(_frobenius(energy), 1e-300) if terms is None else terms[1]
+        norm = _frobenius(data) if terms is None else 0.0
+        mu = TIE_BREAK * norm / max(_frobenius(tie), 1e-300) if terms is None else terms[0]
+        epsilon = ENERGY_RATIO * norm / max(_frobenius(energy), 1e-300) if terms is None else terms[1]
         h_band = 2.0 * (data + mu * tie + epsilon * energy)
         h_band[0, free * slots :] = 1.0  # padding points: unconstrained, no row touches them
 

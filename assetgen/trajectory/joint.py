@@ -304,17 +304,19 @@ def _reports(problem: ChannelProblem, control: np.ndarray, answer: Answer, chose
     violations = np.maximum(t.lo - values, values - t.hi).max(axis=1, initial=0.0)
     envelopes = zip(t.directions.min(axis=1, initial=0.0).tolist(), t.directions.max(axis=1, initial=0.0).tolist())
     kkt = tuple(answer.kkt.to_json().items())
+    objectives = np.sum(t.weights * errors**2, axis=1)  # each row summed as np.sum sums it alone
+    widened = widening.any(axis=1)
     out = []
     for j, envelope in enumerate(envelopes):
         notes = chosen.notes
-        if widening[j].any():
+        if widened[j]:
             notes += (f"ranges widened by up to {float(widening[j].max()):.4g}",)
         scale = chosen.scale if chosen.accel_scale is None else float(chosen.accel_scale[problem.accel_pc == j].max(initial=1.0))
         report = SolveReport(status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=chosen.policy,
                              relaxation=float(chosen.relaxation), gamma_requested=float(t.gamma[j]),
                              gamma_used=float(t.gamma[j] * scale), max_abs_accel=float(largest_accel[j]),
                              max_range_violation=max(float(violations[j]), 0.0), target_errors=tuple(errors[j].tolist()),
-                             objective=float(np.sum(t.weights * errors[j] ** 2)), solve_ms=elapsed_ms / len(t.gamma),
+                             objective=float(objectives[j]), solve_ms=elapsed_ms / len(t.gamma),
                              envelope=envelope, kkt=kkt, notes=notes)
         out.append(Trajectory(problem.knots, u[:, j].copy(), report))
     return out

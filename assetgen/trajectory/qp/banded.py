@@ -164,7 +164,7 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
     keep: list = []
     if widen is not None:
         keep = [np.ascontiguousarray(np.atleast_2d(v), dtype=np.float64) for v in widen]
-        e_l, e_u = (v.__array_interface__["data"][0] for v in keep)
+        e_l, e_u = _pointers(*keep)
     else:
         e_l = e_u = None
     y, t = np.zeros((p, n)), np.zeros(p)
@@ -173,8 +173,8 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi]
     outputs = [y, t, z_l, z_u, zb_l, zb_u, iterations]
-    if not lib.assetgen_banded_solve(rows.values.shape[1], p, n, r, *(a.__array_interface__["data"][0] for a in inputs), e_l, e_u, int(widen is not None), cost,
-                                     tolerance, max_iterations, *(a.__array_interface__["data"][0] for a in outputs)):
+    if not lib.assetgen_banded_solve(rows.values.shape[1], p, n, r, *_pointers(*inputs), e_l, e_u, int(widen is not None), cost,
+                                     tolerance, max_iterations, *_pointers(*outputs)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return BandedResult(y, t, z_l, z_u, zb_l, zb_u, iterations > 0, np.abs(iterations))
 
@@ -193,8 +193,8 @@ def polish(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi,
               np.array(side, dtype=np.int8, order="C"), np.array(side_box, dtype=np.int8, order="C")]
-    if not lib.assetgen_banded_polish(rows.values.shape[1], len(f), f.shape[1], lower.shape[1], *(a.__array_interface__["data"][0] for a in inputs), rounds,
-                                      *(a.__array_interface__["data"][0] for a in outputs + [ok])):
+    if not lib.assetgen_banded_polish(rows.values.shape[1], len(f), f.shape[1], lower.shape[1], *_pointers(*inputs), rounds,
+                                      *_pointers(*outputs, ok)):
         raise MemoryError("the banded solver could not allocate its workspace")
     y, z_l, z_u, zb_l, zb_u = outputs
     return BandedResult(y, result.t, z_l, z_u, zb_l, zb_u, ok > 0, result.iterations)
@@ -230,13 +230,24 @@ def unconstrained(h_band: np.ndarray, f: np.ndarray) -> np.ndarray | None:
             return None
         return cho_solve_banded((factor, True), y.T).T
     h = np.ascontiguousarray(h_band, dtype=np.float64)
-    if not lib.assetgen_banded_factor_solve(h_band.shape[0], h_band.shape[1], h.ctypes.data, y.shape[0], y.ctypes.data):
+    if not lib.assetgen_banded_factor_solve(h_band.shape[0], h_band.shape[1], *_pointers(h), y.shape[0], *_pointers(y)):
         return None
     return y
 
 
 def _pointers(*arrays: np.ndarray) -> list[int]:
-    return [a.__array_interface__["data"][0] for a in arrays]
+    """The arrays' data pointers: through ctypes' view of a writable buffer (a fifth of the time of numpy's
+    ``__array_interface__``, which builds a dict each time), else numpy's (read-only or empty arrays)."""
+    out = []
+    for a in arrays:
+        try:
+            out.append(_address(_view(a)))
+        except (TypeError, ValueError, BufferError):
+            out.append(a.__array_interface__["data"][0])
+    return out
+
+
+_view, _address = ctypes.c_char.from_buffer, ctypes.addressof
 
 
 def _window_inputs(slot, p0, basis, weights) -> list[np.ndarray]:
@@ -327,7 +338,8 @@ def basis_rows_compiled(t: np.ndarray, knots: np.ndarray, degree: int) -> tuple[
     t = np.ascontiguousarray(t, dtype=np.float64)
     knots = np.ascontiguousarray(knots, dtype=np.float64)
     first, values = np.empty(len(t), dtype=np.int64), np.empty((len(t), degree + 1))
-    lib.assetgen_basis_rows(len(knots), knots.ctypes.data, degree, len(t), t.ctypes.data, first.ctypes.data, values.ctypes.data)
+    knots_at, t_at, first_at, values_at = _pointers(knots, t, first, values)
+    lib.assetgen_basis_rows(len(knots), knots_at, degree, len(t), t_at, first_at, values_at)
     return first, values
 
 
@@ -338,7 +350,8 @@ def knot_vector_compiled(start: float, end: float, times: np.ndarray, per_gap: i
         return None
     times = np.ascontiguousarray(times, dtype=np.float64)
     knots = np.empty(8 + (len(times) + 2) * (per_gap + 1))
-    count = lib.assetgen_knot_vector(float(start), float(end), len(times), times.ctypes.data, int(per_gap), knots.ctypes.data)
+    times_at, knots_at = _pointers(times, knots)
+    count = lib.assetgen_knot_vector(float(start), float(end), len(times), times_at, int(per_gap), knots_at)
     if count == 0:
         raise MemoryError("the banded solver could not allocate its workspace")
     return knots[:count].copy() if count > 0 else None
