@@ -155,3 +155,16 @@ def test_compiled_knots_and_basis_are_numpys(monkeypatch, seed):
 def test_knots_of_times_that_are_not_finite_are_numpys():
     assert banded.knot_vector_compiled(0.0, 1.0, np.array([0.5, np.nan]), 1) is None
     assert banded.knot_vector_compiled(0.0, np.inf, np.array([0.5]), 1) is None
+
+
+@pytest.mark.skipif(not banded.available(), reason="the compiled solver is not built")
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_band_products_are_numpys(monkeypatch, seed):
+    rng = np.random.default_rng(seed)
+    levels, n = [(4, 40), (16, 120), (4, 3), (16, 9), (4, 1), (5, 30)][seed]
+    band = rng.normal(size=(levels, n))
+    xs = [rng.normal(size=n), rng.normal(size=(3, n))]
+    compiled = [banded.band_times(band, x) for x in xs]
+    monkeypatch.setattr(banded, "_LIB", [None])
+    for x, found in zip(xs, compiled):
+        np.testing.assert_array_equal(found, banded.band_times(band, x))

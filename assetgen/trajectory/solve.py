@@ -67,20 +67,6 @@ class SolveReport:
     kkt: tuple[tuple[str, float], ...] = ()  # relative KKT residuals of the answer (``kkt``)
     notes: tuple[str, ...] = ()
 
-    @classmethod
-    def of_answer(cls, solver: str, answer, policy: str, relaxation: float, gamma_requested: float, gamma_used: float,
-                  accelerations: np.ndarray, values: np.ndarray, targets: np.ndarray, weights: np.ndarray, lo: np.ndarray,
-                  hi: np.ndarray, solve_ms: float, envelope: tuple[float, float], notes: tuple[str, ...]) -> "SolveReport":
-        """The report of an optimal answer: its errors and range violation at the targets, its largest
-        acceleration and the answer's KKT residuals (the one place both the per-PC and the joint solve build it)."""
-        errors = values - targets
-        violation = max(float(np.maximum(lo - values, values - hi).max(initial=0.0)), 0.0)
-        return cls(status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=policy,
-                   relaxation=float(relaxation), gamma_requested=float(gamma_requested), gamma_used=float(gamma_used),
-                   max_abs_accel=float(np.abs(accelerations).max()), max_range_violation=violation,
-                   target_errors=tuple(errors.tolist()), objective=float(np.sum(weights * errors**2)), solve_ms=solve_ms,
-                   envelope=envelope, kkt=tuple(answer.kkt.to_json().items()), notes=notes)
-
     def to_json(self) -> dict:
         out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
         out["kkt"] = dict(self.kkt)
@@ -294,18 +280,27 @@ def _soft_plan(batch: LineBatch, j: int, base: Plan, where: str) -> Plan:
 
 
 def _trajectories(batch: LineBatch, answers: list[tuple[Answer, Plan, str]], elapsed_ms: float) -> list[Trajectory]:
-    """Each component's curve and report; the curves' accelerations and values at the targets in one pass for
-    the group (each row is its own curve's: the same numbers as one at a time)."""
+    """Each component's curve and its report: errors and range violation at the targets, largest acceleration, the
+    answer's KKT residuals. The group's curves are evaluated in one pass (each row is its own curve's: the same
+    numbers as one at a time; each objective a row summed as np.sum sums it alone)."""
     m = batch.matrices
     x = batch.x0.copy()
     x[:, FIXED:-FIXED] = np.stack([answer.y for answer, _, _ in answers])
-    accelerations, values = m.accelerations(x), m.values_at_targets(x)
+    values = m.values_at_targets(x)
+    targets = np.stack([c.values for c in batch.components])
+    lo, hi = np.stack([c.lo for c in batch.components]), np.stack([c.hi for c in batch.components])
+    errors = values - targets
+    violations = np.maximum(lo - values, values - hi).max(axis=1, initial=0.0)
+    largest_accel = np.abs(m.accelerations(x)).max(axis=1)
+    objectives = np.sum(m.weights * errors**2, axis=1)
     out = []
     for j, (answer, chosen, solver) in enumerate(answers):
         c = batch.components[j]
-        report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, c.gamma, chosen.gamma_used,
-                                       accelerations[j], values[j], c.values, c.weights, c.lo, c.hi, elapsed_ms,
-                                       tuple(float(v) for v in c.box()), chosen.notes)
+        report = SolveReport(status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=chosen.policy,
+                             relaxation=float(chosen.relaxation), gamma_requested=float(c.gamma), gamma_used=float(chosen.gamma_used),
+                             max_abs_accel=float(largest_accel[j]), max_range_violation=max(float(violations[j]), 0.0),
+                             target_errors=tuple(errors[j].tolist()), objective=float(objectives[j]), solve_ms=elapsed_ms,
+                             envelope=tuple(float(v) for v in c.box()), kkt=tuple(answer.kkt.to_json().items()), notes=chosen.notes)
         out.append(Trajectory(m.knots, x[j], report))
     return out
 

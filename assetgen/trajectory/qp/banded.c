@@ -991,3 +991,10 @@ int assetgen_knot_vector(double start, double end, int m, const double *times, i
     free(breaks);
     return count + 8;
 }
+
+/* banded.band_times compiled, bit for bit: M x for the symmetric matrix in lower band storage (levels, n) and p
+ * vectors x (p, n), each entry's terms added as numpy adds them (h_times' order). */
+int assetgen_band_times(int levels, int n, const double *band, int p, const double *x, double *out) {
+    for (int k = 0; k < p; k++) h_times(levels, n, band, x + (size_t)k * n, out + (size_t)k * n);
+    return 1;
+}

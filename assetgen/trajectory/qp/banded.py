@@ -57,7 +57,13 @@ class BandedRows:
         return self.values.shape[1]
 
     def columns(self) -> np.ndarray:
-        return self.start[:, None] + np.arange(self.width)
+        """(R, width) each row's columns; made once (the rows do not change), not to be written to."""
+        cached = self.__dict__.get("_columns")
+        if cached is None:
+            cached = self.start[:, None] + np.arange(self.width)
+            cached.flags.writeable = False
+            object.__setattr__(self, "_columns", cached)
+        return cached
 
     def dense(self) -> np.ndarray:
         out = np.zeros((len(self.start), self.n))
@@ -74,7 +80,15 @@ class BandedRows:
 
 
 def band_times(band: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """M x for the symmetric matrix in lower band storage (band[d, j] = M[j + d, j]) and x (n,) or (P, n)."""
+    """M x for the symmetric matrix in lower band storage (band[d, j] = M[j + d, j]) and x (n,) or (P, n). Compiled
+    where the library is built (the same sums in the same order)."""
+    lib = _library()
+    if lib is not None and band.ndim == 2 and np.ndim(x) in (1, 2) and np.shape(x)[-1] == band.shape[1]:
+        band = np.ascontiguousarray(band, dtype=np.float64)
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        out = np.empty_like(x)
+        lib.assetgen_band_times(band.shape[0], band.shape[1], *_pointers(band), 1 if x.ndim == 1 else x.shape[0], *_pointers(x, out))
+        return out
     out = band[0] * x
     for d in range(1, band.shape[0]):
         out[..., d:] += band[d, :-d] * x[..., :-d]
@@ -140,6 +154,8 @@ def _library():
             lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
             lib.assetgen_channel_assemble.restype = ctypes.c_int
             lib.assetgen_channel_assemble.argtypes = [ctypes.c_int] * 8 + [pointer] * 14
+            lib.assetgen_band_times.restype = ctypes.c_int
+            lib.assetgen_band_times.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer, pointer]
             lib.assetgen_basis_rows.restype = ctypes.c_int
             lib.assetgen_basis_rows.argtypes = [ctypes.c_int, pointer, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer]
             lib.assetgen_knot_vector.restype = ctypes.c_int
