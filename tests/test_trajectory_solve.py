@@ -234,10 +234,11 @@ def test_the_envelope_bounds_the_curve_between_targets():
 
 
 @pytest.mark.parametrize("seed", range(6))
-def test_a_groups_passes_are_each_components_own_bit_for_bit(seed):
+def test_a_groups_passes_are_each_components_own_bit_for_bit(monkeypatch, seed):
     """f, the fixed points and the box built for a group at once, and the residuals of unconstrained optima, are the
     numbers of one component at a time and of the general residuals at zero multipliers."""
     from assetgen.trajectory.kkt import residuals, residuals_without_multipliers
+    from assetgen.trajectory.qp import banded
 
     rng = np.random.default_rng(seed)
     times, values, w, lo, hi = problem(seed, 5 + 4 * seed, weights=np.random.default_rng(seed).uniform(0.5, 2.0, 5 + 4 * seed))
@@ -256,7 +257,11 @@ def test_a_groups_passes_are_each_components_own_bit_for_bit(seed):
     zero_r, zero_n = np.zeros_like(lower), np.zeros_like(y)
     gy = matrices.rows.times(y)
     expected = residuals(batch.h_times, matrices.rows, batch.f, lower, upper, batch.box_lo, batch.box_hi, y, zero_r, zero_r, zero_n, zero_n)
-    found = residuals_without_multipliers(batch.h_times, batch.f, lower, upper, batch.box_lo, batch.box_hi, y, gy)
+    found = residuals_without_multipliers(matrices.h_band, batch.f, lower, upper, batch.box_lo, batch.box_hi, y, gy)
+    monkeypatch.setattr(banded, "_LIB", [None])  # and the numpy form's
+    found_numpy = residuals_without_multipliers(matrices.h_band, batch.f, lower, upper, batch.box_lo, batch.box_hi, y, gy)
+    for a, b in zip(found_numpy, expected):
+        assert [a.primal, a.dual, a.complementarity, a.stationarity] == [b.primal, b.dual, b.complementarity, b.stationarity]
     for a, b in zip(found, expected):
         assert [a.primal, a.dual, a.complementarity, a.stationarity] == [b.primal, b.dual, b.complementarity, b.stationarity]
         assert np.signbit([a.dual, a.complementarity]).tolist() == np.signbit([b.dual, b.complementarity]).tolist()
@@ -269,3 +274,22 @@ def test_row_sums_of_a_table_are_each_rows_own(m):
     w, errors = rng.uniform(0, 2, m), rng.normal(size=(8, m))
     table = np.sum(w * errors**2, axis=1)
     assert [float(v) for v in table] == [float(np.sum(w * row**2)) for row in errors]
+
+
+def test_residuals_without_multipliers_carry_a_nan_as_numpy_does(monkeypatch):
+    from assetgen.trajectory.kkt import residuals_without_multipliers
+    from assetgen.trajectory.qp import banded
+
+    times, values, w, lo, hi = problem(3, 9)
+    matrices = LineMatrices.build(0.0, 2.0, times, w)
+    batch = LineBatch.build(matrices, [component(times, values, w, lo, hi, 30.0)] * 2)
+    lower, upper = batch.bounds([0, 1], batch.gamma)
+    y = np.zeros_like(batch.f)
+    y[1, 2] = np.nan
+    args = (matrices.h_band, batch.f, lower, upper, batch.box_lo, batch.box_hi, y, matrices.rows.times(y))
+    compiled = residuals_without_multipliers(*args)
+    monkeypatch.setattr(banded, "_LIB", [None])
+    reference = residuals_without_multipliers(*args)
+    for a, b in zip(compiled, reference):
+        np.testing.assert_array_equal([a.primal, a.stationarity], [b.primal, b.stationarity])
+    assert np.isnan(compiled[1].primal) and np.isnan(compiled[1].stationarity) and not np.isnan(compiled[0].worst())

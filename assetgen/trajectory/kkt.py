@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .qp.banded import BandedRows, band_times, kkt_residuals
+from .qp.banded import BandedRows, band_times, kkt_residuals, residuals_at_zero
 
 TOLERANCE = 1e-7
 
@@ -58,15 +58,18 @@ def residuals(h_times, rows: BandedRows, f, lower, upper, box_lo, box_hi, y, z_l
     return [KKTResiduals(float(a), float(b), float(c), float(d)) for a, b, c, d in zip(violation, dual, complementarity, stationarity)]
 
 
-def residuals_without_multipliers(h_times, f, lower, upper, box_lo, box_hi, y, gy) -> list[KKTResiduals]:
-    """``residuals`` of P answers whose multipliers are all 0 (an unconstrained optimum), ``gy`` = G y given: the
-    same numbers, bit for bit, without the passes over the multipliers (their terms are 0: no dual or
-    complementarity residual, Gᵀz = 0 in the stationarity)."""
+def residuals_without_multipliers(h_band: np.ndarray, f, lower, upper, box_lo, box_hi, y, gy) -> list[KKTResiduals]:
+    """``residuals`` of P answers whose multipliers are all 0 (an unconstrained optimum), H in lower band storage and
+    ``gy`` = G y given: the same numbers, bit for bit, without the passes over the multipliers (their terms are 0:
+    no dual or complementarity residual, Gᵀz = 0 in the stationarity). Compiled where the library is built."""
+    table = residuals_at_zero(h_band, f, lower, upper, box_lo, box_hi, y, gy)
+    if table is not None:
+        return [KKTResiduals(float(a), 0.0, 0.0, float(d)) for a, d in table]
     violation = np.maximum.reduce([((lower - gy) / (1.0 + np.abs(lower))).max(axis=1, initial=0.0),
                                    ((gy - upper) / (1.0 + np.abs(upper))).max(axis=1, initial=0.0),
                                    ((box_lo - y) / (1.0 + np.abs(box_lo))).max(axis=1, initial=0.0),
                                    ((y - box_hi) / (1.0 + np.abs(box_hi))).max(axis=1, initial=0.0)])
-    hy = h_times(y)
+    hy = band_times(h_band, y)
     scale = 1.0 + np.maximum(np.abs(hy).max(axis=1), np.abs(f).max(axis=1))
     stationarity = np.abs(hy + f).max(axis=1) / scale
     return [KKTResiduals(float(a), 0.0, 0.0, float(d)) for a, d in zip(violation, stationarity)]

@@ -207,7 +207,7 @@ def _unconstrained(batch: LineBatch, index: list[int], lower: np.ndarray, upper:
     if not held:  # the usual case on real lines: every PC meets a constraint
         return out
     chosen = [index[j] for j in held]
-    checks = residuals_without_multipliers(batch.h_times, batch.f[chosen], lower[held], upper[held], batch.box_lo[chosen],
+    checks = residuals_without_multipliers(batch.matrices.h_band, batch.f[chosen], lower[held], upper[held], batch.box_lo[chosen],
                                            batch.box_hi[chosen], y[held], batch.matrices.rows.times(y[held]))
     for j, check in zip(held, checks):
         if check.ok():

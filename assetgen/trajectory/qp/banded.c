@@ -998,3 +998,34 @@ int assetgen_band_times(int levels, int n, const double *band, int p, const doub
     for (int k = 0; k < p; k++) h_times(levels, n, band, x + (size_t)k * n, out + (size_t)k * n);
     return 1;
 }
+
+/* kkt.residuals_without_multipliers compiled, bit for bit: the primal and stationarity residuals of P answers
+ * whose multipliers are all 0, G y given (gy, (p, m)); NaN where numpy's max would carry one. out: (p, 2). */
+static inline double max_nan(double a, double b) { return isnan(a) || isnan(b) ? NAN : (a >= b ? a : b); } /* np.maximum's */
+
+int assetgen_residuals_at_zero(int W, int p, int n, int m, const double *h, const double *f, const double *lower,
+                               const double *upper, const double *box_lo, const double *box_hi, const double *y,
+                               const double *gy, double *out) {
+    double *hy = malloc(sizeof(double) * ((size_t)n + 1));
+    if (!hy) return 0;
+    for (int k = 0; k < p; k++) {
+        const double *lo = lower + (size_t)k * m, *hi = upper + (size_t)k * m, *g = gy + (size_t)k * m;
+        const double *blo = box_lo + (size_t)k * n, *bhi = box_hi + (size_t)k * n, *x = y + (size_t)k * n, *fk = f + (size_t)k * n;
+        double violation = 0.0;
+        for (int i = 0; i < m; i++) violation = max_nan(violation, (lo[i] - g[i]) / (1.0 + fabs(lo[i])));
+        for (int i = 0; i < m; i++) violation = max_nan(violation, (g[i] - hi[i]) / (1.0 + fabs(hi[i])));
+        for (int j = 0; j < n; j++) violation = max_nan(violation, (blo[j] - x[j]) / (1.0 + fabs(blo[j])));
+        for (int j = 0; j < n; j++) violation = max_nan(violation, (x[j] - bhi[j]) / (1.0 + fabs(bhi[j])));
+        h_times(W, n, h, x, hy);
+        double largest_hy = fabs(hy[0]), largest_f = fabs(fk[0]), worst = fabs(hy[0] + fk[0]);
+        for (int j = 1; j < n; j++) {
+            largest_hy = max_nan(largest_hy, fabs(hy[j]));
+            largest_f = max_nan(largest_f, fabs(fk[j]));
+            worst = max_nan(worst, fabs(hy[j] + fk[j]));
+        }
+        out[2 * (size_t)k] = violation;
+        out[2 * (size_t)k + 1] = worst / (1.0 + max_nan(largest_hy, largest_f));
+    }
+    free(hy);
+    return 1;
+}

@@ -154,6 +154,8 @@ def _library():
             lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
             lib.assetgen_channel_assemble.restype = ctypes.c_int
             lib.assetgen_channel_assemble.argtypes = [ctypes.c_int] * 8 + [pointer] * 14
+            lib.assetgen_residuals_at_zero.restype = ctypes.c_int
+            lib.assetgen_residuals_at_zero.argtypes = [ctypes.c_int] * 4 + [pointer] * 9
             lib.assetgen_band_times.restype = ctypes.c_int
             lib.assetgen_band_times.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer, pointer]
             lib.assetgen_basis_rows.restype = ctypes.c_int
@@ -229,6 +231,20 @@ def kkt_residuals(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo,
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64)]
     if not lib.assetgen_banded_kkt(rows.values.shape[1], p, n, arrays[1].shape[1], *_pointers(*inputs, *arrays), float(sigma), *_pointers(out)):
+        raise MemoryError("the banded solver could not allocate its workspace")
+    return out
+
+
+def residuals_at_zero(h_band: np.ndarray, f, lower, upper, box_lo, box_hi, y, gy) -> np.ndarray | None:
+    """(P, 2) the primal and stationarity residuals of answers whose multipliers are 0 (``kkt.residuals_without_multipliers``),
+    compiled; None without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    arrays = [np.ascontiguousarray(v, dtype=np.float64) for v in (h_band, f, lower, upper, box_lo, box_hi, y, gy)]
+    p, n = arrays[1].shape
+    out = np.empty((p, 2))
+    if not lib.assetgen_residuals_at_zero(h_band.shape[0], p, n, arrays[2].shape[1], *_pointers(*arrays, out)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return out
 
