@@ -44,7 +44,7 @@ class LineBatch:
         x0[:, :FIXED] = np.array([c.rest_start for c in components], dtype=np.float64)[:, None]
         x0[:, -FIXED:] = np.array([c.rest_end for c in components], dtype=np.float64)[:, None]
         f = np.zeros((len(components), padded))
-        f[:, :k] = matrices.linear_terms(np.stack([c.values for c in components]), x0)
+        f[:, :k] = matrices.linear_terms(np.array([c.values for c in components], dtype=np.float64), x0)
         box = np.array([c.box() for c in components], dtype=np.float64)
         box_lo, box_hi = np.full((len(components), padded), -1.0), np.full((len(components), padded), 1.0)
         box_lo[:, :k], box_hi[:, :k] = box[:, :1], box[:, 1:]
@@ -53,7 +53,15 @@ class LineBatch:
     @property
     def scale(self) -> float:
         """H's largest entry: the solver iterates on H and f divided by it, so multipliers are O(1)."""
-        return float(np.abs(self.matrices.h_band).max())
+        if "scale" not in self._operators:  # the matrices do not change: once per line
+            self._operators["scale"] = float(np.abs(self.matrices.h_band).max())
+        return self._operators["scale"]
+
+    def scaled_h(self) -> np.ndarray:
+        """H / ``scale``, the band the QPs are solved on (made once; not to be written to)."""
+        if "scaled_h" not in self._operators:
+            self._operators["scaled_h"] = self.matrices.h_band / self.scale
+        return self._operators["scaled_h"]
 
     def bounds(self, index: list[int], gamma: np.ndarray, lo: list | None = None, hi: list | None = None):
         """(lower, upper) of the rows, (len(index), R), at accelerations ``gamma`` and the given ranges."""
@@ -61,8 +69,8 @@ class LineBatch:
         x0 = self.x0[index]
         offset_range = m.values_at_targets(x0)  # (P, m): what the fixed points give
         offset_accel = m.accelerations(x0)[:, m.accel_rows]
-        lo = np.stack([self.components[i].lo for i in index]) if lo is None else np.asarray(lo)
-        hi = np.stack([self.components[i].hi for i in index]) if hi is None else np.asarray(hi)
+        lo = np.array([self.components[i].lo for i in index]) if lo is None else np.asarray(lo)
+        hi = np.array([self.components[i].hi for i in index]) if hi is None else np.asarray(hi)
         gamma = np.asarray(gamma, dtype=np.float64)[:, None]
         lower = np.hstack([lo - offset_range, (-gamma - offset_accel) / m.accel_scale])
         upper = np.hstack([hi - offset_range, (gamma - offset_accel) / m.accel_scale])
@@ -79,7 +87,7 @@ class LineBatch:
         if not available():
             return [Answer(None, None, "the banded solver is not built (no C compiler at install)") for _ in index]
         sigma, rows = self.scale, self.matrices.rows
-        problem = (self.matrices.h_band / sigma, rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index])
+        problem = (self.scaled_h(), rows, self.f[index] / sigma, lower, upper, self.box_lo[index], self.box_hi[index])
         result = solve_banded(*problem, max_iterations=max_iterations)
         native = [f"banded interior point, {result.iterations[j]} iterations" + ("" if result.converged[j] else ", not converged")
                   for j in range(len(index))]
@@ -93,7 +101,7 @@ class LineBatch:
         """Answers (with multipliers in the scaled problem's units) polished to the exact optimum of their
         active set where that passes the stricter check, else kept where they pass the usual one."""
         sigma, rows = self.scale, self.matrices.rows
-        h = self.matrices.h_band / sigma
+        h = self.scaled_h()
         y = result.y
         gy = rows.times(y)
         side = np.where(result.z_upper > upper - gy, 1, np.where(result.z_lower > gy - lower, -1, 0))
@@ -103,7 +111,9 @@ class LineBatch:
                        POLISH_ROUNDS)
         settled = [j for j in range(len(exact.converged)) if exact.converged[j]]
         if settled:
-            checks = self.checks([index[j] for j in settled], lower[settled], upper[settled], _subset(exact, settled))
+            every = len(settled) == len(index)  # the usual case: the same arrays, not copies of them
+            checks = self.checks(list(index) if every else [index[j] for j in settled], lower if every else lower[settled],
+                                 upper if every else upper[settled], exact if every else _subset(exact, settled))
             for j, check in zip(settled, checks):
                 if check.ok(POLISHED):
                     answers[j] = Answer(exact.y[j, : self.matrices.n_free], check, native[j] + ", polished")

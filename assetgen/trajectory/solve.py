@@ -285,10 +285,10 @@ def _trajectories(batch: LineBatch, answers: list[tuple[Answer, Plan, str]], ela
     numbers as one at a time; each objective a row summed as np.sum sums it alone)."""
     m = batch.matrices
     x = batch.x0.copy()
-    x[:, FIXED:-FIXED] = np.stack([answer.y for answer, _, _ in answers])
+    x[:, FIXED:-FIXED] = np.array([answer.y for answer, _, _ in answers])
     values = m.values_at_targets(x)
-    targets = np.stack([c.values for c in batch.components])
-    lo, hi = np.stack([c.lo for c in batch.components]), np.stack([c.hi for c in batch.components])
+    targets = np.array([c.values for c in batch.components])
+    lo, hi = np.array([c.lo for c in batch.components]), np.array([c.hi for c in batch.components])
     errors = values - targets
     violations = np.maximum(lo - values, values - hi).max(axis=1, initial=0.0)
     largest_accel = np.abs(m.accelerations(x)).max(axis=1)

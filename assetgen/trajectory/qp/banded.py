@@ -331,7 +331,7 @@ def add_to_band_compiled(band: np.ndarray, rows_first: np.ndarray, rows_values: 
         return False
     first = np.ascontiguousarray(rows_first, dtype=np.int64)
     values = np.ascontiguousarray(rows_values, dtype=np.float64)
-    w = np.ascontiguousarray(np.broadcast_to(weights, first.shape), dtype=np.float64)
+    w = np.ascontiguousarray(weights if np.shape(weights) == first.shape else np.broadcast_to(weights, first.shape), dtype=np.float64)
     if not lib.assetgen_add_to_band(band.shape[0], band.shape[1], len(first), values.shape[1], *_pointers(first, values, w, band)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return True
