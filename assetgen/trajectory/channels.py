@@ -287,7 +287,7 @@ class ChannelProblem:
             starts.append(e_start)
             values.append(e_values)
         rows = BandedRows(np.concatenate(starts), np.ascontiguousarray(np.vstack(values)), size)
-        accel_gamma = np.repeat(targets.gamma, len(kept)) / np.tile(scale[kept], pcs)
+        accel_gamma = np.repeat(targets.gamma, len(kept)) / np.concatenate([scale[kept]] * pcs)  # np.tile's, without its overhead
         n_range = pcs * m
 
         # H = 2 (data + μ tie + ε energy), f from the data and the tie-breaker
@@ -317,7 +317,7 @@ class ChannelProblem:
         half = np.maximum(0.5 * (targets.hi - targets.lo), 1e-3).ravel()
         return cls(targets, knots, slot, free, h_band, f, rows, lower, upper, box_lo, box_hi, n_range, accel_gamma,
                    np.repeat(np.arange(pcs), len(kept)), half, 0 if extra is None else len(extra),
-                   np.tile(knots[np.minimum(kept + 3, len(knots) - 1)], pcs), mu, epsilon, (first, basis))
+                   np.concatenate([knots[np.minimum(kept + 3, len(knots) - 1)]] * pcs), mu, epsilon, (first, basis))
 
     @property
     def n_free(self) -> int:
