@@ -168,3 +168,11 @@ def test_compiled_band_products_are_numpys(monkeypatch, seed):
     monkeypatch.setattr(banded, "_LIB", [None])
     for x, found in zip(xs, compiled):
         np.testing.assert_array_equal(found, banded.band_times(band, x))
+
+
+def test_data_pointers_are_numpys_for_every_kind_of_array():
+    a = np.zeros((4, 5))
+    read_only = np.ones(3)
+    read_only.flags.writeable = False
+    arrays = [a, a[1], a[:, 2:], np.zeros(0), read_only, np.broadcast_to(np.zeros(3), (2, 3)), np.zeros(4, dtype=np.int64)]
+    assert banded._pointers(*arrays) == [v.__array_interface__["data"][0] for v in arrays]
