@@ -140,11 +140,14 @@ class LineMatrices:
             h_band[0, k:] = 1.0
         new_first = np.clip(row_first, 0, padded - 4)
         shift = new_first - row_first
-        shifted = np.zeros_like(row_values)
-        for a in range(4):
-            source = a + shift
-            ok = (source >= 0) & (source < 4)
-            shifted[ok, a] = row_values[np.flatnonzero(ok), source[ok]]
+        shifted = row_values.copy()  # the rows inside the free points keep their window
+        moved = np.flatnonzero(shift)
+        if len(moved):
+            shifted[moved] = 0.0
+            for a in range(4):
+                source = a + shift[moved]
+                ok = (source >= 0) & (source < 4)
+                shifted[moved[ok], a] = row_values[moved[ok], source[ok]]
         rows = BandedRows(new_first.astype(np.int64), np.ascontiguousarray(shifted), padded)
         return cls(knots, first, values, np.asarray(weights, dtype=np.float64), data, energy, float(epsilon), h_band, rows,
                    scale[kept], kept, diagonals)
@@ -186,6 +189,17 @@ class LineMatrices:
                            minlength=self.size)
         grad += self.epsilon * band_times(self.energy_band, x0)
         return 2.0 * grad[FIXED:-FIXED]
+
+    def linear_terms(self, values: np.ndarray, x0: np.ndarray) -> np.ndarray:
+        """``linear_term`` of P components at once: ``values`` (P, m) their targets, ``x0`` (P, n) their fixed points.
+        Each row's sums run as in ``linear_term`` (one bincount, each bin a single row's, in the same order)."""
+        p, n = x0.shape
+        residual = self.weights * (self.values_at_targets(x0) - values)  # (P, m)
+        columns = (self.eval_first[:, None] + np.arange(4)).ravel()
+        index = (np.arange(p)[:, None] * n + columns[None, :]).ravel()
+        grad = np.bincount(index, weights=(residual[:, :, None] * self.eval_values).ravel(), minlength=p * n).reshape(p, n)
+        grad += self.epsilon * band_times(self.energy_band, x0)
+        return 2.0 * grad[:, FIXED:-FIXED]
 
     def control_points(self, x0: np.ndarray, y: np.ndarray) -> np.ndarray:
         x = x0.copy()

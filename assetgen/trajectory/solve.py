@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InfeasibleTrajectoryError, ProblemError
 from .ipm import POLISHED, Answer, LineBatch
-from .kkt import residuals
+from .kkt import residuals_without_multipliers
 from .policies import POLICIES, Plan, elastic_slacks, half_widths, plan
 from .problem import FIXED, Component, LineMatrices
 from .qp.backends import BACKENDS
@@ -66,20 +66,6 @@ class SolveReport:
     envelope: tuple[float, float] = (0.0, 0.0)  # the control points' bounds: S(t) stays inside at every t
     kkt: tuple[tuple[str, float], ...] = ()  # relative KKT residuals of the answer (``kkt``)
     notes: tuple[str, ...] = ()
-
-    @classmethod
-    def of_answer(cls, solver: str, answer, policy: str, relaxation: float, gamma_requested: float, gamma_used: float,
-                  accelerations: np.ndarray, values: np.ndarray, targets: np.ndarray, weights: np.ndarray, lo: np.ndarray,
-                  hi: np.ndarray, solve_ms: float, envelope: tuple[float, float], notes: tuple[str, ...]) -> "SolveReport":
-        """The report of an optimal answer: its errors and range violation at the targets, its largest
-        acceleration and the answer's KKT residuals (the one place both the per-PC and the joint solve build it)."""
-        errors = values - targets
-        violation = max(float(np.maximum(lo - values, values - hi).max(initial=0.0)), 0.0)
-        return cls(status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=policy,
-                   relaxation=float(relaxation), gamma_requested=float(gamma_requested), gamma_used=float(gamma_used),
-                   max_abs_accel=float(np.abs(accelerations).max()), max_range_violation=violation,
-                   target_errors=tuple(errors.tolist()), objective=float(np.sum(weights * errors**2)), solve_ms=solve_ms,
-                   envelope=envelope, kkt=tuple(answer.kkt.to_json().items()), notes=notes)
 
     def to_json(self) -> dict:
         out = {k: (list(v) if isinstance(v, tuple) else v) for k, v in self.__dict__.items()}
@@ -165,8 +151,8 @@ def solve_line(line_id: str, start: float, end: float, components: list[Componen
         batch = LineBatch.build(matrices, [components[i] for i in members])
         answers = _solve_group(batch, members, options, line_id)
         elapsed = (time.perf_counter() - started) * 1000 / len(members)
-        for j, i in enumerate(members):
-            out[i] = _trajectory(batch, j, *answers[j], elapsed)
+        for j, trajectory in enumerate(_trajectories(batch, answers, elapsed)):
+            out[members[j]] = trajectory
     return out
 
 
@@ -176,8 +162,10 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
     plans = {j: Plan(float(batch.gamma[j]), c.lo, c.hi, "none", 0.0) for j, c in enumerate(batch.components)}
     answers: dict[int, tuple[Answer, str]] = {}
     if options.solver in ("auto", "banded"):
-        answers = _unconstrained(batch, everyone)
-        answers.update(_as_asked(batch, [j for j in everyone if j not in answers]))
+        lower, upper = batch.bounds(everyone, batch.gamma)  # at the requested γ, for both (each row is its component's own)
+        answers = _unconstrained(batch, everyone, lower, upper)
+        rest = [j for j in everyone if j not in answers]
+        answers.update(_as_asked(batch, rest, lower[rest], upper[rest]))
     pending = [j for j in everyone if j not in answers]
     if pending:
         plans.update(plan(batch, pending, options.on_infeasible, options.margin, line_id, [members[j] for j in pending]))
@@ -192,23 +180,24 @@ def _solve_group(batch: LineBatch, members: list[int], options: SolveOptions, li
     return [(answers[j][0], plans[j], answers[j][1]) for j in everyone]
 
 
-def _as_asked(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer, str]]:
-    """The components whose QP at the requested γ the banded solver answers: one QP each, no LP. The QP and its
-    polish are the ones ``final_qps`` solves on a plan of "none" (what the LP finds for them), so the answers
-    are the same; the others (infeasible at γ, or slow to converge) are planned."""
+def _as_asked(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.ndarray) -> dict[int, tuple[Answer, str]]:
+    """The components whose QP at the requested γ (the rows' bounds ``lower``, ``upper`` of ``index``) the banded
+    solver answers: one QP each, no LP. The QP and its polish are the ones ``final_qps`` solves on a plan of
+    "none" (what the LP finds for them), so the answers are the same; the others (infeasible at γ, or slow to
+    converge) are planned."""
     if not index:
         return {}
-    lower, upper = inside(*batch.bounds(index, batch.gamma[index]))
+    lower, upper = inside(lower, upper)
     found = batch.qp(index, lower, upper, polish=True, max_iterations=FIRST_TRY_ITERATIONS)
     return {j: (answer, "banded") for j, answer in zip(index, found) if answer.y is not None}
 
 
-def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer, str]]:
-    """The components whose unconstrained optimum meets every constraint: their answer, KKT-checked."""
+def _unconstrained(batch: LineBatch, index: list[int], lower: np.ndarray, upper: np.ndarray) -> dict[int, tuple[Answer, str]]:
+    """The components whose unconstrained optimum meets every constraint (the rows' bounds ``lower``, ``upper`` at
+    their requested γ): their answer, KKT-checked."""
     y = unconstrained(batch.matrices.h_band, batch.f[index])
     if y is None:
         return {}
-    lower, upper = batch.bounds(index, batch.gamma[index])
     gy = batch.matrices.rows.times(y)
     slack = 1e-12 * (1.0 + np.abs(np.concatenate([lower, upper], axis=1)).max(axis=1, keepdims=True))
     inside = ((gy >= lower - slack) & (gy <= upper + slack)).all(axis=1) & \
@@ -217,10 +206,9 @@ def _unconstrained(batch: LineBatch, index: list[int]) -> dict[int, tuple[Answer
     held = [int(j) for j in np.flatnonzero(inside)]
     if not held:  # the usual case on real lines: every PC meets a constraint
         return out
-    zero_r, zero_n = np.zeros_like(lower[held]), np.zeros_like(y[held])
-    checks = residuals(batch.h_times, batch.matrices.rows, batch.f[[index[j] for j in held]], lower[held], upper[held],
-                            batch.box_lo[[index[j] for j in held]], batch.box_hi[[index[j] for j in held]], y[held],
-                            zero_r, zero_r, zero_n, zero_n)
+    chosen = [index[j] for j in held]
+    checks = residuals_without_multipliers(batch.matrices.h_band, batch.f[chosen], lower[held], upper[held], batch.box_lo[chosen],
+                                           batch.box_hi[chosen], y[held], batch.matrices.rows.times(y[held]))
     for j, check in zip(held, checks):
         if check.ok():
             out[index[j]] = (Answer(y[j, : batch.matrices.n_free], check, "unconstrained optimum is feasible"), "banded")
@@ -291,13 +279,30 @@ def _soft_plan(batch: LineBatch, j: int, base: Plan, where: str) -> Plan:
     return Plan(base.gamma_used, c.lo - slack, c.hi + slack, "soft", float(slack.sum()))
 
 
-def _trajectory(batch: LineBatch, j: int, answer: Answer, chosen: Plan, solver: str, elapsed_ms: float) -> Trajectory:
-    m, c = batch.matrices, batch.components[j]
-    x = m.control_points(batch.x0[j], answer.y)
-    report = SolveReport.of_answer(solver, answer, chosen.policy, chosen.relaxation, c.gamma, chosen.gamma_used,
-                                   m.accelerations(x), m.values_at_targets(x), c.values, c.weights, c.lo, c.hi, elapsed_ms,
-                                   tuple(float(v) for v in c.box()), chosen.notes)
-    return Trajectory(m.knots, x, report)
+def _trajectories(batch: LineBatch, answers: list[tuple[Answer, Plan, str]], elapsed_ms: float) -> list[Trajectory]:
+    """Each component's curve and its report: errors and range violation at the targets, largest acceleration, the
+    answer's KKT residuals. The group's curves are evaluated in one pass (each row is its own curve's: the same
+    numbers as one at a time; each objective a row summed as np.sum sums it alone)."""
+    m = batch.matrices
+    x = batch.x0.copy()
+    x[:, FIXED:-FIXED] = np.array([answer.y for answer, _, _ in answers])
+    values = m.values_at_targets(x)
+    targets = np.array([c.values for c in batch.components])
+    lo, hi = np.array([c.lo for c in batch.components]), np.array([c.hi for c in batch.components])
+    errors = values - targets
+    violations = np.maximum(lo - values, values - hi).max(axis=1, initial=0.0)
+    largest_accel = np.abs(m.accelerations(x)).max(axis=1)
+    objectives = np.sum(m.weights * errors**2, axis=1)
+    out = []
+    for j, (answer, chosen, solver) in enumerate(answers):
+        c = batch.components[j]
+        report = SolveReport(status=Status.OPTIMAL.value, solver=solver, native_status=answer.native, policy_applied=chosen.policy,
+                             relaxation=float(chosen.relaxation), gamma_requested=float(c.gamma), gamma_used=float(chosen.gamma_used),
+                             max_abs_accel=float(largest_accel[j]), max_range_violation=max(float(violations[j]), 0.0),
+                             target_errors=tuple(errors[j].tolist()), objective=float(objectives[j]), solve_ms=elapsed_ms,
+                             envelope=tuple(float(v) for v in c.box()), kkt=tuple(answer.kkt.to_json().items()), notes=chosen.notes)
+        out.append(Trajectory(m.knots, x[j], report))
+    return out
 
 
 __all__ = ["FIXED", "SOLVERS", "SolveOptions", "SolveReport", "Trajectory", "check_component", "solve_line"]

@@ -48,39 +48,58 @@ INLINE void cho_solve(int W, int n, const double *l, double *b) {
  * l[j*W + d] = L[j+d][j] (the Newton matrix is assembled so: a row's updates are then contiguous). Each entry
  * takes the same operations in the same order as in cholesky(), so the same factor; the earlier columns are
  * walked one at a time, so the updates of a column's entries are independent and contiguous. */
+/* column j's updates by the reach earlier columns (the interior columns take the full reach, their loops unrolled) */
+INLINE void column_updates(int W, int reach, int j, const double *a, const double *l, double *v) {
+    _Pragma("GCC unroll 16") for (int i = 0; i < W; i++) v[i] = a[(size_t)j * W + i];
+    _Pragma("GCC unroll 16") for (int d = 1; d <= reach; d++) {
+        const double *column = l + (size_t)(j - d) * W; /* L[j - d + k][j - d] */
+        double c = column[d];
+        v[0] -= c * c;
+        _Pragma("GCC unroll 16") for (int i = 1; i < W - d; i++) v[i] -= column[i + d] * c;
+    }
+}
+
 INLINE int cholesky_points(int W, int n, const double *a, double *l) {
     for (int j = 0; j < n; j++) {
-        int reach = j < W - 1 ? j : W - 1;
         double v[W];
-        for (int i = 0; i < W; i++) v[i] = a[(size_t)j * W + i];
-        for (int d = 1; d <= reach; d++) {
-            const double *column = l + (size_t)(j - d) * W; /* L[j - d + k][j - d] */
-            double c = column[d];
-            v[0] -= c * c;
-            for (int i = 1; i < W - d; i++) v[i] -= column[i + d] * c;
-        }
+        int interior = j >= W - 1 && j + W <= n;
+        if (interior) column_updates(W, W - 1, j, a, l, v);
+        else column_updates(W, j < W - 1 ? j : W - 1, j, a, l, v);
         if (!(v[0] > 0.0)) return 0;
         double root = sqrt(v[0]);
         double *out = l + (size_t)j * W;
         out[0] = root;
-        for (int i = 1; i < W; i++) out[i] = j + i < n ? v[i] / root : 0.0;
+        if (interior) {
+            _Pragma("GCC unroll 16") for (int i = 1; i < W; i++) out[i] = v[i] / root;
+        } else
+            for (int i = 1; i < W; i++) out[i] = j + i < n ? v[i] / root : 0.0;
     }
     return 1;
 }
 
 /* cho_solve() on a factor of cholesky_points(), the same operations in the same order */
 INLINE void cho_solve_points(int W, int n, const double *l, double *b) {
-    for (int j = 0; j < n; j++) {
+    int head = n < W - 1 ? n : W - 1; /* the first columns reach back fewer than W − 1 */
+    for (int j = 0; j < head; j++) {
         double v = b[j];
-        int reach = j < W - 1 ? j : W - 1;
-        for (int d = 1; d <= reach; d++) v -= l[(size_t)(j - d) * W + d] * b[j - d];
+        for (int d = 1; d <= j; d++) v -= l[(size_t)(j - d) * W + d] * b[j - d];
         b[j] = v / l[(size_t)j * W];
     }
-    for (int j = n - 1; j >= 0; j--) {
+    for (int j = head; j < n; j++) {
         double v = b[j];
-        int reach = n - 1 - j < W - 1 ? n - 1 - j : W - 1;
+        _Pragma("GCC unroll 16") for (int d = 1; d <= W - 1; d++) v -= l[(size_t)(j - d) * W + d] * b[j - d];
+        b[j] = v / l[(size_t)j * W];
+    }
+    for (int j = n - 1; j >= n - head; j--) {
+        double v = b[j];
         const double *column = l + (size_t)j * W;
-        for (int d = 1; d <= reach; d++) v -= column[d] * b[j + d];
+        for (int d = 1; d <= n - 1 - j; d++) v -= column[d] * b[j + d];
+        b[j] = v / column[0];
+    }
+    for (int j = n - head - 1; j >= 0; j--) {
+        double v = b[j];
+        const double *column = l + (size_t)j * W;
+        _Pragma("GCC unroll 16") for (int d = 1; d <= W - 1; d++) v -= column[d] * b[j + d];
         b[j] = v / column[0];
     }
 }
@@ -93,6 +112,7 @@ INLINE double row_dot(int W, int width, const double *v, const double *x) {
     if (width == W) ROW_DOT(W);
     else if (W == 16 && width == 12) ROW_DOT(12);
     else if (W == 16 && width == 4) ROW_DOT(4);
+    else if (W == 4 && width == 3) ROW_DOT(3);
     else ROW_DOT(width);
 #undef ROW_DOT
     return sum;
@@ -103,6 +123,7 @@ INLINE void row_add(int W, int width, const double *v, double s, double *o) {
     if (width == W) ROW_ADD(W);
     else if (W == 16 && width == 12) ROW_ADD(12);
     else if (W == 16 && width == 4) ROW_ADD(4);
+    else if (W == 4 && width == 3) ROW_ADD(3);
     else ROW_ADD(width);
 #undef ROW_ADD
 }
@@ -112,16 +133,17 @@ INLINE void row_outer(int W, int width, const double *v, double w, double *first
 #define ROW_OUTER(K)                                                                             \
     do {                                                                                         \
         double vw[K];                                                                            \
-        for (int a = 0; a < (K); a++) vw[a] = v[a] * w;                                          \
-        for (int b = 0; b < (K); b++) { /* column c0 + b, levels a − b: contiguous */            \
+        _Pragma("GCC unroll 16") for (int a = 0; a < (K); a++) vw[a] = v[a] * w;                 \
+        _Pragma("GCC unroll 16") for (int b = 0; b < (K); b++) { /* column c0 + b, levels a − b */ \
             double *column = first + (size_t)b * (W - 1);                                        \
-            for (int a = b; a < (K); a++) column[a] += vw[a] * v[b];                             \
+            _Pragma("GCC unroll 16") for (int a = b; a < (K); a++) column[a] += vw[a] * v[b];    \
         }                                                                                        \
     } while (0)
     if (width <= 0) return; /* a row on fixed points only */
     if (width == W) ROW_OUTER(W);
     else if (W == 16 && width == 12) ROW_OUTER(12);
     else if (W == 16 && width == 4) ROW_OUTER(4);
+    else if (W == 4 && width == 3) ROW_OUTER(3);
     else ROW_OUTER(width);
 #undef ROW_OUTER
 }
@@ -469,6 +491,9 @@ INLINE int polish(int W, int n, int m, const double *h, const long *start, const
                   double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, double *work) {
     double *gy = work, *mu = gy + m, *target = mu + m, *tmp_m = target + m;
     double *rhs = tmp_m + m, *mub = rhs + n, *targetb = mub + n, *band = targetb + n, *lfac = band + W * n;  /* 4m + 3n + 8n */
+    long *active = (long *)(lfac + W * n), count = 0; /* the rows held (m more): the others add nothing below */
+    for (int i = 0; i < m; i++)
+        if (side[i]) active[count++] = i;
     double scale = 0.0;
     for (int j = 0; j < n; j++) scale = max2(scale, fabs(h[j]));
     double rho = 1e7 * max2(scale, 1e-300);
@@ -490,15 +515,26 @@ INLINE int polish(int W, int n, int m, const double *h, const long *start, const
     for (int j = 0; j < n; j++)
         if (sideb[j]) band[j] += rho;
     if (!cholesky(W, n, band, lfac)) return 0;
+    /* Gᵀ(μ − ρ b) and G y over the held rows only: a free row's term is v · 0 = ±0, which leaves every sum as
+     * it is (a sum from +0 is never −0), so the answer is the one of the passes over all the rows */
     for (int step = 0; step < 16; step++) {
-        for (int i = 0; i < m; i++) tmp_m[i] = side[i] ? mu[i] - rho * target[i] : 0.0;
-        gt_times(W, n, m, start, vals, tmp_m, rhs);
+        memset(rhs, 0, sizeof(double) * n);
+        for (long k = 0; k < count; k++) {
+            long i = active[k];
+            const double *v = vals + W * i;
+            double *o = rhs + start[i], z = mu[i] - rho * target[i];
+            for (int a = 0; a < W; a++) o[a] += v[a] * z;
+        }
         for (int j = 0; j < n; j++) rhs[j] = -f[j] - rhs[j] - (sideb[j] ? mub[j] - rho * targetb[j] : 0.0);
         cho_solve(W, n, lfac, rhs);
         memcpy(y, rhs, sizeof(double) * n);
-        g_times(W, m, start, vals, y, gy);
-        for (int i = 0; i < m; i++)
-            if (side[i]) mu[i] += rho * (gy[i] - target[i]);
+        for (long k = 0; k < count; k++) {
+            long i = active[k];
+            const double *v = vals + W * i, *x = y + start[i];
+            double sum = 0.0;
+            for (int a = 0; a < W; a++) sum += v[a] * x[a];
+            mu[i] += rho * (sum - target[i]);
+        }
         for (int j = 0; j < n; j++)
             if (sideb[j]) mub[j] += rho * (y[j] - targetb[j]);
     }
@@ -572,7 +608,7 @@ int assetgen_banded_polish(int W, int p, int n, int m, const double *h, const lo
                            const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                            signed char *side, signed char *sideb, int rounds,
                            double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, int *ok) {
-    size_t used = 4 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n;
+    size_t used = 5 * (size_t)m + 3 * (size_t)n + 2 * W * (size_t)n; /* polish(): 4m + 3n + 2Wn, its rows held m */
     double *work = malloc(sizeof(double) * (used + (size_t)m));
     if (!work) return 0;
     double *gy = work + used;
@@ -873,4 +909,123 @@ int assetgen_energy_band(int n, const double *knots, double *band) {
     free(work);
     free(first);
     return ok;
+}
+
+/* spline.basis_rows compiled, bit for bit: each t's knot interval (numpy's searchsorted, side right, clipped to
+ * [degree, n − 1]) and the degree + 1 basis values by The NURBS Book's A2.2, the same operations in the same
+ * order. first: (m,), values: (m, degree + 1). */
+int assetgen_basis_rows(int count, const double *knots, int degree, int m, const double *t, long *first, double *values) {
+    int n = count - degree - 1, width = degree + 1;
+    double left[width], right[width];
+    for (int k = 0; k < m; k++) {
+        double x = t[k];
+        long low = 0, high = count; /* the first knot above x: NaN sorts last, as numpy has it */
+        while (low < high) {
+            long mid = low + (high - low) / 2;
+            if (x < knots[mid]) high = mid; else low = mid + 1;
+        }
+        long i = low - 1;
+        i = i < degree ? degree : (i > n - 1 ? n - 1 : i);
+        for (int j = 0; j < width; j++) {
+            left[j] = x - knots[i + 1 - j];
+            right[j] = knots[i + j] - x;
+        }
+        double *v = values + (size_t)k * width;
+        v[0] = 1.0;
+        for (int j = 1; j < width; j++) v[j] = 0.0;
+        for (int j = 1; j <= degree; j++) {
+            double saved = 0.0;
+            for (int r = 0; r < j; r++) {
+                double temp = v[r] / (right[r + 1] + left[j - r]);
+                v[r] = saved + right[r + 1] * temp;
+                saved = left[j - r] * temp;
+            }
+            v[j] = saved;
+        }
+        first[k] = i - degree;
+    }
+    return 1;
+}
+
+static int ascending(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b;
+    return (x > y) - (x < y);
+}
+
+/* spline.knot_vector compiled, bit for bit, for finite times: the distinct breaks (start, the times, end), per_gap
+ * knots evenly inside every gap, sorted, rounded to float32 where that keeps them increasing, the ends 4 times.
+ * knots: room for 8 + (m + 2)(per_gap + 1); returns how many were written (0: out of memory, −1: a time not
+ * finite). */
+int assetgen_knot_vector(double start, double end, int m, const double *times, int per_gap, double *knots) {
+    int finite = isfinite(start) && isfinite(end);
+    for (int k = 0; k < m; k++) finite &= isfinite(times[k]) != 0;
+    if (!finite) return -1; /* numpy's order of NaN and inf is the numpy form's to keep */
+    double *breaks = malloc(sizeof(double) * ((size_t)m + 2) * ((size_t)per_gap + 2));
+    if (!breaks) return 0;
+    breaks[0] = start;
+    memcpy(breaks + 1, times, sizeof(double) * m);
+    breaks[m + 1] = end;
+    qsort(breaks, (size_t)m + 2, sizeof(double), ascending);
+    int b = 0; /* np.unique: the sorted values, each once */
+    for (int k = 0; k < m + 2; k++)
+        if (k == 0 || breaks[k] != breaks[b - 1]) breaks[b++] = breaks[k];
+    double *inner = breaks + b;
+    int count = 0;
+    for (int k = 1; k < b - 1; k++) inner[count++] = breaks[k];
+    for (int k = 0; k + 1 < b; k++) {
+        double gap = breaks[k + 1] - breaks[k];
+        for (int q = 1; q <= per_gap; q++) inner[count++] = breaks[k] + gap * ((double)q / (double)(per_gap + 1));
+    }
+    qsort(inner, (size_t)count, sizeof(double), ascending);
+    int rounded = 1; /* every step of start, the rounded knots, end positive */
+    double last = start;
+    for (int k = 0; k < count; k++) {
+        double r = (double)(float)inner[k];
+        rounded &= r - last > 0.0;
+        last = r;
+    }
+    rounded &= end - last > 0.0;
+    for (int k = 0; k < 4; k++) knots[k] = start;
+    for (int k = 0; k < count; k++) knots[4 + k] = rounded ? (double)(float)inner[k] : inner[k];
+    for (int k = 0; k < 4; k++) knots[4 + count + k] = end;
+    free(breaks);
+    return count + 8;
+}
+
+/* banded.band_times compiled, bit for bit: M x for the symmetric matrix in lower band storage (levels, n) and p
+ * vectors x (p, n), each entry's terms added as numpy adds them (h_times' order). */
+int assetgen_band_times(int levels, int n, const double *band, int p, const double *x, double *out) {
+    for (int k = 0; k < p; k++) h_times(levels, n, band, x + (size_t)k * n, out + (size_t)k * n);
+    return 1;
+}
+
+/* kkt.residuals_without_multipliers compiled, bit for bit: the primal and stationarity residuals of P answers
+ * whose multipliers are all 0, G y given (gy, (p, m)); NaN where numpy's max would carry one. out: (p, 2). */
+static inline double max_nan(double a, double b) { return isnan(a) || isnan(b) ? NAN : (a >= b ? a : b); } /* np.maximum's */
+
+int assetgen_residuals_at_zero(int W, int p, int n, int m, const double *h, const double *f, const double *lower,
+                               const double *upper, const double *box_lo, const double *box_hi, const double *y,
+                               const double *gy, double *out) {
+    double *hy = malloc(sizeof(double) * ((size_t)n + 1));
+    if (!hy) return 0;
+    for (int k = 0; k < p; k++) {
+        const double *lo = lower + (size_t)k * m, *hi = upper + (size_t)k * m, *g = gy + (size_t)k * m;
+        const double *blo = box_lo + (size_t)k * n, *bhi = box_hi + (size_t)k * n, *x = y + (size_t)k * n, *fk = f + (size_t)k * n;
+        double violation = 0.0;
+        for (int i = 0; i < m; i++) violation = max_nan(violation, (lo[i] - g[i]) / (1.0 + fabs(lo[i])));
+        for (int i = 0; i < m; i++) violation = max_nan(violation, (g[i] - hi[i]) / (1.0 + fabs(hi[i])));
+        for (int j = 0; j < n; j++) violation = max_nan(violation, (blo[j] - x[j]) / (1.0 + fabs(blo[j])));
+        for (int j = 0; j < n; j++) violation = max_nan(violation, (x[j] - bhi[j]) / (1.0 + fabs(bhi[j])));
+        h_times(W, n, h, x, hy);
+        double largest_hy = fabs(hy[0]), largest_f = fabs(fk[0]), worst = fabs(hy[0] + fk[0]);
+        for (int j = 1; j < n; j++) {
+            largest_hy = max_nan(largest_hy, fabs(hy[j]));
+            largest_f = max_nan(largest_f, fabs(fk[j]));
+            worst = max_nan(worst, fabs(hy[j] + fk[j]));
+        }
+        out[2 * (size_t)k] = violation;
+        out[2 * (size_t)k + 1] = worst / (1.0 + max_nan(largest_hy, largest_f));
+    }
+    free(hy);
+    return 1;
 }

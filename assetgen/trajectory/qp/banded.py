@@ -57,7 +57,13 @@ class BandedRows:
         return self.values.shape[1]
 
     def columns(self) -> np.ndarray:
-        return self.start[:, None] + np.arange(self.width)
+        """(R, width) each row's columns; made once (the rows do not change), not to be written to."""
+        cached = self.__dict__.get("_columns")
+        if cached is None:
+            cached = self.start[:, None] + np.arange(self.width)
+            cached.flags.writeable = False
+            object.__setattr__(self, "_columns", cached)
+        return cached
 
     def dense(self) -> np.ndarray:
         out = np.zeros((len(self.start), self.n))
@@ -74,7 +80,15 @@ class BandedRows:
 
 
 def band_times(band: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """M x for the symmetric matrix in lower band storage (band[d, j] = M[j + d, j]) and x (n,) or (P, n)."""
+    """M x for the symmetric matrix in lower band storage (band[d, j] = M[j + d, j]) and x (n,) or (P, n). Compiled
+    where the library is built (the same sums in the same order)."""
+    lib = _library()
+    if lib is not None and band.ndim == 2 and np.ndim(x) in (1, 2) and np.shape(x)[-1] == band.shape[1]:
+        band = np.ascontiguousarray(band, dtype=np.float64)
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        out = np.empty_like(x)
+        lib.assetgen_band_times(band.shape[0], band.shape[1], *_pointers(band), 1 if x.ndim == 1 else x.shape[0], *_pointers(x, out))
+        return out
     out = band[0] * x
     for d in range(1, band.shape[0]):
         out[..., d:] += band[d, :-d] * x[..., :-d]
@@ -140,6 +154,14 @@ def _library():
             lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
             lib.assetgen_channel_assemble.restype = ctypes.c_int
             lib.assetgen_channel_assemble.argtypes = [ctypes.c_int] * 8 + [pointer] * 14
+            lib.assetgen_residuals_at_zero.restype = ctypes.c_int
+            lib.assetgen_residuals_at_zero.argtypes = [ctypes.c_int] * 4 + [pointer] * 9
+            lib.assetgen_band_times.restype = ctypes.c_int
+            lib.assetgen_band_times.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer, pointer]
+            lib.assetgen_basis_rows.restype = ctypes.c_int
+            lib.assetgen_basis_rows.argtypes = [ctypes.c_int, pointer, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer]
+            lib.assetgen_knot_vector.restype = ctypes.c_int
+            lib.assetgen_knot_vector.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_int, pointer, ctypes.c_int, pointer]
             lib.assetgen_channel_linear.restype = ctypes.c_int
             lib.assetgen_channel_linear.argtypes = [ctypes.c_int] * 4 + [pointer] * 6 + [ctypes.c_double, pointer]
         _LIB.append(lib)
@@ -160,7 +182,7 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
     keep: list = []
     if widen is not None:
         keep = [np.ascontiguousarray(np.atleast_2d(v), dtype=np.float64) for v in widen]
-        e_l, e_u = (v.__array_interface__["data"][0] for v in keep)
+        e_l, e_u = _pointers(*keep)
     else:
         e_l = e_u = None
     y, t = np.zeros((p, n)), np.zeros(p)
@@ -169,8 +191,8 @@ def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi]
     outputs = [y, t, z_l, z_u, zb_l, zb_u, iterations]
-    if not lib.assetgen_banded_solve(rows.values.shape[1], p, n, r, *(a.__array_interface__["data"][0] for a in inputs), e_l, e_u, int(widen is not None), cost,
-                                     tolerance, max_iterations, *(a.__array_interface__["data"][0] for a in outputs)):
+    if not lib.assetgen_banded_solve(rows.values.shape[1], p, n, r, *_pointers(*inputs), e_l, e_u, int(widen is not None), cost,
+                                     tolerance, max_iterations, *_pointers(*outputs)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return BandedResult(y, t, z_l, z_u, zb_l, zb_u, iterations > 0, np.abs(iterations))
 
@@ -189,8 +211,8 @@ def polish(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo, box_hi
     inputs = [np.ascontiguousarray(h_band, dtype=np.float64), np.ascontiguousarray(rows.start, dtype=np.int64),
               np.ascontiguousarray(rows.values, dtype=np.float64), f, lower, upper, box_lo, box_hi,
               np.array(side, dtype=np.int8, order="C"), np.array(side_box, dtype=np.int8, order="C")]
-    if not lib.assetgen_banded_polish(rows.values.shape[1], len(f), f.shape[1], lower.shape[1], *(a.__array_interface__["data"][0] for a in inputs), rounds,
-                                      *(a.__array_interface__["data"][0] for a in outputs + [ok])):
+    if not lib.assetgen_banded_polish(rows.values.shape[1], len(f), f.shape[1], lower.shape[1], *_pointers(*inputs), rounds,
+                                      *_pointers(*outputs, ok)):
         raise MemoryError("the banded solver could not allocate its workspace")
     y, z_l, z_u, zb_l, zb_u = outputs
     return BandedResult(y, result.t, z_l, z_u, zb_l, zb_u, ok > 0, result.iterations)
@@ -213,6 +235,20 @@ def kkt_residuals(h_band: np.ndarray, rows: BandedRows, f, lower, upper, box_lo,
     return out
 
 
+def residuals_at_zero(h_band: np.ndarray, f, lower, upper, box_lo, box_hi, y, gy) -> np.ndarray | None:
+    """(P, 2) the primal and stationarity residuals of answers whose multipliers are 0 (``kkt.residuals_without_multipliers``),
+    compiled; None without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    arrays = [np.ascontiguousarray(v, dtype=np.float64) for v in (h_band, f, lower, upper, box_lo, box_hi, y, gy)]
+    p, n = arrays[1].shape
+    out = np.empty((p, 2))
+    if not lib.assetgen_residuals_at_zero(h_band.shape[0], p, n, arrays[2].shape[1], *_pointers(*arrays, out)):
+        raise MemoryError("the banded solver could not allocate its workspace")
+    return out
+
+
 def unconstrained(h_band: np.ndarray, f: np.ndarray) -> np.ndarray | None:
     """y = -H⁻¹ f for f (P, n), by one banded Cholesky factorisation; None if H is not positive definite."""
     lib = _library()
@@ -226,13 +262,24 @@ def unconstrained(h_band: np.ndarray, f: np.ndarray) -> np.ndarray | None:
             return None
         return cho_solve_banded((factor, True), y.T).T
     h = np.ascontiguousarray(h_band, dtype=np.float64)
-    if not lib.assetgen_banded_factor_solve(h_band.shape[0], h_band.shape[1], h.ctypes.data, y.shape[0], y.ctypes.data):
+    if not lib.assetgen_banded_factor_solve(h_band.shape[0], h_band.shape[1], *_pointers(h), y.shape[0], *_pointers(y)):
         return None
     return y
 
 
 def _pointers(*arrays: np.ndarray) -> list[int]:
-    return [a.__array_interface__["data"][0] for a in arrays]
+    """The arrays' data pointers: through ctypes' view of a writable buffer (a fifth of the time of numpy's
+    ``__array_interface__``, which builds a dict each time), else numpy's (read-only or empty arrays)."""
+    out = []
+    for a in arrays:
+        try:
+            out.append(_address(_view(a)))
+        except (TypeError, ValueError, BufferError):
+            out.append(a.__array_interface__["data"][0])
+    return out
+
+
+_view, _address = ctypes.c_char.from_buffer, ctypes.addressof
 
 
 def _window_inputs(slot, p0, basis, weights) -> list[np.ndarray]:
@@ -284,7 +331,7 @@ def add_to_band_compiled(band: np.ndarray, rows_first: np.ndarray, rows_values: 
         return False
     first = np.ascontiguousarray(rows_first, dtype=np.int64)
     values = np.ascontiguousarray(rows_values, dtype=np.float64)
-    w = np.ascontiguousarray(np.broadcast_to(weights, first.shape), dtype=np.float64)
+    w = np.ascontiguousarray(weights if np.shape(weights) == first.shape else np.broadcast_to(weights, first.shape), dtype=np.float64)
     if not lib.assetgen_add_to_band(band.shape[0], band.shape[1], len(first), values.shape[1], *_pointers(first, values, w, band)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return True
@@ -313,3 +360,30 @@ def energy_band_compiled(knots: np.ndarray) -> np.ndarray | None:
     if not lib.assetgen_energy_band(band.shape[1], *_pointers(knots, band)):
         raise MemoryError("the banded solver could not allocate its workspace")
     return band
+
+
+def basis_rows_compiled(t: np.ndarray, knots: np.ndarray, degree: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """``spline.basis_rows`` compiled, bit for bit; None without the library."""
+    lib = _library()
+    if lib is None:
+        return None
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    knots = np.ascontiguousarray(knots, dtype=np.float64)
+    first, values = np.empty(len(t), dtype=np.int64), np.empty((len(t), degree + 1))
+    knots_at, t_at, first_at, values_at = _pointers(knots, t, first, values)
+    lib.assetgen_basis_rows(len(knots), knots_at, degree, len(t), t_at, first_at, values_at)
+    return first, values
+
+
+def knot_vector_compiled(start: float, end: float, times: np.ndarray, per_gap: int) -> np.ndarray | None:
+    """``spline.knot_vector`` compiled, bit for bit; None without the library or for a time that is not finite."""
+    lib = _library()
+    if lib is None:
+        return None
+    times = np.ascontiguousarray(times, dtype=np.float64)
+    knots = np.empty(8 + (len(times) + 2) * (per_gap + 1))
+    times_at, knots_at = _pointers(times, knots)
+    count = lib.assetgen_knot_vector(float(start), float(end), len(times), times_at, int(per_gap), knots_at)
+    if count == 0:
+        raise MemoryError("the banded solver could not allocate its workspace")
+    return knots[:count].copy() if count > 0 else None
