@@ -183,21 +183,21 @@ def test_same_input_gives_identical_files(tmp_path):
 @pytest.mark.parametrize("fmt", ["glb", "usdc"])
 def test_failure_mid_write_leaves_nothing(tmp_path, monkeypatch, fmt):
     import errno
-    from pathlib import Path
 
+    from assetgen import atomic
     from assetgen.errors import OutputError
 
-    real = Path.write_bytes
+    real = atomic._write_all
 
-    def disk_full(self, data):  # half the bytes land, then the disk is full
-        real(self, data[: len(data) // 2])
+    def disk_full(fd, data):  # half the bytes land, then the disk is full
+        real(fd, data[: len(data) // 2])
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr(Path, "write_bytes", disk_full)
+    monkeypatch.setattr(atomic, "_write_all", disk_full)
     if fmt == "usdc":  # usd-core writes its own files: fail its save instead
         from pxr import Sdf
 
-        monkeypatch.setattr(Path, "write_bytes", real)
+        monkeypatch.setattr(atomic, "_write_all", real)
         monkeypatch.setattr(Sdf.Layer, "Save", lambda self, *a: (_ for _ in ()).throw(OSError(errno.ENOSPC, "No space left on device")))
     with pytest.raises(OutputError, match=rf"hola(\.head)?\.{fmt}: writing failed \(No space left on device\)"):
         export_line(TEXT, HEAD, tmp_path, "hola", ExportOptions(formats=(fmt,)))

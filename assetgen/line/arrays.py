@@ -8,7 +8,9 @@ Written as a stored (uncompressed) zip with fixed entry times, so equal curves g
 from __future__ import annotations
 
 import io
+import struct
 import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -44,17 +46,75 @@ def arrays_of(components, channels) -> dict[str, np.ndarray]:
 
 def write_arrays(path: Path, arrays: dict[str, np.ndarray]) -> Path:
     """``arrays`` as an .npz at ``path``, atomically, the same bytes for the same arrays."""
+    return write_bytes(path, npz_bytes(arrays))
+
+
+# The zip records (APPNOTE 4.3.7, 4.3.12, 4.3.16) of a stored archive written in one pass: the same bytes Python's
+# zipfile writes for these entries (ZipInfo at _STAMP, made on Unix, 0o644), built here without its per-entry
+# machinery, which took most of the time of a line's file
+_LOCAL = struct.Struct("<4s2B4HL2L2H")
+_CENTRAL = struct.Struct("<4s4B4HL2L5H2L")
+_END = struct.Struct("<4s4H2LH")
+_VERSION = 20  # 2.0: what a stored entry needs
+_DOS_TIME = _STAMP[3] << 11 | _STAMP[4] << 5 | _STAMP[5] // 2
+_DOS_DATE = (_STAMP[0] - 1980) << 9 | _STAMP[1] << 5 | _STAMP[2]
+_ATTRIBUTES = 0o644 << 16
+_ZIP32 = 1 << 30  # past this many bytes (or 65535 entries) zipfile writes its zip64 records: left to it
+_HEADERS: dict[tuple, bytes] = {}  # an array's .npy header by its dtype, order and shape
+
+
+def _npy(array: np.ndarray) -> tuple[bytes, bytes]:
+    """(the .npy header, the data) ``numpy.lib.format.write_array`` writes for ``array`` (its format version and
+    padding; Fortran order only for an array that is Fortran-contiguous and not C-contiguous). The header is numpy's
+    own, from writing the array once per dtype, order and shape."""
+    fortran = bool(array.flags.f_contiguous and not array.flags.c_contiguous)
+    key = (array.dtype, fortran, array.shape)
+    header = _HEADERS.get(key)
+    if header is None:
+        buffer = io.BytesIO()
+        np.lib.format.write_array(buffer, array, allow_pickle=False)
+        written = buffer.getvalue()
+        header = written[: len(written) - array.nbytes]
+        if len(_HEADERS) < 4096:
+            _HEADERS[key] = header
+    return header, array.tobytes("F" if fortran else "C")
+
+
+def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
+    """The stored .npz of ``arrays``: entries ``NAME.npy`` in order, float arrays as little-endian float64."""
+    entries = []
+    for name, array in arrays.items():
+        array = np.asarray(array)
+        if array.dtype.kind == "f":
+            array = array.astype("<f8")
+        elif array.dtype.hasobject:
+            raise ValueError(f"{name}: object arrays are not written")
+        entries.append((f"{name}.npy", *_npy(array)))
+    if sum(len(h) + len(d) for _, h, d in entries) > _ZIP32 or len(entries) >= 0xFFFF or not all(n.isascii() for n, _, _ in entries):
+        return _zipped(entries)
+    parts, central, offset = [], [], 0
+    for name, header, data in entries:
+        encoded, size = name.encode("ascii"), len(header) + len(data)
+        crc = zlib.crc32(data, zlib.crc32(header))
+        parts += [_LOCAL.pack(b"PK\x03\x04", _VERSION, 0, 0, 0, _DOS_TIME, _DOS_DATE, crc, size, size, len(encoded), 0),
+                  encoded, header, data]
+        central += [_CENTRAL.pack(b"PK\x01\x02", _VERSION, 3, _VERSION, 0, 0, 0, _DOS_TIME, _DOS_DATE, crc, size, size,
+                                  len(encoded), 0, 0, 0, 0, _ATTRIBUTES, offset), encoded]
+        offset += _LOCAL.size + len(encoded) + size
+    directory = b"".join(central)
+    return b"".join([*parts, directory, _END.pack(b"PK\x05\x06", 0, 0, len(entries), len(entries), len(directory), offset, 0)])
+
+
+def _zipped(entries: list[tuple[str, bytes, bytes]]) -> bytes:
+    """The same archive through zipfile (zip64 records, names beyond ASCII)."""
     buffer = io.BytesIO()
     with zipfile.ZipFile(buffer, "w", zipfile.ZIP_STORED) as archive:
-        for name, array in arrays.items():
-            data = io.BytesIO()
-            array = np.asarray(array)
-            np.lib.format.write_array(data, array.astype("<f8") if array.dtype.kind == "f" else array, allow_pickle=False)
-            entry = zipfile.ZipInfo(f"{name}.npy", date_time=_STAMP)
+        for name, header, data in entries:
+            entry = zipfile.ZipInfo(name, date_time=_STAMP)
             entry.create_system = 3  # the same header on every platform (Windows would write 0)
             entry.external_attr = 0o644 << 16
-            archive.writestr(entry, data.getvalue())
-    return write_bytes(path, buffer.getvalue())
+            archive.writestr(entry, header + data)
+    return buffer.getvalue()
 
 
 def read_arrays(path: Path, report: Path | str) -> dict[str, np.ndarray]:

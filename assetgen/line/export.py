@@ -256,8 +256,7 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
                                           channels.relaxed_spans if channels else ()) + edits_entries),
         intensity=options.intensity, lag_ms=options.lag_ms, gestures=gestures.report if gestures else None,
         emotion=emotion.report() if emotion is not None else None)
-    report.write(out_dir / f"{line_id}.report.json")
-    return report.to_dict()
+    return report.written(out_dir / f"{line_id}.report.json")
 
 
 def _every_shape(written, lips: tuple[str, ...]):

@@ -35,6 +35,7 @@ if TYPE_CHECKING:
 
 SCHEMA = "line_report"  # schemas/line_report.schema.json
 TARGET_FIELDS = ("time", "value", "weight", "lo", "hi")  # the columns of ReportComponent.targets
+_T, _V, _W, _LO, _HI = TARGET_FIELDS
 CHANNELS_NOTE = ("viseme weight c_v(t) = BSpline(knots, coefficients[v], 3)(t); Neutral = 1 - sum of c_v; each shape "
                  "weight blends the binding's recipes by them")
 NORMALISATION_NOTE = "PC coordinate b = rest + scale * BSpline(knots, coefficients, 3)(t)"
@@ -142,7 +143,7 @@ class ReportComponent:
 
     def to_dict(self) -> dict:
         return {"knots": self.knots.tolist(), "coefficients": self.coefficients.tolist(), "gamma_used": self.gamma_used,
-                "targets": [dict(zip(TARGET_FIELDS, row)) for row in self.targets.tolist()]}
+                "targets": [{_T: t, _V: v, _W: w, _LO: lo, _HI: hi} for t, v, w, lo, hi in self.targets.tolist()]}
 
 
 @dataclass(frozen=True, eq=False)
@@ -408,14 +409,23 @@ class LineReport:
     def to_json(self) -> bytes:
         """The bytes of ``ID.report.json``: compact JSON and a newline; without ``components`` and
         ``viseme_channels`` when ``outputs`` has their ``curves`` file (``line.arrays``)."""
-        document = self.to_dict()
+        return self._encoded(self.to_dict())
+
+    def _encoded(self, document: dict) -> bytes:
+        """``to_json`` of ``document`` (``to_dict``'s), which is left as it is."""
         if "curves" in self.outputs:
-            del document["components"], document["viseme_channels"]
+            document = {k: v for k, v in document.items() if k not in ("components", "viseme_channels")}
         return orjson.dumps(document) + b"\n"  # orjson: json took 2 ms for a report's 3,000 floats
 
     def write(self, path: Path | str) -> Path:
         """Write ``to_json`` to ``path`` atomically."""
         return write_bytes(path, self.to_json())
+
+    def written(self, path: Path | str) -> dict:
+        """``write`` to ``path``, returning ``to_dict``: the document is built once for both."""
+        document = self.to_dict()
+        write_bytes(path, self._encoded(document))
+        return document
 
     @classmethod
     def from_dict(cls, document: object, source: Path | str = "report") -> LineReport:

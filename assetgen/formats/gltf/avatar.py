@@ -64,6 +64,26 @@ def avatar_document(path: Path, compression: str = "keep", textures: str = "keep
     return orjson.loads(doc), bytearray(blob), orjson.loads(extra)
 
 
+_PARTS: dict[tuple, tuple[dict, bytes, list[dict]]] = {}
+
+
+def avatar_parts(path: Path, compression: str = "keep", textures: str = "keep") -> tuple[dict, bytes, list[dict]]:
+    """``avatar_document``'s parts shared, not copied: (document without ``buffers``, the merged binary chunk zero-padded
+    to a multiple of 16 bytes, the buffers after it), read once per file version and settings. Never to be changed:
+    a line's document copies the lists it appends to (``line.write_line``)."""
+    path = Path(path)
+    stat = path.stat()
+    key = (str(path), stat.st_dev, stat.st_ino, stat.st_mtime_ns, stat.st_size, compression, textures)
+    parts = _PARTS.get(key)
+    if parts is None:
+        doc, blob, extra = avatar_document(path, compression, textures)
+        container.pad(blob, ALIGN)
+        if len(_PARTS) >= 4:
+            _PARTS.pop(next(iter(_PARTS)))
+        parts = _PARTS[key] = (doc, bytes(blob), extra)
+    return parts
+
+
 def _merged(path: Path) -> tuple[dict, bytes, list[dict]]:
     doc, glb_blob = container.read(path, path.read_bytes())
     check_document(path, doc)  # read_head checked this file already; a file changed since is checked again

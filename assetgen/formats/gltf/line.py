@@ -41,54 +41,130 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     ``compression`` / ``textures`` ("keep", or "none" / "png"): an avatar's meshopt and quantized data decoded into
     float buffers, its WebP textures as PNG (``avatar.avatar_document``).
     """
-    doc, extra_buffers, nodes = None, [], []
+    nodes = []
     if not lods and gltf_avatar.is_avatar(head.source):
-        doc, blob, extra_buffers = gltf_avatar.avatar_document(head.source, compression, textures)
-        nodes = gltf_avatar.animated_nodes(doc, curves.channels)
+        template, head_blob, extra_buffers = gltf_avatar.avatar_parts(head.source, compression, textures)
+        nodes = gltf_avatar.animated_nodes(template, curves.channels)
     own = not nodes
     if own:
-        head_json, head_blob = head_part((head, *lods))
-        doc = {**head_json, "accessors": list(head_json["accessors"]), "bufferViews": list(head_json["bufferViews"]),
-               "scenes": [dict(scene) for scene in head_json["scenes"]]}
-        doc.pop("buffers", None)
-        blob, extra_buffers = bytearray(head_blob), []
+        template, head_blob = head_part((head, *lods))
+        head_blob, extra_buffers = _padded(head_blob), []
         nodes = [(node, list(head.shape_names)) for node in range(1 + len(lods))]
+    # the head's part is shared by every line of it: the line's document copies what it changes (the lists it
+    # appends to, the scenes), and its animation's bytes go after the head's, which are not copied
+    doc = {key: value for key, value in template.items() if key != "buffers"}
+    for key in ("accessors", "bufferViews"):
+        if key in doc:
+            doc[key] = list(doc[key])
+    if "scenes" in doc:
+        doc["scenes"] = [dict(scene) for scene in doc["scenes"]]
     doc.setdefault("accessors", [])
     doc.setdefault("bufferViews", [])
-    container.pad(blob, 16)
-    head_size, head_views = len(blob), len(doc["bufferViews"])
-    _add_animation(doc, blob, curves, name, interpolation, audio, nodes, path)
+    head_size, head_views = len(head_blob), len(doc["bufferViews"])
+    tail = _Tail(head_size)
+    _add_animation(doc, tail, curves, name, interpolation, audio, nodes, path)
     if head_turn is not None:
-        _add_head_turn(doc, blob, curves, nodes, head_turn, own)
-    container.pad(blob)
+        _add_head_turn(doc, tail, curves, nodes, head_turn, own)
+    container.pad(tail)
     problems = animation_problems(doc)
     if problems:  # never written: an engine would refuse it, or play it wrong
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
     path = Path(path)
     if head_buffer is None:
-        return container.write(doc, bytes(blob), path, extra_buffers)
-    return _save_shared(doc, bytes(blob), head_size, head_views, path, Path(head_buffer), extra_buffers)
+        return container.write(doc, head_blob + tail, path, extra_buffers)
+    return _save_shared(doc, template["bufferViews"] if head_views else [], head_blob, bytes(tail), path, Path(head_buffer),
+                        extra_buffers)
 
 
-def _save_shared(doc: dict, blob: bytes, head_size: int, head_views: int, path: Path, head_buffer: Path,
+class _Tail(bytearray):
+    """The bytes of a line's buffer 0 after the head's first ``base`` (a multiple of 16), which it does not copy."""
+
+    def __init__(self, base: int = 0):
+        super().__init__()
+        self.base = base
+
+
+_PADDED: dict[int, tuple[bytes, bytes]] = {}  # a head part's bytes (by id) → them zero-padded to 16
+
+
+def _padded(blob: bytes) -> bytes:
+    """``blob`` zero-padded to a multiple of 16 bytes, where a line's animation starts; the copy made once per head."""
+    if len(blob) % 16 == 0:
+        return blob
+    cached = _PADDED.get(id(blob))
+    if cached is None or cached[0] is not blob:
+        if len(_PADDED) >= 4:
+            _PADDED.pop(next(iter(_PADDED)))
+        cached = _PADDED[id(blob)] = (blob, bytes(container.pad(bytearray(blob), 16)))
+    return cached[1]
+
+
+_HELD: dict[str, tuple[tuple[int, int, int], bytes]] = {}  # a shared head buffer → (its stat when checked, its bytes)
+
+
+def _holds(path: Path, data: bytes) -> bool:
+    """Whether the file at ``path`` holds ``data``: read and compared once per version of the file (size, mtime,
+    inode), not again for every line of the head."""
+    try:
+        stat = os.stat(path)
+    except OSError:
+        return False
+    stamp = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
+    known = _HELD.get(str(path))
+    if known is not None and known[0] == stamp and (known[1] is data or known[1] == data):
+        return True
+    try:  # a megabyte read back from the page cache (0.2 ms) is cheaper than hashing it
+        same = stat.st_size == len(data) and path.read_bytes() == data
+    except OSError:
+        return False
+    if same:
+        _remember(path, data, stamp)
+    return same
+
+
+def _remember(path: Path, data: bytes, stamp: tuple[int, int, int] | None = None) -> None:
+    if stamp is None:
+        try:
+            stat = os.stat(path)
+        except OSError:
+            return
+        stamp = (stat.st_size, stat.st_mtime_ns, stat.st_ino)
+    if len(_HELD) >= 16 and str(path) not in _HELD:
+        _HELD.pop(next(iter(_HELD)))
+    _HELD[str(path)] = (stamp, data)
+
+
+_MOVED: dict[tuple[int, int], tuple[list, list]] = {}  # (id of a head's views, buffer) → (the views, them moved)
+
+
+def _moved_views(views: list[dict], buffer: int) -> list[dict]:
+    """A head's buffer views (``_moved``) reading ``buffer`` where they read buffer 0, made once per head: the line's
+    documents share them and nothing changes them."""
+    key = (id(views), buffer)
+    cached = _MOVED.get(key)
+    if cached is None or cached[0] is not views:
+        if len(_MOVED) >= 8:
+            _MOVED.pop(next(iter(_MOVED)))
+        cached = _MOVED[key] = (views, [_moved(view, 0, buffer) for view in views])
+    return cached[1]
+
+
+def _save_shared(doc: dict, head_views: list[dict], head: bytes, own: bytes, path: Path, head_buffer: Path,
                  extra_buffers: list[dict]) -> Path:
     """The line's file with the head's bytes in the shared ``head_buffer``: a .gltf's buffer 0 is that file and its
     last, ``ID.bin``, the animation; a .glb's buffer 0 is its BIN chunk, the animation (glTF 2.0 §4.4.3.3: the
-    chunk is the first buffer), and the head its last buffer, by URI."""
-    head, own = blob[:head_size], blob[head_size:]
-    try:  # a megabyte read back from the page cache (0.2 ms) is cheaper than hashing it
-        current = head_buffer.stat().st_size == len(head) and head_buffer.read_bytes() == head
-    except OSError:
-        current = False
-    if not current:  # every line of the head writes the same bytes: the first writes them, the rest only read
+    chunk is the first buffer), and the head its last buffer, by URI. ``head_views``: the head's buffer views, the
+    first of ``doc``'s; ``own``: the animation's bytes, which follow the head's."""
+    if not _holds(head_buffer, head):  # every line of the head writes the same bytes: the first writes them
         write_bytes(head_buffer, head)
-    shared = {"byteLength": len(head), "uri": quote(Path(os.path.relpath(head_buffer, path.parent)).as_posix())}
+        _remember(head_buffer, head)
+    head_size = len(head)
+    shared = {"byteLength": head_size, "uri": quote(Path(os.path.relpath(head_buffer, path.parent)).as_posix())}
     animation = 0 if packed(path) else 1 + len(extra_buffers)
-    for view in doc["bufferViews"][head_views:]:
+    for view in doc["bufferViews"][len(head_views):]:
         view["buffer"], view["byteOffset"] = animation, view["byteOffset"] - head_size
     if packed(path):  # the chunk, the avatar's extra buffers, then the head by URI
-        doc = {**doc, "bufferViews": [_moved(view, 0, 1 + len(extra_buffers)) for view in doc["bufferViews"][:head_views]]
-               + doc["bufferViews"][head_views:]}
+        doc = {**doc, "bufferViews": _moved_views(head_views, 1 + len(extra_buffers)) + doc["bufferViews"][len(head_views):]}
         return container.write(doc, own, path, [*extra_buffers, shared])
     bin_path = container.sidecar(path)
     write_bytes(bin_path, own)
@@ -286,9 +362,10 @@ def head_turn_channels(doc: dict, nodes: list[tuple[int, list[str]]], turn, time
 
 
 def _accessor(doc: dict, blob: bytearray, values: np.ndarray, bounds: bool = False, kind: str = "SCALAR") -> int:
-    """A float32 accessor of ``values`` (flat) appended to ``doc`` and ``blob``, its view 4-byte aligned."""
+    """A float32 accessor of ``values`` (flat) appended to ``doc`` and ``blob`` (buffer 0, or its ``_Tail``), its view
+    4-byte aligned."""
     container.pad(blob)
-    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": values.nbytes})
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": getattr(blob, "base", 0) + len(blob), "byteLength": values.nbytes})
     blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
     count = len(values) // {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[kind]
     entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": count, "type": kind}
