@@ -29,7 +29,7 @@ from ..head.visemes import VISEMES
 from ..targets.build import LineTargets, normalisation
 from ..trajectory.joint import ChannelSolution
 from ..trajectory.solve import Trajectory
-from ..trajectory.spline import derivative, evaluate
+from ..trajectory.spline import basis_rows, derivative, evaluate, evaluate_rows
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
 KEY_GAP = 0.5  # of a frame: the shortest distance between a frame key and a knot
@@ -117,11 +117,16 @@ def _distance_to_sorted(t: np.ndarray, sorted_points: np.ndarray) -> np.ndarray:
     return np.minimum(np.abs(t - sorted_points[i - 1]), np.abs(sorted_points[i] - t))
 
 
-def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray) -> np.ndarray:
-    """(len(t), K) basis coordinates b(t) = rest + scale · u(t)."""
+def pc_trajectory(trajectories: list[Trajectory], targets: LineTargets, t: np.ndarray, rows: tuple | None = None) -> np.ndarray:
+    """(len(t), K) basis coordinates b(t) = rest + scale · u(t). ``rows``: (knots, ``basis_rows(t, knots)``) known
+    already, used when the components' knots are those."""
     knots = trajectories[0].knots  # a line's components share one knot vector
     if all(np.array_equal(tr.knots, knots) for tr in trajectories):
-        u = evaluate(knots, np.stack([tr.coefficients for tr in trajectories], axis=1), t)  # banded: O(len(t)) memory
+        control = np.stack([tr.coefficients for tr in trajectories], axis=1)
+        if rows is not None and np.array_equal(rows[0], knots):  # the same basis values evaluate would compute
+            u = evaluate_rows(*rows[1], control)
+        else:
+            u = evaluate(knots, control, t)  # banded: O(len(t)) memory
     else:
         u = np.stack([evaluate(tr.knots, tr.coefficients, t) for tr in trajectories], axis=1)
     return targets.to_pc(u)
@@ -275,10 +280,11 @@ def _visemes(solution: ChannelSolution, head: HeadRig, fit: VisemeFit, targets: 
     # each shape weight's control points: Neutral's recipe plus the channels' blend (a partition of unity)
     control = fit.neutral + solution.control @ fit.blend.T
     times = key_times(solution.knots, fps)
-    raw = evaluate(solution.knots, control, times)
+    rows = basis_rows(times, solution.knots)  # the channels' and the PCs' curves share it
+    raw = evaluate_rows(*rows, control)
     weights = np.clip(raw, 0.0, 1.0)  # the interior point's round-off, ≤ 1e-9
     slopes = derivative(solution.knots, control, times)
-    b = pc_trajectory(solution.trajectories, targets, times)  # the PCs' own curves: the deviation at every key
+    b = pc_trajectory(solution.trajectories, targets, times, (solution.knots, rows))  # the PCs' own curves: the deviation at every key
     y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
     resolution = DISTANCE_RESOLUTION_M / head.meters_per_unit
     deviation = _metres(_largest_distance(y, fit.offsets, resolution, fit.still), head)

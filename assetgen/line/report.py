@@ -54,7 +54,7 @@ def _floats(value, ndim: int, field: str) -> np.ndarray:
         array = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError):  # ragged rows, strings
         raise _bad(f"is not a {kind} of numbers", field) from None
-    if array.ndim != ndim or not np.all(np.isfinite(array)):
+    if array.ndim != ndim or not np.isfinite(array).all():
         raise _bad(f"is not a {kind} of finite numbers", field)
     return array
 
