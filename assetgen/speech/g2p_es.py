@@ -15,6 +15,7 @@ visemes show are the same). Rules:
 """
 from __future__ import annotations
 
+import functools
 import unicodedata
 from dataclasses import dataclass
 
@@ -145,8 +146,10 @@ def _is_vowel(ch: str) -> bool:
     return ch in VOWELS or ch in ACCENTED
 
 
+@functools.lru_cache(maxsize=8192)
 def transcribe(word: str) -> WordPhones:
-    """Phonemes and stress of one written word (letters only; numbers are expanded beforehand)."""
+    """Phonemes and stress of one written word (letters only; numbers are expanded beforehand); remembered, as a
+    dialogue's lines say the same words again (the result is frozen)."""
     letters = _letters(word)
     segments = _segments(letters)
     phones = [p for p, _ in segments]

@@ -1,4 +1,4 @@
-"""Read a head from glTF 2.0 / GLB via pygltflib: its morph targets become the head's shapes.
+"""Read a head from glTF 2.0 / GLB: its morph targets become the head's shapes.
 
 Reads dense and sparse accessors, ``KHR_mesh_quantization`` (normalized integer attributes and
 targets), ``EXT_meshopt_compression`` (decoded with the ``meshopt`` package) and meshes of several
@@ -11,6 +11,16 @@ decoded every triangle and sparse index is checked against its count.
 from __future__ import annotations
 
 import base64
+import collections.abc
+import dataclasses
+import datetime
+import decimal
+import enum
+import functools
+import json
+import typing
+import uuid
+from functools import cached_property
 from pathlib import Path
 
 import meshopt
@@ -36,7 +46,11 @@ TRIANGLES = 4
 
 
 class Document:
-    """A loaded glTF with its buffers, able to decode any accessor to float64 or int64."""
+    """A loaded glTF with its buffers, able to decode any accessor to float64 or int64.
+
+    The decoding reads the JSON as the file holds it (``raw``), checked first (``check_document``); ``gltf``, the
+    same document as pygltflib objects, is built when asked for (decoding a head's JSON through pygltflib was most of
+    the time of reading it)."""
 
     def __init__(self, path: Path):
         self.path = path
@@ -59,48 +73,59 @@ class Document:
             )
         check_document(path, self.raw)
         try:
-            self.gltf = pygltflib.GLTF2.from_json(text.decode("utf-8"), infer_missing=container.is_glb(data))
-        except Exception as error:  # pygltflib raises many types for malformed input
+            _decodable(text, container.is_glb(data))
+        except Exception as error:  # what pygltflib refuses, in its words
             raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
-        if blob is not None:
-            self.gltf.set_binary_blob(blob)
-        for mesh in self.gltf.meshes:  # pygltflib leaves empty attributes ({}) a dict
+        self._text, self._blob, self._glb = text, blob, container.is_glb(data)
+        self._buffers: dict[int, bytes] = {}
+
+    @cached_property
+    def gltf(self) -> pygltflib.GLTF2:
+        """The document as pygltflib reads it (with the GLB's binary chunk)."""
+        try:
+            gltf = pygltflib.GLTF2.from_json(self._text.decode("utf-8"), infer_missing=self._glb)
+        except Exception as error:  # pygltflib raises many types for malformed input
+            raise HeadImportError(f"{self.path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
+        if self._blob is not None:
+            gltf.set_binary_blob(self._blob)
+        for mesh in gltf.meshes:  # pygltflib leaves empty attributes ({}) a dict
             for primitive in mesh.primitives:
                 if isinstance(primitive.attributes, dict):
                     primitive.attributes = pygltflib.Attributes(**primitive.attributes)
-        self._buffers: dict[int, bytes] = {}
+        return gltf
 
     def fail(self, problem: str) -> HeadImportError:
         return damaged(self.path, problem)
 
     def buffer(self, index: int) -> bytes:
         if index not in self._buffers:
-            buf = self.gltf.buffers[index]
-            if buf.uri is None:
-                blob = self.gltf.binary_blob()
-                if blob is None:
+            buf = self.raw["buffers"][index]
+            uri, length = buf.get("uri"), buf["byteLength"]
+            if uri is None:
+                if self._blob is None:
                     raise HeadImportError(f"{self.path}: buffer {index} has no data (no uri, no GLB chunk)")
-                data = bytes(blob)
-            elif buf.uri.startswith("data:"):
+                data = bytes(self._blob)
+            elif uri.startswith("data:"):
                 try:
-                    data = base64.b64decode(buf.uri.split(",", 1)[1])
+                    data = base64.b64decode(uri.split(",", 1)[1])
                 except (IndexError, ValueError):
                     raise self.fail(f"buffer {index}'s data URI is not base64 data") from None
             else:
-                sidecar = self.path.parent / buf.uri
+                sidecar = self.path.parent / uri
                 try:
                     data = sidecar.read_bytes()
                 except (OSError, ValueError):
-                    raise HeadImportError(f"{self.path}: buffer {index} points at '{buf.uri}', which cannot be read; keep it beside the .gltf") from None
-            if len(data) < buf.byteLength:
-                raise self.fail(f"buffer {index} holds {len(data)} bytes but declares {buf.byteLength} (is the file cut off?)")
+                    raise HeadImportError(f"{self.path}: buffer {index} points at '{uri}', which cannot be read; keep it beside the .gltf") from None
+            if len(data) < length:
+                raise self.fail(f"buffer {index} holds {len(data)} bytes but declares {length} (is the file cut off?)")
             self._buffers[index] = data
         return self._buffers[index]
 
     def view_bytes(self, index: int) -> tuple[bytes, int | None]:
         """A bufferView's bytes (decompressed when meshopt-compressed) and its byteStride."""
-        view = self.gltf.bufferViews[index]
-        meshopt_ext = (view.extensions or {}).get("EXT_meshopt_compression")
+        view = self.raw["bufferViews"][index]
+        extensions = view.get("extensions")
+        meshopt_ext = extensions.get("EXT_meshopt_compression") if isinstance(extensions, dict) else None
         if meshopt_ext is not None:
             source = self.buffer(meshopt_ext["buffer"])
             start = meshopt_ext.get("byteOffset", 0)
@@ -112,8 +137,8 @@ class Document:
                 reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
                 raise UnsupportedFormatError(f"{self.path}: bufferView {index}: EXT_meshopt_compression data cannot be decoded ({reason})") from None
             return np.asarray(decoded).tobytes(), meshopt_ext["byteStride"]
-        start = view.byteOffset or 0
-        return self.buffer(view.buffer)[start : start + view.byteLength], view.byteStride
+        start = view.get("byteOffset") or 0
+        return self.buffer(view["buffer"])[start : start + view["byteLength"]], view.get("byteStride")
 
     def _read_view(self, view_index: int, offset: int, count: int, dtype, width: int) -> np.ndarray:
         data, stride = self.view_bytes(view_index)
@@ -129,22 +154,24 @@ class Document:
 
     def accessor(self, index: int) -> np.ndarray:
         """Accessor values as float64 (normalized integers converted), shape (count, width)."""
-        acc = self.gltf.accessors[index]
-        dtype = _DTYPES[acc.componentType]
-        width = _WIDTHS[acc.type]
-        if acc.bufferView is not None:
-            values = self._read_view(acc.bufferView, acc.byteOffset or 0, acc.count, dtype, width)
+        acc = self.raw["accessors"][index]
+        dtype = _DTYPES[acc["componentType"]]
+        width = _WIDTHS[acc["type"]]
+        count, normalized = acc["count"], acc.get("normalized")
+        if acc.get("bufferView") is not None:
+            values = self._read_view(acc["bufferView"], acc.get("byteOffset") or 0, count, dtype, width)
         else:
-            values = np.zeros((acc.count, width), dtype)
-        values = self._to_float(values, dtype, acc.normalized)
-        if acc.sparse is not None and acc.sparse.count:
-            s = acc.sparse
-            idx = self._read_view(s.indices.bufferView, s.indices.byteOffset or 0, s.count, _DTYPES[s.indices.componentType], 1)[:, 0]
-            if idx.max() >= acc.count:
-                raise self.fail(f"{self.accessor_name(index)} has a sparse index {int(idx.max())}, past its count {acc.count}")
-            sparse_values = self._read_view(s.values.bufferView, s.values.byteOffset or 0, s.count, dtype, width)
+            values = np.zeros((count, width), dtype)
+        values = self._to_float(values, dtype, normalized)
+        s = acc.get("sparse")
+        if s is not None and s["count"]:
+            indices, sparse = s["indices"], s["values"]
+            idx = self._read_view(indices["bufferView"], indices.get("byteOffset") or 0, s["count"], _DTYPES[indices["componentType"]], 1)[:, 0]
+            if idx.max() >= count:
+                raise self.fail(f"{self.accessor_name(index)} has a sparse index {int(idx.max())}, past its count {count}")
+            sparse_values = self._read_view(sparse["bufferView"], sparse.get("byteOffset") or 0, s["count"], dtype, width)
             values = values.copy()
-            values[idx.astype(np.int64)] = self._to_float(sparse_values, dtype, acc.normalized)
+            values[idx.astype(np.int64)] = self._to_float(sparse_values, dtype, normalized)
         return values
 
     def accessor_name(self, index: int) -> str:
@@ -158,8 +185,13 @@ class Document:
         return values.astype(np.float64)
 
 
-def _target_names(mesh: pygltflib.Mesh, count: int) -> list[str]:
-    names = next((extras["targetNames"] for extras in (mesh.extras, mesh.primitives[0].extras)
+def _primitives(mesh: dict) -> list[dict]:
+    return mesh.get("primitives") or []
+
+
+def _target_names(mesh: dict, count: int) -> list[str]:
+    primitives = _primitives(mesh)
+    names = next((extras["targetNames"] for extras in (mesh.get("extras"), primitives[0].get("extras") if primitives else None)
                   if isinstance(extras, dict) and extras.get("targetNames")), None)
     if names is None:
         return [f"target_{i}" for i in range(count)]
@@ -167,63 +199,68 @@ def _target_names(mesh: pygltflib.Mesh, count: int) -> list[str]:
 
 
 def _choose_mesh(doc: Document, name: str | None) -> int:
-    meshes = doc.gltf.meshes
+    meshes = doc.raw.get("meshes") or []
     if not meshes:
         raise HeadImportError(f"{doc.path}: the file holds no mesh")
     if name is not None:
         for i, mesh in enumerate(meshes):
-            if mesh.name == name:
+            if mesh.get("name") == name:
                 return i
-        raise HeadImportError(f"{doc.path}: no mesh named '{name}'; meshes: {', '.join(repr(m.name) for m in meshes)}")
-    with_targets = [i for i, m in enumerate(meshes) if m.primitives and m.primitives[0].targets]
+        raise HeadImportError(f"{doc.path}: no mesh named '{name}'; meshes: {', '.join(repr(m.get('name')) for m in meshes)}")
+    with_targets = [i for i, m in enumerate(meshes) if _primitives(m) and _primitives(m)[0].get("targets")]
     if not with_targets:
         return 0
     from ...head.binding import (
         visemes_bound,  # reading a head file needs bindings only to pick its face mesh
     )
 
+    accessors = doc.raw.get("accessors") or []
+
     def score(i: int) -> tuple[int, int, int, int]:
         mesh = meshes[i]
-        names = _target_names(mesh, len(mesh.primitives[0].targets))
+        names = _target_names(mesh, len(_primitives(mesh)[0]["targets"]))
         bound = visemes_bound(names)
         # of the meshes binding as many visemes (an avatar's head, teeth and eyes share its targets), the face is
         # the largest: never an eye
-        vertices = sum(doc.gltf.accessors[p.attributes.POSITION].count for p in mesh.primitives if p.attributes.POSITION is not None)
+        vertices = sum(accessors[p["attributes"]["POSITION"]]["count"] for p in _primitives(mesh)
+                       if p["attributes"].get("POSITION") is not None)
         return (bound, vertices, len(names), -i)
 
     return max(with_targets, key=score)
 
 
-def _local_matrix(node: pygltflib.Node) -> np.ndarray:
-    if node.matrix:
-        return np.array(node.matrix, dtype=np.float64).reshape(4, 4).T  # glTF stores column-major
-    x, y, z, w = node.rotation or (0.0, 0.0, 0.0, 1.0)
+def _local_matrix(node: dict) -> np.ndarray:
+    if node.get("matrix"):
+        return np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T  # glTF stores column-major
+    x, y, z, w = node.get("rotation") or (0.0, 0.0, 0.0, 1.0)
     rotation = np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
     matrix = np.eye(4)
-    matrix[:3, :3] = rotation * np.array(node.scale or (1.0, 1.0, 1.0))
-    matrix[:3, 3] = node.translation or (0.0, 0.0, 0.0)
+    matrix[:3, :3] = rotation * np.array(node.get("scale") or (1.0, 1.0, 1.0))
+    matrix[:3, 3] = node.get("translation") or (0.0, 0.0, 0.0)
     return matrix
 
 
-def _world_matrix(gltf: pygltflib.GLTF2, mesh_index: int) -> tuple[np.ndarray, bool]:
+def _world_matrix(doc: dict, mesh_index: int) -> tuple[np.ndarray, bool]:
     """World matrix of the first node that instances the mesh, and whether that node is skinned."""
-    parent = {child: i for i, node in enumerate(gltf.nodes) for child in (node.children or [])}
-    for i, node in enumerate(gltf.nodes):
-        if node.mesh == mesh_index:
+    nodes = doc.get("nodes") or []
+    parent = {child: i for i, node in enumerate(nodes) for child in (node.get("children") or [])}
+    for i, node in enumerate(nodes):
+        if node.get("mesh") == mesh_index:
             matrix, j = np.eye(4), i
             while j is not None:
-                matrix = _local_matrix(gltf.nodes[j]) @ matrix
+                matrix = _local_matrix(nodes[j]) @ matrix
                 j = parent.get(j)
-            return matrix, node.skin is not None
+            return matrix, node.get("skin") is not None
     return np.eye(4), False
 
 
 def _expect(doc: Document, index: int, kind: str) -> int:
     """``index``, once its accessor is of ``kind`` (VEC3 positions, VEC2 texture coordinates)."""
-    if doc.gltf.accessors[index].type != kind:
-        raise doc.fail(f"{doc.accessor_name(index)} is {doc.gltf.accessors[index].type}, not {kind}")
+    found = doc.raw["accessors"][index]["type"]
+    if found != kind:
+        raise doc.fail(f"{doc.accessor_name(index)} is {found}, not {kind}")
     return index
 
 
@@ -233,9 +270,10 @@ def _faces(doc: Document, index: int | None, vertices: int) -> np.ndarray:
         if vertices % 3:
             raise doc.fail(f"a primitive without indices has {vertices} vertices, not whole triangles")
         return np.arange(vertices).reshape(-1, 3)
-    accessor = doc.gltf.accessors[index]
-    if accessor.type != "SCALAR" or accessor.componentType not in INDEX_TYPES or accessor.count % 3:
-        raise doc.fail(f"{doc.accessor_name(index)} holds {accessor.count} {accessor.type} of type {accessor.componentType}; "
+    accessor = doc.raw["accessors"][index]
+    kind, component, count = accessor["type"], accessor["componentType"], accessor["count"]
+    if kind != "SCALAR" or component not in INDEX_TYPES or count % 3:
+        raise doc.fail(f"{doc.accessor_name(index)} holds {count} {kind} of type {component}; "
                        "triangle indices are unsigned integer scalars, three a triangle")
     faces = doc.accessor(index)[:, 0].astype(np.int64)
     if len(faces) and faces.max() >= vertices:
@@ -248,37 +286,40 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
     path = Path(path)
     doc = Document(path)
     mesh_index = _choose_mesh(doc, mesh)
-    gmesh = doc.gltf.meshes[mesh_index]
-    n_targets = len(gmesh.primitives[0].targets or [])
+    gmesh = doc.raw["meshes"][mesh_index]
+    mesh_name, primitives = gmesh.get("name"), _primitives(gmesh)
+    n_targets = len(primitives[0].get("targets") or [])
     names = _target_names(gmesh, n_targets)
     if len(names) != n_targets:
-        raise HeadImportError(f"{path}: mesh '{gmesh.name}' has {n_targets} morph targets but {len(names)} targetNames; fix extras.targetNames")
+        raise HeadImportError(f"{path}: mesh '{mesh_name}' has {n_targets} morph targets but {len(names)} targetNames; fix extras.targetNames")
     if not all(names):
-        raise HeadImportError(f"{path}: mesh '{gmesh.name}' has an empty name in extras.targetNames; give every shape a name")
+        raise HeadImportError(f"{path}: mesh '{mesh_name}' has an empty name in extras.targetNames; give every shape a name")
     points, faces, normals, uvs, deltas = [], [], [], [], [[] for _ in range(n_targets)]
     offset = 0
-    for p_index, prim in enumerate(gmesh.primitives):
-        where = f"{path}: mesh '{gmesh.name}' primitive {p_index}"
-        if (prim.mode if prim.mode is not None else TRIANGLES) != TRIANGLES:
-            raise HeadImportError(f"{where}: mode {prim.mode} is not TRIANGLES; triangulate the mesh before export")
-        if prim.attributes.POSITION is None:
+    for p_index, prim in enumerate(primitives):
+        where = f"{path}: mesh '{mesh_name}' primitive {p_index}"
+        mode = prim.get("mode")
+        if (mode if mode is not None else TRIANGLES) != TRIANGLES:
+            raise HeadImportError(f"{where}: mode {mode} is not TRIANGLES; triangulate the mesh before export")
+        attributes, targets = prim["attributes"], prim.get("targets") or []
+        if attributes.get("POSITION") is None:
             raise HeadImportError(f"{where}: has no POSITION attribute")
-        if len(prim.targets or []) != n_targets:
-            raise HeadImportError(f"{where}: has {len(prim.targets or [])} morph targets, the first primitive {n_targets}; every primitive needs the same targets")
-        _expect(doc, prim.attributes.POSITION, "VEC3")
-        p = doc.accessor(prim.attributes.POSITION)
+        if len(targets) != n_targets:
+            raise HeadImportError(f"{where}: has {len(targets)} morph targets, the first primitive {n_targets}; every primitive needs the same targets")
+        p = doc.accessor(_expect(doc, attributes["POSITION"], "VEC3"))
         points.append(p)
-        faces.append(_faces(doc, prim.indices, len(p)) + offset)
-        normals.append(doc.accessor(_expect(doc, prim.attributes.NORMAL, "VEC3")) if prim.attributes.NORMAL is not None else None)
-        uvs.append(doc.accessor(_expect(doc, prim.attributes.TEXCOORD_0, "VEC2")) if prim.attributes.TEXCOORD_0 is not None else None)
-        for t, target in enumerate(prim.targets or []):
-            position = target.POSITION if isinstance(target, pygltflib.Attributes) else target.get("POSITION")
+        faces.append(_faces(doc, prim.get("indices"), len(p)) + offset)
+        normal, uv = attributes.get("NORMAL"), attributes.get("TEXCOORD_0")
+        normals.append(doc.accessor(_expect(doc, normal, "VEC3")) if normal is not None else None)
+        uvs.append(doc.accessor(_expect(doc, uv, "VEC2")) if uv is not None else None)
+        for t, target in enumerate(targets):
+            position = target.get("POSITION")
             delta = doc.accessor(_expect(doc, position, "VEC3")) if position is not None else np.zeros_like(p)
             if delta.shape != p.shape:
                 raise HeadImportError(f"{where}: shape '{names[t]}' has {len(delta)} deltas for {len(p)} vertices (mismatched topology); re-export the morph target")
             deltas[t].append(delta)
         offset += len(p)
-    world, skinned = _world_matrix(doc.gltf, mesh_index)
+    world, skinned = _world_matrix(doc.raw, mesh_index)
     if skinned:
         world = np.eye(4)
     linear = world[:3, :3]
@@ -295,8 +336,9 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
     if normals is not None:
         normals = np.concatenate(normals)
         normals /= np.maximum(np.linalg.norm(normals, axis=1, keepdims=True), 1e-30)
-    if len(doc.gltf.meshes) > 1:
-        notes.append(f"mesh '{gmesh.name}' chosen of {len(doc.gltf.meshes)}; pass --mesh NAME for another")
+    meshes = doc.raw["meshes"]
+    if len(meshes) > 1:
+        notes.append(f"mesh '{mesh_name}' chosen of {len(meshes)}; pass --mesh NAME for another")
     return HeadRig(
         points=np.concatenate(points) @ linear.T + world[:3, 3],
         faces=np.concatenate(faces),
@@ -306,6 +348,163 @@ def read(path: Path, mesh: str | None = None) -> HeadRig:
         meters_per_unit=1.0,
         up_axis="Y",
         source=path,
-        mesh_name=gmesh.name or f"mesh_{mesh_index}",
+        mesh_name=mesh_name or f"mesh_{mesh_index}",
         notes=tuple(notes),
     )
+
+
+# --- what pygltflib refuses -----------------------------------------------------------------------------------
+# A head is read from the JSON as the file holds it (``Document.raw``). pygltflib's decoding (dataclasses_json over
+# its dataclasses) refuses some documents that ``check_document`` passes (an accessor's min of strings, extensions
+# that are a list), and a head was refused so. ``_decodable`` takes the steps that decoding takes on the same values
+# without building its objects (a tenth of the time), so such a head is refused with the same message: each type's
+# branch is classified once by dataclasses_json's own predicates, and a branch not mirrored here (raising
+# ``_Unmirrored``) sends the document through pygltflib itself.
+
+
+class _Unmirrored(Exception):
+    pass
+
+
+def _decodable(text: bytes, infer_missing: bool) -> None:
+    """Raise what ``pygltflib.GLTF2.from_json(text.decode("utf-8"), infer_missing=...)`` raises, if anything."""
+    source = text.decode("utf-8")
+    document = json.loads(source)  # what pygltflib parses
+    try:
+        _dataclass(pygltflib.GLTF2, document, infer_missing)
+        for mesh in document["meshes"] if "meshes" in document else []:  # from_json: each primitive's Attributes
+            for primitive in (mesh or {})["primitives"] if "primitives" in (mesh or {}) else []:
+                primitive = primitive or {}
+                attributes = primitive["attributes"] if "attributes" in primitive else pygltflib.Attributes()
+                if attributes:
+                    pygltflib.Attributes(**attributes)
+    except _Unmirrored:
+        pygltflib.GLTF2.from_json(source, infer_missing=infer_missing)
+
+
+_GENERIC = ("mapping", "items", "origin", "any", "optional")
+
+
+@functools.lru_cache(maxsize=None)
+def _fields(cls) -> tuple:
+    """(name, type, default) of each init field of a dataclass; default: a function giving the field's default,
+    or None when it has none."""
+    hints = typing.get_type_hints(cls)
+    out = []
+    for field in dataclasses.fields(cls):
+        if field.init:
+            if field.default is not dataclasses.MISSING:
+                default = functools.partial(lambda value: value, field.default)
+            elif field.default_factory is not dataclasses.MISSING:
+                default = field.default_factory
+            else:
+                default = None
+            out.append((field.name, hints[field.name], default))
+    return tuple(out)
+
+
+@functools.lru_cache(maxsize=None)
+def _kind(type_) -> tuple:
+    """The branch dataclasses_json's ``_decode_type`` takes for ``type_`` (and ``_decode_generic`` in it)."""
+    from dataclasses_json import core, utils
+
+    if core._has_decoder_in_global_config(type_) or utils._is_new_type(type_):
+        raise _Unmirrored
+    if not core._is_supported_generic(type_):
+        if dataclasses.is_dataclass(type_):
+            return ("dataclass",)
+        if utils._issubclass_safe(type_, (datetime.datetime, decimal.Decimal, uuid.UUID)):
+            raise _Unmirrored
+        if utils._issubclass_safe(type_, (int, float, str, bool)):
+            return ("convert", type_)
+        return ("keep",)
+    if utils._issubclass_safe(type_, enum.Enum):
+        raise _Unmirrored
+    if utils._is_collection(type_):
+        if utils._is_mapping(type_) and not utils._is_counter(type_):
+            key, value = utils._get_type_args(type_, (typing.Any, typing.Any))
+            if key is None or key == typing.Any or isinstance(key, typing.TypeVar):
+                key = None  # dataclasses_json keeps the keys as they are
+            elif utils._get_type_origin(key) in {tuple, typing.Tuple}:
+                raise _Unmirrored
+            return ("mapping", key, value, core._resolve_collection_type_to_decode_to(type_))
+        if utils._is_tuple(type_) or utils._is_counter(type_):
+            raise _Unmirrored
+        item = utils._get_type_arg_param(type_, 0)
+        if utils._isinstance_safe(item, collections.abc.Collection) or isinstance(item, str):
+            raise _Unmirrored
+        return ("items", item, core._resolve_collection_type_to_decode_to(type_))
+    if utils._is_generic_dataclass(type_):
+        return ("origin", utils._get_type_origin(type_))
+    args = utils._get_type_args(type_)
+    if args is utils._NO_ARGS:
+        return ("any",)
+    if utils._is_optional(type_) and len(args) == 2:
+        return ("optional", utils._get_type_arg_param(type_, 0))
+    raise _Unmirrored
+
+
+def _dataclass(cls, kvs, infer_missing: bool) -> None:
+    """``_decode_dataclass``: each field's value (or default) decoded by its type, in the fields' order."""
+    if isinstance(kvs, cls):  # a default that is an instance already
+        return
+    if kvs is None and infer_missing:
+        kvs = {}
+    kvs = dict(kvs.items())
+    for name, type_, default in _fields(cls):
+        if name in kvs:
+            value = kvs[name]
+        elif default is not None:
+            value = default()
+        elif infer_missing:
+            value = None
+        else:
+            raise _Unmirrored  # a required field missing: dataclasses_json's own error
+        if value is None:
+            continue
+        if dataclasses.is_dataclass(type_):
+            if not dataclasses.is_dataclass(value):  # a default instance is kept as it is
+                _dataclass(type_, value, infer_missing)
+        elif type_ is not str and _kind(type_)[0] in _GENERIC:
+            _generic(type_, value, infer_missing)
+        else:
+            _extended(type_, value)
+
+
+def _value(type_, value, infer_missing: bool) -> None:
+    """``_decode_type``."""
+    kind = _kind(type_)[0]
+    if kind in _GENERIC:
+        _generic(type_, value, infer_missing)
+    elif kind == "dataclass" or dataclasses.is_dataclass(value):
+        _dataclass(type_, value, infer_missing)
+    else:
+        _extended(type_, value)
+
+
+def _generic(type_, value, infer_missing: bool) -> None:
+    """``_decode_generic``: the keys then the values of a mapping, the items of a list, an optional's value."""
+    if value is None:
+        return
+    kind = _kind(type_)
+    if kind[0] == "mapping":
+        _, key, item, collection = kind
+        keys = [k if key is None else _value(key, k, infer_missing) for k in value.keys()]
+        items = [_value(item, v, infer_missing) for v in value.values()]
+        if key is not None:
+            keys = [key(k) for k in value.keys()]
+        collection(zip(keys, items))
+    elif kind[0] == "items":
+        _, item, collection = kind
+        collection([_value(item, x, infer_missing) for x in value])
+    elif kind[0] == "origin":
+        _dataclass(kind[1], value, infer_missing)
+    elif kind[0] == "optional":
+        _value(kind[1], value, infer_missing)
+
+
+def _extended(type_, value) -> None:
+    """``_support_extended_types``: a value not of its int, float, str or bool type converted to it."""
+    kind = _kind(type_)
+    if kind[0] == "convert" and not isinstance(value, kind[1]):
+        kind[1](value)
