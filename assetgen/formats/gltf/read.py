@@ -372,14 +372,21 @@ def _decodable(text: bytes, infer_missing: bool) -> None:
     document = json.loads(source)  # what pygltflib parses
     try:
         _dataclass(pygltflib.GLTF2, document, infer_missing)
-        for mesh in document["meshes"] if "meshes" in document else []:  # from_json: each primitive's Attributes
-            for primitive in (mesh or {})["primitives"] if "primitives" in (mesh or {}) else []:
-                primitive = primitive or {}
-                attributes = primitive["attributes"] if "attributes" in primitive else pygltflib.Attributes()
+        for mesh in _field(document, "meshes", list):  # from_json then builds each primitive's Attributes
+            for primitive in _field(mesh, "primitives", list):
+                attributes = _field(primitive, "attributes", pygltflib.Attributes)
                 if attributes:
                     pygltflib.Attributes(**attributes)
     except _Unmirrored:
         pygltflib.GLTF2.from_json(source, infer_missing=infer_missing)
+
+
+def _field(decoded, name: str, default):
+    """A decoded object's field: its value in the document, else its default; a list's null item is decoded as
+    None, which has no fields."""
+    if decoded is None:
+        return getattr(decoded, name)  # AttributeError, in its words
+    return decoded[name] if name in decoded else default()
 
 
 _GENERIC = ("mapping", "items", "origin", "any", "optional")
