@@ -9,7 +9,6 @@ import json
 import os
 import random
 import zipfile
-from pathlib import Path
 
 import numpy as np
 import pygltflib
@@ -45,8 +44,9 @@ def test_the_curves_archive_is_zipfiles_byte_for_byte():
         for k in range(int(rng.integers(1, 6))):
             shape = tuple(int(n) for n in rng.integers(0, 6, size=int(rng.integers(0, 4))))
             named[f"a{k}"] = rng.choice([
-                lambda: rng.random(shape), lambda: rng.random(shape).astype(np.float32), lambda: np.asfortranarray(rng.random(shape)),
-                lambda: rng.integers(-9, 9, shape), lambda: np.array(["A", "B.M.P", "é"]), lambda: np.array("note"),
+                lambda s=shape: rng.random(s), lambda s=shape: rng.random(s).astype(np.float32),
+                lambda s=shape: np.asfortranarray(rng.random(s)), lambda s=shape: rng.integers(-9, 9, s),
+                lambda: np.array(["A", "B.M.P", "é"]), lambda: np.array("note"),
                 lambda: rng.random((5, 6))[::2, ::3], lambda: np.asfortranarray(rng.integers(0, 5, (3, 4)).astype(np.int16)),
             ])()
         cases.append(named)
@@ -93,8 +93,8 @@ def test_the_reader_refuses_what_pygltflib_refuses_in_its_words(glb):
         for edit in ([edits[k]] if k < len(edits) else rng.sample(edits, 2)):
             edit(document)
         text = json.dumps(document).encode()
-        expected = _outcome(lambda: pygltflib.GLTF2.from_json(text.decode(), infer_missing=glb))
-        assert _outcome(lambda: _decodable(text, glb)) == expected, k
+        expected = _outcome(lambda text=text: pygltflib.GLTF2.from_json(text.decode(), infer_missing=glb))
+        assert _outcome(lambda text=text: _decodable(text, glb)) == expected, k
 
 
 def test_a_refused_head_names_the_file_as_before(tmp_path):

@@ -8,7 +8,6 @@ from ..errors import ProblemError
 from ..head.visemes import VISEMES
 from ..resources import load_json_once, template_path
 
-
 _LOADED: dict = {}  # (class, id of its shared document) → (the document, the preset built from it)
 
 

@@ -392,7 +392,7 @@ def _field(decoded, name: str, default):
 _GENERIC = ("mapping", "items", "origin", "any", "optional")
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _fields(cls) -> tuple:
     """(name, type, default) of each init field of a dataclass; default: a function giving the field's default,
     or None when it has none."""
@@ -410,7 +410,7 @@ def _fields(cls) -> tuple:
     return tuple(out)
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _kind(type_) -> tuple:
     """The branch dataclasses_json's ``_decode_type`` takes for ``type_`` (and ``_decode_generic`` in it)."""
     from dataclasses_json import core, utils
@@ -494,13 +494,15 @@ def _generic(type_, value, infer_missing: bool) -> None:
     if value is None:
         return
     kind = _kind(type_)
-    if kind[0] == "mapping":
+    if kind[0] == "mapping":  # keys() and values() called, as dataclasses_json calls them (not a mapping: AttributeError)
         _, key, item, collection = kind
-        keys = [k if key is None else _value(key, k, infer_missing) for k in value.keys()]
-        items = [_value(item, v, infer_missing) for v in value.values()]
+        keys = list(value.keys())
         if key is not None:
-            keys = [key(k) for k in value.keys()]
-        collection(zip(keys, items))
+            for k in keys:
+                _value(key, k, infer_missing)
+        for v in value.values():
+            _value(item, v, infer_missing)
+        collection(zip(keys if key is None else map(key, keys), value.values()))
     elif kind[0] == "items":
         _, item, collection = kind
         collection([_value(item, x, infer_missing) for x in value])
