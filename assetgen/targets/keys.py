@@ -18,9 +18,6 @@ STOPS = frozenset("p b t d k g m".split())  # lips or tongue close first: the ta
 CLOSURE_FRACTION = 0.3
 
 
-_MAPS: dict = {}  # (class, id of its shared document, path) → (the document, the map built from it)
-
-
 @dataclass(frozen=True)
 class PhonemeMap:
     language: str
@@ -37,15 +34,7 @@ class PhonemeMap:
                 shipped = sorted(p.stem for p in path.parent.glob("*.json"))
                 raise SpeechError(f"no phoneme map for language '{language_or_path}'; shipped: {', '.join(shipped)}")
         document = load_json_once(path, "phoneme_map")  # every line of a bake loads its map
-        key = (cls, id(document), str(path))
-        held = _MAPS.get(key)
-        if held is not None and held[0] is document:  # the same document as last time: the same (frozen) map
-            return held[1]
-        if len(_MAPS) >= 64:
-            _MAPS.pop(next(iter(_MAPS)))
-        loaded = cls(document["language"], dict(document["visemes"]), path)
-        _MAPS[key] = (document, loaded)
-        return loaded
+        return cls(document["language"], dict(document["visemes"]), path)
 
     def viseme(self, ipa: str) -> str:
         try:

@@ -8,8 +8,6 @@ from ..errors import ProblemError
 from ..head.visemes import VISEMES
 from ..resources import load_json_once, template_path
 
-_LOADED: dict = {}  # (class, id of its shared document) → (the document, the preset built from it)
-
 
 @dataclass(frozen=True)
 class ConstraintPreset:
@@ -35,18 +33,11 @@ class ConstraintPreset:
                 shipped = sorted(p.stem for p in path.parent.glob("*.json"))
                 raise ProblemError(f"no constraint style '{name_or_path}'; shipped styles: {', '.join(shipped)}, or pass a preset file")
         doc = load_json_once(path, "constraints")  # every line of a bake loads its style
-        held = _LOADED.get((cls, id(doc)))
-        if held is not None and held[0] is doc:  # the same document as last time: the same (frozen) preset
-            return held[1]
-        preset = cls(name=doc["name"], gamma=float(doc["gamma"]), weights={v: float(doc["visemes"][v]["weight"]) for v in VISEMES},
+        return cls(name=doc["name"], gamma=float(doc["gamma"]), weights={v: float(doc["visemes"][v]["weight"]) for v in VISEMES},
                    half_widths={v: float(doc["visemes"][v]["half_width"]) for v in VISEMES},
                    gamma_per_component=tuple(doc.get("gamma_per_component", ())),
                    on_infeasible=doc.get("on_infeasible", "relax-acceleration"), knots_per_gap=int(doc.get("knots_per_gap", 1)),
                    seal_gap_mm=None if doc.get("seal_gap_mm") is None else float(doc["seal_gap_mm"]))
-        if len(_LOADED) >= 64:
-            _LOADED.pop(next(iter(_LOADED)))
-        _LOADED[(cls, id(doc))] = (doc, preset)
-        return preset
 
     def gamma_for(self, component: int) -> float:
         scale = self.gamma_per_component[component] if component < len(self.gamma_per_component) else 1.0
