@@ -293,3 +293,29 @@ def test_residuals_without_multipliers_carry_a_nan_as_numpy_does(monkeypatch):
     for a, b in zip(compiled, reference):
         np.testing.assert_array_equal([a.primal, a.stationarity], [b.primal, b.stationarity])
     assert np.isnan(compiled[1].primal) and np.isnan(compiled[1].stationarity) and not np.isnan(compiled[0].worst())
+
+
+@pytest.mark.parametrize("policy", ["relax-acceleration", "relax-ranges", "soft"])
+@pytest.mark.parametrize("seed", range(5))
+def test_a_groups_reports_are_each_components_own_solved_alone(seed, policy):
+    """solve_line builds a group's reports in one pass (values, errors, violations, accelerations, objectives as
+    table rows): each report and curve is the one the component gets when it is solved on its own."""
+    rng = np.random.default_rng(100 + seed)
+    m = 4 + 5 * seed
+    times, _, w, _, _ = problem(seed, m, weights=rng.uniform(0.5, 2.0, m))
+    components = []
+    for k in range(5):  # loose and tight ranges, low and high γ: unconstrained optima, banded QPs, planned relaxations
+        values = rng.uniform(-1, 1, m)
+        half = [0.4, 0.15, 0.02, 0.3, 0.08][k]
+        components.append(component(times, values, w, values - half, values + half, [400.0, 30.0, 8.0, 2.0, 60.0][k],
+                                    rest=tuple(rng.uniform(-0.3, 0.3, 2))))
+    options = SolveOptions(on_infeasible=policy)
+    together = solve_line("group", 0.0, 2.0, components, options)
+    for c, found in zip(components, together):
+        alone = solve_line("alone", 0.0, 2.0, [c], options)[0]
+        np.testing.assert_array_equal(found.coefficients, alone.coefficients)
+        np.testing.assert_array_equal(found.knots, alone.knots)
+        a, b = found.report.to_json(), alone.report.to_json()
+        a.pop("solve_ms"), b.pop("solve_ms")
+        assert a == b
+    assert len({(t.report.policy_applied, t.report.native_status) for t in together}) >= 2  # more than one path taken
