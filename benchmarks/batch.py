@@ -97,8 +97,11 @@ def _cpu_s(pid: int) -> float:
 def run(path: Path, out: Path, jobs: int) -> dict:
     os.sync()  # the previous run's gigabyte of assets is flushed first, not while this one runs
     started = time.perf_counter()
+    # bytecode cached, as an installed package has it: a shell that forbids writing it would time compiling about
+    # 90 modules (0.2 s) in every bake, most of a one-line re-bake's difference between two trees
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     process = subprocess.Popen([sys.executable, "-m", "assetgen", "bake", str(path), "--out", str(out), "--jobs", str(jobs), "--json"],
-                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+                               stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env)
     peaks = [0.0, 0.0]
     cpu: dict[int, float] = {}  # each process's CPU when last seen: rusage misses workers that are not our children
     done = threading.Event()
