@@ -6,8 +6,11 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from conftest import REPO, require_module, script_folder
 
 from assetgen.batch import BakeOptions, bake
@@ -430,3 +433,50 @@ def test_the_fork_server_preloads_what_a_line_imports(scene, tmp_path):
              "print(json.dumps([entry['status'], sorted(m for m in set(sys.modules) - before if m.split('.')[0] in ('assetgen', 'pxr'))]))")
     result = subprocess.run([sys.executable, "-c", probe, str(scene), str(tmp_path / "out")], capture_output=True, text=True, check=True)
     assert json.loads(result.stdout.splitlines()[-1]) == ["baked", []]
+
+
+_JSON_VALUES = st.recursive(st.none() | st.booleans() | st.integers(-10**6, 10**6) | st.floats() | st.text(max_size=6),
+                            lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
+                            max_leaves=6)
+
+
+@settings(max_examples=300, deadline=None, derandomize=True)
+@given(st.lists(st.dictionaries(st.sampled_from(["fps", "style", "formats", "rate", "mp3", "gestures", "head"]), _JSON_VALUES),
+                min_size=1, max_size=6), st.data())
+def test_a_lines_hashed_text_is_jsons(own_settings, data):
+    """The text a line's hash is taken of is json.dumps(parts, sort_keys=True, default=str), whether its settings
+    are the very objects of the line before (encoded once) or its own, equal or not: 30, 30.0 and True stay apart."""
+    from assetgen.batch.hashing import _canonical
+
+    memo: dict = {}
+    defaults = {"fps": 30, "style": "normal", "formats": ["glb", "usdc"], "rate": 1.0, "mp3": False}
+    for own in own_settings:
+        line_settings = {**defaults, **own} if data.draw(st.booleans()) else dict(defaults)  # its own values, or the defaults' objects
+        parts = {"version": "0.1.0", "id": data.draw(st.text(max_size=5)), "text": data.draw(st.text(max_size=20)), "head": "h",
+                 "settings": line_settings, "style": Path("presets/x.json"), "phonemes": "p", "audio": None, "timing": "None"}
+        if data.draw(st.booleans()):
+            parts["pins"] = data.draw(_JSON_VALUES)
+        assert _canonical(parts, memo) == json.dumps(parts, sort_keys=True, default=str)
+
+
+def test_equal_settings_of_other_types_hash_apart():
+    from assetgen.batch.hashing import _canonical
+
+    memo: dict = {}
+    texts = [_canonical({"id": "a", "settings": {"fps": fps, "mp3": mp3}}, memo) for fps, mp3 in ((30, 1), (30.0, 1), (30, True))]
+    assert texts == ['{"id": "a", "settings": {"fps": 30, "mp3": 1}}', '{"id": "a", "settings": {"fps": 30.0, "mp3": 1}}',
+                     '{"id": "a", "settings": {"fps": 30, "mp3": true}}']
+
+
+def test_a_lines_validation_key_is_the_salted_digest_of_its_value():
+    """The keys an output folder remembers stay the ones earlier bakes wrote: sha256 of the version, the schema and
+    the line's repr, however the salt's part is computed."""
+    import hashlib
+
+    from assetgen import __version__
+    from assetgen.batch.script import valid_line_keys
+    from assetgen.resources import schema_text
+
+    lines = [{"id": "a", "text": "Hola."}, {"id": "ñ", "text": "¿Qué?", "style": "emphasis", "pins": [{"at": 0.5}]}, "x", None]
+    salt = f"{__version__}\0{schema_text('dialogue')}\0".encode()
+    assert valid_line_keys(lines) == [hashlib.sha256(salt + repr(line).encode()).hexdigest()[:24] for line in lines]

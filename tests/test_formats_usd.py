@@ -1,5 +1,10 @@
+import os
+from pathlib import Path
+
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from conftest import assert_same_head, tiny_head
 from pxr import Usd, UsdGeom, UsdSkel, Vt
 
@@ -91,3 +96,20 @@ def test_polygons_are_fan_triangulated(tmp_path):
     stage.Save()
     head = read_head(tmp_path / "quad.usda")
     assert head.faces.tolist() == [[0, 1, 2], [0, 2, 3], [1, 4, 2]]
+
+
+_PARTS = st.lists(st.sampled_from(["a", "b", ".", "..", "", ".x", "x.", "..y", "c d", "é"]), min_size=1, max_size=5)
+
+
+@settings(max_examples=500, deadline=None, derandomize=True)
+@given(_PARTS, _PARTS, st.booleans())
+def test_an_asset_path_relative_to_a_folder_is_abspaths(folder, rest, as_path):
+    """A dialogue relates ten thousand files to its folder: absolute strings that need no normalising skip it; every
+    path gives what normalising it first gives ("./NAME" inside the folder, "../NAME" outside)."""
+    from assetgen.formats.usd.layer import relative
+
+    base = os.path.abspath("/" + "/".join(folder))
+    target = base + "/" + "/".join(rest)
+    expected = os.path.abspath(target)
+    expected = "./" + expected[len(base) + 1:] if expected.startswith(base + os.sep) else os.path.relpath(expected, base)
+    assert relative(Path(target) if as_path else target, base) == expected.replace(os.sep, "/")

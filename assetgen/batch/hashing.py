@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import operator
 import os
 from pathlib import Path
 from stat import S_ISDIR, S_ISREG
@@ -17,11 +18,13 @@ from ..resources import template_path
 from .job import LineJob
 
 
-def line_key(salt: bytes, line: object) -> str:
+def line_key(salt, line: object) -> str:
     """A script line's key in the record of lines that passed the schema: its parsed value as Python writes it
-    (the fields in the file's order: reordered, a line is validated again), a fifth of JSON's time."""
-    return hashlib.sha256(salt + repr(line).encode()).hexdigest()[:24]
-
+    (the fields in the file's order: reordered, a line is validated again), a fifth of JSON's time. ``salt``: a
+    sha256 that has read what comes before it (the version and the 7-kB schema), copied, not read again per line."""
+    digest = salt.copy()
+    digest.update(repr(line).encode())
+    return digest.hexdigest()[:24]
 
 
 def file_hash(path: Path) -> str:
@@ -80,8 +83,25 @@ def line_hash(job: LineJob, head_hash: str, memo: dict, digests: "Digests | None
         parts["pins"] = _input_hash(pins, memo, digests, pins) if isinstance(pins, Path) else pins
     if job.edits is not None:
         parts["edits"] = _input_hash(job.edits, memo, digests, str(job.edits))
-    return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()[:32]
+    return hashlib.sha256(_canonical(parts, memo).encode()).hexdigest()[:32]
 
+
+_ENCODE = json.JSONEncoder(sort_keys=True, default=str).encode  # json.dumps(value, sort_keys=True, default=str)
+_STRING = json.encoder.encode_basestring_ascii  # what that encoder writes for a str
+_SETTINGS = "\0settings"  # the memo's entry for the last settings encoded (no (style, language) pair is a str)
+
+
+def _canonical(parts: dict, memo: dict) -> str:
+    """``json.dumps(parts, sort_keys=True, default=str)``, the same text, in half its time: the settings are
+    encoded once for the lines that hold the very same values (the defaults' objects, which every line that sets
+    nothing itself shares). Identity, not equality: 30 == 30.0 == True, which JSON writes apart."""
+    settings = parts["settings"]
+    keys, values = tuple(settings), tuple(settings.values())
+    last = memo.get(_SETTINGS)
+    if last is None or last[0] != keys or not all(map(operator.is_, last[1], values)):
+        last = memo[_SETTINGS] = (keys, values, _ENCODE(settings))
+    return "{" + ", ".join([f'"{k}": {last[2]}' if k == "settings" else f'"{k}": {_STRING(v) if type(v) is str else _ENCODE(v)}'
+                            for k, v in sorted(parts.items())]) + "}"
 
 
 class Digests:

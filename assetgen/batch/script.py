@@ -12,6 +12,7 @@ if TYPE_CHECKING:
     from .hashing import Digests
     from .table import Row
 
+import hashlib
 import json
 from collections import Counter
 from dataclasses import dataclass
@@ -200,7 +201,7 @@ def _validate_script(document: object, path: Path, digests: "Digests | None") ->
 def valid_line_keys(lines: list) -> list[str]:
     """Each line's key in an output folder's record of lines that passed the schema (``valid-lines``): its fields,
     the assetgen version and the schema."""
-    salt = f"{__version__}\0{schema_text('dialogue')}\0".encode()
+    salt = hashlib.sha256(f"{__version__}\0{schema_text('dialogue')}\0".encode())
     return [line_key(salt, line) for line in lines]
 
 

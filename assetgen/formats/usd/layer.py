@@ -55,13 +55,21 @@ def uniform(prim: Sdf.PrimSpec, name: str, kind, value) -> None:
     Sdf.AttributeSpec(prim, name, kind, variability=Sdf.VariabilityUniform).default = value
 
 
+def _normal(path: str) -> bool:
+    """Whether ``os.path.normpath`` leaves ``path`` (absolute) as it is."""
+    sep = os.sep
+    return (sep + ".") not in path and (sep * 2) not in path and not path.endswith(sep) and (os.altsep is None or os.altsep not in path)
+
+
 def relative(target: Path, layer: Path | str) -> str:
     """An asset path for ``target`` relative to the folder of ``layer`` ("./NAME" when beside it).
 
     ``layer`` may be that folder already, as an absolute string (a dialogue relates thousands of files)."""
-    # abspath, not resolve: no symlink lookups per call
+    # abspath, not resolve: no symlink lookups per call; none for an absolute string inside the folder that
+    # abspath would leave as it is (no "." or ".." part, no doubled or trailing separator)
     folder = layer if isinstance(layer, str) else os.path.dirname(os.path.abspath(layer))
-    target = os.path.abspath(target)
+    if not (isinstance(target, str) and target.startswith(folder + os.sep) and _normal(target)):
+        target = os.path.abspath(target)
     if target.startswith(folder + os.sep):
         return "./" + target[len(folder) + 1:].replace(os.sep, "/")
     return os.path.relpath(target, folder).replace(os.sep, "/")  # "../NAME": already anchored to the layer
