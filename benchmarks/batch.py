@@ -6,7 +6,7 @@ Prints, each beside its reference from the same run: lines/s, real-time factor a
 2 and the speed-up of 2 over 1; the bake's CPU per line, marginal (the CPU of N lines less that of N/4, of every
 process of the bake, over the 3N/4 lines between) against the writers' floor: per line, the library calls alone
 (pygltflib's JSON and file write, usd-core authoring and saving the line layer) on curves solved beforehand; the
-time to re-bake one changed line; with --disk, the bake folder's disk use per line (by kind: line GLB, USD, report, its
+time to re-bake one changed line (the median of 5 edits, with their range); with --disk, the bake folder's disk use per line (by kind: line GLB, USD, report, its
 arrays, clip files, the head's files) at the last --jobs. The last line printed is a JSON object of the figures.
 Targets: CPU per line ≤ 3× the floor, --jobs 2 ≥ 1.85× --jobs 1, ≤ 500 MB, one changed line ≤ 1 s.
 """
@@ -16,6 +16,7 @@ import argparse
 import json
 import os
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -37,6 +38,9 @@ def sentences() -> list[str]:
 
 
 SENTENCES = sentences()
+
+
+EDITS = 5  # re-bakes of one changed line, their median reported
 
 
 def script(folder: Path, n: int, changed: bool = False, name: str = "script.yaml") -> Path:
@@ -146,8 +150,6 @@ def library_floor_ms(folder: Path, count: int = 12) -> float:
     """Median ms per line of the writers' library calls alone (pygltflib, usd-core), on the benchmark's sentences
     solved beforehand (``benchmarks/export.py``'s ``library_ms``: the same GLB as the bake's, with the head shared where
     the tree shares it, + the USDC written once, arrays converted first)."""
-    import statistics
-
     from export import library_ms  # benchmarks/export.py, beside this script
 
     from assetgen.formats.usd import head as usd_head
@@ -211,11 +213,17 @@ def main() -> None:
             f["cpu_over_floor"] = f["cpu_ms_per_line"] / floor
             print(f"--jobs {jobs}: CPU per line {f['cpu_ms_per_line']:.1f} ms = {f['cpu_over_floor']:.2f}x the writers' floor of "
                   f"{floor:.1f} ms (pygltflib + usd-core alone, same GLB + USDC)", flush=True)
-        if "jobs_2" in figures:
-            script(folder, args.lines, changed=True, name=f"script.{kind}")
-            r = run(path, folder / "out2", 2)
-            figures["one_changed_line_s"] = r["seconds"]
-            print(f"re-bake with one changed line: {r['seconds']:.2f} s ({r['baked']} baked, {r['skipped']} unchanged)")
+        if "jobs_2" in figures:  # line 0 edited, then back, EDITS times: one run's wall time moves by a tenth
+            edits = []
+            for k in range(EDITS):
+                script(folder, args.lines, changed=k % 2 == 0, name=f"script.{kind}")
+                edits.append(run(path, folder / "out2", 2))
+            seconds = sorted(r["seconds"] for r in edits)
+            figures["one_changed_line_s"] = statistics.median(seconds)
+            figures["one_changed_line_range_s"] = [seconds[0], seconds[-1]]
+            print(f"re-bake with one changed line: {figures['one_changed_line_s']:.2f} s (median of {EDITS} edits, "
+                  f"{seconds[0]:.2f}–{seconds[-1]:.2f} s; each baked {sorted({r['baked'] for r in edits})}, "
+                  f"{sorted({r['skipped'] for r in edits})} unchanged)")
     print(json.dumps(figures))
 
 
