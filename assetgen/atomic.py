@@ -51,18 +51,13 @@ def _failed(target: Path, error: OSError) -> OutputError:
 
 
 @contextmanager
-def atomic_path(target: Path | str, suffix: str | None = None) -> Iterator[Path]:
-    """Yield a temporary path in the target's folder; on success it replaces ``target``.
-
-    The temporary keeps the target's suffix (writers such as USD pick the format from it). On any
-    exception the temporary is removed and ``target`` is left as it was.
-    """
-    target = Path(target)
+def _replacing(target: Path, suffix: str | None) -> Iterator[tuple[int, str]]:
+    """(descriptor, path) of a new temporary beside ``target`` that replaces it when the block succeeds; on any
+    exception it is removed and ``target`` is left as it was. The caller closes the descriptor."""
     fd, name = _created(target, suffix)
-    os.close(fd)
     done = False
     try:
-        yield Path(name)
+        yield fd, name
         os.replace(name, target)
         done = True
     except OSError as error:
@@ -73,6 +68,18 @@ def atomic_path(target: Path | str, suffix: str | None = None) -> Iterator[Path]
                 os.unlink(name)
             except FileNotFoundError:
                 pass
+
+
+@contextmanager
+def atomic_path(target: Path | str, suffix: str | None = None) -> Iterator[Path]:
+    """Yield a temporary path in the target's folder; on success it replaces ``target``.
+
+    The temporary keeps the target's suffix (writers such as USD pick the format from it). On any
+    exception the temporary is removed and ``target`` is left as it was.
+    """
+    with _replacing(Path(target), suffix) as (fd, name):
+        os.close(fd)
+        yield Path(name)
 
 
 def _write_all(fd: int, data: bytes) -> None:
@@ -84,23 +91,11 @@ def _write_all(fd: int, data: bytes) -> None:
 def write_bytes(target: Path | str, data: bytes) -> Path:
     """``data`` at ``target``, atomically (``atomic_path``), written through the descriptor that created it."""
     target = Path(target)
-    fd, name = _created(target, None)
-    done = False
-    try:
+    with _replacing(target, None) as (fd, _):
         try:
             _write_all(fd, data)
         finally:
             os.close(fd)
-        os.replace(name, target)
-        done = True
-    except OSError as error:
-        raise _failed(target, error) from None
-    finally:
-        if not done:
-            try:
-                os.unlink(name)
-            except FileNotFoundError:
-                pass
     return target
 
 

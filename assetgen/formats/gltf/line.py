@@ -273,23 +273,33 @@ def _copy_clip(old: dict, chunk: bytes, k: int, doc: dict, blob: bytearray) -> t
     """Clip ``k`` of an old clip file, its accessors' data appended to ``doc`` and ``blob`` as ``_copy_animation``
     appends a line's: the same order, the same padding, so the same bytes."""
     base = old["animations"][k]
+
+    def read(view: dict) -> bytes:
+        offset = view.get("byteOffset", 0)
+        return chunk[offset : offset + view["byteLength"]]
+
+    return base, _append_samplers(base, old, read, doc, blob)
+
+
+def _append_samplers(animation: dict, source: dict, read, doc: dict, blob: bytearray) -> list[dict]:
+    """``animation``'s samplers (from the document ``source``) pointing at copies of their accessors appended to ``doc``
+    and ``blob``, each accessor's data read by ``read(view)``; samplers that share an accessor (a line's key times)
+    share its copy."""
     copied: dict[int, int] = {}
 
     def copy(index: int) -> int:
         if index not in copied:
-            accessor = dict(old["accessors"][index])
-            view = old["bufferViews"][accessor["bufferView"]]
-            offset = view.get("byteOffset", 0)
+            accessor = dict(source["accessors"][index])
+            data = read(source["bufferViews"][accessor["bufferView"]])
             container.pad(blob)
-            doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": view["byteLength"]})
-            blob.extend(chunk[offset : offset + view["byteLength"]])
+            doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
+            blob.extend(data)
             accessor["bufferView"] = len(doc["bufferViews"]) - 1
             doc["accessors"].append(accessor)
             copied[index] = len(doc["accessors"]) - 1
         return copied[index]
 
-    samplers = [{**sampler, "input": copy(sampler["input"]), "output": copy(sampler["output"])} for sampler in base["samplers"]]
-    return base, samplers
+    return [{**sampler, "input": copy(sampler["input"]), "output": copy(sampler["output"])} for sampler in animation["samplers"]]
 
 
 def _inlined(line_path: Path) -> tuple[dict, bytearray, list[dict]]:
@@ -319,25 +329,13 @@ def _copy_animation(line_path: Path, doc: dict, blob: bytearray) -> tuple[dict, 
     pointing at the copies). Reads the JSON chunk and the animation's byte ranges only."""
     with open(line_path, "rb") as f:
         line_doc, chunk = container.read_json_chunk(f)
+
+        def read(view: dict) -> bytes:
+            f.seek(chunk + view.get("byteOffset", 0))
+            return f.read(view["byteLength"])
+
         base = line_doc["animations"][0]
-        copied: dict[int, int] = {}  # a line's samplers share their input (the key times): copied once
-
-        def copy(index: int) -> int:
-            if index not in copied:
-                accessor = dict(line_doc["accessors"][index])
-                view = line_doc["bufferViews"][accessor["bufferView"]]
-                f.seek(chunk + view.get("byteOffset", 0))
-                data = f.read(view["byteLength"])
-                container.pad(blob)
-                doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(data)})
-                blob.extend(data)
-                accessor["bufferView"] = len(doc["bufferViews"]) - 1
-                doc["accessors"].append(accessor)
-                copied[index] = len(doc["accessors"]) - 1
-            return copied[index]
-
-        samplers = [{**sampler, "input": copy(sampler["input"]), "output": copy(sampler["output"])} for sampler in base["samplers"]]
-    return base, samplers
+        return base, _append_samplers(base, line_doc, read, doc, blob)
 
 
 def animation_problems(doc: dict) -> list[str]:
