@@ -10,7 +10,8 @@ from assetgen.trajectory import ipm
 from assetgen.trajectory.ipm import LineBatch
 from assetgen.trajectory.kkt import TOLERANCE
 from assetgen.trajectory.policies import highs_lp, smallest_gamma
-from assetgen.trajectory.problem import Component, LineMatrices
+from assetgen.trajectory.problem import FIXED, Component, LineMatrices
+from assetgen.trajectory.qp.banded import band_times
 from assetgen.trajectory.solve import SolveOptions, solve_line
 
 TOL = 1e-9
@@ -247,10 +248,15 @@ def test_a_groups_passes_are_each_components_own_bit_for_bit(monkeypatch, seed):
     matrices = LineMatrices.build(0.0, 2.0, times, w)
     batch = LineBatch.build(matrices, components)
     k = matrices.n_free
-    for j, c in enumerate(components):
-        x0 = matrices.fixed_points(c)
+    for j, c in enumerate(components):  # one component at a time, by the definitions
+        x0 = np.zeros(matrices.size)
+        x0[:FIXED], x0[-FIXED:] = c.rest_start, c.rest_end
+        residual = matrices.weights * (matrices.values_at_targets(x0) - c.values)
+        grad = np.bincount((matrices.eval_first[:, None] + np.arange(4)).ravel(),
+                           weights=(residual[:, None] * matrices.eval_values).ravel(), minlength=matrices.size)
+        grad += matrices.epsilon * band_times(matrices.energy_band, x0)
         np.testing.assert_array_equal(batch.x0[j], x0)
-        np.testing.assert_array_equal(batch.f[j, :k], matrices.linear_term(c, x0))
+        np.testing.assert_array_equal(batch.f[j, :k], 2.0 * grad[FIXED:-FIXED])
         assert (batch.box_lo[j, 0], batch.box_hi[j, 0]) == c.box()
     lower, upper = batch.bounds(list(range(4)), batch.gamma)
     y = rng.uniform(-1.5, 1.5, batch.f.shape)  # some rows and box sides broken

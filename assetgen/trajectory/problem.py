@@ -175,24 +175,10 @@ class LineMatrices:
         x = np.asarray(x)
         return d0 * x[..., :-2] + d1 * x[..., 1:-1] + d2 * x[..., 2:]
 
-    def fixed_points(self, component: Component) -> np.ndarray:
-        """x0: the full control vector with only the boundary points set."""
-        x0 = np.zeros(self.size)
-        x0[:FIXED] = component.rest_start
-        x0[-FIXED:] = component.rest_end
-        return x0
-
-    def linear_term(self, component: Component, x0: np.ndarray) -> np.ndarray:
-        """f with ½yᵀHy + fᵀy = the objective up to a constant: 2 Zᵀ (BᵀW(B x0 - V) + εR x0)."""
-        residual = self.weights * (self.values_at_targets(x0) - component.values)
-        grad = np.bincount((self.eval_first[:, None] + np.arange(4)).ravel(), weights=(residual[:, None] * self.eval_values).ravel(),
-                           minlength=self.size)
-        grad += self.epsilon * band_times(self.energy_band, x0)
-        return 2.0 * grad[FIXED:-FIXED]
-
     def linear_terms(self, values: np.ndarray, x0: np.ndarray) -> np.ndarray:
-        """``linear_term`` of P components at once: ``values`` (P, m) their targets, ``x0`` (P, n) their fixed points.
-        Each row's sums run as in ``linear_term`` (one bincount, each bin a single row's, in the same order)."""
+        """f of P components, with ½yᵀHy + fᵀy = each one's objective up to a constant: 2 Zᵀ (BᵀW(B x0 - V) + εR x0);
+        ``values`` (P, m) their targets, ``x0`` (P, n) their fixed points. Each row's sums run as one component's alone
+        would (one bincount, each bin a single row's, in the same order)."""
         p, n = x0.shape
         residual = self.weights * (self.values_at_targets(x0) - values)  # (P, m)
         columns = (self.eval_first[:, None] + np.arange(4)).ravel()
