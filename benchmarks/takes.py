@@ -1,6 +1,6 @@
-"""A re-bake's check of its inputs: N lines that each bring a recorded take (a 16-bit mono 48 kHz WAV of
-SECONDS), hashed as `bake` keys them, without the output folder's remembered stamps (every take read) and
-with them (one `stat` a take).
+"""A re-bake's check of its inputs: N lines that each bring a recorded take (a file the size of a 16-bit mono
+48 kHz WAV of SECONDS: only its digest is taken), hashed as `bake` keys them, without the output folder's
+remembered stamps (every take read) and with them (one `stat` a take).
 
 Run on demand:  python benchmarks/takes.py [--lines N] [--seconds S]
 Prints the seconds of each and the ratio; the last line printed is a JSON object of the figures.
