@@ -197,8 +197,8 @@ def test_an_invalid_animation_is_never_written(tmp_path, monkeypatch):
 
     real = gltf_line._add_animation
 
-    def short(doc, blob, curves, name, interpolation, audio, nodes, path):  # the old bug: the channels only
-        real(doc, blob, curves, name, interpolation, audio, [(n, list(curves.channels[:-1])) for n, _ in nodes], path)
+    def short(doc, blob, curves, name, interpolation, audio, nodes, path, **keys):  # the old bug: the channels only
+        real(doc, blob, curves, name, interpolation, audio, [(n, list(curves.channels[:-1])) for n, _ in nodes], path, **keys)
     monkeypatch.setattr(gltf_line, "_add_animation", short)
     with pytest.raises(OutputError, match=r"line\.glb: the file would be invalid glTF \(/animations/0/channels/0: sampler 0 holds"):
         export_line("Hola.", REPO_HEAD, tmp_path, "line", ExportOptions(formats=("glb",)))

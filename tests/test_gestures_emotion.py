@@ -85,7 +85,9 @@ def test_an_emotion_rises_holds_and_rests_at_the_ends(sample, tmp_path):
     plain = export_line("Ya no quiero ir a la escuela mañana.", sample, tmp_path / "plain", "s", ExportOptions(formats=("glb",)))
     before = read_weights(tmp_path / "plain" / "s.glb")
     lips = [keys.names.index(n) for n in plain["channels"]]
-    assert np.abs(before.values[:, lips] - keys.values[:, lips]).max() < 1e-9
+    rows = np.searchsorted(keys.times, before.times)  # the plain line's keys are its knots, some of the emotion's
+    assert np.array_equal(keys.times[rows], before.times)
+    assert np.abs(before.values[:, lips] - keys.values[rows][:, lips]).max() < 1e-9
 
 
 def test_a_shape_of_the_visemes_stays_theirs(tmp_path):

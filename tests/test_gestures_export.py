@@ -97,12 +97,14 @@ def test_a_monologue_with_gestures(heads, tmp_path, kind):
     assert report["gestures"]["head"] == joint and np.allclose(report["gestures"]["pivot"], pivot, atol=1e-9)
     assert_valid_gltf(lively / "mono.glb")
 
-    # the mouth is as it was: the lip channels' columns bit for bit, and every shipped bound of the face
+    # the mouth is as it was: the lip channels' columns bit for bit at the plain line's keys (its knots; the
+    # gestures' smoothsteps need the frames too), and every shipped bound of the face
     before, after = read_weights(plain / "mono.glb"), read_weights(lively / "mono.glb")
-    assert before.names == after.names and np.array_equal(before.times, after.times)
+    rows = np.searchsorted(after.times, before.times)
+    assert before.names == after.names and len(before.times) < len(after.times) and np.array_equal(after.times[rows], before.times)
     lips = [after.names.index(n) for n in report["channels"]]
     for a, b in ((before.values, after.values), (before.in_tangents, after.in_tangents), (before.out_tangents, after.out_tangents)):
-        assert np.array_equal(a[:, lips], b[:, lips])
+        assert np.array_equal(a[:, lips], b[rows][:, lips])
     check_shipped(context, lively, "mono")  # |u″| ≤ γ_used (1 + 1e-6) on every PC, the ranges, [0, 1], Σ ≤ 1
     seals = [d for d in report["directions"] if d["kind"] == "seal"]
     assert seals and all(d["held"] for d in seals)

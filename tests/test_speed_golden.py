@@ -21,12 +21,19 @@ def golden():
 
 
 def test_cafe_scene_weights_are_todays(golden, tmp_path):
-    baked = speed_weights.cafe_weights(tmp_path / "cafe")
-    assert baked.keys() == {k for k in golden if k.startswith("cafe/")}
-    for key, value in baked.items():
-        expected = golden[key]
-        assert value.shape == expected.shape, f"{key}: {value.shape} against {expected.shape}; {REGENERATE} if deliberate"
-        worst = float(np.abs(value.astype(np.float64) - expected).max(initial=0.0))
+    """Each file plays the golden's weights at the golden's keys. A glTF line may hold fewer keys than the golden
+    (CUBICSPLINE keys at the knots alone hold the same curves): its keys are some of the golden's, and played by
+    the spec's Hermite formula at all of them they give the golden's values."""
+    baked = speed_weights.cafe_keys(tmp_path / "cafe")
+    assert {f"{k}/{part}" for k in baked for part in ("times", "values")} == {k for k in golden if k.startswith("cafe/")}
+    for key, keys in baked.items():
+        times, expected = golden[f"{key}/times"], golden[f"{key}/values"]
+        assert np.isin(keys.times, times).all(), f"{key}: a key the golden has not; {REGENERATE} if deliberate"
+        if key.endswith("/usdc"):
+            assert len(keys.times) == len(times), f"{key}: {len(keys.times)} time samples against {len(times)}"
+        played = keys.at(times)
+        assert played.shape == expected.shape, f"{key}: {played.shape} against {expected.shape}; {REGENERATE} if deliberate"
+        worst = float(np.abs(played - expected).max(initial=0.0))
         assert worst <= TOLERANCE, f"{key}: {worst:.2e} from the golden; {REGENERATE} if deliberate"
 
 

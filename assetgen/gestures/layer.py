@@ -149,7 +149,8 @@ def with_gestures(curves, layer: GestureLayer):
 
     return replace(curves, channels=tuple(curves.channels) + layer.shapes, weights=joined(curves.weights, layer.weights),
                    in_tangents=joined(curves.in_tangents, layer.tangents) if exact else None,
-                   out_tangents=joined(curves.out_tangents, layer.tangents) if exact else None)
+                   out_tangents=joined(curves.out_tangents, layer.tangents) if exact else None,
+                   breaks=None)  # the layer's smoothsteps need every key
 
 
 def rotation_matrices(angles_deg: np.ndarray, up_axis: str = "Y") -> np.ndarray:

@@ -60,6 +60,9 @@ class Curves:
     fit_deviation_m : the part of the deviation inside the basis: the weighted mesh's PC coordinates
         against b(t), as a vertex distance. The rest is the artist's shapes' own distance from their
         K-component reconstruction, which no choice of weights removes.
+    breaks : the indices of the keys at the B-splines' distinct knots. Between two knots every channel is one
+        cubic, so those keys' values and tangents alone give the curves exactly (a CUBICSPLINE file holds just
+        them); None when a channel is not a spline on those knots (a gesture layer's smoothsteps, samples).
     """
 
     channels: tuple[str, ...]
@@ -71,6 +74,7 @@ class Curves:
     max_deviation_m: float
     clipped: float
     fit_deviation_m: float = 0.0
+    breaks: np.ndarray | None = None
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """(len(t), C) weights at arbitrary times: Hermite for exact keys, linear for samples; a time past the
@@ -94,7 +98,8 @@ def resampled(curves: Curves, fps: float) -> Curves:
     times = curves.times[0] + np.arange(frames + 1) / fps
     if times[-1] < curves.times[-1] - 1e-9:
         times = np.append(times, curves.times[-1])
-    return replace(curves, times=times, weights=np.clip(curves.sample(times), 0.0, 1.0), in_tangents=None, out_tangents=None)
+    return replace(curves, times=times, weights=np.clip(curves.sample(times), 0.0, 1.0), in_tangents=None, out_tangents=None,
+                   breaks=None)
 
 
 def key_times(knots: np.ndarray, fps: float) -> np.ndarray:
@@ -108,6 +113,14 @@ def key_times(knots: np.ndarray, fps: float) -> np.ndarray:
     nearest = _distance_to_sorted(frames, breaks)
     times = np.unique(np.concatenate([breaks, frames[nearest >= KEY_GAP / fps]]))
     return times[np.concatenate([[True], np.diff(times.astype(np.float32)) > 0])]
+
+
+def break_rows(times: np.ndarray, knots: np.ndarray) -> np.ndarray | None:
+    """The indices of ``key_times(knots, fps)`` that are the distinct knots, or None if one is not a key (two knots
+    one float32 apart)."""
+    breaks = np.unique(knots)
+    rows = np.minimum(np.searchsorted(times, breaks), len(times) - 1)
+    return rows if np.array_equal(times[rows], breaks) else None
 
 
 def _distance_to_sorted(t: np.ndarray, sorted_points: np.ndarray) -> np.ndarray:
@@ -158,7 +171,8 @@ def _pcs(trajectories: list[Trajectory], rig: HeadRig, fps: float) -> Curves:
     raw = evaluate(knots, split, times)
     slopes = derivative(knots, split, times)
     clipped = float(max(raw.max(initial=0.0) - 1.0, 0.0))
-    return Curves(tuple(rig.shape_names), times, np.clip(raw, 0.0, 1.0), slopes, slopes.copy(), rig, 0.0, clipped)
+    return Curves(tuple(rig.shape_names), times, np.clip(raw, 0.0, 1.0), slopes, slopes.copy(), rig, 0.0, clipped,
+                  breaks=break_rows(times, knots))
 
 
 def _shape_coords(head: HeadRig, basis: Basis, names: list[str]) -> np.ndarray:
@@ -290,7 +304,8 @@ def _visemes(solution: ChannelSolution, head: HeadRig, fit: VisemeFit, targets: 
     deviation = _metres(_largest_distance(y, fit.offsets, resolution, fit.still), head)
     inside = _metres(_largest_distance(fit.b_base + weights @ fit.p.T - b, fit.eigenvectors, resolution), head)
     clipped = float(max(raw.max(initial=0.0) - 1.0, -raw.min(initial=0.0), 0.0))
-    return Curves(tuple(fit.names), times, weights, slopes, slopes.copy(), head, deviation, clipped, inside)
+    return Curves(tuple(fit.names), times, weights, slopes, slopes.copy(), head, deviation, clipped, inside,
+                  break_rows(times, solution.knots))
 
 
 def line_curves(trajectories: list[Trajectory], context, targets: LineTargets, options: CurveOptions = CurveOptions(),

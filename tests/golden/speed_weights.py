@@ -28,19 +28,23 @@ STYLES = ("normal", "emphasis", "mumble")
 LENGTHS = {"3s": (1, 12), "60s": (27, 3)}  # sentences of the sample dialogue, lines (as benchmarks/joint.py)
 
 
-def cafe_weights(out: Path) -> dict[str, np.ndarray]:
-    """``cafe/ID/glb`` and ``cafe/ID/usdc``: (T, S) weights of each line's files, and their times."""
+def cafe_keys(out: Path) -> dict[str, object]:
+    """``cafe/ID/glb`` and ``cafe/ID/usdc``: each line's files' weights as read back (``formats.WeightKeys``)."""
     from assetgen.batch.run import bake
     from assetgen.batch.script import BakeOptions
     from assetgen.formats import read_weights
 
     manifest = bake(SCENE, out, BakeOptions(jobs=1, allow_outside=True))
+    return {f"cafe/{entry['id']}/{fmt}": read_weights(out / entry["outputs"][fmt]["path"])
+            for entry in manifest["lines"] for fmt in ("glb", "usdc")}
+
+
+def cafe_weights(out: Path) -> dict[str, np.ndarray]:
+    """``cafe/ID/FMT/times`` and ``/values``: (T, S) weights of each line's files at their keys."""
     arrays = {}
-    for entry in manifest["lines"]:
-        for fmt in ("glb", "usdc"):
-            keys = read_weights(out / entry["outputs"][fmt]["path"])
-            arrays[f"cafe/{entry['id']}/{fmt}/times"] = np.asarray(keys.times, dtype=np.float64)
-            arrays[f"cafe/{entry['id']}/{fmt}/values"] = np.asarray(keys.values, dtype=np.float32)
+    for key, keys in cafe_keys(out).items():
+        arrays[f"{key}/times"] = np.asarray(keys.times, dtype=np.float64)
+        arrays[f"{key}/values"] = np.asarray(keys.values, dtype=np.float32)
     return arrays
 
 

@@ -28,7 +28,8 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     A glTF avatar (``head.source``) passes through whole (``gltf_avatar``): the animation drives every node
     whose mesh carries the channels, each sampler holding every target of its mesh. Other heads (OBJ, USD,
     the ``pcs`` rig, levels of detail) get a document of our own, the animation on every level's node.
-    CUBICSPLINE from exact keys, else LINEAR samples. glTF CUBICSPLINE stores per key all in-tangents, then
+    CUBICSPLINE from exact keys (at the knots alone when they hold the curves, ``Curves.breaks``), else LINEAR
+    samples. glTF CUBICSPLINE stores per key all in-tangents, then
     all values, then all out-tangents, in units per second. ``audio`` = {"uri", "mimeType"[, "mp3"]} adds the
     sidecar to MSFT_audio_emitter and the animation's extras, and an MP3 sidecar to KHR_audio_emitter (both
     in extensionsUsed only: Babylon refuses files that require an unratified extension). ``lods``: lighter
@@ -63,7 +64,7 @@ def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str 
     doc.setdefault("bufferViews", [])
     head_size, head_views = len(head_blob), len(doc["bufferViews"])
     tail = _Tail(head_size)
-    _add_animation(doc, tail, curves, name, interpolation, audio, nodes, path)
+    _add_animation(doc, tail, curves, name, interpolation, audio, nodes, path, every_key=head_turn is not None)
     if head_turn is not None:
         _add_head_turn(doc, tail, curves, nodes, head_turn, own)
     container.pad(tail)
@@ -450,7 +451,9 @@ def _add_head_turn(doc: dict, blob: bytearray, curves, nodes: list[tuple[int, li
 
 
 def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation: str, audio: dict | None,
-                   nodes: list[tuple[int, list[str]]], path: Path) -> None:
+                   nodes: list[tuple[int, list[str]]], path: Path, every_key: bool = False) -> None:
+    """The line's weights as the document's first animation. CUBICSPLINE keys at the knots alone (``curves.breaks``)
+    where they hold the curves exactly, unless ``every_key`` (the head turn's LINEAR keys share the key times)."""
     def accessor(values: np.ndarray, bounds: bool = False) -> int:
         return _accessor(doc, blob, values, bounds)
 
@@ -458,7 +461,10 @@ def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation:
     if not (np.isfinite(curves.weights).all() and np.isfinite(curves.times).all()):
         raise ValueError(f"{path}: animation values are not finite")  # a solver bug: never write it
     parts = [curves.in_tangents, curves.weights, curves.out_tangents] if exact else [curves.weights]
-    times = accessor(curves.times.astype(np.float32), bounds=True)
+    key_times = curves.times
+    if exact and curves.breaks is not None and not every_key:
+        key_times, parts = key_times[curves.breaks], [part[curves.breaks] for part in parts]
+    times = accessor(key_times.astype(np.float32), bounds=True)
     samplers: dict[tuple[str, ...], int] = {}
     animation_samplers, channels = [], []
     for node, targets in nodes:
@@ -469,7 +475,7 @@ def _add_animation(doc: dict, blob: bytearray, curves, name: str, interpolation:
             position = {t: i for i, t in enumerate(targets)}
             columns = [position.get(c, -1) for c in curves.channels]
             keep = [k for k, c in enumerate(columns) if c >= 0]
-            stacked = np.zeros((len(curves.times), len(parts), len(targets)))
+            stacked = np.zeros((len(key_times), len(parts), len(targets)))
             for p, values in enumerate(parts):
                 stacked[:, p, [columns[k] for k in keep]] = values[:, keep]
             output = (stacked if exact else stacked[:, 0]).astype(np.float32)
