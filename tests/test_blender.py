@@ -1,6 +1,7 @@
 """Blender (bpy 5, its own glTF importer) plays the exported lines as the glTF spec says they play, for both
-bases and for LINEAR keys: its importer sets its own Bezier handles from the neighbouring keys rather than the
-file's tangents, so this is what the keys at every frame are for."""
+bases and for LINEAR keys. Its importer drops a CUBICSPLINE file's tangents and sets automatic Bezier handles
+from the keys' values; on the keys a line holds (its knots alone) it still plays the spec's curves (measured
+4.5e-6 and 5.0e-6, LINEAR 2.1e-5)."""
 import json
 import os
 import subprocess
@@ -47,7 +48,7 @@ def test_blender_plays_the_spec_values(tmp_path, basis, interpolation):
         spec = spec_cubic(t, v, a, b, probe)
     else:
         spec = np.stack([np.interp(probe, t, v[:, c]) for c in range(v.shape[1])], axis=1)
-    assert np.abs(played - spec).max() <= 1e-3
+    assert np.abs(played - spec).max() <= (2e-5 if kind == "CUBICSPLINE" else 1e-4)
 
 
 def blender_usd(path: Path, frames: list[int]) -> dict:
@@ -103,7 +104,7 @@ def test_blender_imports_an_avatar_with_every_mesh_moving(tmp_path):
     spec = spec_cubic(t, v, a, b, probe)
     for names, played in meshes.values():
         assert len(names) == v.shape[1]  # every target of the mesh is a shape key
-        assert np.abs(played - spec).max() <= 1e-3
+        assert np.abs(played - spec).max() <= (2e-5 if kind == "CUBICSPLINE" else 1e-4)
 
 
 def test_blender_imports_a_usd_avatar_line_with_every_mesh_moving(tmp_path):

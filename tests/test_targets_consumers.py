@@ -85,7 +85,7 @@ def test_blender_imports_the_blender_bake_whole_and_plays_the_spec(tmp_path):
         got = played["meshes"][mesh.name]
         assert got["names"] == mesh.extras["targetNames"]  # every shape key, in the file's order
         assert [m["name"] for m in got["materials"]] == [source.materials[mesh.primitives[0].material].name]
-        assert np.abs(np.array(got["values"]) - expected[mesh.name]).max() <= 2e-5  # measured 4e-6: its own handles, a key a frame
+        assert np.abs(np.array(got["values"]) - expected[mesh.name]).max() <= 2e-5  # its own handles, set from the knots' keys
         assert expected[mesh.name].max() > 0.3
     assert played["meshes"]["Head"]["materials"][0]["image"] == [8, 8]  # the PNG the WebP became
 
