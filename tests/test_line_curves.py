@@ -1,10 +1,11 @@
-"""The curves' keys: every knot, every frame, none too close, all distinct in float32; exact Hermite keys."""
+"""The curves' keys: every knot, every frame, none too close, all distinct in float32; exact Hermite keys, at every
+key or at the knots alone (what a CUBICSPLINE file holds)."""
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.interpolate import BSpline
 
-from assetgen.line.curves import KEY_GAP, key_times
+from assetgen.line.curves import KEY_GAP, break_rows, key_times
 from assetgen.trajectory.spline import derivative, knot_vector
 
 
@@ -44,3 +45,33 @@ def test_hermite_keys_reproduce_the_bspline(seed):
     hermite = ((2 * s**3 - 3 * s**2 + 1) * values[k] + (s**3 - 2 * s**2 + s) * h * slopes[k] + (-2 * s**3 + 3 * s**2) * values[k + 1]
                + (s**3 - s**2) * h * slopes[k + 1])
     assert np.abs(hermite - spline(grid)).max() <= 1e-10
+
+
+def _hermite(keys, values, slopes, grid):
+    k = np.clip(np.searchsorted(keys, grid, side="right") - 1, 0, len(keys) - 2)
+    h = (keys[k + 1] - keys[k])[:, None]
+    s = (grid - keys[k])[:, None] / h
+    return ((2 * s**3 - 3 * s**2 + 1) * values[k] + (s**3 - 2 * s**2 + s) * h * slopes[k] + (-2 * s**3 + 3 * s**2) * values[k + 1]
+            + (s**3 - s**2) * h * slopes[k + 1])
+
+
+@settings(max_examples=40, deadline=None)
+@given(n=st.integers(1, 40), seed=st.integers(0, 10_000), fps=st.sampled_from([24.0, 30.0, 60.0]), per_gap=st.integers(1, 3))
+def test_the_knots_keys_alone_reproduce_the_bspline(n, seed, fps, per_gap):
+    """Between two knots a cubic B-spline is one cubic: its values and slopes at the knots are all a Hermite player
+    needs, in float64 to round-off and in the float32 a file holds to 1e-6."""
+    rng = np.random.default_rng(seed)
+    times = 0.05 + np.cumsum(rng.uniform(0.005, 0.2, n))
+    knots = knot_vector(0.0, times[-1] + 0.1, times, per_gap)
+    control = rng.uniform(0, 1, (len(knots) - 4, 4))
+    control[:3] = control[-3:] = 0.0
+    keys = key_times(knots, fps)
+    rows = break_rows(keys, knots)
+    assert rows is not None and np.array_equal(keys[rows], np.unique(knots))
+    at = keys[rows]
+    spline = BSpline(knots, control, 3)
+    grid = np.linspace(knots[0], knots[-1], 4001)
+    values, slopes = spline(at), derivative(knots, control, at)
+    assert np.abs(_hermite(at, values, slopes, grid) - spline(grid)).max() <= 1e-10
+    narrow = [a.astype(np.float32).astype(np.float64) for a in (at, values, slopes)]
+    assert np.abs(_hermite(*narrow, grid) - spline(grid)).max() <= 1e-6
