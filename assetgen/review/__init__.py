@@ -9,10 +9,17 @@ before it in the pipeline.
 - ``page``: ``BAKE_DIR/review/index.html`` and its static files (the player, vendored three.js);
 - ``server``: the local HTTP server of ``--serve``.
 """
-from .lines import ReviewLine, read_lines
-from .marks import MARKS_FILE, read_marks, set_mark
-from .page import ReviewPage, write_review
-from .server import ServeOptions, serve_review
+import importlib
 
-__all__ = ["MARKS_FILE", "ReviewLine", "ReviewPage", "ServeOptions", "read_lines", "read_marks", "serve_review", "set_mark",
-           "write_review"]
+# each name from its module when first asked for: a bake reads the marks alone, and the server's http.server is
+# 15 ms of every run's imports
+_HOMES = {"ReviewLine": "lines", "read_lines": "lines", "MARKS_FILE": "marks", "read_marks": "marks", "set_mark": "marks",
+          "ReviewPage": "page", "write_review": "page", "ServeOptions": "server", "serve_review": "server"}
+
+__all__ = sorted(_HOMES)
+
+
+def __getattr__(name: str):
+    if name in _HOMES:
+        return getattr(importlib.import_module(f".{_HOMES[name]}", __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
