@@ -104,7 +104,7 @@ def test_blender_imports_an_avatar_with_every_mesh_moving(tmp_path):
     spec = spec_cubic(t, v, a, b, probe)
     for names, played in meshes.values():
         assert len(names) == v.shape[1]  # every target of the mesh is a shape key
-        assert np.abs(played - spec).max() <= (2e-5 if kind == "CUBICSPLINE" else 1e-4)
+        assert np.abs(played - spec).max() <= 2e-5
 
 
 def test_blender_imports_a_usd_avatar_line_with_every_mesh_moving(tmp_path):
