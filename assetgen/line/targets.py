@@ -7,9 +7,9 @@ What each consumer needs, and where it was measured (``tests/test_targets_consum
 - ``web`` (three.js, Babylon.js): everything kept. Both play CUBICSPLINE weights by the spec, tangents included, and
   decode EXT_meshopt_compression (with the decoder the page sets up), KHR_mesh_quantization and WebP.
 - ``blender`` (Blender 5's glTF importer): its importer refuses EXT_meshopt_compression ("Extension ... is not
-  available"), so the mesh data is decoded; CUBICSPLINE with a key at every frame (Blender drops the tangents and
-  sets its own handles: with keys at every frame it plays within 4e-6 of the spec); PNG textures, which every
-  Blender reads.
+  available"), so the mesh data is decoded; CUBICSPLINE (Blender drops the tangents and sets its own handles from
+  the keys' values: on the knots' keys it plays within 2.4e-6 of the spec); PNG textures, which every Blender
+  reads.
 - ``godot3`` (Godot 3.2's importer): LINEAR weights (it drops CUBICSPLINE weight tracks: 0 keys), no meshopt or
   quantization (it knows neither), PNG (its WebP import fails with ERR_FILE_CORRUPT).
 - ``unreal`` (Unreal Engine 5's glTF importer, Interchange): not run here, a best guess. It is not known to read
