@@ -8,7 +8,8 @@
   const storageKey = `assetgen-review:${data.bake}`;
   const $ = (id) => document.getElementById(id);
   const byId = new Map(data.lines.map((line) => [line.id, line]));
-  const state = { marks: { ...data.marks }, sort: { key: "rank", up: true }, selected: null, unsaved: false };
+  const state = { marks: { ...data.marks }, sort: { key: "rank", up: true }, selected: null, unsaved: false,
+                  shown: [], position: new Map(), rendered: 0 };
 
   if (!served) {  // marks made from file:// live in this browser until saved as review.json
     try {
@@ -65,23 +66,35 @@
     return lines;
   }
 
-  function renderTable() {
+  // A long bake's table grows as it is scrolled: the first PAGE rows, then PAGE more whenever the end comes near,
+  // so that sorting, filtering and stepping through lines stay quick (10,000 rows at once took seconds to lay out).
+  const PAGE = 200;
+
+  function row(line) {
+    const mark = markOf(line);
+    const markCell = mark ? `<span class="badge ${esc(mark.status)}">${esc(mark.status)}</span>` +
+      (stale(line, mark) ? '<span class="badge stale" title="the line was re-baked since it was marked">stale</span>' : "") +
+      (mark.note ? ` <span class="small">${esc(mark.note)}</span>` : "") : "";
+    const warnings = line.error ? `failed: ${esc(line.error)}` : line.warnings.map(esc).join("<br>");
+    const confidence = line.confidence === null ? "–" : fmt(line.confidence, 2);
+    return `<tr data-id="${esc(line.id)}"${line.id === state.selected ? ' class="selected"' : ""}>` +
+      `<td class="num">${line.rank}</td><td>${esc(line.id)}</td><td>${esc(line.speaker || "–")}</td>` +
+      `<td class="text">${esc(line.text)}</td><td class="num">${fmt(line.duration, 2)}</td>` +
+      `<td class="num${line.low_confidence ? " low" : ""}">${confidence}</td>` +
+      `<td class="relaxed${line.relaxed.length ? " warn" : ""}">${line.relaxed.map(esc).join("<br>")}</td>` +
+      `<td class="warnings ${line.error ? "failed" : line.warnings.length ? "warn" : ""}">${warnings}</td><td>${markCell}</td></tr>`;
+  }
+
+  function renderTable(keep = false) {
     const lines = visible();
-    const rows = lines.map((line) => {
-      const mark = markOf(line);
-      const markCell = mark ? `<span class="badge ${esc(mark.status)}">${esc(mark.status)}</span>` +
-        (stale(line, mark) ? '<span class="badge stale" title="the line was re-baked since it was marked">stale</span>' : "") +
-        (mark.note ? ` <span class="small">${esc(mark.note)}</span>` : "") : "";
-      const warnings = line.error ? `failed: ${esc(line.error)}` : line.warnings.map(esc).join("<br>");
-      const confidence = line.confidence === null ? "–" : fmt(line.confidence, 2);
-      return `<tr data-id="${esc(line.id)}"${line.id === state.selected ? ' class="selected"' : ""}>` +
-        `<td class="num">${line.rank}</td><td>${esc(line.id)}</td><td>${esc(line.speaker || "–")}</td>` +
-        `<td class="text">${esc(line.text)}</td><td class="num">${fmt(line.duration, 2)}</td>` +
-        `<td class="num${line.low_confidence ? " low" : ""}">${confidence}</td>` +
-        `<td class="relaxed${line.relaxed.length ? " warn" : ""}">${line.relaxed.map(esc).join("<br>")}</td>` +
-        `<td class="warnings ${line.error ? "failed" : line.warnings.length ? "warn" : ""}">${warnings}</td><td>${markCell}</td></tr>`;
-    });
-    document.querySelector("#lines tbody").innerHTML = rows.join("");
+    const shown = keep ? Math.max(state.rendered, (state.position.get(state.selected) ?? -1) + 1) : 0;
+    state.shown = lines;  // what the table lists, in its order: the arrow keys step through it
+    state.position = new Map(lines.map((line, i) => [line.id, i]));
+    state.rendered = 0;
+    document.querySelector("#lines tbody").innerHTML = "";
+    // a new sort or filter lists from the top (the selected line keeps its place, its row comes when stepped to);
+    // ``keep``: as many rows as before, so a mark does not move the view
+    renderRows(Math.max(PAGE, shown));
     $("shown").textContent = `${lines.length} of ${data.lines.length} lines`;
     for (const th of document.querySelectorAll("#lines th")) {
       th.classList.toggle("sorted", th.dataset.key === state.sort.key);
@@ -89,6 +102,17 @@
     }
     renderCounts();
     return lines;
+  }
+
+  function renderRows(count) {  // the table's rows up to ``count`` of the listed lines
+    const end = Math.min(state.shown.length, count);
+    if (end > state.rendered) {
+      document.querySelector("#lines tbody").insertAdjacentHTML("beforeend", state.shown.slice(state.rendered, end).map(row).join(""));
+      state.rendered = end;
+    }
+    const left = state.shown.length - state.rendered;
+    $("more").hidden = !left;
+    $("more").textContent = `${left} more ${left === 1 ? "line" : "lines"} below`;
   }
 
   function renderCounts() {
@@ -100,12 +124,17 @@
   }
 
   // -- the selected line -------------------------------------------------------------------------------------
+  const rowOf = (id) => document.querySelector(`#lines tbody tr[data-id="${CSS.escape(id)}"]`);
+
   function select(id) {
     const line = byId.get(id);
     if (!line) return;
+    if (state.selected !== null) rowOf(state.selected)?.classList.remove("selected");
     state.selected = id;
-    for (const tr of document.querySelectorAll("#lines tbody tr")) tr.classList.toggle("selected", tr.dataset.id === id);
-    document.querySelector(`#lines tbody tr[data-id="${CSS.escape(id)}"]`)?.scrollIntoView({ block: "nearest" });
+    const at = state.position.get(id);
+    if (at !== undefined && at >= state.rendered) renderRows(at + 1);
+    rowOf(id)?.classList.add("selected");
+    rowOf(id)?.scrollIntoView({ block: "nearest" });
     $("line-title").textContent = `${line.id}` + (line.speaker ? ` · ${line.speaker}` : "") +
       (line.duration !== null ? ` · ${fmt(line.duration, 2)} s` : "");
     $("line-text").textContent = line.text;
@@ -128,8 +157,8 @@
   }
 
   function move(step) {
-    const lines = visible();
-    const at = lines.findIndex((line) => line.id === state.selected);
+    const lines = state.shown;
+    const at = state.position.get(state.selected) ?? -1;
     const next = lines[Math.min(lines.length - 1, Math.max(0, at + step))];
     if (next) select(next.id);
   }
@@ -173,7 +202,14 @@
       state.unsaved = true;
       keepLocally();
     }
-    renderTable();
+    const order = state.sort.key === "mark" || $("mark-filter").value;
+    if (order) {
+      renderTable(true);  // the mark moves the line in the list or out of it
+    } else {  // the line's row alone changes
+      const before = rowOf(line.id);
+      if (before) { before.insertAdjacentHTML("afterend", row(line)); before.remove(); }
+      renderCounts();
+    }
     renderMark();
   }
 
@@ -227,6 +263,8 @@
       renderTable();
     });
   }
+  new IntersectionObserver((seen) => { if (seen.some((e) => e.isIntersecting)) renderRows(state.rendered + PAGE); },
+                           { rootMargin: "800px" }).observe($("more"));
   document.querySelector("#lines tbody").addEventListener("click", (event) => {
     const row = event.target.closest("tr");
     if (row) select(row.dataset.id);
@@ -266,7 +304,7 @@
   }
   if (served) {  // the marks as the server has them now (the page embeds those of when it was written)
     fetch("../review.json", { cache: "no-store" }).then((r) => (r.ok ? r.json() : null)).then((document) => {
-      if (document && document.marks) { state.marks = document.marks; renderTable(); renderMark(); }
+      if (document && document.marks) { state.marks = document.marks; renderTable(true); renderMark(); }
     }).catch(() => {});
     saveState("marks save to review.json as you make them");
   } else {
