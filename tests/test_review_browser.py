@@ -203,6 +203,7 @@ def test_a_long_bakes_table_grows_as_it_is_scrolled_and_reaches_every_line(tmp_p
     assert result["scrolled"] == 450
     assert result["sortedFirst"] == "l0449" and result["sortedRows"] == 200  # by line, descending: from the top again
     assert result["filtered"] == ["l0437"]
+    assert result["broad"] == result["cleared"] == 200  # from the top, though the selected line (the worst, l0009) is near the end
     assert result["deep"] == {"present": True, "selected": ["l0100"]}  # row 350 of 450, beyond the 200 shown
     assert result["marked"] == {"rows": "kept", "badge": "approved", "selected": ["l0100"], "moved": False}
     assert result["stepped"] == "l0099"  # by line, descending: the next row down is the line before (a failed one)

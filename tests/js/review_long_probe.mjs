@@ -4,7 +4,9 @@
 //   node tests/js/review_long_probe.mjs FILE_URL DEEP_ID QUERY [CHROMIUM]
 //
 // Prints JSON: {"errors", "first" (rows at load), "more" (the note below them), "scrolled" (rows after scrolling to the
-// end twice), "sortedFirst" and "sortedRows" (by line, descending), "filtered" (the rows' ids for QUERY), "deep" (DEEP_ID
+// end twice), "sortedFirst" and "sortedRows" (by line, descending), "broad" (rows for a filter
+// every line meets), "filtered" (the rows' ids for QUERY), "cleared" (rows once the filter is
+// cleared), "deep" (DEEP_ID
 // selected: whether its row is there and the only selected one), "marked" (after A on it: the rows, its badge, the
 // selected rows, whether the view moved), "stepped" (the line ArrowDown selects after it)}.
 import { chromium } from "playwright-core";
@@ -31,9 +33,12 @@ try {
   await page.click('th[data-key="id"]');  // descending
   const sortedFirst = await page.$eval("#lines tbody tr", (tr) => tr.dataset.id);
   const sortedRows = await count();
+  await page.fill("#search", "l0");  // every line: from the top, though the selected one (the worst) is near the end
+  const broad = await count();
   await page.fill("#search", query);
   const filtered = await page.$$eval("#lines tbody tr", (trs) => trs.map((tr) => tr.dataset.id));
   await page.fill("#search", "");
+  const cleared = await count();
   await page.evaluate((id) => window.reviewApp.select(id), deepId);
   const deep = await page.evaluate((id) => ({
     present: !!document.querySelector(`#lines tbody tr[data-id="${id}"]`),
@@ -54,7 +59,7 @@ try {
   delete marked.kept;
   await page.keyboard.press("ArrowDown");
   const stepped = await page.evaluate(() => window.reviewApp.selected().id);
-  console.log(JSON.stringify({ errors, first, more, scrolled, sortedFirst, sortedRows, filtered, deep, marked, stepped }));
+  console.log(JSON.stringify({ errors, first, more, scrolled, sortedFirst, sortedRows, broad, filtered, cleared, deep, marked, stepped }));
 } finally {
   await browser.close();
 }

@@ -254,7 +254,7 @@
   const speakers = [...new Set(data.lines.map((line) => line.speaker).filter(Boolean))].sort();
   $("speaker").insertAdjacentHTML("beforeend", speakers.map((s) => `<option>${esc(s)}</option>`).join(""));
   for (const id of ["search", "speaker", "mark-filter", "only-warnings", "only-relaxed", "only-low"]) {
-    $(id).addEventListener("input", renderTable);
+    $(id).addEventListener("input", () => renderTable());
   }
   for (const th of document.querySelectorAll("#lines th")) {
     th.addEventListener("click", () => {

@@ -1,0 +1,85 @@
+"""The review page of a long bake: how long ``assetgen review`` takes to write it, its size, and in headless
+Chromium (Debian's chromium, playwright-core from tests/js) the wall time to load it, sort it, filter it, clear the
+filter, and step ten lines down from the first row.
+
+Run on demand:  python benchmarks/review.py [--lines N] [--bake DIR] [--repeats R]
+Without --bake, a bake folder of N lines is made as the page reads one (a manifest and a short report per line, the
+sample dialogue's sentences, every tenth line failed): the page needs nothing else. The browser figures are the
+median of R page loads. The last line printed is a JSON object of the figures.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+PROBE = REPO / "tests" / "js" / "review_timing_probe.mjs"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from batch import SENTENCES  # noqa: E402  (benchmarks/batch.py: the sample dialogue's short sentences)
+
+from assetgen.review import write_review  # noqa: E402
+
+
+def made_bake(folder: Path, count: int) -> Path:
+    """A bake folder of ``count`` lines with what the review page reads: the manifest, and a report per line (its
+    text, duration, phones and an empty solve)."""
+    entries = []
+    for k in range(count):
+        line_id = f"l{k:05d}"
+        if k % 10 == 9:
+            entries.append({"id": line_id, "status": "failed", "hash": f"h{k}", "outputs": {}, "error": f"line '{line_id}': no head"})
+            continue
+        text = SENTENCES[k % len(SENTENCES)]
+        phones = [{"ipa": "a", "viseme": "A", "start": 0.08 * p, "end": 0.08 * (p + 1)} for p in range(len(text) // 2)]
+        report = {"id": line_id, "text": text, "duration": 0.08 * len(phones) + 0.3, "fps": 60.0, "warnings": [], "solve": [],
+                  "phones": phones}
+        (folder / "lines" / line_id).mkdir(parents=True)
+        (folder / "lines" / line_id / f"{line_id}.report.json").write_text(json.dumps(report), encoding="utf-8")
+        entries.append({"id": line_id, "status": "baked", "hash": f"h{k}", "outputs": {}, "duration": report["duration"]})
+    (folder / "manifest.json").write_text(json.dumps({"lines": entries, "summary": {}}), encoding="utf-8")
+    return folder
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--lines", type=int, default=10000)
+    parser.add_argument("--bake", type=Path, help="an existing bake folder (its review/ is rewritten)")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--query", default="mañana", help="the filter typed (default: a word of some sentences)")
+    args = parser.parse_args()
+    node, chromium = shutil.which("node"), shutil.which("chromium")
+    if node is None or chromium is None or not (PROBE.parent / "node_modules" / "playwright-core").is_dir():
+        raise SystemExit("needs node, Debian's chromium and tests/js's playwright-core (npm ci --prefix tests/js)")
+    with tempfile.TemporaryDirectory() as tmp:
+        bake = args.bake or made_bake(Path(tmp) / "bake", args.lines)
+        started = time.perf_counter()
+        page = write_review(bake).path
+        figures = {"lines": len(json.loads((bake / "manifest.json").read_text())["lines"]),
+                   "write_s": round(time.perf_counter() - started, 2), "page_mb": round(page.stat().st_size / 2**20, 1)}
+        runs = []
+        for _ in range(args.repeats):
+            done = subprocess.run([node, str(PROBE), page.as_uri(), args.query, chromium], capture_output=True, text=True, timeout=600)
+            if done.returncode != 0:
+                raise SystemExit(done.stderr[-2000:])
+            runs.append(json.loads(done.stdout))
+        if any(r["errors"] for r in runs):
+            raise SystemExit(f"the page reported errors: {runs[0]['errors']}")
+        for key in ("load", "sort", "filter", "clear", "step"):
+            figures[f"{key}_ms"] = statistics.median(r[key] for r in runs)
+        figures["rows_at_load"] = runs[0]["rows"]
+    print(f"{figures['lines']} lines: written in {figures['write_s']:.2f} s, {figures['page_mb']:.1f} MB; in Chromium "
+          f"(median of {args.repeats}) load {figures['load_ms']:.0f} ms ({figures['rows_at_load']} rows), sort "
+          f"{figures['sort_ms']:.0f} ms, filter {figures['filter_ms']:.0f} ms, clear {figures['clear_ms']:.0f} ms, ten steps "
+          f"{figures['step_ms']:.0f} ms")
+    print(json.dumps(figures))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,29 @@
+// The review page's speed in headless Chromium (benchmarks/review.py): wall milliseconds, as Playwright sees them, to
+// load the page, sort it by duration, filter it, clear the filter, and step ten lines down from the first row.
+//
+//   node tests/js/review_timing_probe.mjs FILE_URL QUERY [CHROMIUM]
+//
+// Prints JSON: {"load", "sort", "filter", "clear", "step" (ms), "rows" (at load), "filtered" (rows for QUERY), "errors"}.
+import { chromium } from "playwright-core";
+
+const [url, query, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
+const browser = await chromium.launch({ executablePath, args: ["--no-sandbox"] });
+const errors = [];
+try {
+  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
+  page.on("console", (message) => { if (message.type() === "error") errors.push(`console: ${message.text()}`); });
+  page.on("pageerror", (error) => errors.push(`page: ${error.message}`));
+  const rows = () => page.$$eval("#lines tbody tr", (trs) => trs.length);
+  const timed = async (action) => { const started = Date.now(); await action(); return Date.now() - started; };
+  const load = await timed(() => page.goto(url, { waitUntil: "load" }));
+  const shown = await rows();
+  const sort = await timed(() => page.click('th[data-key="duration"]'));
+  const filter = await timed(() => page.fill("#search", query));
+  const filtered = await rows();
+  const clear = await timed(() => page.fill("#search", ""));
+  await page.click("#lines tbody tr");  // the first row: then ten lines down with the keys
+  const step = await timed(async () => { for (let k = 0; k < 10; k++) await page.keyboard.press("ArrowDown"); });
+  console.log(JSON.stringify({ load, sort, filter, clear, step, rows: shown, filtered, errors }));
+} finally {
+  await browser.close();
+}
