@@ -31,14 +31,9 @@ class Sentence:
     low_confidence: bool
 
 
-@dataclass(frozen=True)
-class Phone:
-    """A phone on the animation's clock, for the curves plot's time axis."""
-
-    ipa: str
-    viseme: str
-    start_s: float
-    end_s: float
+# A phone on the animation's clock, for the curves plot's time axis: (ipa, viseme, start_s, end_s), the times to
+# 0.1 ms. Plain tuples, as the page embeds them: a long bake has 400,000.
+Phone = tuple[str, str, float, float]
 
 
 @dataclass(frozen=True)
@@ -188,7 +183,7 @@ def _sentences(alignment: dict | None):
 def _phones(phones):
     for p in phones if isinstance(phones, list) else []:
         try:
-            yield Phone(str(p.get("ipa") or ""), str(p.get("viseme") or ""), float(p["start"]), float(p["end"]))
+            yield (str(p.get("ipa") or ""), str(p.get("viseme") or ""), round(float(p["start"]), 4), round(float(p["end"]), 4))
         except (AttributeError, KeyError, TypeError, ValueError):
             continue
 
