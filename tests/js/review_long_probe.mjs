@@ -4,7 +4,7 @@
 //   node tests/js/review_long_probe.mjs FILE_URL DEEP_ID QUERY [CHROMIUM]
 //
 // Prints JSON: {"errors", "first" (rows at load), "more" (the note below them), "scrolled" (rows after scrolling to the
-// end twice), "sortedFirst" and "sortedRows" (by line, descending), "broad" (rows for a filter
+// end twice), "tallRows" (rows at load in a 16,000-px window), "sortedFirst" and "sortedRows" (by line, descending), "broad" (rows for a filter
 // every line meets), "filtered" (the rows' ids for QUERY), "cleared" (rows once the filter is
 // cleared), "deep" (DEEP_ID
 // selected: whether its row is there and the only selected one), "marked" (after A on it: the rows, its badge, the
@@ -59,7 +59,12 @@ try {
   delete marked.kept;
   await page.keyboard.press("ArrowDown");
   const stepped = await page.evaluate(() => window.reviewApp.selected().id);
-  console.log(JSON.stringify({ errors, first, more, scrolled, sortedFirst, sortedRows, broad, filtered, cleared, deep, marked, stepped }));
+  // a window taller than the first rows: they grow until the end is out of reach, not once
+  const tall = await browser.newPage({ viewport: { width: 1400, height: 16000 } });
+  await tall.goto(url, { waitUntil: "load" });
+  await tall.waitForFunction(() => document.getElementById("more").hidden, null, { timeout: 10000 }).catch(() => {});
+  const tallRows = await tall.$$eval("#lines tbody tr", (trs) => trs.length);
+  console.log(JSON.stringify({ errors, first, more, scrolled, tallRows, sortedFirst, sortedRows, broad, filtered, cleared, deep, marked, stepped }));
 } finally {
   await browser.close();
 }

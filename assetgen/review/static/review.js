@@ -263,8 +263,13 @@
       renderTable();
     });
   }
-  new IntersectionObserver((seen) => { if (seen.some((e) => e.isIntersecting)) renderRows(state.rendered + PAGE); },
-                           { rootMargin: "800px" }).observe($("more"));
+  const nearEnd = new IntersectionObserver((seen) => {
+    if (!seen.some((e) => e.isIntersecting)) return;
+    renderRows(state.rendered + PAGE);
+    nearEnd.unobserve($("more"));  // observed afresh, it reports again if the end is still near (a tall window)
+    nearEnd.observe($("more"));
+  }, { rootMargin: "800px" });
+  nearEnd.observe($("more"));
   document.querySelector("#lines tbody").addEventListener("click", (event) => {
     const row = event.target.closest("tr");
     if (row) select(row.dataset.id);
