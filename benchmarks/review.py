@@ -22,29 +22,11 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 PROBE = REPO / "tests" / "js" / "review_timing_probe.mjs"
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(REPO / "tests"))
 from batch import SENTENCES  # noqa: E402  (benchmarks/batch.py: the sample dialogue's short sentences)
+from review_bake import made_bake  # noqa: E402  (tests/review_bake.py: the long bake the page's test reads too)
 
 from assetgen.review import write_review  # noqa: E402
-
-
-def made_bake(folder: Path, count: int) -> Path:
-    """A bake folder of ``count`` lines with what the review page reads: the manifest, and a report per line (its
-    text, duration, phones and an empty solve)."""
-    entries = []
-    for k in range(count):
-        line_id = f"l{k:05d}"
-        if k % 10 == 9:
-            entries.append({"id": line_id, "status": "failed", "hash": f"h{k}", "outputs": {}, "error": f"line '{line_id}': no head"})
-            continue
-        text = SENTENCES[k % len(SENTENCES)]
-        phones = [{"ipa": "a", "viseme": "A", "start": 0.08 * p, "end": 0.08 * (p + 1)} for p in range(len(text) // 2)]
-        report = {"id": line_id, "text": text, "duration": 0.08 * len(phones) + 0.3, "fps": 60.0, "warnings": [], "solve": [],
-                  "phones": phones}
-        (folder / "lines" / line_id).mkdir(parents=True)
-        (folder / "lines" / line_id / f"{line_id}.report.json").write_text(json.dumps(report), encoding="utf-8")
-        entries.append({"id": line_id, "status": "baked", "hash": f"h{k}", "outputs": {}, "duration": report["duration"]})
-    (folder / "manifest.json").write_text(json.dumps({"lines": entries, "summary": {}}), encoding="utf-8")
-    return folder
 
 
 def main() -> None:
@@ -58,7 +40,7 @@ def main() -> None:
     if node is None or chromium is None or not (PROBE.parent / "node_modules" / "playwright-core").is_dir():
         raise SystemExit("needs node, Debian's chromium and tests/js's playwright-core (npm ci --prefix tests/js)")
     with tempfile.TemporaryDirectory() as tmp:
-        bake = args.bake or made_bake(Path(tmp) / "bake", args.lines)
+        bake = args.bake or made_bake(Path(tmp) / "bake", [SENTENCES[k % len(SENTENCES)] for k in range(args.lines)])
         started = time.perf_counter()
         page = write_review(bake).path
         figures = {"lines": len(json.loads((bake / "manifest.json").read_text())["lines"]),

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pygltflib
 import pytest
-from review_bake import bake_script
+from review_bake import bake_script, made_bake
 
 from assetgen.cli import main
 from assetgen.review import ServeOptions, read_marks, serve_review, write_review
@@ -169,44 +169,26 @@ def test_opened_as_a_file_the_list_and_marks_work_and_save_as_a_download(tmp_pat
                                                                                          ("l002", "flagged", False)]
 
 
-def long_bake(folder: Path, count: int) -> Path:
-    """A bake folder of ``count`` lines as the review page reads it: a manifest and a small report per line (every
-    tenth line failed), made directly: the page needs nothing else, and baking a long script here would take minutes."""
-    folder.mkdir(parents=True)
-    entries = []
-    for k in range(count):
-        line_id = f"l{k:04d}"
-        if k % 10 == 9:
-            entries.append({"id": line_id, "status": "failed", "hash": f"h{k}", "outputs": {}, "error": f"line '{line_id}': no head"})
-            continue
-        (folder / "lines" / line_id).mkdir(parents=True)
-        report = {"id": line_id, "text": f"Frase número {k}, dicha despacio.", "duration": 1.0 + k / 1000, "fps": 60.0,
-                  "warnings": [], "solve": [], "phones": []}
-        (folder / "lines" / line_id / f"{line_id}.report.json").write_text(json.dumps(report), encoding="utf-8")
-        entries.append({"id": line_id, "status": "baked", "hash": f"h{k}", "outputs": {}, "duration": report["duration"]})
-    (folder / "manifest.json").write_text(json.dumps({"lines": entries, "summary": {}}), encoding="utf-8")
-    return folder
-
-
 def test_a_long_bakes_table_grows_as_it_is_scrolled_and_reaches_every_line(tmp_path):
     """450 lines: the first 200 rows at load, more as the end comes into view; a sort or a filter starts again from
     the top of the whole list, a line beyond the rows shown is brought in when it is selected or stepped to, and
     marking it changes its row alone."""
     node, chromium = need_browser()
-    page = write_review(long_bake(tmp_path / "bake", 450)).path
-    run = subprocess.run([node, str(JS / "review_long_probe.mjs"), page.as_uri(), "l0100", "número 437,", chromium],
+    page = write_review(made_bake(tmp_path / "bake", [f"Frase número {k}, dicha despacio." for k in range(450)])).path
+    run = subprocess.run([node, str(JS / "review_long_probe.mjs"), page.as_uri(), "l00100", "número 437,", chromium],
                          capture_output=True, text=True, timeout=120)
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout)
     assert result["errors"] == []
     assert result["first"] == 200 and result["more"] == "250 more lines below"
     assert result["scrolled"] == 450
-    assert result["sortedFirst"] == "l0449" and result["sortedRows"] == 200  # by line, descending: from the top again
-    assert result["filtered"] == ["l0437"]
-    assert result["broad"] == result["cleared"] == 200  # from the top, though the selected line (the worst, l0009) is near the end
-    assert result["deep"] == {"present": True, "selected": ["l0100"]}  # row 350 of 450, beyond the 200 shown
-    assert result["marked"] == {"rows": "kept", "badge": "approved", "selected": ["l0100"], "moved": False}
-    assert result["stepped"] == "l0099"  # by line, descending: the next row down is the line before (a failed one)
+    assert result["tallRows"] == 450  # a window taller than 400 rows: they keep coming while the end is in reach
+    assert result["sortedFirst"] == "l00449" and result["sortedRows"] == 200  # by line, descending: from the top again
+    assert result["filtered"] == ["l00437"]
+    assert result["broad"] == result["cleared"] == 200  # from the top, though the selected line (the worst, l00009) is near the end
+    assert result["deep"] == {"present": True, "selected": ["l00100"]}  # row 350 of 450, beyond the 200 shown
+    assert result["marked"] == {"rows": "kept", "badge": "approved", "selected": ["l00100"], "moved": False}
+    assert result["stepped"] == "l00099"  # by line, descending: the next row down is the line before (a failed one)
 
 
 def test_a_meshopt_compressed_avatars_clip_file_plays(tmp_path):

@@ -12,7 +12,7 @@ before it in the pipeline.
 import importlib
 
 # each name from its module when first asked for: a bake reads the marks alone, and the server's http.server is
-# 15 ms of every run's imports
+# 12 ms of every run's imports
 _HOMES = {"ReviewLine": "lines", "read_lines": "lines", "MARKS_FILE": "marks", "read_marks": "marks", "set_mark": "marks",
           "ReviewPage": "page", "write_review": "page", "ServeOptions": "server", "serve_review": "server"}
 
