@@ -8,9 +8,10 @@ from pathlib import Path
 
 from .blas import one_thread_environment
 
-# what a worker's first line would import (0.1 s of its first 0.2): imported once, in the server it forks from
+# what a worker's first line would import (0.1 s of its first 0.2): imported once, in the server it forks from (the
+# package imports usd-core's Usd, UsdSkel and UsdUtils only where it composes a stage or writes a timecode)
 PRELOAD = ("assetgen.line.export", "assetgen.speech.recorded", "assetgen.speech.rules", "assetgen.targets.seals",
-           "pxr.UsdUtils", "numpy.ma")
+           "pxr.UsdUtils", "pxr.UsdSkel", "numpy.ma")
 
 
 def pool_context():

@@ -63,6 +63,21 @@ def test_the_same_line_written_twice_is_the_same_bytes(tmp_path):
     assert usd_line.write_line(layer, head, curves, tmp_path / "b.usdc", 30.0).read_bytes() == a
 
 
+@pytest.mark.parametrize("audio", [False, True])
+def test_a_usdc_line_prints_nothing_with_or_without_its_audio(tmp_path, capfd, audio):
+    """A SpatialAudio's timecodes make usd-core upgrade the crate file and say so on stderr, which is quieted; a line
+    without one is written without the quieting (and its import), and says nothing either."""
+    head = tiny_head()
+    layer = usd_head.write(head, tmp_path / "head.usdc")
+    sound = tmp_path / "line.wav"
+    sound.write_bytes(b"RIFF")  # referenced, not read
+    capfd.readouterr()
+    path = usd_line.write_line(layer, head, _curves(head, 0.5, 1), tmp_path / "line.usdc", 24.0, sound if audio else None)
+    assert capfd.readouterr().err == ""
+    spec = Sdf.Layer.FindOrOpen(str(path)).GetPrimAtPath("/Head/Audio")
+    assert (spec is not None) == audio
+
+
 def test_a_failed_write_leaves_nothing(tmp_path, monkeypatch):
     import errno
 

@@ -11,8 +11,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from pxr import Usd, UsdGeom, UsdSkel
-
 from ..suffixes import USD_SUFFIXES
 
 
@@ -41,6 +39,8 @@ def is_avatar(path: Path | None) -> bool:
 
 def avatar_rig(path: Path, channels: tuple[str, ...]) -> tuple[AvatarRig | None, str]:
     """(the avatar's rig for ``channels``, "") or (None, why the line plays on a copy instead)."""
+    from pxr import Usd, UsdGeom, UsdSkel  # here: a bake of glTF heads never composes a stage
+
     stage = Usd.Stage.Open(str(path))
     root = stage.GetDefaultPrim()
     if not root:

@@ -9,7 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy
-from pxr import Gf, Sdf, Tf, Usd, UsdGeom, Vt
+from pxr import Gf, Sdf, Tf, Vt
 
 from ...atomic import atomic_path
 from .layer import bind_animation, crate_upgrade_quiet, relative, spatial_audio, uniform
@@ -95,7 +95,7 @@ def _units(layer: Sdf.Layer, lines: list[DialogueLine], firsts: dict) -> None:
     """The lines' own units and up axis (one head per script in practice)."""
     if lines:
         first = firsts[lines[0].head].pseudoRoot
-        layer.pseudoRoot.SetInfo("upAxis", first.GetInfo("upAxis") or UsdGeom.Tokens.y)
+        layer.pseudoRoot.SetInfo("upAxis", first.GetInfo("upAxis") or "Y")
         layer.pseudoRoot.SetInfo("metersPerUnit", first.GetInfo("metersPerUnit") or 1.0)
 
 
@@ -103,6 +103,8 @@ def write_flat_dialogue(dialogue: Path, path: Path) -> Path:
     """``dialogue`` composed and flattened into one layer: every reference, the selected line and every value
     clip resolved into time samples, for viewers without value clips (Blender 5's USD import keeps
     ``/Timeline``'s heads still otherwise). Larger, since it holds every head's mesh."""
+    from pxr import Usd
+
     stage = Usd.Stage.Open(str(dialogue))
     flat = stage.Flatten()
     flat.documentation = f"{Path(dialogue).name} flattened: value clips baked into time samples"  # no absolute path

@@ -5,12 +5,16 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdSkel, Vt
+from pxr import Gf, Sdf, Vt
 
 from ...atomic import atomic_path
 from ...head.model import HeadRig
+
+if TYPE_CHECKING:  # imported where used: a bake whose head layer is current never loads them
+    from pxr import Usd, UsdGeom, UsdSkel
 
 
 def prim_name(name: str, taken: set[str]) -> str:
@@ -32,6 +36,8 @@ def define_head(stage: Usd.Stage, head: HeadRig, root: str = "/Head", lods: tupl
     SkelRoot (``lod0`` the full head, the default; ``lod1``...), at the same path in every variant, so
     the skeleton binding and every line's animation apply to whichever level is selected.
     """
+    from pxr import UsdGeom, UsdSkel
+
     UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y if head.up_axis == "Y" else UsdGeom.Tokens.z)
     UsdGeom.SetStageMetersPerUnit(stage, head.meters_per_unit)
     skel_root = UsdSkel.Root.Define(stage, root)
@@ -54,6 +60,8 @@ def define_head(stage: Usd.Stage, head: HeadRig, root: str = "/Head", lods: tupl
 
 
 def _define_mesh(stage: Usd.Stage, head: HeadRig, path: str, skeleton: UsdSkel.Skeleton) -> UsdGeom.Mesh:
+    from pxr import UsdGeom, UsdSkel
+
     mesh = UsdGeom.Mesh.Define(stage, path)
     mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(head.points.astype(np.float32)))
     mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.full(len(head.faces), 3, np.int32)))
@@ -93,6 +101,8 @@ def _define_mesh(stage: Usd.Stage, head: HeadRig, path: str, skeleton: UsdSkel.S
 
 def write(head: HeadRig, path: Path, lods: tuple[HeadRig, ...] = ()) -> Path:
     """Write the head (with a ``lod`` variant set when ``lods`` are given) as .usda/.usdc/.usd, atomically."""
+    from pxr import Usd
+
     path = Path(path)
     with atomic_path(path) as temp:
         stage = Usd.Stage.CreateNew(str(temp))

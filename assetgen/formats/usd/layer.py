@@ -26,9 +26,13 @@ def bind_animation(layer: Sdf.Layer, head: Sdf.Path, animation: str, skeletons, 
 
 
 @contextmanager
-def crate_upgrade_quiet():
+def crate_upgrade_quiet(timecodes: bool = True):
     """usd-core tells stderr each time a .usdc needs crate 0.9 for a timecode (SpatialAudio's start and end):
-    expected here, so not printed; any other diagnostic is passed on."""
+    expected here, so not printed; any other diagnostic is passed on. ``timecodes=False``: the layer holds none, so
+    there is nothing to quiet (and UsdUtils, a tenth of a second to import, is not loaded)."""
+    if not timecodes:
+        yield
+        return
     from pxr import UsdUtils
 
     delegate = UsdUtils.CoalescingDiagnosticDelegate()

@@ -11,7 +11,7 @@ from itertools import count, repeat
 from pathlib import Path
 
 import numpy as np
-from pxr import Sdf, UsdGeom, Vt
+from pxr import Sdf, Vt
 
 from ...atomic import atomic_path
 from ...errors import OutputError
@@ -61,7 +61,7 @@ def write_line(head_layer: Path, rig: HeadRig, curves, path: Path, fps: float, a
     problems = line_problems(layer, weights, os.path.dirname(os.path.abspath(path)))
     if problems:  # never written: a consumer would play it wrong or not at all
         raise OutputError(f"{path}: the line's USD would be invalid ({'; '.join(problems)}); nothing was written")
-    _export(layer, layer_path)
+    _export(layer, layer_path, timecodes=audio is not None)
     del layer
     if packaged:
         _package(layer_path, path)
@@ -77,7 +77,7 @@ def _animated_head(suffix: str, reference: str, up_axis: str, meters_per_unit: f
     layer = Sdf.Layer.CreateAnonymous(suffix)
     animation, skeletons = (avatar.animation, avatar.skeletons) if avatar else ("Skel/Anim", ("Skel",))
     with Sdf.ChangeBlock():
-        layer.pseudoRoot.SetInfo("upAxis", UsdGeom.Tokens.y if up_axis == "Y" else UsdGeom.Tokens.z)
+        layer.pseudoRoot.SetInfo("upAxis", "Y" if up_axis == "Y" else "Z")  # UsdGeom.Tokens.y, .z
         layer.pseudoRoot.SetInfo("metersPerUnit", meters_per_unit)
         layer.timeCodesPerSecond = layer.framesPerSecond = fps
         layer.startTimeCode, layer.endTimeCode = 0, 0  # each line's its own; set here, they keep their place in the file
@@ -104,11 +104,11 @@ def time_samples(layer: Sdf.Layer, path: Sdf.Path, values) -> None:
     deque(map(layer.SetTimeSample, repeat(path), count(0.0), values), maxlen=0)
 
 
-def _export(layer: Sdf.Layer, target: Path) -> None:
-    """Write the layer to ``target`` once, atomically."""
+def _export(layer: Sdf.Layer, target: Path, timecodes: bool = True) -> None:
+    """Write the layer to ``target`` once, atomically; ``timecodes``: it holds some (a SpatialAudio's)."""
     from pxr import Tf
 
-    with atomic_path(target) as temp, crate_upgrade_quiet():
+    with atomic_path(target) as temp, crate_upgrade_quiet(timecodes):
         try:
             written = layer.Export(str(temp))
         except Tf.ErrorException as error:  # usd-core's own words, on its last line
