@@ -113,6 +113,17 @@ def test_a_row_with_an_unknown_speaker_or_a_duplicate_id_fails_alone(tmp_path):
     assert "row 4, column 'speaker': head/speaker 'nadie' is not one of the heads (mara)" in errors["f2"]
 
 
+def test_a_row_with_an_empty_id_or_text_cell_fails_alone_naming_its_column(tmp_path):
+    rows = [("g1", "mara", "Hola"), ("g2", "mara", "  "), ("", "mara", "¿Y yo?"), ("g4", "mara", "Adiós")]
+    table = _table(tmp_path / "e", rows, header=("String ID", "Character", "Source Text"))
+    _heads_yaml(tmp_path / "e")
+    manifest = bake(table, tmp_path / "out", GLB)
+    assert manifest["run"]["baked"] == 2 and manifest["run"]["failed"] == 2
+    errors = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
+    assert errors["g2"].endswith("loc.csv: row 3 (id g2), column 'Source Text': empty; write the line's text")
+    assert errors["row-4"].endswith("loc.csv: row 4, column 'String ID': empty; give the row an id (letters, digits, _ . -)")
+
+
 def test_rows_that_passed_the_schema_are_not_validated_again(tmp_path, monkeypatch):
     """As a script's lines: a table's rows are validated once per output folder; a re-bake validates the edited row
     and the one the schema rejected (rate 50: at most 10), which fails again, alone."""

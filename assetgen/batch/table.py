@@ -144,10 +144,11 @@ def _row(number: int, record: list[str], header: list[str], field_of: dict[int, 
             line[field] = _value(field, cell)
         except ValueError as error:
             return Row(number, line, headers, f"row {number}, column '{header[k].strip()}' ({cell[:40]!r}): {error}")
+    column = {field: header[k].strip() for k, field in field_of.items()}  # the sheet's own names, for the messages
     if "id" not in line:
-        return Row(number, line, headers, f"row {number}: no id; give the row an id (letters, digits, _ . -)")
+        return Row(number, line, headers, f"row {number}, column '{column['id']}': empty; give the row an id (letters, digits, _ . -)")
     if "text" not in line:
-        return Row(number, line, headers, f"row {number} (id {line['id']}): no text; write the line's text")
+        return Row(number, line, headers, f"row {number} (id {line['id']}), column '{column['text']}': empty; write the line's text")
     return Row(number, line, headers)
 
 
