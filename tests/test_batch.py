@@ -435,6 +435,29 @@ def test_the_fork_server_preloads_what_a_line_imports(scene, tmp_path):
     assert json.loads(result.stdout.splitlines()[-1]) == ["baked", []]
 
 
+def test_a_re_bake_does_not_check_its_head_with_pygltflib_again_but_a_changed_head_is(scene, tmp_path):
+    """A bake remembers which glTF heads pygltflib decodes: a later bake of one changed line neither runs that check
+    again nor imports pygltflib; a head file that changed since is checked, and refused as before."""
+    from assetgen.formats.gltf import container
+
+    out = tmp_path / "out"
+    bake(scene, out, BakeOptions(formats=("glb",)))
+    text = scene.read_text(encoding="utf-8")
+    scene.write_text(text.replace("{id: c001, text: \"", "{id: c001, text: \"Sí. ", 1), encoding="utf-8")
+    probe = ("import sys, json; from assetgen.batch import BakeOptions, bake\n"
+             "run = bake(sys.argv[1], sys.argv[2], BakeOptions(formats=('glb',)))['run']\n"
+             "print(json.dumps([run['baked'], 'pygltflib' in sys.modules]))")
+    result = subprocess.run([sys.executable, "-c", probe, str(scene), str(out)], capture_output=True, text=True, check=True)
+    assert json.loads(result.stdout.splitlines()[-1]) == [1, False]
+    head = scene.parent / "mara.glb"
+    doc, blob = container.read(head, head.read_bytes())
+    doc["accessors"][0]["min"] = ["x", 0, 0]  # what pygltflib refuses (the document check lets it through)
+    head.write_bytes(container.glb(json.dumps(doc).encode(), blob))
+    manifest = bake(scene, out, BakeOptions(formats=("glb",)))
+    assert manifest["run"]["baked"] == 0 and manifest["run"]["failed"] == len(manifest["lines"])
+    assert all("mara.glb: not a valid glTF/GLB file (ValueError" in e["error"] for e in manifest["lines"])
+
+
 _JSON_VALUES = st.recursive(st.none() | st.booleans() | st.integers(-10**6, 10**6) | st.floats() | st.text(max_size=6),
                             lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=4), inner, max_size=3),
                             max_leaves=6)

@@ -99,6 +99,23 @@ def _write_dialogue(out: Path, manifest: dict, by_id: dict[str, LineJob], jobs: 
         digests.made(flat, key)
 
 
+DECODED_KEPT = 256  # glTF documents an output folder remembers pygltflib decodes (a few heads in practice)
+
+
+def _remember_decoded(digests: Digests):
+    """The glTF heads' JSON this folder's bakes found pygltflib decodes (``formats.gltf.read.DECODED``), known again
+    before the heads are read; returns what records them after."""
+    from ..formats.gltf import read as gltf_read
+
+    known = digests.known.get("gltf-decoded", ())
+    gltf_read.DECODED.update(k for k in (known if isinstance(known, list) else ()) if isinstance(k, str))
+
+    def record() -> None:
+        digests.known["gltf-decoded"] = sorted(gltf_read.DECODED)[:DECODED_KEPT]
+
+    return record
+
+
 def _take_lock(lock: Path, out: Path) -> bool:
     """One bake per output folder; a lock left by a killed bake (its process is gone) is taken over. Returns
     whether it was: that bake may have left temporaries."""
@@ -152,6 +169,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
     skipped = len(results) - len(rejected)
     heads: dict[str, HeadContext] = {}
     head_layers: dict[str, Path] = {}
+    decoded = _remember_decoded(digests)
     for name in sorted({j.head for j in pending}):
         try:
             heads[name] = head_paths[name].prepare()
@@ -159,6 +177,7 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             for job in [j for j in pending if j.head == name]:
                 results[job.id] = failed_entry(job, f"{script}: /heads/{name}: {error}", 0.0)
                 pending.remove(job)
+    decoded()
     # one head layer (and one LOD chain, built here so the workers receive it) per head, basis and LODs
     for key, job in sorted({rig_key(j): j for j in pending}.items()):
         levels = heads[job.head].lods(job.settings["basis"], lod_ratios(job))

@@ -5,15 +5,20 @@ file starts from (``head_part``).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
-import pygltflib
 
 from ... import __version__
 from ...atomic import atomic_path, write_bytes
 from ...head.model import HeadRig, vertex_normals
 from ..suffixes import packed
 from . import container
+
+if TYPE_CHECKING:  # imported where a head document is built: a line whose head part is cached never needs it
+    import pygltflib
+
+ARRAY_BUFFER = 34962  # pygltflib.ARRAY_BUFFER (the glTF enum)
 
 
 class _Builder:
@@ -24,12 +29,16 @@ class _Builder:
         self.blob = bytearray()
 
     def view(self, data: bytes, target: int | None = None) -> int:
+        import pygltflib
+
         container.pad(self.blob)
         self.gltf.bufferViews.append(pygltflib.BufferView(buffer=0, byteOffset=len(self.blob), byteLength=len(data), target=target))
         self.blob.extend(data)
         return len(self.gltf.bufferViews) - 1
 
-    def accessor(self, values: np.ndarray, kind: str, target: int | None = pygltflib.ARRAY_BUFFER, bounds: bool = False) -> int:
+    def accessor(self, values: np.ndarray, kind: str, target: int | None = ARRAY_BUFFER, bounds: bool = False) -> int:
+        import pygltflib
+
         values = np.ascontiguousarray(values)
         component = {np.dtype(np.float32): pygltflib.FLOAT, np.dtype(np.uint32): pygltflib.UNSIGNED_INT}[values.dtype]
         acc = pygltflib.Accessor(bufferView=self.view(values.tobytes(), target), componentType=component,
@@ -42,6 +51,8 @@ class _Builder:
     def morph_accessor(self, deltas: np.ndarray) -> int:
         """Morph deltas, sparse whenever that is smaller: 16 bytes per moved vertex (index + xyz) against 12
         per vertex dense, so below three quarters of the vertices (min/max include the implicit zeros)."""
+        import pygltflib
+
         deltas = deltas.astype(np.float32)
         moved = np.flatnonzero(np.any(deltas != 0, axis=1)).astype(np.uint32)
         bounds = np.vstack([deltas, np.zeros((1, 3), np.float32)]) if len(moved) < len(deltas) else deltas
@@ -95,6 +106,8 @@ def head_document(head: HeadRig, lods: tuple[HeadRig, ...] = ()) -> tuple[pygltf
     same shapes, one mesh and node each, listed by node 0's ``MSFT_lod`` (in extensionsUsed only, so a
     viewer without it shows the full head); only node 0 is in the scene.
     """
+    import pygltflib
+
     gltf = pygltflib.GLTF2(asset=pygltflib.Asset(generator=f"assetgen {__version__}"))
     builder = _Builder(gltf)
     for rig in (head, *lods):
@@ -109,6 +122,8 @@ def head_document(head: HeadRig, lods: tuple[HeadRig, ...] = ()) -> tuple[pygltf
 
 
 def _add_mesh(gltf: pygltflib.GLTF2, builder: "_Builder", head: HeadRig, name: str) -> None:
+    import pygltflib
+
     attributes = pygltflib.Attributes(POSITION=builder.accessor(head.points.astype(np.float32), pygltflib.VEC3, bounds=True))
     if head.normals is not None:
         attributes.NORMAL = builder.accessor(head.normals.astype(np.float32), pygltflib.VEC3)
@@ -128,6 +143,8 @@ def _add_mesh(gltf: pygltflib.GLTF2, builder: "_Builder", head: HeadRig, name: s
 
 
 def _finish(gltf: pygltflib.GLTF2, builder: "_Builder") -> bytes:
+    import pygltflib
+
     blob = bytes(builder.blob)
     gltf.buffers.append(pygltflib.Buffer(byteLength=len(blob)))
     return blob
@@ -142,6 +159,8 @@ def head_part(rigs: tuple[HeadRig, ...]) -> tuple[dict, bytes]:
     key = tuple(id(r) for r in rigs)
     cached = _HEAD_PARTS.get(key)
     if cached is None or any(a is not b for a, b in zip(cached[0], rigs)):
+        import pygltflib
+
         gltf, builder = head_document(rigs[0], rigs[1:])
         if len(_HEAD_PARTS) >= 4:
             _HEAD_PARTS.pop(next(iter(_HEAD_PARTS)))

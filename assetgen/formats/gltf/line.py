@@ -9,7 +9,6 @@ from pathlib import Path
 from urllib.parse import quote, unquote
 
 import numpy as np
-import pygltflib
 
 from ...atomic import write_bytes
 from ...errors import OutputError
@@ -18,6 +17,8 @@ from ..suffixes import packed
 from . import avatar as gltf_avatar
 from . import container
 from .head import head_part
+
+FLOAT = 5126  # an accessor's componentType (pygltflib.FLOAT)
 
 
 def write_line(head: HeadRig, curves, name: str, path: Path, interpolation: str = "cubic", audio: dict | None = None,
@@ -432,7 +433,7 @@ def _accessor(doc: dict, blob: bytearray, values: np.ndarray, bounds: bool = Fal
     doc["bufferViews"].append({"buffer": 0, "byteOffset": getattr(blob, "base", 0) + len(blob), "byteLength": values.nbytes})
     blob.extend(np.ascontiguousarray(values, dtype=np.float32).tobytes())
     count = len(values) // {"SCALAR": 1, "VEC3": 3, "VEC4": 4}[kind]
-    entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": pygltflib.FLOAT, "count": count, "type": kind}
+    entry = {"bufferView": len(doc["bufferViews"]) - 1, "componentType": FLOAT, "count": count, "type": kind}
     if bounds:
         entry.update(min=[float(values.min())], max=[float(values.max())])
     doc["accessors"].append(entry)

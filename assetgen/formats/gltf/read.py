@@ -17,20 +17,26 @@ import datetime
 import decimal
 import enum
 import functools
+import hashlib
+import importlib.util
 import json
+import os
 import typing
 import uuid
 from functools import cached_property
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import meshopt
 import numpy as np
-import pygltflib
 
 from ...errors import HeadImportError, UnsupportedFormatError
 from ...head.model import BlendShape, HeadRig
 from . import container
 from .check import INDEX_TYPES, accessor_name, check_document, damaged
+
+if TYPE_CHECKING:
+    import pygltflib
 
 _DTYPES = {5120: np.int8, 5121: np.uint8, 5122: np.int16, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
 _WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "MAT4": 16}
@@ -43,6 +49,10 @@ SUPPORTED_EXTENSIONS = {"KHR_mesh_quantization", "EXT_meshopt_compression", "KHR
                         "KHR_materials_sheen", "KHR_materials_volume", "KHR_texture_basisu", "EXT_texture_webp",
                         "MSFT_audio_emitter", "KHR_audio_emitter", "KHR_audio"}
 TRIANGLES = 4
+# The JSON texts pygltflib is known to decode (``decoded_key``): the same text gets the same verdict, so a caller
+# that remembers them (a bake's output folder) passes them here and a re-bake neither checks its head again nor
+# imports pygltflib (a tenth of a one-line re-bake).
+DECODED: set[str] = set()
 
 
 class Document:
@@ -72,16 +82,21 @@ class Document:
                 "re-export without them (e.g. gltf-transform copy, or disable Draco compression)"
             )
         check_document(path, self.raw)
-        try:
-            _decodable(text, container.is_glb(data))
-        except Exception as error:  # what pygltflib refuses, in its words
-            raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
+        key = decoded_key(text, container.is_glb(data))
+        if key not in DECODED:
+            try:
+                _decodable(text, container.is_glb(data))
+            except Exception as error:  # what pygltflib refuses, in its words
+                raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
+            DECODED.add(key)
         self._text, self._blob, self._glb = text, blob, container.is_glb(data)
         self._buffers: dict[int, bytes] = {}
 
     @cached_property
     def gltf(self) -> pygltflib.GLTF2:
         """The document as pygltflib reads it (with the GLB's binary chunk)."""
+        import pygltflib
+
         try:
             gltf = pygltflib.GLTF2.from_json(self._text.decode("utf-8"), infer_missing=self._glb)
         except Exception as error:  # pygltflib raises many types for malformed input
@@ -366,8 +381,19 @@ class _Unmirrored(Exception):
     pass
 
 
+def decoded_key(text: bytes, glb: bool) -> str:
+    """What ``DECODED`` holds for a document: its JSON text, whether it came as a GLB (pygltflib then infers missing
+    fields) and the pygltflib it was decoded with (its file's size and time), hashed."""
+    spec = importlib.util.find_spec("pygltflib")
+    stamp = os.stat(spec.origin) if spec is not None and spec.origin else None
+    installed = f"{stamp.st_size}:{stamp.st_mtime_ns}" if stamp else "none"
+    return hashlib.sha256(b"%d\0%s\0" % (glb, installed.encode()) + text).hexdigest()
+
+
 def _decodable(text: bytes, infer_missing: bool) -> None:
     """Raise what ``pygltflib.GLTF2.from_json(text.decode("utf-8"), infer_missing=...)`` raises, if anything."""
+    import pygltflib
+
     source = text.decode("utf-8")
     document = json.loads(source)  # what pygltflib parses
     try:
