@@ -22,12 +22,12 @@ def test_no_writer_for_suffix(tmp_path, head):
 
 
 def test_failed_write_leaves_no_file(tmp_path, head, monkeypatch):
-    import assetgen.formats.gltf.head as gltf
+    import pygltflib  # the head writer's, imported where it writes
 
     def boom(*args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(gltf.pygltflib.GLTF2, "save_binary", boom)
+    monkeypatch.setattr(pygltflib.GLTF2, "save_binary", boom)
     with pytest.raises(RuntimeError):
         write_head(head, tmp_path / "h.glb")
     assert list(tmp_path.iterdir()) == []
