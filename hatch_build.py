@@ -19,17 +19,22 @@ SOURCE = Path("assetgen/trajectory/qp/banded.c")
 LIBRARY = SOURCE.with_name("_banded.so")
 
 
-def build_library(root: Path) -> Path | None:
+def build_library(root: Path, target: Path | None = None, clones: bool = True) -> Path | None:
+    """``_banded.so`` (or ``target``); ``clones``: with its AVX2 clones where the platform has ifuncs (``banded.c``'s
+    ``CLONES``), else, or where the compiler refuses them (a libc without ifuncs), without."""
     compiler = shlex.split(os.environ.get("CC") or sysconfig.get_config_var("CC") or "cc")
-    command = [*compiler, "-O3", "-ffp-contract=off", "-std=c99", "-shared", "-fPIC", "-o", str(root / LIBRARY), str(root / SOURCE), "-lm"]
-    try:
-        subprocess.run(command, check=True, capture_output=True, text=True)
-    except (OSError, subprocess.CalledProcessError) as error:
-        detail = getattr(error, "stderr", "") or error
-        print(f"assetgen: the banded solver was not built ({' '.join(command)}: {detail}); lines will be solved by Clarabel",
-              file=sys.stderr)
-        return None
-    return root / LIBRARY
+    target = target or root / LIBRARY
+    base = [*compiler, "-O3", "-ffp-contract=off", "-std=c99", "-shared", "-fPIC", "-o", str(target), str(root / SOURCE), "-lm"]
+    tried = [base, [*base, "-DASSETGEN_NO_CLONES"]] if clones else [[*base, "-DASSETGEN_NO_CLONES"]]
+    for command in tried:
+        try:
+            subprocess.run(command, check=True, capture_output=True, text=True)
+            return target
+        except (OSError, subprocess.CalledProcessError) as error:
+            detail = getattr(error, "stderr", "") or error
+    print(f"assetgen: the banded solver was not built ({' '.join(command)}: {detail}); lines will be solved by Clarabel",
+          file=sys.stderr)
+    return None
 
 
 class CustomBuildHook(BuildHookInterface):

@@ -10,6 +10,16 @@
 
 #define INLINE static inline __attribute__((always_inline))
 
+/* The solver's entry points are also compiled for AVX2, and the loader picks that clone on a CPU that has it (GCC or
+ * Clang on x86-64 Linux: an ifunc): the same operations in the same order, on wider registers. Without contraction
+ * (-ffp-contract=off) or reassociation, a lane computes what a scalar does, so every answer has the same bits on
+ * any CPU (tests/test_banded_clones.py compares them), about a tenth sooner. */
+#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__) && !defined(ASSETGEN_NO_CLONES)
+#define CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define CLONES
+#endif
+
 INLINE int cholesky(int W, int n, const double *a, double *l) {
     for (int j = 0; j < n; j++) {
         double s = a[j];
@@ -450,7 +460,7 @@ INLINE void solve_all(int W, int p, int n, int m, const double *h, const long *s
 /* W: the rows' width (the consecutive variables a row touches) = the band's levels (H's half-bandwidth + 1).
  * Width 4, a cubic B-spline's rows, and 16, the viseme channels' (4 points × 4 slots), are compiled on their
  * own so that their loops unroll. */
-int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+CLONES int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                           const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                           const double *e_l, const double *e_u, int has_t, double cost, double tol, int max_it,
                           double *y, double *t, double *z_l, double *z_u, double *zb_l, double *zb_u, int *iterations) {
@@ -469,7 +479,7 @@ int assetgen_banded_solve(int W, int p, int n, int m, const double *h, const lon
     return 1;
 }
 
-int assetgen_banded_factor_solve(int W, int n, const double *h, int p, double *rhs) {
+CLONES int assetgen_banded_factor_solve(int W, int n, const double *h, int p, double *rhs) {
     double *l = malloc(sizeof(double) * W * (size_t)n);
     if (!l) return 0;
     int ok = cholesky(W, n, h, l);
@@ -604,7 +614,7 @@ INLINE void polish_all(int W, int p, int n, int m, const double *h, const long *
                               zb_u + (size_t)k * n, rounds, work, gy);
 }
 
-int assetgen_banded_polish(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+CLONES int assetgen_banded_polish(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                            const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                            signed char *side, signed char *sideb, int rounds,
                            double *y, double *z_l, double *z_u, double *zb_l, double *zb_u, int *ok) {
@@ -697,7 +707,7 @@ static void channel_energy(int L, int points, int padded, int n, const long *slo
                         band[(long)(e * L + b - a) * size + (long)i * L + a] += energy[e * n + i];
 }
 
-int assetgen_channel_assemble(int K, int V, int L, int m, int r, int points, int padded, int n, const double *d,
+CLONES int assetgen_channel_assemble(int K, int V, int L, int m, int r, int points, int padded, int n, const double *d,
                               const double *gram, const long *slot, const long *p0, const double *basis, const double *weights, const long *a0,
                               const double *accel, const double *energy, long *start, double *vals, double *data, double *tie,
                               double *energy_band) {
@@ -719,7 +729,7 @@ int assetgen_channel_assemble(int K, int V, int L, int m, int r, int points, int
 }
 
 /* f = −2 w_t c ((DᵀV)[s, t] + μ [s = the key's channel]) over each target's window; pulled = DᵀV (V, m) */
-int assetgen_channel_linear(int L, int m, int points, int padded, const double *pulled, const long *slot,
+CLONES int assetgen_channel_linear(int L, int m, int points, int padded, const double *pulled, const long *slot,
                             const long *p0, const double *basis, const double *weights, const long *keys, double mu,
                             double *f) {
     int width = 4 * L;
@@ -783,7 +793,7 @@ static void kkt_one(int W, int n, int m, const double *h, const long *start, con
         for (int k = 0; k < 4; k++) out[k] = NAN;
 }
 
-int assetgen_banded_kkt(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
+CLONES int assetgen_banded_kkt(int W, int p, int n, int m, const double *h, const long *start, const double *vals, const double *f,
                         const double *lower, const double *upper, const double *box_lo, const double *box_hi,
                         const double *y, const double *z_l, const double *z_u, const double *zb_l, const double *zb_u,
                         double sigma, double *out) {
@@ -803,7 +813,7 @@ int assetgen_banded_kkt(int W, int p, int n, int m, const double *h, const long 
 /* band += Rᵀ diag(weights) R for rows of ``width`` values at columns first[r] …, lower band storage (levels,
  * n): spline.add_to_band's numpy form bit for bit, whose sums per entry run in the rows' order from 0 and are
  * then added to the band. */
-int assetgen_add_to_band(int levels, int n, int count, int width, const long *first, const double *values,
+CLONES int assetgen_add_to_band(int levels, int n, int count, int width, const long *first, const double *values,
                          const double *weights, double *band) {
     double *sum = calloc((size_t)levels * n, sizeof(double));
     if (!sum) return 0;
@@ -994,7 +1004,7 @@ int assetgen_knot_vector(double start, double end, int m, const double *times, i
 
 /* banded.band_times compiled, bit for bit: M x for the symmetric matrix in lower band storage (levels, n) and p
  * vectors x (p, n), each entry's terms added as numpy adds them (h_times' order). */
-int assetgen_band_times(int levels, int n, const double *band, int p, const double *x, double *out) {
+CLONES int assetgen_band_times(int levels, int n, const double *band, int p, const double *x, double *out) {
     for (int k = 0; k < p; k++) h_times(levels, n, band, x + (size_t)k * n, out + (size_t)k * n);
     return 1;
 }
@@ -1003,7 +1013,7 @@ int assetgen_band_times(int levels, int n, const double *band, int p, const doub
  * whose multipliers are all 0, G y given (gy, (p, m)); NaN where numpy's max would carry one. out: (p, 2). */
 static inline double max_nan(double a, double b) { return isnan(a) || isnan(b) ? NAN : (a >= b ? a : b); } /* np.maximum's */
 
-int assetgen_residuals_at_zero(int W, int p, int n, int m, const double *h, const double *f, const double *lower,
+CLONES int assetgen_residuals_at_zero(int W, int p, int n, int m, const double *h, const double *f, const double *lower,
                                const double *upper, const double *box_lo, const double *box_hi, const double *y,
                                const double *gy, double *out) {
     double *hy = malloc(sizeof(double) * ((size_t)n + 1));

@@ -131,41 +131,46 @@ _LIB: list = []
 
 def _library():
     if not _LIB:
-        try:
-            lib = ctypes.CDLL(str(LIBRARY))
-        except OSError:
-            lib = None
-        if lib is not None:
-            pointer = ctypes.c_void_p  # arrays go as their data pointers: the callers make them contiguous
-            lib.assetgen_banded_solve.restype = ctypes.c_int
-            lib.assetgen_banded_solve.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int, ctypes.c_double, ctypes.c_double,
-                                                                                       ctypes.c_int] + [pointer] * 7
-            lib.assetgen_banded_polish.restype = ctypes.c_int
-            lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int] + [pointer] * 6
-            lib.assetgen_banded_factor_solve.restype = ctypes.c_int
-            lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer]
-            lib.assetgen_choose_slots.restype = ctypes.c_int
-            lib.assetgen_choose_slots.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
-            lib.assetgen_energy_band.restype = ctypes.c_int
-            lib.assetgen_energy_band.argtypes = [ctypes.c_int, pointer, pointer]
-            lib.assetgen_add_to_band.restype = ctypes.c_int
-            lib.assetgen_add_to_band.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
-            lib.assetgen_banded_kkt.restype = ctypes.c_int
-            lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
-            lib.assetgen_channel_assemble.restype = ctypes.c_int
-            lib.assetgen_channel_assemble.argtypes = [ctypes.c_int] * 8 + [pointer] * 14
-            lib.assetgen_residuals_at_zero.restype = ctypes.c_int
-            lib.assetgen_residuals_at_zero.argtypes = [ctypes.c_int] * 4 + [pointer] * 9
-            lib.assetgen_band_times.restype = ctypes.c_int
-            lib.assetgen_band_times.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer, pointer]
-            lib.assetgen_basis_rows.restype = ctypes.c_int
-            lib.assetgen_basis_rows.argtypes = [ctypes.c_int, pointer, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer]
-            lib.assetgen_knot_vector.restype = ctypes.c_int
-            lib.assetgen_knot_vector.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_int, pointer, ctypes.c_int, pointer]
-            lib.assetgen_channel_linear.restype = ctypes.c_int
-            lib.assetgen_channel_linear.argtypes = [ctypes.c_int] * 4 + [pointer] * 6 + [ctypes.c_double, pointer]
-        _LIB.append(lib)
+        _LIB.append(load(LIBRARY))
     return _LIB[0]
+
+
+def load(path: Path):
+    """The compiled solver at ``path`` with its functions' signatures, or None where it cannot be loaded."""
+    try:
+        lib = ctypes.CDLL(str(path))
+    except OSError:
+        lib = None
+    if lib is not None:
+        pointer = ctypes.c_void_p  # arrays go as their data pointers: the callers make them contiguous
+        lib.assetgen_banded_solve.restype = ctypes.c_int
+        lib.assetgen_banded_solve.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int, ctypes.c_double, ctypes.c_double,
+                                                                                   ctypes.c_int] + [pointer] * 7
+        lib.assetgen_banded_polish.restype = ctypes.c_int
+        lib.assetgen_banded_polish.argtypes = [ctypes.c_int] * 4 + [pointer] * 10 + [ctypes.c_int] + [pointer] * 6
+        lib.assetgen_banded_factor_solve.restype = ctypes.c_int
+        lib.assetgen_banded_factor_solve.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer]
+        lib.assetgen_choose_slots.restype = ctypes.c_int
+        lib.assetgen_choose_slots.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
+        lib.assetgen_energy_band.restype = ctypes.c_int
+        lib.assetgen_energy_band.argtypes = [ctypes.c_int, pointer, pointer]
+        lib.assetgen_add_to_band.restype = ctypes.c_int
+        lib.assetgen_add_to_band.argtypes = [ctypes.c_int] * 4 + [pointer] * 4
+        lib.assetgen_banded_kkt.restype = ctypes.c_int
+        lib.assetgen_banded_kkt.argtypes = [ctypes.c_int] * 4 + [pointer] * 13 + [ctypes.c_double, pointer]
+        lib.assetgen_channel_assemble.restype = ctypes.c_int
+        lib.assetgen_channel_assemble.argtypes = [ctypes.c_int] * 8 + [pointer] * 14
+        lib.assetgen_residuals_at_zero.restype = ctypes.c_int
+        lib.assetgen_residuals_at_zero.argtypes = [ctypes.c_int] * 4 + [pointer] * 9
+        lib.assetgen_band_times.restype = ctypes.c_int
+        lib.assetgen_band_times.argtypes = [ctypes.c_int, ctypes.c_int, pointer, ctypes.c_int, pointer, pointer]
+        lib.assetgen_basis_rows.restype = ctypes.c_int
+        lib.assetgen_basis_rows.argtypes = [ctypes.c_int, pointer, ctypes.c_int, ctypes.c_int, pointer, pointer, pointer]
+        lib.assetgen_knot_vector.restype = ctypes.c_int
+        lib.assetgen_knot_vector.argtypes = [ctypes.c_double, ctypes.c_double, ctypes.c_int, pointer, ctypes.c_int, pointer]
+        lib.assetgen_channel_linear.restype = ctypes.c_int
+        lib.assetgen_channel_linear.argtypes = [ctypes.c_int] * 4 + [pointer] * 6 + [ctypes.c_double, pointer]
+    return lib
 
 
 def solve_banded(h_band: np.ndarray, rows: BandedRows, f: np.ndarray, lower: np.ndarray, upper: np.ndarray,
