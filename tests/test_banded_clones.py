@@ -23,7 +23,8 @@ LINES = {  # a plain line, one with emphasis and a pause, a mumbled one, a long 
     "mumbled": ("Mi abuela vivía en Oaxaca cuando era niña.", "mumble"),
     "long": (" ".join(["Hace mucho calor en la Ciudad de México, y el tren de las ocho siempre llega tarde."] * 6), "normal"),
 }
-CLONED = platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux")
+# where the build makes clones: x86-64 Linux with glibc's ifuncs (elsewhere the plain build alone is made)
+CLONED = platform.machine() in ("x86_64", "AMD64") and sys.platform.startswith("linux") and platform.libc_ver()[0] == "glibc"
 
 
 def _bake(folder, context) -> dict[str, bytes]:
@@ -34,7 +35,7 @@ def _bake(folder, context) -> dict[str, bytes]:
     return files
 
 
-@pytest.mark.skipif(not CLONED, reason="the clones are built for x86-64 Linux only")
+@pytest.mark.skipif(not CLONED, reason="the clones are built for x86-64 Linux with glibc only")
 def test_the_avx2_clones_and_the_plain_build_give_the_same_bytes(tmp_path, monkeypatch):
     assert shutil.which("cc") or shutil.which("gcc"), "a C compiler builds the solver"
     exported = subprocess.run(["nm", "-D", str(banded.LIBRARY)], capture_output=True, text=True).stdout

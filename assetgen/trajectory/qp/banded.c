@@ -11,10 +11,10 @@
 #define INLINE static inline __attribute__((always_inline))
 
 /* The solver's entry points are also compiled for AVX2, and the loader picks that clone on a CPU that has it (GCC or
- * Clang on x86-64 Linux: an ifunc): the same operations in the same order, on wider registers. Without contraction
- * (-ffp-contract=off) or reassociation, a lane computes what a scalar does, so every answer has the same bits on
- * any CPU (tests/test_banded_clones.py compares them), about a tenth sooner. */
-#if defined(__x86_64__) && defined(__linux__) && defined(__GNUC__) && !defined(ASSETGEN_NO_CLONES)
+ * Clang on x86-64 with glibc, whose loader resolves ifuncs; musl's does not): the same operations in the same order,
+ * on wider registers. Without contraction (-ffp-contract=off) or reassociation, a lane computes what a scalar does,
+ * so every answer has the same bits on any CPU (tests/test_banded_clones.py compares them), about a tenth sooner. */
+#if defined(__x86_64__) && defined(__GLIBC__) && defined(__GNUC__) && !defined(ASSETGEN_NO_CLONES)
 #define CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define CLONES
