@@ -1,6 +1,7 @@
 """The review page of a long bake: how long ``assetgen review`` takes to write it, its size, and in headless
 Chromium (Debian's chromium, playwright-core from tests/js) the wall time to load it, sort it, filter it, clear the
-filter, and step ten lines down from the first row.
+filter, step ten lines down from the first row, and step down from that line once the table is sorted the other way
+round under it (every row down to it rendered first).
 
 Run on demand:  python benchmarks/review.py [--lines N] [--bake DIR] [--repeats R]
 Without --bake, a bake folder of N lines is made as the page reads one (a manifest and a short report per line, the
@@ -53,13 +54,13 @@ def main() -> None:
             runs.append(json.loads(done.stdout))
         if any(r["errors"] for r in runs):
             raise SystemExit(f"the page reported errors: {runs[0]['errors']}")
-        for key in ("load", "sort", "filter", "clear", "step"):
+        for key in ("load", "sort", "filter", "clear", "step", "jump"):
             figures[f"{key}_ms"] = statistics.median(r[key] for r in runs)
-        figures["rows_at_load"] = runs[0]["rows"]
+        figures["rows_at_load"], figures["jump_to_row"] = runs[0]["rows"], runs[0]["deep"]
     print(f"{figures['lines']} lines: written in {figures['write_s']:.2f} s, {figures['page_mb']:.1f} MB; in Chromium "
           f"(median of {args.repeats}) load {figures['load_ms']:.0f} ms ({figures['rows_at_load']} rows), sort "
           f"{figures['sort_ms']:.0f} ms, filter {figures['filter_ms']:.0f} ms, clear {figures['clear_ms']:.0f} ms, ten steps "
-          f"{figures['step_ms']:.0f} ms")
+          f"{figures['step_ms']:.0f} ms, a step to row {figures['jump_to_row']} {figures['jump_ms']:.0f} ms")
     print(json.dumps(figures))
 
 

@@ -1,9 +1,11 @@
 // The review page's speed in headless Chromium (benchmarks/review.py): wall milliseconds, as Playwright sees them, to
-// load the page, sort it by duration, filter it, clear the filter, and step ten lines down from the first row.
+// load the page, sort it by duration, filter it, clear the filter, step ten lines down from the first row, and then,
+// sorted by id, step down from that line where the new order puts it (its rows rendered down to it).
 //
 //   node tests/js/review_timing_probe.mjs FILE_URL QUERY [CHROMIUM]
 //
-// Prints JSON: {"load", "sort", "filter", "clear", "step" (ms), "rows" (at load), "filtered" (rows for QUERY), "errors"}.
+// Prints JSON: {"load", "sort", "filter", "clear", "step", "jump" (ms), "rows" (at load), "filtered" (rows for QUERY),
+// "deep" (the row the jump reached), "errors"}.
 import { chromium } from "playwright-core";
 
 const [url, query, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
@@ -23,7 +25,13 @@ try {
   const clear = await timed(() => page.fill("#search", ""));
   await page.click("#lines tbody tr");  // the first row: then ten lines down with the keys
   const step = await timed(async () => { for (let k = 0; k < 10; k++) await page.keyboard.press("ArrowDown"); });
-  console.log(JSON.stringify({ load, sort, filter, clear, step, rows: shown, filtered, errors }));
+  await page.click('th[data-key="id"]');
+  if (await page.$eval("#lines tbody tr.selected", (tr) => [...tr.parentNode.children].indexOf(tr)).catch(() => -1) >= 0) {
+    await page.click('th[data-key="id"]');  // the other way round: the line deep in the list, below its rendered rows
+  }
+  const jump = await timed(() => page.keyboard.press("ArrowDown"));
+  const deep = await page.$eval("#lines tbody tr.selected", (tr) => [...tr.parentNode.children].indexOf(tr));
+  console.log(JSON.stringify({ load, sort, filter, clear, step, jump, rows: shown, filtered, deep, errors }));
 } finally {
   await browser.close();
 }
