@@ -191,6 +191,27 @@ def test_a_long_bakes_table_grows_as_it_is_scrolled_and_reaches_every_line(tmp_p
     assert result["stepped"] == "l00099"  # by line, descending: the next row down is the line before (a failed one)
 
 
+def test_a_line_stepped_to_far_down_a_long_table_comes_in_a_window_and_the_rows_between_fill_in(tmp_path):
+    """1,500 lines: selecting one near the end shows its own window of rows after a spacer, not every row down to it;
+    ArrowUp from the window's first row brings the rows above it, and scrolling from the top to the end fills the
+    spacer in: every line once, in the list's order."""
+    node, chromium = need_browser()
+    page = write_review(made_bake(tmp_path / "bake", [f"Frase número {k}, dicha despacio." for k in range(1500)])).path
+    run = subprocess.run([node, str(JS / "review_window_probe.mjs"), page.as_uri(), "l01400", chromium],
+                         capture_output=True, text=True, timeout=180)
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)
+    assert result["errors"] == []
+    deep = result["deep"]
+    assert deep["selected"] == "l01400" and deep["spacer"] and deep["inView"]
+    assert deep["position"] > 1000 and deep["rows"] <= 400  # the first 200 rows and its window, not 1,400
+    up = result["up"]
+    assert up["position"] == deep["position"] - 1 and up["selected"] and up["inView"]
+    listed = sorted(f"l{k:05d}" for k in range(1500))  # worst first lists the failed lines first: the order is the page's
+    assert sorted(result["ids"]) == listed and len(set(result["ids"])) == 1500
+    assert not result["gap"]
+
+
 def test_a_meshopt_compressed_avatars_clip_file_plays(tmp_path):
     """Clip files keep a web avatar's compression (EXT_meshopt_compression, KHR_mesh_quantization): the vendored
     meshopt decoder opens them, and the face mesh (of three carrying the targets) plays the file's values."""

@@ -26,11 +26,11 @@ try {
   await page.click("#lines tbody tr");  // the first row: then ten lines down with the keys
   const step = await timed(async () => { for (let k = 0; k < 10; k++) await page.keyboard.press("ArrowDown"); });
   await page.click('th[data-key="id"]');
-  if (await page.$eval("#lines tbody tr.selected", (tr) => [...tr.parentNode.children].indexOf(tr)).catch(() => -1) >= 0) {
+  if (await page.evaluate(() => window.reviewApp.state.position.get(window.reviewApp.state.selected)) < 1000) {
     await page.click('th[data-key="id"]');  // the other way round: the line deep in the list, below its rendered rows
   }
   const jump = await timed(() => page.keyboard.press("ArrowDown"));
-  const deep = await page.$eval("#lines tbody tr.selected", (tr) => [...tr.parentNode.children].indexOf(tr));
+  const deep = await page.evaluate(() => window.reviewApp.state.position.get(window.reviewApp.state.selected));  // in the list
   console.log(JSON.stringify({ load, sort, filter, clear, step, jump, rows: shown, filtered, deep, errors }));
 } finally {
   await browser.close();

@@ -9,7 +9,7 @@
   const $ = (id) => document.getElementById(id);
   const byId = new Map(data.lines.map((line) => [line.id, line]));
   const state = { marks: { ...data.marks }, sort: { key: "rank", up: true }, selected: null, unsaved: false,
-                  shown: [], position: new Map(), rendered: 0 };
+                  shown: [], position: new Map(), rendered: 0, gap: null };
 
   if (!served) {  // marks made from file:// live in this browser until saved as review.json
     try {
@@ -68,6 +68,9 @@
 
   // A long bake's table grows as it is scrolled: the first PAGE rows, then PAGE more whenever the end comes near,
   // so that sorting, filtering and stepping through lines stay quick (10,000 rows at once took seconds to lay out).
+  // A line stepped to far below them is shown in a window of rows of its own, after a spacer row that stands for
+  // the rows between (``state.gap``: {from, to} of the listed lines, and its row); they fill in, PAGE at a time, as
+  // the spacer is scrolled into view or stepped into.
   const PAGE = 200;
 
   function row(line) {
@@ -87,14 +90,16 @@
 
   function renderTable(keep = false) {
     const lines = visible();
-    const shown = keep ? Math.max(state.rendered, (state.position.get(state.selected) ?? -1) + 1) : 0;
+    const shown = keep ? (state.gap ? state.gap.from : state.rendered) : 0;
     state.shown = lines;  // what the table lists, in its order: the arrow keys step through it
     state.position = new Map(lines.map((line, i) => [line.id, i]));
     state.rendered = 0;
+    state.gap = null;
     document.querySelector("#lines tbody").innerHTML = "";
     // a new sort or filter lists from the top (the selected line keeps its place, its row comes when stepped to);
-    // ``keep``: as many rows as before, so a mark does not move the view
+    // ``keep``: as many rows as before, and the selected line's, so a mark does not move the view
     renderRows(Math.max(PAGE, shown));
+    if (keep) reveal(state.position.get(state.selected));
     $("shown").textContent = `${lines.length} of ${data.lines.length} lines`;
     for (const th of document.querySelectorAll("#lines th")) {
       th.classList.toggle("sorted", th.dataset.key === state.sort.key);
@@ -115,6 +120,51 @@
     $("more").textContent = `${left} more ${left === 1 ? "line" : "lines"} below`;
   }
 
+  const spacer = (count) => `<tr class="gap"><td colspan="9" style="height: ${count * state.rowHeight}px">` +
+    `${count} ${count === 1 ? "line" : "lines"} here, listed as they come into view</td></tr>`;
+
+  function reveal(at) {  // the row of listed line ``at`` in the table (none for undefined)
+    if (at === undefined) return;
+    const gap = state.gap;
+    if (gap && at >= gap.from && at < gap.to) return fillGap(at - gap.from < gap.to - at ? "top" : "bottom", at);
+    if (at < state.rendered) return;
+    if (at < state.rendered + 2 * PAGE) return renderRows(at + 1);
+    // far below: the rows after the first block go, and the line's window follows a spacer
+    const body = document.querySelector("#lines tbody");
+    const keepTop = gap ? gap.from : state.rendered;
+    if (gap) nearGap.unobserve(gap.row);
+    while (body.children.length > keepTop) body.lastElementChild.remove();
+    state.rowHeight = state.rowHeight || (body.children.length ? body.offsetHeight / body.children.length : 24);
+    const from = at - Math.floor(PAGE / 2);
+    body.insertAdjacentHTML("beforeend", spacer(from - keepTop));
+    state.gap = { from: keepTop, to: from, row: body.lastElementChild };
+    state.rendered = from;
+    renderRows(at + Math.floor(PAGE / 2));
+    nearGap.observe(state.gap.row);
+  }
+
+  function fillGap(side, at) {  // PAGE more rows of the gap (or as far as ``at``), at its top or its bottom
+    const gap = state.gap;
+    if (side === "top") {
+      const end = Math.min(gap.to, Math.max(gap.from + PAGE, (at ?? 0) + 1));
+      gap.row.insertAdjacentHTML("beforebegin", state.shown.slice(gap.from, end).map(row).join(""));
+      gap.from = end;
+    } else {
+      const start = Math.max(gap.from, Math.min(gap.to - PAGE, at ?? gap.to));
+      gap.row.insertAdjacentHTML("afterend", state.shown.slice(start, gap.to).map(row).join(""));
+      gap.to = start;
+    }
+    nearGap.unobserve(gap.row);
+    if (gap.from >= gap.to) {
+      gap.row.remove();
+      state.gap = null;
+      return;
+    }
+    gap.row.outerHTML = spacer(gap.to - gap.from);
+    gap.row = document.querySelector("#lines tbody tr.gap");
+    nearGap.observe(gap.row);  // observed afresh: it reports again while the spacer is still in reach
+  }
+
   function renderCounts() {
     const marks = data.lines.map(markOf);
     const n = (status) => marks.filter((m) => m && m.status === status).length;
@@ -131,8 +181,7 @@
     if (!line) return;
     if (state.selected !== null) rowOf(state.selected)?.classList.remove("selected");
     state.selected = id;
-    const at = state.position.get(id);
-    if (at !== undefined && at >= state.rendered) renderRows(at + 1);
+    reveal(state.position.get(id));
     rowOf(id)?.classList.add("selected");
     rowOf(id)?.scrollIntoView({ block: "nearest" });
     $("line-title").textContent = `${line.id}` + (line.speaker ? ` · ${line.speaker}` : "") +
@@ -270,6 +319,10 @@
     nearEnd.observe($("more"));
   }, { rootMargin: "800px" });
   nearEnd.observe($("more"));
+  const nearGap = new IntersectionObserver((seen) => {  // the spacer in reach: its rows fill in from the side in view
+    const entry = seen.find((e) => e.isIntersecting && state.gap && e.target === state.gap.row);
+    if (entry) fillGap(entry.boundingClientRect.top >= 0 ? "top" : "bottom");
+  }, { rootMargin: "800px" });
   document.querySelector("#lines tbody").addEventListener("click", (event) => {
     const row = event.target.closest("tr");
     if (row) select(row.dataset.id);
