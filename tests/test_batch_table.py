@@ -102,24 +102,26 @@ def test_a_table_without_an_id_column_or_heads_says_what_to_do(tmp_path):
         bake(tmp_path / "y" / "bad.csv", tmp_path / "out", BakeOptions(heads=(("mara", str(HEAD)),)))
 
 
+def _failures(folder, rows, header, out) -> tuple[dict, dict[str, str]]:
+    """A table of ``rows`` beside loc.yaml, baked: the run's counts, and each failed line's error by its id."""
+    table = _table(folder, rows, header=header)
+    _heads_yaml(folder)
+    manifest = bake(table, out, GLB)
+    return manifest["run"], {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
+
+
 def test_a_row_with_an_unknown_speaker_or_a_duplicate_id_fails_alone(tmp_path):
     rows = [("f1", "mara", "Hola"), ("f1", "mara", "Otra vez"), ("f2", "nadie", "¿Quién?"), ("f3", "mara", "Adiós")]
-    table = _table(tmp_path / "z", rows, header=("id", "speaker", "text"))
-    _heads_yaml(tmp_path / "z")
-    manifest = bake(table, tmp_path / "out", GLB)
-    assert manifest["run"]["baked"] == 2 and manifest["run"]["failed"] == 2
-    errors = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
+    run, errors = _failures(tmp_path / "z", rows, ("id", "speaker", "text"), tmp_path / "out")
+    assert run["baked"] == 2 and run["failed"] == 2
     assert "row 3, column 'id': 'f1' is already used by row 2" in " ".join(errors.values())
     assert "row 4, column 'speaker': head/speaker 'nadie' is not one of the heads (mara)" in errors["f2"]
 
 
 def test_a_row_with_an_empty_id_or_text_cell_fails_alone_naming_its_column(tmp_path):
     rows = [("g1", "mara", "Hola"), ("g2", "mara", "  "), ("", "mara", "¿Y yo?"), ("g4", "mara", "Adiós")]
-    table = _table(tmp_path / "e", rows, header=("String ID", "Character", "Source Text"))
-    _heads_yaml(tmp_path / "e")
-    manifest = bake(table, tmp_path / "out", GLB)
-    assert manifest["run"]["baked"] == 2 and manifest["run"]["failed"] == 2
-    errors = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
+    run, errors = _failures(tmp_path / "e", rows, ("String ID", "Character", "Source Text"), tmp_path / "out")
+    assert run["baked"] == 2 and run["failed"] == 2
     assert errors["g2"].endswith("loc.csv: row 3 (id g2), column 'Source Text': empty; write the line's text")
     assert errors["row-4"].endswith("loc.csv: row 4, column 'String ID': empty; give the row an id (letters, digits, _ . -)")
 

@@ -9,15 +9,13 @@
 // cleared), "deep" (DEEP_ID
 // selected: whether its row is there and the only selected one), "marked" (after A on it: the rows, its badge, the
 // selected rows, whether the view moved), "stepped" (the line ArrowDown selects after it)}.
-import { chromium } from "playwright-core";
+import { launch, watchedPage } from "./review_browser.mjs";
 
 const [url, deepId, query, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
-const browser = await chromium.launch({ executablePath, args: ["--no-sandbox"] });
+const browser = await launch(executablePath);
 const errors = [];
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
-  page.on("console", (message) => { if (message.type() === "error") errors.push(`console: ${message.text()}`); });
-  page.on("pageerror", (error) => errors.push(`page: ${error.message}`));
+  const page = await watchedPage(browser, errors);
   await page.goto(url, { waitUntil: "load" });
   const count = () => page.$$eval("#lines tbody tr", (trs) => trs.length);
   const first = await count();

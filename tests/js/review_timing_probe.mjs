@@ -6,15 +6,13 @@
 //
 // Prints JSON: {"load", "sort", "filter", "clear", "step", "jump" (ms), "rows" (at load), "filtered" (rows for QUERY),
 // "deep" (the row the jump reached), "errors"}.
-import { chromium } from "playwright-core";
+import { launch, watchedPage } from "./review_browser.mjs";
 
 const [url, query, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
-const browser = await chromium.launch({ executablePath, args: ["--no-sandbox"] });
+const browser = await launch(executablePath);
 const errors = [];
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
-  page.on("console", (message) => { if (message.type() === "error") errors.push(`console: ${message.text()}`); });
-  page.on("pageerror", (error) => errors.push(`page: ${error.message}`));
+  const page = await watchedPage(browser, errors);
   const rows = () => page.$$eval("#lines tbody tr", (trs) => trs.length);
   const timed = async (action) => { const started = Date.now(); await action(); return Date.now() - started; };
   const load = await timed(() => page.goto(url, { waitUntil: "load" }));

@@ -6,15 +6,13 @@
 // Prints JSON: {"errors", "deep" (after DEEP_ID is selected: its row's index among the listed lines, the rows in the
 // table, whether a spacer is there, whether the row is in view), "up" (the line ArrowUp then selects and the rows),
 // "ids" (every row's id once the page is scrolled from the top to the end), "gap" (whether a spacer is left)}.
-import { chromium } from "playwright-core";
+import { launch, watchedPage } from "./review_browser.mjs";
 
 const [url, deepId, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
-const browser = await chromium.launch({ executablePath, args: ["--no-sandbox"] });
+const browser = await launch(executablePath);
 const errors = [];
 try {
-  const page = await browser.newPage({ viewport: { width: 1400, height: 1000 } });
-  page.on("console", (message) => { if (message.type() === "error") errors.push(`console: ${message.text()}`); });
-  page.on("pageerror", (error) => errors.push(`page: ${error.message}`));
+  const page = await watchedPage(browser, errors);
   await page.goto(url, { waitUntil: "load" });
   const table = () => page.evaluate(() => {
     const rows = [...document.querySelectorAll("#lines tbody tr")];

@@ -82,14 +82,15 @@ class Document:
                 "re-export without them (e.g. gltf-transform copy, or disable Draco compression)"
             )
         check_document(path, self.raw)
-        key = decoded_key(text, container.is_glb(data))
+        glb = container.is_glb(data)
+        key = decoded_key(text, glb)
         if key not in DECODED:
             try:
-                _decodable(text, container.is_glb(data))
+                _decodable(text, glb)
             except Exception as error:  # what pygltflib refuses, in its words
                 raise HeadImportError(f"{path}: not a valid glTF/GLB file ({type(error).__name__}: {error})") from None
             DECODED.add(key)
-        self._text, self._blob, self._glb = text, blob, container.is_glb(data)
+        self._text, self._blob, self._glb = text, blob, glb
         self._buffers: dict[int, bytes] = {}
 
     @cached_property
