@@ -30,6 +30,7 @@ from ..targets.build import LineTargets, normalisation
 from ..trajectory.joint import ChannelSolution
 from ..trajectory.solve import Trajectory
 from ..trajectory.spline import basis_rows, derivative, evaluate, evaluate_rows
+from .deviation import SimplexBound, blend_deviation
 
 PCS_HEADROOM = 2.0  # κ: normalised |u| up to 2 (twice the viseme span) fits in [0, 1]
 KEY_GAP = 0.5  # of a frame: the shortest distance between a frame key and a knot
@@ -201,6 +202,7 @@ class VisemeFit:
     offsets: "_Columns"  # x, y and z columns apart: (1+S+K, moving) each
     eigenvectors: "_Columns"  # (K, moving) each
     still: float
+    simplex: SimplexBound  # the offsets' rows at Neutral and at each viseme alone, for ``blend_deviation``
 
     @staticmethod
     def build(head: HeadRig, basis: Basis, bound: BoundVisemes) -> "VisemeFit":
@@ -215,8 +217,14 @@ class VisemeFit:
         deltas = np.stack([head.shape(nm).dense(n)[moving].ravel() for nm in names]).reshape(len(names), -1)
         offsets = np.concatenate([(head.points[moving] - basis.mean[moving]).reshape(1, -1), deltas, -eigen])
         still = float(np.linalg.norm(head.points[~moving] - basis.mean[~moving], axis=1).max(initial=0.0))
-        return VisemeFit(names, p, b_base, recipes[0], (recipes[1:] - recipes[0]).T, _Columns.of(offsets),
-                          _Columns.of(eigen), still)
+        columns, blend = _Columns.of(offsets), (recipes[1:] - recipes[0]).T
+        # a key's row [1, w, b] with w = Neutral's recipe + blend @ c and b = rest + Σ_v c_v (coords_v − rest)
+        rest, _ = normalisation(basis)
+        coords = np.array([basis.coords_of(v) for v in VISEMES[1:]])
+        origin = np.concatenate([[1.0], recipes[0], rest])
+        edges = np.concatenate([np.zeros((len(coords), 1)), blend.T, coords - rest], axis=1)
+        return VisemeFit(names, p, b_base, recipes[0], blend, columns, _Columns.of(eigen), still,
+                         SimplexBound.build(origin, edges, columns.wide))
 
 
 @dataclass(frozen=True)
@@ -301,7 +309,12 @@ def _visemes(solution: ChannelSolution, head: HeadRig, fit: VisemeFit, targets: 
     b = pc_trajectory(solution.trajectories, targets, times, (solution.knots, rows))  # the PCs' own curves: the deviation at every key
     y = np.concatenate([np.ones((len(times), 1)), weights, b], axis=1)
     resolution = DISTANCE_RESOLUTION_M / head.meters_per_unit
-    deviation = _metres(_largest_distance(y, fit.offsets, resolution, fit.still), head)
+    found = blend_deviation(y, evaluate_rows(*rows, solution.control), fit.simplex, fit.offsets.wide)
+    if found is None:  # the blend's bound left many vertices: searched
+        found = _largest_distance(y, fit.offsets, resolution, fit.still)
+    elif found <= fit.still or found < 0.5 * resolution:  # as ``_largest_distance`` reports it
+        found = fit.still
+    deviation = _metres(found, head)
     inside = _metres(_largest_distance(fit.b_base + weights @ fit.p.T - b, fit.eigenvectors, resolution), head)
     clipped = float(max(raw.max(initial=0.0) - 1.0, -raw.min(initial=0.0), 0.0))
     return Curves(tuple(fit.names), times, weights, slopes, slopes.copy(), head, deviation, clipped, inside,
