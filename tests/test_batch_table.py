@@ -1,6 +1,7 @@
 """Loc tables as scripts (assetgen.batch.table): spreadsheets' CSV and TSV baked row by row."""
 from __future__ import annotations
 
+import json
 import shutil
 
 import pytest
@@ -48,7 +49,6 @@ def test_a_spreadsheets_50_rows_bake_49_lines_and_the_bad_row_fails_alone(tmp_pa
     assert "loc.csv: row 19, column 'Rate' ('fast'): not a number" in failed[0]["error"]
     baked = {e["id"]: e for e in manifest["lines"]}
     assert (tmp_path / "out" / baked["vo_003"]["outputs"]["glb"]["path"]).is_file()
-    import json
     (report_path,) = (tmp_path / "out").rglob("vo_003.report.json")
     report = json.loads(report_path.read_text())
     assert report["text"] == 'Dijo: "ven"\ny se fue, sin más.'
@@ -97,9 +97,26 @@ def test_a_table_without_an_id_column_or_heads_says_what_to_do(tmp_path):
     lonely = _table(tmp_path / "y", [("e1", "mara", "Hola")], header=("id", "speaker", "text"))
     with pytest.raises(SchemaError, match=r"no heads for the table; pass --head NAME=PATH, or write loc.yaml"):
         bake(lonely, tmp_path / "out")
-    (tmp_path / "y" / "bad.csv").write_bytes(b"id,text\r\ne1,caf\xe9\r\n")
-    with pytest.raises(SchemaError, match=r"bad.csv: byte 15 is not UTF-8; export the sheet as CSV UTF-8"):
+    (tmp_path / "y" / "bad.csv").write_bytes("id,text\r\ne1,café\r\n".encode("cp1252"))  # Excel's plain "CSV"
+    with pytest.raises(SchemaError, match=r"bad.csv: line 2, byte 15 \(0xE9\) is not UTF-8: .*Windows-1252.*save it as \"CSV UTF-8\""):
         bake(tmp_path / "y" / "bad.csv", tmp_path / "out", BakeOptions(heads=(("mara", str(HEAD)),)))
+
+
+def test_excels_unicode_text_and_a_tab_separated_csv_bake(tmp_path):
+    """Excel's "Unicode Text" export: a .txt in UTF-16 with its BOM, tab-separated, CRLF; and a .csv whose cells are
+    cut by tabs."""
+    folder = tmp_path / "u"
+    folder.mkdir()
+    rows = [("u1", "mara", "¿Cómo estás, señora?", "a comma, kept"), ("u2", "mara", "Mañana, en el café.", "")]
+    body = "\r\n".join("\t".join(row) for row in [("Line ID", "Speaker", "Text", "Notes"), *rows]) + "\r\n"
+    (folder / "loc.txt").write_bytes(body.encode("utf-16"))  # Python's utf-16: the BOM, then little-endian
+    (folder / "tabs.csv").write_bytes(body.encode("utf-8"))
+    options = BakeOptions(formats=("glb",), heads=(("mara", str(HEAD)),))
+    for name in ("loc.txt", "tabs.csv"):
+        manifest = bake(folder / name, tmp_path / name, options)
+        assert manifest["run"]["baked"] == 2, manifest
+        (report,) = (tmp_path / name).rglob("u1.report.json")
+        assert json.loads(report.read_text())["text"] == "¿Cómo estás, señora?"
 
 
 def _failures(folder, rows, header, out) -> tuple[dict, dict[str, str]]:

@@ -1,5 +1,6 @@
 """Localization string tables as dialogue scripts: a CSV or TSV with one row per line, read as spreadsheets
-export them (UTF-8 with or without a BOM, quoted commas and newlines, CRLF).
+export them (UTF-8 with or without a BOM, UTF-16 with its BOM as Excel's "Unicode Text" .txt, quoted commas and
+newlines, CRLF, commas, semicolons or tabs between the cells).
 
 Columns are found by header name, in any order and case (spaces, ``-`` and ``_`` ignored): ``COLUMNS`` lists
 the names each field answers to. Other headers are mapped by a ``columns:`` entry in the table's side file
@@ -24,7 +25,7 @@ from ..errors import SchemaError
 if TYPE_CHECKING:
     from .hashing import Digests
 
-TABLE_SUFFIXES = (".csv", ".tsv")
+TABLE_SUFFIXES = (".csv", ".tsv", ".txt")  # .txt: Excel's "Unicode Text" and "Text (Tab delimited)"
 # our field → the headers that mean it (normalised: lower case, no spaces, "-" or "_")
 COLUMNS = {
     "id": ("id", "lineid", "line", "key", "stringid", "voiceid", "void", "dialogueid", "name"),
@@ -81,12 +82,16 @@ def read_rows(path: Path, columns: dict[str, str] | None = None) -> list[Row]:
     try:
         if path.stat().st_size > MAX_TABLE_BYTES:
             raise SchemaError(f"{path}: the table is over {MAX_TABLE_BYTES // 2**20} MB; split it into several")
-        text = path.read_bytes().decode("utf-8-sig")  # spreadsheets write a BOM, or not
+        data = path.read_bytes()
+        # spreadsheets write UTF-8 with a BOM or without; Excel's "Unicode Text" is UTF-16 with its BOM
+        text = data.decode("utf-16") if data[:2] in (b"\xff\xfe", b"\xfe\xff") else data.decode("utf-8-sig")
     except OSError as error:
         raise SchemaError(f"{path}: cannot read the table ({error.strerror or error})") from None
     except UnicodeDecodeError as error:
-        raise SchemaError(f"{path}: byte {error.start} is not UTF-8; export the sheet as CSV UTF-8") from None
-    delimiter = "\t" if path.suffix.lower() == ".tsv" else _delimiter(text)
+        line = data.count(b"\n", 0, error.start) + 1
+        raise SchemaError(f"{path}: line {line}, byte {error.start} (0x{data[error.start]:02X}) is not UTF-8: the sheet was saved in "
+                          "another encoding (Excel's plain \"CSV\" is Windows-1252); save it as \"CSV UTF-8\" or \"Unicode Text\"") from None
+    delimiter = "\t" if path.suffix.lower() in (".tsv", ".txt") else _delimiter(text)
     records = list(csv.reader(io.StringIO(text, newline=""), delimiter=delimiter))
     while records and not any(cell.strip() for cell in records[0]):
         records.pop(0)
@@ -103,9 +108,10 @@ def read_rows(path: Path, columns: dict[str, str] | None = None) -> list[Row]:
 
 
 def _delimiter(text: str) -> str:
-    """Comma, or semicolon (what spreadsheets write where the comma is the decimal mark)."""
+    """What the header row is cut by most: a comma, a semicolon (what spreadsheets write where the comma is the
+    decimal mark) or a tab (a TSV saved as .csv)."""
     first = text.split("\n", 1)[0]
-    return ";" if first.count(";") > first.count(",") else ","
+    return max(",;\t", key=first.count) if any(c in first for c in ";\t") else ","
 
 
 def _fields(header: list[str], columns: dict[str, str], path: Path) -> dict[int, str]:
