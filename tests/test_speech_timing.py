@@ -556,6 +556,31 @@ def test_attach_audio_names_the_file_it_cannot_read(tmp_path):
         attach_audio(utterance, tmp_path / "gone.wav")
 
 
+@pytest.mark.parametrize("fmt, subtype", [("WAV", "PCM_24"), ("WAVEX", "FLOAT"), ("RF64", "PCM_16")])
+def test_a_take_cut_short_is_refused_saying_so_and_one_streamed_with_open_sizes_reads(tmp_path, fmt, subtype):
+    """A copy or upload that stopped leaves a WAV whose data chunk holds less than its header says: libsndfile reads
+    what is there, which would bake the take's first moments (silence, often) as all of it."""
+    import soundfile
+
+    (tmp_path / "hola.tsv").write_text(RHUBARB_TSV)
+    utterance = read_timing(tmp_path / "hola.tsv")
+    t = np.arange(48000) / 48000
+    whole = tmp_path / "whole.wav"
+    soundfile.write(str(whole), 0.5 * np.sin(2 * np.pi * 220 * t), 48000, format=fmt, subtype=subtype)
+    data = whole.read_bytes()
+    (tmp_path / "cut.wav").write_bytes(data[: len(data) // 4])
+    with pytest.raises(TimingFileError, match=r"cut\.wav: the file was cut short: its header holds 1\.00 s of audio, the "
+                                             r"file only 0\.2\d s; copy or export the whole take again"):
+        attach_audio(utterance, tmp_path / "cut.wav")
+    assert attach_audio(utterance, whole).audio  # the whole take reads
+    if fmt == "WAV":  # a stream's writer leaves the sizes open (0xFFFFFFFF): nothing to compare, so it reads
+        at = data.find(b"data")
+        streamed = bytearray(data)
+        streamed[4:8] = streamed[at + 4 : at + 8] = b"\xff\xff\xff\xff"
+        (tmp_path / "streamed.wav").write_bytes(bytes(streamed))
+        assert attach_audio(utterance, tmp_path / "streamed.wav").audio == attach_audio(utterance, whole).audio
+
+
 # --- templates --------------------------------------------------------------------------------------
 
 

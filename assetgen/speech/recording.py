@@ -9,6 +9,7 @@ by rounding with clipping, so the same file always gives the same bytes.
 from __future__ import annotations
 
 import io
+import struct
 import subprocess
 import wave
 from dataclasses import dataclass
@@ -45,7 +46,8 @@ def read_recording(path: str | Path) -> Recording:
     if path.suffix.lower() not in FFMPEG_ONLY:
         try:
             info = soundfile.info(str(path))
-            _check_length(path, info.frames, info.samplerate)  # before reading: an hour of 8 channels is 5 GB of floats
+            _check_length(path, info.frames, info.samplerate)
+            _check_whole(path, info.samplerate * info.channels, info.subtype)  # before reading: an hour of 8 channels is 5 GB of floats
             samples, rate = soundfile.read(str(path), dtype="float32", always_2d=True)
             source = f"{info.format} {info.subtype}, {rate} Hz, {info.channels} channel{'s' if info.channels > 1 else ''}"
         except (RuntimeError, TypeError, ValueError):  # libsndfile's "unknown format" and friends (LibsndfileError)
@@ -59,6 +61,46 @@ def read_recording(path: str | Path) -> Recording:
         raise TimingFileError(f"{path}: the recording holds NaN or infinite samples; export it again")
     return Recording(_wav16(samples, int(rate)), int(rate), samples.shape[1], len(samples) / rate, source,
                      _warnings(path, samples, int(rate)))
+
+
+BITS = {"PCM_U8": 8, "PCM_S8": 8, "PCM_16": 16, "PCM_24": 24, "PCM_32": 32, "FLOAT": 32, "DOUBLE": 64, "ULAW": 8, "ALAW": 8}
+
+
+def _check_whole(path: Path, samples_per_s: int, subtype: str) -> None:
+    """A WAV (RIFF or RF64) whose data chunk holds fewer bytes than its header says was cut short (a copy or an upload
+    that stopped): libsndfile reads what is there, which would bake a fraction of the take as if it were all of it.
+    A size the writer left open (0, or 0xFFFFFFFF from a stream) says nothing."""
+    with open(path, "rb") as f:
+        head = f.read(12)
+        if len(head) < 12 or head[8:12] != b"WAVE" or head[:4] not in (b"RIFF", b"RF64"):
+            return
+        size = path.stat().st_size
+        declared = None
+        while True:
+            chunk = f.read(8)
+            if len(chunk) < 8:
+                return
+            name, length = chunk[:4], struct.unpack("<I", chunk[4:])[0]
+            if name == b"ds64" and length >= 16:  # RF64: the data chunk's size is here, in 64 bits
+                body = f.read(16)
+                if len(body) < 16:
+                    return
+                declared = struct.unpack("<Q", body[8:16])[0]
+                f.seek(length - 16, 1)
+            elif name == b"data":
+                declared = length if head[:4] == b"RIFF" or length != 0xFFFFFFFF else declared
+                break
+            else:
+                f.seek(length + (length & 1), 1)
+        present = size - f.tell()
+    if declared in (None, 0, 0xFFFFFFFF) or declared <= present:
+        return
+    if subtype in BITS:
+        rate = samples_per_s * BITS[subtype] / 8  # bytes a second
+        held = f"{declared / rate:.2f} s of audio, the file only {present / rate:.2f} s"
+    else:  # a compressed WAV: its bytes say how much is missing, not how long
+        held = f"{declared} bytes of audio, the file only {present}"
+    raise TimingFileError(f"{path}: the file was cut short: its header holds {held}; copy or export the whole take again")
 
 
 def _check_length(path: Path, frames: int, rate: int) -> None:
