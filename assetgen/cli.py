@@ -605,6 +605,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         sys.stderr.close()
         return 0
+    except KeyboardInterrupt:  # Ctrl-C: every file is whole (written aside, then renamed); a bake kept what it finished
+        print("\nassetgen: interrupted; nothing was left half-written (a bake kept the lines it finished: run it again "
+              "to bake the rest)", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

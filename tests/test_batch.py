@@ -116,6 +116,42 @@ def test_killed_bake_resumes_to_the_same_result(scene, tmp_path):
     assert hashes(out) == hashes(reference)
 
 
+@pytest.mark.parametrize("jobs", ["1", "2"])
+def test_ctrl_c_stops_a_bake_at_once_keeping_what_finished_and_the_resume_matches(tmp_path, jobs):
+    """Ctrl-C in a terminal: SIGINT to the bake and its workers. The bake stops without a traceback (exit 130), the
+    lines not started are dropped rather than waited for, the manifest lists every line whose files are written,
+    and running the command again bakes the rest to the bytes of a bake never interrupted."""
+    from assetgen.sample.text import sentences
+
+    bank = sentences()
+    lines = "\n".join(f'  - {{id: i{k:03d}, text: "{bank[k % len(bank)]}"}}' for k in range(160))
+    script = script_folder(tmp_path, "schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {head: mara, formats: [glb, usdc]}\n"
+                                     f"lines:\n{lines}\n")
+    command = [sys.executable, "-m", "assetgen", "bake", str(script), "--jobs", jobs]
+    reference = tmp_path / "reference"
+    subprocess.run([*command, "--out", str(reference), "--quiet"], check=True, capture_output=True)
+    out = tmp_path / "out"
+    process = subprocess.Popen([*command, "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                               start_new_session=True)  # its own process group, as a terminal's foreground job
+    for line in process.stderr:  # the progress: interrupt once ten lines are baked
+        if line.startswith("[10/"):
+            break
+    os.killpg(process.pid, signal.SIGINT)
+    rest = process.stderr.read()
+    assert process.wait(timeout=30) == 130
+    assert "assetgen: interrupted" in rest and "Traceback" not in rest, rest
+    kept = json.loads((out / "manifest.json").read_text())
+    baked = [e for e in kept["lines"] if e["status"] == "baked"]
+    assert 10 <= len(baked) < 150  # stopped, not run to the end
+    assert all((out / o["path"]).is_file() for e in baked for o in e["outputs"].values())
+    written = {p.name.split(".")[0] for p in out.glob("lines/*/*.report.json")}
+    assert written == {e["id"] for e in baked}  # the tasks handed out finished and were kept: none bakes twice
+    assert not [p for p in out.rglob(".*") if p.is_file() and p.name != ".assetgen-digests.json"]
+    resumed = bake(script, out, BakeOptions(jobs=2))
+    assert resumed["run"]["skipped"] == len(baked) and resumed["run"]["failed"] == 0
+    assert hashes(out) == hashes(reference)
+
+
 @pytest.mark.parametrize("name", ["cafe.yaml", "paper.yaml"])
 def test_shipped_scenes_validate(name):
     from assetgen.batch import load_script

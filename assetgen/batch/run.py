@@ -212,6 +212,9 @@ def _bake(script: Path, out: Path, options: BakeOptions, jobs: list[LineJob], he
             run_on_pool(options.jobs, pending, out, head_layers, heads, record)
     except AssetgenError:
         raise
+    except KeyboardInterrupt:  # Ctrl-C: what finished is kept, so the same command goes on from there
+        write_manifest(manifest_path, jobs, results)
+        raise
     except Exception as error:  # a worker process died (out of memory, killed): keep what finished
         write_manifest(manifest_path, jobs, results)
         raise BatchError(f"{out}: a bake worker stopped ({type(error).__name__}: {error}); the {len(results) - skipped} lines it "

@@ -27,7 +27,12 @@ _POOL_HEADS: dict[str, HeadContext] = {}
 
 
 def _init_pool_worker(heads: dict[str, HeadContext]) -> None:
+    import signal
+
     limit_this_process()  # a spawned worker may have started with more BLAS threads
+    # Ctrl-C is the bake's to handle (a terminal sends it to every process of the job): it drops the lines not
+    # handed out yet, and the worker finishes the one task it holds, whose lines are then kept
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     _POOL_HEADS.update(heads)
 
 
@@ -92,11 +97,26 @@ def run_on_pool(workers: int, pending: list[LineJob], out: Path, head_layers: di
             # a few lines per task: one round trip per line cost the parent as much CPU as a worker
             size = max(1, min(CHUNK_LINES, len(pending) // (4 * workers)))
             futures = [pool.submit(_bake_lines, pending[k:k + size], out, head_layers) for k in range(0, len(pending), size)]
-            done = 0
-            for future in as_completed(futures):
+            done, recorded = 0, set()
+
+            def take(future) -> None:
+                nonlocal done
                 for entry in future.result():
                     done += 1
                     record(entry, done)
+                recorded.add(future)
+
+            try:
+                for future in as_completed(futures):
+                    take(future)
+            except BaseException as error:  # Ctrl-C or a dead worker: the lines not started are dropped, not waited for
+                for future in futures:  # each, not shutdown(cancel_futures=True): the with's own shutdown undoes that
+                    future.cancel()
+                if isinstance(error, KeyboardInterrupt):  # the few already handed out finish: kept, not baked again
+                    for future in futures:
+                        if future not in recorded and not future.cancelled() and future.exception() is None:
+                            take(future)
+                raise
 
 
 def _bake_lines(jobs: list[LineJob], out: Path, head_layers: dict[str, Path]) -> list[dict]:
