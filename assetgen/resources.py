@@ -47,7 +47,21 @@ def first_error(document: object, schema_name: str) -> tuple[list, str] | None:
 
     validator = jsonschema.Draft202012Validator(schema(schema_name))
     errors = sorted(validator.iter_errors(document), key=lambda e: (-len(e.absolute_path), [str(p) for p in e.absolute_path], e.message))
-    return (list(errors[0].absolute_path), errors[0].message) if errors else None
+    if not errors:
+        return None
+    error = errors[0]
+    words = PATTERN_WORDS.get(error.validator_value) if error.validator == "pattern" else None
+    return list(error.absolute_path), f"{error.instance!r} {words}" if words else error.message
+
+
+# the schemas' patterns a user meets, in words (jsonschema says "'vo 001' does not match '^[A-Za-z0-9_]…'")
+PATTERN_WORDS = {
+    "^[A-Za-z0-9_][A-Za-z0-9_.-]*$": "is not an id: it names the line's files, so it holds ASCII letters, digits, '_', '.' and "
+                                     "'-' only, and starts with a letter, a digit or '_' (e.g. vo_001)",
+    "^[A-Za-z0-9_][A-Za-z0-9_-]*$": "is not a scene name: it names a folder, so it holds ASCII letters, digits, '_' and '-' only "
+                                    "(e.g. chapter_1)",
+    "\\.(csv|tsv|txt|CSV|TSV|TXT)$": "is not a table: name a .csv, .tsv or .txt file beside the script, or list the lines",
+}
 
 
 def validate(document: object, schema_name: str, source: Path | str) -> None:

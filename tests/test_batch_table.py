@@ -164,3 +164,25 @@ def test_rows_that_passed_the_schema_are_not_validated_again(tmp_path, monkeypat
     again = bake(table, tmp_path / "out", GLB)
     assert validated == [0, 2, 1] and again["run"]["baked"] == 1 and again["run"]["failed"] == 1
     assert "row 4, column 'Rate'" in next(e["error"] for e in again["lines"] if e["id"] == "vo_2")
+
+
+def test_ids_that_name_the_same_files_on_windows_or_macos_and_bad_ids_fail_alone_in_words(tmp_path):
+    """Ids name files: two that differ only in case are one folder where case is not told apart (Windows, macOS), and
+    CON or aux.1 cannot be a file on Windows. A bad id says what an id may hold, not the schema's pattern."""
+    rows = [("VO_001", "mara", "Hola."), ("vo_001", "mara", "Hola otra vez."), ("CON", "mara", "Buenos días."),
+            ("aux.1", "mara", "Adiós."), ("vo 002", "mara", "Hasta luego."), ("vo_003", "mara", "Hasta mañana.")]
+    run, errors = _failures(tmp_path / "ids", rows, ("id", "speaker", "text"), tmp_path / "out")
+    assert run["baked"] == 2  # VO_001 and vo_003
+    assert errors["vo_001"].endswith("row 3, column 'id': 'vo_001' is already used by row 2 as 'VO_001' (the same files "
+                                     "where case is not told apart); ids must be unique")
+    assert "'CON' names a device on Windows" in errors["CON"] and "'aux.1' names a device on Windows" in errors["aux.1"]
+    assert errors["vo 002"].endswith("'vo 002' is not an id: it names the line's files, so it holds ASCII letters, digits, "
+                                     "'_', '.' and '-' only, and starts with a letter, a digit or '_' (e.g. vo_001)")
+    assert "does not match" not in " ".join(errors.values())
+
+
+def test_a_workbook_is_refused_saying_how_to_save_it(tmp_path):
+    book = tmp_path / "loc.xlsx"
+    book.write_bytes(b"PK\x03\x04 a workbook")
+    with pytest.raises(SchemaError, match=r'loc.xlsx: a workbook is not read as it is; save the sheet as "CSV UTF-8"'):
+        bake(book, tmp_path / "out", BakeOptions(heads=(("mara", str(HEAD)),)))

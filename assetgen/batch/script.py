@@ -73,6 +73,10 @@ MAX_SCRIPT_DEPTH = 32  # nesting of mappings and lists (a script needs 4)
 MAX_FPS = 1000.0
 
 
+WORKBOOKS = (".xlsx", ".xlsm", ".xls", ".ods", ".numbers")
+RESERVED = {"con", "prn", "aux", "nul", *(f"{kind}{k}" for kind in ("com", "lpt") for k in range(1, 10))}  # Windows' device names
+
+
 def load_script(path: Path, digests: "Digests | None" = None) -> dict:
     """A dialogue script (.yaml/.yml or .json), validated against ``schemas/dialogue.schema.json``.
 
@@ -160,13 +164,16 @@ def load_dialogue(path: Path, digests: "Digests | None", options: BakeOptions) -
     from .table import is_table, table_script
 
     heads, columns = dict(options.heads), dict(options.columns)
+    if path.suffix.lower() in WORKBOOKS:
+        raise SchemaError(f"{path}: a workbook is not read as it is; save the sheet as \"CSV UTF-8\" (or \"Unicode Text\") "
+                          "and bake that file")
     if is_table(path):
         return table_script(path, heads, columns, digests=digests)
     document = load_script(path, digests)
     if isinstance(document.get("lines"), str):
         table = _inside(Path(document["lines"]), path.parent, "table", "/lines", path, options.allow_outside)
         if not is_table(table):
-            raise SchemaError(f"{path}: /lines: {document['lines']} is not a .csv or .tsv table; give a list of lines or a table")
+            raise SchemaError(f"{path}: /lines: {document['lines']} is not a .csv, .tsv or .txt table; give a list of lines or a table")
         named, rows = table_script(table, heads, columns, script=document, digests=digests)
         return {**document, "lines": named["lines"]}, rows
     return document, None
@@ -260,11 +267,16 @@ def plan(script: Path, document: dict, options: BakeOptions,
             jobs.append(_rejected(row, f"{script}: {row.problem}", counts))
             continue
         try:
-            if line["id"] in seen:
-                first = seen[line["id"]]
+            key = line["id"].casefold()  # Windows and macOS name files without case: VO_1 and vo_1 are one folder there
+            if key in seen:
+                first = seen[key]
                 where = f"/lines/{first}" if rows is None else f"row {rows[first].number}"
-                raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {where}; ids must be unique")
-            seen[line["id"]] = index
+                same = "" if lines[first]["id"] == line["id"] else f" as '{lines[first]['id']}' (the same files where case is not told apart)"
+                raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {where}{same}; ids must be unique")
+            if key.split(".")[0] in RESERVED:
+                raise SchemaError(f"{script}: {at('id')}: '{line['id']}' names a device on Windows (CON, PRN, AUX, NUL, COM1-9, "
+                                  "LPT1-9), so its files could not be copied there; give the line another id")
+            seen[key] = index
             jobs.append(_plan_line(script, root, line, heads, defaults, base, options, at))
         except (SchemaError, BatchError) as error:
             if row is None:
