@@ -170,7 +170,8 @@ def test_ids_that_name_the_same_files_on_windows_or_macos_and_bad_ids_fail_alone
     """Ids name files: two that differ only in case are one folder where case is not told apart (Windows, macOS), and
     CON or aux.1 cannot be a file on Windows. A bad id says what an id may hold, not the schema's pattern."""
     rows = [("VO_001", "mara", "Hola."), ("vo_001", "mara", "Hola otra vez."), ("CON", "mara", "Buenos días."),
-            ("aux.1", "mara", "Adiós."), ("vo 002", "mara", "Hasta luego."), ("vo_003", "mara", "Hasta mañana.")]
+            ("aux.1", "mara", "Adiós."), ("vo 002", "mara", "Hasta luego."), ("vo_003", "mara", "Hasta mañana."),
+            ("vo_004.", "mara", "Nos vemos.")]
     run, errors = _failures(tmp_path / "ids", rows, ("id", "speaker", "text"), tmp_path / "out")
     assert run["baked"] == 2  # VO_001 and vo_003
     assert errors["vo_001"].endswith("row 3, column 'id': 'vo_001' is already used by row 2 as 'VO_001' (the same files "
@@ -178,6 +179,7 @@ def test_ids_that_name_the_same_files_on_windows_or_macos_and_bad_ids_fail_alone
     assert "'CON' names a device on Windows" in errors["CON"] and "'aux.1' names a device on Windows" in errors["aux.1"]
     assert errors["vo 002"].endswith("'vo 002' is not an id: it names the line's files, so it holds ASCII letters, digits, "
                                      "'_', '.' and '-' only, and starts with a letter, a digit or '_' (e.g. vo_001)")
+    assert "'vo_004.' ends in '.', which Windows drops from a file name" in errors["vo_004."]
     assert "does not match" not in " ".join(errors.values())
 
 

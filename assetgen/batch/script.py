@@ -273,6 +273,9 @@ def plan(script: Path, document: dict, options: BakeOptions,
                 where = f"/lines/{first}" if rows is None else f"row {rows[first].number}"
                 same = "" if lines[first]["id"] == line["id"] else f" as '{lines[first]['id']}' (the same files where case is not told apart)"
                 raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {where}{same}; ids must be unique")
+            if key.endswith("."):
+                raise SchemaError(f"{script}: {at('id')}: '{line['id']}' ends in '.', which Windows drops from a file name (it "
+                                  "would be another id's files there); give the line an id that ends in a letter or digit")
             if key.split(".")[0] in RESERVED:
                 raise SchemaError(f"{script}: {at('id')}: '{line['id']}' names a device on Windows (CON, PRN, AUX, NUL, COM1-9, "
                                   "LPT1-9), so its files could not be copied there; give the line another id")
