@@ -60,7 +60,8 @@ PATTERN_WORDS = {
                                      "'-' only, and starts with a letter, a digit or '_' (e.g. vo_001)",
     "^[A-Za-z0-9_][A-Za-z0-9_-]*$": "is not a scene name: it names a folder, so it holds ASCII letters, digits, '_' and '-' only "
                                     "(e.g. chapter_1)",
-    "\\.(csv|tsv|txt|CSV|TSV|TXT)$": "is not a table: name a .csv, .tsv or .txt file beside the script, or list the lines",
+    "\\.(csv|tsv|txt|xlsx|xlsm|CSV|TSV|TXT|XLSX|XLSM)$": "is not a table: name a .csv, .tsv, .txt or .xlsx file beside the "
+                                                         "script, or list the lines",
 }
 
 

@@ -183,8 +183,57 @@ def test_ids_that_name_the_same_files_on_windows_or_macos_and_bad_ids_fail_alone
     assert "does not match" not in " ".join(errors.values())
 
 
-def test_a_workbook_is_refused_saying_how_to_save_it(tmp_path):
-    book = tmp_path / "loc.xlsx"
+def _workbook(path, sheets: dict[str, list[list]]):
+    import openpyxl
+
+    book = openpyxl.Workbook()
+    book.remove(book.active)
+    for name, rows in sheets.items():
+        sheet = book.create_sheet(name)
+        for row in rows:
+            sheet.append(row)
+    book.save(path)
+    return path
+
+
+def test_an_excel_workbook_bakes_its_named_sheet_row_by_row(tmp_path):
+    """A loc workbook as studios keep it: a notes sheet first, the lines on another below an empty row, a numeric id,
+    a rate typed as a number, a cell with a quote and a newline, one bad row; the sheet named in its YAML."""
+    folder = tmp_path / "book"
+    folder.mkdir()
+    lines = [[], ["Line ID", "Speaker", "Text", "Rate", "Notes"], [1001, "mara", "Buenos días, ¿cómo estás?", 1.2, "id typed as a number"],
+             ["vo_002", "mara", 'Dijo: "ven"\ny se fue.', None, None], ["vo_003", "mara", "Esta fila está mal.", "rápido", None],
+             [None, None, None, None, None]]
+    book = _workbook(folder / "loc.xlsx", {"Notas": [["las líneas están en la hoja Español"]], "Español": lines})
+    _heads_yaml(folder, "sheet: Español\n")
+    manifest = bake(book, tmp_path / "out", GLB)
+    assert manifest["run"]["baked"] == 2 and manifest["run"]["failed"] == 1
+    errors = {e["id"]: e["error"] for e in manifest["lines"] if e["status"] == "failed"}
+    assert errors["vo_003"].endswith("loc.xlsx: row 5, column 'Rate' ('rápido'): not a number; write a speaking rate such as "
+                                     "1.2 (1 = as written)")  # the row as Excel numbers it
+    (report,) = (tmp_path / "out").rglob("1001.report.json")
+    assert json.loads(report.read_text())["rate"] == 1.2
+    (report,) = (tmp_path / "out").rglob("vo_002.report.json")
+    assert json.loads(report.read_text())["text"] == 'Dijo: "ven"\ny se fue.'
+    lines[3][2] = "Otro texto para esta fila."  # one cell edited: that row bakes again, alone
+    _workbook(book, {"Notas": [["las líneas están en la hoja Español"]], "Español": lines})
+    again = bake(book, tmp_path / "out", GLB)
+    assert again["run"]["baked"] == 1 and again["run"]["skipped"] == 1
+    from assetgen.batch.audit import audit
+
+    (tmp_path / "takes").mkdir()  # the audit reads the same sheet, named in the same YAML
+    checks, _ = audit(book, tmp_path / "takes")
+    assert [(c.id, c.row, c.status) for c in checks] == [("1001", 3, "missing"), ("vo_002", 4, "missing"), ("vo_003", 5, "unreadable")]
+    (folder / "loc.yaml").write_text("heads: {mara: mara.glb}\nsheet: Spanish\n", encoding="utf-8")
+    with pytest.raises(SchemaError, match=r"loc.xlsx: no sheet 'Spanish' \(it has 'Notas', 'Español'\); name one of them"):
+        bake(book, tmp_path / "out", GLB)
+    (folder / "broken.xlsx").write_bytes(book.read_bytes()[:3000])
+    with pytest.raises(SchemaError, match=r"broken.xlsx: cannot read the workbook \(.*\); save it again from the spreadsheet"):
+        bake(folder / "broken.xlsx", tmp_path / "out2", BakeOptions(heads=(("mara", str(HEAD)),)))
+
+
+def test_a_workbook_that_is_not_read_is_refused_saying_how_to_save_it(tmp_path):
+    book = tmp_path / "loc.ods"
     book.write_bytes(b"PK\x03\x04 a workbook")
-    with pytest.raises(SchemaError, match=r'loc.xlsx: a workbook is not read as it is; save the sheet as "CSV UTF-8"'):
+    with pytest.raises(SchemaError, match=r'loc.ods: this workbook format is not read; save it as .xlsx, or the sheet as "CSV UTF-8"'):
         bake(book, tmp_path / "out", BakeOptions(heads=(("mara", str(HEAD)),)))

@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 from ..errors import AssetgenError
-from .table import read_rows
+from .table import read_rows, read_side, side_file
 
 AUDIO_SUFFIXES = (".wav", ".flac", ".ogg", ".mp3", ".aif", ".aiff")
 LONGEST, SHORTEST = 2.0, 0.5  # speech time over the text's reading time
@@ -44,7 +44,9 @@ def audit(table: Path, audio_dir: Path, columns: dict[str, str] | None = None,
     for name in files:
         by_stem.setdefault(Path(name).stem.lower(), []).append(name)
     checks, claimed = [], set()
-    for row in read_rows(table, columns):
+    found = side_file(table)  # the columns and the sheet the bake reads, where the table's YAML gives them
+    side = read_side(found) if found is not None else {}
+    for row in read_rows(table, {**side.get("columns", {}), **(columns or {})}, side.get("sheet")):
         line_id = str(row.line.get("id", f"row-{row.number}"))
         if row.problem:
             checks.append(TakeCheck(line_id, row.number, None, "unreadable", note=row.problem))

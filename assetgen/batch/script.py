@@ -73,7 +73,7 @@ MAX_SCRIPT_DEPTH = 32  # nesting of mappings and lists (a script needs 4)
 MAX_FPS = 1000.0
 
 
-WORKBOOKS = (".xlsx", ".xlsm", ".xls", ".ods", ".numbers")
+WORKBOOKS = (".xls", ".ods", ".numbers")  # .xlsx and .xlsm are read (batch.table)
 RESERVED = {"con", "prn", "aux", "nul", *(f"{kind}{k}" for kind in ("com", "lpt") for k in range(1, 10))}  # Windows' device names
 
 
@@ -165,15 +165,15 @@ def load_dialogue(path: Path, digests: "Digests | None", options: BakeOptions) -
 
     heads, columns = dict(options.heads), dict(options.columns)
     if path.suffix.lower() in WORKBOOKS:
-        raise SchemaError(f"{path}: a workbook is not read as it is; save the sheet as \"CSV UTF-8\" (or \"Unicode Text\") "
-                          "and bake that file")
+        raise SchemaError(f"{path}: this workbook format is not read; save it as .xlsx, or the sheet as \"CSV UTF-8\", and "
+                          "bake that file")
     if is_table(path):
         return table_script(path, heads, columns, digests=digests)
     document = load_script(path, digests)
     if isinstance(document.get("lines"), str):
         table = _inside(Path(document["lines"]), path.parent, "table", "/lines", path, options.allow_outside)
         if not is_table(table):
-            raise SchemaError(f"{path}: /lines: {document['lines']} is not a .csv, .tsv or .txt table; give a list of lines or a table")
+            raise SchemaError(f"{path}: /lines: {document['lines']} is not a .csv, .tsv, .txt or .xlsx table; give a list of lines or a table")
         named, rows = table_script(table, heads, columns, script=document, digests=digests)
         return {**document, "lines": named["lines"]}, rows
     return document, None

@@ -25,7 +25,8 @@ from ..errors import SchemaError
 if TYPE_CHECKING:
     from .hashing import Digests
 
-TABLE_SUFFIXES = (".csv", ".tsv", ".txt")  # .txt: Excel's "Unicode Text" and "Text (Tab delimited)"
+TABLE_SUFFIXES = (".csv", ".tsv", ".txt", ".xlsx", ".xlsm")  # .txt: Excel's "Unicode Text" and "Text (Tab delimited)"
+WORKBOOK_SUFFIXES = (".xlsx", ".xlsm")  # read with openpyxl: a sheet's cells as the values Excel last saved
 # our field → the headers that mean it (normalised: lower case, no spaces, "-" or "_")
 COLUMNS = {
     "id": ("id", "lineid", "line", "key", "stringid", "voiceid", "void", "dialogueid", "name"),
@@ -70,8 +71,9 @@ def _normal(header: str) -> str:
     return re.sub(r"[\s_\-]+", "", header.strip().lower())
 
 
-def read_rows(path: Path, columns: dict[str, str] | None = None) -> list[Row]:
-    """The table's rows as lines (fields as the script format has them), each with its problem if any.
+def read_rows(path: Path, columns: dict[str, str] | None = None, sheet: str | None = None) -> list[Row]:
+    """The table's rows as lines (fields as the script format has them), each with its problem if any. ``sheet``:
+    a workbook's sheet (else its first).
 
     Raises
     ------
@@ -79,6 +81,8 @@ def read_rows(path: Path, columns: dict[str, str] | None = None) -> list[Row]:
         ``TABLE: ...`` when the file cannot be read, has no header, or lacks an id or a text column.
     """
     path = Path(path)
+    if path.suffix.lower() in WORKBOOK_SUFFIXES:
+        return _rows_of(path, _workbook_records(path, sheet), columns)
     try:
         if path.stat().st_size > MAX_TABLE_BYTES:
             raise SchemaError(f"{path}: the table is over {MAX_TABLE_BYTES // 2**20} MB; split it into several")
@@ -93,18 +97,60 @@ def read_rows(path: Path, columns: dict[str, str] | None = None) -> list[Row]:
                           "another encoding (Excel's plain \"CSV\" is Windows-1252); save it as \"CSV UTF-8\" or \"Unicode Text\"") from None
     delimiter = "\t" if path.suffix.lower() in (".tsv", ".txt") else _delimiter(text)
     records = list(csv.reader(io.StringIO(text, newline=""), delimiter=delimiter))
-    while records and not any(cell.strip() for cell in records[0]):
+    return _rows_of(path, list(enumerate(records, start=1)), columns)
+
+
+def _rows_of(path: Path, records: list[tuple[int, list[str]]], columns: dict[str, str] | None) -> list[Row]:
+    """The rows of (number as the spreadsheet shows it, cells) records: the first that holds a cell names the columns."""
+    while records and not any(cell.strip() for cell in records[0][1]):
         records.pop(0)
     if not records:
         raise SchemaError(f"{path}: the table is empty; its first row names the columns (id, speaker, text, audio, ...)")
-    header = records[0]
+    header = records[0][1]
     field_of = _fields(header, columns or {}, path)
     rows = []
-    for k, record in enumerate(records[1:], start=2):
+    for k, record in records[1:]:
         if not any(cell.strip() for cell in record):
             continue  # spreadsheets end with empty rows
         rows.append(_row(k, record, header, field_of))
     return rows
+
+
+def _workbook_records(path: Path, sheet: str | None) -> list[tuple[int, list[str]]]:
+    """A workbook's sheet as (row number, cells as text) records: a number as Excel shows it in General format
+    (1.2, 3), a formula as the value Excel saved with it, an empty cell as ''."""
+    try:
+        import openpyxl
+    except ImportError:  # a dependency: only a broken install lacks it
+        raise SchemaError(f"{path}: reading a workbook needs openpyxl (pip install openpyxl); or save the sheet as "
+                          "\"CSV UTF-8\" and bake that") from None
+    import zipfile
+
+    try:
+        book = openpyxl.load_workbook(path, read_only=True, data_only=True)
+    except (OSError, zipfile.BadZipFile, KeyError, ValueError) as error:
+        raise SchemaError(f"{path}: cannot read the workbook ({' '.join(str(error).split())[:200]}); save it again from "
+                          "the spreadsheet, or as \"CSV UTF-8\"") from None
+    try:
+        if sheet is not None and sheet not in book.sheetnames:
+            raise SchemaError(f"{path}: no sheet '{sheet}' (it has {', '.join(repr(n) for n in book.sheetnames)}); name one "
+                              "of them in sheet: of the table's YAML")
+        cells = book[sheet] if sheet is not None else book.worksheets[0]
+        # from row 1, whatever the sheet's stated dimension: empty rows come as empty tuples, so the numbers hold
+        return [(number, [_cell_text(value) for value in values])
+                for number, values in enumerate(cells.iter_rows(min_row=1, values_only=True), start=1)]
+    finally:
+        book.close()
+
+
+def _cell_text(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, float):
+        return repr(int(value)) if value.is_integer() else repr(value)
+    return str(value)
 
 
 def _delimiter(text: str) -> str:
@@ -201,9 +247,9 @@ def table_script(path: Path, heads: dict[str, str] | None = None, columns: dict[
 
     path = Path(path)
     found = side_file(path) if script is None else None
-    side = _side(found) if found is not None else {key: script[key] for key in ("heads", "defaults") if key in script} if script else {}
+    side = read_side(found) if found is not None else {key: script[key] for key in ("heads", "defaults") if key in script} if script else {}
     columns = {**side.get("columns", {}), **(columns or {})}
-    rows = read_rows(path, columns)
+    rows = read_rows(path, columns, side.get("sheet"))
     given_heads = {**side.get("heads", {})}
     if not given_heads and not heads:
         raise SchemaError(f"{path}: no heads for the table; pass --head NAME=PATH, or write {path.with_suffix('.yaml').name} "
@@ -234,15 +280,17 @@ def table_script(path: Path, heads: dict[str, str] | None = None, columns: dict[
     return document, rows
 
 
-def _side(path: Path) -> dict:
+def read_side(path: Path) -> dict:
     import yaml
 
     try:
         document = yaml.safe_load(path.read_text(encoding="utf-8")) or {}
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as error:
         raise SchemaError(f"{path}: cannot read the table's YAML ({' '.join(str(error).split())[:200]})") from None
-    if not isinstance(document, dict) or set(document) - {"heads", "defaults", "columns"}:
-        raise SchemaError(f"{path}: a table's YAML holds heads:, and optionally defaults: and columns:")
+    if not isinstance(document, dict) or set(document) - {"heads", "defaults", "columns", "sheet"}:
+        raise SchemaError(f"{path}: a table's YAML holds heads:, and optionally defaults:, columns: and a workbook's sheet:")
+    if not isinstance(document.get("sheet", ""), str):
+        raise SchemaError(f"{path}: sheet: names a sheet of the workbook, e.g. sheet: Spanish")
     if not isinstance(document.get("columns", {}), dict):
         raise SchemaError(f"{path}: columns: maps a field to a header, e.g. columns: {{id: LineID, text: English}}")
     return document
