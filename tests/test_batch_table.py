@@ -180,6 +180,14 @@ def test_ids_that_name_the_same_files_on_windows_or_macos_and_bad_ids_fail_alone
     assert errors["vo 002"].endswith("'vo 002' is not an id: it names the line's files, so it holds ASCII letters, digits, "
                                      "'_', '.' and '-' only, and starts with a letter, a digit or '_' (e.g. vo_001)")
     assert "'vo_004.' ends in '.', which Windows drops from a file name" in errors["vo_004."]
+    scenes = [("s1", "mara", "Hola.", "Cap1"), ("s2", "mara", "Hola.", "cap1"), ("s3", "mara", "Hola.", "Cap1")]
+    run, errors = _failures(tmp_path / "scenes", scenes, ("id", "speaker", "text", "scene"), tmp_path / "out2")
+    assert run["baked"] == 2 and list(errors) == ["s2"]
+    assert errors["s2"].endswith("row 3, column 'scene': 'cap1' and 'Cap1' are one folder where case is not told apart "
+                                 "(Windows, macOS); spell the scene alike")
+    with pytest.raises(SchemaError, match=r"/heads: 'Mara' and 'mara' name the same files where case is not told apart"):
+        bake(_table(tmp_path / "heads", [("h1", "mara", "Hola.")], header=("id", "speaker", "text")), tmp_path / "out3",
+             BakeOptions(heads=(("mara", str(HEAD)), ("Mara", str(HEAD)))))
     assert "does not match" not in " ".join(errors.values())
 
 

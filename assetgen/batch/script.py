@@ -244,6 +244,11 @@ def plan(script: Path, document: dict, options: BakeOptions,
     problem then fails that row alone (a ``LineJob`` with ``rejected`` set), named by its row and column."""
     root = script.parent
     given = dict(options.heads)
+    spelled: dict[str, str] = {}  # heads and scenes name files and folders (heads/NAME.glb, heads/SCENE/): by case-folded name
+    for name in [*document["heads"], *given]:
+        if spelled.setdefault(name.casefold(), name) != name:
+            raise SchemaError(f"{script}: /heads: '{name}' and '{spelled[name.casefold()]}' name the same files where case is "
+                              "not told apart (Windows, macOS); spell them alike or give one another name")
     heads = {name: _head_spec(name, entry, root, script, options) for name, entry in document["heads"].items() if name not in given}
     heads.update({name: HeadSpec(Path(path).resolve(), options.mesh, None) for name, path in options.heads})
     given_defaults = document.get("defaults", {})
@@ -273,6 +278,10 @@ def plan(script: Path, document: dict, options: BakeOptions,
                 where = f"/lines/{first}" if rows is None else f"row {rows[first].number}"
                 same = "" if lines[first]["id"] == line["id"] else f" as '{lines[first]['id']}' (the same files where case is not told apart)"
                 raise SchemaError(f"{script}: {at('id')}: '{line['id']}' is already used by {where}{same}; ids must be unique")
+            scene = line.get("scene")
+            if scene is not None and spelled.setdefault(f"scene:{scene.casefold()}", scene) != scene:
+                raise SchemaError(f"{script}: {at('scene')}: '{scene}' and '{spelled[f'scene:{scene.casefold()}']}' are one "
+                                  "folder where case is not told apart (Windows, macOS); spell the scene alike")
             if key.endswith("."):
                 raise SchemaError(f"{script}: {at('id')}: '{line['id']}' ends in '.', which Windows drops from a file name (it "
                                   "would be another id's files there); give the line an id that ends in a letter or digit")
