@@ -185,3 +185,54 @@ def compressed_avatar(path: Path, names: list[str] = ROCKETBOX_TARGETS) -> Path:
     gltf.scenes = [pygltflib.Scene(nodes=[0, 2, 3])]  # the skeleton's root, the head, the teeth
     gltf.scene = 0
     return write_glb(gltf, bytes(doc.blob), path)
+
+
+def draco_head(source: Path, path: Path, reorder: bool = False) -> Path:
+    """``source`` (a GLB of one primitive) with its POSITION, NORMAL, TEXCOORD_0 and indices Draco-compressed
+    (KHR_draco_mesh_compression, by DracoPy: Google's encoder) and its morph targets left plain, as the extension has
+    them. The vertex order is kept (what gltf-transform does for a primitive with targets); ``reorder``: the
+    encoder's own order, which no longer matches the targets."""
+    import json
+
+    import DracoPy
+
+    data = source.read_bytes()
+    length = struct.unpack("<I", data[12:16])[0]
+    doc = json.loads(data[20 : 20 + length])
+    blob = bytearray(data[28 + length :])
+    (primitive,) = doc["meshes"][0]["primitives"]
+
+    def values(index: int) -> np.ndarray:
+        accessor, width = doc["accessors"][index], {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[doc["accessors"][index]["type"]]
+        view = doc["bufferViews"][accessor["bufferView"]]
+        kind = {5126: np.float32, 5125: np.uint32, 5123: np.uint16}[accessor["componentType"]]
+        start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+        return np.frombuffer(bytes(blob[start : start + accessor["count"] * width * np.dtype(kind).itemsize]), kind).reshape(accessor["count"], width)
+
+    attributes = primitive["attributes"]
+    faces = values(primitive["indices"]).reshape(-1, 3).astype(np.int64)
+    encoded = DracoPy.encode(values(attributes["POSITION"]).astype(np.float64), faces, preserve_order=not reorder,
+                             normals=values(attributes["NORMAL"]).astype(np.float64),
+                             tex_coord=np.ascontiguousarray(values(attributes["TEXCOORD_0"]), dtype=np.float64))
+    ids = {kind: a["unique_id"] for a in DracoPy.decode(encoded).attributes for kind in [a["attribute_type"]]}  # 0 POSITION, 1 NORMAL, 3 TEX_COORD
+    while len(blob) % 4:
+        blob.append(0)
+    doc["bufferViews"].append({"buffer": 0, "byteOffset": len(blob), "byteLength": len(encoded)})
+    blob.extend(encoded)
+    for name in ("POSITION", "NORMAL", "TEXCOORD_0"):
+        doc["accessors"][attributes[name]].pop("bufferView")
+        doc["accessors"][attributes[name]].pop("byteOffset", None)
+    doc["accessors"][primitive["indices"]].pop("bufferView")
+    doc["accessors"][primitive["indices"]].pop("byteOffset", None)
+    primitive["extensions"] = {"KHR_draco_mesh_compression": {"bufferView": len(doc["bufferViews"]) - 1,
+                                                              "attributes": {"POSITION": ids[0], "NORMAL": ids[1], "TEXCOORD_0": ids[3]}}}
+    for key in ("extensionsUsed", "extensionsRequired"):
+        doc[key] = [*doc.get(key, []), "KHR_draco_mesh_compression"]
+    while len(blob) % 4:
+        blob.append(0)
+    doc["buffers"][0]["byteLength"] = len(blob)
+    text = json.dumps(doc, separators=(",", ":")).encode()
+    text += b" " * (-len(text) % 4)
+    path.write_bytes(b"glTF" + struct.pack("<II", 2, 28 + len(text) + len(blob)) + struct.pack("<I", len(text)) + b"JSON" + text
+                     + struct.pack("<I", len(blob)) + b"BIN\0" + bytes(blob))
+    return path

@@ -68,8 +68,8 @@ def test_corrupt_meshopt_data_is_a_clear_error(tmp_path):
 def test_unsupported_required_extension_is_named(tmp_path):
     doc = Doc()
     doc.mesh("face", POINTS, FACES, DELTAS)
-    path = doc.save(tmp_path / "d.glb", required=["KHR_draco_mesh_compression"])
-    with pytest.raises(UnsupportedFormatError, match="KHR_draco_mesh_compression") as info:
+    path = doc.save(tmp_path / "d.glb", required=["EXT_mesh_gpu_instancing"])  # Draco is read (formats.gltf.draco)
+    with pytest.raises(UnsupportedFormatError, match="EXT_mesh_gpu_instancing, which assetgen cannot decode") as info:
         read_head(path)
     assert str(path) in str(info.value)
 

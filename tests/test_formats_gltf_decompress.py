@@ -123,3 +123,59 @@ def test_a_plain_avatar_is_the_same_with_none(tmp_path):
 
     head = REPO / "sample_heads" / "mara.glb"
     assert _export(head, tmp_path / "a").read_bytes() == _export(head, tmp_path / "b", gltf_compression="none", textures="png").read_bytes()
+
+
+def test_a_draco_head_reads_as_its_plain_self_and_its_lines_are_plain_gltf(tmp_path):
+    """KHR_draco_mesh_compression (a web avatar's other compression): the head reads with its positions within Draco's
+    quantization of the plain file's, the same triangles and the same targets; its lines and clip files carry the
+    decoded mesh, not Draco (three.js and Babylon.js need a decoder the page adds, Godot 3 has none), whatever
+    --gltf-compression says, and validate."""
+    from conftest import REPO
+    from gltf_builder import draco_head
+
+    from assetgen.batch import BakeOptions, bake
+    from assetgen.formats import read_head
+
+    plain = REPO / "sample_heads" / "mara.glb"
+    folder = tmp_path / "scene"
+    folder.mkdir()
+    head = draco_head(plain, folder / "mara.glb")
+    for binding in REPO.glob("sample_heads/mara.*.json"):
+        (folder / binding.name).write_bytes(binding.read_bytes())
+    assert "KHR_draco_mesh_compression" in pygltflib.GLTF2().load(str(head)).extensionsRequired
+    a, b = read_head(plain), read_head(head)
+    span = float(np.ptp(a.points, axis=0).max())
+    assert np.abs(a.points - b.points).max() <= span / 2**14 and np.array_equal(a.faces, b.faces)  # 14-bit positions
+    assert [s.name for s in a.shapes] == [s.name for s in b.shapes]
+    assert all(np.array_equal(x.dense(len(a.points)), y.dense(len(b.points))) for x, y in zip(a.shapes, b.shapes))
+    (folder / "scene.yaml").write_text("schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {formats: [glb]}\nlines:\n"
+                                       f"  - {{id: d1, text: \"{TEXT}\"}}\n  - {{id: d2, text: \"{TEXT}\", standalone: true}}\n",
+                                       encoding="utf-8")
+    out = tmp_path / "out"
+    assert bake(folder / "scene.yaml", out, BakeOptions())["run"]["baked"] == 2
+    for path in (out / "lines" / "d1" / "d1.glb", out / "lines" / "d2" / "d2.glb", out / "heads" / "mara.glb"):
+        written = pygltflib.GLTF2().load(str(path))
+        assert "KHR_draco_mesh_compression" not in (written.extensionsUsed or []) + (written.extensionsRequired or []), path
+        assert not any(p.extensions for m in written.meshes for p in m.primitives), path
+        assert_valid_gltf(path)
+        if path.parent.name == "d2":  # standalone: the decoded head itself
+            again = read_head(path)
+            assert np.array_equal(again.points, b.points) and np.array_equal(again.faces, b.faces)
+
+
+def test_draco_data_that_does_not_decode_is_named(tmp_path):
+    from conftest import REPO
+    from gltf_builder import draco_head
+
+    from assetgen.errors import UnsupportedFormatError
+    from assetgen.formats import read_head
+
+    head = draco_head(REPO / "sample_heads" / "mara.glb", tmp_path / "mara.glb")
+    data = bytearray(head.read_bytes())
+    doc = Document(head).raw
+    view = doc["bufferViews"][doc["meshes"][0]["primitives"][0]["extensions"]["KHR_draco_mesh_compression"]["bufferView"]]
+    start = 28 + int.from_bytes(data[12:16], "little") + view["byteOffset"]
+    data[start : start + 64] = b"\xff" * 64  # the Draco header and the start of its stream
+    head.write_bytes(bytes(data))
+    with pytest.raises(UnsupportedFormatError, match=r"mara.glb: mesh 0 primitive 0: its Draco data cannot be decoded \(.*\); re-export"):
+        read_head(head)

@@ -49,7 +49,8 @@ def avatar_document(path: Path, compression: str = "keep", textures: str = "keep
     a fresh copy each call (the caller adds its animation), read once per file version and settings.
 
     ``compression="none"`` decodes EXT_meshopt_compression and dequantizes KHR_mesh_quantization
-    (``decompress``); ``textures="png"`` turns WebP images into PNG (``textures``). "keep" leaves them as they are."""
+    (``decompress``); ``textures="png"`` turns WebP images into PNG (``textures``). "keep" leaves them as they are,
+    but Draco-compressed meshes are always decoded."""
     path = Path(path)
     stat = path.stat()
     key = (str(path.resolve()), stat.st_mtime_ns, stat.st_size, compression, textures)
@@ -57,7 +58,9 @@ def avatar_document(path: Path, compression: str = "keep", textures: str = "keep
         if len(_CACHE) >= 4:
             _CACHE.pop(next(iter(_CACHE)))
         doc, blob, extra = _merged(path)
-        if compression == "none" or textures == "png":
+        from .decompress import uses_draco
+
+        if compression == "none" or textures == "png" or uses_draco(doc):
             doc, blob, extra = _converted(path, doc, blob, extra, compression, textures)
         _CACHE[key] = (orjson.dumps(doc), blob, orjson.dumps(extra))  # a fresh copy is one C parse, not a deepcopy
     doc, blob, extra = _CACHE[key]
@@ -132,7 +135,7 @@ def _converted(path: Path, doc: dict, blob: bytes, extra: list[dict], compressio
     from . import textures as gltf_textures
 
     replaced = gltf_textures.png_textures(doc, blob, str(path)) if textures == "png" else {}
-    if compression == "none" and decompress.is_compressed(doc):
+    if (compression == "none" or decompress.uses_draco(doc)) and decompress.is_compressed(doc):  # Draco: always (decompress)
         doc, out, extra = decompress.decompressed(doc, blob, extra, str(path), replaced)
         return doc, bytes(out), extra
     out = bytearray(blob)

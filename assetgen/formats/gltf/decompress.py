@@ -1,9 +1,13 @@
-"""An avatar's compressed mesh data as plain glTF 2.0, for consumers that cannot decode it (``--gltf-compression none``).
+"""An avatar's compressed mesh data as plain glTF 2.0, for consumers that cannot decode it (``--gltf-compression none``,
+and always for Draco).
 
 ``EXT_meshopt_compression`` buffer views are decoded (the ``meshopt`` package, filters included) and
 ``KHR_mesh_quantization`` attributes (normalized or plain integer POSITION, NORMAL, TANGENT, TEXCOORD_n and every
 morph target attribute) become float32 accessors, so neither extension is used any more and the meshopt fallback
 buffers go. Blender 5's glTF importer refuses EXT_meshopt_compression; Godot 3.2 knows neither extension.
+``KHR_draco_mesh_compression`` primitives get their attributes as float32 accessors and their indices as uint32, and
+the compressed view goes: few players decode Draco without a decoder the application adds (three.js, Babylon.js),
+Godot 3 not at all, and Draco is lossy, so what a line plays is what was decoded.
 
 The document is the merged avatar of ``avatar.avatar_document``: buffer 0 holds every byte, the buffers after it are
 meshopt fallbacks without data. The result's one buffer is rebuilt from the views still referenced, so the
@@ -16,7 +20,7 @@ import meshopt
 import numpy as np
 
 from ...errors import UnsupportedFormatError
-from . import container
+from . import container, draco
 from .read import _DTYPES, _NORMALIZE, _WIDTHS
 
 MESHOPT = ("EXT_meshopt_compression", "KHR_meshopt_compression")
@@ -27,9 +31,13 @@ _DEQUANTIZED = ("POSITION", "NORMAL", "TANGENT")  # and TEXCOORD_n; morph target
 
 
 def is_compressed(doc: dict) -> bool:
-    """Whether the document uses meshopt or quantized mesh data (what ``decompressed`` removes)."""
+    """Whether the document uses meshopt, Draco or quantized mesh data (what ``decompressed`` removes)."""
     used = set(doc.get("extensionsUsed", [])) | set(doc.get("extensionsRequired", []))
-    return bool(used & {*MESHOPT, QUANTIZATION}) or bool(_quantized_accessors(doc))
+    return bool(used & {*MESHOPT, QUANTIZATION, draco.EXTENSION}) or bool(_quantized_accessors(doc)) or uses_draco(doc)
+
+
+def uses_draco(doc: dict) -> bool:
+    return next(draco.draco_primitives(doc), None) is not None
 
 
 def decompressed(doc: dict, blob: bytes, extra_buffers: list[dict], label: str = "avatar",
@@ -47,6 +55,26 @@ def decompressed(doc: dict, blob: bytes, extra_buffers: list[dict], label: str =
     for index, new in (replaced or {}).items():
         data[index] = new
     extra: list[bytes] = []  # the float32 views made here, after the old ones
+    new_views: list[dict] = []
+    decoded = draco.decoded_accessors(doc, lambda view: (data[view], None), label)
+    indices = {primitive["indices"] for _, _, primitive, _ in draco.draco_primitives(doc) if "indices" in primitive}
+    for _, _, primitive, _ in list(draco.draco_primitives(doc)):
+        primitive["extensions"].pop(draco.EXTENSION)
+        if not primitive["extensions"]:
+            primitive.pop("extensions")
+    for index, values in sorted(decoded.items()):
+        accessor = doc["accessors"][index]
+        if index in indices:
+            kind = np.uint32
+            new = {"componentType": 5125, "count": len(values), "type": "SCALAR"}
+        else:
+            kind = np.float32
+            new = {"componentType": FLOAT, "count": len(values), "type": accessor["type"]}
+            if len(values):
+                new.update(min=values.astype(np.float32).min(axis=0).tolist(), max=values.astype(np.float32).max(axis=0).tolist())
+        extra.append(values.astype(kind).tobytes())
+        new_views.append({"byteLength": len(extra[-1]), "target": 34963 if index in indices else 34962})
+        doc["accessors"][index] = {"bufferView": len(views) + len(extra) - 1, **new, **({"name": accessor["name"]} if "name" in accessor else {})}
     for index, use in sorted(_quantized_accessors(doc).items()):
         accessor = doc["accessors"][index]
         values = _values(doc, data, accessor)
@@ -64,9 +92,10 @@ def decompressed(doc: dict, blob: bytes, extra_buffers: list[dict], label: str =
         if "name" in accessor:
             new["name"] = accessor["name"]
         doc["accessors"][index] = new
-    doc, out = _repack(doc, data + extra, [{"byteLength": len(b), "target": 34962} for b in extra])  # ARRAY_BUFFER: vertex data
+        new_views.append({"byteLength": len(extra[-1]), "target": 34962})  # ARRAY_BUFFER: vertex data
+    doc, out = _repack(doc, data + extra, new_views)
     for key in ("extensionsUsed", "extensionsRequired"):
-        kept = [e for e in doc.get(key, []) if e not in (*MESHOPT, QUANTIZATION)]
+        kept = [e for e in doc.get(key, []) if e not in (*MESHOPT, QUANTIZATION, draco.EXTENSION)]
         if kept:
             doc[key] = kept
         else:

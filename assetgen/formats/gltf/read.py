@@ -1,7 +1,8 @@
 """Read a head from glTF 2.0 / GLB: its morph targets become the head's shapes.
 
 Reads dense and sparse accessors, ``KHR_mesh_quantization`` (normalized integer attributes and
-targets), ``EXT_meshopt_compression`` (decoded with the ``meshopt`` package) and meshes of several
+targets), ``EXT_meshopt_compression`` (decoded with the ``meshopt`` package), ``KHR_draco_mesh_compression``
+(``draco``: decoded with DracoPy, Google's Draco library; its morph targets are plain accessors) and meshes of several
 primitives (concatenated into one vertex array). The mesh's node transform is applied (quantized
 files dequantize through it); for a skinned mesh glTF ignores node transforms and the real size only
 appears after bind-pose skinning, which is not applied — the reader says so in the head's notes.
@@ -43,7 +44,7 @@ _WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "
 # KHR_mesh_quantization / glTF 2.0 §3.11: normalized integer -> float.
 _NORMALIZE = {np.int8: lambda c: np.maximum(c / 127.0, -1.0), np.uint8: lambda c: c / 255.0,
               np.int16: lambda c: np.maximum(c / 32767.0, -1.0), np.uint16: lambda c: c / 65535.0}
-SUPPORTED_EXTENSIONS = {"KHR_mesh_quantization", "EXT_meshopt_compression", "KHR_materials_unlit",
+SUPPORTED_EXTENSIONS = {"KHR_mesh_quantization", "EXT_meshopt_compression", "KHR_draco_mesh_compression", "KHR_materials_unlit",
                         "KHR_texture_transform", "KHR_materials_emissive_strength", "KHR_materials_specular",
                         "KHR_materials_ior", "KHR_materials_transmission", "KHR_materials_clearcoat",
                         "KHR_materials_sheen", "KHR_materials_volume", "KHR_texture_basisu", "EXT_texture_webp",
@@ -79,7 +80,7 @@ class Document:
         if unsupported:
             raise UnsupportedFormatError(
                 f"{path}: requires glTF extension(s) {', '.join(unsupported)}, which assetgen cannot decode; "
-                "re-export without them (e.g. gltf-transform copy, or disable Draco compression)"
+                "re-export without them (e.g. with gltf-transform, or from the tool that made it)"
             )
         check_document(path, self.raw)
         glb = container.is_glb(data)
@@ -168,8 +169,17 @@ class Document:
         rows = np.lib.stride_tricks.as_strided(raw, shape=(count, item), strides=(stride, 1))
         return np.ascontiguousarray(rows).view(dtype).reshape(count, width)
 
+    @cached_property
+    def draco(self) -> dict[int, np.ndarray]:
+        """{accessor: its values} for the attributes and indices of the Draco-compressed primitives (``draco``)."""
+        from .draco import decoded_accessors
+
+        return decoded_accessors(self.raw, self.view_bytes, str(self.path))
+
     def accessor(self, index: int) -> np.ndarray:
         """Accessor values as float64 (normalized integers converted), shape (count, width)."""
+        if self.draco and index in self.draco:
+            return self.draco[index]
         acc = self.raw["accessors"][index]
         dtype = _DTYPES[acc["componentType"]]
         width = _WIDTHS[acc["type"]]
