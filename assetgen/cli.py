@@ -335,9 +335,23 @@ def _positive_int(text: str) -> int:
     return value
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (a job cancelled, `timeout`, a container stopped), met as Ctrl-C is: what finished is kept."""
+
+
+def _stop_on_sigterm() -> None:
+    import signal
+
+    def stop(signum, frame):
+        raise Terminated
+
+    signal.signal(signal.SIGTERM, stop)
+
+
 def cmd_bake(args: argparse.Namespace) -> int:
     from .workers import first_bake, warm_workers
 
+    _stop_on_sigterm()
     if first_bake(args.jobs, args.force, args.scheduler, args.out):
         warm_workers()  # before the pipeline's imports here: the workers' parent imports it meanwhile
     from .batch import BakeOptions, bake
@@ -605,10 +619,10 @@ def main(argv: list[str] | None = None) -> int:
     except BrokenPipeError:  # output piped into head & co.
         sys.stderr.close()
         return 0
-    except KeyboardInterrupt:  # Ctrl-C: every file is whole (written aside, then renamed); a bake kept what it finished
-        print("\nassetgen: interrupted; nothing was left half-written (a bake kept the lines it finished: run it again "
-              "to bake the rest)", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as stop:  # Ctrl-C or SIGTERM: every file is whole (written aside, then renamed)
+        print(f"\nassetgen: {'terminated' if isinstance(stop, Terminated) else 'interrupted'}; nothing was left "
+              "half-written (a bake kept the lines it finished: run it again to bake the rest)", file=sys.stderr)
+        return 143 if isinstance(stop, Terminated) else 130
 
 
 if __name__ == "__main__":

@@ -116,9 +116,9 @@ def test_killed_bake_resumes_to_the_same_result(scene, tmp_path):
     assert hashes(out) == hashes(reference)
 
 
-@pytest.mark.parametrize("jobs", ["1", "2"])
-def test_ctrl_c_stops_a_bake_at_once_keeping_what_finished_and_the_resume_matches(tmp_path, jobs):
-    """Ctrl-C in a terminal: SIGINT to the bake and its workers. The bake stops without a traceback (exit 130), the
+@pytest.mark.parametrize("jobs, stop", [("1", "ctrl-c"), ("2", "ctrl-c"), ("2", "sigterm")])
+def test_ctrl_c_stops_a_bake_at_once_keeping_what_finished_and_the_resume_matches(tmp_path, jobs, stop):
+    """Ctrl-C in a terminal: SIGINT to the bake and its workers; SIGTERM (a cancelled job, `timeout`) to the bake alone. The bake stops without a traceback (exit 130), the
     lines not started are dropped rather than waited for, the manifest lists every line whose files are written,
     and running the command again bakes the rest to the bytes of a bake never interrupted."""
     from assetgen.sample.text import sentences
@@ -136,10 +136,14 @@ def test_ctrl_c_stops_a_bake_at_once_keeping_what_finished_and_the_resume_matche
     for line in process.stderr:  # the progress: interrupt once ten lines are baked
         if line.startswith("[10/"):
             break
-    os.killpg(process.pid, signal.SIGINT)
+    if stop == "ctrl-c":
+        os.killpg(process.pid, signal.SIGINT)
+    else:
+        process.send_signal(signal.SIGTERM)
     rest = process.stderr.read()
-    assert process.wait(timeout=30) == 130
-    assert "assetgen: interrupted" in rest and "Traceback" not in rest, rest
+    assert process.wait(timeout=30) == (130 if stop == "ctrl-c" else 143)
+    assert f"assetgen: {'interrupted' if stop == 'ctrl-c' else 'terminated'}; nothing was left half-written" in rest, rest
+    assert "Traceback" not in rest, rest
     kept = json.loads((out / "manifest.json").read_text())
     baked = [e for e in kept["lines"] if e["status"] == "baked"]
     assert 10 <= len(baked) < 150  # stopped, not run to the end
