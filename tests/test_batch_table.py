@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import shutil
 
+import numpy as np
 import pytest
 from conftest import REPO
 
@@ -245,3 +246,21 @@ def test_a_workbook_that_is_not_read_is_refused_saying_how_to_save_it(tmp_path):
     book.write_bytes(b"PK\x03\x04 a workbook")
     with pytest.raises(SchemaError, match=r'loc.ods: this workbook format is not read; save it as .xlsx, or the sheet as "CSV UTF-8"'):
         bake(book, tmp_path / "out", BakeOptions(heads=(("mara", str(HEAD)),)))
+
+
+def test_takes_named_as_windows_names_them_are_found_and_a_drive_path_says_what_to_do(tmp_path):
+    """A sheet made on Windows names its takes with backslashes (takes\\vo_001.wav): found on any system. A path on a
+    Windows drive (C:\\VO\\...) cannot be: its row says so and the others bake."""
+    import soundfile
+
+    folder = tmp_path / "win"
+    (folder / "takes").mkdir(parents=True)
+    t = np.arange(24000) / 16000
+    soundfile.write(str(folder / "takes" / "vo_001.wav"), 0.3 * np.sin(2 * np.pi * 180 * t) * (t > 0.2) * (t < 1.3), 16000)
+    rows = [("vo_001", "mara", "Hola.", "takes\\vo_001.wav"), ("vo_002", "mara", "Hola.", "C:\\VO\\vo_002.wav")]
+    run, errors = _failures(folder, rows, ("id", "speaker", "text", "audio"), tmp_path / "out")
+    assert run["baked"] == 1 and list(errors) == ["vo_002"]
+    assert errors["vo_002"].endswith("row 3, column 'audio': audio C:/VO/vo_002.wav is a Windows path; name it relative to "
+                                     "the script's folder (e.g. takes/vo_001.wav), which every machine reads")
+    (report,) = (tmp_path / "out").rglob("vo_001.report.json")
+    assert json.loads(report.read_text())["audio_source"].startswith("vo_001.wav")

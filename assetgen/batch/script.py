@@ -219,6 +219,14 @@ def _shortened(message: str, limit: int = 300) -> str:
 
 
 def _inside(path: Path, root: Path, what: str, pointer: str, script: Path, allow: bool) -> Path:
+    from pathlib import PureWindowsPath
+
+    from .table import portable_path
+
+    if PureWindowsPath(str(path)).drive and not Path(str(path)).is_absolute():  # C:\\VO\\take.wav, on another system
+        raise BatchError(f"{script}: {pointer}: {what} {path} is a Windows path; name it relative to the script's folder "
+                         "(e.g. takes/vo_001.wav), which every machine reads")
+    path = Path(portable_path(str(path)))
     resolved = (root / path).resolve()
     if not allow and root.resolve() not in resolved.parents and resolved != root.resolve():
         raise BatchError(f"{script}: {pointer}: {what} {path} is outside the script's folder; move it there or pass --allow-outside")

@@ -224,7 +224,18 @@ def _value(field: str, cell: str):
             return {"name": parts[0], "amount": float(parts[1])}
         except ValueError:
             raise ValueError("write an emotion as NAME or NAME AMOUNT, e.g. happy 0.6") from None
+    if field in FILES:
+        return portable_path(cell)
     return cell
+
+
+FILES = {"audio", "timing", "pins", "edits"}
+
+
+def portable_path(text: str) -> str:
+    """A file named as Windows writes it (``takes\\vo_001.wav``, a sheet made there) with '/' between its parts, which
+    every system reads; a name that holds a backslash itself is as rare as it is unportable."""
+    return text.replace("\\", "/")
 
 
 def side_file(path: Path) -> Path | None:
