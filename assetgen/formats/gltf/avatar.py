@@ -19,6 +19,7 @@ from ...errors import HeadImportError
 from ..suffixes import GLTF_SUFFIXES
 from . import container
 from .check import check_document
+from .draco import uses_draco
 
 ALIGN = 16
 IMAGE_TYPES = {".png": "image/png", ".jpg": "image/jpeg", ".jpeg": "image/jpeg", ".webp": "image/webp", ".ktx2": "image/ktx2"}
@@ -58,8 +59,6 @@ def avatar_document(path: Path, compression: str = "keep", textures: str = "keep
         if len(_CACHE) >= 4:
             _CACHE.pop(next(iter(_CACHE)))
         doc, blob, extra = _merged(path)
-        from .decompress import uses_draco
-
         if compression == "none" or textures == "png" or uses_draco(doc):
             doc, blob, extra = _converted(path, doc, blob, extra, compression, textures)
         _CACHE[key] = (orjson.dumps(doc), blob, orjson.dumps(extra))  # a fresh copy is one C parse, not a deepcopy
@@ -135,7 +134,7 @@ def _converted(path: Path, doc: dict, blob: bytes, extra: list[dict], compressio
     from . import textures as gltf_textures
 
     replaced = gltf_textures.png_textures(doc, blob, str(path)) if textures == "png" else {}
-    if (compression == "none" or decompress.uses_draco(doc)) and decompress.is_compressed(doc):  # Draco: always (decompress)
+    if (compression == "none" or uses_draco(doc)) and decompress.is_compressed(doc):  # Draco: always (decompress)
         doc, out, extra = decompress.decompressed(doc, blob, extra, str(path), replaced)
         return doc, bytes(out), extra
     out = bytearray(blob)

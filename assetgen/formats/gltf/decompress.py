@@ -33,11 +33,7 @@ _DEQUANTIZED = ("POSITION", "NORMAL", "TANGENT")  # and TEXCOORD_n; morph target
 def is_compressed(doc: dict) -> bool:
     """Whether the document uses meshopt, Draco or quantized mesh data (what ``decompressed`` removes)."""
     used = set(doc.get("extensionsUsed", [])) | set(doc.get("extensionsRequired", []))
-    return bool(used & {*MESHOPT, QUANTIZATION, draco.EXTENSION}) or bool(_quantized_accessors(doc)) or uses_draco(doc)
-
-
-def uses_draco(doc: dict) -> bool:
-    return next(draco.draco_primitives(doc), None) is not None
+    return bool(used & {*MESHOPT, QUANTIZATION, draco.EXTENSION}) or bool(_quantized_accessors(doc)) or draco.uses_draco(doc)
 
 
 def decompressed(doc: dict, blob: bytes, extra_buffers: list[dict], label: str = "avatar",

@@ -11,7 +11,7 @@ from typing import Callable
 import numpy as np
 
 from ...errors import UnsupportedFormatError
-from .read import _NORMALIZE, _WIDTHS, _DTYPES
+from .read import _DTYPES, _NORMALIZE, _WIDTHS
 
 EXTENSION = "KHR_draco_mesh_compression"
 
@@ -23,6 +23,10 @@ def draco_primitives(doc: dict):
             ext = (primitive.get("extensions") or {}).get(EXTENSION)
             if isinstance(ext, dict):
                 yield m, p, primitive, ext
+
+
+def uses_draco(doc: dict) -> bool:
+    return next(draco_primitives(doc), None) is not None
 
 
 def decoded_accessors(doc: dict, view_bytes: Callable[[int], tuple[bytes, int | None]], label: str) -> dict[int, np.ndarray]:
