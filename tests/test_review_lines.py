@@ -86,6 +86,16 @@ def test_a_damaged_report_lists_its_line_with_a_warning_naming_the_file(tmp_path
     assert by_id["a"].warnings == ()
 
 
+def test_a_bake_that_stopped_says_how_many_lines_are_not_baked_yet(tmp_path):
+    bake = write_bake(tmp_path, {"a": {}, "b": {}})
+    manifest = json.loads((bake / "manifest.json").read_text())
+    assert read_lines(bake)[1] == []  # a whole bake: nothing to say
+    (bake / "manifest.json").write_text(json.dumps({**manifest, "summary": {"baked": 2, "failed": 0, "total": 5}}))
+    lines, notes = read_lines(bake)
+    assert len(lines) == 2 and notes == ["3 of the script's 5 lines are not baked yet (the bake stopped or is still "
+                                         "running); bake it again, then review"]
+
+
 def test_manifest_warnings_lose_the_logs_line_prefix_and_merge_with_the_reports(tmp_path):
     bake = write_bake(tmp_path, {"a": {"warnings": ["eSpeak phoneme ';' has no IPA mapping"]}})
     manifest = json.loads((bake / "manifest.json").read_text())

@@ -108,6 +108,10 @@ def read_lines(bake: Path) -> tuple[list[ReviewLine], list[str]]:
     lines = [_line(bake, entry, clips.get(entry["id"]) or (line_file_clip(bake, entry["id"], entry.get("outputs") or {})
                                                           if entry.get("status") == "baked" else None))
              for entry in manifest["lines"]]
+    total = (manifest.get("summary") or {}).get("total")
+    if isinstance(total, int) and total > len(lines):  # a bake stopped (Ctrl-C, killed) or still running
+        notes = [*notes, f"{total - len(lines)} of the script's {total} lines are not baked yet (the bake stopped or is "
+                         "still running); bake it again, then review"]
     return sorted(lines, key=ReviewLine.worst_key), notes
 
 
