@@ -69,6 +69,23 @@ def test_hostile_text_is_skipped_with_a_warning(text, warning):
     assert u.phones and any(warning in w.lower() for w in u.warnings)
 
 
+@pytest.mark.parametrize("text, words", [
+    ("“Hola”, dijo… «ven» ‘ya’", "hola , dijo … ven ya"),  # a word processor's quotes: not spoken, not warned of
+    ("Hola\u00a0amigo\u200b\u00ad.", "hola amigo ."),  # a no-break space, a zero-width space, a soft hyphen
+    ("a las 5 p.m. o a las 6pm y 10:30 a.m.", "a las cinco pe eme o a las seis pe eme y diez treinta a eme"),
+    ("viven en EE. UU. desde el siglo XXI", "viven en estados unidos desde el siglo veintiuno"),
+    ("el 1.º, la 2.ª, el 3er lugar, el 2do y la 5ta", "el primero , la segunda , el tercer lugar , el segundo y la quinta"),
+    ("hace 1° y 21°", "hace un grado y veintiún grados"),
+    ("mira la TV, la letra m, Mmm, shh", "mira la te ve , la letra eme , mmm , shh"),
+    ("MIX de IV y el capítulo IV", "mix de iv y el capítulo cuatro"),  # a Roman numeral where one is read: after capítulo
+])
+def test_what_scripts_write_is_read_as_a_mexican_speaker_reads_it(text, words):
+    from assetgen.speech.rules import normalise
+
+    got, warnings = normalise(text)
+    assert " ".join(got) == words and warnings == []
+
+
 @pytest.mark.parametrize("text", ["", "   ", "?!...", "🙂🙂"])
 def test_nothing_speakable_is_a_clear_error(text):
     with pytest.raises(SpeechError, match="no speakable text"):

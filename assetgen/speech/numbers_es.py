@@ -1,6 +1,8 @@
 """Spanish number words (Mexican usage): 1987 → "mil novecientos ochenta y siete"."""
 from __future__ import annotations
 
+import re
+
 _UNITS = ("cero uno dos tres cuatro cinco seis siete ocho nueve diez once doce trece catorce quince dieciséis "
           "diecisiete dieciocho diecinueve veinte veintiuno veintidós veintitrés veinticuatro veinticinco "
           "veintiséis veintisiete veintiocho veintinueve").split()
@@ -46,13 +48,33 @@ def _apocope(words: str) -> str:
     return words
 
 
+_ORDINALS = (None, "primero", "segundo", "tercero", "cuarto", "quinto", "sexto", "séptimo", "octavo", "noveno", "décimo")
+# what follows the digits of an ordinal as Mexican text writes it: 1.º, 2ª, 3er, 1ro, 2da, 5to, 7mo, 9no
+ORDINAL_MARK = re.compile(r"^(\d+)\.?(º|ª|er|ra|ro|do|da|to|ta|vo|va|mo|ma|no|na)$")
+
+
+def ordinal_words(n: int, mark: str) -> str:
+    """1.º → primero, 2.ª → segunda, 1er → primer, 3er → tercer; past décimo the cardinal (as it is mostly said)."""
+    if not 1 <= n <= 10:
+        return number_words(n)
+    word = _ORDINALS[n]
+    if mark == "er":  # apocopated before a noun: primer lugar, tercer piso
+        return word[:-1]
+    return word[:-1] + "a" if mark in ("ª", "ra", "da", "ta", "va", "ma", "na") else word
+
+
 def spell_number(token: str) -> str:
-    """Words for a numeric token: integers, decimals (3.5 / 3,5), percentages, times (10:30), ordinals (1º)."""
+    """Words for a numeric token: integers, decimals (3.5 / 3,5), percentages, times (10:30), ordinals (1.º, 2ª,
+    3er, 2do), degrees (30°)."""
     token = token.strip()
     if token.endswith("%"):
         return spell_number(token[:-1]) + " por ciento"
-    if token[-1:] in "ºª°" and token[:-1].isdigit():
-        return number_words(int(token[:-1]))  # ordinal read as the number: rare in dialogue, never silent
+    if token.endswith("°") and token[:-1].isdigit():
+        degrees = int(token[:-1])
+        return _apocope(number_words(degrees)) + (" grado" if degrees == 1 else " grados")  # un grado, veintiún grados
+    ordinal = ORDINAL_MARK.match(token)
+    if ordinal:
+        return ordinal_words(int(ordinal[1]), ordinal[2])
     if ":" in token:
         hours, _, minutes = token.partition(":")
         if hours.isdigit() and minutes.isdigit():
@@ -77,3 +99,24 @@ def _is_grouped(token: str) -> bool:
         if len(parts) > 1 and parts[0].isdigit() and 1 <= len(parts[0]) <= 3 and all(len(p) == 3 and p.isdigit() for p in parts[1:]):
             return True
     return False
+
+
+_ROMAN = (("M", 1000), ("CM", 900), ("D", 500), ("CD", 400), ("C", 100), ("XC", 90), ("L", 50), ("XL", 40),
+          ("X", 10), ("IX", 9), ("V", 5), ("IV", 4), ("I", 1))
+
+
+def roman_value(token: str) -> int | None:
+    """The value of an upper-case Roman numeral written the usual way (XXI → 21), else None (MIX, IIII)."""
+    if not token or not set(token) <= set("IVXLCDM"):
+        return None
+    value, rest = 0, token
+    for letters, amount in _ROMAN:
+        while rest.startswith(letters):
+            value, rest = value + amount, rest[len(letters):]
+    if rest or not 0 < value < 4000:
+        return None
+    again, left = "", value
+    for letters, amount in _ROMAN:  # only the canonical spelling: "IIII" or "VX" are words, not numbers
+        while left >= amount:
+            again, left = again + letters, left - amount
+    return value if again == token else None

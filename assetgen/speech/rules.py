@@ -20,23 +20,36 @@ from ..errors import SpeechError
 from .g2p_es import VOWELS, WordPhones, syllables, transcribe
 from .markup import word_at, word_spans
 from .model import Phone, Utterance
-from .numbers_es import spell_number
+from .numbers_es import number_words, roman_value, spell_number
 
-VERSION = "1"
+VERSION = "2"  # 2: ordinals, degrees, Roman numerals after siglo…, letters of vowel-less words, typographic quotes
 BASE_MS = {"a": 60, "e": 60, "i": 60, "o": 60, "u": 60, "j": 45, "w": 45, "p": 70, "b": 70, "t": 70, "d": 70,
            "k": 70, "g": 70, "s": 85, "f": 80, "x": 80, "m": 65, "n": 65, "ɲ": 65, "l": 60, "ɾ": 25, "r": 80,
            "tʃ": 95, "ʝ": 70}
 TEMPO = 0.8
 STRESS_FACTOR = 95 / 60
 FINAL_FACTOR = 1.4
-PAUSE_MS = {",": 260, ";": 300, ":": 300, ".": 350, "?": 350, "!": 350, "…": 350, "—": 260, "(": 200, ")": 200}
+PAUSE_MS = {",": 260, ";": 300, ":": 300, ".": 350, "?": 350, "!": 350, "…": 350, "—": 260, "–": 260, "(": 200, ")": 200}
+# typography a script's text carries that is not spoken: quotes as word processors set them, invisible format marks
+SILENT = set("¿¡\"«»“”„‟‘’‚‛‹›'")
+# the names of the letters (Mexican usage), for a word without a vowel: TV, PRD, pm
+LETTERS = {"a": "a", "b": "be", "c": "ce", "d": "de", "e": "e", "f": "efe", "g": "ge", "h": "hache", "i": "i", "j": "jota",
+           "k": "ka", "l": "ele", "m": "eme", "n": "ene", "ñ": "eñe", "o": "o", "p": "pe", "q": "cu", "r": "erre", "s": "ese",
+           "t": "te", "u": "u", "v": "ve", "w": "doble u", "x": "equis", "y": "ye", "z": "zeta"}
+SPOKEN_VOWELS = set("aeiouáéíóúüy")
+INTERJECTIONS = {"hm", "hmm", "hmmm", "sh", "shh", "shhh", "ps", "pss", "pst", "psst", "brr", "grr", "mm", "mmm", "mhm"}
+# what a Roman numeral after these words is read as: siglo XXI, capítulo IV
+ROMAN_AFTER = {"siglo", "siglos", "capítulo", "capitulo", "tomo", "volumen", "parte", "acto", "escena", "libro", "fase", "nivel"}
+PAIRS = {("ee.", "uu."): ("estados", "unidos")}  # abbreviations written as two tokens
 ABBREVIATIONS = {"sr.": "señor", "sra.": "señora", "srta.": "señorita", "dr.": "doctor", "dra.": "doctora",
                  "lic.": "licenciado", "ing.": "ingeniero", "ud.": "usted", "uds.": "ustedes", "etc.": "etcétera",
                  "núm.": "número", "no.": "número", "pág.": "página", "aprox.": "aproximadamente", "km": "kilómetros",
                  "kg": "kilos", "cm": "centímetros", "hr.": "hora", "hrs.": "horas", "min.": "minutos",
-                 "ee.uu.": "estados unidos", "p.ej.": "por ejemplo", "&": "y", "+": "más", "=": "igual a", "$": "pesos"}
+                 "ee.uu.": "estados unidos", "p.ej.": "por ejemplo", "&": "y", "+": "más", "=": "igual a", "$": "pesos",
+                 "a.m.": "a eme", "p.m.": "pe eme"}
 MOJIBAKE = re.compile("Ã[\u0080-\u00bf]|Â[\u0080-\u00bf]")
-TOKEN = re.compile(r"\d+(?:[.,:]\d+)*%?[ºª]?|[^\W\d_]+\.?(?:[^\W\d_]+\.)*|[,;:.?!¿¡…—()\"«»]|\S", re.UNICODE)
+TOKEN = re.compile(r"\d+(?:[.,:]\d+)*(?:%|°|\.?[ºª]|(?:er|ra|ro|do|da|to|ta|vo|va|mo|ma|no|na)\b)?"
+                   r"|[^\W\d_]+\.?(?:[^\W\d_]+\.)*|[,;:.?!¿¡…—()\"«»]|\S", re.UNICODE)
 
 
 @dataclass(frozen=True)
@@ -73,21 +86,36 @@ def _tokens(text: str) -> tuple[list[tuple[str, int]], list[str]]:
     text, warnings = _fix_mojibake(unicodedata.normalize("NFC", text))
     spans = word_spans(text)
     tokens: list[tuple[str, int]] = []
-    for match in TOKEN.finditer(text):
+    matches = list(TOKEN.finditer(text))
+    paired = -1  # the token a PAIRS abbreviation already read
+    for k, match in enumerate(matches):
         raw = match.group()
         owner = word_at(spans, match.start())
         low = raw.lower()
         compact = low.replace(" ", "")
-        if compact in ABBREVIATIONS:
+        following = matches[k + 1].group().lower() if k + 1 < len(matches) else ""
+        if k == paired:
+            continue
+        if (compact, following) in PAIRS:
+            first, second = PAIRS[compact, following]
+            tokens += [(first, owner), (second, word_at(spans, matches[k + 1].start()))]
+            paired = k + 1
+        elif compact in ABBREVIATIONS:
             tokens.extend((t, owner) for t in ABBREVIATIONS[compact].split())
         elif raw[0].isdigit():
             tokens.extend((t, owner) for t in spell_number(raw).split())
         elif raw in PAUSE_MS:
             tokens.append((raw, -1))
-        elif raw in "¿¡\"«»":
+        elif raw in SILENT or unicodedata.category(raw[0]) == "Cf":  # a quote, a zero-width space, a soft hyphen
             continue
+        elif roman_value(raw) and tokens and tokens[-1][0] in ROMAN_AFTER:
+            tokens.extend((t, owner) for t in number_words(roman_value(raw)).split())
         elif raw[0].isalpha() and _is_spanish_letters(raw):
-            tokens.extend((part, owner) for part in low.split(".") if part)
+            for part in (part for part in low.split(".") if part):
+                # TV, PRD, pm, a lone m: said letter by letter; mmm, shh, hmm are said as they are written
+                spelled = not set(part) & SPOKEN_VOWELS and len(part) <= 5 and part not in INTERJECTIONS and (
+                    len(part) == 1 or len(set(part)) > 1)
+                tokens.extend((t, owner) for t in (" ".join(LETTERS.get(c, c) for c in part).split() if spelled else [part]))
             if raw.endswith(".") and low not in ABBREVIATIONS:
                 tokens.append((".", -1))
         else:
