@@ -48,6 +48,7 @@ def _apocope(words: str) -> str:
     return words
 
 
+GROUPED_DECIMAL = re.compile(r"^(\d{1,3}(?:,\d{3})+)(\.)(\d+)$|^(\d{1,3}(?:\.\d{3})+)(,)(\d+)$")
 _ORDINALS = (None, "primero", "segundo", "tercero", "cuarto", "quinto", "sexto", "séptimo", "octavo", "noveno", "décimo")
 # what follows the digits of an ordinal as Mexican text writes it: 1.º, 2ª, 3er, 1ro, 2da, 5to, 7mo, 9no
 ORDINAL_MARK = re.compile(r"^(\d+)\.?(º|ª|er|ra|ro|do|da|to|ta|vo|va|mo|ma|no|na)$")
@@ -77,10 +78,15 @@ def spell_number(token: str) -> str:
         return ordinal_words(int(ordinal[1]), ordinal[2])
     if ":" in token:
         hours, _, minutes = token.partition(":")
-        if hours.isdigit() and minutes.isdigit():
-            return number_words(int(hours)) + ("" if int(minutes) == 0 else " " + number_words(int(minutes)))
+        if hours.isdigit() and minutes.isdigit():  # 10:30 diez treinta, 10:05 diez cero cinco, 10:00 diez
+            said = "" if int(minutes) == 0 else (" cero " if len(minutes) == 2 and minutes[0] == "0" else " ") + number_words(int(minutes))
+            return number_words(int(hours)) + said
     if _is_grouped(token):
         return number_words(int(token.replace(",", "").replace(".", "")))
+    grouped = GROUPED_DECIMAL.match(token)
+    if grouped:  # 1,500.50 (as Mexico writes it) or 1.500,50: the thousands grouped, then the decimals
+        whole, mark, fraction = grouped.group(1, 2, 3) if grouped[1] else grouped.group(4, 5, 6)
+        return spell_number(whole) + (" punto " if mark == "." else " coma ") + spell_number(fraction)
     for mark, word in ((".", "punto"), (",", "coma")):
         whole, sep, fraction = token.partition(mark)
         if sep and whole.isdigit() and fraction.isdigit():
@@ -89,7 +95,7 @@ def spell_number(token: str) -> str:
             return f"{number_words(int(whole))} {word} {number_words(int(fraction))}"
     if token.isdigit():
         return number_words(int(token))
-    return token
+    return " ".join(_UNITS[int(c)] for c in token if c.isdigit())  # anything else numeric: its digits, one by one
 
 
 def _is_grouped(token: str) -> bool:
@@ -120,3 +126,22 @@ def roman_value(token: str) -> int | None:
         while left >= amount:
             again, left = again + letters, left - amount
     return value if again == token else None
+
+
+def money_words(token: str) -> str:
+    """$50 → cincuenta pesos, $1 → un peso, $1,500.50 → mil quinientos pesos con cincuenta centavos."""
+    grouped = GROUPED_DECIMAL.match(token)
+    whole, cents = (grouped.group(1, 3) if grouped[1] else grouped.group(4, 6)) if grouped else (token, "")
+    if not grouped:
+        for mark in (".", ","):
+            left, sep, right = token.partition(mark)
+            if sep and left.isdigit() and right.isdigit() and len(right) == 2:
+                whole, cents = left, right
+                break
+    amount = int(whole.replace(",", "").replace(".", "")) if whole.replace(",", "").replace(".", "").isdigit() else None
+    if amount is None:
+        return spell_number(token) + " pesos"
+    said = f"{_apocope(number_words(amount))} {'peso' if amount == 1 else 'pesos'}"
+    if cents and int(cents):
+        said += f" con {_apocope(number_words(int(cents[:2].ljust(2, '0'))))} centavos"
+    return said

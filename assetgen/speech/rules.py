@@ -20,7 +20,7 @@ from ..errors import SpeechError
 from .g2p_es import VOWELS, WordPhones, syllables, transcribe
 from .markup import word_at, word_spans
 from .model import Phone, Utterance
-from .numbers_es import number_words, roman_value, spell_number
+from .numbers_es import money_words, number_words, roman_value, spell_number
 
 VERSION = "2"  # 2: ordinals, degrees, Roman numerals after siglo…, letters of vowel-less words, typographic quotes
 BASE_MS = {"a": 60, "e": 60, "i": 60, "o": 60, "u": 60, "j": 45, "w": 45, "p": 70, "b": 70, "t": 70, "d": 70,
@@ -31,7 +31,7 @@ STRESS_FACTOR = 95 / 60
 FINAL_FACTOR = 1.4
 PAUSE_MS = {",": 260, ";": 300, ":": 300, ".": 350, "?": 350, "!": 350, "…": 350, "—": 260, "–": 260, "(": 200, ")": 200}
 # typography a script's text carries that is not spoken: quotes as word processors set them, invisible format marks
-SILENT = set("¿¡\"«»“”„‟‘’‚‛‹›'")
+SILENT = set("¿¡\"«»“”„‟‘’‚‛‹›'-")  # and a hyphen: franco-mexicano, 55-1234
 # the names of the letters (Mexican usage), for a word without a vowel: TV, PRD, pm
 LETTERS = {"a": "a", "b": "be", "c": "ce", "d": "de", "e": "e", "f": "efe", "g": "ge", "h": "hache", "i": "i", "j": "jota",
            "k": "ka", "l": "ele", "m": "eme", "n": "ene", "ñ": "eñe", "o": "o", "p": "pe", "q": "cu", "r": "erre", "s": "ese",
@@ -46,7 +46,7 @@ ABBREVIATIONS = {"sr.": "señor", "sra.": "señora", "srta.": "señorita", "dr."
                  "núm.": "número", "no.": "número", "pág.": "página", "aprox.": "aproximadamente", "km": "kilómetros",
                  "kg": "kilos", "cm": "centímetros", "hr.": "hora", "hrs.": "horas", "min.": "minutos",
                  "ee.uu.": "estados unidos", "p.ej.": "por ejemplo", "&": "y", "+": "más", "=": "igual a", "$": "pesos",
-                 "a.m.": "a eme", "p.m.": "pe eme"}
+                 "a.m.": "a eme", "p.m.": "pe eme", "%": "por ciento", "#": "número", "@": "arroba", "tel.": "teléfono"}
 MOJIBAKE = re.compile("Ã[\u0080-\u00bf]|Â[\u0080-\u00bf]")
 TOKEN = re.compile(r"\d+(?:[.,:]\d+)*(?:%|°|\.?[ºª]|(?:er|ra|ro|do|da|to|ta|vo|va|mo|ma|no|na)\b)?"
                    r"|[^\W\d_]+\.?(?:[^\W\d_]+\.)*|[,;:.?!¿¡…—()\"«»]|\S", re.UNICODE)
@@ -96,7 +96,10 @@ def _tokens(text: str) -> tuple[list[tuple[str, int]], list[str]]:
         following = matches[k + 1].group().lower() if k + 1 < len(matches) else ""
         if k == paired:
             continue
-        if (compact, following) in PAIRS:
+        if raw == "$" and following[:1].isdigit():  # $50: cincuenta pesos, the amount first
+            tokens.extend((t, word_at(spans, matches[k + 1].start())) for t in money_words(matches[k + 1].group()).split())
+            paired = k + 1
+        elif (compact, following) in PAIRS:
             first, second = PAIRS[compact, following]
             tokens += [(first, owner), (second, word_at(spans, matches[k + 1].start()))]
             paired = k + 1
