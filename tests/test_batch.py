@@ -156,6 +156,18 @@ def test_ctrl_c_stops_a_bake_at_once_keeping_what_finished_and_the_resume_matche
     assert hashes(out) == hashes(reference)
 
 
+def test_a_new_reading_of_text_re_bakes_the_lines(scene, tmp_path, monkeypatch):
+    """The front end's version is in every line's hash: when how text is read changes (numbers, abbreviations, the
+    G2P), a folder baked before re-bakes its lines rather than keep their old phones."""
+    from assetgen.batch import hashing
+
+    out = tmp_path / "out"
+    bake(scene, out, BakeOptions(formats=("glb",)))
+    assert bake(scene, out, BakeOptions(formats=("glb",)))["run"]["skipped"] == 20
+    monkeypatch.setattr(hashing, "FRONT_END", hashing.FRONT_END + "-next")
+    assert bake(scene, out, BakeOptions(formats=("glb",)))["run"]["baked"] == 20
+
+
 @pytest.mark.parametrize("name", ["cafe.yaml", "paper.yaml"])
 def test_shipped_scenes_validate(name):
     from assetgen.batch import load_script

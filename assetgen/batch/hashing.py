@@ -15,6 +15,7 @@ from .. import __version__
 from ..atomic import write_bytes
 from ..head.context import HeadSpec
 from ..resources import template_path
+from ..speech.versions import RULES as FRONT_END  # how the text is read: its phones
 from .job import LineJob
 
 
@@ -74,7 +75,7 @@ def line_hash(job: LineJob, head_hash: str, memo: dict, digests: "Digests | None
         phonemes = template_path("phonemes", f"{s['language']}.json")
         memo[inputs] = (_input_hash(style_file, memo, digests) if style_file.is_file() else str(style),
                         _input_hash(phonemes, memo, digests) if phonemes.is_file() else "")
-    parts = {"version": __version__, "id": job.id, "text": job.text, "head": head_hash, "settings": s,
+    parts = {"version": __version__, "front_end": FRONT_END, "id": job.id, "text": job.text, "head": head_hash, "settings": s,
              "style": memo[inputs][0], "phonemes": memo[inputs][1],
              "audio": _input_hash(job.audio, memo, digests, str(job.audio)) if job.audio else str(job.audio),
              "timing": _input_hash(job.timing, memo, digests, str(job.timing)) if job.timing else str(job.timing)}

@@ -21,8 +21,9 @@ from .g2p_es import VOWELS, WordPhones, syllables, transcribe
 from .markup import word_at, word_spans
 from .model import Phone, Utterance
 from .numbers_es import money_words, number_words, roman_value, spell_number
+from .versions import RULES
 
-VERSION = "2"  # 2: ordinals, degrees, Roman numerals after siglo…, letters of vowel-less words, typographic quotes
+VERSION = RULES  # speech.versions: the line hashes hold it
 BASE_MS = {"a": 60, "e": 60, "i": 60, "o": 60, "u": 60, "j": 45, "w": 45, "p": 70, "b": 70, "t": 70, "d": 70,
            "k": 70, "g": 70, "s": 85, "f": 80, "x": 80, "m": 65, "n": 65, "ɲ": 65, "l": 60, "ɾ": 25, "r": 80,
            "tʃ": 95, "ʝ": 70}
