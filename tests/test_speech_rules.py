@@ -79,6 +79,7 @@ def test_hostile_text_is_skipped_with_a_warning(text, warning):
     ("mira la TV, la letra m, Mmm, shh", "mira la te ve , la letra eme , mmm , shh"),
     ("MIX de IV y el capítulo IV", "mix de iv y el capítulo cuatro"),  # a Roman numeral where one is read: after capítulo
     ("cuesta $50, $1 o $1,500.50", "cuesta cincuenta pesos , un peso o mil quinientos pesos con cincuenta centavos"),
+    ("$2.5 y el 2er", "dos pesos con cincuenta centavos y el segundo"),  # .5 is fifty centavos; only 1er and 3er shorten
     ("1.500,75 km y 3.14159", "mil quinientos coma setenta y cinco kilómetros y tres punto uno cuatro uno cinco nueve"),
     ("a las 10:05, el 50 %, el #1, tel. y @juan", "a las diez cero cinco , el cincuenta por ciento , el número uno , teléfono y arroba juan"),
     ("un acuerdo franco-mexicano", "un acuerdo franco mexicano"),

@@ -73,7 +73,6 @@ MAX_SCRIPT_DEPTH = 32  # nesting of mappings and lists (a script needs 4)
 MAX_FPS = 1000.0
 
 
-WORKBOOKS = (".xls", ".ods", ".numbers")  # .xlsx and .xlsm are read (batch.table)
 RESERVED = {"con", "prn", "aux", "nul", *(f"{kind}{k}" for kind in ("com", "lpt") for k in range(1, 10))}  # Windows' device names
 
 
@@ -161,10 +160,10 @@ def load_dialogue(path: Path, digests: "Digests | None", options: BakeOptions) -
     """A script (YAML/JSON) or a loc table (CSV/TSV), as a script document and, for a table, its rows. A
     script's ``lines:`` may name a table beside it: its lines are the table's, its heads and defaults the
     script's."""
-    from .table import is_table, table_script
+    from .table import UNREAD_WORKBOOKS, is_table, table_script
 
     heads, columns = dict(options.heads), dict(options.columns)
-    if path.suffix.lower() in WORKBOOKS:
+    if path.suffix.lower() in UNREAD_WORKBOOKS:
         raise SchemaError(f"{path}: this workbook format is not read; save it as .xlsx, or the sheet as \"CSV UTF-8\", and "
                           "bake that file")
     if is_table(path):

@@ -27,6 +27,7 @@ if TYPE_CHECKING:
 
 TABLE_SUFFIXES = (".csv", ".tsv", ".txt", ".xlsx", ".xlsm")  # .txt: Excel's "Unicode Text" and "Text (Tab delimited)"
 WORKBOOK_SUFFIXES = (".xlsx", ".xlsm")  # read with openpyxl: a sheet's cells as the values Excel last saved
+UNREAD_WORKBOOKS = (".xls", ".ods", ".numbers")  # refused, saying how to save them
 # our field → the headers that mean it (normalised: lower case, no spaces, "-" or "_")
 COLUMNS = {
     "id": ("id", "lineid", "line", "key", "stringid", "voiceid", "void", "dialogueid", "name"),

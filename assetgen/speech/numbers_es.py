@@ -59,7 +59,7 @@ def ordinal_words(n: int, mark: str) -> str:
     if not 1 <= n <= 10:
         return number_words(n)
     word = _ORDINALS[n]
-    if mark == "er":  # apocopated before a noun: primer lugar, tercer piso
+    if mark == "er" and n in (1, 3):  # apocopated before a noun: primer lugar, tercer piso
         return word[:-1]
     return word[:-1] + "a" if mark in ("ª", "ra", "da", "ta", "va", "ma", "na") else word
 
@@ -131,17 +131,17 @@ def roman_value(token: str) -> int | None:
 def money_words(token: str) -> str:
     """$50 → cincuenta pesos, $1 → un peso, $1,500.50 → mil quinientos pesos con cincuenta centavos."""
     grouped = GROUPED_DECIMAL.match(token)
-    whole, cents = (grouped.group(1, 3) if grouped[1] else grouped.group(4, 6)) if grouped else (token, "")
-    if not grouped:
-        for mark in (".", ","):
-            left, sep, right = token.partition(mark)
-            if sep and left.isdigit() and right.isdigit() and len(right) == 2:
-                whole, cents = left, right
-                break
-    amount = int(whole.replace(",", "").replace(".", "")) if whole.replace(",", "").replace(".", "").isdigit() else None
-    if amount is None:
-        return spell_number(token) + " pesos"
+    if grouped:
+        whole, cents = grouped.group(1, 3) if grouped[1] else grouped.group(4, 6)
+    elif token.isdigit() or _is_grouped(token):
+        whole, cents = token, ""
+    else:  # 2.50, 2,5: pesos and centavos; anything else is read as a number, then "pesos"
+        left, sep, right = token.replace(",", ".").partition(".")
+        if not (sep and left.isdigit() and right.isdigit() and len(right) <= 2):
+            return spell_number(token) + " pesos"
+        whole, cents = left, right
+    amount = int(whole.replace(",", "").replace(".", ""))
     said = f"{_apocope(number_words(amount))} {'peso' if amount == 1 else 'pesos'}"
-    if cents and int(cents):
-        said += f" con {_apocope(number_words(int(cents[:2].ljust(2, '0'))))} centavos"
+    if cents and int(cents[:2].ljust(2, "0")):
+        said += f" con {_apocope(number_words(int(cents[:2].ljust(2, '0'))))} centavos"  # .5 is fifty centavos
     return said

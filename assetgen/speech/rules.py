@@ -112,8 +112,8 @@ def _tokens(text: str) -> tuple[list[tuple[str, int]], list[str]]:
             tokens.append((raw, -1))
         elif raw in SILENT or unicodedata.category(raw[0]) == "Cf":  # a quote, a zero-width space, a soft hyphen
             continue
-        elif roman_value(raw) and tokens and tokens[-1][0] in ROMAN_AFTER:
-            tokens.extend((t, owner) for t in number_words(roman_value(raw)).split())
+        elif tokens and tokens[-1][0] in ROMAN_AFTER and (value := roman_value(raw)):
+            tokens.extend((t, owner) for t in number_words(value).split())
         elif raw[0].isalpha() and _is_spanish_letters(raw):
             for part in (part for part in low.split(".") if part):
                 # TV, PRD, pm, a lone m: said letter by letter; mmm, shh, hmm are said as they are written
