@@ -509,7 +509,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flat-timeline", action="store_true",
                    help="also write dialogue.flat.usdc: the timeline with its value clips baked, for viewers without clips (Blender)")
     p.add_argument("--standalone", action="store_true",
-                   help="line glTF files that carry the whole head (default: they share heads/NAME.bin; the clip files always carry it)")
+                   help="line and clip glTF files that carry the whole head and their keys (default: lines share heads/NAME.bin, clip files the lines' keys too)")
     p.add_argument("--clips-per-file", type=_positive_int, default=500, metavar="N",
                    help="at most N lines a clip file (heads/NAME.glb, NAME.2.glb, ...; default 500)")
     p.add_argument("--quiet", action="store_true")

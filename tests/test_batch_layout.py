@@ -72,19 +72,40 @@ def test_a_line_glb_holds_its_animation_and_references_the_head_once(shared):
     assert np.allclose(weights(out / "lines" / "l1" / "l1.glb", times), weights(alone / "lines" / "l1" / "l1.glb", times), atol=1e-7)
 
 
-def test_clip_files_are_chunked_self_contained_and_play_every_line(shared):
+def test_clip_files_are_chunked_share_what_their_lines_hold_and_play_every_line(shared):
+    """A bake's clip files hold JSON alone: the head by its shared buffer, each clip's keys where its line's GLB holds
+    them. A standalone bake's are self-contained (an engine imports the one file), with the same clips."""
+    from assetgen.formats.gltf.read import Document
+
     out, alone = shared
     files = sorted(p.name for p in (out / "heads").glob("*.glb"))
     assert files == ["mara.2.glb", "mara.3.glb", "mara.glb"]
     clips, notes = clip_index(out)
     assert not notes and sorted(clips) == [f"l{k}" for k in range(5)]
     assert [clips[f"l{k}"].file for k in range(5)] == ["heads/mara.glb"] * 2 + ["heads/mara.2.glb"] * 2 + ["heads/mara.3.glb"]
+    lines = {"mara.glb": ["l0", "l1"], "mara.2.glb": ["l2", "l3"], "mara.3.glb": ["l4"]}
     for name in files:
-        document, _ = glb_parts(out / "heads" / name)
-        assert [b for b in document["buffers"] if "uri" in b] == []  # an engine imports the one file
-        assert_valid_gltf(out / "heads" / name)
-    # the same clips as a standalone bake's
-    assert (out / "heads" / "mara.2.glb").read_bytes() == (alone / "heads" / "mara.2.glb").read_bytes()
+        path = out / "heads" / name
+        document, chunk = glb_parts(path)
+        assert chunk == -8  # no BIN chunk
+        first, *others = lines[name]
+        assert [b["uri"] for b in document["buffers"]] == [f"../lines/{first}/{first}.glb", "mara.bin",
+                                                          *(f"../lines/{i}/{i}.glb" for i in others)]
+        assert [b["byteLength"] for b in document["buffers"]] == [(out / "heads" / u).stat().st_size for u in
+                                                                   (b["uri"] for b in document["buffers"])]
+        assert_valid_gltf(path)
+        whole, _ = glb_parts(alone / "heads" / name)
+        assert [b for b in whole["buffers"] if "uri" in b] == []  # standalone: an engine imports the one file
+        assert_valid_gltf(alone / "heads" / name)
+        assert path.stat().st_size < 0.05 * (alone / "heads" / name).stat().st_size
+        ours, theirs = Document(path), Document(alone / "heads" / name)
+        for a, b in zip(document["animations"], whole["animations"], strict=True):
+            assert a["name"] == b["name"]
+            for x, y in zip(a["samplers"], b["samplers"], strict=True):
+                for key in ("input", "output"):
+                    assert np.array_equal(ours.accessor(x[key]), theirs.accessor(y[key]))
+        times = [0.1, 0.4, 0.8]  # what three.js plays of the first clip, its buffers by URI
+        assert np.allclose(weights(path, times), weights(alone / "heads" / name, times), atol=1e-7)
 
 
 def test_a_changed_line_rewrites_only_its_clip_file_and_stale_ones_go(tmp_path):
@@ -144,10 +165,12 @@ def test_a_table_names_scenes_and_a_bad_row_fails_alone_beside_usd_lines(tmp_pat
     assert (tmp_path / "out" / "dialogue.usda").is_file()
 
 
-def test_a_changed_line_patches_its_clip_file_into_the_bytes_a_fresh_one_holds(tmp_path, monkeypatch):
+@pytest.mark.parametrize("standalone", [False, True], ids=["shared", "standalone"])
+def test_a_changed_line_patches_its_clip_file_into_the_bytes_a_fresh_one_holds(tmp_path, monkeypatch, standalone):
     """A re-bake copies the unchanged clips from the clip file itself (not from 500 line files): the changed line
     in the middle, longer than before and with more channels than its neighbours (gestures), a line with audio
-    after it; the same bytes as a clip file written from every line."""
+    after it; the same bytes as a clip file written from every line. A shared bake's clip file copies the
+    references, a standalone one's the keys."""
     from conftest import require_module
 
     from assetgen.formats.gltf import line as gltf_line
@@ -155,26 +178,28 @@ def test_a_changed_line_patches_its_clip_file_into_the_bytes_a_fresh_one_holds(t
     require_module("espeakng_loader", "pip install 'assetgen[speech]'")
     folder, out = tmp_path / "scene", tmp_path / "out"
     texts = list(TEXTS)
-    path = script(folder, texts)
+    path = script(folder, texts, extra=", standalone: true" if standalone else "")
     text = path.read_text(encoding="utf-8").replace("{id: l3, text: 'Papá compró pan.'}", "{id: l3, text: 'Papá compró pan.', backend: espeak}")
     path.write_text(text.replace("{id: l2, text: 'Vamos al mercado mañana.'}", "{id: l2, text: 'Vamos al mercado mañana.', gestures: true}"),
                     encoding="utf-8")
     bake(path, out)
     calls = []
     real = gltf_line.write_clips
-    monkeypatch.setattr(gltf_line, "write_clips", lambda p, lines, changed=None: calls.append(changed) or real(p, lines, changed))
+    monkeypatch.setattr(gltf_line, "write_clips", lambda p, lines, changed=None, referenced=False: calls.append(changed)
+                        or real(p, lines, changed, referenced))
     path.write_text(path.read_text(encoding="utf-8").replace("'Vamos al mercado mañana.'", "'Vamos al mercado el lunes por la tarde.'"),
                     encoding="utf-8")
     assert bake(path, out)["run"]["baked"] == 1 and calls == [{"l2"}]
     clips = out / "heads" / "mara.glb"
-    document, _ = glb_parts(clips)
+    document, chunk = glb_parts(clips)
+    assert (chunk > 0) == standalone and ("uri" in document["buffers"][0]) != standalone
     assert [a["name"] for a in document["animations"]][:5] == ["l0", "l1", "l2", "l3", "l4"]
     assert document["animations"][3]["extras"]["audio"]["uri"] == "../lines/l3/l3.wav"
     assert len(document["animations"][2]["channels"]) > len(document["animations"][1]["channels"])  # the head turns too
-    fresh = real(out / "heads" / "fresh.glb", [(f"l{k}", out / "lines" / f"l{k}" / f"l{k}.glb") for k in range(5)])
+    fresh = real(out / "heads" / "fresh.glb", [(f"l{k}", out / "lines" / f"l{k}" / f"l{k}.glb") for k in range(5)], referenced=not standalone)
     assert clips.read_bytes() == fresh.read_bytes()
     assert_valid_gltf(clips)
     path.write_text(path.read_text(encoding="utf-8").replace("'Hola, mamá.'", "'Hola, mamá querida.'"), encoding="utf-8")
     assert bake(path, out)["run"]["baked"] == 1 and calls[-1] == {"l0"}  # the first line: the head from its file, the rest copied
-    fresh = real(out / "heads" / "fresh.glb", [(f"l{k}", out / "lines" / f"l{k}" / f"l{k}.glb") for k in range(5)])
+    fresh = real(out / "heads" / "fresh.glb", [(f"l{k}", out / "lines" / f"l{k}" / f"l{k}.glb") for k in range(5)], referenced=not standalone)
     assert clips.read_bytes() == fresh.read_bytes()

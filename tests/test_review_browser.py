@@ -39,16 +39,14 @@ def need_browser() -> tuple[str, str]:
 def clip_weights(path: Path, name: str, node: str) -> tuple[list[str], np.ndarray, np.ndarray]:
     """The named clip's weights of the named node as pygltflib reads them: target names, key times (T,) and per key
     its in-tangents, values and out-tangents (T, 3, S) for CUBICSPLINE."""
-    gltf = pygltflib.GLTF2().load(str(path))
-    blob = gltf.binary_blob()
+    from assetgen.formats.gltf.read import Document
+
+    document = Document(path)  # buffers by URI too: a shared bake's clip file reads its keys from the line files
+    gltf = document.gltf
 
     def accessor(index: int) -> np.ndarray:
-        a = gltf.accessors[index]
-        view = gltf.bufferViews[a.bufferView]
-        width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}[a.type]
-        assert a.componentType == pygltflib.FLOAT and not view.byteStride
-        start = (view.byteOffset or 0) + (a.byteOffset or 0)
-        return np.frombuffer(blob, dtype="<f4", count=a.count * width, offset=start).reshape(a.count, width)
+        assert gltf.accessors[index].componentType == pygltflib.FLOAT
+        return document.accessor(index)
 
     animation = next(a for a in gltf.animations if a.name == name)
     [channel] = [c for c in animation.channels if c.target.path == "weights" and gltf.nodes[c.target.node].name == node]

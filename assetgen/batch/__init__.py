@@ -2,7 +2,8 @@
 
 Layout under ``OUT``: ``heads/NAME.usdc`` (one USD head layer per head and basis), the clip files ``heads/NAME.glb``,
 ``NAME.2.glb``... and ``heads/SCENE/NAME.glb`` (the head with up to 500 lines as named clips, for engines),
-``heads/NAME.bin`` (the head's binary part, shared by every line's glTF unless it is baked standalone),
+``heads/NAME.bin`` (the head's binary part, shared by every line's glTF unless it is baked standalone, and by
+the clip files, which read each clip's keys from its line's GLB),
 ``dialogue.usda`` and, asked for, ``dialogue.flat.usdc`` (its timeline with the value clips baked into time
 samples), ``lines/ID/ID.glb`` (and the other formats), ``lines/ID/ID.wav``, ``lines/ID/ID.report.json`` with its
 arrays in ``ID.curves.npz``, and ``manifest.json``. Each

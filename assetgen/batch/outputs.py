@@ -51,15 +51,17 @@ def write_head_clips(out: Path, manifest: dict, by_id: dict, digests: Digests, p
     for path, lines in sorted(files.items()):
         # the line files and the head's part they share (a clip file copies it: a new texture changes no line file)
         shared = digests.sha256(str(shared_bins[path].relative_to(out)))  # None for lines baked standalone
-        key = hashlib.sha256(repr((shared, [(i, h) for i, _, h in lines])).encode()).hexdigest()
+        # lines that share the head are shared by their clip file too; standalone lines travel alone, so does it
+        referenced = shared is not None and not any(by_id[i].settings.get("standalone") for i, _, _ in lines)
+        key = hashlib.sha256(repr((shared, referenced, [(i, h) for i, _, h in lines])).encode()).hexdigest()
         if digests.current(path, key):
             continue
         changed = None
         if previous:  # the file holds these very lines as the last bake wrote them, untouched: copy its own clips
             before = [(i, previous.get(i, {}).get("outputs", {}).get("glb", {}).get("sha256")) for i, _, _ in lines]
-            if digests.current(path, hashlib.sha256(repr((shared, before)).encode()).hexdigest()):
+            if digests.current(path, hashlib.sha256(repr((shared, referenced, before)).encode()).hexdigest()):
                 changed = {i for (i, _, h), (_, was) in zip(lines, before) if h != was}
-        gltf_line.write_clips(path, [(i, out / p) for i, p, _ in lines], changed)
+        gltf_line.write_clips(path, [(i, out / p) for i, p, _ in lines], changed, referenced)
         digests.made(path, key)
     names = sorted(str(p.relative_to(out)) for p in files)
     for stale in set(digests.known.get("clip-files", ())) - set(names):  # the script lost lines, scenes or a head

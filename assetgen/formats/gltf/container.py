@@ -87,13 +87,13 @@ def read_json_chunk(f: BinaryIO) -> tuple[dict, int]:
     return doc, HEADER + CHUNK_HEADER + size + CHUNK_HEADER
 
 
-def glb(text: bytes, blob: bytes) -> bytes:
+def glb(text: bytes, blob: bytes | None) -> bytes:
     """A .glb's bytes: the header, the JSON chunk (``text`` padded with spaces) and the BIN chunk (``blob``,
-    4-byte aligned already)."""
+    4-byte aligned already); None: no BIN chunk (every buffer by URI, glTF 2.0 §4.4.3.3)."""
     text += b" " * (-len(text) % 4)
-    length = HEADER + CHUNK_HEADER + len(text) + CHUNK_HEADER + len(blob)
-    return b"".join([MAGIC, struct.pack("<II", VERSION, length), struct.pack("<II", len(text), JSON_CHUNK), text,
-                     struct.pack("<II", len(blob), BIN_CHUNK), blob])
+    chunks = [] if blob is None else [struct.pack("<II", len(blob), BIN_CHUNK), blob]
+    length = HEADER + CHUNK_HEADER + len(text) + sum(len(c) for c in chunks)
+    return b"".join([MAGIC, struct.pack("<II", VERSION, length), struct.pack("<II", len(text), JSON_CHUNK), text, *chunks])
 
 
 def sidecar(path: Path) -> Path:

@@ -9,6 +9,7 @@ from pathlib import Path
 from urllib.parse import quote, unquote
 
 import numpy as np
+import orjson
 
 from ...atomic import write_bytes
 from ...errors import OutputError
@@ -191,15 +192,22 @@ def _moved(view: dict, old: int, new: int, shift: int = 0) -> dict:
     return view
 
 
-def write_clips(path: Path, lines: list[tuple[str, Path]], changed: set[str] | None = None) -> Path:
+def write_clips(path: Path, lines: list[tuple[str, Path]], changed: set[str] | None = None,
+                referenced: bool = False) -> Path:
     """One GLB of the head with every line as a named animation (clip), how engines import dialogue: the
     first line's file (the avatar and its clip), plus each other line's weights animation, renamed to its id.
     The lines were written for the same head, basis and levels, so their documents agree node for node; each
     clip's audio, if any, is referenced from ``extras.audio`` relative to ``path``.
 
+    ``referenced``: the lines share the head's buffer (not standalone), and so does the clip file: it holds JSON
+    alone, the head by the lines' shared buffer and each clip's keys where its line's GLB holds them, by URI
+    (``_referencing_clips``). Else it copies the head and every clip's keys into its own BIN chunk.
+
     ``changed``: ``path`` already holds these very lines, and only the clips of these ids differ: the others are
     copied from it instead of from 500 line files. The bytes are the same either way."""
     path = Path(path)
+    if referenced:
+        return _referencing_clips(path, lines, changed)
     source = _clip_source(path, [i for i, _ in lines]) if changed is not None else None
     doc, blob = None, bytearray()
     animations = []
@@ -241,6 +249,124 @@ def write_clips(path: Path, lines: list[tuple[str, Path]], changed: set[str] | N
     if problems:
         raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
     return container.write(doc, blob, path, extra_buffers)
+
+
+def _referencing_clips(path: Path, lines: list[tuple[str, Path]], changed: set[str] | None) -> Path:
+    """``write_clips`` for lines that share the head's buffer: a GLB without a BIN chunk whose buffers are the first
+    line's file, the avatar's extra buffers, the head's shared buffer, then each other line's file. A line GLB's
+    bytes are a buffer like any (glTF 2.0 §3.6.1.1: the resource at the URI): its clip's buffer views read them
+    where its BIN chunk begins. So the keys are stored once, in the line, and a changed line rewrites its own
+    file and this JSON, not 500 clips' keys."""
+    source = _clip_json(path, [i for i, _ in lines]) if changed is not None else None
+    doc: dict | None = None
+    animations = []
+    for k, (line_id, line_path) in enumerate(lines):
+        reuse = source is not None and line_id not in changed
+        if reuse:  # the clip as this file holds it: its line's file is the same
+            base = source["animations"][k]
+            if doc is None:
+                doc = _first_referencing_part(source, len(lines))
+                samplers = base["samplers"]
+            else:
+                samplers = _append_referenced(base, source, doc, 0)
+        else:
+            with open(line_path, "rb") as f:
+                line_doc, start = container.read_json_chunk(f)
+                size = os.fstat(f.fileno()).st_size
+            own = {"byteLength": size, "uri": quote(Path(os.path.relpath(line_path, path.parent)).as_posix())}
+            base = line_doc["animations"][0]
+            if doc is None:
+                doc = _as_referenced(line_doc, line_path, path, own, start)
+                samplers = base["samplers"]
+            else:
+                line_doc["buffers"] = [own]
+                samplers = _append_referenced(base, line_doc, doc, start)
+        clip = {"name": line_id, "samplers": samplers, "channels": base["channels"]}
+        if reuse:
+            clip.update({key: base[key] for key in ("extras",) if key in base})
+        elif audio := (base.get("extras") or {}).get("audio"):
+            relative = os.path.relpath(line_path.parent / audio["uri"], path.parent)
+            clip["extras"] = {"audio": {**audio, "uri": Path(relative).as_posix()}}
+        animations.append(clip)
+    doc["animations"] = animations + doc["animations"][1:]
+    problems = animation_problems(doc)
+    if problems:
+        raise OutputError(f"{path}: the file would be invalid glTF ({'; '.join(problems)}); nothing was written")
+    return write_bytes(path, container.glb(orjson.dumps(doc), None))
+
+
+def _as_referenced(line_doc: dict, line_path: Path, path: Path, own: dict, start: int) -> dict:
+    """The first line's document as a clip file at ``path`` begins: its BIN chunk read from the line's file
+    (``own``, from byte ``start``), its other URIs relative to ``path``, its sound (one line's) taken off."""
+    doc = dict(line_doc)
+    buffers = [own]
+    for buffer in line_doc["buffers"][1:]:
+        if "uri" in buffer:
+            target = os.path.relpath(line_path.parent / unquote(buffer["uri"]), path.parent)
+            buffer = {**buffer, "uri": quote(Path(target).as_posix())}
+        buffers.append(buffer)
+    doc["buffers"] = buffers
+    doc["bufferViews"] = [_moved(view, 0, 0, start) for view in line_doc["bufferViews"]]
+    for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):
+        doc.get("extensions", {}).pop(key, None)
+        for scene in doc.get("scenes", []):
+            scene.get("extensions", {}).pop(key, None)
+    doc["extensionsUsed"] = [e for e in doc.get("extensionsUsed", []) if e not in ("MSFT_audio_emitter", "KHR_audio_emitter")]
+    for key in ("extensions", "extensionsUsed"):
+        if not doc.get(key):
+            doc.pop(key, None)
+    return doc
+
+
+def _append_referenced(animation: dict, source: dict, doc: dict, shift: int) -> list[dict]:
+    """``animation``'s samplers (from the document ``source``) pointing at copies of their accessors and buffer
+    views appended to ``doc``, each view ``shift`` bytes further on in a copy of its buffer appended too; samplers
+    that share an accessor (a line's key times) share its copy, views of one buffer one copy of it."""
+    accessors: dict[int, int] = {}
+    buffers: dict[int, int] = {}
+
+    def copy(index: int) -> int:
+        if index not in accessors:
+            accessor = dict(source["accessors"][index])
+            view = dict(source["bufferViews"][accessor["bufferView"]])
+            if view["buffer"] not in buffers:
+                doc["buffers"].append(source["buffers"][view["buffer"]])
+                buffers[view["buffer"]] = len(doc["buffers"]) - 1
+            view["buffer"] = buffers[view["buffer"]]
+            if shift:
+                view["byteOffset"] = view.get("byteOffset", 0) + shift
+            doc["bufferViews"].append(view)
+            accessor["bufferView"] = len(doc["bufferViews"]) - 1
+            doc["accessors"].append(accessor)
+            accessors[index] = len(doc["accessors"]) - 1
+        return accessors[index]
+
+    return [{**sampler, "input": copy(sampler["input"]), "output": copy(sampler["output"])} for sampler in animation["samplers"]]
+
+
+def _first_referencing_part(old: dict, count: int) -> dict:
+    """A referencing clip file of ``count`` lines cut back to its first line's part: the head, that line's clip and
+    the avatar's own animations, with the buffers before the other lines'."""
+    animations = old["animations"]
+    appended = [i for a in animations[1:count] for sampler in a["samplers"] for i in (sampler["input"], sampler["output"])]
+    accessors = min(appended) if appended else len(old["accessors"])
+    views = min((old["accessors"][i]["bufferView"] for i in appended), default=len(old["bufferViews"]))
+    buffers = old["bufferViews"][views]["buffer"] if views < len(old["bufferViews"]) else len(old["buffers"])
+    return {**old, "accessors": old["accessors"][:accessors], "bufferViews": old["bufferViews"][:views],
+            "buffers": old["buffers"][:buffers], "animations": [animations[0]] + animations[count:]}
+
+
+def _clip_json(path: Path, ids: list[str]) -> dict | None:
+    """The JSON of the referencing clip file at ``path`` when it holds clips of these ids in this order; else None
+    (every line's file is read)."""
+    try:
+        with open(path, "rb") as f:
+            old, _ = container.read_json_chunk(f)
+        referencing = "uri" in old["buffers"][0]
+        names = [a.get("name") for a in old.get("animations", [])[: len(ids)]]
+    except (OSError, ValueError, KeyError, IndexError, TypeError, struct.error):
+        return None
+    return old if referencing and ids and names == ids else None
 
 
 def _clip_source(path: Path, ids: list[str]) -> tuple[dict, bytes] | None:

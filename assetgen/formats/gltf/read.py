@@ -27,6 +27,7 @@ import uuid
 from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING
+from urllib.parse import unquote
 
 import meshopt
 import numpy as np
@@ -128,7 +129,7 @@ class Document:
                 except (IndexError, ValueError):
                     raise self.fail(f"buffer {index}'s data URI is not base64 data") from None
             else:
-                sidecar = self.path.parent / uri
+                sidecar = self.path.parent / unquote(uri)  # a URI: percent-encoded
                 try:
                     data = sidecar.read_bytes()
                 except (OSError, ValueError):
