@@ -50,7 +50,9 @@ def test_a_report_reads_back_to_the_same_bytes(exported):
     assert LineReport.from_json(report.to_json(), path).to_json() == path.read_bytes()
     assert returned == report.to_dict()  # export_line returns the document, its arrays inline
     written = json.loads(path.read_bytes())
-    assert "components" not in written and written == {k: v for k, v in returned.items() if k not in ("components", "viseme_channels")}
+    inline = ("components", "viseme_channels")  # and the solves' target errors: the arrays are in hola.curves.npz
+    assert "components" not in written and written == {k: v for k, v in returned.items() if k not in inline} | {
+        "solve": [{k: v for k, v in r.items() if k != "target_errors"} for r in returned["solve"]]}
     assert report.components[0].targets.shape[1] == 5 and len(report.solve) == len(report.components)
     assert len(path.read_bytes()) < 20_000  # what a reader looks at; the arrays are in hola.curves.npz
 
@@ -63,6 +65,35 @@ def test_the_arrays_file_is_the_same_bytes_for_the_same_line(exported, tmp_path)
     with np.load(path.with_name("hola.curves.npz")) as arrays:  # numpy reads it as it is
         assert arrays["coefficients"].shape[0] == len(returned["components"])
         assert np.array_equal(arrays["knots"], returned["components"][0]["knots"])
+        # the control points at the precision the glTF and USD files hold the weights: float32; times float64
+        assert {k: arrays[k].dtype.str for k in ("knots", "gamma_used", "coefficients", "target_times", "targets", "target_errors")} == {
+            "knots": "<f8", "gamma_used": "<f8", "coefficients": "<f4", "target_times": "<f8", "targets": "<f4", "target_errors": "<f4"}
+        assert arrays["targets"].shape == (len(returned["components"]), len(arrays["target_times"]), 4)  # value, weight, lo, hi
+        assert np.array_equal(arrays["target_errors"], np.array([r["target_errors"] for r in returned["solve"]], dtype="<f4"))
+        if returned["viseme_channels"] is not None:
+            assert arrays["channels_coefficients"].dtype.str == "<f4"
+
+
+def test_a_curve_from_the_arrays_file_is_the_solves_within_1e_6(tmp_path, monkeypatch):
+    """The file's float32 values re-evaluate every curve within 1e-6 of what the solve gave (normalised units), and
+    the report read back holds the file's target errors."""
+    from scipy.interpolate import BSpline
+
+    from assetgen.line import export as line_export
+    from assetgen.line.arrays import read_arrays
+
+    text = "Hola, mamá. ¿Vamos al mercado mañana?"
+    export_line(text, HEAD, tmp_path, "x", ExportOptions(formats=("usda",)))
+    arrays = read_arrays(tmp_path / "x.curves.npz", "x")
+    knots = arrays["knots"]
+    t = np.linspace(knots[0], knots[-1], 400)
+    from_file = np.array([BSpline(knots, c.astype(np.float64), 3)(t) for c in arrays["coefficients"]])
+    report = LineReport.read(tmp_path / "x.report.json")
+    assert [list(r.target_errors) for r in report.solve] == arrays["target_errors"].astype(np.float64).tolist()
+    monkeypatch.setattr(line_export, "stored", lambda *parts: parts)  # the solve itself, float64
+    solved = export_line(text, HEAD, tmp_path / "float64", "x", ExportOptions(formats=("usda",)))
+    exact = np.array([BSpline(c["knots"], c["coefficients"], 3)(t) for c in solved["components"]])
+    assert 0 < np.max(np.abs(from_file - exact)) < 1e-6
 
 
 def test_a_report_without_its_arrays_file_names_it(exported, tmp_path):

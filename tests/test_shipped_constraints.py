@@ -120,9 +120,9 @@ def check_shipped(context, out, line_id="line"):
     if np.allclose(blend[1:], np.eye(len(VISEMES))[1:, [VISEMES.index(n) if n in VISEMES else 0 for n in channels]]):
         spoken = [k for k, n in enumerate(channels) if n != NEUTRAL]
         assert weights[:, spoken].sum(axis=1).max() <= 1 + FLOAT32
-    # the joint solve's own channels are the convex weights: ≥ 0, Σ ≤ 1 at every control point
+    # the joint solve's own channels are the convex weights: ≥ 0, Σ ≤ 1 at every control point (float32 in the file)
     control = np.array(report["viseme_channels"]["coefficients"])
-    assert control.min() >= -1e-9 and control.sum(axis=0).max() <= 1 + 1e-9
+    assert control.min() >= -1e-9 and control.sum(axis=0).max() <= 1 + 1e-6
 
     # the mesh deviation is only the basis truncation
     assert report["max_deviation_m"] <= basis.max_error.max() * head.meters_per_unit * (1 + 1e-3) + 1e-7

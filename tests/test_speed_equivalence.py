@@ -28,7 +28,9 @@ def _zipfile_npz(named: dict) -> bytes:
         for name, array in named.items():
             data = io.BytesIO()
             array = np.asarray(array)
-            np.lib.format.write_array(data, array.astype("<f8") if array.dtype.kind == "f" else array, allow_pickle=False)
+            if array.dtype.kind == "f":  # float32 stays float32 (the curves' values), any other float is float64
+                array = array.astype("<f4" if array.dtype == np.float32 else "<f8")
+            np.lib.format.write_array(data, array, allow_pickle=False)
             entry = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
             entry.create_system = 3
             entry.external_attr = 0o644 << 16

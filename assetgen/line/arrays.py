@@ -1,12 +1,20 @@
-"""A report's bulky arrays in ``ID.curves.npz`` beside it: per PC the B-spline's knots, coefficients and targets,
-and the viseme channels, as float64 (``numpy.load`` reads it). The JSON report keeps what a reader looks at; these
-arrays were three quarters of it.
+"""A report's bulky arrays in ``ID.curves.npz`` beside it: per PC the B-spline's knots, coefficients, targets and
+target errors, and the viseme channels (``numpy.load`` reads it). The JSON report keeps what a reader looks at;
+these arrays were three quarters of it.
+
+Times (the knots, ``target_times``: seconds, a long line's need float64) and the bounds γ are float64; the
+curves' values (the PCs' and the viseme channels' coefficients, the targets' value, weight, lo and hi, the target
+errors) are float32, the precision the line's glTF and USD files hold the weights at (``STORED``): half their
+bytes, and a curve re-evaluated from them is within 1e-6 of the solve's. The targets' times are stored once when
+the PCs share them (a line's do). ``stored`` rounds a report's arrays to what the file holds,
+so the report an export returns is the one ``LineReport.read`` reads back.
 
 Written as a stored (uncompressed) zip with fixed entry times, so equal curves give equal bytes on any machine
 (``numpy.savez`` stamps the clock's time; zlib's output differs between its builds).
 """
 from __future__ import annotations
 
+import dataclasses
 import io
 import struct
 import zipfile
@@ -22,23 +30,50 @@ SUFFIX = ".curves.npz"
 _STAMP = (1980, 1, 1, 0, 0, 0)  # the zip format's first date: no clock in the bytes
 
 
-def arrays_of(components, channels) -> dict[str, np.ndarray]:
-    """The arrays of ``components`` (``report.ReportComponent``) and ``channels`` (``report.VisemeChannels`` or None),
-    each stored once: ``knots``, ``coefficients`` and ``targets`` stacked when every PC has the same shapes (a line's
-    PCs share its knot vector), else ``knots_J``... per PC; the channels' knots only where they differ."""
+STORED = np.dtype("<f4")  # the curves' values; knots and bounds stay float64
+
+
+def _stored(values) -> np.ndarray:
+    """``values`` as the file holds them: float32, back as float64."""
+    return np.asarray(values, dtype=np.float64).astype(STORED).astype(np.float64)
+
+
+def stored(components, channels, solve):
+    """(components, channels, solve) with the values ``ID.curves.npz`` holds as float32 rounded to them, so that
+    the report written beside it describes the file (``report.ReportComponent``, ``report.VisemeChannels`` or None,
+    ``SolveReport``s)."""
+    components = tuple(dataclasses.replace(c, coefficients=_stored(c.coefficients),
+                                           targets=np.column_stack([c.targets[:, :1], _stored(c.targets[:, 1:])]))
+                       for c in components)
+    if channels is not None:
+        channels = dataclasses.replace(channels, coefficients=_stored(channels.coefficients))
+    solve = tuple(dataclasses.replace(r, target_errors=tuple(_stored(r.target_errors).tolist())) for r in solve)
+    return components, channels, solve
+
+
+def arrays_of(components, channels, solve=()) -> dict[str, np.ndarray]:
+    """The arrays of ``components`` (``report.ReportComponent``), ``channels`` (``report.VisemeChannels`` or None)
+    and the ``solve`` reports' target errors, each stored once: ``knots``, ``coefficients``, ``targets`` and
+    ``target_errors`` stacked when every PC has the same shapes (a line's PCs share its knot vector), else
+    ``knots_J``... per PC; the channels' knots only where they differ."""
     arrays = {"gamma_used": np.array([c.gamma_used for c in components], dtype=float)}
-    for name in ("knots", "coefficients", "targets"):
-        parts = [getattr(c, name) for c in components]
-        if name == "knots" and all(np.array_equal(p, parts[0]) for p in parts):
-            arrays["knots"] = parts[0]
-        elif name != "knots" and len({p.shape for p in parts}) == 1:
+    columns = {"knots": [c.knots for c in components], "coefficients": [c.coefficients.astype(STORED) for c in components],
+               "target_times": [np.ascontiguousarray(c.targets[:, 0]) for c in components],
+               "targets": [c.targets[:, 1:].astype(STORED) for c in components],
+               "target_errors": [np.array(r.target_errors, dtype=STORED) for r in solve]}
+    for name, parts in columns.items():
+        if not parts:
+            continue
+        if name in ("knots", "target_times") and all(np.array_equal(p, parts[0]) for p in parts):
+            arrays[name] = parts[0]
+        elif name not in ("knots", "target_times") and len({p.shape for p in parts}) == 1:
             arrays[name] = np.stack(parts)
         else:
             arrays.update({f"{name}_{j}": p for j, p in enumerate(parts)})
     if channels is not None:
         if not np.array_equal(channels.knots, arrays.get("knots")):
             arrays["channels_knots"] = channels.knots
-        arrays.update(channels_coefficients=channels.coefficients, channels_visemes=np.array(channels.visemes),
+        arrays.update(channels_coefficients=channels.coefficients.astype(STORED), channels_visemes=np.array(channels.visemes),
                       channels_policy=np.array(channels.policy), channels_gamma_scale=np.array(channels.gamma_scale),
                       channels_note=np.array(channels.note))
     return arrays
@@ -81,12 +116,13 @@ def _npy(array: np.ndarray) -> tuple[bytes, bytes]:
 
 
 def npz_bytes(arrays: dict[str, np.ndarray]) -> bytes:
-    """The stored .npz of ``arrays``: entries ``NAME.npy`` in order, float arrays as little-endian float64."""
+    """The stored .npz of ``arrays``: entries ``NAME.npy`` in order, float arrays little-endian, float32 ones as
+    float32 and any other as float64."""
     entries = []
     for name, array in arrays.items():
         array = np.asarray(array)
         if array.dtype.kind == "f":
-            array = array.astype("<f8")
+            array = array.astype("<f4" if array.dtype == STORED else "<f8")
         elif array.dtype.hasobject:
             raise ValueError(f"{name}: object arrays are not written")
         entries.append((f"{name}.npy", *_npy(array)))
@@ -130,6 +166,15 @@ def read_arrays(path: Path, report: Path | str) -> dict[str, np.ndarray]:
         raise SchemaError(f"{report}: /outputs/curves: {path} cannot be read ({error}); export the line again") from None
 
 
+def target_errors_of(arrays: dict[str, np.ndarray], count: int, where: Path | str) -> list[list[float]]:
+    """Per PC its target errors, from ``read_arrays``."""
+    try:
+        whole = arrays.get("target_errors")
+        return [(arrays[f"target_errors_{j}"] if whole is None else whole[j]).astype(np.float64).tolist() for j in range(count)]
+    except (KeyError, IndexError) as error:
+        raise SchemaError(f"{where}: /outputs/curves: the file lacks {error}; export the line again") from None
+
+
 def components_of(arrays: dict[str, np.ndarray], where: Path | str) -> tuple[list[dict], dict | None]:
     """(per PC {knots, coefficients, gamma_used, targets}, the channels' {knots, visemes, coefficients, policy,
     gamma_scale, note} or None) from ``read_arrays``, as the report's JSON once held them (targets as rows)."""
@@ -140,10 +185,15 @@ def components_of(arrays: dict[str, np.ndarray], where: Path | str) -> tuple[lis
             whole = arrays.get(name)
             if whole is None:
                 return arrays[f"{name}_{j}"]
-            return whole if name == "knots" else whole[j]
+            return whole if name in ("knots", "target_times") else whole[j]
 
-        components = [{"knots": part("knots", j), "coefficients": part("coefficients", j), "gamma_used": float(gamma[j]),
-                       "targets": part("targets", j)} for j in range(len(gamma))]
+        def targets(j: int) -> np.ndarray:  # (M, 5): the times beside the other columns; before, all in one float64
+            if "target_times" not in arrays and "target_times_0" not in arrays:
+                return part("targets", j)
+            return np.column_stack([part("target_times", j), part("targets", j).astype(np.float64)])
+
+        components = [{"knots": part("knots", j), "coefficients": part("coefficients", j).astype(np.float64),
+                       "gamma_used": float(gamma[j]), "targets": targets(j)} for j in range(len(gamma))]
         channels = None
         if "channels_coefficients" in arrays:
             channels = {"knots": arrays.get("channels_knots", arrays.get("knots")), "visemes": [str(v) for v in arrays["channels_visemes"]],
@@ -151,4 +201,6 @@ def components_of(arrays: dict[str, np.ndarray], where: Path | str) -> tuple[lis
                         "gamma_scale": float(arrays["channels_gamma_scale"]), "note": str(arrays["channels_note"])}
     except (KeyError, IndexError, TypeError) as error:
         raise SchemaError(f"{where}: /outputs/curves: the file lacks {error}; export the line again") from None
+    except ValueError as error:  # columns of different lengths
+        raise SchemaError(f"{where}: /outputs/curves: its arrays do not fit together ({error}); export the line again") from None
     return components, channels

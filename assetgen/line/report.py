@@ -413,8 +413,9 @@ class LineReport:
 
     def _encoded(self, document: dict) -> bytes:
         """``to_json`` of ``document`` (``to_dict``'s), which is left as it is."""
-        if "curves" in self.outputs:
+        if "curves" in self.outputs:  # the arrays are in the curves file: the solves' target errors too
             document = {k: v for k, v in document.items() if k not in ("components", "viseme_channels")}
+            document["solve"] = [{k: v for k, v in r.items() if k != "target_errors"} for r in document["solve"]]
         return orjson.dumps(document) + b"\n"  # orjson: json took 2 ms for a report's 3,000 floats
 
     def write(self, path: Path | str) -> Path:
@@ -449,6 +450,7 @@ class LineReport:
                 raise SchemaError(f"{source}: {where}{problem}") from None
 
         d = document
+        solves = d["solve"]
         if "components" in d:  # a report that holds its arrays inline
             if "viseme_channels" not in d:
                 raise SchemaError(f"{source}: /viseme_channels: is missing")
@@ -456,19 +458,26 @@ class LineReport:
             joint = d["viseme_channels"]
             channels = None if joint is None else part("/viseme_channels", lambda: VisemeChannels.from_dict(joint))
         elif "curves" in d["outputs"]:  # the arrays beside the report
-            from .arrays import components_of, read_arrays
+            from .arrays import components_of, read_arrays, target_errors_of
 
             file = Path(source).parent / d["outputs"]["curves"]["path"]
-            parts, joint = components_of(read_arrays(file, source), source)
+            arrays = read_arrays(file, source)
+            parts, joint = components_of(arrays, source)
+            if any("target_errors" not in r for r in solves):
+                errors = target_errors_of(arrays, len(solves), source)
+                solves = [r if "target_errors" in r else {**r, "target_errors": e} for r, e in zip(solves, errors)]
             components = tuple(part(f"/outputs/curves: component {j}: ", lambda c=c: ReportComponent(**c)) for j, c in enumerate(parts))
             channels = None if joint is None else part("/outputs/curves: viseme channels: ", lambda: VisemeChannels(**joint))
         else:
             raise SchemaError(f"{source}: /components: is missing (and no outputs.curves file holds them)")
+        for j, r in enumerate(solves):
+            if "target_errors" not in r:
+                raise SchemaError(f"{source}: /solve/{j}/target_errors: is missing")
         avatar = d["usd_avatar"]
         return part("", lambda: cls(
             id=d["id"], text=d["text"], duration=d["duration"],
             phones=tuple(ReportPhone(**p) for p in d["phones"]),
-            solve=tuple(_solve_report(s) for s in d["solve"]),
+            solve=tuple(_solve_report(s) for s in solves),
             components=components, viseme_channels=channels,
             normalisation=part("/normalisation", lambda: Normalisation(**d["normalisation"])),
             audio_source=d["audio_source"], alignment=d["alignment"], warnings=d["warnings"],
