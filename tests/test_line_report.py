@@ -79,7 +79,7 @@ def test_a_curve_from_the_arrays_file_is_the_solves_within_1e_6(tmp_path, monkey
     the report read back holds the file's target errors."""
     from scipy.interpolate import BSpline
 
-    from assetgen.line import export as line_export
+    from assetgen.line import report as line_report
     from assetgen.line.arrays import read_arrays
 
     text = "Hola, mamá. ¿Vamos al mercado mañana?"
@@ -90,7 +90,7 @@ def test_a_curve_from_the_arrays_file_is_the_solves_within_1e_6(tmp_path, monkey
     from_file = np.array([BSpline(knots, c.astype(np.float64), 3)(t) for c in arrays["coefficients"]])
     report = LineReport.read(tmp_path / "x.report.json")
     assert [list(r.target_errors) for r in report.solve] == arrays["target_errors"].astype(np.float64).tolist()
-    monkeypatch.setattr(line_export, "stored", lambda *parts: parts)  # the solve itself, float64
+    monkeypatch.setattr(line_report, "as_stored", lambda values: np.asarray(values, dtype=np.float64))  # the solve, float64
     solved = export_line(text, HEAD, tmp_path / "float64", "x", ExportOptions(formats=("usda",)))
     exact = np.array([BSpline(c["knots"], c["coefficients"], 3)(t) for c in solved["components"]])
     assert 0 < np.max(np.abs(from_file - exact)) < 1e-6

@@ -6,15 +6,14 @@ Times (the knots, ``target_times``: seconds, a long line's need float64) and the
 curves' values (the PCs' and the viseme channels' coefficients, the targets' value, weight, lo and hi, the target
 errors) are float32, the precision the line's glTF and USD files hold the weights at (``STORED``): half their
 bytes, and a curve re-evaluated from them is within 1e-6 of the solve's. The targets' times are stored once when
-the PCs share them (a line's do). ``stored`` rounds a report's arrays to what the file holds,
-so the report an export returns is the one ``LineReport.read`` reads back.
+the PCs share them (a line's do). A report's values are built at this precision (``as_stored``), so the report an
+export returns is the one ``LineReport.read`` reads back.
 
 Written as a stored (uncompressed) zip with fixed entry times, so equal curves give equal bytes on any machine
 (``numpy.savez`` stamps the clock's time; zlib's output differs between its builds).
 """
 from __future__ import annotations
 
-import dataclasses
 import io
 import struct
 import zipfile
@@ -33,22 +32,9 @@ _STAMP = (1980, 1, 1, 0, 0, 0)  # the zip format's first date: no clock in the b
 STORED = np.dtype("<f4")  # the curves' values; knots and bounds stay float64
 
 
-def _stored(values) -> np.ndarray:
+def as_stored(values) -> np.ndarray:
     """``values`` as the file holds them: float32, back as float64."""
     return np.asarray(values, dtype=np.float64).astype(STORED).astype(np.float64)
-
-
-def stored(components, channels, solve):
-    """(components, channels, solve) with the values ``ID.curves.npz`` holds as float32 rounded to them, so that
-    the report written beside it describes the file (``report.ReportComponent``, ``report.VisemeChannels`` or None,
-    ``SolveReport``s)."""
-    components = tuple(dataclasses.replace(c, coefficients=_stored(c.coefficients),
-                                           targets=np.column_stack([c.targets[:, :1], _stored(c.targets[:, 1:])]))
-                       for c in components)
-    if channels is not None:
-        channels = dataclasses.replace(channels, coefficients=_stored(channels.coefficients))
-    solve = tuple(dataclasses.replace(r, target_errors=tuple(_stored(r.target_errors).tolist())) for r in solve)
-    return components, channels, solve
 
 
 def arrays_of(components, channels, solve=()) -> dict[str, np.ndarray]:

@@ -29,7 +29,7 @@ from ..targets.presets import ConstraintPreset
 from ..trajectory.joint import solve_channels
 from ..trajectory.solve import SolveOptions, solve_line
 from .arrays import SUFFIX as CURVES_SUFFIX
-from .arrays import arrays_of, stored, write_arrays
+from .arrays import arrays_of, write_arrays
 from .curves import CurveOptions, line_curves, resampled
 from .directions import LineDirections, direction_report
 from .options import ExportOptions, check_options
@@ -41,6 +41,7 @@ from .report import (
     ReportOutput,
     ReportPhone,
     VisemeChannels,
+    stored_solve,
 )
 
 
@@ -240,8 +241,8 @@ def export_line(text: str, head: HeadContext | Path | str, out_dir: Path | str, 
 
         outputs.update(write_captions(cues(timed_words(text, phones)), out_dir, line_id, options.captions))
     # the report describes the curves file: its values at the file's precision
-    components, joint, solve = stored(tuple(ReportComponent.of(t, c) for t, c in zip(trajectories, targets.components)),
-                                      VisemeChannels.of(channels), tuple(t.report for t in trajectories))
+    components = tuple(ReportComponent.of(t, c) for t, c in zip(trajectories, targets.components))
+    joint, solve = VisemeChannels.of(channels), tuple(stored_solve(t.report) for t in trajectories)
     outputs["curves"] = write_arrays(out_dir / f"{line_id}{CURVES_SUFFIX}", arrays_of(components, joint, solve))  # the bulk, not the JSON
     report = LineReport(
         id=line_id, text=text, duration=targets.end - targets.start,

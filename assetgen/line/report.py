@@ -11,6 +11,7 @@ The JSON is a file format users read: its keys, in their order, are the dataclas
 """
 from __future__ import annotations
 
+import copy
 import hashlib
 import json
 import re
@@ -27,6 +28,7 @@ from ..head.visemes import VISEMES
 from ..resources import first_error, pointer
 from ..targets.keys import animation_time
 from ..trajectory.solve import SolveReport, Trajectory
+from .arrays import as_stored
 
 if TYPE_CHECKING:
     from ..formats.usd.avatar import AvatarRig
@@ -132,9 +134,11 @@ class ReportComponent:
 
     @classmethod
     def of(cls, trajectory: Trajectory, component: Component) -> ReportComponent:
-        """A solved PC and the targets it was solved for."""
-        return cls(trajectory.knots, trajectory.coefficients, trajectory.report.gamma_used,
-                   np.column_stack([component.times, component.values, component.weights, component.lo, component.hi]))
+        """A solved PC and the targets it was solved for, at the precision ``ID.curves.npz`` holds them
+        (``arrays.as_stored``: the times exact, the values float32)."""
+        values = as_stored([component.values, component.weights, component.lo, component.hi])
+        return cls(trajectory.knots, as_stored(trajectory.coefficients), trajectory.report.gamma_used,
+                   np.column_stack([component.times, *values]))
 
     @classmethod
     def from_dict(cls, part: dict) -> ReportComponent:
@@ -185,7 +189,7 @@ class VisemeChannels:
         """The joint solve's channels; None for a line solved per PC (the ``pcs`` basis)."""
         if channels is None:
             return None
-        return cls(channels.knots, VISEMES[1:], channels.control.T, channels.policy, channels.gamma_scale)
+        return cls(channels.knots, VISEMES[1:], as_stored(channels.control.T), channels.policy, channels.gamma_scale)
 
     @classmethod
     def from_dict(cls, part: dict) -> VisemeChannels:
@@ -261,6 +265,13 @@ class ReportOutput:
 
     def to_dict(self) -> dict:
         return {"path": self.path, "sha256": self.sha256}
+
+
+def stored_solve(report: SolveReport) -> SolveReport:
+    """A PC's solve report with its target errors at the precision ``ID.curves.npz`` holds them."""
+    stored = copy.copy(report)  # dataclasses.replace re-runs the constructor: 18 µs a PC, this 3
+    object.__setattr__(stored, "target_errors", tuple(as_stored(report.target_errors).tolist()))
+    return stored
 
 
 def _solve_report(part: dict) -> SolveReport:
