@@ -15,6 +15,7 @@ import numpy as np
 import pygltflib
 import pytest
 from review_bake import bake_script, made_bake
+from validators import assert_valid_gltf
 
 from assetgen.cli import main
 from assetgen.review import ServeOptions, read_marks, serve_review, write_review
@@ -223,6 +224,7 @@ def test_a_meshopt_compressed_avatars_clip_file_plays(tmp_path):
     assert main(["bake", str(tmp_path / "scene.yaml"), "--out", str(tmp_path / "bake"), "--jobs", "1", "--quiet"]) == 0
     bake = tmp_path / "bake"
     assert "EXT_meshopt_compression" in pygltflib.GLTF2().load(str(bake / "heads" / "ana.glb")).extensionsRequired
+    assert_valid_gltf(bake / "heads" / "ana.glb")  # its keys read from the line files, the fallback buffers kept
     write_review(bake)
     result = run_probe(node, chromium, bake, "a2", tmp_path)
     assert result["errors"] == []
