@@ -133,16 +133,20 @@ def run(path: Path, out: Path, jobs: int) -> dict:
 
 
 def disk(out: Path, lines: int) -> dict:
-    """Bytes on disk (allocated blocks, as ``du`` counts them) of a bake folder, per line and by kind."""
+    """Bytes on disk (allocated blocks, as ``du`` counts them) of a bake folder, per line and by kind; and the files'
+    own sizes (``du --apparent-size``), per line."""
     kinds: dict[str, int] = {}
+    apparent = 0
     for path in out.rglob("*"):
         if path.is_file():
             name = path.name
             kind = ("clip files" if path.suffix == ".glb" else "head files") if "heads" in path.parts else \
                 ".".join(name.split(".")[1:]) if "lines" in path.parts else "bake files"
-            kinds[kind] = kinds.get(kind, 0) + path.stat().st_blocks * 512
+            stat = path.stat()
+            kinds[kind] = kinds.get(kind, 0) + stat.st_blocks * 512
+            apparent += stat.st_size
     total = sum(kinds.values())
-    return {"total_mb": total / 2**20, "per_line_kb": total / 1024 / lines,
+    return {"total_mb": total / 2**20, "per_line_kb": total / 1024 / lines, "apparent_per_line_kb": apparent / 1024 / lines,
             "per_line_kb_by_kind": {k: v / 1024 / lines for k, v in sorted(kinds.items())}}
 
 
@@ -202,7 +206,8 @@ def main() -> None:
             used = disk(folder / f"out{jobs}", args.lines)
             figures["disk"] = used
             print(f"disk: {used['total_mb']:.0f} MB for {args.lines} lines, {used['per_line_kb']:.1f} kB a line ("
-                  + ", ".join(f"{k} {v:.1f}" for k, v in used["per_line_kb_by_kind"].items()) + ")", flush=True)
+                  + ", ".join(f"{k} {v:.1f}" for k, v in used["per_line_kb_by_kind"].items())
+                  + f"); the files' own sizes {used['apparent_per_line_kb']:.1f} kB a line", flush=True)
         if "jobs_1" in figures and "jobs_2" in figures:
             figures["jobs_2_speedup"] = figures["jobs_1"]["seconds"] / figures["jobs_2"]["seconds"]
             print(f"--jobs 2 against --jobs 1: {figures['jobs_2_speedup']:.2f}x", flush=True)
