@@ -395,6 +395,31 @@ def test_khronos_errors_are_kept(tmp_path):
     assert "UNSATISFIED_DEPENDENCY" in codes(report)
 
 
+def test_a_bakes_clip_file_moved_out_of_it_says_why_its_buffers_are_missing(tmp_path):
+    """A clip file reads the head and its keys from its bake's files: copied alone, the report says so and what to do;
+    in place it is clean."""
+    import shutil
+
+    from conftest import REPO
+
+    from assetgen.batch import BakeOptions, bake
+
+    shutil.copy(REPO / "sample_heads" / "mara.glb", tmp_path / "mara.glb")
+    (tmp_path / "s.yaml").write_text("schema_version: 1\nheads: {mara: mara.glb}\ndefaults: {head: mara, formats: [glb]}\n"
+                                     "lines:\n  - {id: a, text: 'Hola.'}\n", encoding="utf-8")
+    bake(tmp_path / "s.yaml", tmp_path / "out", BakeOptions())
+    in_place = validate_file(tmp_path / "out" / "heads" / "mara.glb")
+    if "KHRONOS_VALIDATOR_UNAVAILABLE" in codes(in_place, "warning"):
+        need_js_package("gltf-validator")
+    assert not in_place.errors and "SHARED_BUFFER_MISSING" not in codes(in_place, "info")
+    moved = tmp_path / "moved.glb"
+    shutil.copy(tmp_path / "out" / "heads" / "mara.glb", moved)
+    report = validate_file(moved)
+    assert "IO_ERROR" in codes(report) and "SHARED_BUFFER_MISSING" in codes(report, "info")
+    [hint] = [i.message for i in report.issues if i.code == "SHARED_BUFFER_MISSING"]
+    assert "--standalone" in hint and "bake folder" in hint
+
+
 # ------------------------------------------------------------------------------- files and the validator
 
 @pytest.mark.parametrize("name, content", [("bad.glb", b"glTF\x02\0\0\0garbage"), ("bad.gltf", b"{not json"),

@@ -81,6 +81,10 @@ def run(path: Path, validator_script: Path | str | None) -> list[Issue]:
         message = ("hint: " if m.get("severity") == 3 else "") + str(m.get("message", ""))
         where = m.get("pointer") or (f"byte offset {m['offset']}" if "offset" in m else "")
         issues.append(Issue(severity, str(m.get("code", "KHRONOS")), message, where))
+    if any(i.code == "IO_ERROR" and i.where.startswith("/buffers/") for i in issues):  # a bake's file moved out of it
+        issues.append(Issue("info", "SHARED_BUFFER_MISSING", "hint: a buffer by URI is not where the file says; a bake's "
+                            "line and clip GLBs share heads/NAME.bin and the lines' own GLBs: validate the file inside its bake "
+                            "folder, or bake with --standalone (or a --target preset) for files that travel alone"))
     if report["issues"].get("truncated"):
         issues.append(Issue("info", "KHRONOS_REPORT_TRUNCATED", "the Khronos validator stopped listing issues at its limit; fix these and run again"))
     return issues

@@ -133,7 +133,7 @@ class Document:
                 try:
                     data = sidecar.read_bytes()
                 except (OSError, ValueError):
-                    raise HeadImportError(f"{self.path}: buffer {index} points at '{uri}', which cannot be read; keep it beside the .gltf") from None
+                    raise HeadImportError(f"{self.path}: buffer {index} points at '{uri}', which cannot be read; keep it where the file says (a bake's files: in their bake folder)") from None
             if len(data) < length:
                 raise self.fail(f"buffer {index} holds {len(data)} bytes but declares {length} (is the file cut off?)")
             self._buffers[index] = data
