@@ -24,7 +24,7 @@ demo: $(STAMP) $(SOLVER) js-tools
 	$(BIN)/assetgen preview $(OUT)/hola.report.json --out $(OUT)/preview
 	$(BIN)/assetgen bake templates/scenes/cafe.yaml --out $(OUT)/cafe --allow-outside --flat-timeline
 	@echo "open $(OUT)/hola.glb (three.js / Babylon / Blender) or $(OUT)/hola.usdz (usdview / Quick Look); the curves are in $(OUT)/hola.report.json"
-	@echo "the café scene: $(OUT)/cafe/dialogue.usda (usdview: every line back to back under /Timeline; dialogue.flat.usdc for Blender), $(OUT)/cafe/heads/mara.glb (every line as a clip, for engines), $(OUT)/cafe/lines/*/, $(OUT)/cafe/manifest.json"
+	@echo "the café scene: $(OUT)/cafe/dialogue.usda (usdview: every line back to back under /Timeline; dialogue.flat.usdc for Blender), $(OUT)/cafe/heads/mara.glb (every line as a clip; bake with --target unreal or godot3 for files an engine imports alone), $(OUT)/cafe/lines/*/, $(OUT)/cafe/manifest.json"
 	@echo "look at the line: $(OUT)/preview/hola.curves.png, hola.sheet.png and hola.mp4"
 
 # The Khronos glTF validator (npm) for the exporter tests; without npm those tests skip (never in CI).
