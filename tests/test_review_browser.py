@@ -112,6 +112,8 @@ def test_the_review_page_plays_line_2_in_sync_and_saves_a_flag(tmp_path):
     assert result["errors"] == []  # no console errors, page errors or failed requests
     assert result["coverage"] > 0.05  # the 3D view shows the head, not its background alone
     assert (shots / "review.png").stat().st_size > 10_000
+    # the clip file reads its keys from the line files: the player fetched the lines it showed, not all of them
+    assert set(result["lineFiles"]) == {result["first"], "l002"} and len(result["lineFiles"]) == len(set(result["lineFiles"]))
 
     samples = result["samples"]
     assert len(samples) >= 3 and all(s["line"] == "l002" and s["playing"] and s["usesAudio"] for s in samples)

@@ -16,12 +16,15 @@ JSON_CHUNK = 0x4E4F534A  # "JSON"
 
 @dataclass(frozen=True)
 class Clip:
-    """Where a line plays: its clip file and its audio, as paths relative to the bake folder (POSIX)."""
+    """Where a line plays: its clip file and its audio, as paths relative to the bake folder (POSIX). ``shared``:
+    the clip file holds JSON alone and reads each clip's keys from its line's GLB (a bake that shares its files),
+    so a player loads the line's clip alone rather than the whole file, which would fetch every line's GLB."""
 
     file: str
     speaker: str | None
     audio: str | None
     audio_start_s: float
+    shared: bool = False
 
 
 def glb_json(path: Path) -> dict:
@@ -64,10 +67,13 @@ def clip_index(bake: Path) -> tuple[dict[str, Clip], list[str]]:
     for path in sorted([*heads.glob("*.glb"), *heads.glob("*/*.glb")]) if heads.is_dir() else []:
         relative = path.relative_to(bake).as_posix()
         try:
-            animations = glb_json(path).get("animations") or []
+            document = glb_json(path)
         except (OSError, ValueError) as error:
             notes.append(f"{path}: {error}; its lines have no player — re-bake with --force to rewrite it")
             continue
+        animations = document.get("animations") or []
+        buffers = document.get("buffers")
+        shared = isinstance(buffers, list) and bool(buffers) and isinstance(buffers[0], dict) and "uri" in buffers[0]  # no BIN chunk
         for animation in animations if isinstance(animations, list) else []:
             name = animation.get("name") if isinstance(animation, dict) else None
             if not isinstance(name, str) or name in clips:
@@ -77,7 +83,7 @@ def clip_index(bake: Path) -> tuple[dict[str, Clip], list[str]]:
             if isinstance(audio, dict) and isinstance(audio.get("uri"), str):
                 uri = _inside(posixpath.dirname(relative), audio["uri"])
                 start = float(audio.get("startTime") or 0.0) if isinstance(audio.get("startTime"), (int, float)) else 0.0
-            clips[name] = Clip(relative, path.name.split(".")[0], uri, start)
+            clips[name] = Clip(relative, path.name.split(".")[0], uri, start, shared)
     return clips, notes
 
 

@@ -63,6 +63,7 @@ class ReviewLine:
     audio: str | None
     audio_start_s: float
     phones: tuple[Phone, ...]
+    clip_shared: bool = False  # the clip file reads its keys from the lines' GLBs (``clips.Clip.shared``)
 
     def worst_key(self) -> tuple:
         """Sort key, worst first: failed lines; then a low-confidence alignment; then a relaxed solve; then more
@@ -147,7 +148,7 @@ def _line(bake: Path, entry: dict, clip: Clip | None) -> ReviewLine:
         fps=float(report["fps"]) if isinstance(report.get("fps"), (int, float)) and report["fps"] > 0 else 60.0,
         mesh=report.get("mesh") if isinstance(report.get("mesh"), str) else None,
         clip=clip.file if clip else None, audio=audio, audio_start_s=clip.audio_start_s if clip else 0.0,
-        phones=tuple(_phones(report.get("phones"))))
+        phones=tuple(_phones(report.get("phones"))), clip_shared=bool(clip and clip.shared))
 
 
 def relaxations(report: dict) -> list[str]:

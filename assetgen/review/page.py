@@ -59,7 +59,7 @@ def line_json(line: ReviewLine, rank: int) -> dict:
             "sentences": [{"text": s.text, "start": s.start_s, "end": s.end_s, "confidence": s.confidence,
                            "low_confidence": s.low_confidence} for s in line.sentences],
             "relaxed": list(line.relaxed), "fps": line.fps, "mesh": line.mesh,
-            "clip": _url(line.clip), "audio": _url(line.audio), "audio_start": line.audio_start_s,
+            "clip": _url(line.clip), "clip_shared": line.clip_shared, "audio": _url(line.audio), "audio_start": line.audio_start_s,
             "phones": line.phones}
 
 

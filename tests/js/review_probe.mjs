@@ -9,7 +9,8 @@
 // note and waits for the page to say it saved. Writes OUT_DIR/review.png (the page as it loaded)
 // and OUT_DIR/review-flagged.png. Prints JSON: {"errors": [console errors, page errors, failed requests],
 // "coverage", "samples": [{wall (the page's clock, s), time, audioTime, influences, names, ...}], "paused", "stepped",
-// "steppedBack", "scrubbed", "looped" (one sample each), "saveState", "mark"}.
+// "steppedBack", "scrubbed", "looped" (one sample each), "saveState", "mark", "lineFiles" (the line GLBs the page
+// fetched, by id), "first" (the line the page opened on)}.
 import { chromium } from "playwright-core";
 
 const [url, lineId, outDir, executablePath = "/usr/bin/chromium"] = process.argv.slice(2);
@@ -30,11 +31,17 @@ try {
   page.on("pageerror", (error) => errors.push(`page: ${error.message}`));
   page.on("requestfailed", (request) => errors.push(`request: ${request.url()} ${request.failure()?.errorText}`));
   page.on("response", (response) => { if (response.status() >= 400) errors.push(`response: ${response.url()} ${response.status()}`); });
+  const lineFiles = [];  // the line GLBs the page fetched (a shared clip file reads each clip's keys from one)
+  page.on("request", (request) => {
+    const match = new URL(request.url()).pathname.match(/\/lines\/[^/]+\/([^/]+)\.glb$/);
+    if (match) lineFiles.push(decodeURIComponent(match[1]));
+  });
 
   await page.goto(url, { waitUntil: "load" });
   await page.waitForFunction(() => window.reviewPlayer && window.reviewPlayer.ready(), null, { timeout: 60000 });
   await page.waitForTimeout(300);  // a few frames rendered
   const coverage = await page.evaluate(() => window.reviewPlayer.coverage());
+  const first = await page.evaluate(() => window.reviewApp.state.selected);  // the line the page opened on
   await page.screenshot({ path: `${outDir}/review.png` });
 
   await page.click(`#lines tbody tr[data-id="${lineId}"]`);
@@ -74,7 +81,8 @@ try {
   const saveState = await page.textContent("#save-state");
   const mark = await page.textContent(`#lines tbody tr[data-id="${lineId}"] td:last-child`);
   await page.screenshot({ path: `${outDir}/review-flagged.png` });
-  process.stdout.write(JSON.stringify({ errors, coverage, samples, paused, stepped, steppedBack, scrubbed, looped, saveState, mark }));
+  process.stdout.write(JSON.stringify({ errors, coverage, samples, paused, stepped, steppedBack, scrubbed, looped, saveState, mark,
+                                        lineFiles, first }));
 } finally {
   await browser.close();
 }

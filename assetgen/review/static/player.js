@@ -2,7 +2,8 @@
 // audio as the clock (so sound and mouth agree), scrub, loop and frame stepping, and the clip's shape weights
 // plotted beside it with a playhead. A module: it loads over HTTP (assetgen review BAKE_DIR --serve), not file://.
 import {
-  AnimationMixer, Box3, Color, DirectionalLight, HemisphereLight, LoopOnce, PerspectiveCamera, Scene, Vector3, WebGLRenderer,
+  AnimationMixer, Box3, Cache, Color, DirectionalLight, HemisphereLight, LoaderUtils, LoopOnce, PerspectiveCamera, Scene, Vector3,
+  WebGLRenderer,
 } from "three";
 import { GLTFLoader } from "./three/examples/jsm/loaders/GLTFLoader.js";
 import { MeshoptDecoder } from "./three/examples/jsm/libs/meshopt_decoder.module.js";
@@ -25,11 +26,15 @@ scene.add(rim);
 const camera = new PerspectiveCamera(30, 1, 0.001, 100);
 const loader = new GLTFLoader().setMeshoptDecoder(MeshoptDecoder);
 const files = new Map();  // clip file URL → Promise of its glTF, loaded once for all its lines
+const documents = new Map();  // a shared clip file's URL → Promise of its JSON
+let lineClip = { key: null, promise: null };  // the last line loaded alone from a shared clip file
+const alone = new WeakSet();  // the glTFs of lines loaded alone: disposed when the next line replaces them
+Cache.enabled = true;  // the head's buffer, fetched once for every line of a shared clip file
 const audio = new Audio();
 audio.preload = "auto";
 
 const player = {
-  line: null, gltf: null, mixer: null, action: null, face: null, track: null, duration: 0, fps: 60,
+  line: null, gltf: null, file: null, mixer: null, action: null, face: null, track: null, duration: 0, fps: 60,
   time: 0, playing: false, wallStart: 0, usesAudio: false, view: { yaw: 0, pitch: 0.08, distance: 1, center: new Vector3() },
   curves: null, loading: null,
 };
@@ -42,6 +47,41 @@ function message(text) {
 function loadFile(url) {
   if (!files.has(url)) files.set(url, loader.loadAsync(url));
   return files.get(url);
+}
+
+async function glbJson(url) {  // the JSON chunk of a GLB (a shared clip file has no other)
+  const response = await fetch(url);
+  if (!response.ok) throw new Error(`${response.status} ${response.statusText}`);
+  const bytes = await response.arrayBuffer();
+  const length = new DataView(bytes).getUint32(12, true);
+  return JSON.parse(new TextDecoder().decode(new Uint8Array(bytes, 20, length)));
+}
+
+async function parseLine(url, id) {  // the head and this one clip: three.js fetches only the buffers they read
+  if (!documents.has(url)) documents.set(url, glbJson(url));
+  const document = await documents.get(url);
+  const own = (document.animations || []).filter((a) => a.name === id);
+  const gltf = await loader.parseAsync(JSON.stringify({ ...document, animations: own }), LoaderUtils.extractUrlBase(url));
+  alone.add(gltf);
+  return gltf;
+}
+
+function loadClip(line) {
+  // a shared bake's clip file reads each clip's keys from its line's GLB: loaded whole, it would fetch all its lines'
+  if (!line.clip_shared) return loadFile(line.clip);
+  const key = `${line.clip}#${line.id}`;
+  if (lineClip.key !== key) lineClip = { key, promise: parseLine(line.clip, line.id) };
+  return lineClip.promise;
+}
+
+function dispose(gltf) {  // a line's own copy of the head, replaced by the next line's: its GPU buffers freed
+  gltf.scene.traverse((object) => {
+    if (object.geometry) object.geometry.dispose();
+    for (const material of [].concat(object.material || [])) {
+      for (const value of Object.values(material)) if (value && value.isTexture) value.dispose();
+      material.dispose();
+    }
+  });
 }
 
 function faceOf(root, meshName) {  // the mesh the line was solved on, else the first with morph targets
@@ -65,7 +105,7 @@ async function show(line) {
     message(line.status === "baked" ? "This line has no glTF file to play (bake it with glb or gltf among its formats)." : `This line failed: ${line.error || ""}`);
     return drawCurves();
   }
-  const loading = (player.loading = loadFile(line.clip));
+  const loading = (player.loading = loadClip(line));
   let gltf;
   try {
     if (!player.gltf) message(`loading ${decodeURI(line.clip.replace(/^\.\.\//, ""))}…`);
@@ -85,12 +125,15 @@ async function show(line) {
     return drawCurves();
   }
   if (player.gltf !== gltf) {
-    if (player.gltf) scene.remove(player.gltf.scene);
+    const previous = player.gltf;
+    if (previous) scene.remove(previous.scene);
     scene.add(gltf.scene);
     player.gltf = gltf;
     player.face = faceOf(gltf.scene, line.mesh);
-    frame(player.face || gltf.scene);
+    if (player.file !== line.clip) frame(player.face || gltf.scene);  // the next line of the same file keeps the view
+    player.file = line.clip;
     player.mixer = new AnimationMixer(gltf.scene);
+    if (previous && alone.has(previous)) dispose(previous);
   }
   player.face = faceOf(gltf.scene, line.mesh);
   player.mixer.stopAllAction();
@@ -116,7 +159,11 @@ async function show(line) {
 
 function unload() {
   if (player.gltf) scene.remove(player.gltf.scene);
-  Object.assign(player, { gltf: null, mixer: null, action: null, face: null, track: null, duration: 0, curves: null, time: 0 });
+  if (player.gltf && alone.has(player.gltf)) {
+    dispose(player.gltf);
+    lineClip = { key: null, promise: null };
+  }
+  Object.assign(player, { gltf: null, file: null, mixer: null, action: null, face: null, track: null, duration: 0, curves: null, time: 0 });
   audio.removeAttribute("src");
   updateClock();
 }
