@@ -2,7 +2,7 @@
 // audio as the clock (so sound and mouth agree), scrub, loop and frame stepping, and the clip's shape weights
 // plotted beside it with a playhead. A module: it loads over HTTP (assetgen review BAKE_DIR --serve), not file://.
 import {
-  AnimationMixer, Box3, Cache, Color, DirectionalLight, HemisphereLight, LoaderUtils, LoopOnce, PerspectiveCamera, Scene, Vector3,
+  AnimationMixer, Box3, Color, DirectionalLight, HemisphereLight, LoaderUtils, LoopOnce, PerspectiveCamera, Scene, Vector3,
   WebGLRenderer,
 } from "three";
 import { GLTFLoader } from "./three/examples/jsm/loaders/GLTFLoader.js";
@@ -29,7 +29,6 @@ const files = new Map();  // clip file URL → Promise of its glTF, loaded once 
 const documents = new Map();  // a shared clip file's URL → Promise of its JSON
 let lineClip = { key: null, promise: null };  // the last line loaded alone from a shared clip file
 const alone = new WeakSet();  // the glTFs of lines loaded alone: disposed when the next line replaces them
-Cache.enabled = true;  // the head's buffer, fetched once for every line of a shared clip file
 const audio = new Audio();
 audio.preload = "auto";
 
