@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pygltflib
-from test_head_lips import SMALL, _halves, _sample, avatar_rig
+from test_head_lips import SMALL, _sample, avatar_rig
 
 from assetgen.formats.gltf import head as gltf_head
 from assetgen.head.model import BlendShape, HeadRig, vertex_normals

@@ -18,7 +18,6 @@ from assetgen.line.captions import MAX_CUE_S, MAX_LINE_CHARS, MAX_LINES, Word, c
 from assetgen.line.export import export_line  # noqa: E402
 from assetgen.line.options import ExportOptions  # noqa: E402
 from assetgen.sample.text import dialogue  # noqa: E402
-from assetgen.speech.markup import word_spans  # noqa: E402
 
 HEAD = REPO / "sample_heads" / "mara.glb"
 

@@ -3,7 +3,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
-from conftest import REPO, SAMPLE_SHAPES, sample_visemes_only, tiny_head
+from conftest import SAMPLE_SHAPES, sample_visemes_only, tiny_head
 from hypothesis import given, settings
 from hypothesis import strategies as st
 

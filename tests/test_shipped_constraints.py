@@ -1,7 +1,6 @@
 """What ships is what was solved: a line's GLB, read back and evaluated by the glTF spec's CUBICSPLINE formula,
 projected onto the head's PCs, meets every constraint the joint solve was given — on real text, every style,
 1–12 sentences, at several rates, and for a recipe binding (one viseme = a blend of several shapes)."""
-import json
 
 import numpy as np
 import pygltflib

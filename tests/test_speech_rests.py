@@ -57,7 +57,7 @@ def _take(draw):
     n = draw(st.integers(3, 25))
     durations = draw(st.lists(st.floats(0.02, 0.4), min_size=n, max_size=n))
     ipas = draw(st.lists(st.sampled_from(["", "a", "e", "m", "p", "s", "l", "t"]), min_size=n, max_size=n))
-    words, word, phones, start = [], 0, [], 0.0
+    word, phones, start = 0, [], 0.0
     for ipa, d in zip(ipas, durations):
         if ipa and draw(st.booleans()):
             word += 1
