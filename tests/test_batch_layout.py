@@ -203,3 +203,19 @@ def test_a_changed_line_patches_its_clip_file_into_the_bytes_a_fresh_one_holds(t
     assert bake(path, out)["run"]["baked"] == 1 and calls[-1] == {"l0"}  # the first line: the head from its file, the rest copied
     fresh = real(out / "heads" / "fresh.glb", [(f"l{k}", out / "lines" / f"l{k}" / f"l{k}.glb") for k in range(5)], referenced=not standalone)
     assert clips.read_bytes() == fresh.read_bytes()
+
+
+@pytest.mark.parametrize("referenced", [True, False], ids=["shared", "standalone"])
+def test_a_line_file_gone_before_its_clip_file_is_written_is_named(shared, tmp_path, referenced):
+    """A clip file reads its lines' files: one that is gone is an error naming it and what to do, and no clip file
+    is left behind."""
+    from assetgen.errors import OutputError
+    from assetgen.formats.gltf import line as gltf_line
+
+    out, alone = shared
+    bake_dir = out if referenced else alone
+    lines = [("l0", bake_dir / "lines" / "l0" / "l0.glb"), ("l1", tmp_path / "lines" / "l1" / "l1.glb")]
+    target = bake_dir / "heads" / "gone.glb"
+    with pytest.raises(OutputError, match=r"l1\.glb: the clip file reads this line's file, which cannot be read .*bake again with --force"):
+        gltf_line.write_clips(target, lines, referenced=referenced)
+    assert not target.exists() and not list(target.parent.glob(".gone*"))

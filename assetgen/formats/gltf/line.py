@@ -221,27 +221,12 @@ def write_clips(path: Path, lines: list[tuple[str, Path]], changed: set[str] | N
             base, samplers = _copy_clip(*source, k, doc, blob)
         elif doc is None:
             doc, blob, extra_buffers = _inlined(line_path)
-            for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):  # one line's sound: per clip below instead
-                doc.get("extensions", {}).pop(key, None)
-                for scene in doc.get("scenes", []):
-                    scene.get("extensions", {}).pop(key, None)
-            doc["extensionsUsed"] = [e for e in doc.get("extensionsUsed", []) if e not in ("MSFT_audio_emitter", "KHR_audio_emitter")]
+            _without_line_sound(doc)
             base = doc["animations"][0]
             samplers = base["samplers"]
         else:  # only its JSON and its animation's bytes are read: a re-bake of one line reads kB per line, not the head
             base, samplers = _copy_animation(line_path, doc, blob)
-        clip = {"name": line_id, "samplers": samplers, "channels": base["channels"]}
-        audio = (base.get("extras") or {}).get("audio")
-        if reuse:  # copied from the clip file: its audio is already relative to it
-            clip.update({key: base[key] for key in ("extras",) if key in base})
-        elif audio:
-            relative = os.path.relpath(line_path.parent / audio["uri"], path.parent)
-            clip["extras"] = {"audio": {**audio, "uri": Path(relative).as_posix()}}
-        animations.append(clip)
-    if not doc.get("extensions"):
-        doc.pop("extensions", None)
-    if not doc.get("extensionsUsed"):
-        doc.pop("extensionsUsed", None)
+        animations.append(_clip(line_id, base, samplers, line_path, path, reuse))
     doc["animations"] = animations + doc["animations"][1:]  # the avatar's own animations after the clips
     doc.pop("buffers", None)
     container.pad(blob)
@@ -270,9 +255,12 @@ def _referencing_clips(path: Path, lines: list[tuple[str, Path]], changed: set[s
             else:
                 samplers = _append_referenced(base, source, doc, 0)
         else:
-            with open(line_path, "rb") as f:
-                line_doc, start = container.read_json_chunk(f)
-                size = os.fstat(f.fileno()).st_size
+            try:
+                with open(line_path, "rb") as f:
+                    line_doc, start = container.read_json_chunk(f)
+                    size = os.fstat(f.fileno()).st_size
+            except OSError as error:
+                raise _unreadable(line_path, error) from None
             own = {"byteLength": size, "uri": quote(Path(os.path.relpath(line_path, path.parent)).as_posix())}
             base = line_doc["animations"][0]
             if doc is None:
@@ -281,13 +269,7 @@ def _referencing_clips(path: Path, lines: list[tuple[str, Path]], changed: set[s
             else:
                 line_doc["buffers"] = [own]
                 samplers = _append_referenced(base, line_doc, doc, start)
-        clip = {"name": line_id, "samplers": samplers, "channels": base["channels"]}
-        if reuse:
-            clip.update({key: base[key] for key in ("extras",) if key in base})
-        elif audio := (base.get("extras") or {}).get("audio"):
-            relative = os.path.relpath(line_path.parent / audio["uri"], path.parent)
-            clip["extras"] = {"audio": {**audio, "uri": Path(relative).as_posix()}}
-        animations.append(clip)
+        animations.append(_clip(line_id, base, samplers, line_path, path, reuse))
     doc["animations"] = animations + doc["animations"][1:]
     problems = animation_problems(doc)
     if problems:
@@ -307,15 +289,42 @@ def _as_referenced(line_doc: dict, line_path: Path, path: Path, own: dict, start
         buffers.append(buffer)
     doc["buffers"] = buffers
     doc["bufferViews"] = [_moved(view, 0, 0, start) for view in line_doc["bufferViews"]]
-    for key in ("MSFT_audio_emitter", "KHR_audio_emitter"):
+    _without_line_sound(doc)
+    return doc
+
+
+_SOUNDS = ("MSFT_audio_emitter", "KHR_audio_emitter")
+
+
+def _without_line_sound(doc: dict) -> None:
+    """The first line's document as a clip file begins it: without that line's sound (each clip names its own
+    in ``extras.audio``), and without the extension lists that leaves empty."""
+    for key in _SOUNDS:
         doc.get("extensions", {}).pop(key, None)
         for scene in doc.get("scenes", []):
             scene.get("extensions", {}).pop(key, None)
-    doc["extensionsUsed"] = [e for e in doc.get("extensionsUsed", []) if e not in ("MSFT_audio_emitter", "KHR_audio_emitter")]
+    doc["extensionsUsed"] = [e for e in doc.get("extensionsUsed", []) if e not in _SOUNDS]
     for key in ("extensions", "extensionsUsed"):
         if not doc.get(key):
             doc.pop(key, None)
-    return doc
+
+
+def _clip(line_id: str, base: dict, samplers: list[dict], line_path: Path, path: Path, copied: bool) -> dict:
+    """The clip of a line's animation ``base``, named by its id, its audio relative to the clip file at ``path``
+    (``copied`` from that file: already relative to it)."""
+    clip = {"name": line_id, "samplers": samplers, "channels": base["channels"]}
+    if copied:
+        clip.update({key: base[key] for key in ("extras",) if key in base})
+    elif audio := (base.get("extras") or {}).get("audio"):
+        relative = os.path.relpath(line_path.parent / audio["uri"], path.parent)
+        clip["extras"] = {"audio": {**audio, "uri": Path(relative).as_posix()}}
+    return clip
+
+
+def _unreadable(line_path: Path, error: OSError) -> OutputError:
+    """A line's file a clip file reads, gone or unreadable since the line was baked."""
+    return OutputError(f"{line_path}: the clip file reads this line's file, which cannot be read ({error.strerror or error}); "
+                       "bake again with --force")
 
 
 def _append_referenced(animation: dict, source: dict, doc: dict, shift: int) -> list[dict]:
@@ -433,7 +442,11 @@ def _append_samplers(animation: dict, source: dict, read, doc: dict, blob: bytea
 def _inlined(line_path: Path) -> tuple[dict, bytearray, list[dict]]:
     """A line GLB as one self-contained document: (JSON, the shared head buffer it references then its BIN chunk,
     the avatar's extra buffers): the bytes a standalone line holds, in the same places."""
-    doc, chunk = container.read(line_path, line_path.read_bytes())
+    try:
+        data = line_path.read_bytes()
+    except OSError as error:
+        raise _unreadable(line_path, error) from None
+    doc, chunk = container.read(line_path, data)
     buffers = doc.get("buffers", [])
     shared = [i for i, b in enumerate(buffers) if i > 0 and "uri" in b]  # ours, the last: the extras keep theirs
     if not shared:
@@ -455,7 +468,11 @@ def _inlined(line_path: Path) -> tuple[dict, bytearray, list[dict]]:
 def _copy_animation(line_path: Path, doc: dict, blob: bytearray) -> tuple[dict, list[dict]]:
     """A line GLB's first animation, its accessors' data appended to ``doc`` and ``blob``: (animation, samplers
     pointing at the copies). Reads the JSON chunk and the animation's byte ranges only."""
-    with open(line_path, "rb") as f:
+    try:
+        f = open(line_path, "rb")
+    except OSError as error:
+        raise _unreadable(line_path, error) from None
+    with f:
         line_doc, chunk = container.read_json_chunk(f)
 
         def read(view: dict) -> bytes:
