@@ -11,7 +11,7 @@ The JSON is a file format users read: its keys, in their order, are the dataclas
 """
 from __future__ import annotations
 
-import copy
+import dataclasses
 import hashlib
 import json
 import re
@@ -269,9 +269,7 @@ class ReportOutput:
 
 def stored_solve(report: SolveReport) -> SolveReport:
     """A PC's solve report with its target errors at the precision ``ID.curves.npz`` holds them."""
-    stored = copy.copy(report)  # dataclasses.replace re-runs the constructor: 18 µs a PC, this 3
-    object.__setattr__(stored, "target_errors", tuple(as_stored(report.target_errors).tolist()))
-    return stored
+    return dataclasses.replace(report, target_errors=tuple(as_stored(report.target_errors).tolist()))
 
 
 def _solve_report(part: dict) -> SolveReport:
