@@ -178,3 +178,30 @@ def test_report_phones_and_targets_share_the_clock(exported):
     first = report.phones[0]
     assert first.start == round(animation_time(0.0, report.rate), 6)  # the lead rest, at the line's rate
     assert report.phones[-1].end == pytest.approx(report.duration - KeyOptions().lead_s / report.rate)
+
+
+def test_a_report_written_before_float32_arrays_still_reads(exported, tmp_path):
+    """A report whose solves hold their target errors, beside a curves file of float64 arrays with the targets'
+    times in their first column (how bakes wrote them before), reads to the same values."""
+    import shutil
+
+    from assetgen.line.arrays import npz_bytes, read_arrays
+
+    path, _ = exported
+    report = LineReport.read(path)
+    arrays = read_arrays(path.with_name("hola.curves.npz"), path)
+    old = {k: (v.astype(np.float64) if v.dtype.kind == "f" else v) for k, v in arrays.items()
+           if k not in ("target_times", "targets", "target_errors")}
+    times = np.broadcast_to(arrays["target_times"], arrays["targets"].shape[:2])[..., None]
+    old["targets"] = np.concatenate([times, arrays["targets"].astype(np.float64)], axis=2)  # (PC, target, 5)
+    document = json.loads(path.read_bytes())
+    document["solve"] = [{**s, "target_errors": list(r.target_errors)} for s, r in zip(document["solve"], report.solve)]
+    folder = tmp_path / "old"
+    folder.mkdir()
+    (folder / "hola.curves.npz").write_bytes(npz_bytes(old))
+    (folder / "hola.report.json").write_text(json.dumps(document), encoding="utf-8")
+    for name in document["outputs"]:
+        if (path.parent / document["outputs"][name]["path"]).is_file() and name != "curves":
+            shutil.copy(path.parent / document["outputs"][name]["path"], folder)
+    again = LineReport.read(folder / "hola.report.json")
+    assert again.to_dict() == report.to_dict()
